@@ -1,0 +1,137 @@
+//! Batched environments for `iterdiayn-gpu`.
+//!
+//! Every environment implements [`Env`]: reset with a seed, step with `terminated` kept apart from
+//! `truncated`, and a [`EnvSpec`] that states its observation and action bounds. [`VecEnv`] steps
+//! many copies in parallel on a thread pool; a seed gives the same trajectories whatever the
+//! number of threads.
+#![warn(missing_docs)]
+
+mod mountain_car;
+mod rng;
+mod vec_env;
+
+pub use mountain_car::MountainCarContinuous;
+pub use rng::SplitMix64;
+pub use vec_env::{VecEnv, VecStep};
+
+/// Errors raised by this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The environment name is not one this build knows.
+    #[error("unknown environment '{name}'; known environments: {known}")]
+    Unknown {
+        /// The name that was asked for.
+        name: String,
+        /// The names that would have worked, comma separated.
+        known: String,
+    },
+    /// A setting of the vectorised environment is impossible.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// What an environment is: its name, sizes, bounds and default episode length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvSpec {
+    /// The short name used on the command line, e.g. `mountain-car`.
+    pub name: &'static str,
+    /// The published identifier, e.g. `MountainCarContinuous-v0`.
+    pub id: &'static str,
+    /// Lower bound of each observation value.
+    pub obs_low: Vec<f32>,
+    /// Upper bound of each observation value.
+    pub obs_high: Vec<f32>,
+    /// Lower bound of each action value.
+    pub act_low: Vec<f32>,
+    /// Upper bound of each action value.
+    pub act_high: Vec<f32>,
+    /// The episode length after which an episode is truncated.
+    pub max_episode_steps: usize,
+}
+
+impl EnvSpec {
+    /// Number of observation values.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_low.len()
+    }
+    /// Number of action values.
+    pub fn act_dim(&self) -> usize {
+        self.act_low.len()
+    }
+}
+
+/// The outcome of one step besides the observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// The environment's reward for the step.
+    pub reward: f64,
+    /// The episode ended inside the task (goal reached, fall): do not bootstrap past it.
+    pub terminated: bool,
+    /// The episode was cut by the step limit: the state is not terminal.
+    pub truncated: bool,
+}
+
+/// One copy of an environment.
+pub trait Env: Send {
+    /// The environment's sizes and bounds.
+    fn spec(&self) -> &EnvSpec;
+    /// Start a new episode from `seed`, writing the first observation into `obs`.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]);
+    /// Apply `action` (clipped to the action bounds by the environment) and write the next
+    /// observation into `obs`. `truncated` is never set here: [`TimeLimit`] adds it.
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+}
+
+/// Wraps an environment and truncates its episodes after `limit` steps.
+pub struct TimeLimit {
+    inner: Box<dyn Env>,
+    limit: usize,
+    elapsed: usize,
+}
+
+impl TimeLimit {
+    /// Truncate `inner` after `limit` steps (`None`: its spec's default).
+    pub fn new(inner: Box<dyn Env>, limit: Option<usize>) -> Self {
+        let limit = limit.unwrap_or(inner.spec().max_episode_steps);
+        Self { inner, limit, elapsed: 0 }
+    }
+    /// Steps taken in the current episode.
+    pub fn elapsed(&self) -> usize {
+        self.elapsed
+    }
+}
+
+impl Env for TimeLimit {
+    fn spec(&self) -> &EnvSpec {
+        self.inner.spec()
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.elapsed = 0;
+        self.inner.reset(seed, obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let mut step = self.inner.step(action, obs);
+        self.elapsed += 1;
+        step.truncated = !step.terminated && self.elapsed >= self.limit;
+        step
+    }
+}
+
+/// The environments this build knows, as `(name, published id)`.
+pub const ENVIRONMENTS: &[(&str, &str)] = &[("mountain-car", "MountainCarContinuous-v0")];
+
+/// Make one copy of the environment called `name` (its short name or its published id).
+pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
+    match name {
+        "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
+        _ => Err(EnvError::Unknown {
+            name: name.to_string(),
+            known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+        }),
+    }
+}
+
+/// The spec of the environment called `name`, without keeping a copy of it.
+pub fn spec(name: &str) -> Result<EnvSpec, EnvError> {
+    Ok(make(name)?.spec().clone())
+}

@@ -1,0 +1,180 @@
+//! MountainCarContinuous-v0 as Gymnasium defines it (`continuous_mountain_car.py`).
+
+use crate::{Env, EnvSpec, SplitMix64, Step};
+
+const MIN_POSITION: f64 = -1.2;
+const MAX_POSITION: f64 = 0.6;
+const MAX_SPEED: f64 = 0.07;
+const GOAL_POSITION: f64 = 0.45;
+const GOAL_VELOCITY: f64 = 0.0;
+const POWER: f64 = 0.0015;
+
+/// A car in a valley that must build momentum to reach the hilltop at x = 0.45.
+///
+/// Observation `[position, velocity]`, action `[force]` in [-1, 1]. Reward −0.1·a² per step and
+/// +100 on reaching the goal (which terminates); 999 steps at most.
+pub struct MountainCarContinuous {
+    spec: EnvSpec,
+    // Gymnasium stores the state as float32 between steps and computes in float64.
+    position: f32,
+    velocity: f32,
+}
+
+impl MountainCarContinuous {
+    /// A car at the valley floor; call [`Env::reset`] before stepping.
+    pub fn new() -> Self {
+        Self {
+            spec: EnvSpec {
+                name: "mountain-car",
+                id: "MountainCarContinuous-v0",
+                obs_low: vec![MIN_POSITION as f32, -MAX_SPEED as f32],
+                obs_high: vec![MAX_POSITION as f32, MAX_SPEED as f32],
+                act_low: vec![-1.0],
+                act_high: vec![1.0],
+                max_episode_steps: 999,
+            },
+            position: -0.5,
+            velocity: 0.0,
+        }
+    }
+
+    /// The current `(position, velocity)`.
+    pub fn state(&self) -> (f32, f32) {
+        (self.position, self.velocity)
+    }
+
+    /// Put the car at a chosen state (for tests and demonstrations).
+    pub fn set_state(&mut self, position: f32, velocity: f32) {
+        self.position = position;
+        self.velocity = velocity;
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        obs[0] = self.position;
+        obs[1] = self.velocity;
+    }
+}
+
+impl Default for MountainCarContinuous {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Env for MountainCarContinuous {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = SplitMix64::new(seed);
+        self.position = rng.uniform(-0.6, -0.4) as f32;
+        self.velocity = 0.0;
+        self.write_obs(obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let force = (action[0] as f64).clamp(-1.0, 1.0);
+        let mut position = self.position as f64;
+        let mut velocity = self.velocity as f64;
+        velocity += force * POWER - 0.0025 * (3.0 * position).cos();
+        velocity = velocity.clamp(-MAX_SPEED, MAX_SPEED);
+        position += velocity;
+        position = position.clamp(MIN_POSITION, MAX_POSITION);
+        if position == MIN_POSITION && velocity < 0.0 {
+            velocity = 0.0;
+        }
+        let terminated = position >= GOAL_POSITION && velocity >= GOAL_VELOCITY;
+        // Gymnasium squares the unclipped action in the cost.
+        let mut reward = if terminated { 100.0 } else { 0.0 };
+        reward -= (action[0] as f64).powi(2) * 0.1;
+        self.position = position as f32;
+        self.velocity = velocity as f32;
+        self.write_obs(obs);
+        Step { reward, terminated, truncated: false }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stepped(position: f32, velocity: f32, action: f32) -> (MountainCarContinuous, Step) {
+        let mut car = MountainCarContinuous::new();
+        car.set_state(position, velocity);
+        let mut obs = [0.0; 2];
+        let step = car.step(&[action], &mut obs);
+        assert_eq!(obs, [car.position, car.velocity]);
+        (car, step)
+    }
+
+    #[test]
+    fn one_step_follows_the_published_equations() {
+        let (car, step) = stepped(-0.5, 0.01, 0.5);
+        let v = 0.01f32 as f64 + 0.5 * 0.0015 - 0.0025 * (3.0 * (-0.5f64)).cos();
+        let x = -0.5 + v;
+        assert_eq!(car.velocity, v as f32);
+        assert_eq!(car.position, x as f32);
+        assert!((step.reward - (-0.1 * 0.25)).abs() < 1e-12);
+        assert!(!step.terminated && !step.truncated);
+    }
+
+    #[test]
+    fn speed_is_clipped_and_force_is_clipped_but_cost_is_not() {
+        let (car, step) = stepped(-0.5, 0.0699, 5.0);
+        assert_eq!(car.velocity, 0.07);
+        assert!((step.reward - (-0.1 * 25.0)).abs() < 1e-9);
+        let (car2, _) = stepped(-0.5, 0.0, 1.0);
+        let (car3, _) = stepped(-0.5, 0.0, 5.0);
+        assert_eq!(car2.state(), car3.state());
+    }
+
+    #[test]
+    fn left_wall_zeroes_negative_velocity() {
+        let (car, _) = stepped(-1.19, -0.05, -1.0);
+        assert_eq!(car.position, -1.2);
+        assert_eq!(car.velocity, 0.0);
+    }
+
+    #[test]
+    fn goal_needs_position_and_non_negative_velocity() {
+        let (_, step) = stepped(0.44, 0.02, 0.0);
+        assert!(step.terminated);
+        assert!((step.reward - 100.0).abs() < 1e-12);
+        // Past the goal line but moving back: not terminated.
+        let (car, step) = stepped(0.5, -0.01, 0.0);
+        assert!(car.position >= 0.45 && car.velocity < 0.0);
+        assert!(!step.terminated);
+    }
+
+    #[test]
+    fn reset_draws_the_start_from_the_published_range() {
+        let mut car = MountainCarContinuous::new();
+        let mut obs = [0.0; 2];
+        let mut seen = Vec::new();
+        for seed in 0..200 {
+            car.reset(seed, &mut obs);
+            assert!((-0.6..-0.4).contains(&obs[0]), "{obs:?}");
+            assert_eq!(obs[1], 0.0);
+            seen.push(obs[0]);
+        }
+        seen.sort_by(f32::total_cmp);
+        assert!(seen[0] < -0.58 && seen[199] > -0.42, "start positions do not spread over the range");
+        car.reset(7, &mut obs);
+        let first = obs;
+        car.reset(7, &mut obs);
+        assert_eq!(first, obs);
+    }
+
+    #[test]
+    fn time_limit_truncates_at_999_without_terminating() {
+        let mut env = crate::TimeLimit::new(Box::new(MountainCarContinuous::new()), None);
+        let mut obs = [0.0; 2];
+        env.reset(3, &mut obs);
+        for t in 1..=999 {
+            let step = env.step(&[0.0], &mut obs);
+            assert!(!step.terminated);
+            assert_eq!(step.truncated, t == 999, "step {t}");
+        }
+    }
+}

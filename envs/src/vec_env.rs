@@ -1,0 +1,218 @@
+//! N copies of an environment stepped in parallel.
+
+use rayon::prelude::*;
+
+use crate::{make, Env, EnvError, EnvSpec, SplitMix64, TimeLimit};
+
+/// The result of stepping every copy once.
+#[derive(Debug, Clone, Default)]
+pub struct VecStep {
+    /// The observation each copy reached, `[n, obs_dim]`: for a copy whose episode ended, its
+    /// final observation (the first observation of its next episode is in [`VecEnv::obs`]).
+    pub next_obs: Vec<f32>,
+    /// Each copy's reward.
+    pub reward: Vec<f64>,
+    /// Each copy's episode ended inside the task.
+    pub terminated: Vec<bool>,
+    /// Each copy's episode was cut by the step limit.
+    pub truncated: Vec<bool>,
+}
+
+struct Copy {
+    env: TimeLimit,
+    episode: u64,
+}
+
+/// `n` copies of one environment, stepped on a thread pool of their own.
+///
+/// Copies whose episode ends are reset at once. Copy `i`'s `e`-th episode starts from a seed mixed
+/// from `(seed, i, e)`, so trajectories do not depend on the number of threads.
+pub struct VecEnv {
+    copies: Vec<Copy>,
+    spec: EnvSpec,
+    pool: rayon::ThreadPool,
+    seed: u64,
+    obs: Vec<f32>,
+    last: VecStep,
+}
+
+impl VecEnv {
+    /// `n` copies of the environment `name`, episodes truncated after `max_episode_steps`
+    /// (`None`: the environment's own limit), stepped on `threads` threads.
+    pub fn new(
+        name: &str,
+        n: usize,
+        max_episode_steps: Option<usize>,
+        threads: usize,
+        seed: u64,
+    ) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::Invalid("the number of environment copies must be at least 1".into()));
+        }
+        if threads == 0 {
+            return Err(EnvError::Invalid("the number of environment threads must be at least 1".into()));
+        }
+        if max_episode_steps == Some(0) {
+            return Err(EnvError::Invalid("the episode step limit must be at least 1".into()));
+        }
+        let copies = (0..n)
+            .map(|_| Ok(Copy { env: TimeLimit::new(make(name)?, max_episode_steps), episode: 0 }))
+            .collect::<Result<Vec<_>, EnvError>>()?;
+        let mut spec = copies[0].env.spec().clone();
+        if let Some(limit) = max_episode_steps {
+            spec.max_episode_steps = limit;
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("env-{i}"))
+            .build()
+            .map_err(|e| EnvError::Invalid(format!("could not start the environment threads: {e}")))?;
+        let obs = vec![0.0; n * spec.obs_dim()];
+        let last = VecStep {
+            next_obs: obs.clone(),
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+        };
+        let mut venv = Self { copies, spec, pool, seed, obs, last };
+        venv.reset();
+        Ok(venv)
+    }
+
+    /// The environment's spec (with the step limit in force).
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// Number of copies.
+    pub fn len(&self) -> usize {
+        self.copies.len()
+    }
+
+    /// Always false: a VecEnv has at least one copy.
+    pub fn is_empty(&self) -> bool {
+        self.copies.is_empty()
+    }
+
+    /// The observation each copy acts on next, `[n, obs_dim]`.
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// Steps taken in each copy's current episode.
+    pub fn elapsed(&self, copy: usize) -> usize {
+        self.copies[copy].env.elapsed()
+    }
+
+    /// Start every copy's episode counter again and reset all copies.
+    pub fn reset(&mut self) -> &[f32] {
+        let od = self.spec.obs_dim();
+        let seed = self.seed;
+        for (i, (copy, obs)) in self.copies.iter_mut().zip(self.obs.chunks_mut(od)).enumerate() {
+            copy.episode = 0;
+            copy.env.reset(SplitMix64::mix(&[seed, i as u64, 0]), obs);
+        }
+        &self.obs
+    }
+
+    /// Step every copy with its row of `actions` (`[n, act_dim]`), resetting copies that finish.
+    pub fn step(&mut self, actions: &[f32]) -> &VecStep {
+        let (od, ad, n) = (self.spec.obs_dim(), self.spec.act_dim(), self.copies.len());
+        assert_eq!(actions.len(), n * ad, "actions must be [copies, act_dim]");
+        let threads = self.pool.current_num_threads();
+        let chunk = n.div_ceil(threads);
+        let seed = self.seed;
+        let last = &mut self.last;
+        let work = self
+            .copies
+            .chunks_mut(chunk)
+            .zip(self.obs.chunks_mut(chunk * od))
+            .zip(last.next_obs.chunks_mut(chunk * od))
+            .zip(last.reward.chunks_mut(chunk))
+            .zip(last.terminated.chunks_mut(chunk).zip(last.truncated.chunks_mut(chunk)))
+            .zip(actions.chunks(chunk * ad))
+            .enumerate()
+            .collect::<Vec<_>>();
+        self.pool.install(|| {
+            work.into_par_iter().for_each(|(c, (((((copies, obs), next), rew), (term, trunc)), act))| {
+                for (j, copy) in copies.iter_mut().enumerate() {
+                    let index = (c * chunk + j) as u64;
+                    let next = &mut next[j * od..(j + 1) * od];
+                    let step = copy.env.step(&act[j * ad..(j + 1) * ad], next);
+                    rew[j] = step.reward;
+                    term[j] = step.terminated;
+                    trunc[j] = step.truncated;
+                    let obs = &mut obs[j * od..(j + 1) * od];
+                    if step.terminated || step.truncated {
+                        copy.episode += 1;
+                        copy.env.reset(SplitMix64::mix(&[seed, index, copy.episode]), obs);
+                    } else {
+                        obs.copy_from_slice(next);
+                    }
+                }
+            })
+        });
+        &self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trajectory(threads: usize) -> Vec<(Vec<f32>, Vec<f64>, Vec<bool>, Vec<bool>)> {
+        let mut venv = VecEnv::new("mountain-car", 7, Some(50), threads, 11).unwrap();
+        let mut rng = SplitMix64::new(3);
+        (0..180)
+            .map(|_| {
+                let actions: Vec<f32> = (0..7).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+                let s = venv.step(&actions).clone();
+                (venv.obs().to_vec(), s.reward, s.terminated, s.truncated)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn thread_count_does_not_change_trajectories() {
+        let one = trajectory(1);
+        assert_eq!(one, trajectory(2));
+        assert_eq!(one, trajectory(3));
+        // Episodes of 50 steps: 180 steps cross three resets, each from a new start.
+        assert!(one[49].3.iter().all(|&t| t));
+        assert_ne!(one[48].0, one[49].0);
+    }
+
+    #[test]
+    fn parallel_stepping_matches_copies_stepped_one_by_one() {
+        let mut venv = VecEnv::new("mountain-car", 5, None, 2, 4).unwrap();
+        let mut singles: Vec<_> = (0..5u64)
+            .map(|i| {
+                let mut env = TimeLimit::new(make("mountain-car").unwrap(), None);
+                let mut obs = vec![0.0; 2];
+                env.reset(SplitMix64::mix(&[4, i, 0]), &mut obs);
+                (env, obs)
+            })
+            .collect();
+        for (i, (_, obs)) in singles.iter().enumerate() {
+            assert_eq!(&venv.obs()[2 * i..2 * i + 2], &obs[..]);
+        }
+        for t in 0..100 {
+            let actions: Vec<f32> = (0..5).map(|i| ((t * 7 + i * 3) % 11) as f32 / 5.0 - 1.0).collect();
+            let step = venv.step(&actions).clone();
+            for (i, (env, obs)) in singles.iter_mut().enumerate() {
+                let s = env.step(&actions[i..i + 1], obs);
+                assert_eq!(&step.next_obs[2 * i..2 * i + 2], &obs[..]);
+                assert_eq!(step.reward[i], s.reward);
+            }
+        }
+    }
+
+    #[test]
+    fn impossible_settings_are_errors() {
+        assert!(VecEnv::new("mountain-car", 0, None, 1, 0).is_err());
+        assert!(VecEnv::new("mountain-car", 1, None, 0, 0).is_err());
+        assert!(VecEnv::new("mountain-car", 1, Some(0), 1, 0).is_err());
+        let err = VecEnv::new("moon-car", 1, None, 1, 0).err().unwrap().to_string();
+        assert!(err.contains("moon-car") && err.contains("mountain-car"), "{err}");
+    }
+}
