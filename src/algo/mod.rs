@@ -1,0 +1,6 @@
+//! SAC + DIAYN, written once against the [`Backend`](crate::backend::Backend) trait.
+
+pub mod nets;
+pub mod sac_diayn;
+
+pub use sac_diayn::{Agent, AgentConfig, Batch, UpdateStats};

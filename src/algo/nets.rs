@@ -1,0 +1,171 @@
+//! Multi-layer perceptrons and their Adam state, written against the backend trait.
+
+use crate::backend::{Activation, AdamStep, Backend};
+use crate::rng::{self, RngKey};
+
+/// The sizes of an MLP: `[in, hidden…, out]`, ReLU between layers, none after the last.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MlpConfig {
+    /// Layer widths, input first.
+    pub sizes: Vec<usize>,
+    /// Independent copies along the run axis.
+    pub runs: usize,
+}
+
+impl MlpConfig {
+    /// An MLP with two hidden layers of `hidden`.
+    pub fn two_hidden(input: usize, hidden: usize, output: usize, runs: usize) -> Self {
+        Self { sizes: vec![input, hidden, hidden, output], runs }
+    }
+
+    /// Weights drawn as PyTorch's `nn.Linear` does, U(±1/√in) for weights and biases, from
+    /// positions `offset..` of `key`'s stream.
+    pub fn init<B: Backend>(&self, be: &B, key: RngKey, offset: u64) -> Mlp<B> {
+        let mut pos = offset;
+        let mut draw = |shape: [usize; 3], fan_in: usize| {
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            let n = shape.iter().product::<usize>();
+            let data: Vec<f32> = (0..n as u64).map(|i| (2.0 * rng::uniform(key, pos + i) - 1.0) * bound).collect();
+            pos += n as u64;
+            be.from_host(&data, shape)
+        };
+        let params = self
+            .sizes
+            .windows(2)
+            .flat_map(|io| [draw([self.runs, io[0], io[1]], io[0]), draw([self.runs, 1, io[1]], io[0])])
+            .collect();
+        Mlp { params }
+    }
+
+    /// The number of random positions [`MlpConfig::init`] consumes.
+    pub fn param_count(&self) -> u64 {
+        self.sizes.windows(2).map(|io| (self.runs * (io[0] + 1) * io[1]) as u64).sum()
+    }
+}
+
+/// An MLP's parameters, `[w0, b0, w1, b1, …]`.
+pub struct Mlp<B: Backend> {
+    /// Weights `[P, in, out]` and biases `[P, 1, out]`, alternating.
+    pub params: Vec<B::Tensor>,
+}
+
+impl<B: Backend> Clone for Mlp<B> {
+    fn clone(&self) -> Self {
+        Self { params: self.params.clone() }
+    }
+}
+
+/// What a forward pass keeps for its backward pass: each layer's input and output.
+pub struct MlpCache<T> {
+    inputs: Vec<T>,
+    outputs: Vec<T>,
+}
+
+impl<B: Backend> Mlp<B> {
+    fn layers(&self) -> usize {
+        self.params.len() / 2
+    }
+
+    fn activation(&self, layer: usize) -> Activation {
+        if layer + 1 == self.layers() {
+            Activation::Identity
+        } else {
+            Activation::Relu
+        }
+    }
+
+    /// The output for `x`, keeping nothing.
+    pub fn forward(&self, be: &B, x: &B::Tensor) -> B::Tensor {
+        let mut h = x.clone();
+        for l in 0..self.layers() {
+            h = be.linear(&h, &self.params[2 * l], &self.params[2 * l + 1], self.activation(l));
+        }
+        h
+    }
+
+    /// The output for `x` and what the backward pass needs.
+    pub fn forward_cached(&self, be: &B, x: &B::Tensor) -> (B::Tensor, MlpCache<B::Tensor>) {
+        let mut cache = MlpCache { inputs: Vec::new(), outputs: Vec::new() };
+        let mut h = x.clone();
+        for l in 0..self.layers() {
+            let y = be.linear(&h, &self.params[2 * l], &self.params[2 * l + 1], self.activation(l));
+            cache.inputs.push(h);
+            cache.outputs.push(y.clone());
+            h = y;
+        }
+        (h, cache)
+    }
+
+    /// Backward from `dy = dL/doutput`: dL/dinput when `want_dx`, and the parameter gradients
+    /// (in `params` order) when `want_grads`. Only what is asked for is computed.
+    pub fn backward(
+        &self,
+        be: &B,
+        cache: &MlpCache<B::Tensor>,
+        dy: &B::Tensor,
+        want_dx: bool,
+        want_grads: bool,
+    ) -> (Option<B::Tensor>, Option<Vec<B::Tensor>>) {
+        let mut grads = Vec::new();
+        let mut d = dy.clone();
+        let mut dx = None;
+        for l in (0..self.layers()).rev() {
+            let need_dx = l > 0 || want_dx;
+            let (dxl, g) = be.linear_backward(
+                &cache.inputs[l],
+                &self.params[2 * l],
+                &cache.outputs[l],
+                &d,
+                self.activation(l),
+                need_dx,
+                want_grads,
+            );
+            if let Some(g) = g {
+                grads.push(g.bias);
+                grads.push(g.weight);
+            }
+            match dxl {
+                Some(next) if l > 0 => d = next,
+                other => dx = other,
+            }
+        }
+        grads.reverse();
+        (dx, want_grads.then_some(grads))
+    }
+
+    /// Polyak-average these parameters towards `source`'s.
+    pub fn polyak_towards(&mut self, be: &B, source: &Mlp<B>, tau: f32) {
+        for (t, s) in self.params.iter_mut().zip(&source.params) {
+            be.polyak(t, s, tau);
+        }
+    }
+}
+
+/// Adam's moment estimates for one set of parameters.
+pub struct Adam<B: Backend> {
+    /// First moments, one per parameter tensor.
+    pub m: Vec<B::Tensor>,
+    /// Second moments.
+    pub v: Vec<B::Tensor>,
+    /// Steps taken.
+    pub t: u64,
+    /// Learning rate.
+    pub lr: f32,
+}
+
+impl<B: Backend> Adam<B> {
+    /// Zero moments shaped like `params`.
+    pub fn new(be: &B, params: &[B::Tensor], lr: f32) -> Self {
+        let zeros = || params.iter().map(|p| be.zeros(be.shape(p))).collect::<Vec<_>>();
+        Self { m: zeros(), v: zeros(), t: 0, lr }
+    }
+
+    /// One step of Adam (β = 0.9, 0.999; ε = 1e-8, PyTorch's defaults).
+    pub fn step(&mut self, be: &B, params: &mut [B::Tensor], grads: &[B::Tensor]) {
+        self.t += 1;
+        let step = AdamStep { lr: self.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: self.t };
+        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+            be.adam(p, g, m, v, step);
+        }
+    }
+}

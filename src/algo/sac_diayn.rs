@@ -1,0 +1,296 @@
+//! Soft Actor-Critic with the DIAYN skill discriminator.
+//!
+//! Read top to bottom: the settings, the networks, then one gradient update. Equations follow
+//! Haarnoja et al. 2018 (SAC) and Eysenbach et al. 2018 (DIAYN):
+//!
+//! - pseudo-reward `r = log q(z|s') − log p(z)`, computed when a batch is sampled, so every
+//!   transition is scored by the current discriminator and the current `n`;
+//! - critic target `y = r + γ(1 − d)(min_i Q'_i(s', a') − α log π(a'|s'))`, `a' ~ π(·|s')`;
+//! - actor loss `mean(α log π(a|s) − min_i Q_i(s, a))`, `a ~ π(·|s)` reparameterised;
+//! - discriminator loss: cross-entropy of `q(·|s')` against the episode's skill `z`.
+//!
+//! Networks take `observation ‖ one-hot(z)` (the actor) and `observation ‖ one-hot(z) ‖ action`
+//! (the critics); the discriminator sees the environment observation only.
+
+use serde::{Deserialize, Serialize};
+
+use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
+use crate::backend::Backend;
+use crate::rng::{RngKey, Stream};
+
+// ---- settings ----------------------------------------------------------------------------------
+
+/// Sizes and hyperparameters of one agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentConfig {
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
+    /// One-hot width and discriminator outputs (`--max-skills`).
+    pub max_skills: usize,
+    /// Hidden layer width (two hidden layers).
+    pub hidden: usize,
+    /// Adam learning rate of every network.
+    pub lr: f32,
+    /// Discount γ.
+    pub gamma: f32,
+    /// Polyak rate τ of the target critics.
+    pub tau: f32,
+    /// Initial (or fixed) entropy weight α.
+    pub alpha: f32,
+    /// Tune α towards the target entropy −|A| instead of holding it fixed.
+    pub auto_alpha: bool,
+    /// Independent runs trained side by side (the run axis P).
+    pub runs: usize,
+    /// The seed of the weights and of every random number the updates draw.
+    pub seed: u64,
+}
+
+/// One sampled batch, every tensor `[P, B, ·]`.
+pub struct Batch<T> {
+    /// s.
+    pub obs: T,
+    /// a, in [-1, 1].
+    pub action: T,
+    /// s'.
+    pub next_obs: T,
+    /// The skill index z, one column.
+    pub skill: T,
+    /// 1 where the episode terminated at s' (not on truncation).
+    pub done: T,
+}
+
+/// The skills in play when an update runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SkillCount {
+    /// n, the active skills: p(z) = 1/n.
+    pub active: usize,
+    /// How many discriminator outputs the softmax runs over (n under paper rules,
+    /// `max_skills` under reference rules).
+    pub softmax: usize,
+}
+
+/// Losses and the like of one update, each `[P, 1, 1]`, read back only when logged.
+pub struct UpdateStats<T> {
+    /// Both critics' summed MSE.
+    pub critic_loss: T,
+    /// The actor's loss.
+    pub actor_loss: T,
+    /// The discriminator's cross-entropy.
+    pub disc_loss: T,
+    /// Mean pseudo-reward of the batch (the reference rules' Diverse1 sums these).
+    pub pseudo_reward: T,
+    /// α in use.
+    pub alpha: T,
+}
+
+// ---- networks ----------------------------------------------------------------------------------
+
+/// The actor, the twin critics and their targets, the discriminator, and their optimisers.
+pub struct Agent<B: Backend> {
+    /// Settings.
+    pub cfg: AgentConfig,
+    /// π(a | s, z): outputs means and log σ of a tanh-squashed Gaussian.
+    pub actor: Mlp<B>,
+    /// Q_1 and Q_2 as one network with 2P runs.
+    pub critic: Mlp<B>,
+    /// Polyak-averaged copy of the critics.
+    pub critic_target: Mlp<B>,
+    /// q(z | s) logits over `max_skills` outputs.
+    pub disc: Mlp<B>,
+    /// Optimiser state of the actor.
+    pub actor_opt: Adam<B>,
+    /// Optimiser state of the critics.
+    pub critic_opt: Adam<B>,
+    /// Optimiser state of the discriminator.
+    pub disc_opt: Adam<B>,
+    /// log α, `[P, 1, 1]`.
+    pub log_alpha: B::Tensor,
+    /// Optimiser state of log α.
+    pub alpha_opt: Adam<B>,
+    /// Updates done so far; positions the update noise and replay indices.
+    pub updates: u64,
+}
+
+impl<B: Backend> Agent<B> {
+    /// Fresh networks for `cfg`, weights drawn from `cfg.seed`.
+    pub fn new(be: &B, cfg: AgentConfig) -> Self {
+        let (o, a, k, h, p) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.hidden, cfg.runs);
+        let key = RngKey::new(cfg.seed, Stream::Init);
+        let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p);
+        let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
+        let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
+        let actor = actor_cfg.init(be, key, 0);
+        let critic = critic_cfg.init(be, key, actor_cfg.param_count());
+        let disc = disc_cfg.init(be, key, actor_cfg.param_count() + critic_cfg.param_count());
+        let log_alpha = be.from_host(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
+        Self {
+            actor_opt: Adam::new(be, &actor.params, cfg.lr),
+            critic_opt: Adam::new(be, &critic.params, cfg.lr),
+            disc_opt: Adam::new(be, &disc.params, cfg.lr),
+            alpha_opt: Adam::new(be, std::slice::from_ref(&log_alpha), cfg.lr),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            disc,
+            log_alpha,
+            updates: 0,
+            cfg,
+        }
+    }
+
+    /// `observation ‖ one-hot(z)`.
+    pub fn actor_input(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor) -> B::Tensor {
+        be.concat_cols(&[obs, &be.one_hot(skill, self.cfg.max_skills)])
+    }
+
+    /// Sampled actions for `obs` under `skill`, with noise at `noise_offset` of `stream`.
+    pub fn act(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor, stream: Stream, noise_offset: u64) -> B::Tensor {
+        let head = self.actor.forward(be, &self.actor_input(be, obs, skill));
+        let [p, rows, _] = be.shape(&head);
+        let eps = be.normal(RngKey::new(self.cfg.seed, stream), noise_offset, [p, rows, self.cfg.act_dim]);
+        be.tanh_gaussian(&head, &eps).0
+    }
+
+    /// Mean actions `tanh(μ)` for `obs` under `skill` (evaluation).
+    pub fn act_mean(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor) -> B::Tensor {
+        be.tanh_mean(&self.actor.forward(be, &self.actor_input(be, obs, skill)))
+    }
+
+    /// `log q(z|s)` and whether the discriminator's best guess is `z`, for a batch of states.
+    pub fn discriminate(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor, skills: SkillCount) -> (B::Tensor, B::Tensor) {
+        be.log_softmax_pick(&self.disc.forward(be, obs), skill, skills.softmax)
+    }
+
+    // ---- one update ----------------------------------------------------------------------------
+
+    /// One gradient update of the critics, the actor, α (if tuned) and the discriminator, then
+    /// the target critics.
+    pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> UpdateStats<B::Tensor> {
+        let noise = self.update_noise(be, batch);
+        let alpha = be.exp(&self.log_alpha);
+        let inputs = self.inputs(be, batch);
+
+        // DIAYN pseudo-reward, scored by the current discriminator and the current n.
+        let scored = self.pseudo_reward(be, batch, skills);
+
+        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &scored.reward, &noise[0], &alpha);
+        self.critic_opt.step(be, &mut self.critic.params, &grads);
+
+        let (actor_loss, grads, logp) = self.actor_grads(be, &inputs, &noise[1], &alpha);
+        self.actor_opt.step(be, &mut self.actor.params, &grads);
+
+        // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
+        if self.cfg.auto_alpha {
+            let grad = be.alpha_grad(&logp, -(self.cfg.act_dim as f32));
+            self.alpha_opt.step(be, std::slice::from_mut(&mut self.log_alpha), &[grad]);
+        }
+
+        let (disc_loss, grads) = self.disc_grads(be, batch, &scored, skills);
+        self.disc_opt.step(be, &mut self.disc.params, &grads);
+
+        // Target critics follow slowly.
+        self.critic_target.polyak_towards(be, &self.critic, self.cfg.tau);
+        self.updates += 1;
+
+        UpdateStats { critic_loss, actor_loss, disc_loss, pseudo_reward: be.mean(&scored.reward), alpha }
+    }
+
+    /// This update's reparameterisation noise: one draw for a' at s', one for a at s, at
+    /// positions no other update uses.
+    pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> [B::Tensor; 2] {
+        let [p, rows, _] = be.shape(&batch.obs);
+        let shape = [p, rows, self.cfg.act_dim];
+        let per_draw = (p * rows * self.cfg.act_dim) as u64;
+        let key = RngKey::new(self.cfg.seed, Stream::UpdateNoise);
+        let base = self.updates * 2 * per_draw;
+        [be.normal(key, base, shape), be.normal(key, base + per_draw, shape)]
+    }
+
+    /// The networks' inputs `s ‖ one-hot(z)` and `s' ‖ one-hot(z)`.
+    pub fn inputs(&self, be: &B, batch: &Batch<B::Tensor>) -> Inputs<B::Tensor> {
+        let z = be.one_hot(&batch.skill, self.cfg.max_skills);
+        Inputs { s: be.concat_cols(&[&batch.obs, &z]), s_next: be.concat_cols(&[&batch.next_obs, &z]) }
+    }
+
+    /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
+    /// well, so this forward pass also serves its update.
+    pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> Scored<B> {
+        let (logits, cache) = self.disc.forward_cached(be, &batch.next_obs);
+        let (log_q, _) = be.log_softmax_pick(&logits, &batch.skill, skills.softmax);
+        let reward = be.add_scalar(&log_q, (skills.active as f32).ln());
+        Scored { reward, logits, cache }
+    }
+
+    /// The critics' loss `Σ_i mean (Q_i(s, a) − y)²` and its gradient, with the soft Bellman
+    /// target y from the target critics at a' ~ π(·|s').
+    pub fn critic_grads(
+        &self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        inputs: &Inputs<B::Tensor>,
+        reward: &B::Tensor,
+        eps_next: &B::Tensor,
+        alpha: &B::Tensor,
+    ) -> (B::Tensor, Vec<B::Tensor>) {
+        let head_next = self.actor.forward(be, &inputs.s_next);
+        let (a_next, logp_next) = be.tanh_gaussian(&head_next, eps_next);
+        let q_next = self.critic_target.forward(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s_next, &a_next]), 2));
+        let target = be.soft_target(reward, &batch.done, &be.min_twin(&q_next), &logp_next, alpha, self.cfg.gamma);
+
+        let x = be.repeat_runs(&be.concat_cols(&[&inputs.s, &batch.action]), 2);
+        let (q, cache) = self.critic.forward_cached(be, &x);
+        let (loss, dq) = be.mse_twin(&q, &target);
+        let (_, grads) = self.critic.backward(be, &cache, &dq, false, true);
+        (loss, grads.expect("asked for gradients"))
+    }
+
+    /// The actor's loss `mean(α log π(a|s) − min_i Q_i(s, a))` at a = tanh(μ + σ·eps), its
+    /// gradient, and log π. Only the critics' input gradient is computed, not their weights'.
+    pub fn actor_grads(
+        &self,
+        be: &B,
+        inputs: &Inputs<B::Tensor>,
+        eps: &B::Tensor,
+        alpha: &B::Tensor,
+    ) -> (B::Tensor, Vec<B::Tensor>, B::Tensor) {
+        let (head, actor_cache) = self.actor.forward_cached(be, &inputs.s);
+        let (a_pi, logp) = be.tanh_gaussian(&head, eps);
+        let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s, &a_pi]), 2));
+        let (loss, d_logp, d_min_q) = be.actor_loss(&logp, &be.min_twin(&q_pi), alpha);
+        let dq = be.min_twin_backward(&q_pi, &d_min_q);
+        let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
+        let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
+        let d_action = be.slice_cols(&be.sum_runs(&dx.expect("asked for dx"), 2), action_cols, self.cfg.act_dim);
+        let d_head = be.tanh_gaussian_backward(&head, eps, &d_action, &d_logp);
+        let (_, grads) = self.actor.backward(be, &actor_cache, &d_head, false, true);
+        (loss, grads.expect("asked for gradients"), logp)
+    }
+
+    /// The discriminator's cross-entropy of q(·|s') against z over the softmax's skills, and its
+    /// gradient, from the forward pass of [`Agent::pseudo_reward`].
+    pub fn disc_grads(&self, be: &B, batch: &Batch<B::Tensor>, scored: &Scored<B>, skills: SkillCount) -> (B::Tensor, Vec<B::Tensor>) {
+        let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, skills.softmax);
+        let (_, grads) = self.disc.backward(be, &scored.cache, &d_logits, false, true);
+        (loss, grads.expect("asked for gradients"))
+    }
+}
+
+/// The actor's and critics' inputs for a batch.
+pub struct Inputs<T> {
+    /// `s ‖ one-hot(z)`.
+    pub s: T,
+    /// `s' ‖ one-hot(z)`.
+    pub s_next: T,
+}
+
+/// A batch scored by the discriminator.
+pub struct Scored<B: Backend> {
+    /// The pseudo-reward of each transition, `[P, B, 1]`.
+    pub reward: B::Tensor,
+    /// q(·|s') logits.
+    pub logits: B::Tensor,
+    /// The discriminator's forward pass, for its backward.
+    pub cache: MlpCache<B::Tensor>,
+}

@@ -1,0 +1,594 @@
+//! The CPU backend: the reference implementation of every operation, and the fallback device.
+//!
+//! Matrix products run on `matrixmultiply`'s packed GEMM kernels with its thread pool. The
+//! element type is generic so that gradient checks can run the same code in `f64`.
+
+use std::marker::PhantomData;
+
+use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
+use crate::rng::{self, RngKey};
+
+/// Numbers the CPU backend computes with: `f32` for training, `f64` for gradient checks.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + PartialOrd
+    + std::fmt::Debug
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + std::ops::AddAssign
+    + 'static
+{
+    /// Zero.
+    const ZERO: Self;
+    /// One.
+    const ONE: Self;
+    /// Conversion from f64 (rounding for f32).
+    fn of(x: f64) -> Self;
+    /// Conversion to f64.
+    fn f64(self) -> f64;
+    /// e^x.
+    fn exp(self) -> Self;
+    /// ln x.
+    fn ln(self) -> Self;
+    /// tanh x.
+    fn tanh(self) -> Self;
+    /// √x.
+    fn sqrt(self) -> Self;
+    /// `C ← alpha · A·B + beta · C` with arbitrary strides (row-major when `cs = 1`).
+    #[allow(clippy::too_many_arguments)]
+    fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[Self],
+        rsa: isize,
+        csa: isize,
+        b: &[Self],
+        rsb: isize,
+        csb: isize,
+        beta: Self,
+        c: &mut [Self],
+    );
+}
+
+macro_rules! real {
+    ($t:ty, $gemm:path) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            fn of(x: f64) -> Self {
+                x as $t
+            }
+            fn f64(self) -> f64 {
+                self as f64
+            }
+            fn exp(self) -> Self {
+                <$t>::exp(self)
+            }
+            fn ln(self) -> Self {
+                <$t>::ln(self)
+            }
+            fn tanh(self) -> Self {
+                <$t>::tanh(self)
+            }
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            fn gemm(
+                m: usize,
+                k: usize,
+                n: usize,
+                a: &[Self],
+                rsa: isize,
+                csa: isize,
+                b: &[Self],
+                rsb: isize,
+                csb: isize,
+                beta: Self,
+                c: &mut [Self],
+            ) {
+                assert!(c.len() >= m * n);
+                // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their
+                // slices (checked by the debug assertions of each call site's shape checks), and
+                // `c` is a contiguous row-major m×n block of at least m·n elements.
+                unsafe {
+                    $gemm(
+                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
+                        c.as_mut_ptr(), n as isize, 1,
+                    );
+                }
+            }
+        }
+    };
+}
+real!(f32, matrixmultiply::sgemm);
+real!(f64, matrixmultiply::dgemm);
+
+/// A tensor in host memory: `data` is row-major `[runs, rows, cols]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CpuTensor<F> {
+    /// The numbers.
+    pub data: Vec<F>,
+    /// `[runs, rows, cols]`.
+    pub shape: Shape,
+}
+
+impl<F: Real> CpuTensor<F> {
+    fn zeros(shape: Shape) -> Self {
+        Self { data: vec![F::ZERO; shape.iter().product()], shape }
+    }
+    fn map(&self, f: impl Fn(F) -> F) -> Self {
+        Self { data: self.data.iter().map(|&x| f(x)).collect(), shape: self.shape }
+    }
+    fn run(&self, p: usize) -> &[F] {
+        let n = self.shape[1] * self.shape[2];
+        &self.data[p * n..(p + 1) * n]
+    }
+    fn label(&self, i: usize) -> usize {
+        self.data[i].f64() as usize
+    }
+}
+
+/// The CPU device, computing in `F`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CpuBackend<F = f32>(PhantomData<F>);
+
+impl<F: Real> CpuBackend<F> {
+    /// The CPU backend. Matrix products use `MATMUL_NUM_THREADS` threads (default: every
+    /// physical core).
+    pub fn new() -> Self {
+        Self(PhantomData)
+    }
+}
+
+fn check(cond: bool, what: &str) {
+    assert!(cond, "shape mismatch: {what}");
+}
+
+impl<F: Real> Backend for CpuBackend<F> {
+    type Tensor = CpuTensor<F>;
+    type Index = Vec<usize>;
+
+    fn name(&self) -> String {
+        format!("cpu ({} GEMM threads)", gemm_threads())
+    }
+
+    fn zeros(&self, shape: Shape) -> CpuTensor<F> {
+        CpuTensor::zeros(shape)
+    }
+
+    fn from_host(&self, data: &[f32], shape: Shape) -> CpuTensor<F> {
+        check(data.len() == shape.iter().product::<usize>(), "from_host data length");
+        CpuTensor { data: data.iter().map(|&x| F::of(x as f64)).collect(), shape }
+    }
+
+    fn to_host(&self, t: &CpuTensor<F>) -> Vec<f32> {
+        t.data.iter().map(|x| x.f64() as f32).collect()
+    }
+
+    fn shape(&self, t: &CpuTensor<F>) -> Shape {
+        t.shape
+    }
+
+    fn write_rows(&self, dst: &mut CpuTensor<F>, row: usize, data: &[f32]) {
+        let cols = dst.shape[2];
+        check(data.len() % cols == 0 && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
+        for (d, &s) in dst.data[row * cols..row * cols + data.len()].iter_mut().zip(data) {
+            *d = F::of(s as f64);
+        }
+    }
+
+    fn gather_rows(&self, src: &CpuTensor<F>, idx: &Vec<usize>) -> CpuTensor<F> {
+        let cols = src.shape[2];
+        let mut out = CpuTensor::zeros([1, idx.len(), cols]);
+        for (o, &i) in out.data.chunks_mut(cols).zip(idx) {
+            check(i < src.shape[1], "gather_rows index");
+            o.copy_from_slice(&src.data[i * cols..(i + 1) * cols]);
+        }
+        out
+    }
+
+    fn slice_cols(&self, t: &CpuTensor<F>, start: usize, len: usize) -> CpuTensor<F> {
+        let [p, r, c] = t.shape;
+        check(start + len <= c, "slice_cols range");
+        let data = t.data.chunks(c).flat_map(|row| row[start..start + len].iter().copied()).collect();
+        CpuTensor { data, shape: [p, r, len] }
+    }
+
+    fn concat_cols(&self, parts: &[&CpuTensor<F>]) -> CpuTensor<F> {
+        let [p, r, _] = parts[0].shape;
+        check(parts.iter().all(|t| t.shape[0] == p && t.shape[1] == r), "concat_cols runs and rows");
+        let c: usize = parts.iter().map(|t| t.shape[2]).sum();
+        let mut data = Vec::with_capacity(p * r * c);
+        for row in 0..p * r {
+            for t in parts {
+                let w = t.shape[2];
+                data.extend_from_slice(&t.data[row * w..(row + 1) * w]);
+            }
+        }
+        CpuTensor { data, shape: [p, r, c] }
+    }
+
+    fn repeat_runs(&self, t: &CpuTensor<F>, times: usize) -> CpuTensor<F> {
+        let [p, r, c] = t.shape;
+        CpuTensor { data: t.data.repeat(times), shape: [p * times, r, c] }
+    }
+
+    fn sum_runs(&self, t: &CpuTensor<F>, times: usize) -> CpuTensor<F> {
+        let [pt, r, c] = t.shape;
+        check(pt % times == 0, "sum_runs groups");
+        let n = pt / times * r * c;
+        let mut out = CpuTensor::zeros([pt / times, r, c]);
+        for group in t.data.chunks(n) {
+            for (o, &x) in out.data.iter_mut().zip(group) {
+                *o += x;
+            }
+        }
+        out
+    }
+
+    fn one_hot(&self, z: &CpuTensor<F>, width: usize) -> CpuTensor<F> {
+        let [p, r, c] = z.shape;
+        check(c == 1, "one_hot labels are one column");
+        let mut out = CpuTensor::zeros([p, r, width]);
+        for i in 0..p * r {
+            let k = z.label(i);
+            check(k < width, "one_hot label below width");
+            out.data[i * width + k] = F::ONE;
+        }
+        out
+    }
+
+    fn mean(&self, t: &CpuTensor<F>) -> CpuTensor<F> {
+        let [p, r, c] = t.shape;
+        let n = F::of((r * c) as f64);
+        let data = (0..p).map(|i| t.run(i).iter().fold(F::ZERO, |a, &x| a + x) / n).collect();
+        CpuTensor { data, shape: [p, 1, 1] }
+    }
+
+    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+        let len = shape.iter().product::<usize>() as u64;
+        CpuTensor { data: (0..len).map(|i| F::of(rng::normal(key, offset + i) as f64)).collect(), shape }
+    }
+
+    fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {
+        (0..count as u64).map(|i| rng::below(key, offset + i, upper as u32) as usize).collect()
+    }
+
+    fn linear(&self, x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {
+        let [p, rows, inp] = x.shape;
+        let out = w.shape[2];
+        check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
+        let mut y = CpuTensor::zeros([p, rows, out]);
+        for r in 0..p {
+            let yr = &mut y.data[r * rows * out..(r + 1) * rows * out];
+            for row in yr.chunks_mut(out) {
+                row.copy_from_slice(b.run(r));
+            }
+            F::gemm(rows, inp, out, x.run(r), inp as isize, 1, w.run(r), out as isize, 1, F::ONE, yr);
+        }
+        if act == Activation::Relu {
+            for v in &mut y.data {
+                if *v < F::ZERO {
+                    *v = F::ZERO;
+                }
+            }
+        }
+        y
+    }
+
+    fn linear_backward(
+        &self,
+        x: &CpuTensor<F>,
+        w: &CpuTensor<F>,
+        y: &CpuTensor<F>,
+        dy: &CpuTensor<F>,
+        act: Activation,
+        want_dx: bool,
+        want_grads: bool,
+    ) -> (Option<CpuTensor<F>>, Option<LinearGrads<CpuTensor<F>>>) {
+        let [p, rows, inp] = x.shape;
+        let out = w.shape[2];
+        check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+        // dL/d(pre-activation): ReLU passes the gradient where its output was positive.
+        let dz = match act {
+            Activation::Identity => dy.clone(),
+            Activation::Relu => CpuTensor {
+                data: dy.data.iter().zip(&y.data).map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO }).collect(),
+                shape: dy.shape,
+            },
+        };
+        let dx = want_dx.then(|| {
+            let mut dx = CpuTensor::zeros([p, rows, inp]);
+            for r in 0..p {
+                // dx = dz · Wᵀ: Wᵀ read through strides.
+                let dxr = &mut dx.data[r * rows * inp..(r + 1) * rows * inp];
+                F::gemm(rows, out, inp, dz.run(r), out as isize, 1, w.run(r), 1, out as isize, F::ZERO, dxr);
+            }
+            dx
+        });
+        let grads = want_grads.then(|| {
+            let mut dw = CpuTensor::zeros([p, inp, out]);
+            let mut db = CpuTensor::zeros([p, 1, out]);
+            for r in 0..p {
+                // dW = xᵀ · dz: xᵀ read through strides.
+                let dwr = &mut dw.data[r * inp * out..(r + 1) * inp * out];
+                F::gemm(inp, rows, out, x.run(r), 1, inp as isize, dz.run(r), out as isize, 1, F::ZERO, dwr);
+                let dbr = &mut db.data[r * out..(r + 1) * out];
+                for row in dz.run(r).chunks(out) {
+                    for (d, &g) in dbr.iter_mut().zip(row) {
+                        *d += g;
+                    }
+                }
+            }
+            LinearGrads { weight: dw, bias: db }
+        });
+        (dx, grads)
+    }
+
+    fn tanh_gaussian(&self, head: &CpuTensor<F>, eps: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        check(eps.shape == [p, rows, a], "tanh_gaussian noise");
+        let mut action = CpuTensor::zeros([p, rows, a]);
+        let mut logp = CpuTensor::zeros([p, rows, 1]);
+        let half_log_2pi = F::of(0.5 * (2.0 * std::f64::consts::PI).ln());
+        for i in 0..p * rows {
+            let h = &head.data[i * two_a..(i + 1) * two_a];
+            let mut lp = F::ZERO;
+            for j in 0..a {
+                let log_std = clamp_log_std(h[a + j]);
+                let e = eps.data[i * a + j];
+                let act = (h[j] + log_std.exp() * e).tanh();
+                action.data[i * a + j] = act;
+                // Gaussian log-density at u = μ + σ·eps, then the tanh change of variables
+                // (SAC paper, appendix C; the 1e-6 keeps the log finite as |a| → 1).
+                lp += F::of(-0.5) * e * e - log_std - half_log_2pi;
+                lp += -(F::ONE - act * act + F::of(1e-6)).ln();
+            }
+            logp.data[i] = lp;
+        }
+        (action, logp)
+    }
+
+    fn tanh_mean(&self, head: &CpuTensor<F>) -> CpuTensor<F> {
+        let a = head.shape[2] / 2;
+        let mean = self.slice_cols(head, 0, a);
+        mean.map(|m| m.tanh())
+    }
+
+    fn tanh_gaussian_backward(
+        &self,
+        head: &CpuTensor<F>,
+        eps: &CpuTensor<F>,
+        d_action: &CpuTensor<F>,
+        d_logp: &CpuTensor<F>,
+    ) -> CpuTensor<F> {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        check(d_action.shape == [p, rows, a] && d_logp.shape == [p, rows, 1], "tanh_gaussian_backward");
+        let mut d_head = CpuTensor::zeros(head.shape);
+        for i in 0..p * rows {
+            let h = &head.data[i * two_a..(i + 1) * two_a];
+            let gl = d_logp.data[i];
+            for j in 0..a {
+                let raw = h[a + j];
+                let log_std = clamp_log_std(raw);
+                let std = log_std.exp();
+                let e = eps.data[i * a + j];
+                let act = (h[j] + std * e).tanh();
+                let one_minus = F::ONE - act * act;
+                // u = μ + σ·eps reaches the loss through a = tanh u and through the
+                // correction −log(1 − a² + 1e-6); the Gaussian term depends on σ only.
+                let du = d_action.data[i * a + j] * one_minus
+                    + gl * F::of(2.0) * act * one_minus / (one_minus + F::of(1e-6));
+                d_head.data[i * two_a + j] = du;
+                let inside = raw > F::of(LOG_STD_MIN) && raw < F::of(LOG_STD_MAX);
+                d_head.data[i * two_a + a + j] = if inside { du * std * e - gl } else { F::ZERO };
+            }
+        }
+        d_head
+    }
+
+    fn min_twin(&self, q: &CpuTensor<F>) -> CpuTensor<F> {
+        let [pp, rows, c] = q.shape;
+        check(c == 1 && pp % 2 == 0, "min_twin input is [2P, B, 1]");
+        let n = pp / 2 * rows;
+        let data = (0..n).map(|i| if q.data[i] <= q.data[n + i] { q.data[i] } else { q.data[n + i] }).collect();
+        CpuTensor { data, shape: [pp / 2, rows, 1] }
+    }
+
+    fn min_twin_backward(&self, q: &CpuTensor<F>, d_min: &CpuTensor<F>) -> CpuTensor<F> {
+        let n = q.data.len() / 2;
+        check(d_min.data.len() == n, "min_twin_backward");
+        let mut dq = CpuTensor::zeros(q.shape);
+        for i in 0..n {
+            let first = q.data[i] <= q.data[n + i];
+            dq.data[if first { i } else { n + i }] = d_min.data[i];
+        }
+        dq
+    }
+
+    fn soft_target(
+        &self,
+        reward: &CpuTensor<F>,
+        done: &CpuTensor<F>,
+        min_q_next: &CpuTensor<F>,
+        logp_next: &CpuTensor<F>,
+        alpha: &CpuTensor<F>,
+        gamma: f32,
+    ) -> CpuTensor<F> {
+        let [p, rows, _] = reward.shape;
+        check(
+            done.shape == reward.shape && min_q_next.shape == reward.shape && logp_next.shape == reward.shape,
+            "soft_target operands",
+        );
+        let g = F::of(gamma as f64);
+        let mut y = CpuTensor::zeros(reward.shape);
+        for r in 0..p {
+            for b in 0..rows {
+                let i = r * rows + b;
+                let soft_v = min_q_next.data[i] - alpha.data[r] * logp_next.data[i];
+                y.data[i] = reward.data[i] + g * (F::ONE - done.data[i]) * soft_v;
+            }
+        }
+        y
+    }
+
+    fn mse_twin(&self, q: &CpuTensor<F>, target: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
+        let [pp, rows, _] = q.shape;
+        let p = pp / 2;
+        check(target.shape == [p, rows, 1], "mse_twin target");
+        let inv = F::ONE / F::of(rows as f64);
+        let mut loss = CpuTensor::zeros([p, 1, 1]);
+        let mut dq = CpuTensor::zeros(q.shape);
+        for c in 0..2 {
+            for r in 0..p {
+                for b in 0..rows {
+                    let i = (c * p + r) * rows + b;
+                    let diff = q.data[i] - target.data[r * rows + b];
+                    loss.data[r] += diff * diff * inv;
+                    dq.data[i] = F::of(2.0) * diff * inv;
+                }
+            }
+        }
+        (loss, dq)
+    }
+
+    fn actor_loss(
+        &self,
+        logp: &CpuTensor<F>,
+        min_q: &CpuTensor<F>,
+        alpha: &CpuTensor<F>,
+    ) -> (CpuTensor<F>, CpuTensor<F>, CpuTensor<F>) {
+        let [p, rows, _] = logp.shape;
+        check(min_q.shape == logp.shape && alpha.shape == [p, 1, 1], "actor_loss operands");
+        let inv = F::ONE / F::of(rows as f64);
+        let mut loss = CpuTensor::zeros([p, 1, 1]);
+        let mut d_logp = CpuTensor::zeros(logp.shape);
+        let mut d_q = CpuTensor::zeros(logp.shape);
+        for r in 0..p {
+            for b in 0..rows {
+                let i = r * rows + b;
+                loss.data[r] += (alpha.data[r] * logp.data[i] - min_q.data[i]) * inv;
+                d_logp.data[i] = alpha.data[r] * inv;
+                d_q.data[i] = -inv;
+            }
+        }
+        (loss, d_logp, d_q)
+    }
+
+    fn alpha_grad(&self, logp: &CpuTensor<F>, target_entropy: f32) -> CpuTensor<F> {
+        let m = self.mean(logp);
+        m.map(|x| -(x + F::of(target_entropy as f64)))
+    }
+
+    fn exp(&self, t: &CpuTensor<F>) -> CpuTensor<F> {
+        t.map(|x| x.exp())
+    }
+
+    fn log_softmax_pick(&self, logits: &CpuTensor<F>, z: &CpuTensor<F>, active: usize) -> (CpuTensor<F>, CpuTensor<F>) {
+        let [p, rows, k] = logits.shape;
+        check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
+        let mut logq = CpuTensor::zeros([p, rows, 1]);
+        let mut hit = CpuTensor::zeros([p, rows, 1]);
+        for i in 0..p * rows {
+            let row = &logits.data[i * k..i * k + active];
+            let (lse, argmax) = log_sum_exp(row);
+            let label = z.label(i);
+            check(label < active, "log_softmax_pick label is an active skill");
+            logq.data[i] = row[label] - lse;
+            hit.data[i] = if argmax == label { F::ONE } else { F::ZERO };
+        }
+        (logq, hit)
+    }
+
+    fn softmax_cross_entropy(&self, logits: &CpuTensor<F>, z: &CpuTensor<F>, active: usize) -> (CpuTensor<F>, CpuTensor<F>) {
+        let [p, rows, k] = logits.shape;
+        check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
+        let inv = F::ONE / F::of(rows as f64);
+        let mut loss = CpuTensor::zeros([p, 1, 1]);
+        let mut d = CpuTensor::zeros(logits.shape);
+        for i in 0..p * rows {
+            let row = &logits.data[i * k..i * k + active];
+            let (lse, _) = log_sum_exp(row);
+            let label = z.label(i);
+            check(label < active, "softmax_cross_entropy label is an active skill");
+            loss.data[i / rows] += (lse - row[label]) * inv;
+            for j in 0..active {
+                let prob = (row[j] - lse).exp();
+                let target = if j == label { F::ONE } else { F::ZERO };
+                d.data[i * k + j] = (prob - target) * inv;
+            }
+        }
+        (loss, d)
+    }
+
+    fn add_scalar(&self, a: &CpuTensor<F>, s: f32) -> CpuTensor<F> {
+        let s = F::of(s as f64);
+        a.map(|x| x + s)
+    }
+
+    fn adam(&self, param: &mut CpuTensor<F>, grad: &CpuTensor<F>, m: &mut CpuTensor<F>, v: &mut CpuTensor<F>, s: AdamStep) {
+        check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
+        let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
+        let c1 = F::of(1.0 - b1.powi(s.t as i32));
+        let c2 = F::of(1.0 - b2.powi(s.t as i32));
+        let (b1, b2, lr, eps) = (F::of(b1), F::of(b2), F::of(s.lr as f64), F::of(s.eps as f64));
+        for i in 0..param.data.len() {
+            let g = grad.data[i];
+            m.data[i] = b1 * m.data[i] + (F::ONE - b1) * g;
+            v.data[i] = b2 * v.data[i] + (F::ONE - b2) * g * g;
+            let m_hat = m.data[i] / c1;
+            let v_hat = v.data[i] / c2;
+            param.data[i] = param.data[i] - lr * m_hat / (v_hat.sqrt() + eps);
+        }
+    }
+
+    fn polyak(&self, target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f32) {
+        check(target.shape == source.shape, "polyak operands");
+        let tau = F::of(tau as f64);
+        for (t, &s) in target.data.iter_mut().zip(&source.data) {
+            *t = (F::ONE - tau) * *t + tau * s;
+        }
+    }
+}
+
+/// log σ is clamped to [-20, 2] (as in the SAC reference implementation) so σ stays usable.
+pub const LOG_STD_MIN: f64 = -20.0;
+/// Upper end of the log σ clamp.
+pub const LOG_STD_MAX: f64 = 2.0;
+
+fn clamp_log_std<F: Real>(x: F) -> F {
+    let (lo, hi) = (F::of(LOG_STD_MIN), F::of(LOG_STD_MAX));
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
+/// `log Σ exp(row)` computed stably, and the index of the largest entry (first on ties).
+fn log_sum_exp<F: Real>(row: &[F]) -> (F, usize) {
+    let mut argmax = 0;
+    for (j, &x) in row.iter().enumerate() {
+        if x > row[argmax] {
+            argmax = j;
+        }
+    }
+    let max = row[argmax];
+    let sum = row.iter().fold(F::ZERO, |s, &x| s + (x - max).exp());
+    (max + sum.ln(), argmax)
+}
+
+/// The number of threads `matrixmultiply` uses.
+pub fn gemm_threads() -> usize {
+    std::env::var("MATMUL_NUM_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1)
+}

@@ -1,0 +1,192 @@
+//! The operations SAC + DIAYN need, behind one trait.
+//!
+//! Every tensor is three-dimensional, `[P, rows, cols]`, with a leading run axis `P`: run `p` of
+//! an operation uses run `p` of every operand. Twin critics are one network with `2P` runs
+//! (critic `c` of run `p` at index `c·P + p`), and several independent runs can share one call.
+//! Backward passes are explicit: each forward operation has its backward beside it.
+
+pub mod cpu;
+
+pub use cpu::CpuBackend;
+
+use crate::rng::RngKey;
+
+/// A tensor shape `[runs, rows, cols]`.
+pub type Shape = [usize; 3];
+
+/// The activation applied after a linear layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activation {
+    /// No activation.
+    Identity,
+    /// max(0, x).
+    Relu,
+}
+
+/// Gradients of a linear layer's parameters.
+pub struct LinearGrads<T> {
+    /// dL/dW, `[P, in, out]`.
+    pub weight: T,
+    /// dL/db, `[P, 1, out]`.
+    pub bias: T,
+}
+
+/// Hyperparameters of one Adam step.
+#[derive(Debug, Clone, Copy)]
+pub struct AdamStep {
+    /// Learning rate.
+    pub lr: f32,
+    /// First-moment decay.
+    pub beta1: f32,
+    /// Second-moment decay.
+    pub beta2: f32,
+    /// Denominator offset.
+    pub eps: f32,
+    /// The step number, from 1 (for bias correction).
+    pub t: u64,
+}
+
+/// A device that runs the batched operations of SAC + DIAYN.
+///
+/// Shapes are checked by each implementation; a wrong shape is a programming error and panics.
+pub trait Backend {
+    /// A tensor of `f32`-like numbers living on the device.
+    type Tensor: Clone;
+    /// A vector of row indices living on the device.
+    type Index;
+
+    /// The device's name, for logs.
+    fn name(&self) -> String;
+
+    // ---- memory -------------------------------------------------------------------------------
+    /// A tensor of zeros.
+    fn zeros(&self, shape: Shape) -> Self::Tensor;
+    /// A tensor holding `data` (row-major, `shape` order).
+    fn from_host(&self, data: &[f32], shape: Shape) -> Self::Tensor;
+    /// The tensor's contents, row-major.
+    fn to_host(&self, t: &Self::Tensor) -> Vec<f32>;
+    /// The tensor's shape.
+    fn shape(&self, t: &Self::Tensor) -> Shape;
+    /// Overwrite rows `row..row + data.len() / cols` of run 0 of `dst`.
+    fn write_rows(&self, dst: &mut Self::Tensor, row: usize, data: &[f32]);
+    /// Rows `idx` of run 0 of `src`, as a `[1, idx.len(), cols]` tensor.
+    fn gather_rows(&self, src: &Self::Tensor, idx: &Self::Index) -> Self::Tensor;
+    /// Columns `start..start + len` of every row.
+    fn slice_cols(&self, t: &Self::Tensor, start: usize, len: usize) -> Self::Tensor;
+    /// The tensors side by side along the columns (equal runs and rows).
+    fn concat_cols(&self, parts: &[&Self::Tensor]) -> Self::Tensor;
+    /// `times` copies of `t` along the run axis (copy `c` at runs `c·P..(c+1)·P`).
+    fn repeat_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// The sum of the `times` groups of runs of `t`: the backward of [`Backend::repeat_runs`].
+    fn sum_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
+    fn one_hot(&self, z: &Self::Tensor, width: usize) -> Self::Tensor;
+    /// The mean over rows and columns of each run, `[P, 1, 1]`.
+    fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
+
+    // ---- random numbers -----------------------------------------------------------------------
+    /// Standard normal numbers at positions `offset..offset + len` of `key`'s stream.
+    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
+    /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
+    fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
+
+    // ---- layers -------------------------------------------------------------------------------
+    /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`.
+    fn linear(&self, x: &Self::Tensor, w: &Self::Tensor, b: &Self::Tensor, act: Activation) -> Self::Tensor;
+    /// Backward of [`Backend::linear`] given its input `x`, output `y` and `dy = dL/dy`: returns
+    /// dL/dx when `want_dx`, and the parameter gradients when `want_grads`.
+    #[allow(clippy::too_many_arguments)]
+    fn linear_backward(
+        &self,
+        x: &Self::Tensor,
+        w: &Self::Tensor,
+        y: &Self::Tensor,
+        dy: &Self::Tensor,
+        act: Activation,
+        want_dx: bool,
+        want_grads: bool,
+    ) -> (Option<Self::Tensor>, Option<LinearGrads<Self::Tensor>>);
+
+    // ---- policy -------------------------------------------------------------------------------
+    /// Tanh-squashed Gaussian from the actor's head `[P, B, 2A]` (means, then log σ clamped to
+    /// [-20, 2]) and noise `eps: [P, B, A]`: returns the actions `tanh(μ + σ·eps)` and their
+    /// log-probabilities `[P, B, 1]`.
+    fn tanh_gaussian(&self, head: &Self::Tensor, eps: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
+    /// The actions `tanh(μ)` of the head (evaluation, Diverse2 under paper rules).
+    fn tanh_mean(&self, head: &Self::Tensor) -> Self::Tensor;
+    /// Backward of [`Backend::tanh_gaussian`]: dL/dhead from dL/daction and dL/dlogp.
+    fn tanh_gaussian_backward(
+        &self,
+        head: &Self::Tensor,
+        eps: &Self::Tensor,
+        d_action: &Self::Tensor,
+        d_logp: &Self::Tensor,
+    ) -> Self::Tensor;
+
+    // ---- critics ------------------------------------------------------------------------------
+    /// The smaller of the two critics, `[2P, B, 1] → [P, B, 1]`.
+    fn min_twin(&self, q: &Self::Tensor) -> Self::Tensor;
+    /// Backward of [`Backend::min_twin`]: the gradient goes to the critic that was smaller.
+    fn min_twin_backward(&self, q: &Self::Tensor, d_min: &Self::Tensor) -> Self::Tensor;
+    /// Soft Bellman target `r + γ(1 − done)(min Q'(s', a') − α log π(a'|s'))`, all `[P, B, 1]`
+    /// except `alpha: [P, 1, 1]`.
+    #[allow(clippy::too_many_arguments)]
+    fn soft_target(
+        &self,
+        reward: &Self::Tensor,
+        done: &Self::Tensor,
+        min_q_next: &Self::Tensor,
+        logp_next: &Self::Tensor,
+        alpha: &Self::Tensor,
+        gamma: f32,
+    ) -> Self::Tensor;
+    /// Both critics' mean-squared errors to `target`, summed: returns the loss `[P, 1, 1]` and
+    /// dL/dq `[2P, B, 1]`.
+    fn mse_twin(&self, q: &Self::Tensor, target: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
+    /// The actor's loss `mean(α log π − min Q)`: returns the loss `[P, 1, 1]`, dL/dlogp and
+    /// dL/dminQ.
+    fn actor_loss(
+        &self,
+        logp: &Self::Tensor,
+        min_q: &Self::Tensor,
+        alpha: &Self::Tensor,
+    ) -> (Self::Tensor, Self::Tensor, Self::Tensor);
+    /// Gradient of the temperature loss `−mean(log α · (log π + target_entropy))` with respect
+    /// to `log α`, `[P, 1, 1]`.
+    fn alpha_grad(&self, logp: &Self::Tensor, target_entropy: f32) -> Self::Tensor;
+    /// Elementwise `exp`.
+    fn exp(&self, t: &Self::Tensor) -> Self::Tensor;
+
+    // ---- discriminator ------------------------------------------------------------------------
+    /// For logits `[P, B, K]` and labels `z: [P, B, 1]`, with the softmax over the first
+    /// `active` columns: `log q(z|s)` and whether `argmax q = z` (1 or 0), both `[P, B, 1]`.
+    fn log_softmax_pick(
+        &self,
+        logits: &Self::Tensor,
+        z: &Self::Tensor,
+        active: usize,
+    ) -> (Self::Tensor, Self::Tensor);
+    /// Softmax cross-entropy over the first `active` columns, averaged over rows: the loss
+    /// `[P, 1, 1]` and dL/dlogits.
+    fn softmax_cross_entropy(
+        &self,
+        logits: &Self::Tensor,
+        z: &Self::Tensor,
+        active: usize,
+    ) -> (Self::Tensor, Self::Tensor);
+    /// `a + s`, elementwise (the pseudo-reward adds `− log p(z)` to `log q(z|s')`).
+    fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
+
+    // ---- optimiser ----------------------------------------------------------------------------
+    /// One Adam step on `param` with `grad`, moments `m` and `v` updated in place.
+    fn adam(
+        &self,
+        param: &mut Self::Tensor,
+        grad: &Self::Tensor,
+        m: &mut Self::Tensor,
+        v: &mut Self::Tensor,
+        step: AdamStep,
+    );
+    /// Polyak averaging `target ← (1 − τ) target + τ source`.
+    fn polyak(&self, target: &mut Self::Tensor, source: &Self::Tensor, tau: f32);
+}

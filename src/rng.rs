@@ -1,0 +1,141 @@
+//! Counter-based random numbers: Philox4x32-10 keyed by `(seed, stream)`, indexed by position.
+//!
+//! Every random number the trainer draws (initial weights, action noise, replay indices, skill
+//! choices) is a pure function of `(seed, stream, position)`, so a backend can draw any of them in
+//! any order, on any thread or device, and get the same value. The GPU backend's WGSL carries the
+//! same function.
+
+/// Streams keep the uses of randomness apart; a stream is part of the key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Stream {
+    /// Initial network weights.
+    Init = 1,
+    /// Exploration noise of the actor during rollouts.
+    RolloutNoise = 2,
+    /// Reparameterisation noise inside gradient updates.
+    UpdateNoise = 3,
+    /// Replay indices of gradient updates.
+    Replay = 4,
+    /// The skill of each episode.
+    Skill = 5,
+}
+
+/// The key of one stream of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RngKey {
+    /// The run's seed.
+    pub seed: u64,
+    /// Which use of randomness.
+    pub stream: Stream,
+}
+
+impl RngKey {
+    /// The key of `stream` for `seed`.
+    pub fn new(seed: u64, stream: Stream) -> Self {
+        Self { seed, stream }
+    }
+}
+
+const M0: u32 = 0xD251_1F53;
+const M1: u32 = 0xCD9E_8D57;
+const W0: u32 = 0x9E37_79B9;
+const W1: u32 = 0xBB67_AE85;
+
+/// Philox4x32 with 10 rounds (Salmon et al., "Parallel random numbers: as easy as 1, 2, 3").
+pub fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+    let (mut c, mut k) = (counter, key);
+    for _ in 0..10 {
+        let p0 = (M0 as u64) * (c[0] as u64);
+        let p1 = (M1 as u64) * (c[2] as u64);
+        c = [((p1 >> 32) as u32) ^ c[1] ^ k[0], p1 as u32, ((p0 >> 32) as u32) ^ c[3] ^ k[1], p0 as u32];
+        k = [k[0].wrapping_add(W0), k[1].wrapping_add(W1)];
+    }
+    c
+}
+
+/// The four 32-bit words of block `block` of `key`'s stream.
+pub fn block(key: RngKey, block: u64) -> [u32; 4] {
+    let counter = [block as u32, (block >> 32) as u32, key.stream as u32, 0];
+    philox4x32(counter, [key.seed as u32, (key.seed >> 32) as u32])
+}
+
+/// Word `position` of the stream (four words per block).
+pub fn word(key: RngKey, position: u64) -> u32 {
+    block(key, position / 4)[(position % 4) as usize]
+}
+
+/// A uniform number in `[0, 1)` with 24 random bits (exact in f32).
+pub fn uniform(key: RngKey, position: u64) -> f32 {
+    (word(key, position) >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// A uniform integer in `[0, upper)` (multiply-shift; bias below 2^-32 · upper).
+pub fn below(key: RngKey, position: u64, upper: u32) -> u32 {
+    ((word(key, position) as u64 * upper as u64) >> 32) as u32
+}
+
+/// A standard normal number: Box–Muller on the first two words of block `position / 2`, cosine
+/// branch for even positions and sine branch for odd ones.
+pub fn normal(key: RngKey, position: u64) -> f32 {
+    let w = block(key, position / 2);
+    // u1 in (0, 1] so its logarithm is finite.
+    let u1 = ((w[0] >> 8) as f32 + 1.0) * (1.0 / 16_777_216.0);
+    let u2 = (w[1] >> 8) as f32 * (1.0 / 16_777_216.0);
+    let r = (-2.0 * u1.ln()).sqrt();
+    let theta = std::f32::consts::TAU * u2;
+    if position % 2 == 0 {
+        r * theta.cos()
+    } else {
+        r * theta.sin()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn philox_matches_the_published_known_answers() {
+        // Known-answer vectors of Random123's kat_vectors for philox4x32_10.
+        assert_eq!(philox4x32([0, 0, 0, 0], [0, 0]), [0x6627_e8d5, 0xe169_c58d, 0xbc57_ac4c, 0x9b00_dbd8]);
+        assert_eq!(
+            philox4x32([u32::MAX; 4], [u32::MAX; 2]),
+            [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]
+        );
+        assert_eq!(
+            philox4x32([0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344], [0xa409_3822, 0x299f_31d0]),
+            [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]
+        );
+    }
+
+    #[test]
+    fn streams_and_seeds_differ_and_positions_repeat() {
+        let a = RngKey::new(1, Stream::Replay);
+        let b = RngKey::new(1, Stream::Skill);
+        let c = RngKey::new(2, Stream::Replay);
+        assert_eq!(word(a, 17), word(a, 17));
+        assert_ne!(word(a, 17), word(b, 17));
+        assert_ne!(word(a, 17), word(c, 17));
+    }
+
+    #[test]
+    fn normals_have_unit_moments_and_uniforms_fill_the_range() {
+        let key = RngKey::new(9, Stream::UpdateNoise);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|i| normal(key, i) as f64).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let kurt = xs.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n as f64 / var.powi(2);
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.01, "variance {var}");
+        assert!((kurt - 3.0).abs() < 0.05, "kurtosis {kurt}");
+        let mut counts = [0usize; 10];
+        for i in 0..100_000 {
+            counts[below(key, i, 10) as usize] += 1;
+            let u = uniform(key, i);
+            assert!((0.0..1.0).contains(&u));
+        }
+        assert!(counts.iter().all(|&c| (9_400..10_600).contains(&c)), "{counts:?}");
+    }
+}

@@ -1,0 +1,277 @@
+//! Every explicit backward pass against central finite differences, in f64, on small random
+//! networks; then the full critic, actor and discriminator losses the same way.
+
+use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
+use iterdiayn_gpu::backend::cpu::CpuTensor;
+use iterdiayn_gpu::backend::{Activation, Backend, CpuBackend};
+use iterdiayn_gpu::rng::{self, RngKey, Stream};
+
+type Be = CpuBackend<f64>;
+type T = CpuTensor<f64>;
+
+const H: f64 = 1e-6;
+/// Largest allowed |analytic − numeric| / max(1, |analytic|, |numeric|).
+const TOL: f64 = 1e-6;
+
+fn random(shape: [usize; 3], salt: u64, scale: f64) -> T {
+    let key = RngKey::new(salt, Stream::Init);
+    let n: usize = shape.iter().product();
+    T { data: (0..n as u64).map(|i| rng::normal(key, i) as f64 * scale).collect(), shape }
+}
+
+fn total(t: &T) -> f64 {
+    t.data.iter().sum()
+}
+
+/// Compare `analytic` with the central difference of `loss` in each element of `*x`.
+fn check_grad(name: &str, x: &mut T, analytic: &T, mut loss: impl FnMut(&T) -> f64) {
+    assert_eq!(x.shape, analytic.shape, "{name}: gradient shape");
+    let mut worst = 0.0f64;
+    for i in 0..x.data.len() {
+        let orig = x.data[i];
+        x.data[i] = orig + H;
+        let up = loss(x);
+        x.data[i] = orig - H;
+        let down = loss(x);
+        x.data[i] = orig;
+        let numeric = (up - down) / (2.0 * H);
+        let a = analytic.data[i];
+        let err = (a - numeric).abs() / 1f64.max(a.abs()).max(numeric.abs());
+        worst = worst.max(err);
+        assert!(err < TOL, "{name}[{i}]: analytic {a} vs numeric {numeric}");
+    }
+    assert!(analytic.data.iter().any(|&g| g != 0.0), "{name}: gradient is all zero, nothing was checked");
+    eprintln!("{name}: worst relative error {worst:.2e} over {} elements", x.data.len());
+}
+
+#[test]
+fn linear_backward_matches_finite_differences() {
+    let be = Be::new();
+    for act in [Activation::Identity, Activation::Relu] {
+        let (p, rows, inp, out) = (2, 5, 4, 3);
+        let mut x = random([p, rows, inp], 1, 1.0);
+        let mut w = random([p, inp, out], 2, 0.7);
+        let mut b = random([p, 1, out], 3, 0.3);
+        let weights = random([p, rows, out], 4, 1.0);
+        // L = Σ weights ⊙ linear(x), so dL/dy = weights.
+        let loss = |x: &T, w: &T, b: &T| {
+            let y = be.linear(x, w, b, act);
+            y.data.iter().zip(&weights.data).map(|(a, b)| a * b).sum::<f64>()
+        };
+        let y = be.linear(&x, &w, &b, act);
+        let (dx, g) = be.linear_backward(&x, &w, &y, &weights, act, true, true);
+        let (dx, g) = (dx.unwrap(), g.unwrap());
+        let (w0, b0) = (w.clone(), b.clone());
+        check_grad(&format!("linear {act:?} dx"), &mut x, &dx, |x| loss(x, &w0, &b0));
+        let x0 = x.clone();
+        check_grad(&format!("linear {act:?} dW"), &mut w, &g.weight, |w| loss(&x0, w, &b0));
+        let w0 = w.clone();
+        check_grad(&format!("linear {act:?} db"), &mut b, &g.bias, |b| loss(&x0, &w0, b));
+        // Only what is asked for is computed.
+        let (none_dx, none_g) = be.linear_backward(&x, &w, &y, &weights, act, false, false);
+        assert!(none_dx.is_none() && none_g.is_none());
+    }
+}
+
+#[test]
+fn tanh_gaussian_backward_matches_finite_differences() {
+    let be = Be::new();
+    let (p, rows, a) = (2, 6, 3);
+    let mut head = random([p, rows, 2 * a], 5, 0.8);
+    // One log σ beyond each end of the clamp: its gradient must be zero.
+    head.data[a] = 2.5;
+    head.data[2 * a + a] = -21.0;
+    let eps = random([p, rows, a], 6, 1.0);
+    let wa = random([p, rows, a], 7, 1.0);
+    let wl = random([p, rows, 1], 8, 1.0);
+    let loss = |h: &T| {
+        let (act, logp) = be.tanh_gaussian(h, &eps);
+        let s1: f64 = act.data.iter().zip(&wa.data).map(|(x, y)| x * y).sum();
+        let s2: f64 = logp.data.iter().zip(&wl.data).map(|(x, y)| x * y).sum();
+        s1 + s2
+    };
+    let analytic = be.tanh_gaussian_backward(&head, &eps, &wa, &wl);
+    assert_eq!(analytic.data[a], 0.0);
+    assert_eq!(analytic.data[2 * a + a], 0.0);
+    check_grad("tanh_gaussian dhead", &mut head, &analytic, loss);
+
+    // The log-probability is the density of the squashed Gaussian: for one dimension,
+    // log N(u; μ, σ) − log(1 − tanh²u + 1e-6) at u = μ + σ·eps.
+    let h1 = T { data: vec![0.3, -0.5], shape: [1, 1, 2] };
+    let e1 = T { data: vec![0.7], shape: [1, 1, 1] };
+    let (act, logp) = be.tanh_gaussian(&h1, &e1);
+    let sigma = (-0.5f64).exp();
+    let u = 0.3 + sigma * 0.7;
+    let expected = -0.5 * 0.49 - (-0.5) - 0.5 * (2.0 * std::f64::consts::PI).ln() - (1.0 - u.tanh().powi(2) + 1e-6).ln();
+    assert!((act.data[0] - u.tanh()).abs() < 1e-12);
+    assert!((logp.data[0] - expected).abs() < 1e-12);
+}
+
+#[test]
+fn losses_backward_match_finite_differences() {
+    let be = Be::new();
+    let (p, rows, k) = (2, 7, 5);
+    // Twin minimum and MSE.
+    let mut q = random([2 * p, rows, 1], 9, 1.0);
+    let y = random([p, rows, 1], 10, 1.0);
+    let (_, dq) = be.mse_twin(&q, &y);
+    check_grad("mse_twin dq", &mut q, &dq, |q| total(&be.mse_twin(q, &y).0));
+    let wm = random([p, rows, 1], 11, 1.0);
+    let dmin = be.min_twin_backward(&q, &wm);
+    check_grad("min_twin dq", &mut q, &dmin, |q| {
+        be.min_twin(q).data.iter().zip(&wm.data).map(|(a, b)| a * b).sum()
+    });
+    // Softmax cross-entropy over the first 3 of 5 outputs, labels below 3.
+    let mut logits = random([p, rows, k], 12, 1.5);
+    let z = T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] };
+    let (_, dl) = be.softmax_cross_entropy(&logits, &z, 3);
+    assert!(dl.data.chunks(k).all(|r| r[3] == 0.0 && r[4] == 0.0), "inactive outputs get no gradient");
+    check_grad("softmax_cross_entropy dlogits", &mut logits, &dl, |l| total(&be.softmax_cross_entropy(l, &z, 3).0));
+    // The loss is the mean of −log q(z|s) from log_softmax_pick.
+    let (logq, _) = be.log_softmax_pick(&logits, &z, 3);
+    let ce = be.softmax_cross_entropy(&logits, &z, 3).0;
+    for r in 0..p {
+        let mean = -logq.data[r * rows..(r + 1) * rows].iter().sum::<f64>() / rows as f64;
+        assert!((ce.data[r] - mean).abs() < 1e-12);
+    }
+    // Actor objective.
+    let mut logp = random([p, rows, 1], 13, 1.0);
+    let mut minq = random([p, rows, 1], 14, 1.0);
+    let alpha = T { data: vec![0.1, 0.3], shape: [p, 1, 1] };
+    let (_, dlogp, dq) = be.actor_loss(&logp, &minq, &alpha);
+    let m0 = minq.clone();
+    check_grad("actor_loss dlogp", &mut logp, &dlogp, |l| total(&be.actor_loss(l, &m0, &alpha).0));
+    let l0 = logp.clone();
+    check_grad("actor_loss dminq", &mut minq, &dq, |m| total(&be.actor_loss(&l0, m, &alpha).0));
+    // Temperature loss −log α · mean(log π + target).
+    let mut log_alpha = T { data: vec![0.2f64.ln(), 0.05f64.ln()], shape: [p, 1, 1] };
+    let g = be.alpha_grad(&logp, -3.0);
+    check_grad("alpha dlog_alpha", &mut log_alpha, &g, |la| {
+        let m = be.mean(&logp);
+        (0..p).map(|r| -la.data[r] * (m.data[r] - 3.0)).sum()
+    });
+}
+
+fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
+    let be = Be::new();
+    let cfg = AgentConfig {
+        obs_dim: 3,
+        act_dim: 2,
+        max_skills: 4,
+        hidden: 6,
+        lr: 3e-4,
+        gamma: 0.9,
+        tau: 0.05,
+        alpha: 0.2,
+        auto_alpha,
+        runs: 2,
+        seed: 17,
+    };
+    let mut agent = Agent::new(&be, cfg);
+    // Targets differ from the critics, as they do after a few updates.
+    for t in &mut agent.critic_target.params {
+        for (i, v) in t.data.iter_mut().enumerate() {
+            *v += 0.05 * ((i % 7) as f64 - 3.0);
+        }
+    }
+    let (p, rows) = (2, 8);
+    let action = random([p, rows, 2], 21, 0.5).data.iter().map(|x| x.tanh()).collect();
+    let batch = Batch {
+        obs: random([p, rows, 3], 20, 1.0),
+        action: T { data: action, shape: [p, rows, 2] },
+        next_obs: random([p, rows, 3], 22, 1.0),
+        skill: T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] },
+        done: T { data: (0..p * rows).map(|i| if i % 5 == 0 { 1.0 } else { 0.0 }).collect(), shape: [p, rows, 1] },
+    };
+    (agent, batch)
+}
+
+const SKILLS: SkillCount = SkillCount { active: 3, softmax: 3 };
+
+#[test]
+fn critic_loss_gradient_matches_finite_differences() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent(false);
+    let noise = agent.update_noise(&be, &batch);
+    let alpha = be.exp(&agent.log_alpha);
+    let inputs = agent.inputs(&be, &batch);
+    let reward = agent.pseudo_reward(&be, &batch, SKILLS).reward;
+    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &reward, &noise[0], &alpha);
+    for (i, g) in grads.iter().enumerate() {
+        let mut param = agent.critic.params[i].clone();
+        check_grad(&format!("critic loss param {i}"), &mut param, g, |v| {
+            agent.critic.params[i] = v.clone();
+            total(&agent.critic_grads(&be, &batch, &inputs, &reward, &noise[0], &alpha).0)
+        });
+    }
+}
+
+#[test]
+fn actor_loss_gradient_matches_finite_differences() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent(false);
+    let noise = agent.update_noise(&be, &batch);
+    let alpha = be.exp(&agent.log_alpha);
+    let inputs = agent.inputs(&be, &batch);
+    let (_, grads, _) = agent.actor_grads(&be, &inputs, &noise[1], &alpha);
+    for (i, g) in grads.iter().enumerate() {
+        let mut param = agent.actor.params[i].clone();
+        check_grad(&format!("actor loss param {i}"), &mut param, g, |v| {
+            agent.actor.params[i] = v.clone();
+            total(&agent.actor_grads(&be, &inputs, &noise[1], &alpha).0)
+        });
+    }
+}
+
+#[test]
+fn discriminator_loss_gradient_matches_finite_differences() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent(false);
+    let scored = agent.pseudo_reward(&be, &batch, SKILLS);
+    let (_, grads) = agent.disc_grads(&be, &batch, &scored, SKILLS);
+    for (i, g) in grads.iter().enumerate() {
+        let mut param = agent.disc.params[i].clone();
+        check_grad(&format!("discriminator loss param {i}"), &mut param, g, |v| {
+            agent.disc.params[i] = v.clone();
+            let scored = agent.pseudo_reward(&be, &batch, SKILLS);
+            total(&agent.disc_grads(&be, &batch, &scored, SKILLS).0)
+        });
+    }
+}
+
+#[test]
+fn pseudo_reward_is_log_q_minus_log_p() {
+    let be = Be::new();
+    let (agent, batch) = small_agent(false);
+    let scored = agent.pseudo_reward(&be, &batch, SkillCount { active: 3, softmax: 4 });
+    let k = 4;
+    for (i, r) in scored.reward.data.iter().enumerate() {
+        let row = &scored.logits.data[i * k..(i + 1) * k];
+        let lse = row.iter().map(|x| x.exp()).sum::<f64>().ln();
+        let z = batch.skill.data[i] as usize;
+        // log p(z) reaches the backend as an f32 constant.
+        assert!((r - (row[z] - lse + 3f64.ln())).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn an_update_moves_every_network_and_auto_alpha() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent(true);
+    let before = (agent.actor.params.clone(), agent.critic.params.clone(), agent.disc.params.clone());
+    let target_before = agent.critic_target.params.clone();
+    let la = agent.log_alpha.clone();
+    agent.update(&be, &batch, SKILLS);
+    assert!(agent.actor.params.iter().zip(&before.0).all(|(a, b)| a != b));
+    assert!(agent.critic.params.iter().zip(&before.1).all(|(a, b)| a != b));
+    assert!(agent.disc.params.iter().zip(&before.2).all(|(a, b)| a != b));
+    assert_ne!(agent.log_alpha, la);
+    // Polyak: target ← (1 − τ)·target + τ·critic (critic after its step).
+    for ((t, t0), c) in agent.critic_target.params.iter().zip(&target_before).zip(&agent.critic.params) {
+        for i in 0..t.data.len() {
+            let tau = 0.05f32 as f64;
+            assert!((t.data[i] - ((1.0 - tau) * t0.data[i] + tau * c.data[i])).abs() < 1e-12);
+        }
+    }
+}
