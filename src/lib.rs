@@ -4,3 +4,18 @@
 pub mod algo;
 pub mod backend;
 pub mod rng;
+pub mod config;
+pub mod error;
+pub mod replay;
+pub mod run;
+pub mod schedule;
+pub mod train;
+
+/// The cores this process may use.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+pub mod bench;
+pub mod cli;
+pub mod commands;
+pub mod device;

@@ -1,1 +1,30 @@
-fn main(){}
+//! `iterdiayn-gpu`: parses the command line and dispatches; the work lives in the library.
+
+use std::process::ExitCode;
+
+use iterdiayn_gpu::cli::{self, Command};
+use iterdiayn_gpu::error::Result;
+use iterdiayn_gpu::{bench, commands};
+
+fn main() -> ExitCode {
+    iterdiayn_gpu::backend::cpu::use_all_cores();
+    let cli = match cli::parse(std::env::args_os()) {
+        Ok(Ok(cli)) => cli,
+        Ok(Err(e)) => return fail(e),
+        Err(e) => e.exit(),
+    };
+    let result: Result<()> = match cli.command {
+        None => commands::train(&cli.train),
+        Some(Command::Train(args)) => commands::train(&args),
+        Some(Command::Bench(args)) => bench::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
+    }
+}
+
+fn fail(e: iterdiayn_gpu::error::Error) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::FAILURE
+}

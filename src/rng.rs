@@ -19,6 +19,8 @@ pub enum Stream {
     Replay = 4,
     /// The skill of each episode.
     Skill = 5,
+    /// Sampled actions of every skill for the Diverse2 metric under reference rules.
+    Diverse2Noise = 6,
 }
 
 /// The key of one stream of one run.

@@ -588,7 +588,16 @@ fn log_sum_exp<F: Real>(row: &[F]) -> (F, usize) {
     (max + sum.ln(), argmax)
 }
 
-/// The number of threads `matrixmultiply` uses.
+/// The number of threads `matrixmultiply` uses (it reads `MATMUL_NUM_THREADS` once, at its
+/// first product; [`use_all_cores`] sets it).
 pub fn gemm_threads() -> usize {
     std::env::var("MATMUL_NUM_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1)
+}
+
+/// Let matrix products use every core unless `MATMUL_NUM_THREADS` says otherwise. Call it at
+/// start-up, before any other thread runs.
+pub fn use_all_cores() {
+    if std::env::var_os("MATMUL_NUM_THREADS").is_none() {
+        std::env::set_var("MATMUL_NUM_THREADS", crate::cores().to_string());
+    }
 }

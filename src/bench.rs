@@ -1,0 +1,144 @@
+//! `iterdiayn-gpu bench`: throughput of the environment copies, of gradient updates, and of the
+//! whole training loop, for one device, environment and size.
+
+use std::time::Instant;
+
+use iterdiayn_envs::VecEnv;
+use serde_json::json;
+
+use crate::algo::sac_diayn::SkillCount;
+use crate::algo::{Agent, AgentConfig};
+use crate::backend::{Backend, CpuBackend};
+use crate::cli::BenchArgs;
+use crate::config::{Method, TrainConfig};
+use crate::device::{self, Device};
+use crate::error::Result;
+use crate::replay::{Layout, Replay};
+use crate::rng::{self, RngKey, Stream};
+use crate::train::Trainer;
+
+/// Call `f` until `seconds` have passed (at least `min_calls` times); returns calls per second of
+/// the work units `f` reports.
+pub fn rate(seconds: f64, min_calls: usize, mut f: impl FnMut() -> u64) -> f64 {
+    let start = Instant::now();
+    let (mut calls, mut units) = (0usize, 0u64);
+    while calls < min_calls || start.elapsed().as_secs_f64() < seconds {
+        units += f();
+        calls += 1;
+    }
+    units as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Environment steps per second of `envs` copies with uniform random actions, resets included.
+pub fn env_steps_per_sec(env: &str, envs: usize, threads: usize, seconds: f64) -> Result<f64> {
+    let mut venv = VecEnv::new(env, envs, None, threads, 0)?;
+    let ad = venv.spec().act_dim();
+    let (lo, hi) = (venv.spec().act_low.clone(), venv.spec().act_high.clone());
+    let key = RngKey::new(0, Stream::RolloutNoise);
+    let mut pos = 0u64;
+    let mut actions = vec![0.0f32; envs * ad];
+    Ok(rate(seconds, 10, || {
+        for (i, a) in actions.iter_mut().enumerate() {
+            *a = lo[i % ad] + rng::uniform(key, pos + i as u64) * (hi[i % ad] - lo[i % ad]);
+        }
+        pos += actions.len() as u64;
+        venv.step(&actions);
+        envs as u64
+    }))
+}
+
+/// A replay buffer of random transitions and an agent of the given sizes, for timing updates.
+pub fn update_fixture<B: Backend>(be: &B, obs_dim: usize, act_dim: usize, skills: usize, hidden: usize, batch: usize) -> (Agent<B>, Replay<B>) {
+    let layout = Layout { obs_dim, act_dim };
+    let cfg = AgentConfig { obs_dim, act_dim, max_skills: skills, hidden, lr: 3e-4, gamma: 0.99, tau: 0.005, alpha: 0.1, auto_alpha: false, runs: 1, seed: 0 };
+    let agent = Agent::new(be, cfg);
+    let size = 4 * batch;
+    let mut replay = Replay::new(be, layout, size, 0);
+    let key = RngKey::new(1, Stream::Init);
+    let mut rows = Vec::new();
+    for t in 0..size as u64 {
+        let r = |j: u64| rng::normal(key, t * 64 + j);
+        let obs: Vec<f32> = (0..obs_dim as u64).map(r).collect();
+        let act: Vec<f32> = (0..act_dim as u64).map(|j| r(20 + j).tanh()).collect();
+        let next: Vec<f32> = (0..obs_dim as u64).map(|j| r(40 + j)).collect();
+        layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false);
+    }
+    replay.extend(be, &rows);
+    (agent, replay)
+}
+
+/// Gradient updates per second at the given sizes.
+pub fn updates_per_sec<B: Backend>(be: &B, obs_dim: usize, act_dim: usize, skills: usize, hidden: usize, batch: usize, seconds: f64) -> f64 {
+    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch);
+    let counts = SkillCount { active: skills, softmax: skills };
+    rate(seconds, 3, || {
+        let b = replay.sample(be, batch);
+        agent.update(be, &b, counts);
+        1
+    })
+}
+
+/// `iterdiayn-gpu bench`.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let (device, why) = device::resolve(args.device)?;
+    let threads = if args.env_threads == 0 { crate::cores() } else { args.env_threads };
+    let cfg = TrainConfig {
+        env: args.env.clone(),
+        envs: args.envs,
+        env_threads: threads,
+        method: Method::Baseline,
+        skills: args.max_skills,
+        max_skills: args.max_skills,
+        hidden: args.hidden,
+        batch: args.batch,
+        buffer_size: 100_000.max(args.batch),
+        updates_per_step: args.updates_per_step,
+        ..TrainConfig::default()
+    };
+    cfg.validate()?;
+    let spec = iterdiayn_envs::spec(&args.env)?;
+    let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
+    let (name, update_rate, loop_rate) = match device {
+        Device::Cpu => {
+            let be = CpuBackend::<f32>::new();
+            let ups = updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
+            let mut trainer = Trainer::new(&cfg, be)?;
+            // Fill one batch first so the loop measures steady state, updates included.
+            while trainer.replay.len() < args.batch {
+                trainer.iterate();
+            }
+            let loop_rate = rate(args.seconds, 3, || {
+                trainer.iterate();
+                args.envs as u64
+            });
+            (trainer.be.name(), ups, loop_rate)
+        }
+    };
+    let report = json!({
+        "device": name,
+        "device_choice": why,
+        "env": args.env,
+        "envs": args.envs,
+        "env_threads": threads,
+        "batch": args.batch,
+        "hidden": args.hidden,
+        "obs_dim": spec.obs_dim(),
+        "act_dim": spec.act_dim(),
+        "max_skills": args.max_skills,
+        "updates_per_step": args.updates_per_step,
+        "env_steps_per_sec": env_rate,
+        "updates_per_sec": update_rate,
+        "loop_steps_per_sec": loop_rate,
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!("| measure | value |\n|---|---|");
+        for key in ["device", "env", "envs", "env_threads", "batch", "hidden", "env_steps_per_sec", "updates_per_sec", "loop_steps_per_sec"] {
+            let v = &report[key];
+            let text = v.as_f64().filter(|_| key.ends_with("per_sec")).map(|x| format!("{x:.1}")).unwrap_or_else(|| v.to_string().trim_matches('"').to_string());
+            println!("| {key} | {text} |");
+        }
+    }
+    Ok(())
+}

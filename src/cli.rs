@@ -1,0 +1,115 @@
+//! The command line: parsing only; the work lives in the library.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
+
+use crate::config::{DeviceChoice, TrainConfig};
+use crate::error::{Error, Result};
+
+/// DIAYN skill discovery on Soft Actor-Critic that learns how many skills an environment supports.
+#[derive(Debug, Parser)]
+#[command(name = "iterdiayn-gpu", version, args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    /// What to do (default: train).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Training settings when no subcommand is given.
+    #[command(flatten)]
+    pub train: TrainArgs,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Train skills (the default when no subcommand is given).
+    Train(TrainArgs),
+    /// Measure environment steps, gradient updates and whole-loop steps per second.
+    Bench(BenchArgs),
+}
+
+/// `train`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct TrainArgs {
+    /// Repeat a run from its config.toml; flags given as well override the file.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The run's settings.
+    #[command(flatten)]
+    pub cfg: TrainConfig,
+}
+
+/// `bench`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Environment.
+    #[arg(long, default_value = "mountain-car")]
+    pub env: String,
+    /// Environment copies.
+    #[arg(long, default_value_t = 64)]
+    pub envs: usize,
+    /// Threads stepping the copies (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub env_threads: usize,
+    /// Batch size of the updates.
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    /// Hidden width.
+    #[arg(long, default_value_t = 300)]
+    pub hidden: usize,
+    /// One-hot width and discriminator outputs.
+    #[arg(long, default_value_t = 15)]
+    pub max_skills: usize,
+    /// Device.
+    #[arg(long, value_enum, default_value_t = DeviceChoice::Auto)]
+    pub device: DeviceChoice,
+    /// Seconds each measurement runs for (at least).
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    /// Gradient updates per environment step in the whole-loop measurement.
+    #[arg(long, default_value_t = 1.0)]
+    pub updates_per_step: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.
+pub fn parse<I, T>(args: I) -> std::result::Result<Result<Cli>, clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
+    let cli = Cli::try_parse_from(&args)?;
+    let config = match &cli.command {
+        Some(Command::Train(t)) => t.config.clone(),
+        None => cli.train.config.clone(),
+        Some(_) => None,
+    };
+    let Some(path) = config else { return Ok(Ok(cli)) };
+    let saved = match TrainConfig::load(&path) {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(e)),
+    };
+    let table = match toml::Value::try_from(&saved) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => return Ok(Err(Error::Config(format!("config file {} is not a table of settings", path.display())))),
+    };
+    let with_defaults = |mut cmd: clap::Command| {
+        for (key, value) in &table {
+            let text = match value {
+                toml::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            // clap keeps defaults for the life of the process.
+            let text: &'static str = Box::leak(text.into_boxed_str());
+            cmd = cmd.mut_arg(key.as_str(), |a| a.default_value(text));
+        }
+        cmd
+    };
+    let cmd = with_defaults(Cli::command()).mut_subcommand("train", with_defaults);
+    let matches = cmd.try_get_matches_from(&args)?;
+    Ok(Ok(Cli::from_arg_matches(&matches)?))
+}

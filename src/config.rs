@@ -1,0 +1,253 @@
+//! One settings struct, with defaults: clap derives the flags from it and serde saves it beside
+//! every run, so `--config run/config.toml` repeats the run.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// How the number of skills changes during training (the paper's methods).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A fixed number of skills (`--skills`) from the start.
+    Baseline,
+    /// Add skills every `--interval` rounds.
+    Naive,
+    /// Add skills on the environment-return signal.
+    Envinformed,
+    /// Add skills when the diversity pseudo-reward rises (Diverse1).
+    Diverse1,
+    /// Add skills when the spread of the skills' actions stops falling (Diverse2).
+    Diverse2,
+}
+
+/// Which of the two published readings of the schedules to follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rules {
+    /// The paper's text.
+    Paper,
+    /// The published code that produced the paper's tables.
+    Reference,
+}
+
+/// Where the networks run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceChoice {
+    /// A hardware GPU when one exists, else the CPU.
+    Auto,
+    /// The GPU; an error when none is usable.
+    Gpu,
+    /// The CPU backend.
+    Cpu,
+}
+
+/// Every setting of a training run.
+#[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Environment to train on (mountain-car).
+    #[arg(long, default_value = "mountain-car")]
+    pub env: String,
+    /// Environment copies stepped in parallel.
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+    /// Threads that step the environment copies (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub env_threads: usize,
+    /// Skill schedule.
+    #[arg(long, value_enum, default_value_t = Method::Baseline)]
+    pub method: Method,
+    /// Whose reading of the schedules to follow: the paper's text or its published code.
+    #[arg(long, value_enum, default_value_t = Rules::Paper)]
+    pub rules: Rules,
+    /// Skills trained by the baseline method (fixed for the whole run).
+    #[arg(long, default_value_t = 15)]
+    pub skills: usize,
+    /// Skills at the start of the iterative methods (the paper's n0).
+    #[arg(long, default_value_t = 2)]
+    pub start_skills: usize,
+    /// Skills added at each increment (the paper's k).
+    #[arg(long, default_value_t = 1)]
+    pub skill_increment: usize,
+    /// Most skills ever active; also the one-hot width and discriminator outputs.
+    #[arg(long, default_value_t = 15)]
+    pub max_skills: usize,
+    /// Rounds that must pass after an increment before the next check (the paper's R).
+    #[arg(long, default_value_t = 20)]
+    pub min_rounds: usize,
+    /// Factor that R is multiplied by after each increment (the paper's R_mult).
+    #[arg(long, default_value_t = 1.3)]
+    pub min_rounds_mult: f64,
+    /// Rounds between increments of the naive method (the paper's j).
+    #[arg(long, default_value_t = 20)]
+    pub interval: usize,
+    /// Window of rounds the diverse methods average over (the paper's w; 10 for diverse1 and
+    /// 30 for diverse2 when not given).
+    #[arg(long)]
+    pub window: Option<usize>,
+    /// Relative change that triggers an increment (0.7 for diverse1, 0.05 for diverse2 when
+    /// not given).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// Training rounds (completed episodes over all copies) to run.
+    #[arg(long, default_value_t = 1000)]
+    pub episodes: usize,
+    /// Seed of every random number in the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Device for the networks.
+    #[arg(long, value_enum, default_value_t = DeviceChoice::Auto)]
+    pub device: DeviceChoice,
+    /// Run directory (default: runs/<env>__<method>__<seed>__<time>).
+    #[arg(long)]
+    #[serde(skip)]
+    pub out: Option<PathBuf>,
+    /// Width of the two hidden layers of every network.
+    #[arg(long, default_value_t = 300)]
+    pub hidden: usize,
+    /// Transitions per gradient update.
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    /// Adam learning rate of every network.
+    #[arg(long, default_value_t = 3e-4, allow_negative_numbers = true)]
+    pub lr: f64,
+    /// Entropy weight α (the start value with --auto-alpha).
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// Tune α towards the target entropy −|A|.
+    #[arg(long)]
+    pub auto_alpha: bool,
+    /// Discount γ.
+    #[arg(long, default_value_t = 0.99, allow_negative_numbers = true)]
+    pub gamma: f64,
+    /// Polyak rate τ of the target critics.
+    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true)]
+    pub tau: f64,
+    /// Replay capacity in transitions.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub buffer_size: usize,
+    /// Episode step limit (default: the environment's own).
+    #[arg(long)]
+    pub max_episode_steps: Option<usize>,
+    /// Gradient updates per environment step (over all copies).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub updates_per_step: f64,
+    /// Environment steps between lines of log.jsonl.
+    #[arg(long, default_value_t = 1000)]
+    pub log_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        #[derive(clap::Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            cfg: TrainConfig,
+        }
+        <Wrap as clap::Parser>::parse_from(["iterdiayn-gpu"]).cfg
+    }
+}
+
+impl TrainConfig {
+    /// The diverse methods' window w in force.
+    pub fn window(&self) -> usize {
+        self.window.unwrap_or(if self.method == Method::Diverse2 { 30 } else { 10 })
+    }
+
+    /// The diverse methods' threshold in force.
+    pub fn threshold(&self) -> f64 {
+        self.threshold.unwrap_or(if self.method == Method::Diverse2 { 0.05 } else { 0.7 })
+    }
+
+    /// The number of skills active at the start.
+    pub fn initial_skills(&self) -> usize {
+        if self.method == Method::Baseline {
+            self.skills
+        } else {
+            self.start_skills
+        }
+    }
+
+    /// Check every value; the error is one sentence naming the flag.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |msg: String| Err(Error::Config(msg));
+        let positive = [
+            ("--envs", self.envs),
+            ("--hidden", self.hidden),
+            ("--batch", self.batch),
+            ("--buffer-size", self.buffer_size),
+            ("--episodes", self.episodes),
+            ("--max-skills", self.max_skills),
+            ("--log-every", self.log_every),
+            ("--skill-increment", self.skill_increment),
+            ("--interval", self.interval),
+        ];
+        for (flag, v) in positive {
+            if v == 0 {
+                return bad(format!("{flag} must be at least 1"));
+            }
+        }
+        if self.batch > self.buffer_size {
+            return bad(format!(
+                "--batch {} is larger than --buffer-size {}; the replay buffer must hold at least one batch",
+                self.batch, self.buffer_size
+            ));
+        }
+        if self.max_episode_steps == Some(0) {
+            return bad("--max-episode-steps must be at least 1".into());
+        }
+        for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{flag} must be a positive number, not {v}"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad(format!("--gamma must lie in [0, 1], not {}", self.gamma));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return bad(format!("--tau must lie in (0, 1], not {}", self.tau));
+        }
+        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
+            return bad(format!("--updates-per-step must be zero or positive, not {}", self.updates_per_step));
+        }
+        if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
+            return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
+        }
+        if self.window == Some(0) {
+            return bad("--window must be at least 1".into());
+        }
+        if let Some(t) = self.threshold {
+            if !t.is_finite() {
+                return bad(format!("--threshold must be a finite number, not {t}"));
+            }
+        }
+        let n0 = self.initial_skills();
+        let flag = if self.method == Method::Baseline { "--skills" } else { "--start-skills" };
+        if n0 < 2 {
+            return bad(format!("{flag} must be at least 2: one skill has nothing to be told apart from"));
+        }
+        if n0 > self.max_skills {
+            return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
+        }
+        Ok(())
+    }
+
+    /// Read a config file saved by a run (or written by hand).
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(Error::io("read the config file", path))?;
+        toml::from_str(&text).map_err(|e| {
+            let reason = e.message().to_string();
+            Error::Config(format!("config file {} is not valid: {reason}", path.display()))
+        })
+    }
+
+    /// The config as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a TrainConfig always serialises")
+    }
+}

@@ -1,0 +1,41 @@
+//! The crate's one error type, grouped by area. Every message is one sentence that says what to do.
+
+use std::path::PathBuf;
+
+/// Anything that stops a command.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A flag or config-file value is impossible.
+    #[error("{0}")]
+    Config(String),
+    /// The environment could not be made.
+    #[error(transparent)]
+    Env(#[from] iterdiayn_envs::EnvError),
+    /// The requested device is not available.
+    #[error("{0}")]
+    Device(String),
+    /// A checkpoint is missing, unreadable or does not fit.
+    #[error("{0}")]
+    Checkpoint(String),
+    /// A file or folder could not be read or written.
+    #[error("cannot {action} {path}: {source}")]
+    Io {
+        /// What was being done, e.g. "write".
+        action: &'static str,
+        /// The path involved.
+        path: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    /// An I/O error at `path`.
+    pub fn io(action: &'static str, path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
+        let path = path.into();
+        move |source| Error::Io { action, path, source }
+    }
+}
+
+/// The crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

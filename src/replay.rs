@@ -1,0 +1,129 @@
+//! The replay buffer: a ring of transitions in one device tensor, one row per transition with
+//! columns `obs | action | next_obs | skill | done` (structure of arrays by column block).
+//!
+//! Rewards are not stored: the DIAYN pseudo-reward is computed when a batch is sampled.
+
+use crate::algo::Batch;
+use crate::backend::Backend;
+use crate::rng::{RngKey, Stream};
+
+/// Column layout of a transition row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
+}
+
+impl Layout {
+    /// Numbers per transition.
+    pub fn width(&self) -> usize {
+        2 * self.obs_dim + self.act_dim + 2
+    }
+
+    /// Append one transition to `row`.
+    pub fn push(&self, row: &mut Vec<f32>, obs: &[f32], action: &[f32], next_obs: &[f32], skill: usize, done: bool) {
+        debug_assert!(obs.len() == self.obs_dim && next_obs.len() == self.obs_dim && action.len() == self.act_dim);
+        row.extend_from_slice(obs);
+        row.extend_from_slice(action);
+        row.extend_from_slice(next_obs);
+        row.push(skill as f32);
+        row.push(if done { 1.0 } else { 0.0 });
+    }
+}
+
+/// A ring buffer of transitions on the backend's device.
+pub struct Replay<B: Backend> {
+    data: B::Tensor,
+    layout: Layout,
+    capacity: usize,
+    len: usize,
+    head: usize,
+    seed: u64,
+    sampled: u64,
+}
+
+impl<B: Backend> Replay<B> {
+    /// An empty buffer of `capacity` transitions; batches are drawn from `seed`'s replay stream.
+    pub fn new(be: &B, layout: Layout, capacity: usize, seed: u64) -> Self {
+        Self { data: be.zeros([1, capacity, layout.width()]), layout, capacity, len: 0, head: 0, seed, sampled: 0 }
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the buffer holds nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Append rows made with [`Layout::push`], overwriting the oldest when full.
+    pub fn extend(&mut self, be: &B, rows: &[f32]) {
+        let w = self.layout.width();
+        let mut rows = rows;
+        while !rows.is_empty() {
+            let n = (rows.len() / w).min(self.capacity - self.head);
+            be.write_rows(&mut self.data, self.head, &rows[..n * w]);
+            self.head = (self.head + n) % self.capacity;
+            self.len = (self.len + n).min(self.capacity);
+            rows = &rows[n * w..];
+        }
+    }
+
+    /// `batch` transitions drawn uniformly with replacement, from positions of the replay stream
+    /// that no other batch uses.
+    pub fn sample(&mut self, be: &B, batch: usize) -> Batch<B::Tensor> {
+        assert!(self.len > 0, "sampling from an empty replay buffer");
+        let key = RngKey::new(self.seed, Stream::Replay);
+        let idx = be.random_indices(key, self.sampled, self.len, batch);
+        self.sampled += batch as u64;
+        let rows = be.gather_rows(&self.data, &idx);
+        let Layout { obs_dim: o, act_dim: a } = self.layout;
+        Batch {
+            obs: be.slice_cols(&rows, 0, o),
+            action: be.slice_cols(&rows, o, a),
+            next_obs: be.slice_cols(&rows, o + a, o),
+            skill: be.slice_cols(&rows, 2 * o + a, 1),
+            done: be.slice_cols(&rows, 2 * o + a + 1, 1),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::CpuBackend;
+
+    #[test]
+    fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
+        let be = CpuBackend::<f32>::new();
+        let layout = Layout { obs_dim: 2, act_dim: 1 };
+        let mut replay = Replay::new(&be, layout, 5, 0);
+        let mut rows = Vec::new();
+        for t in 0..7 {
+            let x = t as f32;
+            layout.push(&mut rows, &[x, x + 0.5], &[-x], &[x + 1.0, x + 1.5], t % 3, t == 6);
+        }
+        replay.extend(&be, &rows[..3 * layout.width()]);
+        assert_eq!(replay.len(), 3);
+        replay.extend(&be, &rows[3 * layout.width()..]);
+        assert_eq!(replay.len(), 5);
+        let batch = replay.sample(&be, 200);
+        let obs = be.to_host(&batch.obs);
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..200 {
+            let x = obs[2 * i];
+            seen.insert(x as i32);
+            assert_eq!(obs[2 * i + 1], x + 0.5);
+            assert_eq!(be.to_host(&batch.action)[i], -x);
+            assert_eq!(be.to_host(&batch.next_obs)[2 * i], x + 1.0);
+            assert_eq!(be.to_host(&batch.skill)[i], (x as usize % 3) as f32);
+            assert_eq!(be.to_host(&batch.done)[i], if x == 6.0 { 1.0 } else { 0.0 });
+        }
+        // Transitions 0 and 1 were overwritten; 2..=6 remain and are all drawn.
+        assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![2, 3, 4, 5, 6]);
+    }
+}

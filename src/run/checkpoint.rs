@@ -1,0 +1,128 @@
+//! Checkpoints: weights and optimiser moments as safetensors (`checkpoint.safetensors`, loadable
+//! in PyTorch with `safetensors.torch.load_file`), everything else as JSON (`checkpoint.json`).
+//!
+//! Tensor names are `<net>.<i>` for the i-th parameter of `actor`, `critic`, `critic_target` and
+//! `disc` (weights `[P, in, out]`, biases `[P, 1, out]`, alternating), `<net>.adam_m.<i>` and
+//! `<net>.adam_v.<i>` for Adam's moments, and `log_alpha` (`[P, 1, 1]`).
+
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+
+use super::write_atomic;
+use crate::algo::{Agent, AgentConfig};
+use crate::backend::Backend;
+use crate::config::TrainConfig;
+use crate::error::{Error, Result};
+
+/// The checkpoint format this build writes and reads.
+pub const FORMAT: u32 = 1;
+
+/// The JSON half of a checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointState {
+    /// [`FORMAT`].
+    pub format: u32,
+    /// The run's settings.
+    pub config: TrainConfig,
+    /// The agent's sizes and hyperparameters.
+    pub agent: AgentConfig,
+    /// Active skills when it was written.
+    pub n_skills: usize,
+    /// Rounds completed.
+    pub rounds: usize,
+    /// Environment steps over all copies.
+    pub env_steps: u64,
+    /// Gradient updates.
+    pub updates: u64,
+    /// Adam steps of actor, critic, discriminator and α.
+    pub adam_steps: [u64; 4],
+}
+
+fn nets<B: Backend>(agent: &Agent<B>) -> [(&'static str, &crate::algo::nets::Mlp<B>, Option<&crate::algo::nets::Adam<B>>); 4] {
+    [
+        ("actor", &agent.actor, Some(&agent.actor_opt)),
+        ("critic", &agent.critic, Some(&agent.critic_opt)),
+        ("critic_target", &agent.critic_target, None),
+        ("disc", &agent.disc, Some(&agent.disc_opt)),
+    ]
+}
+
+/// Write `checkpoint.safetensors` and `checkpoint.json` into `dir`, each atomically.
+pub fn save<B: Backend>(be: &B, agent: &Agent<B>, state: &CheckpointState, dir: &Path) -> Result<()> {
+    let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    let mut add = |name: String, t: &B::Tensor| {
+        let bytes = be.to_host(t).iter().flat_map(|x| x.to_le_bytes()).collect();
+        named.push((name, be.shape(t).to_vec(), bytes));
+    };
+    for (name, net, opt) in nets(agent) {
+        for (i, p) in net.params.iter().enumerate() {
+            add(format!("{name}.{i}"), p);
+        }
+        if let Some(opt) = opt {
+            for (i, (m, v)) in opt.m.iter().zip(&opt.v).enumerate() {
+                add(format!("{name}.adam_m.{i}"), m);
+                add(format!("{name}.adam_v.{i}"), v);
+            }
+        }
+    }
+    add("log_alpha".into(), &agent.log_alpha);
+    let views = named
+        .iter()
+        .map(|(n, s, b)| Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?)))
+        .collect::<Result<Vec<_>>>()?;
+    let bytes = safetensors::serialize(views, &None).map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
+    write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
+    let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
+    write_atomic(&dir.join("checkpoint.json"), &json)
+}
+
+/// Read the checkpoint in `dir` back into a fresh agent on `be`.
+pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState)> {
+    let json_path = dir.join("checkpoint.json");
+    let weights_path = dir.join("checkpoint.safetensors");
+    let bad = |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
+    let text = std::fs::read(&json_path).map_err(|e| bad(&json_path, e.to_string()))?;
+    let state: CheckpointState = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
+    if state.format != FORMAT {
+        return Err(bad(&json_path, format!("format {} (this build reads format {FORMAT})", state.format)));
+    }
+    let bytes = std::fs::read(&weights_path).map_err(|e| bad(&weights_path, e.to_string()))?;
+    let tensors = SafeTensors::deserialize(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
+    let mut agent = Agent::new(be, state.agent.clone());
+    let fill = |name: String, t: &mut B::Tensor| -> Result<()> {
+        let view = tensors.tensor(&name).map_err(|_| bad(&weights_path, format!("tensor {name} is missing")))?;
+        let want = be.shape(t);
+        if view.dtype() != Dtype::F32 || view.shape() != want {
+            return Err(bad(&weights_path, format!("tensor {name} is {:?} {:?}, expected F32 {want:?}", view.dtype(), view.shape())));
+        }
+        let data: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        *t = be.from_host(&data, want);
+        Ok(())
+    };
+    let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, .. } = &mut agent;
+    for (name, net, opt) in [
+        ("actor", actor, Some(actor_opt)),
+        ("critic", critic, Some(critic_opt)),
+        ("critic_target", critic_target, None),
+        ("disc", disc, Some(disc_opt)),
+    ] {
+        for (i, p) in net.params.iter_mut().enumerate() {
+            fill(format!("{name}.{i}"), p)?;
+        }
+        if let Some(opt) = opt {
+            for (i, (m, v)) in opt.m.iter_mut().zip(opt.v.iter_mut()).enumerate() {
+                fill(format!("{name}.adam_m.{i}"), m)?;
+                fill(format!("{name}.adam_v.{i}"), v)?;
+            }
+        }
+    }
+    fill("log_alpha".into(), log_alpha)?;
+    agent.actor_opt.t = state.adam_steps[0];
+    agent.critic_opt.t = state.adam_steps[1];
+    agent.disc_opt.t = state.adam_steps[2];
+    agent.alpha_opt.t = state.adam_steps[3];
+    agent.updates = state.updates;
+    Ok((agent, state))
+}
