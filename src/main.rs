@@ -7,7 +7,6 @@ use iterdiayn_gpu::error::Result;
 use iterdiayn_gpu::{bench, commands};
 
 fn main() -> ExitCode {
-    iterdiayn_gpu::backend::cpu::use_all_cores();
     let cli = match cli::parse(std::env::args_os()) {
         Ok(Ok(cli)) => cli,
         Ok(Err(e)) => return fail(e),

@@ -168,6 +168,10 @@ impl<B: Backend> Agent<B> {
     /// One gradient update of the critics, the actor, α (if tuned) and the discriminator, then
     /// the target critics.
     pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> UpdateStats<B::Tensor> {
+        be.scope(|| self.update_now(be, batch, skills))
+    }
+
+    fn update_now(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> UpdateStats<B::Tensor> {
         let noise = self.update_noise(be, batch);
         let alpha = be.exp(&self.log_alpha);
         let inputs = self.inputs(be, batch);

@@ -39,6 +39,8 @@ pub trait Real:
     fn tanh(self) -> Self;
     /// √x.
     fn sqrt(self) -> Self;
+    /// The larger of two numbers (vectorises, unlike a branch).
+    fn max(self, other: Self) -> Self;
     /// `C ← alpha · A·B + beta · C` with arbitrary strides (row-major when `cs = 1`).
     #[allow(clippy::too_many_arguments)]
     fn gemm(
@@ -78,6 +80,9 @@ macro_rules! real {
             }
             fn sqrt(self) -> Self {
                 <$t>::sqrt(self)
+            }
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
             }
             fn gemm(
                 m: usize,
@@ -156,6 +161,11 @@ impl<F: Real> Backend for CpuBackend<F> {
 
     fn name(&self) -> String {
         format!("cpu ({} GEMM threads)", gemm_threads())
+    }
+
+    fn scope<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
+        // From outside rayon's pool the work is handed to a worker; inside, it runs in place.
+        rayon::scope(|_| work())
     }
 
     fn zeros(&self, shape: Shape) -> CpuTensor<F> {
@@ -265,20 +275,17 @@ impl<F: Real> Backend for CpuBackend<F> {
         let out = w.shape[2];
         check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
         let mut y = CpuTensor::zeros([p, rows, out]);
-        for r in 0..p {
-            let yr = &mut y.data[r * rows * out..(r + 1) * rows * out];
+        per_run(&mut y.data, rows * out, |r, yr, split| {
             for row in yr.chunks_mut(out) {
                 row.copy_from_slice(b.run(r));
             }
-            F::gemm(rows, inp, out, x.run(r), inp as isize, 1, w.run(r), out as isize, 1, F::ONE, yr);
-        }
-        if act == Activation::Relu {
-            for v in &mut y.data {
-                if *v < F::ZERO {
-                    *v = F::ZERO;
+            gemm_split(split, rows, inp, out, x.run(r), inp as isize, 1, w.run(r), out as isize, 1, F::ONE, yr);
+            if act == Activation::Relu {
+                for v in yr.iter_mut() {
+                    *v = v.max(F::ZERO);
                 }
             }
-        }
+        });
         y
     }
 
@@ -305,20 +312,20 @@ impl<F: Real> Backend for CpuBackend<F> {
         };
         let dx = want_dx.then(|| {
             let mut dx = CpuTensor::zeros([p, rows, inp]);
-            for r in 0..p {
-                // dx = dz · Wᵀ: Wᵀ read through strides.
-                let dxr = &mut dx.data[r * rows * inp..(r + 1) * rows * inp];
-                F::gemm(rows, out, inp, dz.run(r), out as isize, 1, w.run(r), 1, out as isize, F::ZERO, dxr);
-            }
+            // dx = dz · Wᵀ: Wᵀ read through strides.
+            per_run(&mut dx.data, rows * inp, |r, dxr, split| {
+                gemm_split(split, rows, out, inp, dz.run(r), out as isize, 1, w.run(r), 1, out as isize, F::ZERO, dxr);
+            });
             dx
         });
         let grads = want_grads.then(|| {
             let mut dw = CpuTensor::zeros([p, inp, out]);
             let mut db = CpuTensor::zeros([p, 1, out]);
+            // dW = xᵀ · dz: xᵀ read through strides.
+            per_run(&mut dw.data, inp * out, |r, dwr, split| {
+                gemm_split(split, inp, rows, out, x.run(r), 1, inp as isize, dz.run(r), out as isize, 1, F::ZERO, dwr);
+            });
             for r in 0..p {
-                // dW = xᵀ · dz: xᵀ read through strides.
-                let dwr = &mut dw.data[r * inp * out..(r + 1) * inp * out];
-                F::gemm(inp, rows, out, x.run(r), 1, inp as isize, dz.run(r), out as isize, 1, F::ZERO, dwr);
                 let dbr = &mut db.data[r * out..(r + 1) * out];
                 for row in dz.run(r).chunks(out) {
                     for (d, &g) in dbr.iter_mut().zip(row) {
@@ -588,16 +595,52 @@ fn log_sum_exp<F: Real>(row: &[F]) -> (F, usize) {
     (max + sum.ln(), argmax)
 }
 
-/// The number of threads `matrixmultiply` uses (it reads `MATMUL_NUM_THREADS` once, at its
-/// first product; [`use_all_cores`] sets it).
-pub fn gemm_threads() -> usize {
-    std::env::var("MATMUL_NUM_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1)
+/// Products below this many multiply-adds run on one thread: splitting costs more than it saves.
+const SPLIT_MIN_WORK: usize = 1 << 18;
+
+/// `C ← A·B + beta·C` with C's rows split in two halves computed on two threads (rayon's pool)
+/// when the product is large enough. Each half is an independent single-threaded packed GEMM, so
+/// the result does not depend on the number of threads.
+#[allow(clippy::too_many_arguments)]
+fn gemm_split<F: Real>(
+    split: bool,
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[F],
+    rsa: isize,
+    csa: isize,
+    b: &[F],
+    rsb: isize,
+    csb: isize,
+    beta: F,
+    c: &mut [F],
+) {
+    if !split || m < 16 || m * n * k < SPLIT_MIN_WORK || rayon::current_num_threads() < 2 {
+        return F::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c);
+    }
+    let h = m / 2;
+    let (top, bottom) = c.split_at_mut(h * n);
+    let a_bottom = &a[h * rsa as usize..];
+    rayon::join(
+        || F::gemm(h, k, n, a, rsa, csa, b, rsb, csb, beta, top),
+        || F::gemm(m - h, k, n, a_bottom, rsa, csa, b, rsb, csb, beta, bottom),
+    );
 }
 
-/// Let matrix products use every core unless `MATMUL_NUM_THREADS` says otherwise. Call it at
-/// start-up, before any other thread runs.
-pub fn use_all_cores() {
-    if std::env::var_os("MATMUL_NUM_THREADS").is_none() {
-        std::env::set_var("MATMUL_NUM_THREADS", crate::cores().to_string());
+/// Run `f(run, chunk, split)` on each run's `chunk`-long slice of `data`. Several runs are
+/// independent products and go side by side, one per thread, each unsplit (`split = false`);
+/// a single run may split its product (`split = true`).
+fn per_run<F: Real>(data: &mut [F], chunk: usize, f: impl Fn(usize, &mut [F], bool) + Sync) {
+    if data.len() > chunk {
+        use rayon::prelude::*;
+        data.par_chunks_mut(chunk).enumerate().for_each(|(r, c)| f(r, c, false));
+    } else {
+        f(0, data, true);
     }
+}
+
+/// The number of threads the CPU backend's matrix products use.
+pub fn gemm_threads() -> usize {
+    rayon::current_num_threads().min(2)
 }

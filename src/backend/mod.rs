@@ -49,14 +49,20 @@ pub struct AdamStep {
 /// A device that runs the batched operations of SAC + DIAYN.
 ///
 /// Shapes are checked by each implementation; a wrong shape is a programming error and panics.
-pub trait Backend {
+pub trait Backend: Sync {
     /// A tensor of `f32`-like numbers living on the device.
-    type Tensor: Clone;
+    type Tensor: Clone + Send + Sync;
     /// A vector of row indices living on the device.
-    type Index;
+    type Index: Send + Sync;
 
     /// The device's name, for logs.
     fn name(&self) -> String;
+
+    /// Run a sequence of operations as one unit of work (the CPU backend runs it on its worker
+    /// threads, so the products inside share cores without waking sleeping threads).
+    fn scope<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
+        work()
+    }
 
     // ---- memory -------------------------------------------------------------------------------
     /// A tensor of zeros.
