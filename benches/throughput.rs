@@ -46,7 +46,8 @@ fn env_steps(c: &mut Criterion) {
             b.iter(|| {
                 t = t.wrapping_add(1);
                 // Cheap varied actions in [-1, 1]; resets happen as episodes end.
-                let actions: Vec<f32> = (0..n * ad).map(|i| ((t as usize * 31 + i * 17) % 200) as f32 / 100.0 - 1.0).collect();
+                let actions: Vec<f32> =
+                    (0..n * ad).map(|i| ((t as usize * 31 + i * 17) % 200) as f32 / 100.0 - 1.0).collect();
                 venv.step(&actions).reward[0]
             })
         });

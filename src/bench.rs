@@ -48,9 +48,28 @@ pub fn env_steps_per_sec(env: &str, envs: usize, threads: usize, seconds: f64) -
 }
 
 /// A replay buffer of random transitions and an agent of the given sizes, for timing updates.
-pub fn update_fixture<B: Backend>(be: &B, obs_dim: usize, act_dim: usize, skills: usize, hidden: usize, batch: usize) -> (Agent<B>, Replay<B>) {
+pub fn update_fixture<B: Backend>(
+    be: &B,
+    obs_dim: usize,
+    act_dim: usize,
+    skills: usize,
+    hidden: usize,
+    batch: usize,
+) -> (Agent<B>, Replay<B>) {
     let layout = Layout { obs_dim, act_dim };
-    let cfg = AgentConfig { obs_dim, act_dim, max_skills: skills, hidden, lr: 3e-4, gamma: 0.99, tau: 0.005, alpha: 0.1, auto_alpha: false, runs: 1, seed: 0 };
+    let cfg = AgentConfig {
+        obs_dim,
+        act_dim,
+        max_skills: skills,
+        hidden,
+        lr: 3e-4,
+        gamma: 0.99,
+        tau: 0.005,
+        alpha: 0.1,
+        auto_alpha: false,
+        runs: 1,
+        seed: 0,
+    };
     let agent = Agent::new(be, cfg);
     let size = 4 * batch;
     let mut replay = Replay::new(be, layout, size, 0);
@@ -68,7 +87,15 @@ pub fn update_fixture<B: Backend>(be: &B, obs_dim: usize, act_dim: usize, skills
 }
 
 /// Gradient updates per second at the given sizes.
-pub fn updates_per_sec<B: Backend>(be: &B, obs_dim: usize, act_dim: usize, skills: usize, hidden: usize, batch: usize, seconds: f64) -> f64 {
+pub fn updates_per_sec<B: Backend>(
+    be: &B,
+    obs_dim: usize,
+    act_dim: usize,
+    skills: usize,
+    hidden: usize,
+    batch: usize,
+    seconds: f64,
+) -> f64 {
     let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch);
     let counts = SkillCount { active: skills, softmax: skills };
     rate(seconds, 3, || {
@@ -101,7 +128,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let (name, update_rate, loop_rate) = match device {
         Device::Cpu => {
             let be = CpuBackend::<f32>::new();
-            let ups = updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
+            let ups = updates_per_sec(
+                &be,
+                spec.obs_dim(),
+                spec.act_dim(),
+                args.max_skills,
+                args.hidden,
+                args.batch,
+                args.seconds,
+            );
             let mut trainer = Trainer::new(&cfg, be)?;
             // Fill one batch first so the loop measures steady state, updates included.
             while trainer.replay.len() < args.batch {
@@ -134,9 +169,23 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         println!("{report}");
     } else {
         println!("| measure | value |\n|---|---|");
-        for key in ["device", "env", "envs", "env_threads", "batch", "hidden", "env_steps_per_sec", "updates_per_sec", "loop_steps_per_sec"] {
+        for key in [
+            "device",
+            "env",
+            "envs",
+            "env_threads",
+            "batch",
+            "hidden",
+            "env_steps_per_sec",
+            "updates_per_sec",
+            "loop_steps_per_sec",
+        ] {
             let v = &report[key];
-            let text = v.as_f64().filter(|_| key.ends_with("per_sec")).map(|x| format!("{x:.1}")).unwrap_or_else(|| v.to_string().trim_matches('"').to_string());
+            let text = v
+                .as_f64()
+                .filter(|_| key.ends_with("per_sec"))
+                .map(|x| format!("{x:.1}"))
+                .unwrap_or_else(|| v.to_string().trim_matches('"').to_string());
             println!("| {key} | {text} |");
         }
     }

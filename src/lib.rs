@@ -3,10 +3,10 @@
 
 pub mod algo;
 pub mod backend;
-pub mod rng;
 pub mod config;
 pub mod error;
 pub mod replay;
+pub mod rng;
 pub mod run;
 pub mod schedule;
 pub mod train;
@@ -19,3 +19,4 @@ pub mod bench;
 pub mod cli;
 pub mod commands;
 pub mod device;
+pub mod eval;

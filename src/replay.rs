@@ -112,16 +112,16 @@ mod tests {
         replay.extend(&be, &rows[3 * layout.width()..]);
         assert_eq!(replay.len(), 5);
         let batch = replay.sample(&be, 200);
-        let obs = be.to_host(&batch.obs);
+        let obs = be.download(&batch.obs);
         let mut seen = std::collections::BTreeSet::new();
         for i in 0..200 {
             let x = obs[2 * i];
             seen.insert(x as i32);
             assert_eq!(obs[2 * i + 1], x + 0.5);
-            assert_eq!(be.to_host(&batch.action)[i], -x);
-            assert_eq!(be.to_host(&batch.next_obs)[2 * i], x + 1.0);
-            assert_eq!(be.to_host(&batch.skill)[i], (x as usize % 3) as f32);
-            assert_eq!(be.to_host(&batch.done)[i], if x == 6.0 { 1.0 } else { 0.0 });
+            assert_eq!(be.download(&batch.action)[i], -x);
+            assert_eq!(be.download(&batch.next_obs)[2 * i], x + 1.0);
+            assert_eq!(be.download(&batch.skill)[i], (x as usize % 3) as f32);
+            assert_eq!(be.download(&batch.done)[i], if x == 6.0 { 1.0 } else { 0.0 });
         }
         // Transitions 0 and 1 were overwritten; 2..=6 remain and are all drawn.
         assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![2, 3, 4, 5, 6]);

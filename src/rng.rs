@@ -86,7 +86,7 @@ pub fn normal(key: RngKey, position: u64) -> f32 {
     let u2 = (w[1] >> 8) as f32 * (1.0 / 16_777_216.0);
     let r = (-2.0 * u1.ln()).sqrt();
     let theta = std::f32::consts::TAU * u2;
-    if position % 2 == 0 {
+    if position.is_multiple_of(2) {
         r * theta.cos()
     } else {
         r * theta.sin()
@@ -101,10 +101,7 @@ mod tests {
     fn philox_matches_the_published_known_answers() {
         // Known-answer vectors of Random123's kat_vectors for philox4x32_10.
         assert_eq!(philox4x32([0, 0, 0, 0], [0, 0]), [0x6627_e8d5, 0xe169_c58d, 0xbc57_ac4c, 0x9b00_dbd8]);
-        assert_eq!(
-            philox4x32([u32::MAX; 4], [u32::MAX; 2]),
-            [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]
-        );
+        assert_eq!(philox4x32([u32::MAX; 4], [u32::MAX; 2]), [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]);
         assert_eq!(
             philox4x32([0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344], [0xa409_3822, 0x299f_31d0]),
             [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]

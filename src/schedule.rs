@@ -133,8 +133,8 @@ impl Schedule {
         }
         let add = match (self.cfg.method, self.cfg.rules) {
             (Method::Baseline, _) => false,
-            (Method::Naive, Rules::Paper) => e % self.cfg.interval == 0,
-            (Method::Naive, Rules::Reference) => (e + 1) % self.cfg.interval == 0,
+            (Method::Naive, Rules::Paper) => e.is_multiple_of(self.cfg.interval),
+            (Method::Naive, Rules::Reference) => (e + 1).is_multiple_of(self.cfg.interval),
             (Method::Envinformed, Rules::Paper) => new_best,
             (Method::Envinformed, Rules::Reference) => (e - self.last_improvement) as f64 >= self.min_rounds,
             (Method::Diverse1 | Method::Diverse2, rules) => self.window_test(rules),

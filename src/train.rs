@@ -15,7 +15,7 @@ use crate::replay::{Layout, Replay};
 use crate::rng::{self, RngKey, Stream};
 use crate::run::checkpoint::{self, CheckpointState, FORMAT};
 use crate::run::progress::Progress;
-use crate::run::{RunDir, Round};
+use crate::run::{Round, RunDir};
 use crate::schedule::{Increment, RoundRecord, Schedule, ScheduleConfig};
 
 /// Per-copy sums over the episode in progress.
@@ -137,7 +137,7 @@ impl<B: Backend> Trainer<B> {
     fn skill_tensor(&self, skills: impl Iterator<Item = usize>) -> B::Tensor {
         let z: Vec<f32> = skills.map(|k| k as f32).collect();
         let n = z.len();
-        self.be.from_host(&z, [1, n, 1])
+        self.be.upload(&z, [1, n, 1])
     }
 
     /// The Diverse2 metric at the copies' current states: for each copy, the distance of the
@@ -150,7 +150,7 @@ impl<B: Backend> Trainer<B> {
         for _ in 0..n {
             rep.extend_from_slice(obs);
         }
-        let obs_t = self.be.from_host(&rep, [1, n * copies, od]);
+        let obs_t = self.be.upload(&rep, [1, n * copies, od]);
         let z = self.skill_tensor((0..n).flat_map(|k| std::iter::repeat_n(k, copies)));
         let actions = match self.cfg.rules {
             Rules::Paper => self.agent.act_mean(&self.be, &obs_t, &z),
@@ -159,7 +159,7 @@ impl<B: Backend> Trainer<B> {
                 self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset)
             }
         };
-        let a = self.be.to_host(&actions);
+        let a = self.be.download(&actions);
         let row = |k: usize, c: usize| &a[(k * copies + c) * ad..(k * copies + c + 1) * ad];
         (0..copies)
             .map(|c| {
@@ -184,12 +184,12 @@ impl<B: Backend> Trainer<B> {
     pub fn iterate(&mut self) -> Iteration {
         let (copies, od, ad) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
         let obs = self.venv.obs().to_vec();
-        let obs_t = self.be.from_host(&obs, [1, copies, od]);
+        let obs_t = self.be.upload(&obs, [1, copies, od]);
         let z_t = self.skill_tensor(self.episodes.iter().map(|e| e.skill));
 
         // Act: one batched actor pass and tanh-Gaussian sample for all copies.
         let noise_offset = self.env_steps * ad as u64;
-        let actions = self.be.to_host(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
+        let actions = self.be.download(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
         if self.cfg.method == Method::Diverse2 {
             let spread = self.diverse2_step(&obs);
             for (ep, d) in self.episodes.iter_mut().zip(spread) {
@@ -210,9 +210,9 @@ impl<B: Backend> Trainer<B> {
 
         // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
         let skills = self.skill_count();
-        let next_t = self.be.from_host(&step.next_obs, [1, copies, od]);
+        let next_t = self.be.upload(&step.next_obs, [1, copies, od]);
         let (log_q, hit) = self.agent.discriminate(&self.be, &next_t, &z_t, skills);
-        let (log_q, hit) = (self.be.to_host(&log_q), self.be.to_host(&hit));
+        let (log_q, hit) = (self.be.download(&log_q), self.be.download(&hit));
         let log_p = -(skills.active as f64).ln();
 
         let mut rows = Vec::with_capacity(copies * self.layout.width());
@@ -223,7 +223,8 @@ impl<B: Backend> Trainer<B> {
             ep.log_q += log_q[c] as f64;
             ep.hits += hit[c] as f64;
             ep.pseudo_reward += log_q[c] as f64 - log_p;
-            let (s, a, s2) = (&obs[c * od..(c + 1) * od], &actions[c * ad..(c + 1) * ad], &step.next_obs[c * od..(c + 1) * od]);
+            let (s, a, s2) =
+                (&obs[c * od..(c + 1) * od], &actions[c * ad..(c + 1) * ad], &step.next_obs[c * od..(c + 1) * od]);
             // Bootstrapping stops at termination only; truncation keeps the target's tail.
             self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[c]);
         }
@@ -241,7 +242,7 @@ impl<B: Backend> Trainer<B> {
             let stats = self.agent.update(&self.be, &batch, skills);
             if self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference {
                 // The published code's Diverse1 sums the sampled batches' pseudo-rewards.
-                let r = self.be.to_host(&stats.pseudo_reward)[0] as f64;
+                let r = self.be.download(&stats.pseudo_reward)[0] as f64;
                 for ep in &mut self.episodes {
                     ep.update_reward += r;
                 }
@@ -309,13 +310,18 @@ impl<B: Backend> Trainer<B> {
             rounds: self.rounds,
             env_steps: self.env_steps,
             updates: self.agent.updates,
-            adam_steps: [self.agent.actor_opt.t, self.agent.critic_opt.t, self.agent.disc_opt.t, self.agent.alpha_opt.t],
+            adam_steps: [
+                self.agent.actor_opt.t,
+                self.agent.critic_opt.t,
+                self.agent.disc_opt.t,
+                self.agent.alpha_opt.t,
+            ],
         }
     }
 
     /// The latest update's losses as a log.jsonl object.
     fn log_line(&self, sps: f64, recent_return: Option<f64>) -> serde_json::Value {
-        let read = |t: &B::Tensor| self.be.to_host(t)[0] as f64;
+        let read = |t: &B::Tensor| self.be.download(t)[0] as f64;
         let mut v = json!({
             "env_steps": self.env_steps,
             "rounds": self.rounds,
@@ -341,8 +347,15 @@ impl<B: Backend> Trainer<B> {
 pub fn train<B: Backend>(cfg: &TrainConfig, be: B, run: &mut RunDir) -> Result<Trainer<B>> {
     let mut t = Trainer::new(cfg, be)?;
     let mut progress = Progress::new(cfg.episodes);
-    progress.println(&format!("training on {} with {} copies; run directory {}", t.be.name(), cfg.envs, run.path.display()));
-    run.log(&json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method }))?;
+    progress.println(&format!(
+        "training on {} with {} copies; run directory {}",
+        t.be.name(),
+        cfg.envs,
+        run.path.display()
+    ));
+    run.log(
+        &json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method }),
+    )?;
     let start = Instant::now();
     let (mut last_log_steps, mut last_log_time) = (0u64, Instant::now());
     let mut recent: Vec<f64> = Vec::new();

@@ -103,7 +103,8 @@ fn tanh_gaussian_backward_matches_finite_differences() {
     let (act, logp) = be.tanh_gaussian(&h1, &e1);
     let sigma = (-0.5f64).exp();
     let u = 0.3 + sigma * 0.7;
-    let expected = -0.5 * 0.49 - (-0.5) - 0.5 * (2.0 * std::f64::consts::PI).ln() - (1.0 - u.tanh().powi(2) + 1e-6).ln();
+    let expected =
+        -0.5 * 0.49 - (-0.5) - 0.5 * (2.0 * std::f64::consts::PI).ln() - (1.0 - u.tanh().powi(2) + 1e-6).ln();
     assert!((act.data[0] - u.tanh()).abs() < 1e-12);
     assert!((logp.data[0] - expected).abs() < 1e-12);
 }
@@ -119,9 +120,7 @@ fn losses_backward_match_finite_differences() {
     check_grad("mse_twin dq", &mut q, &dq, |q| total(&be.mse_twin(q, &y).0));
     let wm = random([p, rows, 1], 11, 1.0);
     let dmin = be.min_twin_backward(&q, &wm);
-    check_grad("min_twin dq", &mut q, &dmin, |q| {
-        be.min_twin(q).data.iter().zip(&wm.data).map(|(a, b)| a * b).sum()
-    });
+    check_grad("min_twin dq", &mut q, &dmin, |q| be.min_twin(q).data.iter().zip(&wm.data).map(|(a, b)| a * b).sum());
     // Softmax cross-entropy over the first 3 of 5 outputs, labels below 3.
     let mut logits = random([p, rows, k], 12, 1.5);
     let z = T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] };

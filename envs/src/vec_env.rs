@@ -160,7 +160,9 @@ impl VecEnv {
 mod tests {
     use super::*;
 
-    fn trajectory(threads: usize) -> Vec<(Vec<f32>, Vec<f64>, Vec<bool>, Vec<bool>)> {
+    type Trajectory = Vec<(Vec<f32>, Vec<f64>, Vec<bool>, Vec<bool>)>;
+
+    fn trajectory(threads: usize) -> Trajectory {
         let mut venv = VecEnv::new("mountain-car", 7, Some(50), threads, 11).unwrap();
         let mut rng = SplitMix64::new(3);
         (0..180)

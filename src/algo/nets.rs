@@ -27,7 +27,7 @@ impl MlpConfig {
             let n = shape.iter().product::<usize>();
             let data: Vec<f32> = (0..n as u64).map(|i| (2.0 * rng::uniform(key, pos + i) - 1.0) * bound).collect();
             pos += n as u64;
-            be.from_host(&data, shape)
+            be.upload(&data, shape)
         };
         let params = self
             .sizes

@@ -124,7 +124,7 @@ impl<B: Backend> Agent<B> {
         let actor = actor_cfg.init(be, key, 0);
         let critic = critic_cfg.init(be, key, actor_cfg.param_count());
         let disc = disc_cfg.init(be, key, actor_cfg.param_count() + critic_cfg.param_count());
-        let log_alpha = be.from_host(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
+        let log_alpha = be.upload(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
         Self {
             actor_opt: Adam::new(be, &actor.params, cfg.lr),
             critic_opt: Adam::new(be, &critic.params, cfg.lr),
@@ -159,7 +159,13 @@ impl<B: Backend> Agent<B> {
     }
 
     /// `log q(z|s)` and whether the discriminator's best guess is `z`, for a batch of states.
-    pub fn discriminate(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor, skills: SkillCount) -> (B::Tensor, B::Tensor) {
+    pub fn discriminate(
+        &self,
+        be: &B,
+        obs: &B::Tensor,
+        skill: &B::Tensor,
+        skills: SkillCount,
+    ) -> (B::Tensor, B::Tensor) {
         be.log_softmax_pick(&self.disc.forward(be, obs), skill, skills.softmax)
     }
 
@@ -261,7 +267,8 @@ impl<B: Backend> Agent<B> {
     ) -> (B::Tensor, Vec<B::Tensor>, B::Tensor) {
         let (head, actor_cache) = self.actor.forward_cached(be, &inputs.s);
         let (a_pi, logp) = be.tanh_gaussian(&head, eps);
-        let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s, &a_pi]), 2));
+        let (q_pi, critic_cache) =
+            self.critic.forward_cached(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s, &a_pi]), 2));
         let (loss, d_logp, d_min_q) = be.actor_loss(&logp, &be.min_twin(&q_pi), alpha);
         let dq = be.min_twin_backward(&q_pi, &d_min_q);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
@@ -274,7 +281,13 @@ impl<B: Backend> Agent<B> {
 
     /// The discriminator's cross-entropy of q(·|s') against z over the softmax's skills, and its
     /// gradient, from the forward pass of [`Agent::pseudo_reward`].
-    pub fn disc_grads(&self, be: &B, batch: &Batch<B::Tensor>, scored: &Scored<B>, skills: SkillCount) -> (B::Tensor, Vec<B::Tensor>) {
+    pub fn disc_grads(
+        &self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        scored: &Scored<B>,
+        skills: SkillCount,
+    ) -> (B::Tensor, Vec<B::Tensor>) {
         let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, skills.softmax);
         let (_, grads) = self.disc.backward(be, &scored.cache, &d_logits, false, true);
         (loss, grads.expect("asked for gradients"))

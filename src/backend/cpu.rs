@@ -103,8 +103,20 @@ macro_rules! real {
                 // `c` is a contiguous row-major m×n block of at least m·n elements.
                 unsafe {
                     $gemm(
-                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
-                        c.as_mut_ptr(), n as isize, 1,
+                        m,
+                        k,
+                        n,
+                        1.0,
+                        a.as_ptr(),
+                        rsa,
+                        csa,
+                        b.as_ptr(),
+                        rsb,
+                        csb,
+                        beta,
+                        c.as_mut_ptr(),
+                        n as isize,
+                        1,
                     );
                 }
             }
@@ -172,12 +184,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         CpuTensor::zeros(shape)
     }
 
-    fn from_host(&self, data: &[f32], shape: Shape) -> CpuTensor<F> {
-        check(data.len() == shape.iter().product::<usize>(), "from_host data length");
+    fn upload(&self, data: &[f32], shape: Shape) -> CpuTensor<F> {
+        check(data.len() == shape.iter().product::<usize>(), "upload data length");
         CpuTensor { data: data.iter().map(|&x| F::of(x as f64)).collect(), shape }
     }
 
-    fn to_host(&self, t: &CpuTensor<F>) -> Vec<f32> {
+    fn download(&self, t: &CpuTensor<F>) -> Vec<f32> {
         t.data.iter().map(|x| x.f64() as f32).collect()
     }
 
@@ -187,7 +199,7 @@ impl<F: Real> Backend for CpuBackend<F> {
 
     fn write_rows(&self, dst: &mut CpuTensor<F>, row: usize, data: &[f32]) {
         let cols = dst.shape[2];
-        check(data.len() % cols == 0 && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
+        check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
         for (d, &s) in dst.data[row * cols..row * cols + data.len()].iter_mut().zip(data) {
             *d = F::of(s as f64);
         }
@@ -515,7 +527,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         (logq, hit)
     }
 
-    fn softmax_cross_entropy(&self, logits: &CpuTensor<F>, z: &CpuTensor<F>, active: usize) -> (CpuTensor<F>, CpuTensor<F>) {
+    fn softmax_cross_entropy(
+        &self,
+        logits: &CpuTensor<F>,
+        z: &CpuTensor<F>,
+        active: usize,
+    ) -> (CpuTensor<F>, CpuTensor<F>) {
         let [p, rows, k] = logits.shape;
         check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
         let inv = F::ONE / F::of(rows as f64);
@@ -527,10 +544,9 @@ impl<F: Real> Backend for CpuBackend<F> {
             let label = z.label(i);
             check(label < active, "softmax_cross_entropy label is an active skill");
             loss.data[i / rows] += (lse - row[label]) * inv;
-            for j in 0..active {
-                let prob = (row[j] - lse).exp();
+            for (j, (&x, g)) in row.iter().zip(&mut d.data[i * k..i * k + active]).enumerate() {
                 let target = if j == label { F::ONE } else { F::ZERO };
-                d.data[i * k + j] = (prob - target) * inv;
+                *g = ((x - lse).exp() - target) * inv;
             }
         }
         (loss, d)
@@ -541,7 +557,14 @@ impl<F: Real> Backend for CpuBackend<F> {
         a.map(|x| x + s)
     }
 
-    fn adam(&self, param: &mut CpuTensor<F>, grad: &CpuTensor<F>, m: &mut CpuTensor<F>, v: &mut CpuTensor<F>, s: AdamStep) {
+    fn adam(
+        &self,
+        param: &mut CpuTensor<F>,
+        grad: &CpuTensor<F>,
+        m: &mut CpuTensor<F>,
+        v: &mut CpuTensor<F>,
+        s: AdamStep,
+    ) {
         check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
         let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
         let c1 = F::of(1.0 - b1.powi(s.t as i32));

@@ -68,9 +68,9 @@ pub trait Backend: Sync {
     /// A tensor of zeros.
     fn zeros(&self, shape: Shape) -> Self::Tensor;
     /// A tensor holding `data` (row-major, `shape` order).
-    fn from_host(&self, data: &[f32], shape: Shape) -> Self::Tensor;
+    fn upload(&self, data: &[f32], shape: Shape) -> Self::Tensor;
     /// The tensor's contents, row-major.
-    fn to_host(&self, t: &Self::Tensor) -> Vec<f32>;
+    fn download(&self, t: &Self::Tensor) -> Vec<f32>;
     /// The tensor's shape.
     fn shape(&self, t: &Self::Tensor) -> Shape;
     /// Overwrite rows `row..row + data.len() / cols` of run 0 of `dst`.
@@ -166,12 +166,7 @@ pub trait Backend: Sync {
     // ---- discriminator ------------------------------------------------------------------------
     /// For logits `[P, B, K]` and labels `z: [P, B, 1]`, with the softmax over the first
     /// `active` columns: `log q(z|s)` and whether `argmax q = z` (1 or 0), both `[P, B, 1]`.
-    fn log_softmax_pick(
-        &self,
-        logits: &Self::Tensor,
-        z: &Self::Tensor,
-        active: usize,
-    ) -> (Self::Tensor, Self::Tensor);
+    fn log_softmax_pick(&self, logits: &Self::Tensor, z: &Self::Tensor, active: usize) -> (Self::Tensor, Self::Tensor);
     /// Softmax cross-entropy over the first `active` columns, averaged over rows: the loss
     /// `[P, 1, 1]` and dL/dlogits.
     fn softmax_cross_entropy(

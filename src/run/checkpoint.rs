@@ -40,39 +40,51 @@ pub struct CheckpointState {
     pub adam_steps: [u64; 4],
 }
 
-fn nets<B: Backend>(agent: &Agent<B>) -> [(&'static str, &crate::algo::nets::Mlp<B>, Option<&crate::algo::nets::Adam<B>>); 4] {
-    [
-        ("actor", &agent.actor, Some(&agent.actor_opt)),
-        ("critic", &agent.critic, Some(&agent.critic_opt)),
-        ("critic_target", &agent.critic_target, None),
-        ("disc", &agent.disc, Some(&agent.disc_opt)),
-    ]
+/// Visit every tensor of an agent with its checkpoint name, in one fixed order; one list makes
+/// both the shared and the mutable visitor.
+macro_rules! visit_tensors {
+    ($name:ident, $iter:ident, $($mut:ident)?) => {
+        fn $name<B: Backend>(agent: &$($mut)? Agent<B>, mut f: impl FnMut(String, &$($mut)? B::Tensor) -> Result<()>) -> Result<()> {
+            let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, .. } = agent;
+            for (name, net, opt) in [
+                ("actor", actor, Some(actor_opt)),
+                ("critic", critic, Some(critic_opt)),
+                ("critic_target", critic_target, None),
+                ("disc", disc, Some(disc_opt)),
+            ] {
+                for (i, p) in net.params.$iter().enumerate() {
+                    f(format!("{name}.{i}"), p)?;
+                }
+                if let Some(opt) = opt {
+                    for (i, (m, v)) in opt.m.$iter().zip(opt.v.$iter()).enumerate() {
+                        f(format!("{name}.adam_m.{i}"), m)?;
+                        f(format!("{name}.adam_v.{i}"), v)?;
+                    }
+                }
+            }
+            f("log_alpha".into(), log_alpha)
+        }
+    };
 }
+visit_tensors!(visit, iter,);
+visit_tensors!(visit_mut, iter_mut, mut);
 
 /// Write `checkpoint.safetensors` and `checkpoint.json` into `dir`, each atomically.
 pub fn save<B: Backend>(be: &B, agent: &Agent<B>, state: &CheckpointState, dir: &Path) -> Result<()> {
     let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-    let mut add = |name: String, t: &B::Tensor| {
-        let bytes = be.to_host(t).iter().flat_map(|x| x.to_le_bytes()).collect();
+    visit(agent, |name, t| {
+        let bytes = be.download(t).iter().flat_map(|x| x.to_le_bytes()).collect();
         named.push((name, be.shape(t).to_vec(), bytes));
-    };
-    for (name, net, opt) in nets(agent) {
-        for (i, p) in net.params.iter().enumerate() {
-            add(format!("{name}.{i}"), p);
-        }
-        if let Some(opt) = opt {
-            for (i, (m, v)) in opt.m.iter().zip(&opt.v).enumerate() {
-                add(format!("{name}.adam_m.{i}"), m);
-                add(format!("{name}.adam_v.{i}"), v);
-            }
-        }
-    }
-    add("log_alpha".into(), &agent.log_alpha);
+        Ok(())
+    })?;
     let views = named
         .iter()
-        .map(|(n, s, b)| Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?)))
+        .map(|(n, s, b)| {
+            Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?))
+        })
         .collect::<Result<Vec<_>>>()?;
-    let bytes = safetensors::serialize(views, &None).map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
+    let bytes = safetensors::serialize(views, &None)
+        .map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
     write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
     let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
     write_atomic(&dir.join("checkpoint.json"), &json)
@@ -82,7 +94,8 @@ pub fn save<B: Backend>(be: &B, agent: &Agent<B>, state: &CheckpointState, dir: 
 pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState)> {
     let json_path = dir.join("checkpoint.json");
     let weights_path = dir.join("checkpoint.safetensors");
-    let bad = |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
+    let bad =
+        |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
     let text = std::fs::read(&json_path).map_err(|e| bad(&json_path, e.to_string()))?;
     let state: CheckpointState = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
     if state.format != FORMAT {
@@ -95,30 +108,17 @@ pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState
         let view = tensors.tensor(&name).map_err(|_| bad(&weights_path, format!("tensor {name} is missing")))?;
         let want = be.shape(t);
         if view.dtype() != Dtype::F32 || view.shape() != want {
-            return Err(bad(&weights_path, format!("tensor {name} is {:?} {:?}, expected F32 {want:?}", view.dtype(), view.shape())));
+            return Err(bad(
+                &weights_path,
+                format!("tensor {name} is {:?} {:?}, expected F32 {want:?}", view.dtype(), view.shape()),
+            ));
         }
-        let data: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        *t = be.from_host(&data, want);
+        let data: Vec<f32> =
+            view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        *t = be.upload(&data, want);
         Ok(())
     };
-    let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, .. } = &mut agent;
-    for (name, net, opt) in [
-        ("actor", actor, Some(actor_opt)),
-        ("critic", critic, Some(critic_opt)),
-        ("critic_target", critic_target, None),
-        ("disc", disc, Some(disc_opt)),
-    ] {
-        for (i, p) in net.params.iter_mut().enumerate() {
-            fill(format!("{name}.{i}"), p)?;
-        }
-        if let Some(opt) = opt {
-            for (i, (m, v)) in opt.m.iter_mut().zip(opt.v.iter_mut()).enumerate() {
-                fill(format!("{name}.adam_m.{i}"), m)?;
-                fill(format!("{name}.adam_v.{i}"), v)?;
-            }
-        }
-    }
-    fill("log_alpha".into(), log_alpha)?;
+    visit_mut(&mut agent, fill)?;
     agent.actor_opt.t = state.adam_steps[0];
     agent.critic_opt.t = state.adam_steps[1];
     agent.disc_opt.t = state.adam_steps[2];

@@ -53,10 +53,7 @@ pub struct RunDir {
 
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
     std::fs::write(&tmp, contents).map_err(Error::io("write", &tmp))?;
     std::fs::rename(&tmp, path).map_err(Error::io("rename into place", path))
 }
@@ -68,10 +65,7 @@ pub fn default_dir(cfg: &TrainConfig) -> PathBuf {
 }
 
 fn utc_stamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let (days, rem) = (secs / 86_400, secs % 86_400);
     // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
     let z = days as i64 + 719_468;
@@ -103,7 +97,12 @@ impl RunDir {
             let f = OpenOptions::new().create(true).append(true).open(&p).map_err(Error::io("open", &p))?;
             Ok(BufWriter::new(f))
         };
-        let mut run = Self { path: path.to_path_buf(), metrics: open("metrics.csv")?, log: open("log.jsonl")?, schedule: open("schedule.csv")? };
+        let mut run = Self {
+            path: path.to_path_buf(),
+            metrics: open("metrics.csv")?,
+            log: open("log.jsonl")?,
+            schedule: open("schedule.csv")?,
+        };
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
             "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,env_steps{skills}\n"
@@ -125,10 +124,22 @@ impl RunDir {
     /// Append a round to `metrics.csv`.
     pub fn round(&mut self, r: &Round) -> Result<()> {
         let d2 = r.diverse2.map(|v| v.to_string()).unwrap_or_default();
-        let maxes: String = r.max_returns.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
+        let maxes: String =
+            r.max_returns.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
         let line = format!(
             "{},{},{},{},{},{},{},{},{},{},{}{}\n",
-            r.episode, r.copy, r.skill, r.n_skills, r.env_return, r.length, r.log_q, r.disc_accuracy, r.diverse1, d2, r.env_steps, maxes
+            r.episode,
+            r.copy,
+            r.skill,
+            r.n_skills,
+            r.env_return,
+            r.length,
+            r.log_q,
+            r.disc_accuracy,
+            r.diverse1,
+            d2,
+            r.env_steps,
+            maxes
         );
         self.write(Stream::Metrics, &line)
     }
@@ -145,7 +156,9 @@ impl RunDir {
 
     /// Push everything written so far to disk.
     pub fn flush(&mut self) -> Result<()> {
-        for (w, name) in [(&mut self.metrics, "metrics.csv"), (&mut self.log, "log.jsonl"), (&mut self.schedule, "schedule.csv")] {
+        for (w, name) in
+            [(&mut self.metrics, "metrics.csv"), (&mut self.log, "log.jsonl"), (&mut self.schedule, "schedule.csv")]
+        {
             w.flush().map_err(Error::io("write", self.path.join(name)))?;
         }
         Ok(())

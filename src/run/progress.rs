@@ -17,8 +17,10 @@ impl Progress {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(total as u64);
             bar.set_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} rounds [{elapsed_precise}<{eta_precise}] {msg}")
-                    .expect("a valid template"),
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} rounds [{elapsed_precise}<{eta_precise}] {msg}",
+                )
+                .expect("a valid template"),
             );
             bar
         });

@@ -1,0 +1,247 @@
+//! Whole-CLI runs: smoke runs, determinism, repeating a run from its config, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use iterdiayn_gpu::backend::CpuBackend;
+use iterdiayn_gpu::run::checkpoint;
+
+const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).env("NO_COLOR", "1").output().expect("the binary runs")
+}
+
+fn tiny(out: &Path, extra: &[&str]) -> Output {
+    let out = out.to_str().unwrap();
+    let mut args = vec![
+        "train",
+        "--env",
+        "mountain-car",
+        "--envs",
+        "3",
+        "--episodes",
+        "6",
+        "--max-episode-steps",
+        "25",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--skills",
+        "3",
+        "--max-skills",
+        "5",
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "failed: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn read(p: PathBuf) -> String {
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn train_writes_every_run_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &["--seed", "4"]));
+    let metrics = read(out.join("metrics.csv"));
+    let mut lines = metrics.lines();
+    let header = lines.next().unwrap();
+    for col in [
+        "episode",
+        "skill",
+        "n_skills",
+        "env_return",
+        "length",
+        "log_q",
+        "disc_accuracy",
+        "diverse1",
+        "diverse2",
+        "max_return_0",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "metrics.csv lacks {col}: {header}");
+    }
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6, "one row per round");
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], (i + 1).to_string());
+        assert_eq!(r[5], "25", "episodes are truncated at the step limit");
+        let acc: f64 = r[7].parse().unwrap();
+        assert!((0.0..=1.0).contains(&acc));
+        assert!(r[2].parse::<usize>().unwrap() < 3);
+    }
+    let log = read(out.join("log.jsonl"));
+    let last_metrics = log
+        .lines()
+        .rev()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .find(|v| v.get("losses/critic").is_some())
+        .expect("a log line with losses");
+    for key in ["losses/actor", "losses/discriminator", "charts/sps", "charts/n_skills"] {
+        assert!(last_metrics.get(key).is_some(), "log.jsonl lacks {key}");
+    }
+    let cfg = iterdiayn_gpu::config::TrainConfig::load(&out.join("config.toml")).unwrap();
+    assert_eq!(cfg.seed, 4);
+    let (agent, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    assert_eq!(state.rounds, 6);
+    assert_eq!(agent.cfg.hidden, 16);
+    assert!(state.updates > 0);
+}
+
+#[test]
+fn card_form_without_subcommand_trains() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("card");
+    let o = run(&[
+        "--envs",
+        "4",
+        "--method",
+        "diverse1",
+        "--episodes",
+        "5",
+        "--max-episode-steps",
+        "20",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    assert_eq!(read(out.join("metrics.csv")).lines().count(), 6);
+}
+
+#[test]
+fn one_seed_gives_one_run_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, c) = (dir.path().join("a"), dir.path().join("b"), dir.path().join("c"));
+    ok(&tiny(&a, &["--seed", "9", "--env-threads", "2"]));
+    ok(&tiny(&b, &["--seed", "9", "--env-threads", "2"]));
+    ok(&tiny(&c, &["--seed", "9", "--env-threads", "1"]));
+    let ma = read(a.join("metrics.csv"));
+    assert_eq!(ma, read(b.join("metrics.csv")), "two runs with one seed differ");
+    assert_eq!(ma, read(c.join("metrics.csv")), "1 and 2 environment threads differ");
+    let d = dir.path().join("d");
+    ok(&tiny(&d, &["--seed", "10"]));
+    assert_ne!(ma, read(d.join("metrics.csv")), "another seed gives the same run");
+}
+
+#[test]
+fn config_file_repeats_a_run_and_flags_override_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, c) = (dir.path().join("a"), dir.path().join("b"), dir.path().join("c"));
+    ok(&tiny(&a, &["--seed", "2", "--gamma", "0.95"]));
+    let cfg = a.join("config.toml");
+    ok(&run(&["train", "--config", cfg.to_str().unwrap(), "--out", b.to_str().unwrap()]));
+    assert_eq!(read(a.join("metrics.csv")), read(b.join("metrics.csv")));
+    assert_eq!(read(a.join("config.toml")), read(b.join("config.toml")));
+    ok(&run(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        c.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--episodes",
+        "2",
+    ]));
+    let c_cfg = iterdiayn_gpu::config::TrainConfig::load(&c.join("config.toml")).unwrap();
+    assert_eq!((c_cfg.seed, c_cfg.episodes, c_cfg.gamma, c_cfg.hidden), (3, 2, 0.95, 16));
+}
+
+/// A failed command: non-zero exit, no panic, one line of error that contains `needle`.
+fn refused(o: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "accepted, stderr: {err}");
+    assert!(!err.contains("panicked"), "panicked: {err}");
+    assert!(err.contains(needle), "error does not mention {needle:?}: {err}");
+}
+
+#[test]
+fn bad_input_is_one_clear_sentence_and_a_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = out.to_str().unwrap();
+    refused(&run(&["train", "--env", "moon-car", "--out", o]), "unknown environment 'moon-car'");
+    refused(&run(&["train", "--method", "smart", "--out", o]), "invalid value 'smart'");
+    refused(&run(&["train", "--envs", "0", "--out", o]), "--envs must be at least 1");
+    refused(&run(&["train", "--lr", "-0.001", "--out", o]), "--lr must be a positive number");
+    refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
+    refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
+    refused(&run(&["train", "--device", "gpu", "--out", o]), "use --device cpu");
+    refused(&run(&["train", "--config", "/nonexistent/config.toml", "--out", o]), "cannot read the config file");
+    let garbage = dir.path().join("garbage.toml");
+    std::fs::write(&garbage, "envs = \"many\"\n").unwrap();
+    refused(&run(&["train", "--config", garbage.to_str().unwrap(), "--out", o]), "is not valid");
+    let unknown = dir.path().join("unknown.toml");
+    std::fs::write(&unknown, "learning_speed = 3\n").unwrap();
+    refused(&run(&["train", "--config", unknown.to_str().unwrap(), "--out", o]), "unknown field");
+    // An output path below a regular file cannot be created.
+    let file = dir.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    refused(&run(&["train", "--out", file.join("run").to_str().unwrap()]), "cannot create the run directory");
+    assert!(!out.exists(), "a refused run wrote its directory");
+}
+
+#[test]
+fn an_existing_run_is_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let before = read(out.join("metrics.csv"));
+    refused(&tiny(&out, &["--seed", "1"]), "already holds a run");
+    assert_eq!(before, read(out.join("metrics.csv")));
+    assert!(out.join("checkpoint.safetensors").exists());
+}
+
+#[test]
+fn corrupt_checkpoints_are_reported_not_loaded() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let be = CpuBackend::<f32>::new();
+    std::fs::write(out.join("checkpoint.safetensors"), b"not a tensor file").unwrap();
+    let err = checkpoint::load(&be, &out).err().expect("a corrupt checkpoint is refused").to_string();
+    assert!(err.contains("is not a usable checkpoint"), "{err}");
+    std::fs::remove_file(out.join("checkpoint.json")).unwrap();
+    assert!(checkpoint::load(&be, &out).is_err());
+}
+
+#[test]
+fn bench_prints_one_json_object() {
+    let o = run(&[
+        "bench",
+        "--env",
+        "mountain-car",
+        "--envs",
+        "4",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--seconds",
+        "0.2",
+        "--json",
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    for key in
+        ["device", "env", "envs", "batch", "hidden", "env_steps_per_sec", "updates_per_sec", "loop_steps_per_sec"]
+    {
+        assert!(v.get(key).is_some(), "bench JSON lacks {key}");
+    }
+    assert!(v["updates_per_sec"].as_f64().unwrap() > 0.0);
+    let table = run(&["bench", "--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1"]);
+    ok(&table);
+    assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));
+}
