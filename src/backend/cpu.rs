@@ -159,8 +159,24 @@ impl<F: Real> CpuBackend<F> {
     /// The CPU backend. Matrix products use `MATMUL_NUM_THREADS` threads (default: every
     /// physical core).
     pub fn new() -> Self {
+        keep_freed_memory();
         Self(PhantomData)
     }
+}
+
+/// Every operation allocates its outputs; without this, glibc maps and unmaps each large block
+/// afresh and the page faults cost more than the arithmetic of the small products.
+fn keep_freed_memory() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        #[cfg(target_env = "gnu")]
+        // SAFETY: mallopt only changes allocator thresholds; it is called once, before the
+        // backend allocates.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+        }
+    });
 }
 
 fn check(cond: bool, what: &str) {
@@ -175,10 +191,6 @@ impl<F: Real> Backend for CpuBackend<F> {
         format!("cpu ({} GEMM threads)", gemm_threads())
     }
 
-    fn scope<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
-        // From outside rayon's pool the work is handed to a worker; inside, it runs in place.
-        rayon::scope(|_| work())
-    }
 
     fn zeros(&self, shape: Shape) -> CpuTensor<F> {
         CpuTensor::zeros(shape)
@@ -318,24 +330,26 @@ impl<F: Real> Backend for CpuBackend<F> {
         let dz = match act {
             Activation::Identity => dy.clone(),
             Activation::Relu => CpuTensor {
-                data: dy.data.iter().zip(&y.data).map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO }).collect(),
+                data: dy.data.iter().zip(&y.data).map(|(&g, &v)| g * if v > F::ZERO { F::ONE } else { F::ZERO }).collect(),
                 shape: dy.shape,
             },
         };
-        let dx = want_dx.then(|| {
+        // dx = dz · Wᵀ and dW = xᵀ · dz (transposes read through strides). `split` lets a single
+        // run's product use both cores.
+        let dx_of = |split: bool| {
             let mut dx = CpuTensor::zeros([p, rows, inp]);
-            // dx = dz · Wᵀ: Wᵀ read through strides.
-            per_run(&mut dx.data, rows * inp, |r, dxr, split| {
-                gemm_split(split, rows, out, inp, dz.run(r), out as isize, 1, w.run(r), 1, out as isize, F::ZERO, dxr);
+            per_run(&mut dx.data, rows * inp, |r, dxr, one_run| {
+                let (a, b) = (dz.run(r), w.run(r));
+                gemm_split(split && one_run, rows, out, inp, a, out as isize, 1, b, 1, out as isize, F::ZERO, dxr);
             });
             dx
-        });
-        let grads = want_grads.then(|| {
+        };
+        let grads_of = |split: bool| {
             let mut dw = CpuTensor::zeros([p, inp, out]);
             let mut db = CpuTensor::zeros([p, 1, out]);
-            // dW = xᵀ · dz: xᵀ read through strides.
-            per_run(&mut dw.data, inp * out, |r, dwr, split| {
-                gemm_split(split, inp, rows, out, x.run(r), 1, inp as isize, dz.run(r), out as isize, 1, F::ZERO, dwr);
+            per_run(&mut dw.data, inp * out, |r, dwr, one_run| {
+                let (a, b) = (x.run(r), dz.run(r));
+                gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, F::ZERO, dwr);
             });
             for r in 0..p {
                 let dbr = &mut db.data[r * out..(r + 1) * out];
@@ -346,7 +360,16 @@ impl<F: Real> Backend for CpuBackend<F> {
                 }
             }
             LinearGrads { weight: dw, bias: db }
-        });
+        };
+        let (dx, grads) = if p == 1 && want_dx && want_grads && rows * inp * out >= SPLIT_MIN_WORK {
+            // One run needing both: the two products side by side, one per core, each whole.
+            let dx = std::sync::Mutex::new(None);
+            let mut grads = None;
+            super::pair::join(|| grads = Some(grads_of(false)), || *dx.lock().expect("one user") = Some(dx_of(false)));
+            (dx.into_inner().expect("one user"), grads)
+        } else {
+            (want_dx.then(|| dx_of(true)), want_grads.then(|| grads_of(true)))
+        };
         (dx, grads)
     }
 
@@ -557,35 +580,55 @@ impl<F: Real> Backend for CpuBackend<F> {
         a.map(|x| x + s)
     }
 
-    fn adam(
-        &self,
-        param: &mut CpuTensor<F>,
-        grad: &CpuTensor<F>,
-        m: &mut CpuTensor<F>,
-        v: &mut CpuTensor<F>,
-        s: AdamStep,
-    ) {
+    fn adam(&self, param: &mut CpuTensor<F>, grad: &CpuTensor<F>, m: &mut CpuTensor<F>, v: &mut CpuTensor<F>, s: AdamStep) {
         check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
         let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
         let c1 = F::of(1.0 - b1.powi(s.t as i32));
         let c2 = F::of(1.0 - b2.powi(s.t as i32));
         let (b1, b2, lr, eps) = (F::of(b1), F::of(b2), F::of(s.lr as f64), F::of(s.eps as f64));
-        for i in 0..param.data.len() {
-            let g = grad.data[i];
-            m.data[i] = b1 * m.data[i] + (F::ONE - b1) * g;
-            v.data[i] = b2 * v.data[i] + (F::ONE - b2) * g * g;
-            let m_hat = m.data[i] / c1;
-            let v_hat = v.data[i] / c2;
-            param.data[i] = param.data[i] - lr * m_hat / (v_hat.sqrt() + eps);
+        let step = |p: &mut [F], g: &[F], m: &mut [F], v: &mut [F]| {
+            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                *m = b1 * *m + (F::ONE - b1) * g;
+                *v = b2 * *v + (F::ONE - b2) * g * g;
+                *p = *p - lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+            }
+        };
+        let n = param.data.len();
+        if n < SPLIT_MIN_ELEMENTS {
+            return step(&mut param.data, &grad.data, &mut m.data, &mut v.data);
         }
+        // Large tensors: each half on its own core (elementwise, so the split changes nothing).
+        let h = n / 2;
+        let (p0, p1) = param.data.split_at_mut(h);
+        let (m0, m1) = m.data.split_at_mut(h);
+        let (v0, v1) = v.data.split_at_mut(h);
+        let second = std::sync::Mutex::new((p1, m1, v1));
+        super::pair::join(
+            || step(p0, &grad.data[..h], m0, v0),
+            || {
+                let mut guard = second.lock().expect("one user");
+                let (p1, m1, v1) = &mut *guard;
+                step(p1, &grad.data[h..], m1, v1)
+            },
+        );
     }
 
     fn polyak(&self, target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f32) {
         check(target.shape == source.shape, "polyak operands");
         let tau = F::of(tau as f64);
-        for (t, &s) in target.data.iter_mut().zip(&source.data) {
-            *t = (F::ONE - tau) * *t + tau * s;
+        let step = |t: &mut [F], s: &[F]| {
+            for (t, &s) in t.iter_mut().zip(s) {
+                *t = (F::ONE - tau) * *t + tau * s;
+            }
+        };
+        let n = target.data.len();
+        if n < SPLIT_MIN_ELEMENTS {
+            return step(&mut target.data, &source.data);
         }
+        let h = n / 2;
+        let (t0, t1) = target.data.split_at_mut(h);
+        let t1 = std::sync::Mutex::new(t1);
+        super::pair::join(|| step(t0, &source.data[..h]), || step(&mut t1.lock().expect("one user"), &source.data[h..]));
     }
 }
 
@@ -618,6 +661,9 @@ fn log_sum_exp<F: Real>(row: &[F]) -> (F, usize) {
     (max + sum.ln(), argmax)
 }
 
+/// Elementwise updates of fewer elements than this run on one thread.
+const SPLIT_MIN_ELEMENTS: usize = 1 << 15;
+
 /// Products below this many multiply-adds run on one thread: splitting costs more than it saves.
 const SPLIT_MIN_WORK: usize = 1 << 18;
 
@@ -639,15 +685,16 @@ fn gemm_split<F: Real>(
     beta: F,
     c: &mut [F],
 ) {
-    if !split || m < 16 || m * n * k < SPLIT_MIN_WORK || rayon::current_num_threads() < 2 {
+    if !split || m < 16 || m * n * k < SPLIT_MIN_WORK || crate::cores() < 2 {
         return F::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c);
     }
     let h = m / 2;
     let (top, bottom) = c.split_at_mut(h * n);
     let a_bottom = &a[h * rsa as usize..];
-    rayon::join(
+    let bottom = std::sync::Mutex::new(bottom);
+    super::pair::join(
         || F::gemm(h, k, n, a, rsa, csa, b, rsb, csb, beta, top),
-        || F::gemm(m - h, k, n, a_bottom, rsa, csa, b, rsb, csb, beta, bottom),
+        || F::gemm(m - h, k, n, a_bottom, rsa, csa, b, rsb, csb, beta, &mut bottom.lock().expect("one user")),
     );
 }
 
@@ -655,7 +702,12 @@ fn gemm_split<F: Real>(
 /// independent products and go side by side, one per thread, each unsplit (`split = false`);
 /// a single run may split its product (`split = true`).
 fn per_run<F: Real>(data: &mut [F], chunk: usize, f: impl Fn(usize, &mut [F], bool) + Sync) {
-    if data.len() > chunk {
+    if data.len() == 2 * chunk {
+        // Two runs (the twin critics): one per core.
+        let (first, second) = data.split_at_mut(chunk);
+        let second = std::sync::Mutex::new(second);
+        super::pair::join(|| f(0, first, false), || f(1, &mut second.lock().expect("one user"), false));
+    } else if data.len() > chunk {
         use rayon::prelude::*;
         data.par_chunks_mut(chunk).enumerate().for_each(|(r, c)| f(r, c, false));
     } else {
@@ -665,5 +717,5 @@ fn per_run<F: Real>(data: &mut [F], chunk: usize, f: impl Fn(usize, &mut [F], bo
 
 /// The number of threads the CPU backend's matrix products use.
 pub fn gemm_threads() -> usize {
-    rayon::current_num_threads().min(2)
+    crate::cores().min(2)
 }

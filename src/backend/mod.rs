@@ -6,6 +6,7 @@
 //! Backward passes are explicit: each forward operation has its backward beside it.
 
 pub mod cpu;
+mod pair;
 
 pub use cpu::CpuBackend;
 

@@ -1,0 +1,129 @@
+//! A helper thread that spins for work, so two halves of a product can run on two cores without
+//! the wake-up latency of a sleeping thread pool (tens of microseconds on a virtual machine, per
+//! product). One caller at a time gets the helper; any other caller runs both halves itself, so
+//! results never depend on who computed them.
+
+use std::cell::UnsafeCell;
+use std::panic::{self, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::{Mutex, OnceLock};
+use std::thread::{self, Thread};
+use std::time::{Duration, Instant};
+
+const IDLE: u8 = 0;
+const READY: u8 = 1;
+const DONE: u8 = 2;
+
+/// How long the helper spins for its next job before it parks.
+const SPIN: Duration = Duration::from_micros(200);
+
+type Job = *const (dyn Fn() + Sync);
+
+struct Helper {
+    state: AtomicU8,
+    sleeping: AtomicBool,
+    job: UnsafeCell<Option<Job>>,
+    panicked: AtomicBool,
+    owner: Mutex<()>,
+    thread: OnceLock<Thread>,
+}
+
+// SAFETY: `job` is written only by the caller holding `owner` while the state is IDLE and read
+// only by the helper after it sees READY (acquire/release on `state` order the accesses).
+unsafe impl Sync for Helper {}
+
+static HELPER: OnceLock<&'static Helper> = OnceLock::new();
+
+fn helper() -> &'static Helper {
+    HELPER.get_or_init(|| {
+        let h: &'static Helper = Box::leak(Box::new(Helper {
+            state: AtomicU8::new(IDLE),
+            sleeping: AtomicBool::new(false),
+            job: UnsafeCell::new(None),
+            panicked: AtomicBool::new(false),
+            owner: Mutex::new(()),
+            thread: OnceLock::new(),
+        }));
+        let t = thread::Builder::new()
+            .name("gemm-helper".into())
+            .spawn(move || h.serve())
+            .expect("the GEMM helper thread starts");
+        h.thread.set(t.thread().clone()).expect("set once");
+        h
+    })
+}
+
+impl Helper {
+    fn serve(&self) {
+        loop {
+            let start = Instant::now();
+            let mut spins = 0u32;
+            while self.state.load(Ordering::Acquire) != READY {
+                std::hint::spin_loop();
+                spins += 1;
+                if spins.is_multiple_of(256) && start.elapsed() > SPIN {
+                    self.sleeping.store(true, Ordering::SeqCst);
+                    if self.state.load(Ordering::SeqCst) != READY {
+                        thread::park_timeout(Duration::from_millis(50));
+                    }
+                    self.sleeping.store(false, Ordering::SeqCst);
+                }
+            }
+            // SAFETY: READY was published after `job` was written, and the caller keeps the
+            // closure alive until it sees DONE.
+            let job = unsafe { (*self.job.get()).take().expect("a job is set when READY") };
+            let ok = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() })).is_ok();
+            self.panicked.store(!ok, Ordering::Relaxed);
+            self.state.store(DONE, Ordering::Release);
+        }
+    }
+}
+
+/// Run `a` here and `b` on the helper thread at the same time; returns when both are done.
+pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) {
+    let h = helper();
+    let Ok(_guard) = h.owner.try_lock() else {
+        a();
+        b();
+        return;
+    };
+    let job: &(dyn Fn() + Sync) = &b;
+    // SAFETY: the pointer's lifetime is erased; it is only used before DONE is observed below,
+    // while `b` is alive.
+    let job: Job = unsafe { std::mem::transmute::<&(dyn Fn() + Sync), Job>(job) };
+    unsafe { *h.job.get() = Some(job) };
+    h.state.store(READY, Ordering::SeqCst);
+    if h.sleeping.load(Ordering::SeqCst) {
+        h.thread.get().expect("helper started").unpark();
+    }
+    // Wait for the helper even if `a` panics, so `b` is never used after it is gone.
+    let result = panic::catch_unwind(AssertUnwindSafe(a));
+    while h.state.load(Ordering::Acquire) != DONE {
+        std::hint::spin_loop();
+    }
+    h.state.store(IDLE, Ordering::Release);
+    let helper_panicked = h.panicked.load(Ordering::Relaxed);
+    if let Err(p) = result {
+        panic::resume_unwind(p);
+    }
+    assert!(!helper_panicked, "the helper thread's half of a product panicked");
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn both_halves_run_and_callers_can_race() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let count = AtomicUsize::new(0);
+        std::thread::scope(|s| {
+            for _ in 0..4 {
+                s.spawn(|| {
+                    for _ in 0..1000 {
+                        super::join(|| _ = count.fetch_add(1, Ordering::Relaxed), || _ = count.fetch_add(1, Ordering::Relaxed));
+                    }
+                });
+            }
+        });
+        assert_eq!(count.load(Ordering::Relaxed), 8000);
+    }
+}
