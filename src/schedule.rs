@@ -177,3 +177,156 @@ impl Schedule {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(method: Method, rules: Rules) -> ScheduleConfig {
+        ScheduleConfig {
+            method,
+            rules,
+            start: 2,
+            increment: 1,
+            max: 15,
+            min_rounds: 20.0,
+            min_rounds_mult: 1.3,
+            interval: 20,
+            window: 10,
+            threshold: 0.7,
+        }
+    }
+
+    /// Feed rounds 1..=rounds and return the episodes where skills were added, with the new n.
+    fn run(cfg: ScheduleConfig, rounds: usize, metric: impl Fn(usize) -> f64) -> Vec<(usize, usize)> {
+        let mut s = Schedule::new(cfg);
+        (1..=rounds)
+            .filter_map(|e| {
+                let m = metric(e);
+                s.observe(&RoundRecord { episode: e, env_return: m, diverse1: m, diverse2: m }).map(|i| {
+                    assert_eq!(i.episode, e);
+                    assert_eq!(i.to, s.n());
+                    (e, i.to)
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn baseline_never_changes_n() {
+        let c = ScheduleConfig { start: 15, ..cfg(Method::Baseline, Rules::Paper) };
+        assert_eq!(run(c, 500, |e| e as f64), vec![]);
+    }
+
+    #[test]
+    fn naive_adds_every_interval_behind_the_decaying_gate() {
+        // Paper: e % 20 = 0 once e − last ≥ R; R = 20, 26, 33.8, 43.94.
+        assert_eq!(run(cfg(Method::Naive, Rules::Paper), 200, |_| 0.0), vec![(20, 3), (60, 4), (100, 5), (160, 6)]);
+        // Reference: (e + 1) % 20 = 0; 19 is too early for R = 20.
+        assert_eq!(run(cfg(Method::Naive, Rules::Reference), 200, |_| 0.0), vec![(39, 3), (79, 4), (119, 5), (179, 6)]);
+    }
+
+    #[test]
+    fn n_never_exceeds_the_cap() {
+        let c = ScheduleConfig { max: 4, ..cfg(Method::Naive, Rules::Paper) };
+        assert_eq!(run(c, 400, |_| 0.0), vec![(20, 3), (60, 4)]);
+        let c = ScheduleConfig { max: 5, increment: 2, ..cfg(Method::Naive, Rules::Paper) };
+        assert_eq!(run(c, 400, |_| 0.0), vec![(20, 4), (60, 5)]);
+    }
+
+    #[test]
+    fn envinformed_paper_adds_on_a_new_best_return() {
+        // Returns rise to 5 by e = 5 (gate closed), stay at 0, then a best of 10 at e = 25 (gate
+        // open: add). R = 26: the best of 11 at e = 40 comes too early; 11.5 at e = 52 adds.
+        let ret = |e: usize| match e {
+            1..=5 => e as f64,
+            25 => 10.0,
+            40 => 11.0,
+            52 => 11.5,
+            _ => 0.0,
+        };
+        assert_eq!(run(cfg(Method::Envinformed, Rules::Paper), 120, ret), vec![(25, 3), (52, 4)]);
+    }
+
+    #[test]
+    fn envinformed_reference_adds_when_the_best_return_stalls_for_r_rounds() {
+        // Best set at e = 5; stalled 20 rounds at e = 25 → add (R → 26); gate and stall both hold
+        // at e = 51 → add (R → 33.8). A new best at e = 60 restarts the stall: 60 + 33.8 → e = 94.
+        let ret = |e: usize| match e {
+            1..=5 => e as f64,
+            60 => 100.0,
+            _ => 0.0,
+        };
+        assert_eq!(run(cfg(Method::Envinformed, Rules::Reference), 100, ret), vec![(25, 3), (51, 4), (94, 5)]);
+    }
+
+    #[test]
+    fn diverse1_paper_is_at_least_the_threshold_and_reference_is_strictly_above() {
+        // 1.0 until e = 20, then 2.0: at e = 25 the last window's mean is 1.5 exactly, a rise of
+        // exactly 0.5. The history restarts at the increment; the jump to 4.0 from e = 51 gives
+        // the same exact rise at e = 55 (gate: 25 + 26 = 51).
+        let m = |e: usize| match e {
+            1..=20 => 1.0,
+            21..=50 => 2.0,
+            _ => 4.0,
+        };
+        let c = ScheduleConfig { threshold: 0.5, ..cfg(Method::Diverse1, Rules::Paper) };
+        assert_eq!(run(c, 80, m), vec![(25, 3), (55, 4)]);
+        let c = ScheduleConfig { threshold: 0.5, ..cfg(Method::Diverse1, Rules::Reference) };
+        assert_eq!(run(c, 80, m), vec![(26, 3), (56, 4)]);
+    }
+
+    #[test]
+    fn diverse_history_restarts_and_needs_more_than_two_windows() {
+        // R stays 20. After the increment at e = 25 the history restarts: at e = 45 it holds
+        // exactly 2w = 20 metrics, not enough; e = 46 is the first check and the rise is there.
+        // Without the restart or the 2w rule, e = 45 would have added.
+        let m = |e: usize| match e {
+            1..=20 => 1.0,
+            21..=25 => 2.0,
+            26..=35 => 1.0,
+            _ => 3.0,
+        };
+        let c = ScheduleConfig { threshold: 0.5, min_rounds_mult: 1.0, ..cfg(Method::Diverse1, Rules::Paper) };
+        assert_eq!(run(c, 47, m), vec![(25, 3), (46, 4)]);
+    }
+
+    #[test]
+    fn a_zero_earlier_window_never_adds() {
+        // Zeros then 5.0 from e = 21: m1 stays 0 until e = 31, when it first includes a 5.
+        let m = |e: usize| if e <= 20 { 0.0 } else { 5.0 };
+        assert_eq!(run(cfg(Method::Diverse1, Rules::Paper), 31, m), vec![(31, 3)]);
+    }
+
+    #[test]
+    fn reference_rules_divide_by_the_signed_earlier_mean() {
+        // Negative metrics rising from −10 to −2: at e = 20 + j the last window's mean is
+        // −10 + 0.8j, a rise of 8j % of |m1| under paper rules, ≥ 70 % first at j = 9. Under
+        // reference rules (m2 − m1)/m1 is negative, so the sign flips and nothing is added.
+        let m = |e: usize| if e <= 20 { -10.0 } else { -2.0 };
+        assert_eq!(run(cfg(Method::Diverse1, Rules::Paper), 40, m), vec![(29, 3)]);
+        assert_eq!(run(cfg(Method::Diverse1, Rules::Reference), 40, m), vec![]);
+    }
+
+    #[test]
+    fn diverse2_paper_adds_when_the_fall_slows_and_reference_when_it_is_steep() {
+        // Halving every round until e = 24, then flat at c = 100·2^-24; w = 3, threshold 5 %.
+        // Paper: the first window pair with a fall under 5 % is m1 = e24..26, m2 = e27..29.
+        // Reference: the steep fall qualifies as soon as the gate opens at e = 20.
+        let m = |e: usize| 100.0 * 0.5f64.powi(e.min(24) as i32);
+        let c = ScheduleConfig { window: 3, threshold: 0.05, ..cfg(Method::Diverse2, Rules::Paper) };
+        assert_eq!(run(c.clone(), 29, m), vec![(29, 3)]);
+        let c = ScheduleConfig { rules: Rules::Reference, ..c };
+        assert_eq!(run(c, 20, m), vec![(20, 3)]);
+    }
+
+    #[test]
+    fn defaults_of_window_and_threshold_follow_the_method() {
+        let mut t = TrainConfig { method: Method::Diverse1, ..TrainConfig::default() };
+        assert_eq!((t.window(), t.threshold()), (10, 0.7));
+        t.method = Method::Diverse2;
+        assert_eq!((t.window(), t.threshold()), (30, 0.05));
+        t.window = Some(7);
+        assert_eq!(ScheduleConfig::from_train(&t).window, 7);
+    }
+}
