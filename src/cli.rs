@@ -27,6 +27,28 @@ pub enum Command {
     Train(TrainArgs),
     /// Measure environment steps, gradient updates and whole-loop steps per second.
     Bench(BenchArgs),
+    /// Print the paper's results table (Top-1, Top-3, average of per-skill returns) from runs.
+    Table(TableArgs),
+}
+
+/// `table`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct TableArgs {
+    /// Run directories (each with config.toml and metrics.csv).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Also write the table as CSV to this file.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// First evaluate every skill of each run's final checkpoint with mean actions.
+    #[arg(long)]
+    pub eval: bool,
+    /// Episodes per skill in the evaluation.
+    #[arg(long, default_value_t = 5)]
+    pub eval_episodes: usize,
+    /// Seed of the evaluation episodes.
+    #[arg(long, default_value_t = 12345)]
+    pub eval_seed: u64,
 }
 
 /// `train`'s arguments.

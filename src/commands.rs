@@ -1,9 +1,9 @@
 //! The subcommands' bodies.
 
 use crate::backend::CpuBackend;
-use crate::cli::TrainArgs;
+use crate::cli::{TableArgs, TrainArgs};
 use crate::device::{self, Device};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::run::{self, RunDir};
 
 /// `iterdiayn-gpu train`.
@@ -20,5 +20,26 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         Device::Cpu => crate::train::train(cfg, CpuBackend::<f32>::new(), &mut run)?,
     };
     eprintln!("done: {}", path.display());
+    Ok(())
+}
+
+/// `iterdiayn-gpu table`.
+pub fn table(args: &TableArgs) -> Result<()> {
+    if args.eval_episodes == 0 {
+        return Err(Error::Config("--eval-episodes must be at least 1".into()));
+    }
+    let mut runs = Vec::new();
+    for dir in &args.runs {
+        let mut r = crate::report::read_run(dir)?;
+        if args.eval {
+            crate::report::eval_run(&mut r, args.eval_episodes, args.eval_seed)?;
+        }
+        runs.push(r);
+    }
+    let rows = crate::report::rows(&runs);
+    print!("{}", crate::report::markdown(&rows));
+    if let Some(path) = &args.csv {
+        run::write_atomic(path, crate::report::csv(&rows).as_bytes())?;
+    }
     Ok(())
 }

@@ -20,3 +20,4 @@ pub mod cli;
 pub mod commands;
 pub mod device;
 pub mod eval;
+pub mod report;

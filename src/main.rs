@@ -16,6 +16,7 @@ fn main() -> ExitCode {
         None => commands::train(&cli.train),
         Some(Command::Train(args)) => commands::train(&args),
         Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Table(args)) => commands::table(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

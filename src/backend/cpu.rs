@@ -191,7 +191,6 @@ impl<F: Real> Backend for CpuBackend<F> {
         format!("cpu ({} GEMM threads)", gemm_threads())
     }
 
-
     fn zeros(&self, shape: Shape) -> CpuTensor<F> {
         CpuTensor::zeros(shape)
     }
@@ -330,7 +329,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         let dz = match act {
             Activation::Identity => dy.clone(),
             Activation::Relu => CpuTensor {
-                data: dy.data.iter().zip(&y.data).map(|(&g, &v)| g * if v > F::ZERO { F::ONE } else { F::ZERO }).collect(),
+                data: dy
+                    .data
+                    .iter()
+                    .zip(&y.data)
+                    .map(|(&g, &v)| g * if v > F::ZERO { F::ONE } else { F::ZERO })
+                    .collect(),
                 shape: dy.shape,
             },
         };
@@ -580,7 +584,14 @@ impl<F: Real> Backend for CpuBackend<F> {
         a.map(|x| x + s)
     }
 
-    fn adam(&self, param: &mut CpuTensor<F>, grad: &CpuTensor<F>, m: &mut CpuTensor<F>, v: &mut CpuTensor<F>, s: AdamStep) {
+    fn adam(
+        &self,
+        param: &mut CpuTensor<F>,
+        grad: &CpuTensor<F>,
+        m: &mut CpuTensor<F>,
+        v: &mut CpuTensor<F>,
+        s: AdamStep,
+    ) {
         check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
         let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
         let c1 = F::of(1.0 - b1.powi(s.t as i32));
@@ -628,7 +639,10 @@ impl<F: Real> Backend for CpuBackend<F> {
         let h = n / 2;
         let (t0, t1) = target.data.split_at_mut(h);
         let t1 = std::sync::Mutex::new(t1);
-        super::pair::join(|| step(t0, &source.data[..h]), || step(&mut t1.lock().expect("one user"), &source.data[h..]));
+        super::pair::join(
+            || step(t0, &source.data[..h]),
+            || step(&mut t1.lock().expect("one user"), &source.data[h..]),
+        );
     }
 }
 

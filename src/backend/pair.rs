@@ -119,7 +119,10 @@ mod tests {
             for _ in 0..4 {
                 s.spawn(|| {
                     for _ in 0..1000 {
-                        super::join(|| _ = count.fetch_add(1, Ordering::Relaxed), || _ = count.fetch_add(1, Ordering::Relaxed));
+                        super::join(
+                            || _ = count.fetch_add(1, Ordering::Relaxed),
+                            || _ = count.fetch_add(1, Ordering::Relaxed),
+                        );
                     }
                 });
             }

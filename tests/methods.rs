@@ -1,0 +1,110 @@
+//! Every method, under both rule sets, end to end on MountainCar: `n_skills` in metrics.csv
+//! changes exactly where schedule.csv says the schedule added skills.
+
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
+
+fn csv(path: &std::path::Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+}
+
+/// Train one method with one copy (so round e + 1 is the first episode started after round e)
+/// and check metrics.csv against schedule.csv; returns the increments.
+fn check(method: &str, rules: &str, extra: &[&str]) -> Vec<(usize, usize, usize)> {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut args = vec![
+        "train",
+        "--env",
+        "mountain-car",
+        "--envs",
+        "1",
+        "--method",
+        method,
+        "--rules",
+        rules,
+        "--episodes",
+        "40",
+        "--max-episode-steps",
+        "12",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--min-rounds",
+        "3",
+        "--min-rounds-mult",
+        "1.0",
+        "--interval",
+        "4",
+        "--window",
+        "2",
+        "--max-skills",
+        "6",
+        "--skills",
+        "4",
+        "--seed",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = Command::new(BIN).args(&args).output().unwrap();
+    assert!(o.status.success(), "{method}/{rules}: {}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv(&out.join("metrics.csv"));
+    let incs: Vec<(usize, usize, usize)> = csv(&out.join("schedule.csv"))
+        .iter()
+        .map(|r| (r[0].parse().unwrap(), r[1].parse().unwrap(), r[2].parse().unwrap()))
+        .collect();
+    let start = if method == "baseline" { 4 } else { 2 };
+    let mut n = start;
+    let mut pending = incs.iter().peekable();
+    for (i, row) in rows.iter().enumerate() {
+        let episode: usize = row[0].parse().unwrap();
+        assert_eq!(episode, i + 1);
+        assert_eq!(row[3].parse::<usize>().unwrap(), n, "{method}/{rules}: round {episode} was sampled under n = {n}");
+        assert!(row[2].parse::<usize>().unwrap() < n, "skill below n");
+        if method == "diverse2" {
+            assert!(!row[9].is_empty(), "diverse2 records its metric");
+        }
+        if let Some(&&(e, from, to)) = pending.peek() {
+            if e == episode {
+                assert_eq!(from, n);
+                assert!(to > from && to <= 6, "{method}/{rules}: increment {from} -> {to} within the cap");
+                n = to;
+                pending.next();
+            }
+        }
+    }
+    assert!(pending.next().is_none(), "{method}/{rules}: schedule.csv names rounds metrics.csv lacks");
+    incs
+}
+
+#[test]
+fn baseline_holds_n() {
+    for rules in ["paper", "reference"] {
+        assert!(check("baseline", rules, &[]).is_empty());
+    }
+}
+
+#[test]
+fn naive_adds_at_the_interval() {
+    // R = 3 constant, j = 4, cap 6: paper adds at rounds 4, 8, 12, 16; reference, where
+    // (e + 1) % 4 = 0, at 3, 7, 11, 15.
+    let e: Vec<usize> = check("naive", "paper", &[]).iter().map(|i| i.0).collect();
+    assert_eq!(e, vec![4, 8, 12, 16]);
+    let e: Vec<usize> = check("naive", "reference", &[]).iter().map(|i| i.0).collect();
+    assert_eq!(e, vec![3, 7, 11, 15]);
+}
+
+#[test]
+fn envinformed_diverse1_diverse2_follow_their_logs() {
+    for method in ["envinformed", "diverse1", "diverse2"] {
+        for rules in ["paper", "reference"] {
+            check(method, rules, &[]);
+        }
+    }
+    // With a threshold nothing can exceed, the diverse methods never add.
+    assert!(check("diverse1", "paper", &["--threshold", "1e300"]).is_empty());
+}
