@@ -66,7 +66,7 @@ pub struct TrainArgs {
 #[derive(Debug, Clone, Args)]
 pub struct BenchArgs {
     /// Environment.
-    #[arg(long, default_value = "mountain-car")]
+    #[arg(long, default_value = "bipedal-walker")]
     pub env: String,
     /// Environment copies.
     #[arg(long, default_value_t = 64)]

@@ -50,8 +50,8 @@ pub enum DeviceChoice {
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
-    /// Environment to train on (mountain-car).
-    #[arg(long, default_value = "mountain-car")]
+    /// Environment to train on: bipedal-walker, bipedal-walker-hardcore, mountain-car.
+    #[arg(long, default_value = "bipedal-walker")]
     pub env: String,
     /// Environment copies stepped in parallel.
     #[arg(long, default_value_t = 8)]

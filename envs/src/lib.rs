@@ -6,6 +6,7 @@
 //! number of threads.
 #![warn(missing_docs)]
 
+pub mod bipedal_walker;
 mod mountain_car;
 mod rng;
 mod vec_env;
@@ -118,12 +119,18 @@ impl Env for TimeLimit {
 }
 
 /// The environments this build knows, as `(name, published id)`.
-pub const ENVIRONMENTS: &[(&str, &str)] = &[("mountain-car", "MountainCarContinuous-v0")];
+pub const ENVIRONMENTS: &[(&str, &str)] = &[
+    ("bipedal-walker", "BipedalWalker-v3"),
+    ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3"),
+    ("mountain-car", "MountainCarContinuous-v0"),
+];
 
 /// Make one copy of the environment called `name` (its short name or its published id).
 pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
     match name {
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
+        "bipedal-walker" | "BipedalWalker-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(false))),
+        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(true))),
         _ => Err(EnvError::Unknown {
             name: name.to_string(),
             known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
