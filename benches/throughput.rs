@@ -1,7 +1,7 @@
 //! Throughput benchmarks: gradient updates at the paper's sizes, and environment stepping.
 //!
-//! `cargo bench` — compare the update figure with `../shared/peers/torch_diayn_update.py` run on
-//! the same machine in the same minute.
+//! `cargo bench` — compare the update figure with `../shared/peers/torch_diayn_update.py`, and
+//! the stepping figures with EnvPool, run on the same machine in the same minute.
 
 use std::time::Duration;
 
@@ -10,6 +10,7 @@ use iterdiayn_envs::VecEnv;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::bench::update_fixture;
+use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
 const OBS: usize = 11;
@@ -34,20 +35,19 @@ fn updates(c: &mut Criterion) {
     g.finish();
 }
 
+/// Random actions (uniform in the bounds), resets included, as EnvPool's benchmark runs them.
 fn env_steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("env_step");
-    for (env, copies) in [("mountain-car", 1), ("mountain-car", 64)] {
-        let threads = if copies == 1 { 1 } else { 2 };
+    for (env, copies, threads) in [("bipedal-walker", 1, 1), ("bipedal-walker", 64, 2), ("mountain-car", 64, 2)] {
         let mut venv = VecEnv::new(env, copies, None, threads, 0).unwrap();
         let ad = venv.spec().act_dim();
-        let mut t = 0u32;
+        let key = RngKey::new(0, Stream::RolloutNoise);
+        let mut pos = 0u64;
         g.throughput(Throughput::Elements(copies as u64));
         g.bench_with_input(BenchmarkId::new(env, format!("{copies}x{threads}t")), &copies, |b, &n| {
             b.iter(|| {
-                t = t.wrapping_add(1);
-                // Cheap varied actions in [-1, 1]; resets happen as episodes end.
-                let actions: Vec<f32> =
-                    (0..n * ad).map(|i| ((t as usize * 31 + i * 17) % 200) as f32 / 100.0 - 1.0).collect();
+                let actions: Vec<f32> = (0..n * ad).map(|i| 2.0 * rng::uniform(key, pos + i as u64) - 1.0).collect();
+                pos += actions.len() as u64;
                 venv.step(&actions).reward[0]
             })
         });

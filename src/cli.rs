@@ -27,8 +27,51 @@ pub enum Command {
     Train(TrainArgs),
     /// Measure environment steps, gradient updates and whole-loop steps per second.
     Bench(BenchArgs),
+    /// Run episodes of a fixed policy (or a recorded action sequence) and print their returns.
+    Rollout(RolloutArgs),
     /// Print the paper's results table (Top-1, Top-3, average of per-skill returns) from runs.
     Table(TableArgs),
+}
+
+/// The policies `rollout` can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RolloutPolicy {
+    /// Uniform random actions within the bounds.
+    Random,
+    /// All-zero actions.
+    Zero,
+    /// The environment's classic hand-written controller.
+    Heuristic,
+}
+
+/// `rollout`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct RolloutArgs {
+    /// Environment.
+    #[arg(long, default_value = "bipedal-walker")]
+    pub env: String,
+    /// Policy to run (ignored with --actions).
+    #[arg(long, value_enum, default_value_t = RolloutPolicy::Heuristic)]
+    pub policy: RolloutPolicy,
+    /// Replay this CSV of actions (one row per step, one column per action value, optional
+    /// header) instead of a policy; an episode stops at termination or the end of the rows.
+    #[arg(long)]
+    pub actions: Option<PathBuf>,
+    /// Episodes.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Seed of the resets and the random policy.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Episode step limit (default: the environment's own).
+    #[arg(long)]
+    pub max_episode_steps: Option<usize>,
+    /// Write every step as CSV: step,obs_0…,act_0…,reward,terminated,truncated.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// One JSON object per episode instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `table`'s arguments.

@@ -21,3 +21,4 @@ pub mod commands;
 pub mod device;
 pub mod eval;
 pub mod report;
+pub mod rollout;

@@ -64,6 +64,8 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
     let o = Command::new(BIN)
         .args([
             "train",
+            "--env",
+            "mountain-car",
             "--envs",
             "2",
             "--skills",

@@ -325,10 +325,8 @@ impl BipedalWalker {
         // A leg segment hanging from `top` at `angle` (0 = straight down): its centre.
         let hang = |top: Vector, angle: f32| top + Vector::new(angle.sin(), -angle.cos()) * (LEG_H / 2.0);
         let body = |centre: Vector, angle: f32| RigidBodyBuilder::dynamic().translation(centre).rotation(angle);
-        let (hull, hull_collider) = world.insert(
-            body(Vector::new(init_x, hull_y), 0.0),
-            part(hull_shape, HULL_DENSITY, HULL_FRICTION),
-        );
+        let (hull, hull_collider) =
+            world.insert(body(Vector::new(init_x, hull_y), 0.0), part(hull_shape, HULL_DENSITY, HULL_FRICTION));
         // The hull's push at the start: a force for the first step only, as Box2D clears it.
         let push = rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM) as f32;
         world.bodies[hull].add_force(Vector::new(push, 0.0), true);
@@ -472,6 +470,16 @@ impl Env for BipedalWalker {
         }
         Step { reward, terminated, truncated: false }
     }
+
+    fn forward_position(&self) -> f64 {
+        self.hull_position().x as f64
+    }
+}
+
+impl crate::Controller for Heuristic {
+    fn act(&mut self, obs: &[f32], action: &mut [f32]) {
+        action.copy_from_slice(&Heuristic::act(self, obs));
+    }
 }
 
 /// The three-state walking controller that Gymnasium ships with BipedalWalker (its gains and
@@ -553,7 +561,6 @@ impl Heuristic {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -577,7 +584,12 @@ mod tests {
         (total, steps, env.hull_position().x - x0, false)
     }
 
-    fn stepped(env: &mut BipedalWalker, obs: &mut [f32; OBS_DIM], mut actions: impl FnMut(usize, &[f32]) -> [f32; 4], steps: usize) -> Vec<([f32; OBS_DIM], [f32; 4], Step, Vector)> {
+    fn stepped(
+        env: &mut BipedalWalker,
+        obs: &mut [f32; OBS_DIM],
+        mut actions: impl FnMut(usize, &[f32]) -> [f32; 4],
+        steps: usize,
+    ) -> Vec<([f32; OBS_DIM], [f32; 4], Step, Vector)> {
         (0..steps)
             .map(|t| {
                 let a = actions(t, obs);
@@ -639,7 +651,7 @@ mod tests {
             assert!((obs[14 + i] - expected).abs() < 1e-4, "lidar {i}: {} vs {expected}", obs[14 + i]);
             hits += usize::from(expected < 1.0);
         }
-        assert!(hits >= 3 && hits < 10, "both cases covered: {hits} rays hit");
+        assert!((3..10).contains(&hits), "both cases covered: {hits} rays hit");
     }
 
     #[test]

@@ -81,6 +81,25 @@ pub trait Env: Send {
     /// Apply `action` (clipped to the action bounds by the environment) and write the next
     /// observation into `obs`. `truncated` is never set here: [`TimeLimit`] adds it.
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+    /// How far forward the agent is (the car's position, the walker's hull x).
+    fn forward_position(&self) -> f64;
+}
+
+/// A hand-written controller of an environment.
+pub trait Controller: Send {
+    /// The action for the observation `obs` (the one the previous action led to).
+    fn act(&mut self, obs: &[f32], action: &mut [f32]);
+}
+
+/// The classic hand-written controller of environment `name`, where one exists.
+pub fn heuristic(name: &str) -> Option<Box<dyn Controller>> {
+    match name {
+        "bipedal-walker" | "BipedalWalker-v3" | "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => {
+            Some(Box::new(bipedal_walker::Heuristic::default()))
+        }
+        "mountain-car" | "MountainCarContinuous-v0" => Some(Box::new(mountain_car::PumpEnergy)),
+        _ => None,
+    }
 }
 
 /// Wraps an environment and truncates its episodes after `limit` steps.
@@ -110,6 +129,9 @@ impl Env for TimeLimit {
         self.elapsed = 0;
         self.inner.reset(seed, obs);
     }
+    fn forward_position(&self) -> f64 {
+        self.inner.forward_position()
+    }
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let mut step = self.inner.step(action, obs);
         self.elapsed += 1;
@@ -130,7 +152,9 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
     match name {
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
         "bipedal-walker" | "BipedalWalker-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(false))),
-        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(true))),
+        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => {
+            Ok(Box::new(bipedal_walker::BipedalWalker::new(true)))
+        }
         _ => Err(EnvError::Unknown {
             name: name.to_string(),
             known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),

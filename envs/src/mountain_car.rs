@@ -93,11 +93,46 @@ impl Env for MountainCarContinuous {
         self.write_obs(obs);
         Step { reward, terminated, truncated: false }
     }
+
+    fn forward_position(&self) -> f64 {
+        self.position as f64
+    }
+}
+
+/// Push the way the car already moves, so each swing adds energy until it clears the hill.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PumpEnergy;
+
+impl crate::Controller for PumpEnergy {
+    fn act(&mut self, obs: &[f32], action: &mut [f32]) {
+        action[0] = if obs[1] < 0.0 { -1.0 } else { 1.0 };
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Controller;
+
+    #[test]
+    fn pumping_energy_reaches_the_goal() {
+        let mut env = crate::TimeLimit::new(Box::new(MountainCarContinuous::new()), None);
+        let mut obs = [0.0; 2];
+        let mut a = [0.0];
+        for seed in 0..5 {
+            env.reset(seed, &mut obs);
+            let mut done = None;
+            for t in 0..999 {
+                PumpEnergy.act(&obs, &mut a);
+                let s = env.step(&a, &mut obs);
+                if s.terminated {
+                    done = Some(t);
+                    break;
+                }
+            }
+            assert!(done.is_some_and(|t| t < 300), "seed {seed}: {done:?}");
+        }
+    }
 
     fn stepped(position: f32, velocity: f32, action: f32) -> (MountainCarContinuous, Step) {
         let mut car = MountainCarContinuous::new();

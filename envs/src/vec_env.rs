@@ -18,6 +18,13 @@ pub struct VecStep {
     pub truncated: Vec<bool>,
 }
 
+/// One thread's share of a step: its copies, their observation, next observation, reward,
+/// terminated and truncated slices, and their actions.
+type Chunk<'a> = (
+    usize,
+    (((((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), &'a mut [f64]), (&'a mut [bool], &'a mut [bool])), &'a [f32]),
+);
+
 struct Copy {
     env: TimeLimit,
     episode: u64,
@@ -133,25 +140,29 @@ impl VecEnv {
             .zip(actions.chunks(chunk * ad))
             .enumerate()
             .collect::<Vec<_>>();
-        self.pool.install(|| {
-            work.into_par_iter().for_each(|(c, (((((copies, obs), next), rew), (term, trunc)), act))| {
-                for (j, copy) in copies.iter_mut().enumerate() {
-                    let index = (c * chunk + j) as u64;
-                    let next = &mut next[j * od..(j + 1) * od];
-                    let step = copy.env.step(&act[j * ad..(j + 1) * ad], next);
-                    rew[j] = step.reward;
-                    term[j] = step.terminated;
-                    trunc[j] = step.truncated;
-                    let obs = &mut obs[j * od..(j + 1) * od];
-                    if step.terminated || step.truncated {
-                        copy.episode += 1;
-                        copy.env.reset(SplitMix64::mix(&[seed, index, copy.episode]), obs);
-                    } else {
-                        obs.copy_from_slice(next);
-                    }
+        let run = |(c, (((((copies, obs), next), rew), (term, trunc)), act)): Chunk<'_>| {
+            for (j, copy) in copies.iter_mut().enumerate() {
+                let index = (c * chunk + j) as u64;
+                let next = &mut next[j * od..(j + 1) * od];
+                let step = copy.env.step(&act[j * ad..(j + 1) * ad], next);
+                rew[j] = step.reward;
+                term[j] = step.terminated;
+                trunc[j] = step.truncated;
+                let obs = &mut obs[j * od..(j + 1) * od];
+                if step.terminated || step.truncated {
+                    copy.episode += 1;
+                    copy.env.reset(SplitMix64::mix(&[seed, index, copy.episode]), obs);
+                } else {
+                    obs.copy_from_slice(next);
                 }
-            })
-        });
+            }
+        };
+        if work.len() == 1 {
+            // One chunk: step it here, without waking the pool.
+            work.into_iter().for_each(run);
+        } else {
+            self.pool.install(|| work.into_par_iter().for_each(run));
+        }
         &self.last
     }
 }

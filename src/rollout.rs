@@ -1,0 +1,153 @@
+//! `iterdiayn-gpu rollout`: episodes of a fixed policy, or a recorded action sequence, with
+//! per-episode lines and an optional per-step trajectory CSV.
+
+use std::io::Write;
+use std::path::Path;
+
+use iterdiayn_envs::{Env, SplitMix64, TimeLimit};
+use serde_json::json;
+
+use crate::cli::{RolloutArgs, RolloutPolicy};
+use crate::error::{Error, Result};
+use crate::rng::{self, RngKey, Stream};
+
+/// One finished episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeSummary {
+    /// Index from 0.
+    pub episode: usize,
+    /// Sum of rewards.
+    pub ret: f64,
+    /// Steps.
+    pub length: usize,
+    /// Ended inside the task (not by the step limit or the end of the actions).
+    pub terminated: bool,
+    /// Final forward position.
+    pub x: f64,
+}
+
+/// Read a CSV of actions: one row per step, one column per action value, an optional header.
+pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("read the actions file", path))?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let parsed: std::result::Result<Vec<f32>, _> = line.split(',').map(|v| v.trim().parse::<f32>()).collect();
+        match parsed {
+            Ok(row) if row.len() == act_dim => rows.push(row),
+            Ok(row) => {
+                return Err(Error::Config(format!(
+                    "{} line {}: {} values, but the environment takes {act_dim} per step",
+                    path.display(),
+                    i + 1,
+                    row.len()
+                )))
+            }
+            Err(_) if i == 0 => {} // a header line
+            Err(_) => return Err(Error::Config(format!("{} line {}: not a row of numbers", path.display(), i + 1))),
+        }
+    }
+    if rows.is_empty() {
+        return Err(Error::Config(format!("{} holds no actions", path.display())));
+    }
+    Ok(rows)
+}
+
+/// Run the rollouts `args` asks for; print one line (or JSON object) per episode.
+pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
+    if args.episodes == 0 {
+        return Err(Error::Config("--episodes must be at least 1".into()));
+    }
+    if args.max_episode_steps == Some(0) {
+        return Err(Error::Config("--max-episode-steps must be at least 1".into()));
+    }
+    let mut env = TimeLimit::new(iterdiayn_envs::make(&args.env)?, args.max_episode_steps);
+    let spec = env.spec().clone();
+    let (od, ad) = (spec.obs_dim(), spec.act_dim());
+    let actions = args.actions.as_deref().map(|p| read_actions(p, ad)).transpose()?;
+    let mut controller = match (&actions, args.policy) {
+        (None, RolloutPolicy::Heuristic) => Some(iterdiayn_envs::heuristic(&args.env).ok_or_else(|| {
+            Error::Config(format!("{} has no heuristic controller; use --policy random or zero", args.env))
+        })?),
+        _ => None,
+    };
+    let mut csv = match &args.out {
+        Some(p) => {
+            let f = std::fs::File::create(p).map_err(Error::io("create", p))?;
+            let mut w = std::io::BufWriter::new(f);
+            let obs: String = (0..od).map(|i| format!(",obs_{i}")).collect();
+            let act: String = (0..ad).map(|i| format!(",act_{i}")).collect();
+            writeln!(w, "step{obs}{act},reward,terminated,truncated").map_err(Error::io("write", p))?;
+            Some((w, p.clone()))
+        }
+        None => None,
+    };
+    let key = RngKey::new(args.seed, Stream::RolloutNoise);
+    let mut draws = 0u64;
+    let mut out = Vec::new();
+    let (mut obs, mut a) = (vec![0.0f32; od], vec![0.0f32; ad]);
+    for episode in 0..args.episodes {
+        env.reset(SplitMix64::mix(&[args.seed, 0, episode as u64]), &mut obs);
+        if args.policy == RolloutPolicy::Heuristic && actions.is_none() {
+            controller = iterdiayn_envs::heuristic(&args.env);
+        }
+        let (mut ret, mut length, mut terminated) = (0.0, 0usize, false);
+        loop {
+            match (&actions, &mut controller, args.policy) {
+                (Some(rows), _, _) => match rows.get(length) {
+                    Some(row) => a.copy_from_slice(row),
+                    None => break,
+                },
+                (None, Some(c), _) => c.act(&obs, &mut a),
+                (None, None, RolloutPolicy::Zero) => a.fill(0.0),
+                (None, None, _) => {
+                    for (i, v) in a.iter_mut().enumerate() {
+                        *v = spec.act_low[i] + rng::uniform(key, draws) * (spec.act_high[i] - spec.act_low[i]);
+                        draws += 1;
+                    }
+                }
+            }
+            let s = env.step(&a, &mut obs);
+            ret += s.reward;
+            if let Some((w, p)) = &mut csv {
+                let obs_s: String = obs.iter().map(|v| format!(",{v}")).collect();
+                let act_s: String = a.iter().map(|v| format!(",{v}")).collect();
+                writeln!(w, "{length}{obs_s}{act_s},{},{},{}", s.reward, u8::from(s.terminated), u8::from(s.truncated))
+                    .map_err(Error::io("write", p.as_path()))?;
+            }
+            length += 1;
+            terminated = s.terminated;
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        let e = EpisodeSummary { episode, ret, length, terminated, x: env.forward_position() };
+        if args.json {
+            println!(
+                "{}",
+                json!({ "episode": e.episode, "return": e.ret, "length": e.length, "terminated": e.terminated, "x": e.x })
+            );
+        } else {
+            println!(
+                "episode {:>3}: return {:>9.2}  length {:>5}  x {:>7.2}{}",
+                e.episode,
+                e.ret,
+                e.length,
+                e.x,
+                if e.terminated { "  (terminated)" } else { "" }
+            );
+        }
+        out.push(e);
+    }
+    if let Some((mut w, p)) = csv {
+        w.flush().map_err(Error::io("write", p.as_path()))?;
+    }
+    if !args.json {
+        let n = out.len() as f64;
+        let mean = out.iter().map(|e| e.ret).sum::<f64>() / n;
+        let sd = (out.iter().map(|e| (e.ret - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let len = out.iter().map(|e| e.length as f64).sum::<f64>() / n;
+        let x = out.iter().map(|e| e.x).sum::<f64>() / n;
+        println!("{} episodes: return {mean:.2} ± {sd:.2}, length {len:.1}, x {x:.2}", out.len());
+    }
+    Ok(out)
+}

@@ -1,0 +1,122 @@
+//! `iterdiayn-gpu rollout`: per-episode JSON, the per-step trajectory CSV, replayed actions.
+
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("the binary runs")
+}
+
+#[test]
+fn json_lines_and_the_trajectory_csv_agree() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = d.path().join("traj.csv");
+    let o = run(&[
+        "rollout",
+        "--env",
+        "bipedal-walker",
+        "--policy",
+        "heuristic",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--max-episode-steps",
+        "120",
+        "--json",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let eps: Vec<serde_json::Value> =
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(eps.len(), 2);
+    for (i, e) in eps.iter().enumerate() {
+        for key in ["episode", "return", "length", "terminated", "x"] {
+            assert!(e.get(key).is_some(), "{key} missing: {e}");
+        }
+        assert_eq!(e["episode"], i);
+    }
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 24 + 4 + 3);
+    assert_eq!(
+        (header[0], header[1], header[24], header[25], header[28]),
+        ("step", "obs_0", "obs_23", "act_0", "act_3")
+    );
+    assert_eq!(&header[29..], ["reward", "terminated", "truncated"]);
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    // Episodes follow one another; each restarts the step count at 0.
+    let mut start = 0;
+    for e in &eps {
+        let len = e["length"].as_u64().unwrap() as usize;
+        let ep = &rows[start..start + len];
+        assert!(ep.iter().enumerate().all(|(t, r)| r[0] == t as f64));
+        let ret: f64 = ep.iter().map(|r| r[29]).sum();
+        assert!((ret - e["return"].as_f64().unwrap()).abs() < 1e-6);
+        let last = ep.last().unwrap();
+        assert_eq!(last[30] == 1.0, e["terminated"].as_bool().unwrap());
+        assert!(last[30] == 1.0 || last[31] == 1.0, "the last row ends the episode");
+        assert!(ep[..len - 1].iter().all(|r| r[30] == 0.0 && r[31] == 0.0));
+        start += len;
+    }
+    assert_eq!(start, rows.len());
+    // The heuristic moves forward from the start pad (x0 ≈ 4.67) in its 120 steps.
+    assert!(eps[0]["x"].as_f64().unwrap() > 5.5, "{}", eps[0]);
+}
+
+#[test]
+fn replayed_actions_reproduce_the_recorded_trajectory() {
+    let d = tempfile::tempdir().unwrap();
+    let (first, again, actions) = (d.path().join("a.csv"), d.path().join("b.csv"), d.path().join("actions.csv"));
+    let o = run(&[
+        "rollout",
+        "--env",
+        "bipedal-walker",
+        "--policy",
+        "random",
+        "--seed",
+        "5",
+        "--max-episode-steps",
+        "40",
+        "--out",
+        first.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&first).unwrap();
+    let acts: String =
+        text.lines().map(|l| l.split(',').skip(25).take(4).collect::<Vec<_>>().join(",")).map(|l| l + "\n").collect();
+    std::fs::write(&actions, acts).unwrap();
+    let o = run(&[
+        "rollout",
+        "--env",
+        "bipedal-walker",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--seed",
+        "5",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = std::fs::read_to_string(&again).unwrap();
+    // Same start (seed 5) and the same actions: the same trajectory, the header line aside
+    // (the replay stops at the end of the rows, so its last row is not truncated).
+    let strip = |s: &str| s.lines().skip(1).map(|l| l.rsplitn(2, ',').nth(1).unwrap().to_string()).collect::<Vec<_>>();
+    assert_eq!(strip(&text), strip(&b));
+}
+
+#[test]
+fn bad_rollout_input_is_refused_clearly() {
+    let d = tempfile::tempdir().unwrap();
+    let bad = d.path().join("bad.csv");
+    std::fs::write(&bad, "a,b\n0.1,0.2\n").unwrap();
+    let o = run(&["rollout", "--env", "bipedal-walker", "--actions", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("2 values, but the environment takes 4"), "{err}");
+    let o = run(&["rollout", "--env", "walker", "--policy", "zero"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("unknown environment 'walker'") && !err.contains("panicked"), "{err}");
+}
