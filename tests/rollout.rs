@@ -104,7 +104,7 @@ fn replayed_actions_reproduce_the_recorded_trajectory() {
     let b = std::fs::read_to_string(&again).unwrap();
     // Same start (seed 5) and the same actions: the same trajectory, the header line aside
     // (the replay stops at the end of the rows, so its last row is not truncated).
-    let strip = |s: &str| s.lines().skip(1).map(|l| l.rsplitn(2, ',').nth(1).unwrap().to_string()).collect::<Vec<_>>();
+    let strip = |s: &str| s.lines().skip(1).map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect::<Vec<_>>();
     assert_eq!(strip(&text), strip(&b));
 }
 
