@@ -3,8 +3,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper).
+bash scripts/setup-mujoco.sh
+
 cargo fmt --all --check
-cargo clippy --release --workspace --all-targets -- -D warnings
+cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
 # Tests build with optimisation (see [profile.test]); benches compile and run once as tests.
-cargo test --release --workspace --all-targets
-cargo test --release --workspace --doc
+cargo test --release --workspace --all-targets --features mujoco
+cargo test --release --workspace --doc --features mujoco
+# The default build (no MuJoCo) says how to get Hopper.
+cargo test --release --workspace --lib --test cli -- hopper

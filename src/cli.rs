@@ -66,6 +66,9 @@ pub struct RolloutArgs {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
+    /// Scale of the uniform noise on the start state (hopper; default 5e-3).
+    #[arg(long)]
+    pub reset_noise: Option<f64>,
     /// Write every step as CSV: step,obs_0…,act_0…,reward,terminated,truncated.
     #[arg(long)]
     pub out: Option<PathBuf>,

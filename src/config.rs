@@ -134,6 +134,9 @@ pub struct TrainConfig {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
+    /// Scale of the uniform noise on the start state (hopper; default 5e-3).
+    #[arg(long)]
+    pub reset_noise: Option<f64>,
     /// Gradient updates per environment step (over all copies).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub updates_per_step: f64,
@@ -154,6 +157,11 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// The environment options these settings ask for.
+    pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
+        iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise }
+    }
+
     /// The diverse methods' window w in force.
     pub fn window(&self) -> usize {
         self.window.unwrap_or(if self.method == Method::Diverse2 { 30 } else { 10 })
@@ -217,6 +225,11 @@ impl TrainConfig {
         }
         if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
             return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
+        }
+        if let Some(n) = self.reset_noise {
+            if !(n.is_finite() && n >= 0.0) {
+                return bad(format!("--reset-noise must be zero or positive, not {n}"));
+            }
         }
         if self.window == Some(0) {
             return bad("--window must be at least 1".into());

@@ -44,6 +44,7 @@ pub fn evaluate<B: Backend>(
     be: &B,
     agent: &Agent<B>,
     env: &str,
+    options: iterdiayn_envs::EnvOptions,
     max_episode_steps: Option<usize>,
     skills: SkillCount,
     episodes: usize,
@@ -52,7 +53,7 @@ pub fn evaluate<B: Backend>(
 ) -> Result<Vec<SkillEval>> {
     let n = skills.active;
     let copies = n * episodes;
-    let mut venv = VecEnv::new(env, copies, max_episode_steps, crate::cores(), seed)?;
+    let mut venv = VecEnv::with_options(env, options, copies, max_episode_steps, crate::cores(), seed)?;
     let (od, ad) = (venv.spec().obs_dim(), venv.spec().act_dim());
     let (lo, hi) = (venv.spec().act_low.clone(), venv.spec().act_high.clone());
     let skill_of = |c: usize| c / episodes;

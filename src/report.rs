@@ -101,7 +101,17 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
     let cfg = &state.config;
     let softmax = if cfg.rules == Rules::Reference { cfg.max_skills } else { state.n_skills };
     let skills = SkillCount { active: state.n_skills, softmax };
-    let evals = evaluate(&be, &agent, &cfg.env, cfg.max_episode_steps, skills, episodes, Policy::Mean, seed)?;
+    let evals = evaluate(
+        &be,
+        &agent,
+        &cfg.env,
+        cfg.env_options(),
+        cfg.max_episode_steps,
+        skills,
+        episodes,
+        Policy::Mean,
+        seed,
+    )?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     Ok(())

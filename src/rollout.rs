@@ -60,7 +60,11 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     if args.max_episode_steps == Some(0) {
         return Err(Error::Config("--max-episode-steps must be at least 1".into()));
     }
-    let mut env = TimeLimit::new(iterdiayn_envs::make(&args.env)?, args.max_episode_steps);
+    if args.reset_noise.is_some_and(|n| !(n.is_finite() && n >= 0.0)) {
+        return Err(Error::Config("--reset-noise must be zero or positive".into()));
+    }
+    let options = iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise };
+    let mut env = TimeLimit::new(iterdiayn_envs::make_with(&args.env, options)?, args.max_episode_steps);
     let spec = env.spec().clone();
     let (od, ad) = (spec.obs_dim(), spec.act_dim());
     let actions = args.actions.as_deref().map(|p| read_actions(p, ad)).transpose()?;

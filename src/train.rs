@@ -74,7 +74,8 @@ impl<B: Backend> Trainer<B> {
     pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
         cfg.validate()?;
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
-        let venv = VecEnv::new(&cfg.env, cfg.envs, cfg.max_episode_steps, threads, cfg.seed)?;
+        let venv =
+            VecEnv::with_options(&cfg.env, cfg.env_options(), cfg.envs, cfg.max_episode_steps, threads, cfg.seed)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
         let agent = Agent::new(

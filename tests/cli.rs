@@ -245,3 +245,44 @@ fn bench_prints_one_json_object() {
     ok(&table);
     assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));
 }
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn trains_on_hopper() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hopper");
+    let o = run(&[
+        "train",
+        "--env",
+        "hopper",
+        "--envs",
+        "4",
+        "--method",
+        "diverse2",
+        "--episodes",
+        "6",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--max-episode-steps",
+        "40",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let metrics = read(out.join("metrics.csv"));
+    assert_eq!(metrics.lines().count(), 7);
+    // Hopper's healthy reward alone gives about 1 per step.
+    let first: Vec<&str> = metrics.lines().nth(1).unwrap().split(',').collect();
+    let (ret, len): (f64, f64) = (first[4].parse().unwrap(), first[5].parse().unwrap());
+    assert!(ret > 0.3 * len && ret < 3.0 * len, "return {ret} over {len} steps");
+}
+
+#[cfg(not(feature = "mujoco"))]
+#[test]
+fn hopper_without_mujoco_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["train", "--env", "hopper", "--out", dir.path().join("h").to_str().unwrap()]);
+    refused(&o, "scripts/setup-mujoco.sh");
+}

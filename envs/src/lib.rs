@@ -7,6 +7,8 @@
 #![warn(missing_docs)]
 
 pub mod bipedal_walker;
+#[cfg(feature = "mujoco")]
+pub mod hopper;
 mod mountain_car;
 mod rng;
 mod vec_env;
@@ -26,6 +28,9 @@ pub enum EnvError {
         /// The names that would have worked, comma separated.
         known: String,
     },
+    /// The environment exists but this build leaves it out.
+    #[error("{0}")]
+    NotBuilt(String),
     /// A setting of the vectorised environment is impossible.
     #[error("{0}")]
     Invalid(String),
@@ -144,12 +149,34 @@ impl Env for TimeLimit {
 pub const ENVIRONMENTS: &[(&str, &str)] = &[
     ("bipedal-walker", "BipedalWalker-v3"),
     ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3"),
+    ("hopper", "Hopper-v3"),
     ("mountain-car", "MountainCarContinuous-v0"),
 ];
 
+/// Settings of an environment beyond its name.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnvOptions {
+    /// Scale of the uniform noise added to the start state (Hopper; default 5e-3).
+    pub reset_noise: Option<f64>,
+}
+
 /// Make one copy of the environment called `name` (its short name or its published id).
 pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
+    make_with(name, EnvOptions::default())
+}
+
+/// Make one copy of `name` with `options`.
+#[cfg_attr(not(feature = "mujoco"), allow(unused_variables))]
+pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     match name {
+        #[cfg(feature = "mujoco")]
+        "hopper" | "Hopper-v3" => {
+            Ok(Box::new(hopper::Hopper::new(options.reset_noise.unwrap_or(hopper::DEFAULT_RESET_NOISE))))
+        }
+        #[cfg(not(feature = "mujoco"))]
+        "hopper" | "Hopper-v3" => Err(EnvError::NotBuilt(
+            "hopper runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco".into(),
+        )),
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
         "bipedal-walker" | "BipedalWalker-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(false))),
         "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => {
@@ -165,4 +192,13 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
 /// The spec of the environment called `name`, without keeping a copy of it.
 pub fn spec(name: &str) -> Result<EnvSpec, EnvError> {
     Ok(make(name)?.spec().clone())
+}
+
+#[cfg(all(test, not(feature = "mujoco")))]
+mod tests {
+    #[test]
+    fn hopper_without_the_feature_says_how_to_get_it() {
+        let err = super::make("hopper").err().expect("hopper is not built").to_string();
+        assert!(err.contains("scripts/setup-mujoco.sh") && err.contains("--features mujoco"), "{err}");
+    }
 }

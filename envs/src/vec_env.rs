@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::{make, Env, EnvError, EnvSpec, SplitMix64, TimeLimit};
+use crate::{make_with, Env, EnvError, EnvOptions, EnvSpec, SplitMix64, TimeLimit};
 
 /// The result of stepping every copy once.
 #[derive(Debug, Clone, Default)]
@@ -53,6 +53,18 @@ impl VecEnv {
         threads: usize,
         seed: u64,
     ) -> Result<Self, EnvError> {
+        Self::with_options(name, EnvOptions::default(), n, max_episode_steps, threads, seed)
+    }
+
+    /// As [`VecEnv::new`], with environment options.
+    pub fn with_options(
+        name: &str,
+        options: EnvOptions,
+        n: usize,
+        max_episode_steps: Option<usize>,
+        threads: usize,
+        seed: u64,
+    ) -> Result<Self, EnvError> {
         if n == 0 {
             return Err(EnvError::Invalid("the number of environment copies must be at least 1".into()));
         }
@@ -63,7 +75,7 @@ impl VecEnv {
             return Err(EnvError::Invalid("the episode step limit must be at least 1".into()));
         }
         let copies = (0..n)
-            .map(|_| Ok(Copy { env: TimeLimit::new(make(name)?, max_episode_steps), episode: 0 }))
+            .map(|_| Ok(Copy { env: TimeLimit::new(make_with(name, options)?, max_episode_steps), episode: 0 }))
             .collect::<Result<Vec<_>, EnvError>>()?;
         let mut spec = copies[0].env.spec().clone();
         if let Some(limit) = max_episode_steps {
@@ -170,6 +182,7 @@ impl VecEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::make;
 
     type Trajectory = Vec<(Vec<f32>, Vec<f64>, Vec<bool>, Vec<bool>)>;
 
