@@ -55,5 +55,42 @@ fn env_steps(c: &mut Criterion) {
     g.finish();
 }
 
+/// Hopper on MuJoCo: copies stepped as above, and raw `mj_step` of one copy for the floor.
+#[cfg(feature = "mujoco")]
+fn hopper_steps(c: &mut Criterion) {
+    use iterdiayn_envs::hopper::Hopper;
+    use iterdiayn_envs::Env;
+    let mut g = c.benchmark_group("hopper");
+    for (copies, threads) in [(1, 1), (64, 2)] {
+        let mut venv = VecEnv::new("hopper", copies, None, threads, 0).unwrap();
+        let key = RngKey::new(0, Stream::RolloutNoise);
+        let mut pos = 0u64;
+        g.throughput(Throughput::Elements(copies as u64));
+        g.bench_with_input(BenchmarkId::new("env_step", format!("{copies}x{threads}t")), &copies, |b, &n| {
+            b.iter(|| {
+                let actions: Vec<f32> = (0..n * 3).map(|i| 2.0 * rng::uniform(key, pos + i as u64) - 1.0).collect();
+                pos += actions.len() as u64;
+                venv.step(&actions).reward[0]
+            })
+        });
+    }
+    let mut hopper = Hopper::new(0.0);
+    let mut obs = [0.0f32; 11];
+    hopper.reset(0, &mut obs);
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("raw_mj_step_1t", |b| {
+        b.iter(|| {
+            hopper.physics_step();
+            if !hopper.is_healthy() {
+                hopper.reset(0, &mut obs);
+            }
+        })
+    });
+    g.finish();
+}
+
+#[cfg(feature = "mujoco")]
+criterion_group!(benches, updates, env_steps, hopper_steps);
+#[cfg(not(feature = "mujoco"))]
 criterion_group!(benches, updates, env_steps);
 criterion_main!(benches);

@@ -76,6 +76,12 @@ impl Hopper {
         self.write_obs(obs);
     }
 
+    /// One raw `mj_step` with the current controls (a physics step, a quarter of an env step):
+    /// for measuring MuJoCo's own cost beside the environment's.
+    pub fn physics_step(&mut self) {
+        self.data.step();
+    }
+
     /// Gymnasium's health test: qpos[2:] and qvel within ±100, z > 0.7, |angle| < 0.2.
     pub fn is_healthy(&self) -> bool {
         let (q, v) = (self.data.qpos(), self.data.qvel());
