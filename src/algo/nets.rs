@@ -49,12 +49,6 @@ pub struct Mlp<B: Backend> {
     pub params: Vec<B::Tensor>,
 }
 
-impl<B: Backend> Clone for Mlp<B> {
-    fn clone(&self) -> Self {
-        Self { params: self.params.clone() }
-    }
-}
-
 /// What a forward pass keeps for its backward pass: each layer's input and output.
 pub struct MlpCache<T> {
     inputs: Vec<T>,
@@ -131,6 +125,11 @@ impl<B: Backend> Mlp<B> {
         }
         grads.reverse();
         (dx, want_grads.then_some(grads))
+    }
+
+    /// A copy with parameters in buffers of their own (the target critics).
+    pub fn duplicate(&self, be: &B) -> Self {
+        Self { params: self.params.iter().map(|p| be.duplicate(p)).collect() }
     }
 
     /// Polyak-average these parameters towards `source`'s.

@@ -130,7 +130,7 @@ impl<B: Backend> Agent<B> {
             critic_opt: Adam::new(be, &critic.params, cfg.lr),
             disc_opt: Adam::new(be, &disc.params, cfg.lr),
             alpha_opt: Adam::new(be, std::slice::from_ref(&log_alpha), cfg.lr),
-            critic_target: critic.clone(),
+            critic_target: critic.duplicate(be),
             actor,
             critic,
             disc,

@@ -204,6 +204,10 @@ impl<F: Real> Backend for CpuBackend<F> {
         t.data.iter().map(|x| x.f64() as f32).collect()
     }
 
+    fn duplicate(&self, t: &CpuTensor<F>) -> CpuTensor<F> {
+        t.clone()
+    }
+
     fn shape(&self, t: &CpuTensor<F>) -> Shape {
         t.shape
     }

@@ -6,6 +6,8 @@
 //! Backward passes are explicit: each forward operation has its backward beside it.
 
 pub mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 mod pair;
 
 pub use cpu::CpuBackend;
@@ -70,6 +72,9 @@ pub trait Backend: Sync {
     fn zeros(&self, shape: Shape) -> Self::Tensor;
     /// A tensor holding `data` (row-major, `shape` order).
     fn upload(&self, data: &[f32], shape: Shape) -> Self::Tensor;
+    /// A copy of `t` in a buffer of its own (`Clone` of a tensor may share the device buffer,
+    /// so state that is later updated in place is copied with this).
+    fn duplicate(&self, t: &Self::Tensor) -> Self::Tensor;
     /// The tensor's contents, row-major.
     fn download(&self, t: &Self::Tensor) -> Vec<f32>;
     /// The tensor's shape.

@@ -1,0 +1,79 @@
+// Philox4x32-10 keyed by (seed, stream), as in src/rng.rs: any random number is a pure function
+// of its position, so the GPU draws exactly the numbers the CPU draws.
+//   a, b = the seed's low and high words; c = the stream; d = the offset's low word, k = its high
+//   word; rows = how many numbers; cols = `upper` for indices.
+
+fn philox(ctr_in: vec4<u32>, key_in: vec2<u32>) -> vec4<u32> {
+    var c = ctr_in;
+    var k = key_in;
+    for (var i = 0; i < 10; i++) {
+        let p0 = mul_wide(0xD2511F53u, c.x);
+        let p1 = mul_wide(0xCD9E8D57u, c.z);
+        c = vec4<u32>(p1.y ^ c.y ^ k.x, p1.x, p0.y ^ c.w ^ k.y, p0.x);
+        k = k + vec2<u32>(0x9E3779B9u, 0xBB67AE85u);
+    }
+    return c;
+}
+
+// The 64-bit product of two 32-bit words as (low, high).
+fn mul_wide(a: u32, b: u32) -> vec2<u32> {
+    let a_lo = a & 0xFFFFu;
+    let a_hi = a >> 16u;
+    let b_lo = b & 0xFFFFu;
+    let b_hi = b >> 16u;
+    let lo_lo = a_lo * b_lo;
+    let hi_lo = a_hi * b_lo;
+    let lo_hi = a_lo * b_hi;
+    let hi_hi = a_hi * b_hi;
+    let cross = (lo_lo >> 16u) + (hi_lo & 0xFFFFu) + lo_hi;
+    let lo = (cross << 16u) | (lo_lo & 0xFFFFu);
+    let hi = hi_hi + (hi_lo >> 16u) + (cross >> 16u);
+    return vec2<u32>(lo, hi);
+}
+
+// Block `block` (a 64-bit number as low, high) of the stream.
+fn block(lo: u32, hi: u32) -> vec4<u32> {
+    return philox(vec4<u32>(lo, hi, P.c, 0u), vec2<u32>(P.a, P.b));
+}
+
+// Position offset + i as (low, high).
+fn position(i: u32) -> vec2<u32> {
+    let lo = P.d + i;
+    let carry = select(0u, 1u, lo < P.d);
+    return vec2<u32>(lo, P.k + carry);
+}
+
+// A 64-bit position divided by 2 or 4.
+fn shift_down(pos: vec2<u32>, bits: u32) -> vec2<u32> {
+    return vec2<u32>((pos.x >> bits) | (pos.y << (32u - bits)), pos.y >> bits);
+}
+
+// Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd.
+@compute @workgroup_size(256)
+fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    let pos = position(i);
+    let b = shift_down(pos, 1u);
+    let w = block(b.x, b.y);
+    let u1 = (f32(w.x >> 8u) + 1.0) * (1.0 / 16777216.0);
+    let u2 = f32(w.y >> 8u) * (1.0 / 16777216.0);
+    let r = sqrt(-2.0 * log(u1));
+    let theta = 6.28318530717958647692 * u2;
+    out0[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
+}
+
+// Uniform indices in [0, cols): multiply-shift of word position % 4 of block position / 4.
+@compute @workgroup_size(256)
+fn below(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    let pos = position(i);
+    let b = shift_down(pos, 2u);
+    let w = block(b.x, b.y)[pos.x & 3u];
+    out0[i] = f32(mul_wide(w, P.cols).y);
+}

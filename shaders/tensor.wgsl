@@ -1,0 +1,173 @@
+// Data movement and small elementwise operations. Sizes: rows = how many rows (over all runs),
+// cols = the output's columns; other fields as each kernel says.
+
+// Columns: out0[row, a + j] = in0[row, b + j] for j < k; in0 has c columns, out0 has cols.
+@compute @workgroup_size(256)
+fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows * P.k) {
+        return;
+    }
+    let row = i / P.k;
+    let j = i % P.k;
+    out0[row * P.cols + P.a + j] = in0[row * P.c + P.b + j];
+}
+
+// Gather rows: out0[i, :] = in0[u32(in1[i]), :]; rows = indices, cols = width.
+@compute @workgroup_size(256)
+fn gather(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows * P.cols) {
+        return;
+    }
+    let row = i / P.cols;
+    let j = i % P.cols;
+    out0[i] = in0[u32(in1[row]) * P.cols + j];
+}
+
+// Sum of the k groups of runs: out0[e] = Σ_g in0[g·rows + e]; rows = elements per group.
+@compute @workgroup_size(256)
+fn sum_groups(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    var s = 0.0;
+    for (var grp = 0u; grp < P.k; grp++) {
+        s += in0[grp * P.rows + i];
+    }
+    out0[i] = s;
+}
+
+// One-hot rows of `cols` columns from labels in0; rows labels.
+@compute @workgroup_size(256)
+fn one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows * P.cols) {
+        return;
+    }
+    out0[i] = select(0.0, 1.0, u32(in0[i / P.cols]) == i % P.cols);
+}
+
+// out0 = in0 + f0 (a = 0), exp(in0) (a = 1) or −(in0 + f0) (a = 2), over rows elements.
+@compute @workgroup_size(256)
+fn map(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    let x = in0[i];
+    var y = x + P.f0;
+    if (P.a == 1u) {
+        y = exp(x);
+    } else if (P.a == 2u) {
+        y = -(x + P.f0);
+    }
+    out0[i] = y;
+}
+
+// Twin minimum: out0[e] = min(in0[e], in0[rows + e]) for the rows = P·B elements of one twin.
+@compute @workgroup_size(256)
+fn min_twin(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    out0[i] = min(in0[i], in0[P.rows + i]);
+}
+
+// Its backward: the gradient in1 goes to the smaller twin (the first on ties), zero to the other.
+@compute @workgroup_size(256)
+fn min_twin_backward(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.rows) {
+        return;
+    }
+    let first = in0[i] <= in0[P.rows + i];
+    out0[i] = select(0.0, in1[i], first);
+    out0[P.rows + i] = select(in1[i], 0.0, first);
+}
+
+// Soft Bellman target: out0 = r + γ(1 − done)(minQ' − α log π'); in0 = r, in1 = done,
+// in2 = minQ', in3 = log π', out1 (read) = α per run; rows = B per run, p runs; f0 = γ.
+@compute @workgroup_size(256)
+fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= P.p * P.rows) {
+        return;
+    }
+    let alpha = out1[i / P.rows];
+    out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (in2[i] - alpha * in3[i]);
+}
+
+// Per-run reductions use one workgroup per run (z) and a tree in shared memory.
+var<workgroup> partial: array<f32, 256>;
+
+fn reduce(lid: u32) -> f32 {
+    workgroupBarrier();
+    for (var s = 128u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            partial[lid] += partial[lid + s];
+        }
+        workgroupBarrier();
+    }
+    return partial[0];
+}
+
+// Mean (or with f0 = 1, the sum) of each run's rows·cols values: out0[run].
+@compute @workgroup_size(256)
+fn mean(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+    let n = P.rows * P.cols;
+    var s = 0.0;
+    for (var i = l.x; i < n; i += 256u) {
+        s += in0[wg.z * n + i];
+    }
+    partial[l.x] = s;
+    let total = reduce(l.x);
+    if (l.x == 0u) {
+        out0[wg.z] = select(total / f32(n), total, P.f0 > 0.5);
+    }
+}
+
+// Both critics' MSE to the target: in0 = q [2P, B], in1 = y [P, B]; out0 = loss per run,
+// out1 = dL/dq. rows = B.
+@compute @workgroup_size(256)
+fn mse_twin(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+    let run = wg.z;
+    let inv = 1.0 / f32(P.rows);
+    var s = 0.0;
+    for (var c = 0u; c < 2u; c++) {
+        for (var b = l.x; b < P.rows; b += 256u) {
+            let i = (c * P.p + run) * P.rows + b;
+            let diff = in0[i] - in1[run * P.rows + b];
+            s += diff * diff * inv;
+            out1[i] = 2.0 * diff * inv;
+        }
+    }
+    partial[l.x] = s;
+    let total = reduce(l.x);
+    if (l.x == 0u) {
+        out0[run] = total;
+    }
+}
+
+// The actor's loss mean(α log π − minQ): in0 = log π, in1 = minQ, in2 = α per run; out0 = loss,
+// out1 = dL/dlogπ, out2 = dL/dminQ. rows = B.
+@compute @workgroup_size(256)
+fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+    let run = wg.z;
+    let inv = 1.0 / f32(P.rows);
+    let alpha = in2[run];
+    var s = 0.0;
+    for (var b = l.x; b < P.rows; b += 256u) {
+        let i = run * P.rows + b;
+        s += (alpha * in0[i] - in1[i]) * inv;
+        out1[i] = alpha * inv;
+        out2[i] = -inv;
+    }
+    partial[l.x] = s;
+    let total = reduce(l.x);
+    if (l.x == 0u) {
+        out0[run] = total;
+    }
+}

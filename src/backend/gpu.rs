@@ -1,0 +1,802 @@
+//! The GPU backend: every operation is a WGSL compute kernel from `shaders/`, run through wgpu.
+//!
+//! Operations are recorded into one command encoder as they are called; nothing is submitted
+//! until the host needs a number back ([`Backend::download`]) or writes into a tensor, so an
+//! iteration of the training loop (actor pass, replay writes, G updates) is a few submissions
+//! and the host reads back only actions and logged scalars. Tensors, parameters, Adam moments and
+//! the replay buffer live in device buffers.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use wgpu::util::DeviceExt;
+
+use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
+use crate::error::{Error, Result};
+use crate::rng::RngKey;
+
+/// The kernel files, each compiled after `common.wgsl`.
+pub const SHADERS: &[(&str, &str)] = &[
+    ("linear", include_str!("../../shaders/linear.wgsl")),
+    ("tensor", include_str!("../../shaders/tensor.wgsl")),
+    ("policy", include_str!("../../shaders/policy.wgsl")),
+    ("softmax", include_str!("../../shaders/softmax.wgsl")),
+    ("optim", include_str!("../../shaders/optim.wgsl")),
+    ("random", include_str!("../../shaders/random.wgsl")),
+];
+
+/// The parameter block every kernel shares (`common.wgsl`).
+pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
+
+/// The full WGSL source of kernel file `name`.
+pub fn shader_source(name: &str) -> Option<String> {
+    SHADERS.iter().find(|(n, _)| *n == name).map(|(_, src)| format!("{COMMON}\n{src}"))
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    p: u32,
+    rows: u32,
+    cols: u32,
+    k: u32,
+    a: u32,
+    b: u32,
+    c: u32,
+    d: u32,
+    f0: f32,
+    f1: f32,
+    f2: f32,
+    f3: f32,
+}
+
+/// A device buffer of f32 with its shape.
+#[derive(Debug, Clone)]
+pub struct GpuTensor {
+    buf: Arc<wgpu::Buffer>,
+    shape: Shape,
+}
+
+impl GpuTensor {
+    fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+}
+
+/// What `devices` lists of one adapter.
+#[derive(Debug, Clone)]
+pub struct AdapterSummary {
+    /// The adapter's name.
+    pub name: String,
+    /// Vulkan, Metal, DX12, GL…
+    pub backend: String,
+    /// Discrete, integrated, CPU (software), virtual.
+    pub device_type: String,
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// Every adapter wgpu can see.
+pub fn adapters() -> Vec<AdapterSummary> {
+    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
+        .into_iter()
+        .map(|a| {
+            let i = a.get_info();
+            AdapterSummary {
+                name: i.name,
+                backend: format!("{:?}", i.backend),
+                device_type: format!("{:?}", i.device_type),
+            }
+        })
+        .collect()
+}
+
+/// A compute device and its queue, separate from the work so tests can hand in their own.
+pub struct GpuContext {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// What adapter it runs on.
+    pub info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// The best adapter for compute: a hardware GPU when one exists (`hardware_only`: or none at
+    /// all), else any adapter, a software one included.
+    pub fn new(hardware_only: bool) -> Result<Self> {
+        let inst = instance();
+        let mut all = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+        let rank = |a: &wgpu::Adapter| {
+            let i = a.get_info();
+            let hw = match i.device_type {
+                wgpu::DeviceType::DiscreteGpu => 0,
+                wgpu::DeviceType::IntegratedGpu => 1,
+                wgpu::DeviceType::VirtualGpu => 2,
+                _ => 3,
+            };
+            // Prefer Vulkan (and the like) over GL for compute.
+            (hw, i.backend == wgpu::Backend::Gl)
+        };
+        all.sort_by_key(rank);
+        let adapter = all
+            .into_iter()
+            .find(|a| !hardware_only || rank(a).0 < 3)
+            .ok_or_else(|| Error::Device(if hardware_only {
+                "no hardware GPU adapter was found".into()
+            } else {
+                "--device gpu found no usable GPU adapter (on a machine without a GPU, install Mesa's software Vulkan driver, mesa-vulkan-drivers); use --device cpu".into()
+            }))?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("iterdiayn-gpu"),
+            required_features: wgpu::Features::empty(),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::Device(format!("the GPU adapter {} refused a device: {e}", info.name)))?;
+        Ok(Self { device, queue, info })
+    }
+}
+
+/// The GPU device running the kernels.
+pub struct GpuBackend {
+    ctx: Arc<GpuContext>,
+    layout: wgpu::PipelineLayout,
+    bind_layout: wgpu::BindGroupLayout,
+    pipelines: Mutex<HashMap<(&'static str, &'static str), Arc<wgpu::ComputePipeline>>>,
+    modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
+    encoder: Mutex<Option<wgpu::CommandEncoder>>,
+    dummy_in: wgpu::Buffer,
+    dummy_out: [wgpu::Buffer; 3],
+}
+
+const WG: u32 = 256;
+const MAX_GROUPS: u32 = 65535;
+
+impl GpuBackend {
+    /// A backend on `ctx`'s device.
+    pub fn new(ctx: Arc<GpuContext>) -> Self {
+        let d = &ctx.device;
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }];
+        entries.extend((1..=4).map(|b| storage(b, true)));
+        entries.extend((5..=7).map(|b| storage(b, false)));
+        let bind_layout =
+            d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("kernels"), entries: &entries });
+        let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("kernels"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let dummy = || {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("unused"),
+                size: 16,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            })
+        };
+        Self {
+            layout,
+            bind_layout,
+            pipelines: Mutex::new(HashMap::new()),
+            modules: Mutex::new(HashMap::new()),
+            encoder: Mutex::new(None),
+            dummy_in: dummy(),
+            dummy_out: [dummy(), dummy(), dummy()],
+            ctx,
+        }
+    }
+
+    /// The adapter's description.
+    pub fn info(&self) -> &wgpu::AdapterInfo {
+        &self.ctx.info
+    }
+
+    fn pipeline(&self, file: &'static str, entry: &'static str) -> Arc<wgpu::ComputePipeline> {
+        if let Some(p) = self.pipelines.lock().expect("pipelines").get(&(file, entry)) {
+            return p.clone();
+        }
+        let module = self
+            .modules
+            .lock()
+            .expect("modules")
+            .entry(file)
+            .or_insert_with(|| {
+                let src = shader_source(file).expect("a known kernel file");
+                Arc::new(self.ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(file),
+                    source: wgpu::ShaderSource::Wgsl(src.into()),
+                }))
+            })
+            .clone();
+        let p = Arc::new(self.ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&self.layout),
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        }));
+        self.pipelines.lock().expect("pipelines").insert((file, entry), p.clone());
+        p
+    }
+
+    fn buffer(&self, len: usize) -> wgpu::Buffer {
+        self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: (len.max(4) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn tensor(&self, shape: Shape) -> GpuTensor {
+        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), shape }
+    }
+
+    fn with_encoder<R>(&self, f: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
+        let mut slot = self.encoder.lock().expect("encoder");
+        let enc = slot.get_or_insert_with(|| {
+            self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("iteration") })
+        });
+        f(enc)
+    }
+
+    /// Submit what has been recorded.
+    pub fn flush(&self) {
+        if let Some(enc) = self.encoder.lock().expect("encoder").take() {
+            self.ctx.queue.submit([enc.finish()]);
+        }
+    }
+
+    /// Record one dispatch of `file::entry` with `ins` at bindings 1–4 and `outs` at 5–7.
+    fn run(
+        &self,
+        file: &'static str,
+        entry: &'static str,
+        params: Params,
+        ins: &[&GpuTensor],
+        outs: &[&GpuTensor],
+        groups: [u32; 3],
+    ) {
+        let pipeline = self.pipeline(file, entry);
+        let uniform = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
+        for slot in 0..4 {
+            let buf = ins.get(slot).map_or(&self.dummy_in, |t| &*t.buf);
+            entries.push(wgpu::BindGroupEntry { binding: 1 + slot as u32, resource: buf.as_entire_binding() });
+        }
+        for slot in 0..3 {
+            let buf = outs.get(slot).map_or(&self.dummy_out[slot], |t| &*t.buf);
+            entries.push(wgpu::BindGroupEntry { binding: 5 + slot as u32, resource: buf.as_entire_binding() });
+        }
+        let bind = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.bind_layout,
+            entries: &entries,
+        });
+        self.with_encoder(|enc| {
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(entry), timestamp_writes: None });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+        });
+    }
+
+    /// Workgroups for `n` invocations of a 1-D kernel, tiled over y beyond 65535 in x.
+    fn groups_1d(n: usize) -> [u32; 3] {
+        let g = (n as u32).div_ceil(WG).max(1);
+        if g <= MAX_GROUPS {
+            [g, 1, 1]
+        } else {
+            [MAX_GROUPS, g.div_ceil(MAX_GROUPS), 1]
+        }
+    }
+
+    fn check(cond: bool, what: &str) {
+        assert!(cond, "shape mismatch: {what}");
+    }
+
+    fn matmul(
+        &self,
+        out: &GpuTensor,
+        a: &GpuTensor,
+        b: &GpuTensor,
+        bias: Option<&GpuTensor>,
+        strides: [u32; 4],
+        k: usize,
+        relu: bool,
+    ) {
+        let [p, rows, cols] = out.shape;
+        let params = Params {
+            p: p as u32,
+            rows: rows as u32,
+            cols: cols as u32,
+            k: k as u32,
+            a: strides[0],
+            b: strides[1],
+            c: strides[2],
+            d: strides[3],
+            f0: if bias.is_some() { 1.0 } else { 0.0 },
+            f1: if relu { 1.0 } else { 0.0 },
+            ..Params::default()
+        };
+        let mut ins = vec![a, b];
+        if let Some(bias) = bias {
+            ins.push(bias);
+        }
+        self.run(
+            "linear",
+            "matmul",
+            params,
+            &ins,
+            &[out],
+            [(cols as u32).div_ceil(16), (rows as u32).div_ceil(16), p as u32],
+        );
+    }
+
+    fn elementwise(
+        &self,
+        file: &'static str,
+        entry: &'static str,
+        n: usize,
+        params: Params,
+        ins: &[&GpuTensor],
+        outs: &[&GpuTensor],
+    ) {
+        self.run(file, entry, params, ins, outs, Self::groups_1d(n));
+    }
+
+    fn random(&self, entry: &'static str, key: RngKey, offset: u64, n: usize, upper: u32, out: &GpuTensor) {
+        let params = Params {
+            rows: n as u32,
+            cols: upper,
+            a: key.seed as u32,
+            b: (key.seed >> 32) as u32,
+            c: key.stream as u32,
+            d: offset as u32,
+            k: (offset >> 32) as u32,
+            ..Params::default()
+        };
+        self.elementwise("random", entry, n, params, &[], &[out]);
+    }
+}
+
+impl Backend for GpuBackend {
+    type Tensor = GpuTensor;
+    type Index = GpuTensor;
+
+    fn name(&self) -> String {
+        let i = &self.ctx.info;
+        format!("gpu ({}, {:?}, {:?})", i.name, i.backend, i.device_type)
+    }
+
+    fn zeros(&self, shape: Shape) -> GpuTensor {
+        // wgpu zero-initialises new buffers.
+        self.tensor(shape)
+    }
+
+    fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
+        Self::check(data.len() == shape.iter().product::<usize>(), "upload data length");
+        let mut bytes: Vec<f32> = data.to_vec();
+        bytes.resize(data.len().max(4), 0.0);
+        let buf = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytemuck::cast_slice(&bytes),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        });
+        GpuTensor { buf: Arc::new(buf), shape }
+    }
+
+    fn download(&self, t: &GpuTensor) -> Vec<f32> {
+        let size = (t.len() * 4) as u64;
+        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.with_encoder(|enc| enc.copy_buffer_to_buffer(&t.buf, 0, &staging, 0, size));
+        self.flush();
+        staging.map_async(wgpu::MapMode::Read, .., |r| r.expect("the readback buffer maps"));
+        self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the device finishes its work");
+        let view = staging.get_mapped_range(..size).expect("mapped");
+        let out = bytemuck::cast_slice::<u8, f32>(&view).to_vec();
+        drop(view);
+        staging.unmap();
+        out
+    }
+
+    fn duplicate(&self, t: &GpuTensor) -> GpuTensor {
+        self.repeat_runs(t, 1)
+    }
+
+    fn shape(&self, t: &GpuTensor) -> Shape {
+        t.shape
+    }
+
+    fn write_rows(&self, dst: &mut GpuTensor, row: usize, data: &[f32]) {
+        let cols = dst.shape[2];
+        Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
+        // Earlier recorded work must see the old contents: submit it first.
+        self.flush();
+        self.ctx.queue.write_buffer(&dst.buf, (row * cols * 4) as u64, bytemuck::cast_slice(data));
+    }
+
+    fn gather_rows(&self, src: &GpuTensor, idx: &GpuTensor) -> GpuTensor {
+        let (n, cols) = (idx.len(), src.shape[2]);
+        let out = self.tensor([1, n, cols]);
+        let params = Params { rows: n as u32, cols: cols as u32, ..Params::default() };
+        self.elementwise("tensor", "gather", n * cols, params, &[src, idx], &[&out]);
+        out
+    }
+
+    fn slice_cols(&self, t: &GpuTensor, start: usize, len: usize) -> GpuTensor {
+        let [p, r, c] = t.shape;
+        Self::check(start + len <= c, "slice_cols range");
+        let out = self.tensor([p, r, len]);
+        let params = Params {
+            rows: (p * r) as u32,
+            cols: len as u32,
+            k: len as u32,
+            a: 0,
+            b: start as u32,
+            c: c as u32,
+            ..Params::default()
+        };
+        self.elementwise("tensor", "copy_cols", p * r * len, params, &[t], &[&out]);
+        out
+    }
+
+    fn concat_cols(&self, parts: &[&GpuTensor]) -> GpuTensor {
+        let [p, r, _] = parts[0].shape;
+        Self::check(parts.iter().all(|t| t.shape[0] == p && t.shape[1] == r), "concat_cols runs and rows");
+        let total: usize = parts.iter().map(|t| t.shape[2]).sum();
+        let out = self.tensor([p, r, total]);
+        let mut offset = 0;
+        for t in parts {
+            let w = t.shape[2];
+            let params = Params {
+                rows: (p * r) as u32,
+                cols: total as u32,
+                k: w as u32,
+                a: offset as u32,
+                b: 0,
+                c: w as u32,
+                ..Params::default()
+            };
+            self.elementwise("tensor", "copy_cols", p * r * w, params, &[t], &[&out]);
+            offset += w;
+        }
+        out
+    }
+
+    fn repeat_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
+        let [p, r, c] = t.shape;
+        let out = self.tensor([p * times, r, c]);
+        let size = (t.len() * 4) as u64;
+        self.with_encoder(|enc| {
+            for i in 0..times as u64 {
+                enc.copy_buffer_to_buffer(&t.buf, 0, &out.buf, i * size, size);
+            }
+        });
+        out
+    }
+
+    fn sum_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
+        let [pt, r, c] = t.shape;
+        Self::check(pt.is_multiple_of(times), "sum_runs groups");
+        let out = self.tensor([pt / times, r, c]);
+        let n = out.len();
+        let params = Params { rows: n as u32, k: times as u32, ..Params::default() };
+        self.elementwise("tensor", "sum_groups", n, params, &[t], &[&out]);
+        out
+    }
+
+    fn one_hot(&self, z: &GpuTensor, width: usize) -> GpuTensor {
+        let [p, r, c] = z.shape;
+        Self::check(c == 1, "one_hot labels are one column");
+        let out = self.tensor([p, r, width]);
+        let params = Params { rows: (p * r) as u32, cols: width as u32, ..Params::default() };
+        self.elementwise("tensor", "one_hot", p * r * width, params, &[z], &[&out]);
+        out
+    }
+
+    fn mean(&self, t: &GpuTensor) -> GpuTensor {
+        let [p, r, c] = t.shape;
+        let out = self.tensor([p, 1, 1]);
+        let params = Params { rows: r as u32, cols: c as u32, ..Params::default() };
+        self.run("tensor", "mean", params, &[t], &[&out], [1, 1, p as u32]);
+        out
+    }
+
+    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+        let out = self.tensor(shape);
+        self.random("normal", key, offset, out.len(), 0, &out);
+        out
+    }
+
+    fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
+        let out = self.tensor([1, count, 1]);
+        self.random("below", key, offset, count, upper as u32, &out);
+        out
+    }
+
+    fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
+        let [p, rows, inp] = x.shape;
+        let out = w.shape[2];
+        Self::check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
+        let y = self.tensor([p, rows, out]);
+        self.matmul(&y, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu);
+        y
+    }
+
+    fn linear_backward(
+        &self,
+        x: &GpuTensor,
+        w: &GpuTensor,
+        y: &GpuTensor,
+        dy: &GpuTensor,
+        act: Activation,
+        want_dx: bool,
+        want_grads: bool,
+    ) -> (Option<GpuTensor>, Option<LinearGrads<GpuTensor>>) {
+        let [p, rows, inp] = x.shape;
+        let out = w.shape[2];
+        Self::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+        let dz = match act {
+            Activation::Identity => dy.clone(),
+            Activation::Relu => {
+                let dz = self.tensor(dy.shape);
+                let params = Params { rows: dy.len() as u32, ..Params::default() };
+                self.elementwise("linear", "relu_mask", dy.len(), params, &[dy, y], &[&dz]);
+                dz
+            }
+        };
+        let dx = want_dx.then(|| {
+            // dx = dz · Wᵀ: W read as its transpose.
+            let dx = self.tensor([p, rows, inp]);
+            self.matmul(&dx, &dz, w, None, [out as u32, 1, 1, out as u32], out, false);
+            dx
+        });
+        let grads = want_grads.then(|| {
+            // dW = xᵀ · dz: x read as its transpose.
+            let dw = self.tensor([p, inp, out]);
+            self.matmul(&dw, x, &dz, None, [1, inp as u32, out as u32, 1], rows, false);
+            let db = self.tensor([p, 1, out]);
+            let params = Params { rows: rows as u32, cols: out as u32, ..Params::default() };
+            self.run("linear", "col_sum", params, &[&dz], &[&db], [(out as u32).div_ceil(64), 1, p as u32]);
+            LinearGrads { weight: dw, bias: db }
+        });
+        (dx, grads)
+    }
+
+    fn tanh_gaussian(&self, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        Self::check(eps.shape == [p, rows, a], "tanh_gaussian noise");
+        let (action, logp) = (self.tensor([p, rows, a]), self.tensor([p, rows, 1]));
+        let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
+        self.elementwise("policy", "sample", p * rows, params, &[head, eps], &[&action, &logp]);
+        (action, logp)
+    }
+
+    fn tanh_mean(&self, head: &GpuTensor) -> GpuTensor {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        let out = self.tensor([p, rows, a]);
+        let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
+        self.elementwise("policy", "mean_action", p * rows * a, params, &[head], &[&out]);
+        out
+    }
+
+    fn tanh_gaussian_backward(
+        &self,
+        head: &GpuTensor,
+        eps: &GpuTensor,
+        d_action: &GpuTensor,
+        d_logp: &GpuTensor,
+    ) -> GpuTensor {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        Self::check(d_action.shape == [p, rows, a] && d_logp.shape == [p, rows, 1], "tanh_gaussian_backward");
+        let out = self.tensor(head.shape);
+        let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
+        self.elementwise("policy", "sample_backward", p * rows, params, &[head, eps, d_action, d_logp], &[&out]);
+        out
+    }
+
+    fn min_twin(&self, q: &GpuTensor) -> GpuTensor {
+        let [pp, rows, c] = q.shape;
+        Self::check(c == 1 && pp.is_multiple_of(2), "min_twin input is [2P, B, 1]");
+        let out = self.tensor([pp / 2, rows, 1]);
+        let n = pp / 2 * rows;
+        self.elementwise("tensor", "min_twin", n, Params { rows: n as u32, ..Params::default() }, &[q], &[&out]);
+        out
+    }
+
+    fn min_twin_backward(&self, q: &GpuTensor, d_min: &GpuTensor) -> GpuTensor {
+        let n = q.len() / 2;
+        Self::check(d_min.len() == n, "min_twin_backward");
+        let out = self.tensor(q.shape);
+        self.elementwise(
+            "tensor",
+            "min_twin_backward",
+            n,
+            Params { rows: n as u32, ..Params::default() },
+            &[q, d_min],
+            &[&out],
+        );
+        out
+    }
+
+    fn soft_target(
+        &self,
+        reward: &GpuTensor,
+        done: &GpuTensor,
+        min_q_next: &GpuTensor,
+        logp_next: &GpuTensor,
+        alpha: &GpuTensor,
+        gamma: f32,
+    ) -> GpuTensor {
+        let [p, rows, _] = reward.shape;
+        let out = self.tensor(reward.shape);
+        let params = Params { p: p as u32, rows: rows as u32, f0: gamma, ..Params::default() };
+        // α rides in the second output slot, which the kernel only reads.
+        self.elementwise(
+            "tensor",
+            "soft_target",
+            p * rows,
+            params,
+            &[reward, done, min_q_next, logp_next],
+            &[&out, alpha],
+        );
+        out
+    }
+
+    fn mse_twin(&self, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
+        let [pp, rows, _] = q.shape;
+        let p = pp / 2;
+        Self::check(target.shape == [p, rows, 1], "mse_twin target");
+        let (loss, dq) = (self.tensor([p, 1, 1]), self.tensor(q.shape));
+        let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
+        self.run("tensor", "mse_twin", params, &[q, target], &[&loss, &dq], [1, 1, p as u32]);
+        (loss, dq)
+    }
+
+    fn actor_loss(&self, logp: &GpuTensor, min_q: &GpuTensor, alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
+        let [p, rows, _] = logp.shape;
+        let (loss, d_logp, d_q) = (self.tensor([p, 1, 1]), self.tensor(logp.shape), self.tensor(logp.shape));
+        let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
+        self.run("tensor", "actor_loss", params, &[logp, min_q, alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
+        (loss, d_logp, d_q)
+    }
+
+    fn alpha_grad(&self, logp: &GpuTensor, target_entropy: f32) -> GpuTensor {
+        let m = self.mean(logp);
+        let out = self.tensor(m.shape);
+        let n = m.len();
+        self.elementwise(
+            "tensor",
+            "map",
+            n,
+            Params { rows: n as u32, a: 2, f0: target_entropy, ..Params::default() },
+            &[&m],
+            &[&out],
+        );
+        out
+    }
+
+    fn exp(&self, t: &GpuTensor) -> GpuTensor {
+        let out = self.tensor(t.shape);
+        let n = t.len();
+        self.elementwise("tensor", "map", n, Params { rows: n as u32, a: 1, ..Params::default() }, &[t], &[&out]);
+        out
+    }
+
+    fn log_softmax_pick(&self, logits: &GpuTensor, z: &GpuTensor, active: usize) -> (GpuTensor, GpuTensor) {
+        let [p, rows, k] = logits.shape;
+        Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
+        let (logq, hit) = (self.tensor([p, rows, 1]), self.tensor([p, rows, 1]));
+        let params = Params { rows: (p * rows) as u32, cols: k as u32, k: active as u32, ..Params::default() };
+        self.elementwise("softmax", "pick", p * rows, params, &[logits, z], &[&logq, &hit]);
+        (logq, hit)
+    }
+
+    fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, active: usize) -> (GpuTensor, GpuTensor) {
+        let [p, rows, k] = logits.shape;
+        Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
+        let (d, per_row) = (self.tensor(logits.shape), self.tensor([p, rows, 1]));
+        let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, k: active as u32, ..Params::default() };
+        self.elementwise(
+            "softmax",
+            "cross_entropy",
+            p * rows,
+            params,
+            &[logits, z],
+            &[&self.tensor([1, 1, 1]), &d, &per_row],
+        );
+        let loss = self.tensor([p, 1, 1]);
+        self.run(
+            "tensor",
+            "mean",
+            Params { rows: rows as u32, cols: 1, f0: 1.0, ..Params::default() },
+            &[&per_row],
+            &[&loss],
+            [1, 1, p as u32],
+        );
+        (loss, d)
+    }
+
+    fn add_scalar(&self, a: &GpuTensor, s: f32) -> GpuTensor {
+        let out = self.tensor(a.shape);
+        let n = a.len();
+        self.elementwise(
+            "tensor",
+            "map",
+            n,
+            Params { rows: n as u32, a: 0, f0: s, ..Params::default() },
+            &[a],
+            &[&out],
+        );
+        out
+    }
+
+    fn adam(&self, param: &mut GpuTensor, grad: &GpuTensor, m: &mut GpuTensor, v: &mut GpuTensor, s: AdamStep) {
+        Self::check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
+        let c1 = (1.0 - (s.beta1 as f64).powi(s.t as i32)) as f32;
+        let c2 = (1.0 - (s.beta2 as f64).powi(s.t as i32)) as f32;
+        let n = param.len();
+        let params = Params {
+            rows: n as u32,
+            a: c1.to_bits(),
+            b: c2.to_bits(),
+            f0: s.lr,
+            f1: s.beta1,
+            f2: s.beta2,
+            f3: s.eps,
+            ..Params::default()
+        };
+        self.elementwise("optim", "adam", n, params, &[grad], &[param, m, v]);
+    }
+
+    fn polyak(&self, target: &mut GpuTensor, source: &GpuTensor, tau: f32) {
+        Self::check(target.shape == source.shape, "polyak operands");
+        let n = target.len();
+        self.elementwise(
+            "optim",
+            "polyak",
+            n,
+            Params { rows: n as u32, f0: tau, ..Params::default() },
+            &[source],
+            &[target],
+        );
+    }
+}

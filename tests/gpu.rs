@@ -1,0 +1,264 @@
+//! The GPU backend: naga validates every shader (no GPU needed); each kernel matches the CPU
+//! backend on random inputs; ten whole updates match; a short training run works on the GPU.
+//! With `CI=true`, a missing adapter fails these tests instead of skipping them.
+#![cfg(feature = "gpu")]
+
+use std::sync::Arc;
+
+use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::Agent;
+use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, SHADERS};
+use iterdiayn_gpu::backend::{Activation, AdamStep, Backend, CpuBackend};
+use iterdiayn_gpu::bench::update_fixture;
+use iterdiayn_gpu::rng::{self, RngKey, Stream};
+
+#[test]
+fn naga_parses_and_validates_every_shader() {
+    for (name, _) in SHADERS {
+        let src = shader_source(name).unwrap();
+        let module =
+            naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&src)));
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}.wgsl does not validate: {e:?}"));
+        assert!(!module.entry_points.is_empty(), "{name}.wgsl has kernels");
+    }
+}
+
+/// The GPU, or None outside CI when this machine has no adapter (said on stderr).
+fn gpu() -> Option<GpuBackend> {
+    match GpuContext::new(false) {
+        Ok(ctx) => {
+            eprintln!("GPU tests on {:?}", ctx.info.name);
+            Some(GpuBackend::new(Arc::new(ctx)))
+        }
+        Err(e) if std::env::var("CI").as_deref() == Ok("true") => panic!("CI=true and no GPU adapter: {e}"),
+        Err(e) => {
+            eprintln!("NOT RUN (no GPU adapter on this machine): {e}");
+            None
+        }
+    }
+}
+
+fn random(n: usize, salt: u64, scale: f32) -> Vec<f32> {
+    let key = RngKey::new(salt, Stream::Init);
+    (0..n as u64).map(|i| rng::normal(key, i) * scale).collect()
+}
+
+/// |a − b| ≤ TOL·max(1, |b|) elementwise.
+fn close(what: &str, a: &[f32], b: &[f32], tol: f32) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol * y.abs().max(1.0), "{what}[{i}]: gpu {x} vs cpu {y}");
+    }
+}
+
+/// Kernel results may differ from the CPU's by float rounding of different summation orders.
+const TOL: f32 = 1e-4;
+
+struct Pair {
+    gpu: GpuBackend,
+    cpu: CpuBackend<f32>,
+}
+
+impl Pair {
+    fn up(
+        &self,
+        data: &[f32],
+        shape: [usize; 3],
+    ) -> (<GpuBackend as Backend>::Tensor, <CpuBackend as Backend>::Tensor) {
+        (self.gpu.upload(data, shape), self.cpu.upload(data, shape))
+    }
+    fn same(&self, what: &str, g: &<GpuBackend as Backend>::Tensor, c: &<CpuBackend as Backend>::Tensor) {
+        close(what, &self.gpu.download(g), &self.cpu.download(c), TOL);
+    }
+}
+
+#[test]
+fn each_kernel_matches_the_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let t = Pair { gpu, cpu: CpuBackend::new() };
+    let (p, rows, inp, out) = (2, 37, 29, 21);
+    // Linear layers, forward and backward, both activations.
+    let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
+    let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
+    let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
+    let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+    for act in [Activation::Identity, Activation::Relu] {
+        let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
+        t.same("linear", &yg, &yc);
+        let (dxg, gg) = t.gpu.linear_backward(&xg, &wg, &yg, &dyg, act, true, true);
+        let (dxc, gc) = t.cpu.linear_backward(&xc, &wc, &yc, &dyc, act, true, true);
+        t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
+        let (gg, gc) = (gg.unwrap(), gc.unwrap());
+        t.same("linear dW", &gg.weight, &gc.weight);
+        t.same("linear db", &gg.bias, &gc.bias);
+    }
+    // Data movement.
+    t.same("slice_cols", &t.gpu.slice_cols(&xg, 3, 7), &t.cpu.slice_cols(&xc, 3, 7));
+    t.same("concat_cols", &t.gpu.concat_cols(&[&xg, &dyg]), &t.cpu.concat_cols(&[&xc, &dyc]));
+    t.same("repeat_runs", &t.gpu.repeat_runs(&xg, 2), &t.cpu.repeat_runs(&xc, 2));
+    t.same("sum_runs", &t.gpu.sum_runs(&xg, 2), &t.cpu.sum_runs(&xc, 2));
+    t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
+    t.same("exp", &t.gpu.exp(&xg), &t.cpu.exp(&xc));
+    t.same("add_scalar", &t.gpu.add_scalar(&xg, 0.7), &t.cpu.add_scalar(&xc, 0.7));
+    let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
+    let (zg, zc) = t.up(&labels, [p, rows, 1]);
+    t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
+    let idx: Vec<usize> = (0..50).map(|i| (i * 13) % rows).collect();
+    let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
+    let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
+    let (rg, rc) = t.up(&random(rows * 9, 5, 1.0), [1, rows, 9]);
+    t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
+    // Random numbers: the same generator on both devices.
+    let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);
+    t.same(
+        "normal",
+        &t.gpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
+        &t.cpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
+    );
+    let gi = t.gpu.download(&t.gpu.random_indices(key, 77, 1000, 300));
+    let ci: Vec<f32> = t.cpu.random_indices(key, 77, 1000, 300).iter().map(|&i| i as f32).collect();
+    assert_eq!(gi, ci, "replay indices");
+    // Policy head.
+    let a = 3;
+    let mut head = random(p * rows * 2 * a, 6, 1.0);
+    head[a] = 2.5;
+    head[2 * a + a] = -21.0;
+    let (hg, hc) = t.up(&head, [p, rows, 2 * a]);
+    let (eg, ec) = t.up(&random(p * rows * a, 7, 1.0), [p, rows, a]);
+    let ((ag, lg), (ac, lc)) = (t.gpu.tanh_gaussian(&hg, &eg), t.cpu.tanh_gaussian(&hc, &ec));
+    t.same("tanh_gaussian action", &ag, &ac);
+    // Where tanh saturates in f32, log(1 − a² + 1e-6) depends on the last bit of tanh, which the
+    // devices' tanh need not share: compare log π on the unsaturated rows.
+    let (lgh, lch, ach) = (t.gpu.download(&lg), t.cpu.download(&lc), t.cpu.download(&ac));
+    let mut compared = 0;
+    for r in 0..p * rows {
+        if ach[r * a..(r + 1) * a].iter().all(|x| x.abs() < 0.999) {
+            close("tanh_gaussian logp", &lgh[r..r + 1], &lch[r..r + 1], TOL);
+            compared += 1;
+        }
+    }
+    assert!(compared > p * rows / 2, "{compared} rows compared");
+    t.same("tanh_mean", &t.gpu.tanh_mean(&hg), &t.cpu.tanh_mean(&hc));
+    let (dag, dac) = t.up(&random(p * rows * a, 8, 1.0), [p, rows, a]);
+    let (dlg, dlc) = t.up(&random(p * rows, 9, 1.0), [p, rows, 1]);
+    let dhg = t.gpu.download(&t.gpu.tanh_gaussian_backward(&hg, &eg, &dag, &dlg));
+    let dhc = t.cpu.download(&t.cpu.tanh_gaussian_backward(&hc, &ec, &dac, &dlc));
+    for r in (0..p * rows).filter(|&r| ach[r * a..(r + 1) * a].iter().all(|x| x.abs() < 0.999)) {
+        close("tanh_gaussian_backward", &dhg[r * 2 * a..(r + 1) * 2 * a], &dhc[r * 2 * a..(r + 1) * 2 * a], TOL);
+    }
+    // The clamped log σ entries get no gradient on either device.
+    assert_eq!((dhg[a], dhg[2 * a + a]), (0.0, 0.0));
+    // Critics and losses, on inputs uploaded alike (not the saturated log π above).
+    let (lg, lc) = t.up(&lch, [p, rows, 1]);
+    let (qg, qc) = t.up(&random(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
+    t.same("min_twin", &t.gpu.min_twin(&qg), &t.cpu.min_twin(&qc));
+    t.same("min_twin_backward", &t.gpu.min_twin_backward(&qg, &dlg), &t.cpu.min_twin_backward(&qc, &dlc));
+    let (alg, alc) = t.up(&[0.1, 0.3], [p, 1, 1]);
+    let done: Vec<f32> = (0..p * rows).map(|i| (i % 4 == 0) as u8 as f32).collect();
+    let (dng, dnc) = t.up(&done, [p, rows, 1]);
+    t.same(
+        "soft_target",
+        &t.gpu.soft_target(&dlg, &dng, &lg, &dlg, &alg, 0.97),
+        &t.cpu.soft_target(&dlc, &dnc, &lc, &dlc, &alc, 0.97),
+    );
+    let ((mlg, mdg), (mlc, mdc)) = (t.gpu.mse_twin(&qg, &lg), t.cpu.mse_twin(&qc, &lc));
+    t.same("mse_twin loss", &mlg, &mlc);
+    t.same("mse_twin dq", &mdg, &mdc);
+    let (g3, c3) = (t.gpu.actor_loss(&lg, &dlg, &alg), t.cpu.actor_loss(&lc, &dlc, &alc));
+    t.same("actor_loss", &g3.0, &c3.0);
+    t.same("actor_loss dlogp", &g3.1, &c3.1);
+    t.same("actor_loss dq", &g3.2, &c3.2);
+    t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
+    let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
+    let ((pg, hg2), (pc, hc2)) = (t.gpu.log_softmax_pick(&log_g, &zg, 5), t.cpu.log_softmax_pick(&log_c, &zc, 5));
+    t.same("log_softmax_pick", &pg, &pc);
+    t.same("argmax hits", &hg2, &hc2);
+    let ((xlg, xdg), (xlc, xdc)) =
+        (t.gpu.softmax_cross_entropy(&log_g, &zg, 5), t.cpu.softmax_cross_entropy(&log_c, &zc, 5));
+    t.same("cross entropy loss", &xlg, &xlc);
+    t.same("cross entropy dlogits", &xdg, &xdc);
+    // Optimiser steps, in place.
+    let (mut pg_, mut pc_) = t.up(&random(1000, 12, 1.0), [1, 10, 100]);
+    let (grad_g, grad_c) = t.up(&random(1000, 13, 1.0), [1, 10, 100]);
+    let (mut mg, mut mc) = t.up(&random(1000, 14, 0.1), [1, 10, 100]);
+    let (mut vg, mut vc) = t.up(&random(1000, 15, 0.1).iter().map(|x| x * x).collect::<Vec<_>>(), [1, 10, 100]);
+    let step = AdamStep { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: 3 };
+    t.gpu.adam(&mut pg_, &grad_g, &mut mg, &mut vg, step);
+    t.cpu.adam(&mut pc_, &grad_c, &mut mc, &mut vc, step);
+    t.same("adam param", &pg_, &pc_);
+    t.same("adam m", &mg, &mc);
+    t.same("adam v", &vg, &vc);
+    t.gpu.polyak(&mut pg_, &grad_g, 0.05);
+    t.cpu.polyak(&mut pc_, &grad_c, 0.05);
+    t.same("polyak", &pg_, &pc_);
+    // Rows written into a large tensor land where the CPU puts them.
+    let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
+    let rows_in = random(30, 16, 1.0);
+    t.gpu.write_rows(&mut big_g, 190, &rows_in);
+    t.cpu.write_rows(&mut big_c, 190, &rows_in);
+    t.same("write_rows", &big_g, &big_c);
+}
+
+#[test]
+fn ten_updates_match_the_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let cpu = CpuBackend::<f32>::new();
+    let (obs, act, skills, hidden, batch) = (11, 3, 15, 64, 64);
+    let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch);
+    let (mut ca, mut cr) = update_fixture(&cpu, obs, act, skills, hidden, batch);
+    let counts = SkillCount { active: skills, softmax: skills };
+    for _ in 0..10 {
+        let (gb, cb) = (gr.sample(&gpu, batch), cr.sample(&cpu, batch));
+        ga.update(&gpu, &gb, counts);
+        ca.update(&cpu, &cb, counts);
+    }
+    let params = |a: &Agent<GpuBackend>| {
+        a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).map(|t| gpu.download(t)).collect::<Vec<_>>()
+    };
+    let cparams = |a: &Agent<CpuBackend>| {
+        a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).map(|t| cpu.download(t)).collect::<Vec<_>>()
+    };
+    // Ten Adam steps of 3e-4 move each weight by at most ~3e-3; agreement well inside that.
+    for (i, (g, c)) in params(&ga).iter().zip(cparams(&ca)).enumerate() {
+        close(&format!("parameter tensor {i}"), g, &c, 2e-4);
+    }
+}
+
+#[test]
+fn training_runs_on_the_gpu() {
+    if gpu().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("gpu");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
+        .args([
+            "train",
+            "--env",
+            "mountain-car",
+            "--device",
+            "gpu",
+            "--envs",
+            "4",
+            "--skills",
+            "3",
+            "--episodes",
+            "4",
+            "--max-episode-steps",
+            "20",
+            "--hidden",
+            "16",
+            "--batch",
+            "16",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(out.join("metrics.csv")).unwrap().lines().count(), 5);
+    let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
+    assert!(log.contains("gpu ("), "the run's log names the device: {log}");
+}
