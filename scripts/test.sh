@@ -6,6 +6,15 @@ cd "$(dirname "$0")/.."
 # MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper).
 bash scripts/setup-mujoco.sh
 
+# Mesa's software Vulkan adapter (lavapipe) for the GPU tests on machines without a GPU.
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+    sudo=""
+    [ "$(id -u)" = 0 ] || sudo="sudo"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mesa-vulkan-drivers
+fi
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
+
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
 # Tests build with optimisation (see [profile.test]); benches compile and run once as tests.

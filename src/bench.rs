@@ -105,6 +105,21 @@ pub fn updates_per_sec<B: Backend>(
     })
 }
 
+/// Updates per second and whole-loop steps per second on one backend.
+fn measure<B: Backend>(be: B, cfg: &TrainConfig, spec: &iterdiayn_envs::EnvSpec, args: &BenchArgs) -> Result<(String, f64, f64)> {
+    let ups = updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
+    let mut trainer = Trainer::new(cfg, be)?;
+    // Fill one batch first so the loop measures steady state, updates included.
+    while trainer.replay.len() < args.batch {
+        trainer.iterate();
+    }
+    let loop_rate = rate(args.seconds, 3, || {
+        trainer.iterate();
+        args.envs as u64
+    });
+    Ok((trainer.be.name(), ups, loop_rate))
+}
+
 /// `iterdiayn-gpu bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
     let (device, why) = device::resolve(args.device)?;
@@ -126,28 +141,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
     let (name, update_rate, loop_rate) = match device {
-        Device::Cpu => {
-            let be = CpuBackend::<f32>::new();
-            let ups = updates_per_sec(
-                &be,
-                spec.obs_dim(),
-                spec.act_dim(),
-                args.max_skills,
-                args.hidden,
-                args.batch,
-                args.seconds,
-            );
-            let mut trainer = Trainer::new(&cfg, be)?;
-            // Fill one batch first so the loop measures steady state, updates included.
-            while trainer.replay.len() < args.batch {
-                trainer.iterate();
-            }
-            let loop_rate = rate(args.seconds, 3, || {
-                trainer.iterate();
-                args.envs as u64
-            });
-            (trainer.be.name(), ups, loop_rate)
-        }
+        Device::Cpu => measure(CpuBackend::<f32>::new(), &cfg, &spec, args)?,
+        #[cfg(feature = "gpu")]
+        Device::Gpu(ctx) => measure(crate::backend::gpu::GpuBackend::new(ctx), &cfg, &spec, args)?,
     };
     let report = json!({
         "device": name,

@@ -29,6 +29,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Run episodes of a fixed policy (or a recorded action sequence) and print their returns.
     Rollout(RolloutArgs),
+    /// List the devices (CPU and GPU adapters) this machine offers.
+    Devices,
     /// Print the paper's results table (Top-1, Top-3, average of per-skill returns) from runs.
     Table(TableArgs),
 }

@@ -17,9 +17,20 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     let mut run = RunDir::create(&path, cfg)?;
     run.log(&serde_json::json!({ "event": "device", "device": why }))?;
     match device {
-        Device::Cpu => crate::train::train(cfg, CpuBackend::<f32>::new(), &mut run)?,
-    };
+        Device::Cpu => drop(crate::train::train(cfg, CpuBackend::<f32>::new(), &mut run)?),
+        #[cfg(feature = "gpu")]
+        Device::Gpu(ctx) => drop(crate::train::train(cfg, crate::backend::gpu::GpuBackend::new(ctx), &mut run)?),
+    }
     eprintln!("done: {}", path.display());
+    Ok(())
+}
+
+/// `iterdiayn-gpu devices`.
+pub fn devices() -> Result<()> {
+    println!("name\tbackend\ttype");
+    for line in crate::device::describe() {
+        println!("{line}");
+    }
     Ok(())
 }
 

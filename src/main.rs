@@ -17,6 +17,7 @@ fn main() -> ExitCode {
         Some(Command::Train(args)) => commands::train(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Table(args)) => commands::table(&args),
+        Some(Command::Devices) => commands::devices(),
         Some(Command::Rollout(args)) => iterdiayn_gpu::rollout::run(&args).map(|_| ()),
     };
     match result {

@@ -226,39 +226,42 @@ fn ten_updates_match_the_cpu() {
     }
 }
 
+fn train(device: &str, out: &std::path::Path) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
+        .args([
+            "train", "--env", "mountain-car", "--device", device, "--envs", "4", "--skills", "3", "--episodes", "8",
+            "--max-episode-steps", "40", "--hidden", "32", "--batch", "32", "--seed", "5", "--out", out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{device}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
 #[test]
-fn training_runs_on_the_gpu() {
+fn a_gpu_run_is_the_cpu_run_up_to_rounding() {
     if gpu().is_none() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("gpu");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
-        .args([
-            "train",
-            "--env",
-            "mountain-car",
-            "--device",
-            "gpu",
-            "--envs",
-            "4",
-            "--skills",
-            "3",
-            "--episodes",
-            "4",
-            "--max-episode-steps",
-            "20",
-            "--hidden",
-            "16",
-            "--batch",
-            "16",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(std::fs::read_to_string(out.join("metrics.csv")).unwrap().lines().count(), 5);
-    let log = std::fs::read_to_string(out.join("log.jsonl")).unwrap();
+    let (g, c) = (dir.path().join("gpu"), dir.path().join("cpu"));
+    train("gpu", &g);
+    train("cpu", &c);
+    let log = std::fs::read_to_string(g.join("log.jsonl")).unwrap();
     assert!(log.contains("gpu ("), "the run's log names the device: {log}");
+    let rows = |p: &std::path::Path| {
+        let text = std::fs::read_to_string(p.join("metrics.csv")).unwrap();
+        text.lines().skip(1).map(|l| l.split(',').map(String::from).collect::<Vec<_>>()).collect::<Vec<_>>()
+    };
+    let (gr, cr) = (rows(&g), rows(&c));
+    assert_eq!(gr.len(), 8);
+    // The first round of each copy ran before any update: same skill, same return within 1e-3.
+    for (a, b) in gr.iter().zip(&cr).take(4) {
+        assert_eq!(a[2], b[2], "skill");
+        let (x, y): (f64, f64) = (a[4].parse().unwrap(), b[4].parse().unwrap());
+        assert!((x - y).abs() <= 1e-3 * y.abs(), "first-episode return {x} vs {y}");
+    }
+    // Every round's skill and n agree: the same run.
+    for (a, b) in gr.iter().zip(&cr) {
+        assert_eq!((&a[2], &a[3]), (&b[2], &b[3]));
+    }
 }
