@@ -101,13 +101,20 @@ pub fn updates_per_sec<B: Backend>(
     rate(seconds, 3, || {
         let b = replay.sample(be, batch);
         agent.update(be, &b, counts);
+        be.submit();
         1
     })
 }
 
 /// Updates per second and whole-loop steps per second on one backend.
-fn measure<B: Backend>(be: B, cfg: &TrainConfig, spec: &iterdiayn_envs::EnvSpec, args: &BenchArgs) -> Result<(String, f64, f64)> {
-    let ups = updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
+fn measure<B: Backend>(
+    be: B,
+    cfg: &TrainConfig,
+    spec: &iterdiayn_envs::EnvSpec,
+    args: &BenchArgs,
+) -> Result<(String, f64, f64)> {
+    let ups =
+        updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
     let mut trainer = Trainer::new(cfg, be)?;
     // Fill one batch first so the loop measures steady state, updates included.
     while trainer.replay.len() < args.batch {

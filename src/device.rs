@@ -55,7 +55,10 @@ pub fn describe() -> Vec<String> {
     {
         let adapters = crate::backend::gpu::adapters();
         if adapters.is_empty() {
-            lines.push("(no GPU adapter found; on a machine without a GPU, mesa-vulkan-drivers provides a software one)".into());
+            lines.push(
+                "(no GPU adapter found; on a machine without a GPU, mesa-vulkan-drivers provides a software one)"
+                    .into(),
+            );
         }
         for a in adapters {
             lines.push(format!("{}\t{}\t{}", a.name, a.backend, a.device_type));

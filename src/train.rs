@@ -251,6 +251,8 @@ impl<B: Backend> Trainer<B> {
             self.last_stats = Some(stats);
             updates += 1;
         }
+        // One submission for the iteration's updates.
+        self.be.submit();
 
         // Close finished rounds in copy order; the schedule may grow n before the next episode.
         let mut out = Iteration { rounds: Vec::new(), increments: Vec::new(), updates };

@@ -229,8 +229,27 @@ fn ten_updates_match_the_cpu() {
 fn train(device: &str, out: &std::path::Path) {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
         .args([
-            "train", "--env", "mountain-car", "--device", device, "--envs", "4", "--skills", "3", "--episodes", "8",
-            "--max-episode-steps", "40", "--hidden", "32", "--batch", "32", "--seed", "5", "--out", out.to_str().unwrap(),
+            "train",
+            "--env",
+            "mountain-car",
+            "--device",
+            device,
+            "--envs",
+            "4",
+            "--skills",
+            "3",
+            "--episodes",
+            "8",
+            "--max-episode-steps",
+            "40",
+            "--hidden",
+            "32",
+            "--batch",
+            "32",
+            "--seed",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
         ])
         .output()
         .unwrap();

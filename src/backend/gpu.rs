@@ -393,6 +393,12 @@ impl Backend for GpuBackend {
     type Tensor = GpuTensor;
     type Index = GpuTensor;
 
+    fn submit(&self) {
+        self.flush();
+        // Let finished work release its buffers without waiting for the rest.
+        let _ = self.ctx.device.poll(wgpu::PollType::Poll);
+    }
+
     fn name(&self) -> String {
         let i = &self.ctx.info;
         format!("gpu ({}, {:?}, {:?})", i.name, i.backend, i.device_type)

@@ -61,6 +61,10 @@ pub trait Backend: Sync {
     /// The device's name, for logs.
     fn name(&self) -> String;
 
+    /// Hand the work recorded so far to the device (the GPU backend records operations and
+    /// submits them together); a no-op where operations run as they are called.
+    fn submit(&self) {}
+
     /// Run a sequence of operations as one unit of work (the CPU backend runs it on its worker
     /// threads, so the products inside share cores without waking sleeping threads).
     fn scope<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
