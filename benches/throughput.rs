@@ -8,8 +8,9 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use iterdiayn_envs::VecEnv;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
-use iterdiayn_gpu::bench::update_fixture;
+use iterdiayn_gpu::bench::{batch_for_runs, update_fixture, update_fixture_runs};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
@@ -32,6 +33,47 @@ fn updates(c: &mut Criterion) {
             agent.update(&be, &batch, skills)
         })
     });
+    g.finish();
+    #[cfg(feature = "gpu")]
+    gpu_updates(c);
+}
+
+/// The GPU path at P = 1 and P = 15 (fifteen runs in the same dispatches), on whatever adapter
+/// the machine has; the CPU at P = 15 for comparison.
+#[cfg(feature = "gpu")]
+fn gpu_updates(c: &mut Criterion) {
+    use iterdiayn_gpu::backend::gpu::{GpuBackend, GpuContext};
+    let skills = SkillCount { active: SKILLS, softmax: SKILLS };
+    let mut g = c.benchmark_group("update_runs");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(5));
+    let cpu = CpuBackend::<f32>::new();
+    let (mut agent, mut replay) = update_fixture_runs(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
+    g.bench_function("cpu_p15", |b| {
+        b.iter(|| {
+            let batch = batch_for_runs(&cpu, &mut replay, BATCH, 15);
+            agent.update(&cpu, &batch, skills)
+        })
+    });
+    match GpuContext::new(false) {
+        Ok(ctx) => {
+            let gpu = GpuBackend::new(std::sync::Arc::new(ctx));
+            eprintln!("GPU benchmarks on {}", gpu.name());
+            for runs in [1, 15] {
+                let (mut agent, mut replay) = update_fixture_runs(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
+                g.bench_function(format!("gpu_p{runs}"), |b| {
+                    b.iter(|| {
+                        let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                        agent.update(&gpu, &batch, skills);
+                        gpu.submit();
+                        // Wait for the device so the time is the update's, not the queue's.
+                        gpu.download(&agent.log_alpha)
+                    })
+                });
+            }
+        }
+        Err(e) => eprintln!("no GPU adapter, GPU benchmarks not run: {e}"),
+    }
     g.finish();
 }
 

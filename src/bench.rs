@@ -56,6 +56,20 @@ pub fn update_fixture<B: Backend>(
     hidden: usize,
     batch: usize,
 ) -> (Agent<B>, Replay<B>) {
+    update_fixture_runs(be, obs_dim, act_dim, skills, hidden, batch, 1)
+}
+
+/// As [`update_fixture`] with `runs` independent runs in the agent (the run axis P).
+#[allow(clippy::too_many_arguments)]
+pub fn update_fixture_runs<B: Backend>(
+    be: &B,
+    obs_dim: usize,
+    act_dim: usize,
+    skills: usize,
+    hidden: usize,
+    batch: usize,
+    runs: usize,
+) -> (Agent<B>, Replay<B>) {
     let layout = Layout { obs_dim, act_dim };
     let cfg = AgentConfig {
         obs_dim,
@@ -67,7 +81,7 @@ pub fn update_fixture<B: Backend>(
         tau: 0.005,
         alpha: 0.1,
         auto_alpha: false,
-        runs: 1,
+        runs,
         seed: 0,
     };
     let agent = Agent::new(be, cfg);
@@ -84,6 +98,27 @@ pub fn update_fixture<B: Backend>(
     }
     replay.extend(be, &rows);
     (agent, replay)
+}
+
+/// A batch for every run of the agent: the sampled transitions repeated along the run axis.
+pub fn batch_for_runs<B: Backend>(
+    be: &B,
+    replay: &mut Replay<B>,
+    batch: usize,
+    runs: usize,
+) -> crate::algo::Batch<B::Tensor> {
+    let b = replay.sample(be, batch);
+    if runs == 1 {
+        return b;
+    }
+    let r = |t: &B::Tensor| be.repeat_runs(t, runs);
+    crate::algo::Batch {
+        obs: r(&b.obs),
+        action: r(&b.action),
+        next_obs: r(&b.next_obs),
+        skill: r(&b.skill),
+        done: r(&b.done),
+    }
 }
 
 /// Gradient updates per second at the given sizes.

@@ -324,6 +324,7 @@ impl GpuBackend {
         assert!(cond, "shape mismatch: {what}");
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn matmul(
         &self,
         out: &GpuTensor,
