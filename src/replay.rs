@@ -5,6 +5,7 @@
 
 use crate::algo::Batch;
 use crate::backend::Backend;
+use crate::error::{Error, Result};
 use crate::rng::{RngKey, Stream};
 
 /// Column layout of a transition row.
@@ -22,6 +23,11 @@ impl Layout {
         2 * self.obs_dim + self.act_dim + 2
     }
 
+    /// Widths of the column blocks: obs, action, next_obs, skill, done.
+    pub fn block_widths(&self) -> [usize; 5] {
+        [self.obs_dim, self.act_dim, self.obs_dim, 1, 1]
+    }
+
     /// Append one transition to `row`.
     pub fn push(&self, row: &mut Vec<f32>, obs: &[f32], action: &[f32], next_obs: &[f32], skill: usize, done: bool) {
         debug_assert!(obs.len() == self.obs_dim && next_obs.len() == self.obs_dim && action.len() == self.act_dim);
@@ -33,9 +39,11 @@ impl Layout {
     }
 }
 
-/// A ring buffer of transitions on the backend's device.
+/// A ring buffer of transitions on the backend's device, one tensor per column block (so that
+/// no single device buffer outgrows what a GPU can bind).
 pub struct Replay<B: Backend> {
-    data: B::Tensor,
+    /// obs, action, next_obs, skill, done: `[1, capacity, width]` each.
+    blocks: Vec<B::Tensor>,
     layout: Layout,
     capacity: usize,
     len: usize,
@@ -46,8 +54,21 @@ pub struct Replay<B: Backend> {
 
 impl<B: Backend> Replay<B> {
     /// An empty buffer of `capacity` transitions; batches are drawn from `seed`'s replay stream.
-    pub fn new(be: &B, layout: Layout, capacity: usize, seed: u64) -> Self {
-        Self { data: be.zeros([1, capacity, layout.width()]), layout, capacity, len: 0, head: 0, seed, sampled: 0 }
+    /// An error when one column block would not fit in a device buffer.
+    pub fn new(be: &B, layout: Layout, capacity: usize, seed: u64) -> Result<Self> {
+        let widths = layout.block_widths();
+        let widest = widths.iter().max().copied().unwrap_or(1);
+        if capacity.saturating_mul(widest) > be.max_elements() {
+            return Err(Error::Config(format!(
+                "--buffer-size {capacity} needs {} MB for its observations, more than the {} MB one buffer of {} may hold; lower --buffer-size to {} or less",
+                capacity * widest * 4 / 1_000_000,
+                be.max_elements() * 4 / 1_000_000,
+                be.name(),
+                be.max_elements() / widest
+            )));
+        }
+        let blocks = widths.iter().map(|&w| be.zeros([1, capacity, w])).collect();
+        Ok(Self { blocks, layout, capacity, len: 0, head: 0, seed, sampled: 0 })
     }
 
     /// Transitions held.
@@ -63,10 +84,17 @@ impl<B: Backend> Replay<B> {
     /// Append rows made with [`Layout::push`], overwriting the oldest when full.
     pub fn extend(&mut self, be: &B, rows: &[f32]) {
         let w = self.layout.width();
+        let widths = self.layout.block_widths();
         let mut rows = rows;
         while !rows.is_empty() {
             let n = (rows.len() / w).min(self.capacity - self.head);
-            be.write_rows(&mut self.data, self.head, &rows[..n * w]);
+            let mut start = 0;
+            for (block, &bw) in self.blocks.iter_mut().zip(&widths) {
+                let part: Vec<f32> =
+                    rows[..n * w].chunks(w).flat_map(|r| r[start..start + bw].iter().copied()).collect();
+                be.write_rows(block, self.head, &part);
+                start += bw;
+            }
             self.head = (self.head + n) % self.capacity;
             self.len = (self.len + n).min(self.capacity);
             rows = &rows[n * w..];
@@ -80,15 +108,8 @@ impl<B: Backend> Replay<B> {
         let key = RngKey::new(self.seed, Stream::Replay);
         let idx = be.random_indices(key, self.sampled, self.len, batch);
         self.sampled += batch as u64;
-        let rows = be.gather_rows(&self.data, &idx);
-        let Layout { obs_dim: o, act_dim: a } = self.layout;
-        Batch {
-            obs: be.slice_cols(&rows, 0, o),
-            action: be.slice_cols(&rows, o, a),
-            next_obs: be.slice_cols(&rows, o + a, o),
-            skill: be.slice_cols(&rows, 2 * o + a, 1),
-            done: be.slice_cols(&rows, 2 * o + a + 1, 1),
-        }
+        let g = |k: usize| be.gather_rows(&self.blocks[k], &idx);
+        Batch { obs: g(0), action: g(1), next_obs: g(2), skill: g(3), done: g(4) }
     }
 }
 
@@ -101,7 +122,7 @@ mod tests {
     fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
         let be = CpuBackend::<f32>::new();
         let layout = Layout { obs_dim: 2, act_dim: 1 };
-        let mut replay = Replay::new(&be, layout, 5, 0);
+        let mut replay = Replay::new(&be, layout, 5, 0).unwrap();
         let mut rows = Vec::new();
         for t in 0..7 {
             let x = t as f32;

@@ -178,7 +178,10 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--lr", "-0.001", "--out", o]), "--lr must be a positive number");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
-    refused(&run(&["train", "--device", "gpu", "--out", o]), "use --device cpu");
+    // With no adapter to be found (none for DX12 on this platform), --device gpu says so.
+    let no_gpu =
+        Command::new(BIN).args(["train", "--device", "gpu", "--out", o]).env("WGPU_BACKEND", "dx12").output().unwrap();
+    refused(&no_gpu, "use --device cpu");
     refused(&run(&["train", "--config", "/nonexistent/config.toml", "--out", o]), "cannot read the config file");
     let garbage = dir.path().join("garbage.toml");
     std::fs::write(&garbage, "envs = \"many\"\n").unwrap();

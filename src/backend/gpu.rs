@@ -394,6 +394,11 @@ impl Backend for GpuBackend {
     type Tensor = GpuTensor;
     type Index = GpuTensor;
 
+    fn max_elements(&self) -> usize {
+        let l = self.ctx.device.limits();
+        (l.max_storage_buffer_binding_size.min(l.max_buffer_size) / 4) as usize
+    }
+
     fn submit(&self) {
         self.flush();
         // Let finished work release its buffers without waiting for the rest.

@@ -61,6 +61,11 @@ pub trait Backend: Sync {
     /// The device's name, for logs.
     fn name(&self) -> String;
 
+    /// The most numbers one tensor may hold on this device.
+    fn max_elements(&self) -> usize {
+        usize::MAX
+    }
+
     /// Hand the work recorded so far to the device (the GPU backend records operations and
     /// submits them together); a no-op where operations run as they are called.
     fn submit(&self) {}
