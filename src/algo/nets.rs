@@ -49,10 +49,21 @@ pub struct Mlp<B: Backend> {
     pub params: Vec<B::Tensor>,
 }
 
-/// What a forward pass keeps for its backward pass: each layer's input and output.
+/// What a forward pass keeps for its backward pass: the input and each layer's output (layer
+/// l's input is layer l − 1's output, so nothing is stored twice).
 pub struct MlpCache<T> {
-    inputs: Vec<T>,
+    input: T,
     outputs: Vec<T>,
+}
+
+impl<T> MlpCache<T> {
+    fn layer_input(&self, l: usize) -> &T {
+        if l == 0 {
+            &self.input
+        } else {
+            &self.outputs[l - 1]
+        }
+    }
 }
 
 impl<B: Backend> Mlp<B> {
@@ -70,8 +81,8 @@ impl<B: Backend> Mlp<B> {
 
     /// The output for `x`, keeping nothing.
     pub fn forward(&self, be: &B, x: &B::Tensor) -> B::Tensor {
-        let mut h = x.clone();
-        for l in 0..self.layers() {
+        let mut h = be.linear(x, &self.params[0], &self.params[1], self.activation(0));
+        for l in 1..self.layers() {
             h = be.linear(&h, &self.params[2 * l], &self.params[2 * l + 1], self.activation(l));
         }
         h
@@ -79,15 +90,14 @@ impl<B: Backend> Mlp<B> {
 
     /// The output for `x` and what the backward pass needs.
     pub fn forward_cached(&self, be: &B, x: &B::Tensor) -> (B::Tensor, MlpCache<B::Tensor>) {
-        let mut cache = MlpCache { inputs: Vec::new(), outputs: Vec::new() };
-        let mut h = x.clone();
+        let mut cache = MlpCache { input: x.clone(), outputs: Vec::with_capacity(self.layers()) };
         for l in 0..self.layers() {
-            let y = be.linear(&h, &self.params[2 * l], &self.params[2 * l + 1], self.activation(l));
-            cache.inputs.push(h);
-            cache.outputs.push(y.clone());
-            h = y;
+            let y = be.linear(cache.layer_input(l), &self.params[2 * l], &self.params[2 * l + 1], self.activation(l));
+            cache.outputs.push(y);
         }
-        (h, cache)
+        // The output is small (actions, Q-values, logits); the hidden layers are not copied.
+        let out = cache.outputs.last().expect("at least one layer").clone();
+        (out, cache)
     }
 
     /// Backward from `dy = dL/doutput`: dL/dinput when `want_dx`, and the parameter gradients
@@ -101,15 +111,15 @@ impl<B: Backend> Mlp<B> {
         want_grads: bool,
     ) -> (Option<B::Tensor>, Option<Vec<B::Tensor>>) {
         let mut grads = Vec::new();
-        let mut d = dy.clone();
+        let mut d: Option<B::Tensor> = None;
         let mut dx = None;
         for l in (0..self.layers()).rev() {
             let need_dx = l > 0 || want_dx;
             let (dxl, g) = be.linear_backward(
-                &cache.inputs[l],
+                cache.layer_input(l),
                 &self.params[2 * l],
                 &cache.outputs[l],
-                &d,
+                d.as_ref().unwrap_or(dy),
                 self.activation(l),
                 need_dx,
                 want_grads,
@@ -119,7 +129,7 @@ impl<B: Backend> Mlp<B> {
                 grads.push(g.weight);
             }
             match dxl {
-                Some(next) if l > 0 => d = next,
+                Some(next) if l > 0 => d = Some(next),
                 other => dx = other,
             }
         }

@@ -331,8 +331,8 @@ impl<F: Real> Backend for CpuBackend<F> {
         check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
         // dL/d(pre-activation): ReLU passes the gradient where its output was positive.
         let dz = match act {
-            Activation::Identity => dy.clone(),
-            Activation::Relu => CpuTensor {
+            Activation::Identity => std::borrow::Cow::Borrowed(dy),
+            Activation::Relu => std::borrow::Cow::Owned(CpuTensor {
                 data: dy
                     .data
                     .iter()
@@ -340,7 +340,7 @@ impl<F: Real> Backend for CpuBackend<F> {
                     .map(|(&g, &v)| g * if v > F::ZERO { F::ONE } else { F::ZERO })
                     .collect(),
                 shape: dy.shape,
-            },
+            }),
         };
         // dx = dz · Wᵀ and dW = xᵀ · dz (transposes read through strides). `split` lets a single
         // run's product use both cores.
