@@ -31,9 +31,11 @@ fn mul_wide(a: u32, b: u32) -> vec2<u32> {
     return vec2<u32>(lo, hi);
 }
 
-// Block `block` (a 64-bit number as low, high) of the stream.
-fn block(lo: u32, hi: u32) -> vec4<u32> {
-    return philox(vec4<u32>(lo, hi, P.c, 0u), vec2<u32>(P.a, P.b));
+// Block `block` (a 64-bit number as low, high) of the stream of seed (a, b) + run.
+fn block(lo: u32, hi: u32, run: u32) -> vec4<u32> {
+    let seed_lo = P.a + run;
+    let seed_hi = P.b + select(0u, 1u, seed_lo < P.a);
+    return philox(vec4<u32>(lo, hi, P.c, 0u), vec2<u32>(seed_lo, seed_hi));
 }
 
 // Position offset + i as (low, high).
@@ -48,16 +50,17 @@ fn shift_down(pos: vec2<u32>, bits: u32) -> vec2<u32> {
     return vec2<u32>((pos.x >> bits) | (pos.y << (32u - bits)), pos.y >> bits);
 }
 
-// Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd.
+// Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd;
+// `cols` numbers per run, run r from the stream of seed + r.
 @compute @workgroup_size(256)
 fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     if (i >= P.rows) {
         return;
     }
-    let pos = position(i);
+    let pos = position(i % P.cols);
     let b = shift_down(pos, 1u);
-    let w = block(b.x, b.y);
+    let w = block(b.x, b.y, i / P.cols);
     let u1 = (f32(w.x >> 8u) + 1.0) * (1.0 / 16777216.0);
     let u2 = f32(w.y >> 8u) * (1.0 / 16777216.0);
     let r = sqrt(-2.0 * log(u1));
@@ -74,6 +77,6 @@ fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     }
     let pos = position(i);
     let b = shift_down(pos, 2u);
-    let w = block(b.x, b.y)[pos.x & 3u];
+    let w = block(b.x, b.y, 0u)[pos.x & 3u];
     out0[i] = f32(mul_wide(w, P.cols).y);
 }

@@ -284,3 +284,83 @@ fn a_gpu_run_is_the_cpu_run_up_to_rounding() {
         assert_eq!((&a[2], &a[3]), (&b[2], &b[3]));
     }
 }
+
+/// A batch of `runs` stacked runs from host columns obs, action, next_obs, skill, done.
+fn to_batch<B: Backend>(
+    be: &B,
+    runs: usize,
+    batch: usize,
+    [obs, act]: [usize; 2],
+    cols: &[Vec<f32>],
+) -> iterdiayn_gpu::algo::Batch<B::Tensor> {
+    let up = |k: usize, w: usize| be.upload(&cols[k], [runs, batch, w]);
+    iterdiayn_gpu::algo::Batch {
+        obs: up(0, obs),
+        action: up(1, act),
+        next_obs: up(2, obs),
+        skill: up(3, 1),
+        done: up(4, 1),
+    }
+}
+
+#[test]
+fn three_runs_in_one_dispatch_match_three_cpu_runs() {
+    use iterdiayn_gpu::algo::AgentConfig;
+    let Some(gpu) = gpu() else { return };
+    let cpu = CpuBackend::<f32>::new();
+    let (obs, act, skills, hidden, batch, runs, seed) = (5, 2, 4, 32, 48, 3, 40);
+    let cfg = |runs, seed| AgentConfig {
+        obs_dim: obs,
+        act_dim: act,
+        max_skills: skills,
+        hidden,
+        lr: 1e-3,
+        gamma: 0.99,
+        tau: 0.01,
+        alpha: 0.1,
+        auto_alpha: true,
+        runs,
+        seed,
+    };
+    let mut on_gpu = Agent::new(&gpu, cfg(runs, seed));
+    let mut on_cpu: Vec<_> = (0..runs).map(|p| Agent::new(&cpu, cfg(1, seed + p as u64))).collect();
+    let counts = SkillCount { active: 3, softmax: 3 };
+    for step in 0..6u64 {
+        // Each run its own batch; the GPU gets them stacked along the run axis.
+        let parts: Vec<[Vec<f32>; 5]> = (0..runs as u64)
+            .map(|p| {
+                let salt = 1000 * step + 10 * p;
+                let skill = (0..batch).map(|i| ((i as u64 + p + step) % 3) as f32).collect();
+                let done = (0..batch).map(|i| (i % 9 == 0) as u8 as f32).collect();
+                let action = random(batch * act, salt + 1, 0.5).iter().map(|x| x.tanh()).collect();
+                [random(batch * obs, salt, 1.0), action, random(batch * obs, salt + 2, 1.0), skill, done]
+            })
+            .collect();
+        let stacked: Vec<Vec<f32>> = (0..5).map(|k| parts.iter().flat_map(|p| p[k].clone()).collect()).collect();
+        on_gpu.update(&gpu, &to_batch(&gpu, runs, batch, [obs, act], &stacked), counts);
+        for (p, agent) in on_cpu.iter_mut().enumerate() {
+            agent.update(&cpu, &to_batch(&cpu, 1, batch, [obs, act], &parts[p]), counts);
+        }
+    }
+    // Run p of every GPU tensor (copy c of a twin at index c·P + p) is CPU run p's tensor.
+    let nets = |a: &Agent<GpuBackend>| [a.actor.params.clone(), a.critic.params.clone(), a.disc.params.clone()];
+    for (net, tensors) in nets(&on_gpu).iter().enumerate() {
+        for (i, t) in tensors.iter().enumerate() {
+            let [r, rows, cols] = gpu.shape(t);
+            let data = gpu.download(t);
+            let copies = r / runs;
+            for (p, agent) in on_cpu.iter().enumerate() {
+                let mine = &[&agent.actor.params, &agent.critic.params, &agent.disc.params][net][i];
+                let want = cpu.download(mine);
+                let n = rows * cols;
+                let got: Vec<f32> =
+                    (0..copies).flat_map(|c| data[(c * runs + p) * n..(c * runs + p + 1) * n].to_vec()).collect();
+                close(&format!("net {net} tensor {i} run {p}"), &got, &want, 2e-4);
+            }
+        }
+    }
+    let alphas = gpu.download(&on_gpu.log_alpha);
+    for (p, agent) in on_cpu.iter().enumerate() {
+        close("log alpha", &alphas[p..p + 1], &cpu.download(&agent.log_alpha), 1e-4);
+    }
+}

@@ -1,7 +1,7 @@
 //! Multi-layer perceptrons and their Adam state, written against the backend trait.
 
 use crate::backend::{Activation, AdamStep, Backend};
-use crate::rng::{self, RngKey};
+use crate::rng::{self, RngKey, Stream};
 
 /// The sizes of an MLP: `[in, hidden…, out]`, ReLU between layers, none after the last.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -19,27 +19,33 @@ impl MlpConfig {
     }
 
     /// Weights drawn as PyTorch's `nn.Linear` does, U(±1/√in) for weights and biases, from
-    /// positions `offset..` of `key`'s stream.
-    pub fn init<B: Backend>(&self, be: &B, key: RngKey, offset: u64) -> Mlp<B> {
+    /// the init stream of `seed + p` for independent run p (of `independent`), at positions
+    /// `offset..`. Run index `c·independent + p` is copy c (a twin critic) of run p, so each run
+    /// gets exactly the weights a one-run network with seed `seed + p` gets.
+    pub fn init<B: Backend>(&self, be: &B, seed: u64, independent: usize, offset: u64) -> Mlp<B> {
+        let copies = self.runs / independent;
         let mut pos = offset;
-        let mut draw = |shape: [usize; 3], fan_in: usize| {
+        let mut draw = |rows: usize, cols: usize, fan_in: usize| {
             let bound = 1.0 / (fan_in as f32).sqrt();
-            let n = shape.iter().product::<usize>();
-            let data: Vec<f32> = (0..n as u64).map(|i| (2.0 * rng::uniform(key, pos + i) - 1.0) * bound).collect();
-            pos += n as u64;
-            be.upload(&data, shape)
+            let n = rows * cols;
+            let mut data = Vec::with_capacity(self.runs * n);
+            for i in 0..self.runs {
+                let (copy, run) = (i / independent, i % independent);
+                let key = RngKey::new(seed.wrapping_add(run as u64), Stream::Init);
+                let start = pos + (copy * n) as u64;
+                data.extend((0..n as u64).map(|j| (2.0 * rng::uniform(key, start + j) - 1.0) * bound));
+            }
+            pos += (copies * n) as u64;
+            be.upload(&data, [self.runs, rows, cols])
         };
-        let params = self
-            .sizes
-            .windows(2)
-            .flat_map(|io| [draw([self.runs, io[0], io[1]], io[0]), draw([self.runs, 1, io[1]], io[0])])
-            .collect();
+        let params = self.sizes.windows(2).flat_map(|io| [draw(io[0], io[1], io[0]), draw(1, io[1], io[0])]).collect();
         Mlp { params }
     }
 
-    /// The number of random positions [`MlpConfig::init`] consumes.
-    pub fn param_count(&self) -> u64 {
-        self.sizes.windows(2).map(|io| (self.runs * (io[0] + 1) * io[1]) as u64).sum()
+    /// The number of random positions [`MlpConfig::init`] consumes of each run's stream.
+    pub fn param_count(&self, independent: usize) -> u64 {
+        let copies = self.runs / independent;
+        self.sizes.windows(2).map(|io| (copies * (io[0] + 1) * io[1]) as u64).sum()
     }
 }
 

@@ -43,7 +43,8 @@ pub struct AgentConfig {
     pub auto_alpha: bool,
     /// Independent runs trained side by side (the run axis P).
     pub runs: usize,
-    /// The seed of the weights and of every random number the updates draw.
+    /// The seed of the weights and of every random number the updates draw (run p of the run
+    /// axis uses `seed + p`).
     pub seed: u64,
 }
 
@@ -117,13 +118,13 @@ impl<B: Backend> Agent<B> {
     /// Fresh networks for `cfg`, weights drawn from `cfg.seed`.
     pub fn new(be: &B, cfg: AgentConfig) -> Self {
         let (o, a, k, h, p) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.hidden, cfg.runs);
-        let key = RngKey::new(cfg.seed, Stream::Init);
+        // Run p of P draws from seed + p, so P runs side by side are P one-run agents.
         let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p);
         let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
         let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
-        let actor = actor_cfg.init(be, key, 0);
-        let critic = critic_cfg.init(be, key, actor_cfg.param_count());
-        let disc = disc_cfg.init(be, key, actor_cfg.param_count() + critic_cfg.param_count());
+        let actor = actor_cfg.init(be, cfg.seed, p, 0);
+        let critic = critic_cfg.init(be, cfg.seed, p, actor_cfg.param_count(p));
+        let disc = disc_cfg.init(be, cfg.seed, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
         let log_alpha = be.upload(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
         Self {
             actor_opt: Adam::new(be, &actor.params, cfg.lr),
@@ -212,7 +213,8 @@ impl<B: Backend> Agent<B> {
     pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> [B::Tensor; 2] {
         let [p, rows, _] = be.shape(&batch.obs);
         let shape = [p, rows, self.cfg.act_dim];
-        let per_draw = (p * rows * self.cfg.act_dim) as u64;
+        // Positions per run: each run's stream is its own (see Backend::normal).
+        let per_draw = (rows * self.cfg.act_dim) as u64;
         let key = RngKey::new(self.cfg.seed, Stream::UpdateNoise);
         let base = self.updates * 2 * per_draw;
         [be.normal(key, base, shape), be.normal(key, base + per_draw, shape)]

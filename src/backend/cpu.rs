@@ -289,8 +289,14 @@ impl<F: Real> Backend for CpuBackend<F> {
     }
 
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
-        let len = shape.iter().product::<usize>() as u64;
-        CpuTensor { data: (0..len).map(|i| F::of(rng::normal(key, offset + i) as f64)).collect(), shape }
+        let per_run = (shape[1] * shape[2]) as u64;
+        let data = (0..shape[0] as u64)
+            .flat_map(|p| {
+                let k = RngKey::new(key.seed.wrapping_add(p), key.stream);
+                (0..per_run).map(move |i| F::of(rng::normal(k, offset + i) as f64))
+            })
+            .collect();
+        CpuTensor { data, shape }
     }
 
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {

@@ -551,7 +551,8 @@ impl Backend for GpuBackend {
 
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
         let out = self.tensor(shape);
-        self.random("normal", key, offset, out.len(), 0, &out);
+        // `cols` carries the numbers per run; run p's seed is key.seed + p.
+        self.random("normal", key, offset, out.len(), (shape[1] * shape[2]) as u32, &out);
         out
     }
 

@@ -106,7 +106,9 @@ pub trait Backend: Sync {
     fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
 
     // ---- random numbers -----------------------------------------------------------------------
-    /// Standard normal numbers at positions `offset..offset + len` of `key`'s stream.
+    /// Standard normal numbers: run p of the `[P, rows, cols]` result holds positions
+    /// `offset..offset + rows·cols` of the stream of seed `key.seed + p` (so independent runs
+    /// draw what one-run agents with those seeds would).
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
