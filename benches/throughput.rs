@@ -10,7 +10,7 @@ use iterdiayn_envs::VecEnv;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
-use iterdiayn_gpu::bench::{batch_for_runs, update_fixture, update_fixture_runs};
+use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
@@ -22,7 +22,7 @@ const BATCH: usize = 256;
 
 fn updates(c: &mut Criterion) {
     let be = CpuBackend::<f32>::new();
-    let (mut agent, mut replay) = update_fixture(&be, OBS, ACT, SKILLS, HIDDEN, BATCH);
+    let (mut agent, mut replay) = update_fixture(&be, OBS, ACT, SKILLS, HIDDEN, BATCH, 1);
     let skills = SkillCount { active: SKILLS, softmax: SKILLS };
     let mut g = c.benchmark_group("update");
     g.throughput(Throughput::Elements(1));
@@ -48,7 +48,7 @@ fn gpu_updates(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(5));
     let cpu = CpuBackend::<f32>::new();
-    let (mut agent, mut replay) = update_fixture_runs(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
+    let (mut agent, mut replay) = update_fixture(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
     g.bench_function("cpu_p15", |b| {
         b.iter(|| {
             let batch = batch_for_runs(&cpu, &mut replay, BATCH, 15);
@@ -60,7 +60,7 @@ fn gpu_updates(c: &mut Criterion) {
             let gpu = GpuBackend::new(std::sync::Arc::new(ctx));
             eprintln!("GPU benchmarks on {}", gpu.name());
             for runs in [1, 15] {
-                let (mut agent, mut replay) = update_fixture_runs(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
+                let (mut agent, mut replay) = update_fixture(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
                     b.iter(|| {
                         let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);

@@ -47,21 +47,10 @@ pub fn env_steps_per_sec(env: &str, envs: usize, threads: usize, seconds: f64) -
     }))
 }
 
-/// A replay buffer of random transitions and an agent of the given sizes, for timing updates.
-pub fn update_fixture<B: Backend>(
-    be: &B,
-    obs_dim: usize,
-    act_dim: usize,
-    skills: usize,
-    hidden: usize,
-    batch: usize,
-) -> (Agent<B>, Replay<B>) {
-    update_fixture_runs(be, obs_dim, act_dim, skills, hidden, batch, 1)
-}
-
-/// As [`update_fixture`] with `runs` independent runs in the agent (the run axis P).
+/// A replay buffer of random transitions and an agent of the given sizes with `runs`
+/// independent runs (the run axis P), for timing updates.
 #[allow(clippy::too_many_arguments)]
-pub fn update_fixture_runs<B: Backend>(
+pub fn update_fixture<B: Backend>(
     be: &B,
     obs_dim: usize,
     act_dim: usize,
@@ -131,7 +120,7 @@ pub fn updates_per_sec<B: Backend>(
     batch: usize,
     seconds: f64,
 ) -> f64 {
-    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch);
+    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, 1);
     let counts = SkillCount { active: skills, softmax: skills };
     rate(seconds, 3, || {
         let b = replay.sample(be, batch);

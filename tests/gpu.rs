@@ -206,8 +206,8 @@ fn ten_updates_match_the_cpu() {
     let Some(gpu) = gpu() else { return };
     let cpu = CpuBackend::<f32>::new();
     let (obs, act, skills, hidden, batch) = (11, 3, 15, 64, 64);
-    let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch);
-    let (mut ca, mut cr) = update_fixture(&cpu, obs, act, skills, hidden, batch);
+    let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch, 1);
+    let (mut ca, mut cr) = update_fixture(&cpu, obs, act, skills, hidden, batch, 1);
     let counts = SkillCount { active: skills, softmax: skills };
     for _ in 0..10 {
         let (gb, cb) = (gr.sample(&gpu, batch), cr.sample(&cpu, batch));
