@@ -55,7 +55,6 @@ pub fn evaluate<B: Backend>(
     let copies = n * episodes;
     let mut venv = VecEnv::with_options(env, options, copies, max_episode_steps, crate::cores(), seed)?;
     let (od, ad) = (venv.spec().obs_dim(), venv.spec().act_dim());
-    let (lo, hi) = (venv.spec().act_low.clone(), venv.spec().act_high.clone());
     let skill_of = |c: usize| c / episodes;
     let z: Vec<f32> = (0..copies).map(|c| skill_of(c) as f32).collect();
     let z_t = be.upload(&z, [1, copies, 1]);
@@ -72,8 +71,7 @@ pub fn evaluate<B: Backend>(
             Policy::Sampled => agent.act(be, &obs_t, &z_t, Stream::RolloutNoise, t * (copies * ad) as u64),
         };
         let a = be.download(&a);
-        let scaled: Vec<f32> =
-            a.iter().enumerate().map(|(i, &x)| lo[i % ad] + (x + 1.0) * 0.5 * (hi[i % ad] - lo[i % ad])).collect();
+        let scaled = venv.spec().scale_actions(&a);
         let step = venv.step(&scaled).clone();
         let next_t = be.upload(&step.next_obs, [1, copies, od]);
         let (_, hit) = agent.discriminate(be, &next_t, &z_t, skills);

@@ -197,15 +197,7 @@ impl<B: Backend> Trainer<B> {
                 ep.diverse2 += d;
             }
         }
-        let spec = self.venv.spec();
-        let scaled: Vec<f32> = actions
-            .iter()
-            .enumerate()
-            .map(|(i, &a)| {
-                let (lo, hi) = (spec.act_low[i % ad], spec.act_high[i % ad]);
-                lo + (a + 1.0) * 0.5 * (hi - lo)
-            })
-            .collect();
+        let scaled = self.venv.spec().scale_actions(&actions);
         let step = self.venv.step(&scaled).clone();
         self.env_steps += copies as u64;
 

@@ -64,6 +64,18 @@ impl EnvSpec {
     pub fn act_dim(&self) -> usize {
         self.act_low.len()
     }
+
+    /// Map rows of actions in [-1, 1] (a tanh policy's range) onto the action bounds.
+    pub fn scale_actions(&self, unit: &[f32]) -> Vec<f32> {
+        let ad = self.act_dim();
+        unit.iter()
+            .enumerate()
+            .map(|(i, &a)| {
+                let (lo, hi) = (self.act_low[i % ad], self.act_high[i % ad]);
+                lo + (a + 1.0) * 0.5 * (hi - lo)
+            })
+            .collect()
+    }
 }
 
 /// The outcome of one step besides the observation.
