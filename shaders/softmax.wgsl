@@ -28,7 +28,7 @@ fn pick(@builtin(global_invocation_id) g: vec3<u32>) {
     out1[i] = select(0.0, 1.0, u32(lse.y) == z);
 }
 
-// dL/dlogits of the mean cross-entropy into out1 (zero beyond k), per-row losses into out2;
+// dL/dlogits of the mean cross-entropy into out0 (zero beyond k), per-row losses into out1;
 // rows = B per run, p runs.
 @compute @workgroup_size(256)
 fn cross_entropy(@builtin(global_invocation_id) g: vec3<u32>) {
@@ -44,7 +44,7 @@ fn cross_entropy(@builtin(global_invocation_id) g: vec3<u32>) {
         if (j < P.k) {
             d = (exp(in0[i * P.cols + j] - lse) - select(0.0, 1.0, j == z)) * inv;
         }
-        out1[i * P.cols + j] = d;
+        out0[i * P.cols + j] = d;
     }
-    out2[i] = (lse - in0[i * P.cols + z]) * inv;
+    out1[i] = (lse - in0[i * P.cols + z]) * inv;
 }

@@ -748,14 +748,7 @@ impl Backend for GpuBackend {
         Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
         let (d, per_row) = (self.tensor(logits.shape), self.tensor([p, rows, 1]));
         let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, k: active as u32, ..Params::default() };
-        self.elementwise(
-            "softmax",
-            "cross_entropy",
-            p * rows,
-            params,
-            &[logits, z],
-            &[&self.tensor([1, 1, 1]), &d, &per_row],
-        );
+        self.elementwise("softmax", "cross_entropy", p * rows, params, &[logits, z], &[&d, &per_row]);
         let loss = self.tensor([p, 1, 1]);
         self.run(
             "tensor",
