@@ -36,6 +36,8 @@ fn updates(c: &mut Criterion) {
     g.finish();
     #[cfg(feature = "gpu")]
     gpu_updates(c);
+    #[cfg(feature = "burn")]
+    burn_updates(c);
 }
 
 /// The GPU path at P = 1 and P = 15 (fifteen runs in the same dispatches), on whatever adapter
@@ -73,6 +75,48 @@ fn gpu_updates(c: &mut Criterion) {
             }
         }
         Err(e) => eprintln!("no GPU adapter, GPU benchmarks not run: {e}"),
+    }
+    g.finish();
+}
+
+/// The same update written with burn (`src/burn_sac.rs`) on its ndarray and wgpu backends, at
+/// P = 1 and P = 15 (fifteen agents one after another: burn has no run axis). Batches are made
+/// beforehand, so the time is the update's alone.
+#[cfg(feature = "burn")]
+fn burn_updates(c: &mut Criterion) {
+    use burn::tensor::{Device, DeviceKind};
+    use iterdiayn_gpu::burn_sac::{BurnAgent, BurnBatch};
+    let cpu = CpuBackend::<f32>::new();
+    let skills = SkillCount { active: SKILLS, softmax: SKILLS };
+    let mut g = c.benchmark_group("update_burn");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(5));
+    #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the CPU backend compared
+    let mut devices = vec![("ndarray", Device::ndarray())];
+    #[cfg(feature = "gpu")]
+    match iterdiayn_gpu::backend::gpu::GpuContext::new(false) {
+        Ok(_) => devices.push(("wgpu", Device::wgpu(DeviceKind::DefaultDevice))),
+        Err(e) => eprintln!("no GPU adapter, burn's wgpu benchmarks not run: {e}"),
+    }
+    for (name, device) in devices {
+        for runs in [1, 15] {
+            let (agent, mut replay) = update_fixture(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 1);
+            let mut agents: Vec<BurnAgent> = (0..runs).map(|_| BurnAgent::from_agent(&cpu, &agent, &device)).collect();
+            let batches: Vec<BurnBatch> = (0..runs)
+                .map(|_| {
+                    let batch = replay.sample(&cpu, BATCH);
+                    let noise = agent.update_noise(&cpu, &batch);
+                    BurnBatch::from_batch(&cpu, &batch, &noise, &agents[0].device)
+                })
+                .collect();
+            g.bench_function(format!("{name}_p{runs}"), |b| {
+                b.iter(|| {
+                    let losses: Vec<_> = agents.iter_mut().zip(&batches).map(|(a, b)| a.update(b, skills)).collect();
+                    // Reading the last agent's losses waits for the device's queue.
+                    losses.into_iter().next_back().map(|l| l.read())
+                })
+            });
+        }
     }
     g.finish();
 }

@@ -11,11 +11,15 @@ pub mod run;
 pub mod schedule;
 pub mod train;
 
-/// The cores this process may use.
+/// The cores this process may use, read once (the query reads cgroup files on Linux, too slow
+/// for the per-product decisions that ask it).
 pub fn cores() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
 }
 pub mod bench;
+#[cfg(feature = "burn")]
+pub mod burn_sac;
 pub mod cli;
 pub mod commands;
 pub mod device;

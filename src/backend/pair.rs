@@ -81,6 +81,12 @@ impl Helper {
 
 /// Run `a` here and `b` on the helper thread at the same time; returns when both are done.
 pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) {
+    if crate::cores() < 2 {
+        // One core: a helper would only take turns with the caller.
+        a();
+        b();
+        return;
+    }
     let h = helper();
     let Ok(_guard) = h.owner.try_lock() else {
         a();
