@@ -16,9 +16,10 @@ fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 
 cargo fmt --all --check
-cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
+cargo clippy --release --workspace --all-targets --features mujoco,burn -- -D warnings
 # Tests build with optimisation (see [profile.test]); benches compile and run once as tests.
-cargo test --release --workspace --all-targets --features mujoco
-cargo test --release --workspace --doc --features mujoco
+# `burn` adds the comparison with burn (a cold build of burn takes about 20 minutes here).
+cargo test --release --workspace --all-targets --features mujoco,burn
+cargo test --release --workspace --doc --features mujoco,burn
 # The default build (no MuJoCo) says how to get Hopper.
 cargo test --release --workspace --lib --test cli -- hopper
