@@ -19,9 +19,7 @@ use crate::algo::nets::Mlp;
 use crate::algo::sac_diayn::{Agent, AgentConfig, Batch, SkillCount};
 use crate::backend::Backend;
 
-/// The bounds on log σ, as in [`crate::backend`].
-const LOG_STD_MIN: f32 = -20.0;
-const LOG_STD_MAX: f32 = 2.0;
+use crate::backend::cpu::{LOG_STD_MAX, LOG_STD_MIN};
 
 /// An MLP with ReLU between its layers.
 #[derive(Module, Debug)]
@@ -63,29 +61,20 @@ impl BurnMlp {
     /// Every parameter's gradient in `grads`, flattened, in the order of
     /// [`BurnMlp::from_params`] (weight then bias per layer); zeros where none reached it.
     pub fn gradients(&self, grads: &Gradients) -> Vec<Vec<f32>> {
-        let read = |t: Option<Tensor<2>>, len: usize| match t {
-            Some(t) => t.into_data().try_to_vec::<f32>().expect("f32 gradients"),
-            None => vec![0.0; len],
-        };
+        let read = |g: Option<TensorData>, len: usize| g.map_or_else(|| vec![0.0; len], host);
         self.layers
             .iter()
             .flat_map(|l| {
-                let w = l.weight.val();
-                let b = l.bias.as_ref().expect("layers have biases").val();
+                let (w, b) = (l.weight.val(), bias(l));
                 let (wn, bn) = (w.shape().num_elements(), b.shape().num_elements());
-                let gb = b.grad(grads).map(|g| g.reshape([1, bn as i32]));
-                [read(w.grad(grads), wn), read(gb, bn)]
+                [read(w.grad(grads).map(Tensor::into_data), wn), read(b.grad(grads).map(Tensor::into_data), bn)]
             })
             .collect()
     }
 
     /// Every parameter's value, flattened, in the order of [`BurnMlp::from_params`].
     pub fn weights(&self) -> Vec<Vec<f32>> {
-        let read = |d: TensorData| d.try_to_vec::<f32>().expect("f32 weights");
-        self.layers
-            .iter()
-            .flat_map(|l| [read(l.weight.val().into_data()), read(l.bias.as_ref().expect("bias").val().into_data())])
-            .collect()
+        self.layers.iter().flat_map(|l| [host(l.weight.val().into_data()), host(bias(l).into_data())]).collect()
     }
 
     /// `self ← (1 − τ)·self + τ·source`, parameter by parameter.
@@ -98,7 +87,7 @@ impl BurnMlp {
             .into_iter()
             .zip(&source.layers)
             .map(|(t, s)| {
-                let (tb, sb) = (t.bias.expect("bias").val(), s.bias.as_ref().expect("bias").val());
+                let (tb, sb) = (bias(&t), bias(s));
                 Linear {
                     weight: Param::from_tensor(mix(t.weight.val(), s.weight.val(), tau)),
                     bias: Some(Param::from_tensor(mix(tb, sb, tau))),
@@ -107,6 +96,16 @@ impl BurnMlp {
             .collect();
         Self { layers }
     }
+}
+
+/// A layer's bias (every layer here has one).
+fn bias(layer: &Linear) -> Tensor<1> {
+    layer.bias.as_ref().expect("layers have biases").val()
+}
+
+/// A tensor's values on the host, flattened.
+fn host(data: TensorData) -> Vec<f32> {
+    data.try_to_vec::<f32>().expect("f32 values")
 }
 
 /// The twin critics, one module so one optimiser steps both (as `torch.optim.Adam` over
@@ -265,7 +264,7 @@ impl BurnAgent {
         let act = self.cfg.act_dim;
         let head = self.actor.forward(input);
         let mean = head.clone().narrow(1, 0, act);
-        let log_std = head.narrow(1, act, act).clamp(LOG_STD_MIN, LOG_STD_MAX);
+        let log_std = head.narrow(1, act, act).clamp(LOG_STD_MIN as f32, LOG_STD_MAX as f32);
         let a = mean.add(log_std.clone().exp().mul(eps.clone())).tanh();
         let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
         let gauss = eps.square().mul_scalar(-0.5).sub(log_std).sub_scalar(half_log_2pi);
@@ -336,6 +335,6 @@ impl BurnAgent {
 impl BurnLosses {
     /// The three losses' values (a readback).
     pub fn read(self) -> [f32; 3] {
-        [self.critic, self.actor, self.disc].map(|t| t.into_data().try_to_vec::<f32>().expect("an f32 scalar")[0])
+        [self.critic, self.actor, self.disc].map(|t| host(t.into_data())[0])
     }
 }
