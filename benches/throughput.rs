@@ -72,6 +72,16 @@ fn gpu_updates(c: &mut Criterion) {
                         gpu.download(&agent.log_alpha)
                     })
                 });
+                // The host's side alone: recording one update's dispatches, then dropping them.
+                // On a fast GPU this bounds the updates per second from above.
+                g.bench_function(format!("gpu_record_p{runs}"), |b| {
+                    b.iter(|| {
+                        let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                        let stats = agent.update(&gpu, &batch, skills);
+                        gpu.discard();
+                        stats
+                    })
+                });
             }
         }
         Err(e) => eprintln!("no GPU adapter, GPU benchmarks not run: {e}"),

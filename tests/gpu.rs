@@ -9,7 +9,7 @@ use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, SHADERS};
 use iterdiayn_gpu::backend::{Activation, AdamStep, Backend, CpuBackend};
-use iterdiayn_gpu::bench::update_fixture;
+use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 #[test]
@@ -224,6 +224,39 @@ fn ten_updates_match_the_cpu() {
     for (i, (g, c)) in params(&ga).iter().zip(cparams(&ca)).enumerate() {
         close(&format!("parameter tensor {i}"), g, &c, 2e-4);
     }
+}
+
+#[test]
+fn later_updates_reuse_every_buffer_and_bind_group() {
+    let Some(gpu) = gpu() else { return };
+    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 2);
+    let counts = SkillCount { active: 15, softmax: 15 };
+    let mut update = || {
+        let batch = batch_for_runs(&gpu, &mut replay, 32, 2);
+        agent.update(&gpu, &batch, counts);
+        gpu.submit();
+    };
+    update();
+    update();
+    let made = gpu.made();
+    assert!(made.0 > 20 && made.1 > 20, "an update uses pooled buffers and cached bind groups: {made:?}");
+    for _ in 0..3 {
+        update();
+    }
+    assert_eq!(gpu.made(), made, "updates after the first made new buffers or bind groups");
+}
+
+#[test]
+fn a_submission_longer_than_the_parameter_arena_is_split() {
+    let Some(gpu) = gpu() else { return };
+    // Each dispatch takes a parameter slot; 5000 exceed one submission's slots, and the values
+    // show that every dispatch ran with its own parameters, in order.
+    let mut t = gpu.upload(&[0.0; 8], [1, 1, 8]);
+    for i in 0..5000 {
+        t = gpu.add_scalar(&t, (i % 7) as f32);
+    }
+    let want: f32 = (0..5000).map(|i| (i % 7) as f32).sum();
+    assert_eq!(gpu.download(&t), vec![want; 8]);
 }
 
 fn train(device: &str, out: &std::path::Path) {

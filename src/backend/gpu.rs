@@ -148,12 +148,39 @@ pub struct GpuBackend {
     bind_layout: wgpu::BindGroupLayout,
     pipelines: Mutex<HashMap<(&'static str, &'static str), Arc<wgpu::ComputePipeline>>>,
     modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
-    encoder: Mutex<Option<wgpu::CommandEncoder>>,
+    recorder: Mutex<Recorder>,
+    /// Every dispatch's [`Params`] of one submission, one slot each, bound at a dynamic offset.
+    arena: wgpu::Buffer,
+    /// The slot stride of `arena`: the size of [`Params`] rounded up to the device's uniform
+    /// offset alignment.
+    slot: usize,
+    /// Intermediate buffers by size in bytes; one that only the pool holds is free for reuse.
+    pool: Mutex<HashMap<u64, Vec<Arc<wgpu::Buffer>>>>,
+    /// Bind groups by the storage buffers they bind (the same buffers recur in every update).
+    bind_groups: Mutex<HashMap<[wgpu::Buffer; 7], wgpu::BindGroup>>,
     dummy_in: wgpu::Buffer,
     dummy_out: [wgpu::Buffer; 3],
 }
 
+/// The work recorded since the last submission: the encoder, the compute pass that consecutive
+/// dispatches share (ended before any copy and before submitting), and the dispatches'
+/// parameter slots, written to the arena just before the submission. (Field order matters:
+/// the pass ends before its encoder is dropped.)
+#[derive(Default)]
+struct Recorder {
+    pass: Option<wgpu::ComputePass<'static>>,
+    encoder: Option<wgpu::CommandEncoder>,
+    params: Vec<u8>,
+}
+
+/// Parameter slots per submission; a longer run of dispatches submits early.
+const ARENA_SLOTS: usize = 2048;
+
+/// Cached bind groups beyond this many are dropped (shapes seen once, such as evaluation's).
+const MAX_BIND_GROUPS: usize = 4096;
+
 const WG: u32 = 256;
+const PARAMS_BYTES: u64 = std::mem::size_of::<Params>() as u64;
 const MAX_GROUPS: u32 = 65535;
 
 impl GpuBackend {
@@ -175,8 +202,8 @@ impl GpuBackend {
             visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(PARAMS_BYTES),
             },
             count: None,
         }];
@@ -197,12 +224,23 @@ impl GpuBackend {
                 mapped_at_creation: false,
             })
         };
+        let slot = (PARAMS_BYTES as usize).next_multiple_of(d.limits().min_uniform_buffer_offset_alignment as usize);
+        let arena = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: (ARENA_SLOTS * slot) as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         Self {
             layout,
             bind_layout,
             pipelines: Mutex::new(HashMap::new()),
             modules: Mutex::new(HashMap::new()),
-            encoder: Mutex::new(None),
+            recorder: Mutex::new(Recorder::default()),
+            arena,
+            slot,
+            pool: Mutex::new(HashMap::new()),
+            bind_groups: Mutex::new(HashMap::new()),
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
             ctx,
@@ -252,23 +290,97 @@ impl GpuBackend {
         })
     }
 
+    /// A buffer for an operation's output, reused from the pool when one of its size is free.
+    /// Its old contents remain: every kernel writes all of its outputs. A buffer freed while
+    /// recorded work still reads it is safe to reuse, because work runs in recording order.
     fn tensor(&self, shape: Shape) -> GpuTensor {
-        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), shape }
+        let len = shape.iter().product::<usize>();
+        let mut pool = self.pool.lock().expect("pool");
+        let same_size = pool.entry((len.max(4) * 4) as u64).or_default();
+        let buf = match same_size.iter().find(|b| Arc::strong_count(b) == 1) {
+            Some(free) => free.clone(),
+            None => {
+                let fresh = Arc::new(self.buffer(len));
+                same_size.push(fresh.clone());
+                fresh
+            }
+        };
+        GpuTensor { buf, shape }
     }
 
+    /// Run `f` on the encoder, the shared compute pass ended first.
     fn with_encoder<R>(&self, f: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
-        let mut slot = self.encoder.lock().expect("encoder");
-        let enc = slot.get_or_insert_with(|| {
+        let mut rec = self.recorder.lock().expect("recorder");
+        rec.pass = None;
+        f(self.encoder_of(&mut rec))
+    }
+
+    fn encoder_of<'r>(&self, rec: &'r mut Recorder) -> &'r mut wgpu::CommandEncoder {
+        rec.encoder.get_or_insert_with(|| {
             self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("iteration") })
-        });
-        f(enc)
+        })
     }
 
     /// Submit what has been recorded.
     pub fn flush(&self) {
-        if let Some(enc) = self.encoder.lock().expect("encoder").take() {
+        let mut rec = self.recorder.lock().expect("recorder");
+        self.submit_recorded(&mut rec);
+    }
+
+    /// Encode the work recorded since the last submission into a command buffer, as a
+    /// submission would, and drop it unrun: benchmarks of the host's recording cost use this.
+    pub fn discard(&self) {
+        let mut rec = self.recorder.lock().expect("recorder");
+        rec.pass = None;
+        rec.params.clear();
+        if let Some(enc) = rec.encoder.take() {
+            drop(enc.finish());
+        }
+    }
+
+    /// How many intermediate buffers and bind groups this backend has made so far (after the
+    /// first update, later ones reuse them all).
+    pub fn made(&self) -> (usize, usize) {
+        let buffers = self.pool.lock().expect("pool").values().map(Vec::len).sum();
+        (buffers, self.bind_groups.lock().expect("bind groups").len())
+    }
+
+    fn submit_recorded(&self, rec: &mut Recorder) {
+        rec.pass = None;
+        if !rec.params.is_empty() {
+            // Queued writes land before the submission that follows, after earlier ones.
+            self.ctx.queue.write_buffer(&self.arena, 0, &rec.params);
+            rec.params.clear();
+        }
+        if let Some(enc) = rec.encoder.take() {
             self.ctx.queue.submit([enc.finish()]);
         }
+    }
+
+    /// The bind group of these storage buffers (the arena at binding 0), made once.
+    fn bind_group(&self, buffers: [wgpu::Buffer; 7]) -> wgpu::BindGroup {
+        let mut cache = self.bind_groups.lock().expect("bind groups");
+        if let Some(bg) = cache.get(&buffers) {
+            return bg.clone();
+        }
+        if cache.len() >= MAX_BIND_GROUPS {
+            cache.clear();
+        }
+        let uniform = wgpu::BufferBinding { buffer: &self.arena, offset: 0, size: wgpu::BufferSize::new(PARAMS_BYTES) };
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::Buffer(uniform) }];
+        entries.extend(
+            buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry { binding: 1 + i as u32, resource: b.as_entire_binding() }),
+        );
+        let bg = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.bind_layout,
+            entries: &entries,
+        });
+        cache.insert(buffers, bg.clone());
+        bg
     }
 
     /// Record one dispatch of `file::entry` with `ins` at bindings 1–4 and `outs` at 5–7.
@@ -282,32 +394,29 @@ impl GpuBackend {
         groups: [u32; 3],
     ) {
         let pipeline = self.pipeline(file, entry);
-        let uniform = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
+        let buffers = std::array::from_fn(|slot| match slot {
+            0..4 => ins.get(slot).map_or(&self.dummy_in, |t| &*t.buf).clone(),
+            _ => outs.get(slot - 4).map_or(&self.dummy_out[slot - 4], |t| &*t.buf).clone(),
         });
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
-        for slot in 0..4 {
-            let buf = ins.get(slot).map_or(&self.dummy_in, |t| &*t.buf);
-            entries.push(wgpu::BindGroupEntry { binding: 1 + slot as u32, resource: buf.as_entire_binding() });
+        let bind = self.bind_group(buffers);
+        let mut rec = self.recorder.lock().expect("recorder");
+        if rec.params.len() == ARENA_SLOTS * self.slot {
+            self.submit_recorded(&mut rec);
         }
-        for slot in 0..3 {
-            let buf = outs.get(slot).map_or(&self.dummy_out[slot], |t| &*t.buf);
-            entries.push(wgpu::BindGroupEntry { binding: 5 + slot as u32, resource: buf.as_entire_binding() });
+        let offset = rec.params.len();
+        rec.params.extend_from_slice(bytemuck::bytes_of(&params));
+        rec.params.resize(offset + self.slot, 0);
+        if rec.pass.is_none() {
+            let pass = self
+                .encoder_of(&mut rec)
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("kernels"), timestamp_writes: None })
+                .forget_lifetime();
+            rec.pass = Some(pass);
         }
-        let bind = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &self.bind_layout,
-            entries: &entries,
-        });
-        self.with_encoder(|enc| {
-            let mut pass =
-                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(entry), timestamp_writes: None });
-            pass.set_pipeline(&pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
-        });
+        let pass = rec.pass.as_mut().expect("a pass is open");
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[offset as u32]);
+        pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
     /// Workgroups for `n` invocations of a 1-D kernel, tiled over y beyond 65535 in x.
@@ -411,8 +520,8 @@ impl Backend for GpuBackend {
     }
 
     fn zeros(&self, shape: Shape) -> GpuTensor {
-        // wgpu zero-initialises new buffers.
-        self.tensor(shape)
+        // wgpu zero-initialises new buffers (pooled ones hold old contents).
+        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), shape }
     }
 
     fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
