@@ -227,11 +227,18 @@ fn ten_updates_match_the_cpu() {
 }
 
 #[test]
-fn later_updates_reuse_every_buffer_and_bind_group() {
+fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 2);
     let counts = SkillCount { active: 15, softmax: 15 };
+    let mut step = 0;
+    // A rollout step (observations and skills uploaded, actions read back), then an update.
     let mut update = || {
+        let obs = gpu.upload(&random(2 * 8 * 11, step, 1.0), [2, 8, 11]);
+        let z = gpu.upload(&[3.0; 16], [2, 8, 1]);
+        let action = gpu.download(&agent.act(&gpu, &obs, &z, Stream::RolloutNoise, step * 16));
+        assert!(action.iter().all(|a| a.abs() <= 1.0), "actions are squashed");
+        step += 1;
         let batch = batch_for_runs(&gpu, &mut replay, 32, 2);
         agent.update(&gpu, &batch, counts);
         gpu.submit();
@@ -243,7 +250,7 @@ fn later_updates_reuse_every_buffer_and_bind_group() {
     for _ in 0..3 {
         update();
     }
-    assert_eq!(gpu.made(), made, "updates after the first made new buffers or bind groups");
+    assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
 }
 
 #[test]

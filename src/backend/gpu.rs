@@ -9,8 +9,6 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use wgpu::util::DeviceExt;
-
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::error::{Error, Result};
 use crate::rng::RngKey;
@@ -154,10 +152,13 @@ pub struct GpuBackend {
     /// The slot stride of `arena`: the size of [`Params`] rounded up to the device's uniform
     /// offset alignment.
     slot: usize,
-    /// Intermediate buffers by size in bytes; one that only the pool holds is free for reuse.
+    /// Buffers of operations' outputs and uploads by size in bytes; one that only the pool holds
+    /// is free for reuse.
     pool: Mutex<HashMap<u64, Vec<Arc<wgpu::Buffer>>>>,
     /// Bind groups by the storage buffers they bind (the same buffers recur in every update).
     bind_groups: Mutex<HashMap<[wgpu::Buffer; 7], wgpu::BindGroup>>,
+    /// Read-back buffers by size in bytes.
+    staging: Mutex<HashMap<u64, wgpu::Buffer>>,
     dummy_in: wgpu::Buffer,
     dummy_out: [wgpu::Buffer; 3],
 }
@@ -241,6 +242,7 @@ impl GpuBackend {
             slot,
             pool: Mutex::new(HashMap::new()),
             bind_groups: Mutex::new(HashMap::new()),
+            staging: Mutex::new(HashMap::new()),
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
             ctx,
@@ -290,7 +292,8 @@ impl GpuBackend {
         })
     }
 
-    /// A buffer for an operation's output, reused from the pool when one of its size is free.
+    /// A buffer for an operation's output or an upload, reused from the pool when one of its
+    /// size is free.
     /// Its old contents remain: every kernel writes all of its outputs. A buffer freed while
     /// recorded work still reads it is safe to reuse, because work runs in recording order.
     fn tensor(&self, shape: Shape) -> GpuTensor {
@@ -338,8 +341,8 @@ impl GpuBackend {
         }
     }
 
-    /// How many intermediate buffers and bind groups this backend has made so far (after the
-    /// first update, later ones reuse them all).
+    /// How many pooled buffers and bind groups this backend has made so far (after the first
+    /// update or rollout step, later ones reuse them all).
     pub fn made(&self) -> (usize, usize) {
         let buffers = self.pool.lock().expect("pool").values().map(Vec::len).sum();
         (buffers, self.bind_groups.lock().expect("bind groups").len())
@@ -526,23 +529,25 @@ impl Backend for GpuBackend {
 
     fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
         Self::check(data.len() == shape.iter().product::<usize>(), "upload data length");
-        let mut bytes: Vec<f32> = data.to_vec();
-        bytes.resize(data.len().max(4), 0.0);
-        let buf = self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytemuck::cast_slice(&bytes),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-        });
-        GpuTensor { buf: Arc::new(buf), shape }
+        let t = self.tensor(shape);
+        // Recorded work may still read the pooled buffer's old contents: it is submitted first,
+        // and the queued write lands after it.
+        self.flush();
+        self.ctx.queue.write_buffer(&t.buf, 0, bytemuck::cast_slice(data));
+        t
     }
 
     fn download(&self, t: &GpuTensor) -> Vec<f32> {
         let size = (t.len() * 4) as u64;
-        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: size.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        // A read-back buffer of this size from an earlier read, taken out while in use.
+        let staging = self.staging.lock().expect("staging").remove(&size);
+        let staging = staging.unwrap_or_else(|| {
+            self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: size.max(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
         self.with_encoder(|enc| enc.copy_buffer_to_buffer(&t.buf, 0, &staging, 0, size));
         self.flush();
@@ -552,6 +557,7 @@ impl Backend for GpuBackend {
         let out = bytemuck::cast_slice::<u8, f32>(&view).to_vec();
         drop(view);
         staging.unmap();
+        self.staging.lock().expect("staging").insert(size, staging);
         out
     }
 
