@@ -4,6 +4,8 @@
 //! element type is generic so that gradient checks can run the same code in `f64`.
 
 use std::marker::PhantomData;
+use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::rng::{self, RngKey};
@@ -41,9 +43,10 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// The larger of two numbers (vectorises, unlike a branch).
     fn max(self, other: Self) -> Self;
-    /// `C ← alpha · A·B + beta · C` with arbitrary strides (row-major when `cs = 1`).
+    /// `C ← A·B` for A and B read through arbitrary strides and a row-major m×n block C, every
+    /// one of whose numbers is written (so C may be uninitialised).
     #[allow(clippy::too_many_arguments)]
-    fn gemm(
+    fn product(
         m: usize,
         k: usize,
         n: usize,
@@ -53,8 +56,7 @@ pub trait Real:
         b: &[Self],
         rsb: isize,
         csb: isize,
-        beta: Self,
-        c: &mut [Self],
+        c: &mut [MaybeUninit<Self>],
     );
 }
 
@@ -84,7 +86,7 @@ macro_rules! real {
             fn max(self, other: Self) -> Self {
                 <$t>::max(self, other)
             }
-            fn gemm(
+            fn product(
                 m: usize,
                 k: usize,
                 n: usize,
@@ -94,13 +96,14 @@ macro_rules! real {
                 b: &[Self],
                 rsb: isize,
                 csb: isize,
-                beta: Self,
-                c: &mut [Self],
+                c: &mut [MaybeUninit<Self>],
             ) {
                 assert!(c.len() >= m * n);
                 // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their
                 // slices (checked by the debug assertions of each call site's shape checks), and
-                // `c` is a contiguous row-major m×n block of at least m·n elements.
+                // `c` is a contiguous row-major m×n block of at least m·n elements. With β = 0,
+                // matrixmultiply writes C without reading it ("C does not need to be
+                // initialized").
                 unsafe {
                     $gemm(
                         m,
@@ -113,8 +116,8 @@ macro_rules! real {
                         b.as_ptr(),
                         rsb,
                         csb,
-                        beta,
-                        c.as_mut_ptr(),
+                        0.0,
+                        c.as_mut_ptr().cast(),
                         n as isize,
                         1,
                     );
@@ -307,19 +310,22 @@ impl<F: Real> Backend for CpuBackend<F> {
         let [p, rows, inp] = x.shape;
         let out = w.shape[2];
         check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
-        let mut y = CpuTensor::zeros([p, rows, out]);
-        per_run(&mut y.data, rows * out, |r, yr, split| {
-            for row in yr.chunks_mut(out) {
-                row.copy_from_slice(b.run(r));
-            }
-            gemm_split(split, rows, inp, out, x.run(r), inp as isize, 1, w.run(r), out as isize, 1, F::ONE, yr);
-            if act == Activation::Relu {
-                for v in yr.iter_mut() {
-                    *v = v.max(F::ZERO);
-                }
-            }
-        });
-        y
+        made_in_parts([p, rows, out], |y| {
+            per_run(y, rows * out, |r, yr, split| {
+                // Product, bias and activation on each half of the rows where the product splits.
+                split_rows(split, rows, out, rows * inp * out, yr, |first, part| {
+                    let m = part.len() / out;
+                    let yh =
+                        part.product(m, inp, out, &x.run(r)[first * inp..], inp as isize, 1, w.run(r), out as isize, 1);
+                    let relu = act == Activation::Relu;
+                    for row in yh.chunks_mut(out) {
+                        for (v, &bias) in row.iter_mut().zip(b.run(r)) {
+                            *v = if relu { (*v + bias).max(F::ZERO) } else { *v + bias };
+                        }
+                    }
+                });
+            })
+        })
     }
 
     fn linear_backward(
@@ -338,33 +344,32 @@ impl<F: Real> Backend for CpuBackend<F> {
         // dL/d(pre-activation): ReLU passes the gradient where its output was positive.
         let dz = match act {
             Activation::Identity => std::borrow::Cow::Borrowed(dy),
-            Activation::Relu => std::borrow::Cow::Owned(CpuTensor {
-                data: dy
-                    .data
-                    .iter()
-                    .zip(&y.data)
-                    .map(|(&g, &v)| g * if v > F::ZERO { F::ONE } else { F::ZERO })
-                    .collect(),
-                shape: dy.shape,
-            }),
+            Activation::Relu => std::borrow::Cow::Owned(made_in_parts(dy.shape, |dz| {
+                split_rows(true, p * rows, out, p * rows * out * SPLIT_ELEMENTWISE, dz, |first, part| {
+                    let at = first * out;
+                    let mask = dy.data[at..].iter().zip(&y.data[at..]);
+                    part.init_from(mask.map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO }));
+                })
+            })),
         };
         // dx = dz · Wᵀ and dW = xᵀ · dz (transposes read through strides). `split` lets a single
         // run's product use both cores.
         let dx_of = |split: bool| {
-            let mut dx = CpuTensor::zeros([p, rows, inp]);
-            per_run(&mut dx.data, rows * inp, |r, dxr, one_run| {
-                let (a, b) = (dz.run(r), w.run(r));
-                gemm_split(split && one_run, rows, out, inp, a, out as isize, 1, b, 1, out as isize, F::ZERO, dxr);
-            });
-            dx
+            made_in_parts([p, rows, inp], |dx| {
+                per_run(dx, rows * inp, |r, dxr, one_run| {
+                    let (a, b) = (dz.run(r), w.run(r));
+                    gemm_split(split && one_run, rows, out, inp, a, out as isize, 1, b, 1, out as isize, dxr);
+                })
+            })
         };
         let grads_of = |split: bool| {
-            let mut dw = CpuTensor::zeros([p, inp, out]);
-            let mut db = CpuTensor::zeros([p, 1, out]);
-            per_run(&mut dw.data, inp * out, |r, dwr, one_run| {
-                let (a, b) = (x.run(r), dz.run(r));
-                gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, F::ZERO, dwr);
+            let dw = made_in_parts([p, inp, out], |dw| {
+                per_run(dw, inp * out, |r, dwr, one_run| {
+                    let (a, b) = (x.run(r), dz.run(r));
+                    gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, dwr);
+                })
             });
+            let mut db = CpuTensor::zeros([p, 1, out]);
             for r in 0..p {
                 let dbr = &mut db.data[r * out..(r + 1) * out];
                 for row in dz.run(r).chunks(out) {
@@ -691,9 +696,9 @@ const SPLIT_MIN_ELEMENTS: usize = 1 << 15;
 /// Products below this many multiply-adds run on one thread: splitting costs more than it saves.
 const SPLIT_MIN_WORK: usize = 1 << 18;
 
-/// `C ← A·B + beta·C` with C's rows split in two halves computed on two threads (rayon's pool)
-/// when the product is large enough. Each half is an independent single-threaded packed GEMM, so
-/// the result does not depend on the number of threads.
+/// `C ← A·B` with C's rows split in two halves computed on two threads when the product is
+/// large enough. Each half is an independent single-threaded packed GEMM, so the result does not
+/// depend on the number of threads.
 #[allow(clippy::too_many_arguments)]
 fn gemm_split<F: Real>(
     split: bool,
@@ -706,34 +711,127 @@ fn gemm_split<F: Real>(
     b: &[F],
     rsb: isize,
     csb: isize,
-    beta: F,
-    c: &mut [F],
+    c: Parts<'_, F>,
 ) {
-    if !split || m < 16 || m * n * k < SPLIT_MIN_WORK || crate::cores() < 2 {
-        return F::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c);
-    }
-    let h = m / 2;
-    let (top, bottom) = c.split_at_mut(h * n);
-    let a_bottom = &a[h * rsa as usize..];
-    let bottom = std::sync::Mutex::new(bottom);
-    super::pair::join(
-        || F::gemm(h, k, n, a, rsa, csa, b, rsb, csb, beta, top),
-        || F::gemm(m - h, k, n, a_bottom, rsa, csa, b, rsb, csb, beta, &mut bottom.lock().expect("one user")),
-    );
+    split_rows(split, m, n, m * n * k, c, |first, part| {
+        let rows = part.len() / n;
+        part.product(rows, k, n, &a[first * rsa as usize..], rsa, csa, b, rsb, csb);
+    });
 }
 
-/// Run `f(run, chunk, split)` on each run's `chunk`-long slice of `data`. Several runs are
+/// Elementwise work per element counts as this many multiply-adds when deciding to split.
+const SPLIT_ELEMENTWISE: usize = 8;
+
+/// A tensor whose parts are first written by the threads that compute them: were one core to
+/// zero the whole output first, its cache would own every line, and each write of the other core
+/// would have to fetch its line from there (measured: a tenth of an update spent waiting at
+/// joins). `fill` must initialise every number through [`Parts`].
+fn made_in_parts<F: Real>(shape: Shape, fill: impl FnOnce(Parts<'_, F>)) -> CpuTensor<F> {
+    let n = shape.iter().product();
+    let mut data = Vec::with_capacity(n);
+    let written = AtomicUsize::new(0);
+    fill(Parts { cells: &mut data.spare_capacity_mut()[..n], written: &written });
+    assert_eq!(written.into_inner(), n, "every part of an output was computed");
+    // SAFETY: `Parts`' methods are the only way to reach the cells; each initialises the whole
+    // part it consumes and counts it. Parts are disjoint (they are split borrows, consumed when split or
+    // written), so a count of n means all n cells are initialised.
+    unsafe { data.set_len(n) };
+    CpuTensor { data, shape }
+}
+
+/// Uninitialised numbers of an output in [`made_in_parts`], reached only by initialising all
+/// of them.
+struct Parts<'a, F> {
+    cells: &'a mut [MaybeUninit<F>],
+    written: &'a AtomicUsize,
+}
+
+impl<'a, F: Real> Parts<'a, F> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a, b) = self.cells.split_at_mut(mid);
+        (Parts { cells: a, written: self.written }, Parts { cells: b, written: self.written })
+    }
+
+    fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// The numbers of `values`, which must yield exactly one per cell.
+    fn init_from(self, values: impl Iterator<Item = F>) -> &'a mut [F] {
+        let mut count = 0;
+        for (c, v) in self.cells.iter_mut().zip(values) {
+            c.write(v);
+            count += 1;
+        }
+        assert_eq!(count, self.cells.len(), "one value per cell");
+        self.initialised()
+    }
+
+    /// `A·B` (see [`Real::product`]) in these `m·n` cells.
+    #[allow(clippy::too_many_arguments)]
+    fn product(
+        self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[F],
+        rsa: isize,
+        csa: isize,
+        b: &[F],
+        rsb: isize,
+        csb: isize,
+    ) -> &'a mut [F] {
+        assert_eq!(self.cells.len(), m * n, "the product fills its cells");
+        F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
+        self.initialised()
+    }
+
+    fn initialised(self) -> &'a mut [F] {
+        self.written.fetch_add(self.cells.len(), Ordering::Relaxed);
+        // SAFETY: every cell was initialised by the caller (above), and `MaybeUninit<F>` has
+        // `F`'s layout.
+        unsafe { &mut *(self.cells as *mut [MaybeUninit<F>] as *mut [F]) }
+    }
+}
+
+/// Run `f(first_row, part)` on the `m` rows of `n` columns in `c` (all of them): in two halves
+/// on two cores when `split` is set and `work` (multiply-adds) is large enough, else on all rows
+/// here. Each half's result must not depend on where the rows were cut.
+fn split_rows<F: Real>(
+    split: bool,
+    m: usize,
+    n: usize,
+    work: usize,
+    c: Parts<'_, F>,
+    f: impl Fn(usize, Parts<'_, F>) + Sync,
+) {
+    assert_eq!(c.len(), m * n, "split_rows covers its cells");
+    if !split || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
+        return f(0, c);
+    }
+    let h = m / 2;
+    let (top, bottom) = c.split_at(h * n);
+    let bottom = std::sync::Mutex::new(Some(bottom));
+    super::pair::join(|| f(0, top), || f(h, bottom.lock().expect("one user").take().expect("the helper runs once")));
+}
+
+/// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`. Several runs are
 /// independent products and go side by side, one per thread, each unsplit (`split = false`);
 /// a single run may split its product (`split = true`).
-fn per_run<F: Real>(data: &mut [F], chunk: usize, f: impl Fn(usize, &mut [F], bool) + Sync) {
-    if data.len() == 2 * chunk {
+fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usize, Parts<'_, F>, bool) + Sync) {
+    let len = data.cells.len();
+    if len == 2 * chunk {
         // Two runs (the twin critics): one per core.
-        let (first, second) = data.split_at_mut(chunk);
-        let second = std::sync::Mutex::new(second);
-        super::pair::join(|| f(0, first, false), || f(1, &mut second.lock().expect("one user"), false));
-    } else if data.len() > chunk {
+        let (first, second) = data.split_at(chunk);
+        let second = std::sync::Mutex::new(Some(second));
+        super::pair::join(
+            || f(0, first, false),
+            || f(1, second.lock().expect("one user").take().expect("the helper runs once"), false),
+        );
+    } else if len > chunk {
         use rayon::prelude::*;
-        data.par_chunks_mut(chunk).enumerate().for_each(|(r, c)| f(r, c, false));
+        let written = data.written;
+        data.cells.par_chunks_mut(chunk).enumerate().for_each(|(r, cells)| f(r, Parts { cells, written }, false));
     } else {
         f(0, data, true);
     }
@@ -742,4 +840,76 @@ fn per_run<F: Real>(data: &mut [F], chunk: usize, f: impl Fn(usize, &mut [F], bo
 /// The number of threads the CPU backend's matrix products use.
 pub fn gemm_threads() -> usize {
     crate::cores().min(2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `relu?(x·W + b)` and its backward by the definitions, in f64, for run `r`.
+    fn reference(
+        x: &CpuTensor<f32>,
+        w: &CpuTensor<f32>,
+        b: &CpuTensor<f32>,
+        dy: &CpuTensor<f32>,
+        r: usize,
+    ) -> [Vec<f64>; 4] {
+        let [_, rows, inp] = x.shape;
+        let out = w.shape[2];
+        let (x, w, b, dy) = (x.run(r), w.run(r), b.run(r), dy.run(r));
+        let mut y = vec![0.0; rows * out];
+        for i in 0..rows {
+            for j in 0..out {
+                let z: f64 = b[j] as f64 + (0..inp).map(|p| x[i * inp + p] as f64 * w[p * out + j] as f64).sum::<f64>();
+                y[i * out + j] = z.max(0.0);
+            }
+        }
+        let dz: Vec<f64> = dy.iter().zip(&y).map(|(&g, &v)| if v > 0.0 { g as f64 } else { 0.0 }).collect();
+        let mut dx = vec![0.0; rows * inp];
+        let mut dw = vec![0.0; inp * out];
+        let mut db = vec![0.0; out];
+        for i in 0..rows {
+            for j in 0..out {
+                let g = dz[i * out + j];
+                db[j] += g;
+                for p in 0..inp {
+                    dx[i * inp + p] += g * w[p * out + j] as f64;
+                    dw[p * out + j] += g * x[i * inp + p] as f64;
+                }
+            }
+        }
+        [y, dx, dw, db]
+    }
+
+    #[test]
+    fn linear_and_its_backward_match_the_definitions_whether_or_not_products_split() {
+        let be = CpuBackend::<f32>::new();
+        let key = RngKey::new(3, rng::Stream::Init);
+        // 64·80·70 multiply-adds is above SPLIT_MIN_WORK, so one run splits its rows across the
+        // two cores, two runs go one per core and three go to the thread pool; 8·5·6 never
+        // splits.
+        for &(rows, inp, out) in &[(64, 80, 70), (8, 5, 6)] {
+            for runs in 1..=3 {
+                let x = be.normal(key, 0, [runs, rows, inp]);
+                let w = be.normal(key, 100_000, [runs, inp, out]);
+                let b = be.normal(key, 200_000, [runs, 1, out]);
+                let dy = be.normal(key, 300_000, [runs, rows, out]);
+                let y = be.linear(&x, &w, &b, Activation::Relu);
+                let (dx, grads) = be.linear_backward(&x, &w, &y, &dy, Activation::Relu, true, true);
+                let grads = grads.expect("asked for gradients");
+                let got = [&y, &dx.expect("asked for dx"), &grads.weight, &grads.bias];
+                for r in 0..runs {
+                    let want = reference(&x, &w, &b, &dy, r);
+                    for (name, (got, want)) in ["y", "dx", "dW", "db"].iter().zip(got.iter().zip(&want)) {
+                        for (i, (&g, &e)) in got.run(r).iter().zip(want).enumerate() {
+                            assert!(
+                                (g as f64 - e).abs() <= 1e-4 * (1.0 + e.abs()),
+                                "{rows}×{inp}×{out}, {runs} runs: {name}[{r}][{i}] = {g}, want {e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
