@@ -2,6 +2,8 @@
 // the transposes of the backward passes are read in place. A 16×16 tile per workgroup, run in z.
 //   rows × cols = the output's shape; k = inner size; a, b = in0's row and column strides;
 //   c, d = in1's row and column strides; f0 = 1 adds the bias; f1 = 1 applies ReLU.
+// ReLU's backward is folded into the products that read dz = dy ⊙ (y > 0): f2 = 1 reads in0 as
+// zero where in3 (y, laid out as in0) is not positive, f3 = 1 does the same for in1.
 
 const T: u32 = 16u;
 var<workgroup> ta: array<array<f32, 16>, 16>;
@@ -21,11 +23,19 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         let kb = t * T + lid.y;
         var va = 0.0;
         if (row < P.rows && ka < P.k) {
-            va = in0[a_run + row * P.a + ka * P.b];
+            let at = a_run + row * P.a + ka * P.b;
+            va = in0[at];
+            if (P.f2 > 0.5 && in3[at] <= 0.0) {
+                va = 0.0;
+            }
         }
         var vb = 0.0;
         if (kb < P.k && col < P.cols) {
-            vb = in1[b_run + kb * P.c + col * P.d];
+            let at = b_run + kb * P.c + col * P.d;
+            vb = in1[at];
+            if (P.f3 > 0.5 && in3[at] <= 0.0) {
+                vb = 0.0;
+            }
         }
         ta[lid.y][lid.x] = va;
         tb[lid.y][lid.x] = vb;
@@ -46,16 +56,8 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     }
 }
 
-// ReLU's backward: out0 = in0 (dy) where in1 (y) > 0; `rows` elements.
-@compute @workgroup_size(256)
-fn relu_mask(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i < P.rows) {
-        out0[i] = select(0.0, in0[i], in1[i] > 0.0);
-    }
-}
-
-// The bias gradient: out0[r, j] = Σ_row in0[r, row, j]; run in z.
+// The bias gradient: out0[r, j] = Σ_row in0[r, row, j], where f0 = 1 counts only the entries
+// whose in1 (y, for ReLU's backward) is positive; run in z.
 @compute @workgroup_size(64)
 fn col_sum(@builtin(global_invocation_id) g: vec3<u32>) {
     let j = g.x;
@@ -63,7 +65,10 @@ fn col_sum(@builtin(global_invocation_id) g: vec3<u32>) {
     if (j < P.cols) {
         var s = 0.0;
         for (var r = 0u; r < P.rows; r++) {
-            s += in0[run * P.rows * P.cols + r * P.cols + j];
+            let at = run * P.rows * P.cols + r * P.cols + j;
+            if (P.f0 < 0.5 || in1[at] > 0.0) {
+                s += in0[at];
+            }
         }
         out0[run * P.cols + j] = s;
     }

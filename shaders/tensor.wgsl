@@ -13,6 +13,29 @@ fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[row * P.cols + P.a + j] = in0[row * P.c + P.b + j];
 }
 
+// Up to four tensors side by side into columns k.. of out0 (cols columns): out0[row, k + j] is
+// in0[row, j] for j < a, then in1 (b columns), in2 (c) and in3 (d); a part not given has width 0.
+@compute @workgroup_size(256)
+fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    let width = P.a + P.b + P.c + P.d;
+    if (i >= P.rows * width) {
+        return;
+    }
+    let row = i / width;
+    let j = i % width;
+    let at = row * P.cols + P.k + j;
+    if (j < P.a) {
+        out0[at] = in0[row * P.a + j];
+    } else if (j < P.a + P.b) {
+        out0[at] = in1[row * P.b + j - P.a];
+    } else if (j < P.a + P.b + P.c) {
+        out0[at] = in2[row * P.c + j - P.a - P.b];
+    } else {
+        out0[at] = in3[row * P.d + j - P.a - P.b - P.c];
+    }
+}
+
 // Gather rows: out0[i, :] = in0[u32(in1[i]), :]; rows = indices, cols = width.
 @compute @workgroup_size(256)
 fn gather(@builtin(global_invocation_id) g: vec3<u32>) {

@@ -97,6 +97,9 @@ fn each_kernel_matches_the_cpu() {
     // Data movement.
     t.same("slice_cols", &t.gpu.slice_cols(&xg, 3, 7), &t.cpu.slice_cols(&xc, 3, 7));
     t.same("concat_cols", &t.gpu.concat_cols(&[&xg, &dyg]), &t.cpu.concat_cols(&[&xc, &dyc]));
+    // More parts than one dispatch binds.
+    let five_g = t.gpu.concat_cols(&[&xg, &dyg, &xg, &dyg, &xg]);
+    t.same("concat_cols of five", &five_g, &t.cpu.concat_cols(&[&xc, &dyc, &xc, &dyc, &xc]));
     t.same("repeat_runs", &t.gpu.repeat_runs(&xg, 2), &t.cpu.repeat_runs(&xc, 2));
     t.same("sum_runs", &t.gpu.sum_runs(&xg, 2), &t.cpu.sum_runs(&xc, 2));
     t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));

@@ -48,6 +48,15 @@ struct Params {
     f3: f32,
 }
 
+/// Which operand of a product reads as zero where ReLU's output (the tensor held) was not
+/// positive: ReLU's backward folded into the products.
+#[derive(Clone, Copy)]
+enum Mask<'a> {
+    None,
+    A(&'a GpuTensor),
+    B(&'a GpuTensor),
+}
+
 /// A device buffer of f32 with its shape.
 #[derive(Debug, Clone)]
 pub struct GpuTensor {
@@ -293,9 +302,9 @@ impl GpuBackend {
     }
 
     /// A buffer for an operation's output or an upload, reused from the pool when one of its
-    /// size is free.
-    /// Its old contents remain: every kernel writes all of its outputs. A buffer freed while
-    /// recorded work still reads it is safe to reuse, because work runs in recording order.
+    /// size is free. Its old contents remain: every kernel writes all of its outputs. A buffer
+    /// freed while recorded work still reads it is safe to reuse, because work runs in
+    /// recording order.
     fn tensor(&self, shape: Shape) -> GpuTensor {
         let len = shape.iter().product::<usize>();
         let mut pool = self.pool.lock().expect("pool");
@@ -334,11 +343,8 @@ impl GpuBackend {
     /// submission would, and drop it unrun: benchmarks of the host's recording cost use this.
     pub fn discard(&self) {
         let mut rec = self.recorder.lock().expect("recorder");
-        rec.pass = None;
+        drop(Self::finish_recorded(&mut rec));
         rec.params.clear();
-        if let Some(enc) = rec.encoder.take() {
-            drop(enc.finish());
-        }
     }
 
     /// How many pooled buffers and bind groups this backend has made so far (after the first
@@ -348,15 +354,22 @@ impl GpuBackend {
         (buffers, self.bind_groups.lock().expect("bind groups").len())
     }
 
-    fn submit_recorded(&self, rec: &mut Recorder) {
+    /// The recorded work as a command buffer, the shared pass ended first; the parameter slots
+    /// are left to the caller.
+    fn finish_recorded(rec: &mut Recorder) -> Option<wgpu::CommandBuffer> {
         rec.pass = None;
+        rec.encoder.take().map(wgpu::CommandEncoder::finish)
+    }
+
+    fn submit_recorded(&self, rec: &mut Recorder) {
+        let commands = Self::finish_recorded(rec);
         if !rec.params.is_empty() {
             // Queued writes land before the submission that follows, after earlier ones.
             self.ctx.queue.write_buffer(&self.arena, 0, &rec.params);
             rec.params.clear();
         }
-        if let Some(enc) = rec.encoder.take() {
-            self.ctx.queue.submit([enc.finish()]);
+        if let Some(commands) = commands {
+            self.ctx.queue.submit([commands]);
         }
     }
 
@@ -436,6 +449,9 @@ impl GpuBackend {
         assert!(cond, "shape mismatch: {what}");
     }
 
+    /// `out = a·b` through `strides` (a's row and column, b's row and column), with the bias
+    /// added and ReLU applied when given, and with a or b read as zero where `mask` (laid out as
+    /// that operand) is not positive.
     #[allow(clippy::too_many_arguments)]
     fn matmul(
         &self,
@@ -446,6 +462,7 @@ impl GpuBackend {
         strides: [u32; 4],
         k: usize,
         relu: bool,
+        mask: Mask<'_>,
     ) {
         let [p, rows, cols] = out.shape;
         let params = Params {
@@ -459,11 +476,14 @@ impl GpuBackend {
             d: strides[3],
             f0: if bias.is_some() { 1.0 } else { 0.0 },
             f1: if relu { 1.0 } else { 0.0 },
-            ..Params::default()
+            f2: if matches!(mask, Mask::A(_)) { 1.0 } else { 0.0 },
+            f3: if matches!(mask, Mask::B(_)) { 1.0 } else { 0.0 },
         };
         let mut ins = vec![a, b];
-        if let Some(bias) = bias {
-            ins.push(bias);
+        match (bias, mask) {
+            (None, Mask::None) => {}
+            (Some(bias), Mask::None) => ins.push(bias),
+            (bias, Mask::A(y) | Mask::B(y)) => ins.extend([bias.unwrap_or(y), y]),
         }
         self.run(
             "linear",
@@ -608,19 +628,22 @@ impl Backend for GpuBackend {
         let total: usize = parts.iter().map(|t| t.shape[2]).sum();
         let out = self.tensor([p, r, total]);
         let mut offset = 0;
-        for t in parts {
-            let w = t.shape[2];
+        // Four parts per dispatch, one per input binding.
+        for group in parts.chunks(4) {
+            let width = |i: usize| group.get(i).map_or(0, |t| t.shape[2] as u32);
             let params = Params {
                 rows: (p * r) as u32,
                 cols: total as u32,
-                k: w as u32,
-                a: offset as u32,
-                b: 0,
-                c: w as u32,
+                k: offset,
+                a: width(0),
+                b: width(1),
+                c: width(2),
+                d: width(3),
                 ..Params::default()
             };
-            self.elementwise("tensor", "copy_cols", p * r * w, params, &[t], &[&out]);
-            offset += w;
+            let n = (0..4).map(width).sum::<u32>();
+            self.elementwise("tensor", "concat", p * r * n as usize, params, group, &[&out]);
+            offset += n;
         }
         out
     }
@@ -682,7 +705,7 @@ impl Backend for GpuBackend {
         let out = w.shape[2];
         Self::check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
         let y = self.tensor([p, rows, out]);
-        self.matmul(&y, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu);
+        self.matmul(&y, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
         y
     }
 
@@ -699,28 +722,31 @@ impl Backend for GpuBackend {
         let [p, rows, inp] = x.shape;
         let out = w.shape[2];
         Self::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
-        let dz = match act {
-            Activation::Identity => dy.clone(),
-            Activation::Relu => {
-                let dz = self.tensor(dy.shape);
-                let params = Params { rows: dy.len() as u32, ..Params::default() };
-                self.elementwise("linear", "relu_mask", dy.len(), params, &[dy, y], &[&dz]);
-                dz
-            }
-        };
+        // dz = dy where ReLU's output was positive, applied as each kernel reads dy.
+        let relu = (act == Activation::Relu).then_some(y);
         let dx = want_dx.then(|| {
             // dx = dz · Wᵀ: W read as its transpose.
             let dx = self.tensor([p, rows, inp]);
-            self.matmul(&dx, &dz, w, None, [out as u32, 1, 1, out as u32], out, false);
+            let mask = relu.map_or(Mask::None, Mask::A);
+            self.matmul(&dx, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
             dx
         });
         let grads = want_grads.then(|| {
             // dW = xᵀ · dz: x read as its transpose.
             let dw = self.tensor([p, inp, out]);
-            self.matmul(&dw, x, &dz, None, [1, inp as u32, out as u32, 1], rows, false);
+            let mask = relu.map_or(Mask::None, Mask::B);
+            self.matmul(&dw, x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
             let db = self.tensor([p, 1, out]);
-            let params = Params { rows: rows as u32, cols: out as u32, ..Params::default() };
-            self.run("linear", "col_sum", params, &[&dz], &[&db], [(out as u32).div_ceil(64), 1, p as u32]);
+            let params =
+                Params { rows: rows as u32, cols: out as u32, f0: relu.map_or(0.0, |_| 1.0), ..Params::default() };
+            self.run(
+                "linear",
+                "col_sum",
+                params,
+                &[dy, relu.unwrap_or(dy)],
+                &[&db],
+                [(out as u32).div_ceil(64), 1, p as u32],
+            );
             LinearGrads { weight: dw, bias: db }
         });
         (dx, grads)
