@@ -56,6 +56,89 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     }
 }
 
+// The same product for large outputs (rows and cols of at least 64, chosen by the host): a 64×64
+// tile per workgroup of 16×16 threads, each computing 4×4 outputs (rows ly + 16i, columns
+// lx + 16j of the tile) from 16-deep slices of in0 and in1 staged in workgroup memory, so each
+// pair of barriers serves 256 multiply-adds per thread instead of 16. Parameters as above.
+const BIG: u32 = 64u;
+const DEPTH: u32 = 16u;
+var<workgroup> sa: array<array<f32, 64>, 16>;
+var<workgroup> sb: array<array<f32, 64>, 16>;
+
+@compute @workgroup_size(16, 16, 1)
+fn matmul_tiled(
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(local_invocation_index) li: u32,
+) {
+    let run = wg.z;
+    let row0 = wg.y * BIG;
+    let col0 = wg.x * BIG;
+    let a_run = run * P.rows * P.k;
+    let b_run = run * P.k * P.cols;
+    var acc: array<array<f32, 4>, 4>;
+    let slices = (P.k + DEPTH - 1u) / DEPTH;
+    for (var t = 0u; t < slices; t++) {
+        // 64 rows × 16 of in0 and 16 × 64 columns of in1: four numbers of each per thread.
+        for (var q = 0u; q < 4u; q++) {
+            let e = li + 256u * q;
+            let r = e / DEPTH;
+            let ka = t * DEPTH + e % DEPTH;
+            var va = 0.0;
+            if (row0 + r < P.rows && ka < P.k) {
+                let at = a_run + (row0 + r) * P.a + ka * P.b;
+                va = in0[at];
+                if (P.f2 > 0.5 && in3[at] <= 0.0) {
+                    va = 0.0;
+                }
+            }
+            sa[e % DEPTH][r] = va;
+            let c = e % BIG;
+            let kb = t * DEPTH + e / BIG;
+            var vb = 0.0;
+            if (kb < P.k && col0 + c < P.cols) {
+                let at = b_run + kb * P.c + (col0 + c) * P.d;
+                vb = in1[at];
+                if (P.f3 > 0.5 && in3[at] <= 0.0) {
+                    vb = 0.0;
+                }
+            }
+            sb[e / BIG][c] = vb;
+        }
+        workgroupBarrier();
+        for (var kk = 0u; kk < DEPTH; kk++) {
+            var av: array<f32, 4>;
+            var bv: array<f32, 4>;
+            for (var i = 0u; i < 4u; i++) {
+                av[i] = sa[kk][lid.y + 16u * i];
+                bv[i] = sb[kk][lid.x + 16u * i];
+            }
+            for (var i = 0u; i < 4u; i++) {
+                for (var j = 0u; j < 4u; j++) {
+                    acc[i][j] += av[i] * bv[j];
+                }
+            }
+        }
+        workgroupBarrier();
+    }
+    for (var i = 0u; i < 4u; i++) {
+        let row = row0 + lid.y + 16u * i;
+        for (var j = 0u; j < 4u; j++) {
+            let col = col0 + lid.x + 16u * j;
+            if (row < P.rows && col < P.cols) {
+                var v = acc[i][j];
+                if (P.f0 > 0.5) {
+                    v += in2[run * P.cols + col];
+                }
+                if (P.f1 > 0.5) {
+                    v = max(v, 0.0);
+                }
+                out0[run * P.rows * P.cols + row * P.cols + col] = v;
+            }
+        }
+    }
+}
+
 // The bias gradient: out0[r, j] = Σ_row in0[r, row, j], where f0 = 1 counts only the entries
 // whose in1 (y, for ReLU's backward) is positive; run in z.
 @compute @workgroup_size(64)

@@ -78,22 +78,28 @@ impl Pair {
 fn each_kernel_matches_the_cpu() {
     let Some(gpu) = gpu() else { return };
     let t = Pair { gpu, cpu: CpuBackend::new() };
-    let (p, rows, inp, out) = (2, 37, 29, 21);
-    // Linear layers, forward and backward, both activations.
-    let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
-    let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
-    let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
-    let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
-    for act in [Activation::Identity, Activation::Relu] {
-        let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
-        t.same("linear", &yg, &yc);
-        let (dxg, gg) = t.gpu.linear_backward(&xg, &wg, &yg, &dyg, act, true, true);
-        let (dxc, gc) = t.cpu.linear_backward(&xc, &wc, &yc, &dyc, act, true, true);
-        t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
-        let (gg, gc) = (gg.unwrap(), gc.unwrap());
-        t.same("linear dW", &gg.weight, &gc.weight);
-        t.same("linear db", &gg.bias, &gc.bias);
+    // Linear layers, forward and backward, both activations: thin products (the 16×16 kernel)
+    // and large ones with partial 64×64 tiles and a partial last slice of the inner size (the
+    // tiled kernel).
+    for (p, rows, inp, out) in [(2, 37, 29, 21), (2, 70, 67, 130)] {
+        let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
+        let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
+        let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
+        let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+        for act in [Activation::Identity, Activation::Relu] {
+            let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
+            t.same("linear", &yg, &yc);
+            let (dxg, gg) = t.gpu.linear_backward(&xg, &wg, &yg, &dyg, act, true, true);
+            let (dxc, gc) = t.cpu.linear_backward(&xc, &wc, &yc, &dyc, act, true, true);
+            t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
+            let (gg, gc) = (gg.unwrap(), gc.unwrap());
+            t.same("linear dW", &gg.weight, &gc.weight);
+            t.same("linear db", &gg.bias, &gc.bias);
+        }
     }
+    let (p, rows, inp, out) = (2, 37, 29, 21);
+    let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
+    let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
     // Data movement.
     t.same("slice_cols", &t.gpu.slice_cols(&xg, 3, 7), &t.cpu.slice_cols(&xc, 3, 7));
     t.same("concat_cols", &t.gpu.concat_cols(&[&xg, &dyg]), &t.cpu.concat_cols(&[&xc, &dyc]));

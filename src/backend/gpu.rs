@@ -485,13 +485,16 @@ impl GpuBackend {
             (Some(bias), Mask::None) => ins.push(bias),
             (bias, Mask::A(y) | Mask::B(y)) => ins.extend([bias.unwrap_or(y), y]),
         }
+        // Large outputs take the register-tiled kernel; thin ones (heads, first-layer input
+        // gradients) would leave most of its 64×64 tile idle.
+        let (entry, tile) = if rows >= 64 && cols >= 64 { ("matmul_tiled", 64) } else { ("matmul", 16) };
         self.run(
             "linear",
-            "matmul",
+            entry,
             params,
             &ins,
             &[out],
-            [(cols as u32).div_ceil(16), (rows as u32).div_ceil(16), p as u32],
+            [(cols as u32).div_ceil(tile), (rows as u32).div_ceil(tile), p as u32],
         );
     }
 
