@@ -79,11 +79,17 @@ fn matmul_tiled(
     var acc: array<array<f32, 4>, 4>;
     let slices = (P.k + DEPTH - 1u) / DEPTH;
     for (var t = 0u; t < slices; t++) {
-        // 64 rows × 16 of in0 and 16 × 64 columns of in1: four numbers of each per thread.
+        // 64 rows × 16 of in0 and 16 × 64 columns of in1: four numbers of each per thread, with
+        // neighbouring threads on neighbouring addresses (along k where a row is contiguous, as
+        // for x·W, along the rows where a column is, as for xᵀ in xᵀ·dz; likewise for in1).
         for (var q = 0u; q < 4u; q++) {
             let e = li + 256u * q;
-            let r = e / DEPTH;
-            let ka = t * DEPTH + e % DEPTH;
+            var r = e % BIG;
+            var ka = t * DEPTH + e / BIG;
+            if (P.b == 1u) {
+                r = e / DEPTH;
+                ka = t * DEPTH + e % DEPTH;
+            }
             var va = 0.0;
             if (row0 + r < P.rows && ka < P.k) {
                 let at = a_run + (row0 + r) * P.a + ka * P.b;
@@ -92,9 +98,13 @@ fn matmul_tiled(
                     va = 0.0;
                 }
             }
-            sa[e % DEPTH][r] = va;
-            let c = e % BIG;
-            let kb = t * DEPTH + e / BIG;
+            sa[ka - t * DEPTH][r] = va;
+            var c = e % BIG;
+            var kb = t * DEPTH + e / BIG;
+            if (P.c == 1u) {
+                c = e / DEPTH;
+                kb = t * DEPTH + e % DEPTH;
+            }
             var vb = 0.0;
             if (kb < P.k && col0 + c < P.cols) {
                 let at = b_run + kb * P.c + (col0 + c) * P.d;
@@ -103,7 +113,7 @@ fn matmul_tiled(
                     vb = 0.0;
                 }
             }
-            sb[e / BIG][c] = vb;
+            sb[kb - t * DEPTH][c] = vb;
         }
         workgroupBarrier();
         for (var kk = 0u; kk < DEPTH; kk++) {
