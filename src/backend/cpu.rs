@@ -733,7 +733,7 @@ fn made_in_parts<F: Real>(shape: Shape, fill: impl FnOnce(Parts<'_, F>)) -> CpuT
     fill(Parts { cells: &mut data.spare_capacity_mut()[..n], written: &written });
     assert_eq!(written.into_inner(), n, "every part of an output was computed");
     // SAFETY: `Parts`' methods are the only way to reach the cells; each initialises the whole
-    // part it consumes and counts it. Parts are disjoint (they are split borrows, consumed when split or
+    // part it consumes and counts it. Parts are disjoint (split borrows, consumed when split or
     // written), so a count of n means all n cells are initialised.
     unsafe { data.set_len(n) };
     CpuTensor { data, shape }

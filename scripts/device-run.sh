@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The GPU check for a lent machine, on the executables of scripts/device-prepare.sh: the adapter,
+# the GPU tests, a short training run on the GPU, and the update benchmarks (ours at P = 1 and
+# P = 15, the host's recording time, burn's wgpu path, the CPU beside them). Each result is a file
+# under $OUT; a step that fails or runs out of time does not stop the others.
+#   bash scripts/device-run.sh            (on the device: run with carry ["target/device"])
+set -uo pipefail
+cd "$(dirname "$0")/.."
+out="${OUT:-target/device-out}"
+bin=$(mktemp -d)
+mkdir -p "$out"
+for f in target/device/*.gz; do
+    name=$(basename "$f" .gz)
+    gunzip -c "$f" >"$bin/$name"
+    chmod +x "$bin/$name"
+done
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
+
+step() {
+    local name=$1 limit=$2
+    shift 2
+    local t0=$SECONDS
+    timeout "$limit" "$@" >"$out/$name.txt" 2>&1
+    echo "$name: exit $? in $((SECONDS - t0)) s" | tee -a "$out/summary.txt"
+}
+
+{ nvidia-smi; nproc; uname -a; } >"$out/machine.txt" 2>&1
+step devices 60 "$bin/iterdiayn-gpu" devices
+# The whole-run test calls the CLI at its build path; the short run below replaces it here.
+step gpu-tests 120 env CI=true "$bin/gpu-tests" --skip a_gpu_run_is_the_cpu_run_up_to_rounding
+step train-gpu 60 "$bin/iterdiayn-gpu" train --env mountain-car --device gpu --envs 4 --skills 3 \
+    --episodes 8 --max-episode-steps 40 --hidden 32 --batch 32 --seed 5 --out "$out/run-gpu"
+step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
+step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
+step bench-cpu 45 "$bin/throughput" --bench 'update/cpu_paper_sizes' --noplot
+grep -h -A1 -E "^update" "$out"/bench-*.txt | grep -E "update|time:" >"$out/bench-times.txt" || true
+cat "$out/summary.txt"
