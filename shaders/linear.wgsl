@@ -65,6 +65,16 @@ const DEPTH: u32 = 16u;
 var<workgroup> sa: array<array<f32, 64>, 16>;
 var<workgroup> sb: array<array<f32, 64>, 16>;
 
+// Where the e-th of a thread group's 1024 staged numbers sits: (row or column of the tile, step of
+// the slice), with consecutive e along the slice when the operand is contiguous along k, else
+// along the tile.
+fn staged(e: u32, along_k: bool) -> vec2<u32> {
+    if (along_k) {
+        return vec2<u32>(e / DEPTH, e % DEPTH);
+    }
+    return vec2<u32>(e % BIG, e / BIG);
+}
+
 @compute @workgroup_size(16, 16, 1)
 fn matmul_tiled(
     @builtin(workgroup_id) wg: vec3<u32>,
@@ -84,12 +94,9 @@ fn matmul_tiled(
         // for x·W, along the rows where a column is, as for xᵀ in xᵀ·dz; likewise for in1).
         for (var q = 0u; q < 4u; q++) {
             let e = li + 256u * q;
-            var r = e % BIG;
-            var ka = t * DEPTH + e / BIG;
-            if (P.b == 1u) {
-                r = e / DEPTH;
-                ka = t * DEPTH + e % DEPTH;
-            }
+            let sa_at = staged(e, P.b == 1u);
+            let r = sa_at.x;
+            let ka = t * DEPTH + sa_at.y;
             var va = 0.0;
             if (row0 + r < P.rows && ka < P.k) {
                 let at = a_run + (row0 + r) * P.a + ka * P.b;
@@ -98,13 +105,10 @@ fn matmul_tiled(
                     va = 0.0;
                 }
             }
-            sa[ka - t * DEPTH][r] = va;
-            var c = e % BIG;
-            var kb = t * DEPTH + e / BIG;
-            if (P.c == 1u) {
-                c = e / DEPTH;
-                kb = t * DEPTH + e % DEPTH;
-            }
+            sa[sa_at.y][r] = va;
+            let sb_at = staged(e, P.c == 1u);
+            let c = sb_at.x;
+            let kb = t * DEPTH + sb_at.y;
             var vb = 0.0;
             if (kb < P.k && col0 + c < P.cols) {
                 let at = b_run + kb * P.c + (col0 + c) * P.d;
@@ -113,7 +117,7 @@ fn matmul_tiled(
                     vb = 0.0;
                 }
             }
-            sb[kb - t * DEPTH][c] = vb;
+            sb[sb_at.y][c] = vb;
         }
         workgroupBarrier();
         for (var kk = 0u; kk < DEPTH; kk++) {
