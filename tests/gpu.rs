@@ -8,7 +8,7 @@ use std::sync::Arc;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, SHADERS};
-use iterdiayn_gpu::backend::{Activation, AdamStep, Backend, CpuBackend};
+use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
@@ -89,10 +89,9 @@ fn each_kernel_matches_the_cpu() {
         for act in [Activation::Identity, Activation::Relu] {
             let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
             t.same("linear", &yg, &yc);
-            let (dxg, gg) = t.gpu.linear_backward(&xg, &wg, &yg, &dyg, act, true, true);
-            let (dxc, gc) = t.cpu.linear_backward(&xc, &wc, &yc, &dyc, act, true, true);
+            let (dxg, gg) = linear_backward_alone(&t.gpu, &xg, &wg, &yg, &dyg, act, true);
+            let (dxc, gc) = linear_backward_alone(&t.cpu, &xc, &wc, &yc, &dyc, act, true);
             t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
-            let (gg, gc) = (gg.unwrap(), gc.unwrap());
             t.same("linear dW", &gg.weight, &gc.weight);
             t.same("linear db", &gg.bias, &gc.bias);
         }
@@ -188,20 +187,40 @@ fn each_kernel_matches_the_cpu() {
         (t.gpu.softmax_cross_entropy(&log_g, &zg, 5), t.cpu.softmax_cross_entropy(&log_c, &zc, 5));
     t.same("cross entropy loss", &xlg, &xlc);
     t.same("cross entropy dlogits", &xdg, &xdc);
-    // Optimiser steps, in place.
-    let (mut pg_, mut pc_) = t.up(&random(1000, 12, 1.0), [1, 10, 100]);
-    let (grad_g, grad_c) = t.up(&random(1000, 13, 1.0), [1, 10, 100]);
-    let (mut mg, mut mc) = t.up(&random(1000, 14, 0.1), [1, 10, 100]);
-    let (mut vg, mut vc) = t.up(&random(1000, 15, 0.1).iter().map(|x| x * x).collect::<Vec<_>>(), [1, 10, 100]);
+    // Optimiser steps, in place, on groups (one dispatch each, padding between members of
+    // unaligned sizes) and on tensors stored apart (one dispatch per tensor).
+    let shapes = [[1, 10, 100], [1, 1, 7], [2, 3, 5]];
     let step = AdamStep { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: 3 };
-    t.gpu.adam(&mut pg_, &grad_g, &mut mg, &mut vg, step);
-    t.cpu.adam(&mut pc_, &grad_c, &mut mc, &mut vc, step);
-    t.same("adam param", &pg_, &pc_);
-    t.same("adam m", &mg, &mc);
-    t.same("adam v", &vg, &vc);
-    t.gpu.polyak(&mut pg_, &grad_g, 0.05);
-    t.cpu.polyak(&mut pc_, &grad_c, 0.05);
-    t.same("polyak", &pg_, &pc_);
+    for grouped in [true, false] {
+        let up = |salt: u64, scale: f32, square: bool| {
+            let data: Vec<Vec<f32>> = shapes
+                .iter()
+                .enumerate()
+                .map(|(i, s)| random(s.iter().product(), salt + 10 * i as u64, scale))
+                .map(|d| if square { d.iter().map(|x| x * x).collect() } else { d })
+                .collect();
+            let parts: Vec<_> = data.iter().zip(shapes).map(|(d, s)| (&d[..], s)).collect();
+            if grouped {
+                (t.gpu.upload_group(&parts), t.cpu.upload_group(&parts))
+            } else {
+                parts.iter().map(|(d, s)| t.up(d, *s)).unzip()
+            }
+        };
+        let ((mut pg_, mut pc_), (grad_g, grad_c)) = (up(12, 1.0, false), up(13, 1.0, false));
+        let ((mut mg, mut mc), (mut vg, mut vc)) = (up(14, 0.1, false), up(15, 0.1, true));
+        let before = t.gpu.recorded();
+        t.gpu.adam(&mut pg_, &grad_g, &mut mg, &mut vg, step);
+        t.cpu.adam(&mut pc_, &grad_c, &mut mc, &mut vc, step);
+        t.gpu.polyak(&mut pg_, &grad_g, 0.05);
+        t.cpu.polyak(&mut pc_, &grad_c, 0.05);
+        let dispatches = t.gpu.recorded() - before;
+        assert_eq!(dispatches, if grouped { 2 } else { 2 * shapes.len() }, "grouped: {grouped}");
+        for i in 0..shapes.len() {
+            t.same(&format!("adam and polyak param {i}, grouped: {grouped}"), &pg_[i], &pc_[i]);
+            t.same(&format!("adam m {i}"), &mg[i], &mc[i]);
+            t.same(&format!("adam v {i}"), &vg[i], &vc[i]);
+        }
+    }
     // Rows written into a large tensor land where the CPU puts them.
     let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
     let rows_in = random(30, 16, 1.0);
@@ -260,6 +279,28 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
         update();
     }
     assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
+}
+
+/// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
+/// pseudo-reward, 27 for the critics' gradient and 27 for the actor's (each copy of an input for
+/// the twin critics counts 2), 10 for the discriminator's, one Adam step per network, one Polyak
+/// step and the logged mean.
+const RECORDED_PER_UPDATE: usize = 80;
+
+#[test]
+fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
+    let Some(gpu) = gpu() else { return };
+    for runs in [1, 3] {
+        let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, runs);
+        let counts = SkillCount { active: 15, softmax: 15 };
+        for _ in 0..3 {
+            let batch = batch_for_runs(&gpu, &mut replay, 32, runs);
+            let before = gpu.recorded();
+            agent.update(&gpu, &batch, counts);
+            assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
+            gpu.submit();
+        }
+    }
 }
 
 #[test]

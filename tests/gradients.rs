@@ -4,7 +4,7 @@
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
-use iterdiayn_gpu::backend::{Activation, Backend, CpuBackend};
+use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 type Be = CpuBackend<f64>;
@@ -60,8 +60,8 @@ fn linear_backward_matches_finite_differences() {
             y.data.iter().zip(&weights.data).map(|(a, b)| a * b).sum::<f64>()
         };
         let y = be.linear(&x, &w, &b, act);
-        let (dx, g) = be.linear_backward(&x, &w, &y, &weights, act, true, true);
-        let (dx, g) = (dx.unwrap(), g.unwrap());
+        let (dx, g) = linear_backward_alone(&be, &x, &w, &y, &weights, act, true);
+        let dx = dx.unwrap();
         let (w0, b0) = (w.clone(), b.clone());
         check_grad(&format!("linear {act:?} dx"), &mut x, &dx, |x| loss(x, &w0, &b0));
         let x0 = x.clone();
@@ -69,8 +69,7 @@ fn linear_backward_matches_finite_differences() {
         let w0 = w.clone();
         check_grad(&format!("linear {act:?} db"), &mut b, &g.bias, |b| loss(&x0, &w0, b));
         // Only what is asked for is computed.
-        let (none_dx, none_g) = be.linear_backward(&x, &w, &y, &weights, act, false, false);
-        assert!(none_dx.is_none() && none_g.is_none());
+        assert!(be.linear_backward(&x, &w, &y, &weights, act, false, None).is_none());
     }
 }
 

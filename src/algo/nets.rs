@@ -1,6 +1,6 @@
 //! Multi-layer perceptrons and their Adam state, written against the backend trait.
 
-use crate::backend::{Activation, AdamStep, Backend};
+use crate::backend::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::rng::{self, RngKey, Stream};
 
 /// The sizes of an MLP: `[in, hidden…, out]`, ReLU between layers, none after the last.
@@ -36,10 +36,12 @@ impl MlpConfig {
                 data.extend((0..n as u64).map(|j| (2.0 * rng::uniform(key, start + j) - 1.0) * bound));
             }
             pos += (copies * n) as u64;
-            be.upload(&data, [self.runs, rows, cols])
+            (data, [self.runs, rows, cols])
         };
-        let params = self.sizes.windows(2).flat_map(|io| [draw(io[0], io[1], io[0]), draw(1, io[1], io[0])]).collect();
-        Mlp { params }
+        let drawn: Vec<_> =
+            self.sizes.windows(2).flat_map(|io| [draw(io[0], io[1], io[0]), draw(1, io[1], io[0])]).collect();
+        let parts: Vec<_> = drawn.iter().map(|(data, shape)| (&data[..], *shape)).collect();
+        Mlp { params: be.upload_group(&parts) }
     }
 
     /// The number of random positions [`MlpConfig::init`] consumes of each run's stream.
@@ -51,7 +53,8 @@ impl MlpConfig {
 
 /// An MLP's parameters, `[w0, b0, w1, b1, …]`.
 pub struct Mlp<B: Backend> {
-    /// Weights `[P, in, out]` and biases `[P, 1, out]`, alternating.
+    /// Weights `[P, in, out]` and biases `[P, 1, out]`, alternating, stored as one group (see
+    /// [`Backend::upload_group`]).
     pub params: Vec<B::Tensor>,
 }
 
@@ -107,7 +110,7 @@ impl<B: Backend> Mlp<B> {
     }
 
     /// Backward from `dy = dL/doutput`: dL/dinput when `want_dx`, and the parameter gradients
-    /// (in `params` order) when `want_grads`. Only what is asked for is computed.
+    /// (in `params` order, one group) when `want_grads`. Only what is asked for is computed.
     pub fn backward(
         &self,
         be: &B,
@@ -116,43 +119,44 @@ impl<B: Backend> Mlp<B> {
         want_dx: bool,
         want_grads: bool,
     ) -> (Option<B::Tensor>, Option<Vec<B::Tensor>>) {
-        let mut grads = Vec::new();
+        let mut grads = want_grads.then(|| be.output_group(&self.shapes(be)));
         let mut d: Option<B::Tensor> = None;
         let mut dx = None;
         for l in (0..self.layers()).rev() {
             let need_dx = l > 0 || want_dx;
-            let (dxl, g) = be.linear_backward(
+            let layer_grads = grads.as_mut().map(|g| match &mut g[2 * l..2 * l + 2] {
+                [weight, bias] => LinearGrads { weight, bias },
+                _ => unreachable!("a weight and a bias per layer"),
+            });
+            let dxl = be.linear_backward(
                 cache.layer_input(l),
                 &self.params[2 * l],
                 &cache.outputs[l],
                 d.as_ref().unwrap_or(dy),
                 self.activation(l),
                 need_dx,
-                want_grads,
+                layer_grads,
             );
-            if let Some(g) = g {
-                grads.push(g.bias);
-                grads.push(g.weight);
-            }
             match dxl {
                 Some(next) if l > 0 => d = Some(next),
                 other => dx = other,
             }
         }
-        grads.reverse();
-        (dx, want_grads.then_some(grads))
+        (dx, grads)
     }
 
-    /// A copy with parameters in buffers of their own (the target critics).
+    fn shapes(&self, be: &B) -> Vec<Shape> {
+        self.params.iter().map(|p| be.shape(p)).collect()
+    }
+
+    /// A copy with parameters in storage of their own (the target critics).
     pub fn duplicate(&self, be: &B) -> Self {
-        Self { params: self.params.iter().map(|p| be.duplicate(p)).collect() }
+        Self { params: be.duplicate_group(&self.params) }
     }
 
     /// Polyak-average these parameters towards `source`'s.
     pub fn polyak_towards(&mut self, be: &B, source: &Mlp<B>, tau: f32) {
-        for (t, s) in self.params.iter_mut().zip(&source.params) {
-            be.polyak(t, s, tau);
-        }
+        be.polyak(&mut self.params, &source.params, tau);
     }
 }
 
@@ -171,16 +175,14 @@ pub struct Adam<B: Backend> {
 impl<B: Backend> Adam<B> {
     /// Zero moments shaped like `params`.
     pub fn new(be: &B, params: &[B::Tensor], lr: f32) -> Self {
-        let zeros = || params.iter().map(|p| be.zeros(be.shape(p))).collect::<Vec<_>>();
-        Self { m: zeros(), v: zeros(), t: 0, lr }
+        let shapes: Vec<_> = params.iter().map(|p| be.shape(p)).collect();
+        Self { m: be.zeros_group(&shapes), v: be.zeros_group(&shapes), t: 0, lr }
     }
 
     /// One step of Adam (β = 0.9, 0.999; ε = 1e-8, PyTorch's defaults).
     pub fn step(&mut self, be: &B, params: &mut [B::Tensor], grads: &[B::Tensor]) {
         self.t += 1;
         let step = AdamStep { lr: self.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: self.t };
-        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
-            be.adam(p, g, m, v, step);
-        }
+        be.adam(params, grads, &mut self.m, &mut self.v, step);
     }
 }

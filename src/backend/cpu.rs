@@ -198,6 +198,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         CpuTensor::zeros(shape)
     }
 
+    fn output_group(&self, shapes: &[Shape]) -> Vec<CpuTensor<F>> {
+        // Operations here make new tensors and put them in place of their outputs, so the
+        // members hold nothing until then.
+        shapes.iter().map(|&shape| CpuTensor { data: Vec::new(), shape }).collect()
+    }
+
     fn upload(&self, data: &[f32], shape: Shape) -> CpuTensor<F> {
         check(data.len() == shape.iter().product::<usize>(), "upload data length");
         CpuTensor { data: data.iter().map(|&x| F::of(x as f64)).collect(), shape }
@@ -336,11 +342,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         dy: &CpuTensor<F>,
         act: Activation,
         want_dx: bool,
-        want_grads: bool,
-    ) -> (Option<CpuTensor<F>>, Option<LinearGrads<CpuTensor<F>>>) {
+        into: Option<LinearGrads<&mut CpuTensor<F>>>,
+    ) -> Option<CpuTensor<F>> {
         let [p, rows, inp] = x.shape;
         let out = w.shape[2];
         check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+        let want_grads = into.is_some();
         // dL/d(pre-activation): ReLU passes the gradient where its output was positive.
         let dz = match act {
             Activation::Identity => std::borrow::Cow::Borrowed(dy),
@@ -389,7 +396,12 @@ impl<F: Real> Backend for CpuBackend<F> {
         } else {
             (want_dx.then(|| dx_of(true)), want_grads.then(|| grads_of(true)))
         };
-        (dx, grads)
+        if let (Some(into), Some(grads)) = (into, grads) {
+            check(into.weight.shape == w.shape && into.bias.shape == [p, 1, out], "linear_backward gradients");
+            *into.weight = grads.weight;
+            *into.bias = grads.bias;
+        }
+        dx
     }
 
     fn tanh_gaussian(&self, head: &CpuTensor<F>, eps: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
@@ -601,64 +613,83 @@ impl<F: Real> Backend for CpuBackend<F> {
 
     fn adam(
         &self,
-        param: &mut CpuTensor<F>,
-        grad: &CpuTensor<F>,
-        m: &mut CpuTensor<F>,
-        v: &mut CpuTensor<F>,
+        params: &mut [CpuTensor<F>],
+        grads: &[CpuTensor<F>],
+        m: &mut [CpuTensor<F>],
+        v: &mut [CpuTensor<F>],
         s: AdamStep,
     ) {
-        check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
-        let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
-        let c1 = F::of(1.0 - b1.powi(s.t as i32));
-        let c2 = F::of(1.0 - b2.powi(s.t as i32));
-        let (b1, b2, lr, eps) = (F::of(b1), F::of(b2), F::of(s.lr as f64), F::of(s.eps as f64));
-        let step = |p: &mut [F], g: &[F], m: &mut [F], v: &mut [F]| {
-            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                *m = b1 * *m + (F::ONE - b1) * g;
-                *v = b2 * *v + (F::ONE - b2) * g * g;
-                *p = *p - lr * (*m / c1) / ((*v / c2).sqrt() + eps);
-            }
-        };
-        let n = param.data.len();
-        if n < SPLIT_MIN_ELEMENTS {
-            return step(&mut param.data, &grad.data, &mut m.data, &mut v.data);
+        check(grads.len() == params.len() && m.len() == params.len() && v.len() == params.len(), "adam groups");
+        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+            adam_one(p, g, m, v, s);
         }
-        // Large tensors: each half on its own core (elementwise, so the split changes nothing).
-        let h = n / 2;
-        let (p0, p1) = param.data.split_at_mut(h);
-        let (m0, m1) = m.data.split_at_mut(h);
-        let (v0, v1) = v.data.split_at_mut(h);
-        let second = std::sync::Mutex::new((p1, m1, v1));
-        super::pair::join(
-            || step(p0, &grad.data[..h], m0, v0),
-            || {
-                let mut guard = second.lock().expect("one user");
-                let (p1, m1, v1) = &mut *guard;
-                step(p1, &grad.data[h..], m1, v1)
-            },
-        );
     }
 
-    fn polyak(&self, target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f32) {
-        check(target.shape == source.shape, "polyak operands");
-        let tau = F::of(tau as f64);
-        let step = |t: &mut [F], s: &[F]| {
-            for (t, &s) in t.iter_mut().zip(s) {
-                *t = (F::ONE - tau) * *t + tau * s;
-            }
-        };
-        let n = target.data.len();
-        if n < SPLIT_MIN_ELEMENTS {
-            return step(&mut target.data, &source.data);
+    fn polyak(&self, targets: &mut [CpuTensor<F>], sources: &[CpuTensor<F>], tau: f32) {
+        check(targets.len() == sources.len(), "polyak groups");
+        for (t, s) in targets.iter_mut().zip(sources) {
+            polyak_one(t, s, tau);
         }
-        let h = n / 2;
-        let (t0, t1) = target.data.split_at_mut(h);
-        let t1 = std::sync::Mutex::new(t1);
-        super::pair::join(
-            || step(t0, &source.data[..h]),
-            || step(&mut t1.lock().expect("one user"), &source.data[h..]),
-        );
     }
+}
+
+/// One Adam step on one tensor.
+fn adam_one<F: Real>(
+    param: &mut CpuTensor<F>,
+    grad: &CpuTensor<F>,
+    m: &mut CpuTensor<F>,
+    v: &mut CpuTensor<F>,
+    s: AdamStep,
+) {
+    check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
+    let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
+    let c1 = F::of(1.0 - b1.powi(s.t as i32));
+    let c2 = F::of(1.0 - b2.powi(s.t as i32));
+    let (b1, b2, lr, eps) = (F::of(b1), F::of(b2), F::of(s.lr as f64), F::of(s.eps as f64));
+    let step = |p: &mut [F], g: &[F], m: &mut [F], v: &mut [F]| {
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+            *m = b1 * *m + (F::ONE - b1) * g;
+            *v = b2 * *v + (F::ONE - b2) * g * g;
+            *p = *p - lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+        }
+    };
+    let n = param.data.len();
+    if n < SPLIT_MIN_ELEMENTS {
+        return step(&mut param.data, &grad.data, &mut m.data, &mut v.data);
+    }
+    // Large tensors: each half on its own core (elementwise, so the split changes nothing).
+    let h = n / 2;
+    let (p0, p1) = param.data.split_at_mut(h);
+    let (m0, m1) = m.data.split_at_mut(h);
+    let (v0, v1) = v.data.split_at_mut(h);
+    let second = std::sync::Mutex::new((p1, m1, v1));
+    super::pair::join(
+        || step(p0, &grad.data[..h], m0, v0),
+        || {
+            let mut guard = second.lock().expect("one user");
+            let (p1, m1, v1) = &mut *guard;
+            step(p1, &grad.data[h..], m1, v1)
+        },
+    );
+}
+
+/// Polyak averaging of one tensor.
+fn polyak_one<F: Real>(target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f32) {
+    check(target.shape == source.shape, "polyak operands");
+    let tau = F::of(tau as f64);
+    let step = |t: &mut [F], s: &[F]| {
+        for (t, &s) in t.iter_mut().zip(s) {
+            *t = (F::ONE - tau) * *t + tau * s;
+        }
+    };
+    let n = target.data.len();
+    if n < SPLIT_MIN_ELEMENTS {
+        return step(&mut target.data, &source.data);
+    }
+    let h = n / 2;
+    let (t0, t1) = target.data.split_at_mut(h);
+    let t1 = std::sync::Mutex::new(t1);
+    super::pair::join(|| step(t0, &source.data[..h]), || step(&mut t1.lock().expect("one user"), &source.data[h..]));
 }
 
 /// log σ is clamped to [-20, 2] (as in the SAC reference implementation) so σ stays usable.
@@ -895,8 +926,7 @@ mod tests {
                 let b = be.normal(key, 200_000, [runs, 1, out]);
                 let dy = be.normal(key, 300_000, [runs, rows, out]);
                 let y = be.linear(&x, &w, &b, Activation::Relu);
-                let (dx, grads) = be.linear_backward(&x, &w, &y, &dy, Activation::Relu, true, true);
-                let grads = grads.expect("asked for gradients");
+                let (dx, grads) = super::super::linear_backward_alone(&be, &x, &w, &y, &dy, Activation::Relu, true);
                 let got = [&y, &dx.expect("asked for dx"), &grads.weight, &grads.bias];
                 for r in 0..runs {
                     let want = reference(&x, &w, &b, &dy, r);

@@ -7,6 +7,7 @@
 //! the replay buffer live in device buffers.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
@@ -57,10 +58,13 @@ enum Mask<'a> {
     B(&'a GpuTensor),
 }
 
-/// A device buffer of f32 with its shape.
+/// f32 numbers in a device buffer, with their shape: the whole buffer, or one member of a group
+/// stored together (see [`Backend::upload_group`]).
 #[derive(Debug, Clone)]
 pub struct GpuTensor {
     buf: Arc<wgpu::Buffer>,
+    /// Where the numbers start in `buf`, in bytes.
+    offset: u64,
     shape: Shape,
 }
 
@@ -68,7 +72,19 @@ impl GpuTensor {
     fn len(&self) -> usize {
         self.shape.iter().product()
     }
+
+    fn bytes(&self) -> u64 {
+        (self.len() * 4) as u64
+    }
+
+    /// The bytes of `buf` this tensor binds.
+    fn binding(&self) -> Binding {
+        ((*self.buf).clone(), self.offset, self.bytes())
+    }
 }
+
+/// A buffer and the byte range (offset, size) of it that a dispatch binds.
+type Binding = (wgpu::Buffer, u64, u64);
 
 /// What `devices` lists of one adapter.
 #[derive(Debug, Clone)]
@@ -164,12 +180,14 @@ pub struct GpuBackend {
     /// Buffers of operations' outputs and uploads by size in bytes; one that only the pool holds
     /// is free for reuse.
     pool: Mutex<HashMap<u64, Vec<Arc<wgpu::Buffer>>>>,
-    /// Bind groups by the storage buffers they bind (the same buffers recur in every update).
-    bind_groups: Mutex<HashMap<[wgpu::Buffer; 7], wgpu::BindGroup>>,
+    /// Bind groups by the storage buffer ranges they bind (the same recur in every update).
+    bind_groups: Mutex<HashMap<[Binding; 7], wgpu::BindGroup>>,
     /// Read-back buffers by size in bytes.
     staging: Mutex<HashMap<u64, wgpu::Buffer>>,
     dummy_in: wgpu::Buffer,
     dummy_out: [wgpu::Buffer; 3],
+    /// Dispatches and buffer copies recorded so far.
+    recorded: AtomicUsize,
 }
 
 /// The work recorded since the last submission: the encoder, the compute pass that consecutive
@@ -254,6 +272,7 @@ impl GpuBackend {
             staging: Mutex::new(HashMap::new()),
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
+            recorded: AtomicUsize::new(0),
             ctx,
         }
     }
@@ -301,27 +320,90 @@ impl GpuBackend {
         })
     }
 
-    /// A buffer for an operation's output or an upload, reused from the pool when one of its
-    /// size is free. Its old contents remain: every kernel writes all of its outputs. A buffer
-    /// freed while recorded work still reads it is safe to reuse, because work runs in
-    /// recording order.
-    fn tensor(&self, shape: Shape) -> GpuTensor {
-        let len = shape.iter().product::<usize>();
+    /// A buffer of `len` numbers for operations' outputs or an upload, reused from the pool
+    /// when one of its size is free. Its old contents remain: every kernel writes all of its
+    /// outputs. A buffer freed while recorded work still reads it is safe to reuse, because work
+    /// runs in recording order.
+    fn pooled(&self, len: usize) -> Arc<wgpu::Buffer> {
         let mut pool = self.pool.lock().expect("pool");
         let same_size = pool.entry((len.max(4) * 4) as u64).or_default();
-        let buf = match same_size.iter().find(|b| Arc::strong_count(b) == 1) {
+        match same_size.iter().find(|b| Arc::strong_count(b) == 1) {
             Some(free) => free.clone(),
             None => {
                 let fresh = Arc::new(self.buffer(len));
                 same_size.push(fresh.clone());
                 fresh
             }
-        };
-        GpuTensor { buf, shape }
+        }
     }
 
-    /// Run `f` on the encoder, the shared compute pass ended first.
-    fn with_encoder<R>(&self, f: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
+    /// A pooled tensor for an operation's output or an upload.
+    fn tensor(&self, shape: Shape) -> GpuTensor {
+        GpuTensor { buf: self.pooled(shape.iter().product()), offset: 0, shape }
+    }
+
+    /// Where each member of a group of `shapes` starts, in bytes (at the device's storage
+    /// binding alignment), and the numbers the group spans.
+    fn group_layout(&self, shapes: impl IntoIterator<Item = Shape>) -> (Vec<u64>, usize) {
+        let align = self.ctx.device.limits().min_storage_buffer_offset_alignment as u64;
+        let mut end = 0u64;
+        let offsets = shapes
+            .into_iter()
+            .map(|shape| {
+                let start = end.next_multiple_of(align);
+                end = start + (shape.iter().product::<usize>() * 4) as u64;
+                start
+            })
+            .collect();
+        (offsets, end as usize / 4)
+    }
+
+    /// Members of `shapes` in `buf` at `offsets`.
+    fn members(buf: &Arc<wgpu::Buffer>, offsets: &[u64], shapes: impl IntoIterator<Item = Shape>) -> Vec<GpuTensor> {
+        offsets.iter().zip(shapes).map(|(&offset, shape)| GpuTensor { buf: buf.clone(), offset, shape }).collect()
+    }
+
+    /// The whole of the buffer `group` is stored in, as one flat tensor, when `group` is a
+    /// group (every member in one buffer at the layout's offsets); else `None`.
+    fn as_one(&self, group: &[GpuTensor]) -> Option<GpuTensor> {
+        let first = group.first()?;
+        let (offsets, len) = self.group_layout(group.iter().map(|t| t.shape));
+        let stored_together =
+            group.iter().zip(&offsets).all(|(t, &o)| Arc::ptr_eq(&t.buf, &first.buf) && t.offset == o);
+        (stored_together && (len * 4) as u64 <= first.buf.size()).then(|| GpuTensor {
+            buf: first.buf.clone(),
+            offset: 0,
+            shape: [1, 1, len],
+        })
+    }
+
+    /// One elementwise dispatch of `entry` over whole groups when every operand is one (the
+    /// padding between members included, which nothing else reads), else one per member.
+    fn over_groups(&self, entry: &'static str, params: Params, ins: &[&[GpuTensor]], outs: &mut [&mut [GpuTensor]]) {
+        let whole: Option<Vec<GpuTensor>> =
+            ins.iter().copied().chain(outs.iter().map(|g| &**g)).map(|g| self.as_one(g)).collect();
+        let whole = whole.filter(|w| w.iter().all(|t| t.shape == w[0].shape));
+        let each: Vec<Vec<GpuTensor>> = match whole {
+            Some(whole) => vec![whole],
+            None => {
+                let n = outs[0].len();
+                (0..n)
+                    .map(|i| ins.iter().map(|g| g[i].clone()).chain(outs.iter().map(|g| g[i].clone())).collect())
+                    .collect()
+            }
+        };
+        for operands in each {
+            let n = operands[0].len();
+            let (i, o) = operands.split_at(ins.len());
+            let (i, o): (Vec<_>, Vec<_>) = (i.iter().collect(), o.iter().collect());
+            self.elementwise("optim", entry, n, Params { rows: n as u32, ..params }, &i, &o);
+        }
+    }
+
+    /// Run `f`, which records `commands` copies, on the encoder, the shared compute pass ended
+    /// first.
+    fn with_encoder<R>(&self, commands: usize, f: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
+        self.recorded.fetch_add(commands, Ordering::Relaxed);
         let mut rec = self.recorder.lock().expect("recorder");
         rec.pass = None;
         f(self.encoder_of(&mut rec))
@@ -345,6 +427,12 @@ impl GpuBackend {
         let mut rec = self.recorder.lock().expect("recorder");
         drop(Self::finish_recorded(&mut rec));
         rec.params.clear();
+    }
+
+    /// How many dispatches and buffer copies this backend has recorded so far (an update is a
+    /// fixed sequence of them).
+    pub fn recorded(&self) -> usize {
+        self.recorded.load(Ordering::Relaxed)
     }
 
     /// How many pooled buffers and bind groups this backend has made so far (after the first
@@ -373,8 +461,8 @@ impl GpuBackend {
         }
     }
 
-    /// The bind group of these storage buffers (the arena at binding 0), made once.
-    fn bind_group(&self, buffers: [wgpu::Buffer; 7]) -> wgpu::BindGroup {
+    /// The bind group of these storage buffer ranges (the arena at binding 0), made once.
+    fn bind_group(&self, buffers: [Binding; 7]) -> wgpu::BindGroup {
         let mut cache = self.bind_groups.lock().expect("bind groups");
         if let Some(bg) = cache.get(&buffers) {
             return bg.clone();
@@ -384,12 +472,14 @@ impl GpuBackend {
         }
         let uniform = wgpu::BufferBinding { buffer: &self.arena, offset: 0, size: wgpu::BufferSize::new(PARAMS_BYTES) };
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::Buffer(uniform) }];
-        entries.extend(
-            buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry { binding: 1 + i as u32, resource: b.as_entire_binding() }),
-        );
+        entries.extend(buffers.iter().enumerate().map(|(i, (buffer, offset, size))| wgpu::BindGroupEntry {
+            binding: 1 + i as u32,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer,
+                offset: *offset,
+                size: wgpu::BufferSize::new(*size),
+            }),
+        }));
         let bg = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
             layout: &self.bind_layout,
@@ -410,9 +500,10 @@ impl GpuBackend {
         groups: [u32; 3],
     ) {
         let pipeline = self.pipeline(file, entry);
+        let unused = |b: &wgpu::Buffer| (b.clone(), 0, b.size());
         let buffers = std::array::from_fn(|slot| match slot {
-            0..4 => ins.get(slot).map_or(&self.dummy_in, |t| &*t.buf).clone(),
-            _ => outs.get(slot - 4).map_or(&self.dummy_out[slot - 4], |t| &*t.buf).clone(),
+            0..4 => ins.get(slot).map_or_else(|| unused(&self.dummy_in), |t| t.binding()),
+            _ => outs.get(slot - 4).map_or_else(|| unused(&self.dummy_out[slot - 4]), |t| t.binding()),
         });
         let bind = self.bind_group(buffers);
         let mut rec = self.recorder.lock().expect("recorder");
@@ -429,6 +520,7 @@ impl GpuBackend {
                 .forget_lifetime();
             rec.pass = Some(pass);
         }
+        self.recorded.fetch_add(1, Ordering::Relaxed);
         let pass = rec.pass.as_mut().expect("a pass is open");
         pass.set_pipeline(&pipeline);
         pass.set_bind_group(0, &bind, &[offset as u32]);
@@ -547,7 +639,42 @@ impl Backend for GpuBackend {
 
     fn zeros(&self, shape: Shape) -> GpuTensor {
         // wgpu zero-initialises new buffers (pooled ones hold old contents).
-        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), shape }
+        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), offset: 0, shape }
+    }
+
+    fn upload_group(&self, parts: &[(&[f32], Shape)]) -> Vec<GpuTensor> {
+        let shapes = || parts.iter().map(|(_, shape)| *shape);
+        for (data, shape) in parts {
+            Self::check(data.len() == shape.iter().product::<usize>(), "upload_group data length");
+        }
+        let (offsets, len) = self.group_layout(shapes());
+        let mut flat = vec![0.0; len];
+        for ((data, _), &o) in parts.iter().zip(&offsets) {
+            flat[o as usize / 4..][..data.len()].copy_from_slice(data);
+        }
+        let buf = Arc::new(self.buffer(len));
+        self.ctx.queue.write_buffer(&buf, 0, bytemuck::cast_slice(&flat));
+        Self::members(&buf, &offsets, shapes())
+    }
+
+    fn zeros_group(&self, shapes: &[Shape]) -> Vec<GpuTensor> {
+        let (offsets, len) = self.group_layout(shapes.iter().copied());
+        // Fresh buffers start zeroed.
+        Self::members(&Arc::new(self.buffer(len)), &offsets, shapes.iter().copied())
+    }
+
+    fn duplicate_group(&self, group: &[GpuTensor]) -> Vec<GpuTensor> {
+        let Some(whole) = self.as_one(group) else {
+            return group.iter().map(|t| self.duplicate(t)).collect();
+        };
+        let copy = self.zeros_group(&group.iter().map(|t| t.shape).collect::<Vec<_>>());
+        self.with_encoder(1, |enc| enc.copy_buffer_to_buffer(&whole.buf, 0, &copy[0].buf, 0, whole.bytes()));
+        copy
+    }
+
+    fn output_group(&self, shapes: &[Shape]) -> Vec<GpuTensor> {
+        let (offsets, len) = self.group_layout(shapes.iter().copied());
+        Self::members(&self.pooled(len), &offsets, shapes.iter().copied())
     }
 
     fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
@@ -558,6 +685,13 @@ impl Backend for GpuBackend {
         self.flush();
         self.ctx.queue.write_buffer(&t.buf, 0, bytemuck::cast_slice(data));
         t
+    }
+
+    fn overwrite(&self, dst: &mut GpuTensor, data: &[f32]) {
+        Self::check(data.len() == dst.len(), "overwrite data length");
+        // As for write_rows: earlier recorded work sees the old contents.
+        self.flush();
+        self.ctx.queue.write_buffer(&dst.buf, dst.offset, bytemuck::cast_slice(data));
     }
 
     fn download(&self, t: &GpuTensor) -> Vec<f32> {
@@ -572,7 +706,7 @@ impl Backend for GpuBackend {
                 mapped_at_creation: false,
             })
         });
-        self.with_encoder(|enc| enc.copy_buffer_to_buffer(&t.buf, 0, &staging, 0, size));
+        self.with_encoder(1, |enc| enc.copy_buffer_to_buffer(&t.buf, t.offset, &staging, 0, size));
         self.flush();
         staging.map_async(wgpu::MapMode::Read, .., |r| r.expect("the readback buffer maps"));
         self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the device finishes its work");
@@ -597,7 +731,7 @@ impl Backend for GpuBackend {
         Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
         // Earlier recorded work must see the old contents: submit it first.
         self.flush();
-        self.ctx.queue.write_buffer(&dst.buf, (row * cols * 4) as u64, bytemuck::cast_slice(data));
+        self.ctx.queue.write_buffer(&dst.buf, dst.offset + (row * cols * 4) as u64, bytemuck::cast_slice(data));
     }
 
     fn gather_rows(&self, src: &GpuTensor, idx: &GpuTensor) -> GpuTensor {
@@ -654,10 +788,10 @@ impl Backend for GpuBackend {
     fn repeat_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
         let [p, r, c] = t.shape;
         let out = self.tensor([p * times, r, c]);
-        let size = (t.len() * 4) as u64;
-        self.with_encoder(|enc| {
+        let size = t.bytes();
+        self.with_encoder(times, |enc| {
             for i in 0..times as u64 {
-                enc.copy_buffer_to_buffer(&t.buf, 0, &out.buf, i * size, size);
+                enc.copy_buffer_to_buffer(&t.buf, t.offset, &out.buf, i * size, size);
             }
         });
         out
@@ -720,8 +854,8 @@ impl Backend for GpuBackend {
         dy: &GpuTensor,
         act: Activation,
         want_dx: bool,
-        want_grads: bool,
-    ) -> (Option<GpuTensor>, Option<LinearGrads<GpuTensor>>) {
+        into: Option<LinearGrads<&mut GpuTensor>>,
+    ) -> Option<GpuTensor> {
         let [p, rows, inp] = x.shape;
         let out = w.shape[2];
         Self::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
@@ -734,12 +868,11 @@ impl Backend for GpuBackend {
             self.matmul(&dx, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
             dx
         });
-        let grads = want_grads.then(|| {
+        if let Some(LinearGrads { weight: dw, bias: db }) = into {
+            Self::check(dw.shape == w.shape && db.shape == [p, 1, out], "linear_backward gradients");
             // dW = xᵀ · dz: x read as its transpose.
-            let dw = self.tensor([p, inp, out]);
             let mask = relu.map_or(Mask::None, Mask::B);
-            self.matmul(&dw, x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
-            let db = self.tensor([p, 1, out]);
+            self.matmul(dw, x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
             let params =
                 Params { rows: rows as u32, cols: out as u32, f0: relu.map_or(0.0, |_| 1.0), ..Params::default() };
             self.run(
@@ -747,12 +880,11 @@ impl Backend for GpuBackend {
                 "col_sum",
                 params,
                 &[dy, relu.unwrap_or(dy)],
-                &[&db],
+                &[db],
                 [(out as u32).div_ceil(64), 1, p as u32],
             );
-            LinearGrads { weight: dw, bias: db }
-        });
-        (dx, grads)
+        }
+        dx
     }
 
     fn tanh_gaussian(&self, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
@@ -919,13 +1051,19 @@ impl Backend for GpuBackend {
         out
     }
 
-    fn adam(&self, param: &mut GpuTensor, grad: &GpuTensor, m: &mut GpuTensor, v: &mut GpuTensor, s: AdamStep) {
-        Self::check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
+    fn adam(
+        &self,
+        params: &mut [GpuTensor],
+        grads: &[GpuTensor],
+        m: &mut [GpuTensor],
+        v: &mut [GpuTensor],
+        s: AdamStep,
+    ) {
+        let same = |g: &[GpuTensor]| g.len() == params.len() && g.iter().zip(&*params).all(|(a, b)| a.shape == b.shape);
+        Self::check(same(grads) && same(m) && same(v), "adam operands");
         let c1 = (1.0 - (s.beta1 as f64).powi(s.t as i32)) as f32;
         let c2 = (1.0 - (s.beta2 as f64).powi(s.t as i32)) as f32;
-        let n = param.len();
-        let params = Params {
-            rows: n as u32,
+        let params_block = Params {
             a: c1.to_bits(),
             b: c2.to_bits(),
             f0: s.lr,
@@ -934,19 +1072,14 @@ impl Backend for GpuBackend {
             f3: s.eps,
             ..Params::default()
         };
-        self.elementwise("optim", "adam", n, params, &[grad], &[param, m, v]);
+        self.over_groups("adam", params_block, &[grads], &mut [params, m, v]);
     }
 
-    fn polyak(&self, target: &mut GpuTensor, source: &GpuTensor, tau: f32) {
-        Self::check(target.shape == source.shape, "polyak operands");
-        let n = target.len();
-        self.elementwise(
-            "optim",
-            "polyak",
-            n,
-            Params { rows: n as u32, f0: tau, ..Params::default() },
-            &[source],
-            &[target],
+    fn polyak(&self, targets: &mut [GpuTensor], sources: &[GpuTensor], tau: f32) {
+        Self::check(
+            targets.len() == sources.len() && targets.iter().zip(sources).all(|(t, s)| t.shape == s.shape),
+            "polyak operands",
         );
+        self.over_groups("polyak", Params { f0: tau, ..Params::default() }, &[sources], &mut [targets]);
     }
 }

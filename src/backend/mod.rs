@@ -34,6 +34,25 @@ pub struct LinearGrads<T> {
     pub bias: T,
 }
 
+/// [`Backend::linear_backward`] of a layer seen alone (as tests do): dL/dx when `want_dx`, and
+/// the parameter gradients in a group of their own.
+pub fn linear_backward_alone<B: Backend>(
+    be: &B,
+    x: &B::Tensor,
+    w: &B::Tensor,
+    y: &B::Tensor,
+    dy: &B::Tensor,
+    act: Activation,
+    want_dx: bool,
+) -> (Option<B::Tensor>, LinearGrads<B::Tensor>) {
+    let [p, _, out] = be.shape(w);
+    let mut group = be.output_group(&[be.shape(w), [p, 1, out]]);
+    let [weight, bias] = &mut group[..] else { unreachable!("two members") };
+    let dx = be.linear_backward(x, w, y, dy, act, want_dx, Some(LinearGrads { weight, bias }));
+    let (bias, weight) = (group.pop(), group.pop());
+    (dx, LinearGrads { weight: weight.expect("two members"), bias: bias.expect("two members") })
+}
+
 /// Hyperparameters of one Adam step.
 #[derive(Debug, Clone, Copy)]
 pub struct AdamStep {
@@ -81,6 +100,11 @@ pub trait Backend: Sync {
     fn zeros(&self, shape: Shape) -> Self::Tensor;
     /// A tensor holding `data` (row-major, `shape` order).
     fn upload(&self, data: &[f32], shape: Shape) -> Self::Tensor;
+    /// Overwrite all of `dst` with `data` (row-major), keeping where it is stored (so a member
+    /// of a group stays one).
+    fn overwrite(&self, dst: &mut Self::Tensor, data: &[f32]) {
+        *dst = self.upload(data, self.shape(dst));
+    }
     /// A copy of `t` in a buffer of its own (`Clone` of a tensor may share the device buffer,
     /// so state that is later updated in place is copied with this).
     fn duplicate(&self, t: &Self::Tensor) -> Self::Tensor;
@@ -105,6 +129,27 @@ pub trait Backend: Sync {
     /// The mean over rows and columns of each run, `[P, 1, 1]`.
     fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
 
+    // ---- groups -------------------------------------------------------------------------------
+    // A network's parameters, their Adam moments and their gradients are each a group: tensors
+    // stored together, so that Adam and Polyak averaging can treat a whole network as one
+    // operation (one dispatch on the GPU). A member of a group is an ordinary tensor otherwise.
+
+    /// A group holding `parts` (each row-major, in its shape's order).
+    fn upload_group(&self, parts: &[(&[f32], Shape)]) -> Vec<Self::Tensor> {
+        parts.iter().map(|(data, shape)| self.upload(data, *shape)).collect()
+    }
+    /// A group of zeros of `shapes`.
+    fn zeros_group(&self, shapes: &[Shape]) -> Vec<Self::Tensor> {
+        shapes.iter().map(|&shape| self.zeros(shape)).collect()
+    }
+    /// A copy of `group` in storage of its own.
+    fn duplicate_group(&self, group: &[Self::Tensor]) -> Vec<Self::Tensor> {
+        group.iter().map(|t| self.duplicate(t)).collect()
+    }
+    /// A group of `shapes` for outputs (gradients) that operations then write in full; until
+    /// then its contents are unspecified and must not be read.
+    fn output_group(&self, shapes: &[Shape]) -> Vec<Self::Tensor>;
+
     // ---- random numbers -----------------------------------------------------------------------
     /// Standard normal numbers: run p of the `[P, rows, cols]` result holds positions
     /// `offset..offset + rows·cols` of the stream of seed `key.seed + p` (so independent runs
@@ -117,7 +162,8 @@ pub trait Backend: Sync {
     /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`.
     fn linear(&self, x: &Self::Tensor, w: &Self::Tensor, b: &Self::Tensor, act: Activation) -> Self::Tensor;
     /// Backward of [`Backend::linear`] given its input `x`, output `y` and `dy = dL/dy`: returns
-    /// dL/dx when `want_dx`, and the parameter gradients when `want_grads`.
+    /// dL/dx when `want_dx`, and writes the parameter gradients into `grads` when given (tensors
+    /// of the weight's and bias's shapes, such as members of an [`Backend::output_group`]).
     #[allow(clippy::too_many_arguments)]
     fn linear_backward(
         &self,
@@ -127,8 +173,8 @@ pub trait Backend: Sync {
         dy: &Self::Tensor,
         act: Activation,
         want_dx: bool,
-        want_grads: bool,
-    ) -> (Option<Self::Tensor>, Option<LinearGrads<Self::Tensor>>);
+        grads: Option<LinearGrads<&mut Self::Tensor>>,
+    ) -> Option<Self::Tensor>;
 
     // ---- policy -------------------------------------------------------------------------------
     /// Tanh-squashed Gaussian from the actor's head `[P, B, 2A]` (means, then log σ clamped to
@@ -196,15 +242,17 @@ pub trait Backend: Sync {
     fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
 
     // ---- optimiser ----------------------------------------------------------------------------
-    /// One Adam step on `param` with `grad`, moments `m` and `v` updated in place.
+    /// One Adam step on each of `params` with the gradient of the same index, moments `m` and
+    /// `v` updated in place (all four usually groups of one network).
     fn adam(
         &self,
-        param: &mut Self::Tensor,
-        grad: &Self::Tensor,
-        m: &mut Self::Tensor,
-        v: &mut Self::Tensor,
+        params: &mut [Self::Tensor],
+        grads: &[Self::Tensor],
+        m: &mut [Self::Tensor],
+        v: &mut [Self::Tensor],
         step: AdamStep,
     );
-    /// Polyak averaging `target ← (1 − τ) target + τ source`.
-    fn polyak(&self, target: &mut Self::Tensor, source: &Self::Tensor, tau: f32);
+    /// Polyak averaging `target ← (1 − τ) target + τ source` of each tensor of `targets` towards
+    /// the source of the same index.
+    fn polyak(&self, targets: &mut [Self::Tensor], sources: &[Self::Tensor], tau: f32);
 }

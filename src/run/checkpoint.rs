@@ -115,7 +115,7 @@ pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState
         }
         let data: Vec<f32> =
             view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        *t = be.upload(&data, want);
+        be.overwrite(t, &data);
         Ok(())
     };
     visit_mut(&mut agent, fill)?;
