@@ -14,6 +14,10 @@ struct Params {
     f1: f32,
     f2: f32,
     f3: f32,
+    e: u32,
+    f: u32,
+    g: u32,
+    h: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;

@@ -4,6 +4,9 @@
 //   c, d = in1's row and column strides; f0 = 1 adds the bias; f1 = 1 applies ReLU.
 // ReLU's backward is folded into the products that read dz = dy ⊙ (y > 0): f2 = 1 reads in0 as
 // zero where in3 (y, laid out as in0) is not positive, f3 = 1 does the same for in1.
+// e = 1 also writes the column sums of in1 as read (Σ over k, mask applied) to out1[run, col]:
+// the bias gradient Σ_rows dz beside dW = xᵀ·dz. The top row of workgroups writes them, each
+// thread summing what it staged and the workgroup adding those partial sums up at the end.
 
 const T: u32 = 16u;
 var<workgroup> ta: array<array<f32, 16>, 16>;
@@ -17,6 +20,7 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let a_run = run * P.rows * P.k;
     let b_run = run * P.k * P.cols;
     var acc = 0.0;
+    var staged_sum = 0.0;
     let tiles = (P.k + T - 1u) / T;
     for (var t = 0u; t < tiles; t++) {
         let ka = t * T + lid.x;
@@ -39,11 +43,22 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         }
         ta[lid.y][lid.x] = va;
         tb[lid.y][lid.x] = vb;
+        staged_sum += vb;
         workgroupBarrier();
         for (var i = 0u; i < T; i++) {
             acc += ta[lid.y][i] * tb[i][lid.x];
         }
         workgroupBarrier();
+    }
+    // Column col's 16 partial sums, one per row of threads, added by the first row.
+    tb[lid.y][lid.x] = staged_sum;
+    workgroupBarrier();
+    if (P.e == 1u && wg.y == 0u && lid.y == 0u && col < P.cols) {
+        var s = 0.0;
+        for (var i = 0u; i < T; i++) {
+            s += tb[i][lid.x];
+        }
+        out1[run * P.cols + col] = s;
     }
     if (row < P.rows && col < P.cols) {
         if (P.f0 > 0.5) {
@@ -87,6 +102,8 @@ fn matmul_tiled(
     let a_run = run * P.rows * P.k;
     let b_run = run * P.k * P.cols;
     var acc: array<array<f32, 4>, 4>;
+    // What this thread staged of in1, summed per q; its column is the same in every slice.
+    var staged_sums: array<f32, 4>;
     let slices = (P.k + DEPTH - 1u) / DEPTH;
     for (var t = 0u; t < slices; t++) {
         // 64 rows × 16 of in0 and 16 × 64 columns of in1: four numbers of each per thread, with
@@ -118,6 +135,7 @@ fn matmul_tiled(
                 }
             }
             sb[sb_at.y][c] = vb;
+            staged_sums[q] += vb;
         }
         workgroupBarrier();
         for (var kk = 0u; kk < DEPTH; kk++) {
@@ -135,6 +153,20 @@ fn matmul_tiled(
         }
         workgroupBarrier();
     }
+    // Each of the tile's 64 columns has 16 partial sums, left where their numbers were staged;
+    // 64 threads add them up.
+    for (var q = 0u; q < 4u; q++) {
+        let sb_at = staged(li + 256u * q, P.c == 1u);
+        sb[sb_at.y][sb_at.x] = staged_sums[q];
+    }
+    workgroupBarrier();
+    if (P.e == 1u && wg.y == 0u && li < BIG && col0 + li < P.cols) {
+        var s = 0.0;
+        for (var i = 0u; i < DEPTH; i++) {
+            s += sb[i][li];
+        }
+        out1[run * P.cols + col0 + li] = s;
+    }
     for (var i = 0u; i < 4u; i++) {
         let row = row0 + lid.y + 16u * i;
         for (var j = 0u; j < 4u; j++) {
@@ -150,23 +182,5 @@ fn matmul_tiled(
                 out0[run * P.rows * P.cols + row * P.cols + col] = v;
             }
         }
-    }
-}
-
-// The bias gradient: out0[r, j] = Σ_row in0[r, row, j], where f0 = 1 counts only the entries
-// whose in1 (y, for ReLU's backward) is positive; run in z.
-@compute @workgroup_size(64)
-fn col_sum(@builtin(global_invocation_id) g: vec3<u32>) {
-    let j = g.x;
-    let run = g.z;
-    if (j < P.cols) {
-        var s = 0.0;
-        for (var r = 0u; r < P.rows; r++) {
-            let at = run * P.rows * P.cols + r * P.cols + j;
-            if (P.f0 < 0.5 || in1[at] > 0.0) {
-                s += in0[at];
-            }
-        }
-        out0[run * P.cols + j] = s;
     }
 }

@@ -282,10 +282,10 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 }
 
 /// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
-/// pseudo-reward, 27 for the critics' gradient and 27 for the actor's (each copy of an input for
-/// the twin critics counts 2), 10 for the discriminator's, one Adam step per network, one Polyak
+/// pseudo-reward, 24 for the critics' gradient and 24 for the actor's (each copy of an input for
+/// the twin critics counts 2), 7 for the discriminator's, one Adam step per network, one Polyak
 /// step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 80;
+const RECORDED_PER_UPDATE: usize = 71;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

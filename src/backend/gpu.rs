@@ -47,6 +47,10 @@ struct Params {
     f1: f32,
     f2: f32,
     f3: f32,
+    e: u32,
+    f: u32,
+    g: u32,
+    h: u32,
 }
 
 /// Which operand of a product reads as zero where ReLU's output (the tensor held) was not
@@ -543,11 +547,13 @@ impl GpuBackend {
 
     /// `out = a·b` through `strides` (a's row and column, b's row and column), with the bias
     /// added and ReLU applied when given, and with a or b read as zero where `mask` (laid out as
-    /// that operand) is not positive.
+    /// that operand) is not positive; `col_sums`, when given, gets b's column sums as read
+    /// (`[P, 1, cols]`).
     #[allow(clippy::too_many_arguments)]
     fn matmul(
         &self,
         out: &GpuTensor,
+        col_sums: Option<&GpuTensor>,
         a: &GpuTensor,
         b: &GpuTensor,
         bias: Option<&GpuTensor>,
@@ -570,6 +576,8 @@ impl GpuBackend {
             f1: if relu { 1.0 } else { 0.0 },
             f2: if matches!(mask, Mask::A(_)) { 1.0 } else { 0.0 },
             f3: if matches!(mask, Mask::B(_)) { 1.0 } else { 0.0 },
+            e: col_sums.is_some() as u32,
+            ..Params::default()
         };
         let mut ins = vec![a, b];
         match (bias, mask) {
@@ -585,7 +593,7 @@ impl GpuBackend {
             entry,
             params,
             &ins,
-            &[out],
+            &[Some(out), col_sums].into_iter().flatten().collect::<Vec<_>>(),
             [(cols as u32).div_ceil(tile), (rows as u32).div_ceil(tile), p as u32],
         );
     }
@@ -842,7 +850,7 @@ impl Backend for GpuBackend {
         let out = w.shape[2];
         Self::check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
         let y = self.tensor([p, rows, out]);
-        self.matmul(&y, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
+        self.matmul(&y, None, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
         y
     }
 
@@ -865,24 +873,14 @@ impl Backend for GpuBackend {
             // dx = dz · Wᵀ: W read as its transpose.
             let dx = self.tensor([p, rows, inp]);
             let mask = relu.map_or(Mask::None, Mask::A);
-            self.matmul(&dx, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
+            self.matmul(&dx, None, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
             dx
         });
         if let Some(LinearGrads { weight: dw, bias: db }) = into {
             Self::check(dw.shape == w.shape && db.shape == [p, 1, out], "linear_backward gradients");
-            // dW = xᵀ · dz: x read as its transpose.
+            // dW = xᵀ · dz, x read as its transpose, and db = Σ_rows dz in the same dispatch.
             let mask = relu.map_or(Mask::None, Mask::B);
-            self.matmul(dw, x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
-            let params =
-                Params { rows: rows as u32, cols: out as u32, f0: relu.map_or(0.0, |_| 1.0), ..Params::default() };
-            self.run(
-                "linear",
-                "col_sum",
-                params,
-                &[dy, relu.unwrap_or(dy)],
-                &[db],
-                [(out as u32).div_ceil(64), 1, p as u32],
-            );
+            self.matmul(dw, Some(db), x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
         }
         dx
     }
