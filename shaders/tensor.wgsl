@@ -15,6 +15,7 @@ fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
 
 // Up to four tensors side by side into columns k.. of out0 (cols columns): out0[row, k + j] is
 // in0[row, j] for j < a, then in1 (b columns), in2 (c) and in3 (d); a part not given has width 0.
+// The result is written e times along the run axis (copy c at rows c·rows..).
 @compute @workgroup_size(256)
 fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
@@ -24,15 +25,18 @@ fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
     }
     let row = i / width;
     let j = i % width;
-    let at = row * P.cols + P.k + j;
+    var v: f32;
     if (j < P.a) {
-        out0[at] = in0[row * P.a + j];
+        v = in0[row * P.a + j];
     } else if (j < P.a + P.b) {
-        out0[at] = in1[row * P.b + j - P.a];
+        v = in1[row * P.b + j - P.a];
     } else if (j < P.a + P.b + P.c) {
-        out0[at] = in2[row * P.c + j - P.a - P.b];
+        v = in2[row * P.c + j - P.a - P.b];
     } else {
-        out0[at] = in3[row * P.d + j - P.a - P.b - P.c];
+        v = in3[row * P.d + j - P.a - P.b - P.c];
+    }
+    for (var copy = 0u; copy < P.e; copy++) {
+        out0[(copy * P.rows + row) * P.cols + P.k + j] = v;
     }
 }
 

@@ -106,6 +106,9 @@ fn each_kernel_matches_the_cpu() {
     let five_g = t.gpu.concat_cols(&[&xg, &dyg, &xg, &dyg, &xg]);
     t.same("concat_cols of five", &five_g, &t.cpu.concat_cols(&[&xc, &dyc, &xc, &dyc, &xc]));
     t.same("repeat_runs", &t.gpu.repeat_runs(&xg, 2), &t.cpu.repeat_runs(&xc, 2));
+    // Concatenated and repeated in the same dispatches, against the two steps one after another.
+    let (five_g, five_c) = (vec![&xg, &dyg, &xg, &dyg, &xg], vec![&xc, &dyc, &xc, &dyc, &xc]);
+    t.same("concat_cols_repeated", &t.gpu.concat_cols_repeated(&five_g, 3), &t.cpu.concat_cols_repeated(&five_c, 3));
     t.same("sum_runs", &t.gpu.sum_runs(&xg, 2), &t.cpu.sum_runs(&xc, 2));
     t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
     t.same("exp", &t.gpu.exp(&xg), &t.cpu.exp(&xc));
@@ -282,10 +285,9 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 }
 
 /// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
-/// pseudo-reward, 24 for the critics' gradient and 24 for the actor's (each copy of an input for
-/// the twin critics counts 2), 7 for the discriminator's, one Adam step per network, one Polyak
+/// pseudo-reward, 20 for the critics' gradient, 22 for the actor's, 7 for the discriminator's, one Adam step per network, one Polyak
 /// step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 71;
+const RECORDED_PER_UPDATE: usize = 65;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

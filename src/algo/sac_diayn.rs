@@ -248,10 +248,10 @@ impl<B: Backend> Agent<B> {
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let head_next = self.actor.forward(be, &inputs.s_next);
         let (a_next, logp_next) = be.tanh_gaussian(&head_next, eps_next);
-        let q_next = self.critic_target.forward(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s_next, &a_next]), 2));
+        let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &a_next], 2));
         let target = be.soft_target(reward, &batch.done, &be.min_twin(&q_next), &logp_next, alpha, self.cfg.gamma);
 
-        let x = be.repeat_runs(&be.concat_cols(&[&inputs.s, &batch.action]), 2);
+        let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
         let (loss, dq) = be.mse_twin(&q, &target);
         let (_, grads) = self.critic.backward(be, &cache, &dq, false, true);
@@ -269,8 +269,7 @@ impl<B: Backend> Agent<B> {
     ) -> (B::Tensor, Vec<B::Tensor>, B::Tensor) {
         let (head, actor_cache) = self.actor.forward_cached(be, &inputs.s);
         let (a_pi, logp) = be.tanh_gaussian(&head, eps);
-        let (q_pi, critic_cache) =
-            self.critic.forward_cached(be, &be.repeat_runs(&be.concat_cols(&[&inputs.s, &a_pi]), 2));
+        let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &a_pi], 2));
         let (loss, d_logp, d_min_q) = be.actor_loss(&logp, &be.min_twin(&q_pi), alpha);
         let dq = be.min_twin_backward(&q_pi, &d_min_q);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);

@@ -768,10 +768,14 @@ impl Backend for GpuBackend {
     }
 
     fn concat_cols(&self, parts: &[&GpuTensor]) -> GpuTensor {
+        self.concat_cols_repeated(parts, 1)
+    }
+
+    fn concat_cols_repeated(&self, parts: &[&GpuTensor], times: usize) -> GpuTensor {
         let [p, r, _] = parts[0].shape;
         Self::check(parts.iter().all(|t| t.shape[0] == p && t.shape[1] == r), "concat_cols runs and rows");
         let total: usize = parts.iter().map(|t| t.shape[2]).sum();
-        let out = self.tensor([p, r, total]);
+        let out = self.tensor([p * times, r, total]);
         let mut offset = 0;
         // Four parts per dispatch, one per input binding.
         for group in parts.chunks(4) {
@@ -784,6 +788,7 @@ impl Backend for GpuBackend {
                 b: width(1),
                 c: width(2),
                 d: width(3),
+                e: times as u32,
                 ..Params::default()
             };
             let n = (0..4).map(width).sum::<u32>();

@@ -122,6 +122,11 @@ pub trait Backend: Sync {
     fn concat_cols(&self, parts: &[&Self::Tensor]) -> Self::Tensor;
     /// `times` copies of `t` along the run axis (copy `c` at runs `c·P..(c+1)·P`).
     fn repeat_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// `repeat_runs(concat_cols(parts), times)`, which a backend may do in one step (the twin
+    /// critics' inputs).
+    fn concat_cols_repeated(&self, parts: &[&Self::Tensor], times: usize) -> Self::Tensor {
+        self.repeat_runs(&self.concat_cols(parts), times)
+    }
     /// The sum of the `times` groups of runs of `t`: the backward of [`Backend::repeat_runs`].
     fn sum_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
     /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
