@@ -285,8 +285,8 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 }
 
 /// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
-/// pseudo-reward, 20 for the critics' gradient, 22 for the actor's, 7 for the discriminator's, one Adam step per network, one Polyak
-/// step and the logged mean.
+/// pseudo-reward, 20 for the critics' gradient, 22 for the actor's, 7 for the discriminator's,
+/// one Adam step per network, one Polyak step and the logged mean.
 const RECORDED_PER_UPDATE: usize = 65;
 
 #[test]
