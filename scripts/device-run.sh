@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The GPU check for a lent machine, on the executables of scripts/device-prepare.sh: the adapter,
-# the GPU tests, a short training run on the GPU, and the update benchmarks (ours at P = 1 and
-# P = 15, the host's recording time, burn's wgpu path, the CPU beside them). Each result is a file
-# under $OUT; a step that fails or runs out of time does not stop the others.
+# the GPU tests, a short training run on the GPU, each kernel's device time in one update at
+# P = 1 and P = 15, and the update benchmarks (ours at P = 1 and P = 15, the host's recording
+# time, burn's wgpu path, the CPU beside them). Each result is a file under $OUT; a step that
+# fails or runs out of time does not stop the others.
 #   bash scripts/device-run.sh            (on the device: run with carry ["target/device"])
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -30,6 +31,11 @@ step devices 60 "$bin/iterdiayn-gpu" devices
 step gpu-tests 120 env CI=true "$bin/gpu-tests" --skip a_gpu_run_is_the_cpu_run_up_to_rounding
 step train-gpu 60 "$bin/iterdiayn-gpu" train --env mountain-car --device gpu --envs 4 --skills 3 \
     --episodes 8 --max-episode-steps 40 --hidden 32 --batch 32 --seed 5 --out "$out/run-gpu"
+# BipedalWalker's sizes (observation 24, action 4) with the paper's hidden 300 and batch 256.
+for runs in 1 15; do
+    step "kernels-p$runs" 90 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu --seconds 2 \
+        --runs "$runs" --kernels
+done
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
 step bench-cpu 45 "$bin/throughput" --bench 'update/cpu_paper_sizes' --noplot

@@ -12,7 +12,7 @@ use crate::backend::{Backend, CpuBackend};
 use crate::cli::BenchArgs;
 use crate::config::{Method, TrainConfig};
 use crate::device::{self, Device};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::{self, RngKey, Stream};
 use crate::train::Trainer;
@@ -110,7 +110,9 @@ pub fn batch_for_runs<B: Backend>(
     }
 }
 
-/// Gradient updates per second at the given sizes.
+/// Gradient updates per second at the given sizes, each update training `runs` runs side by
+/// side.
+#[allow(clippy::too_many_arguments)]
 pub fn updates_per_sec<B: Backend>(
     be: &B,
     obs_dim: usize,
@@ -118,16 +120,58 @@ pub fn updates_per_sec<B: Backend>(
     skills: usize,
     hidden: usize,
     batch: usize,
+    runs: usize,
     seconds: f64,
 ) -> f64 {
-    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, 1);
+    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, runs);
     let counts = SkillCount { active: skills, softmax: skills };
     rate(seconds, 3, || {
-        let b = replay.sample(be, batch);
+        let b = batch_for_runs(be, &mut replay, batch, runs);
         agent.update(be, &b, counts);
         be.submit();
         1
     })
+}
+
+/// Updates timed kernel by kernel.
+#[cfg(feature = "gpu")]
+const TIMED_UPDATES: usize = 10;
+
+/// Each kernel's device time in one update at the bench's sizes, averaged over
+/// [`TIMED_UPDATES`] updates after three untimed ones (batches are sampled beforehand, so only
+/// the updates' dispatches are timed).
+#[cfg(feature = "gpu")]
+fn kernel_profile(
+    be: &crate::backend::gpu::GpuBackend,
+    spec: &iterdiayn_envs::EnvSpec,
+    args: &BenchArgs,
+) -> Result<Vec<serde_json::Value>> {
+    let (mut agent, mut replay) =
+        update_fixture(be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.runs);
+    let counts = SkillCount { active: args.max_skills, softmax: args.max_skills };
+    let mut batches: Vec<_> =
+        (0..3 + TIMED_UPDATES).map(|_| batch_for_runs(be, &mut replay, args.batch, args.runs)).collect();
+    for b in batches.drain(..3) {
+        agent.update(be, &b, counts);
+    }
+    be.time_kernels()?;
+    for b in &batches {
+        agent.update(be, b, counts);
+        be.submit();
+    }
+    let n = TIMED_UPDATES as f64;
+    Ok(be
+        .kernel_times()
+        .into_iter()
+        .map(|k| {
+            json!({
+                "kernel": k.kernel,
+                "workgroups": k.groups,
+                "calls_per_update": k.calls as f64 / n,
+                "us_per_update": k.seconds / n * 1e6,
+            })
+        })
+        .collect())
 }
 
 /// Updates per second and whole-loop steps per second on one backend.
@@ -137,8 +181,8 @@ fn measure<B: Backend>(
     spec: &iterdiayn_envs::EnvSpec,
     args: &BenchArgs,
 ) -> Result<(String, f64, f64)> {
-    let ups =
-        updates_per_sec(&be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.seconds);
+    let (o, a) = (spec.obs_dim(), spec.act_dim());
+    let ups = updates_per_sec(&be, o, a, args.max_skills, args.hidden, args.batch, args.runs, args.seconds);
     let mut trainer = Trainer::new(cfg, be)?;
     // Fill one batch first so the loop measures steady state, updates included.
     while trainer.replay.len() < args.batch {
@@ -169,14 +213,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ..TrainConfig::default()
     };
     cfg.validate()?;
+    if args.runs == 0 {
+        return Err(Error::Config("--runs must be at least 1".into()));
+    }
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
-    let (name, update_rate, loop_rate) = match device {
-        Device::Cpu => measure(CpuBackend::<f32>::new(), &cfg, &spec, args)?,
+    let ((name, update_rate, loop_rate), kernels) = match device {
+        Device::Cpu if args.kernels => {
+            return Err(Error::Config(format!("--kernels times GPU kernels, but the device is the {why}")));
+        }
+        Device::Cpu => (measure(CpuBackend::<f32>::new(), &cfg, &spec, args)?, None),
         #[cfg(feature = "gpu")]
-        Device::Gpu(ctx) => measure(crate::backend::gpu::GpuBackend::new(ctx), &cfg, &spec, args)?,
+        Device::Gpu(ctx) => {
+            use crate::backend::gpu::GpuBackend;
+            // Timed on a backend of its own, so the throughput figures are untimed.
+            let kernels =
+                if args.kernels { Some(kernel_profile(&GpuBackend::new(ctx.clone()), &spec, args)?) } else { None };
+            (measure(GpuBackend::new(ctx), &cfg, &spec, args)?, kernels)
+        }
     };
-    let report = json!({
+    let mut report = json!({
         "device": name,
         "device_choice": why,
         "env": args.env,
@@ -188,10 +244,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "act_dim": spec.act_dim(),
         "max_skills": args.max_skills,
         "updates_per_step": args.updates_per_step,
+        "runs": args.runs,
         "env_steps_per_sec": env_rate,
         "updates_per_sec": update_rate,
         "loop_steps_per_sec": loop_rate,
     });
+    if let Some(kernels) = &kernels {
+        let total: f64 = kernels.iter().filter_map(|k| k["us_per_update"].as_f64()).sum();
+        report["kernel_us_per_update"] = json!(total);
+        report["kernels"] = json!(kernels);
+    }
     if args.json {
         println!("{report}");
     } else {
@@ -203,6 +265,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "env_threads",
             "batch",
             "hidden",
+            "runs",
             "env_steps_per_sec",
             "updates_per_sec",
             "loop_steps_per_sec",
@@ -214,6 +277,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .map(|x| format!("{x:.1}"))
                 .unwrap_or_else(|| v.to_string().trim_matches('"').to_string());
             println!("| {key} | {text} |");
+        }
+        if let Some(kernels) = &kernels {
+            let total = report["kernel_us_per_update"].as_f64().unwrap_or(0.0);
+            println!("\nDevice time of one update, {total:.1} µs in all:\n");
+            println!("| kernel | workgroups | calls per update | µs per update | share |\n|---|---|---|---|---|");
+            for k in kernels {
+                let us = k["us_per_update"].as_f64().unwrap_or(0.0);
+                println!(
+                    "| {} | {} | {} | {us:.1} | {:.1}% |",
+                    k["kernel"].as_str().unwrap_or(""),
+                    k["workgroups"],
+                    k["calls_per_update"],
+                    100.0 * us / total.max(f64::MIN_POSITIVE)
+                );
+            }
         }
     }
     Ok(())

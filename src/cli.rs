@@ -140,6 +140,12 @@ pub struct BenchArgs {
     /// Gradient updates per environment step in the whole-loop measurement.
     #[arg(long, default_value_t = 1.0)]
     pub updates_per_step: f64,
+    /// Independent runs each measured update trains side by side (the run axis P).
+    #[arg(long, default_value_t = 1)]
+    pub runs: usize,
+    /// Also time each kernel of an update on the GPU (device timestamps; needs a GPU device).
+    #[arg(long)]
+    pub kernels: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

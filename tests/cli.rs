@@ -247,6 +247,14 @@ fn bench_prints_one_json_object() {
     let table = run(&["bench", "--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1"]);
     ok(&table);
     assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));
+    // Updates of three runs side by side; kernel times only where there is a GPU.
+    let three =
+        run(&["bench", "--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1", "--runs", "3", "--json"]);
+    ok(&three);
+    let v: serde_json::Value = serde_json::from_slice(&three.stdout).expect("one JSON object");
+    assert_eq!(v["runs"], 3);
+    refused(&run(&["bench", "--runs", "0"]), "--runs must be at least 1");
+    refused(&run(&["bench", "--device", "cpu", "--kernels"]), "--kernels times GPU kernels, but the device is the cpu");
 }
 
 #[cfg(feature = "mujoco")]

@@ -306,6 +306,51 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
 }
 
 #[test]
+fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
+    let Some(gpu) = gpu() else { return };
+    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 64, 64, 2);
+    let counts = SkillCount { active: 15, softmax: 15 };
+    let batches: Vec<_> = (0..2).map(|_| batch_for_runs(&gpu, &mut replay, 64, 2)).collect();
+    gpu.time_kernels().expect("lavapipe and hardware GPUs write timestamps");
+    let before = gpu.recorded();
+    for b in &batches {
+        agent.update(&gpu, b, counts);
+        gpu.submit();
+    }
+    let dispatched = gpu.recorded() - before;
+    let times = gpu.kernel_times();
+    assert_eq!(times.iter().map(|k| k.calls).sum::<usize>(), dispatched, "{times:?}");
+    assert!(times.iter().all(|k| k.seconds.is_finite() && k.seconds >= 0.0), "{times:?}");
+    assert!(times.windows(2).all(|w| w[0].seconds >= w[1].seconds), "longest first: {times:?}");
+    let calls = |kernel: &str| times.iter().filter(|k| k.kernel == kernel).map(|k| k.calls).sum::<usize>();
+    // The tiled product at 64-wide layers; one Adam step per network and update.
+    assert!(calls("matmul_tiled") > 0 && calls("adam") == 2 * 3, "{times:?}");
+    assert!(times.iter().map(|k| k.seconds).sum::<f64>() > 0.0);
+    // Timing stopped.
+    agent.update(&gpu, &batches[0], counts);
+    assert!(gpu.kernel_times().is_empty());
+}
+
+#[test]
+fn bench_times_kernels_on_the_gpu() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
+        .args(["bench", "--env", "mountain-car", "--envs", "2", "--hidden", "16", "--batch", "16"])
+        .args(["--seconds", "0.1", "--device", "gpu", "--kernels", "--runs", "2", "--json"])
+        .output()
+        .expect("the binary runs");
+    if gpu().is_none() {
+        return;
+    }
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let kernels = v["kernels"].as_array().expect("a kernel table");
+    let calls: f64 = kernels.iter().map(|k| k["calls_per_update"].as_f64().unwrap()).sum();
+    assert_eq!(calls, RECORDED_PER_UPDATE as f64, "every dispatch of an update (it makes no copies): {v}");
+    let total: f64 = kernels.iter().map(|k| k["us_per_update"].as_f64().unwrap()).sum();
+    assert!((v["kernel_us_per_update"].as_f64().unwrap() - total).abs() <= 1e-6 * total && total > 0.0);
+}
+
+#[test]
 fn a_submission_longer_than_the_parameter_arena_is_split() {
     let Some(gpu) = gpu() else { return };
     // Each dispatch takes a parameter slot; 5000 exceed one submission's slots, and the values

@@ -159,7 +159,8 @@ impl GpuContext {
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("iterdiayn-gpu"),
-            required_features: wgpu::Features::empty(),
+            // Timestamps, where the adapter writes them, let `bench --kernels` time each kernel.
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -203,6 +204,40 @@ struct Recorder {
     pass: Option<wgpu::ComputePass<'static>>,
     encoder: Option<wgpu::CommandEncoder>,
     params: Vec<u8>,
+    timing: Option<Timing>,
+}
+
+/// Timing of every dispatch on the device (`bench --kernels`): while on, each dispatch runs in a
+/// compute pass of its own that writes a timestamp as it begins and ends, and each submission
+/// waits for its timestamps and adds them up per kernel and workgroup grid.
+struct Timing {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    /// The kernel and grid of each dispatch recorded since the last submission.
+    pending: Vec<(&'static str, [u32; 3])>,
+    /// Calls and seconds per kernel and grid.
+    totals: HashMap<(&'static str, [u32; 3]), (usize, f64)>,
+}
+
+/// The time one kernel took on the device over the dispatches timed, for one workgroup grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KernelTime {
+    /// The kernel's entry point.
+    pub kernel: &'static str,
+    /// Its workgroups in x, y and z.
+    pub groups: [u32; 3],
+    /// Dispatches timed.
+    pub calls: usize,
+    /// Their seconds on the device, from the first timestamp of each to the second.
+    pub seconds: f64,
+}
+
+/// The command encoder of `slot`, begun if there is none.
+fn encoder<'r>(device: &wgpu::Device, slot: &'r mut Option<wgpu::CommandEncoder>) -> &'r mut wgpu::CommandEncoder {
+    slot.get_or_insert_with(|| {
+        device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("iteration") })
+    })
 }
 
 /// Parameter slots per submission; a longer run of dispatches submits early.
@@ -410,13 +445,61 @@ impl GpuBackend {
         self.recorded.fetch_add(commands, Ordering::Relaxed);
         let mut rec = self.recorder.lock().expect("recorder");
         rec.pass = None;
-        f(self.encoder_of(&mut rec))
+        f(encoder(&self.ctx.device, &mut rec.encoder))
     }
 
-    fn encoder_of<'r>(&self, rec: &'r mut Recorder) -> &'r mut wgpu::CommandEncoder {
-        rec.encoder.get_or_insert_with(|| {
-            self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("iteration") })
-        })
+    /// Time every dispatch from now on (see [`GpuBackend::kernel_times`]); an error when the
+    /// adapter cannot write timestamps.
+    pub fn time_kernels(&self) -> Result<()> {
+        let d = &self.ctx.device;
+        if !d.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
+            return Err(Error::Device(format!(
+                "the GPU adapter {} cannot write timestamps, so its kernels cannot be timed",
+                self.ctx.info.name
+            )));
+        }
+        let queries = 2 * ARENA_SLOTS as u32;
+        let bytes = queries as u64 * 8;
+        let buffer = |label, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let timing = Timing {
+            queries: d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("kernel times"),
+                ty: wgpu::QueryType::Timestamp,
+                count: queries,
+            }),
+            resolved: buffer("timestamps", wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC),
+            readback: buffer("timestamps read back", wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST),
+            pending: Vec::new(),
+            totals: HashMap::new(),
+        };
+        let mut rec = self.recorder.lock().expect("recorder");
+        // Work recorded untimed goes first.
+        self.submit_recorded(&mut rec);
+        rec.timing = Some(timing);
+        Ok(())
+    }
+
+    /// The dispatches timed since [`GpuBackend::time_kernels`], by kernel and grid, the
+    /// longest in total first; timing stops.
+    pub fn kernel_times(&self) -> Vec<KernelTime> {
+        let mut rec = self.recorder.lock().expect("recorder");
+        self.submit_recorded(&mut rec);
+        let Some(timing) = rec.timing.take() else { return Vec::new() };
+        let mut times: Vec<KernelTime> = timing
+            .totals
+            .into_iter()
+            .map(|((kernel, groups), (calls, seconds))| KernelTime { kernel, groups, calls, seconds })
+            .collect();
+        times
+            .sort_by(|a, b| b.seconds.total_cmp(&a.seconds).then(a.kernel.cmp(b.kernel)).then(a.groups.cmp(&b.groups)));
+        times
     }
 
     /// Submit what has been recorded.
@@ -447,13 +530,28 @@ impl GpuBackend {
     }
 
     /// The recorded work as a command buffer, the shared pass ended first; the parameter slots
-    /// are left to the caller.
+    /// are left to the caller, and timed dispatches are forgotten.
     fn finish_recorded(rec: &mut Recorder) -> Option<wgpu::CommandBuffer> {
         rec.pass = None;
+        if let Some(timing) = &mut rec.timing {
+            timing.pending.clear();
+        }
         rec.encoder.take().map(wgpu::CommandEncoder::finish)
     }
 
     fn submit_recorded(&self, rec: &mut Recorder) {
+        // Timed dispatches: their timestamps resolved and copied out at the end of the work.
+        let timed = rec.timing.as_ref().map_or(0, |t| t.pending.len());
+        let pending = match (&mut rec.timing, timed) {
+            (Some(t), 1..) => {
+                rec.pass = None;
+                let enc = encoder(&self.ctx.device, &mut rec.encoder);
+                enc.resolve_query_set(&t.queries, 0..2 * timed as u32, &t.resolved, 0);
+                enc.copy_buffer_to_buffer(&t.resolved, 0, &t.readback, 0, 16 * timed as u64);
+                std::mem::take(&mut t.pending)
+            }
+            _ => Vec::new(),
+        };
         let commands = Self::finish_recorded(rec);
         if !rec.params.is_empty() {
             // Queued writes land before the submission that follows, after earlier ones.
@@ -462,6 +560,21 @@ impl GpuBackend {
         }
         if let Some(commands) = commands {
             self.ctx.queue.submit([commands]);
+        }
+        if let (Some(t), false) = (&mut rec.timing, pending.is_empty()) {
+            let bytes = 16 * pending.len() as u64;
+            t.readback.map_async(wgpu::MapMode::Read, ..bytes, |r| r.expect("the timestamp buffer maps"));
+            self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the device finishes its work");
+            let view = t.readback.get_mapped_range(..bytes).expect("mapped");
+            let ticks: &[u64] = bytemuck::cast_slice(&view);
+            let tick_seconds = self.ctx.queue.get_timestamp_period() as f64 * 1e-9;
+            for (key, pair) in pending.into_iter().zip(ticks.chunks_exact(2)) {
+                let total = t.totals.entry(key).or_default();
+                total.0 += 1;
+                total.1 += pair[1].saturating_sub(pair[0]) as f64 * tick_seconds;
+            }
+            drop(view);
+            t.readback.unmap();
         }
     }
 
@@ -517,12 +630,21 @@ impl GpuBackend {
         let offset = rec.params.len();
         rec.params.extend_from_slice(bytemuck::bytes_of(&params));
         rec.params.resize(offset + self.slot, 0);
-        if rec.pass.is_none() {
-            let pass = self
-                .encoder_of(&mut rec)
-                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("kernels"), timestamp_writes: None })
-                .forget_lifetime();
-            rec.pass = Some(pass);
+        let Recorder { pass, encoder: slot, timing, .. } = &mut *rec;
+        // A timed dispatch gets a pass of its own, with a timestamp at either end.
+        let timed = timing.as_mut().map(|t| {
+            t.pending.push((entry, groups));
+            let at = 2 * (t.pending.len() as u32 - 1);
+            wgpu::ComputePassTimestampWrites {
+                query_set: &t.queries,
+                beginning_of_pass_write_index: Some(at),
+                end_of_pass_write_index: Some(at + 1),
+            }
+        });
+        if pass.is_none() || timed.is_some() {
+            *pass = None;
+            let desc = wgpu::ComputePassDescriptor { label: Some("kernels"), timestamp_writes: timed };
+            *pass = Some(encoder(&self.ctx.device, slot).begin_compute_pass(&desc).forget_lifetime());
         }
         self.recorded.fetch_add(1, Ordering::Relaxed);
         let pass = rec.pass.as_mut().expect("a pass is open");
