@@ -129,16 +129,15 @@ impl Twin {
 /// The weights of run `copy` of `copies` in one of this project's networks (its run axis holds
 /// `copies` networks side by side), as [`BurnMlp::from_params`] takes them.
 pub fn weights_of<B: Backend>(be: &B, net: &Mlp<B>, copy: usize, copies: usize) -> Vec<(Vec<f32>, [usize; 2])> {
-    net.params
-        .iter()
-        .map(|t| {
-            let [p, rows, cols] = be.shape(t);
-            assert_eq!(p, copies, "one run per copy");
-            let all = be.download(t);
-            let n = rows * cols;
-            (all[copy * n..(copy + 1) * n].to_vec(), [rows, cols])
-        })
-        .collect()
+    net.params.iter().map(|t| run_of(be, t, copy, copies)).collect()
+}
+
+/// Run `copy` of the `copies` runs of tensor `t`, with its rows and columns.
+pub fn run_of<B: Backend>(be: &B, t: &B::Tensor, copy: usize, copies: usize) -> (Vec<f32>, [usize; 2]) {
+    let [p, rows, cols] = be.shape(t);
+    assert_eq!(p, copies, "one run per copy");
+    let n = rows * cols;
+    (be.download(t)[copy * n..(copy + 1) * n].to_vec(), [rows, cols])
 }
 
 /// One batch on a burn device.

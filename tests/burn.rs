@@ -5,7 +5,7 @@ use burn::tensor::Device;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::{Backend, CpuBackend};
 use iterdiayn_gpu::bench::update_fixture;
-use iterdiayn_gpu::burn_sac::{weights_of, BurnAgent, BurnBatch};
+use iterdiayn_gpu::burn_sac::{run_of, weights_of, BurnAgent, BurnBatch};
 
 /// Small sizes: 5 observations, 2 actions, 4 skills, hidden 32, batch 16.
 const SIZES: (usize, usize, usize, usize, usize) = (5, 2, 4, 32, 16);
@@ -19,13 +19,6 @@ fn assert_close(what: &str, ours: &[f32], theirs: &[f32]) {
         assert!((a - b).abs() <= tol, "{what}[{i}]: ours {a}, burn {b} (tolerance {tol})");
     }
     assert!(scale > 0.0, "{what}: an all-zero gradient proves nothing");
-}
-
-/// Our gradient of one parameter of a network with `copies` runs, for run `copy`.
-fn ours_of(be: &CpuBackend<f32>, g: &<CpuBackend<f32> as Backend>::Tensor, copy: usize, copies: usize) -> Vec<f32> {
-    let all = be.download(g);
-    let n = all.len() / copies;
-    all[copy * n..(copy + 1) * n].to_vec()
 }
 
 #[test]
@@ -61,7 +54,7 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     assert_close("critic loss", &be.download(&critic_loss), &read(loss));
     for (copy, q) in [&burn_agent.critic.q1, &burn_agent.critic.q2].into_iter().enumerate() {
         for (i, theirs) in q.gradients(&grads).iter().enumerate() {
-            assert_close(&format!("critic {copy} param {i}"), &ours_of(&be, &critic_grads[i], copy, 2), theirs);
+            assert_close(&format!("critic {copy} param {i}"), &run_of(&be, &critic_grads[i], copy, 2).0, theirs);
         }
     }
 
@@ -69,14 +62,14 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let grads = loss.backward();
     assert_close("actor loss", &be.download(&actor_loss), &read(loss));
     for (i, theirs) in burn_agent.actor.gradients(&grads).iter().enumerate() {
-        assert_close(&format!("actor param {i}"), &ours_of(&be, &actor_grads[i], 0, 1), theirs);
+        assert_close(&format!("actor param {i}"), &run_of(&be, &actor_grads[i], 0, 1).0, theirs);
     }
 
     let loss = burn_agent.disc_loss(&b, skills);
     let grads = loss.backward();
     assert_close("discriminator loss", &be.download(&disc_loss), &read(loss));
     for (i, theirs) in burn_agent.disc.gradients(&grads).iter().enumerate() {
-        assert_close(&format!("discriminator param {i}"), &ours_of(&be, &disc_grads[i], 0, 1), theirs);
+        assert_close(&format!("discriminator param {i}"), &run_of(&be, &disc_grads[i], 0, 1).0, theirs);
     }
 }
 

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::algo::Agent;
-use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, SHADERS};
+use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, PARAMS_FIELDS, SHADERS};
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
@@ -23,6 +23,34 @@ fn naga_parses_and_validates_every_shader() {
             .unwrap_or_else(|e| panic!("{name}.wgsl does not validate: {e:?}"));
         assert!(!module.entry_points.is_empty(), "{name}.wgsl has kernels");
     }
+}
+
+#[test]
+fn the_shaders_parameter_block_is_the_hosts() {
+    let module = naga::front::wgsl::parse_str(&shader_source("tensor").unwrap()).unwrap();
+    let members = module
+        .types
+        .iter()
+        .find_map(|(_, t)| match &t.inner {
+            naga::TypeInner::Struct { members, .. } if t.name.as_deref() == Some("Params") => Some(members.clone()),
+            _ => None,
+        })
+        .expect("common.wgsl declares Params");
+    let shader: Vec<(String, String)> = members
+        .iter()
+        .map(|m| {
+            let ty = match module.types[m.ty].inner {
+                naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Uint, width: 4 }) => "u32",
+                naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Float, width: 4 }) => "f32",
+                ref other => panic!("Params.{:?} is {other:?}", m.name),
+            };
+            (m.name.clone().unwrap_or_default(), ty.to_string())
+        })
+        .collect();
+    let host: Vec<(String, String)> = PARAMS_FIELDS.iter().map(|(n, t)| (n.to_string(), t.to_string())).collect();
+    assert_eq!(shader, host);
+    // Tightly packed, as the host writes it.
+    assert!(members.iter().enumerate().all(|(i, m)| m.offset == 4 * i as u32));
 }
 
 /// The GPU, or None outside CI when this machine has no adapter (said on stderr).

@@ -32,6 +32,29 @@ pub fn shader_source(name: &str) -> Option<String> {
     SHADERS.iter().find(|(n, _)| *n == name).map(|(_, src)| format!("{COMMON}\n{src}"))
 }
 
+/// The fields of [`Params`] in order with their WGSL types, as `common.wgsl` declares them (a test
+/// holds the shader to this list, and the build holds the struct's size to it).
+pub const PARAMS_FIELDS: &[(&str, &str)] = &[
+    ("p", "u32"),
+    ("rows", "u32"),
+    ("cols", "u32"),
+    ("k", "u32"),
+    ("a", "u32"),
+    ("b", "u32"),
+    ("c", "u32"),
+    ("d", "u32"),
+    ("f0", "f32"),
+    ("f1", "f32"),
+    ("f2", "f32"),
+    ("f3", "f32"),
+    ("e", "u32"),
+    ("f", "u32"),
+    ("g", "u32"),
+    ("h", "u32"),
+];
+
+const _: () = assert!(std::mem::size_of::<Params>() == 4 * PARAMS_FIELDS.len());
+
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct Params {
