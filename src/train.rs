@@ -204,8 +204,8 @@ impl<B: Backend> Trainer<B> {
         // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
         let skills = self.skill_count();
         let next_t = self.be.upload(&step.next_obs, [1, copies, od]);
-        let (log_q, hit) = self.agent.discriminate(&self.be, &next_t, &z_t, skills);
-        let (log_q, hit) = (self.be.download(&log_q), self.be.download(&hit));
+        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, skills);
+        let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
         let log_p = -(skills.active as f64).ln();
 
         let mut rows = Vec::with_capacity(copies * self.layout.width());

@@ -10,7 +10,9 @@ use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, PARAMS_FIELDS, SHADERS};
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
+use iterdiayn_gpu::config::TrainConfig;
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
+use iterdiayn_gpu::train::Trainer;
 
 #[test]
 fn naga_parses_and_validates_every_shader() {
@@ -246,6 +248,11 @@ fn each_kernel_matches_the_cpu() {
         t.cpu.polyak(&mut pc_, &grad_c, 0.05);
         let dispatches = t.gpu.recorded() - before;
         assert_eq!(dispatches, if grouped { 2 } else { 2 * shapes.len() }, "grouped: {grouped}");
+        // Several tensors (members of a group at offsets among them) read back in one wait.
+        let waits = t.gpu.submitted().1;
+        let together = t.gpu.download_all(&[&pg_[2], &xg, &pg_[1]]);
+        assert_eq!(t.gpu.submitted().1, waits + 1);
+        assert_eq!(together, [t.gpu.download(&pg_[2]), t.gpu.download(&xg), t.gpu.download(&pg_[1])]);
         for i in 0..shapes.len() {
             t.same(&format!("adam and polyak param {i}, grouped: {grouped}"), &pg_[i], &pc_[i]);
             t.same(&format!("adam m {i}"), &mg[i], &mc[i]);
@@ -376,6 +383,33 @@ fn bench_times_kernels_on_the_gpu() {
     assert_eq!(calls, RECORDED_PER_UPDATE as f64, "every dispatch of an update (it makes no copies): {v}");
     let total: f64 = kernels.iter().map(|k| k["us_per_update"].as_f64().unwrap()).sum();
     assert!((v["kernel_us_per_update"].as_f64().unwrap() - total).abs() <= 1e-6 * total && total > 0.0);
+}
+
+#[test]
+fn a_training_iteration_waits_for_the_device_twice_and_submits_its_updates_once() {
+    let Some(gpu) = gpu() else { return };
+    let cfg = TrainConfig {
+        env: "mountain-car".into(),
+        envs: 4,
+        skills: 3,
+        max_skills: 3,
+        hidden: 16,
+        batch: 8,
+        updates_per_step: 0.5,
+        seed: 2,
+        ..TrainConfig::default()
+    };
+    let mut t = Trainer::new(&cfg, gpu).unwrap();
+    // Fill the replay buffer past a batch, so the iterations measured all update.
+    while t.iterate().updates == 0 {}
+    for _ in 0..3 {
+        let before = t.be.submitted();
+        assert_eq!(t.iterate().updates, 2, "4 copies × 0.5 updates each");
+        let after = t.be.submitted();
+        // The actions, then the discriminator's scores of s' read back (one wait each, each a
+        // submission), then the two updates in one submission.
+        assert_eq!((after.0 - before.0, after.1 - before.1), (3, 2));
+    }
 }
 
 #[test]

@@ -216,6 +216,10 @@ pub struct GpuBackend {
     dummy_out: [wgpu::Buffer; 3],
     /// Dispatches and buffer copies recorded so far.
     recorded: AtomicUsize,
+    /// Submissions so far.
+    submissions: AtomicUsize,
+    /// Waits for the device to finish (read-backs) so far.
+    waits: AtomicUsize,
 }
 
 /// The work recorded since the last submission: the encoder, the compute pass that consecutive
@@ -335,6 +339,8 @@ impl GpuBackend {
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
             recorded: AtomicUsize::new(0),
+            submissions: AtomicUsize::new(0),
+            waits: AtomicUsize::new(0),
             ctx,
         }
     }
@@ -545,6 +551,12 @@ impl GpuBackend {
         self.recorded.load(Ordering::Relaxed)
     }
 
+    /// How many submissions this backend has made so far, and how many times it waited for the
+    /// device to finish (to read numbers back).
+    pub fn submitted(&self) -> (usize, usize) {
+        (self.submissions.load(Ordering::Relaxed), self.waits.load(Ordering::Relaxed))
+    }
+
     /// How many pooled buffers and bind groups this backend has made so far (after the first
     /// update or rollout step, later ones reuse them all).
     pub fn made(&self) -> (usize, usize) {
@@ -583,6 +595,7 @@ impl GpuBackend {
         }
         if let Some(commands) = commands {
             self.ctx.queue.submit([commands]);
+            self.submissions.fetch_add(1, Ordering::Relaxed);
         }
         if let (Some(t), false) = (&mut rec.timing, pending.is_empty()) {
             let bytes = 16 * pending.len() as u64;
@@ -848,7 +861,11 @@ impl Backend for GpuBackend {
     }
 
     fn download(&self, t: &GpuTensor) -> Vec<f32> {
-        let size = (t.len() * 4) as u64;
+        self.download_all(&[t]).pop().expect("one tensor read")
+    }
+
+    fn download_all(&self, ts: &[&GpuTensor]) -> Vec<Vec<f32>> {
+        let size: u64 = ts.iter().map(|t| t.bytes()).sum();
         // A read-back buffer of this size from an earlier read, taken out while in use.
         let staging = self.staging.lock().expect("staging").remove(&size);
         let staging = staging.unwrap_or_else(|| {
@@ -859,12 +876,27 @@ impl Backend for GpuBackend {
                 mapped_at_creation: false,
             })
         });
-        self.with_encoder(1, |enc| enc.copy_buffer_to_buffer(&t.buf, t.offset, &staging, 0, size));
+        self.with_encoder(ts.len(), |enc| {
+            let mut at = 0;
+            for t in ts {
+                enc.copy_buffer_to_buffer(&t.buf, t.offset, &staging, at, t.bytes());
+                at += t.bytes();
+            }
+        });
         self.flush();
         staging.map_async(wgpu::MapMode::Read, .., |r| r.expect("the readback buffer maps"));
         self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the device finishes its work");
-        let view = staging.get_mapped_range(..size).expect("mapped");
-        let out = bytemuck::cast_slice::<u8, f32>(&view).to_vec();
+        self.waits.fetch_add(1, Ordering::Relaxed);
+        let view = staging.get_mapped_range(..size.max(4)).expect("mapped");
+        let all = bytemuck::cast_slice::<u8, f32>(&view);
+        let mut at = 0;
+        let out = ts
+            .iter()
+            .map(|t| {
+                at += t.len();
+                all[at - t.len()..at].to_vec()
+            })
+            .collect();
         drop(view);
         staging.unmap();
         self.staging.lock().expect("staging").insert(size, staging);

@@ -110,6 +110,10 @@ pub trait Backend: Sync {
     fn duplicate(&self, t: &Self::Tensor) -> Self::Tensor;
     /// The tensor's contents, row-major.
     fn download(&self, t: &Self::Tensor) -> Vec<f32>;
+    /// The contents of each of `ts`, row-major (the GPU backend waits for the device once).
+    fn download_all(&self, ts: &[&Self::Tensor]) -> Vec<Vec<f32>> {
+        ts.iter().map(|t| self.download(t)).collect()
+    }
     /// The tensor's shape.
     fn shape(&self, t: &Self::Tensor) -> Shape;
     /// Overwrite rows `row..row + data.len() / cols` of run 0 of `dst`.
