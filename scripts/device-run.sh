@@ -32,9 +32,12 @@ step gpu-tests 120 env CI=true "$bin/gpu-tests" --skip a_gpu_run_is_the_cpu_run_
 step train-gpu 60 "$bin/iterdiayn-gpu" train --env mountain-car --device gpu --envs 4 --skills 3 \
     --episodes 8 --max-episode-steps 40 --hidden 32 --batch 32 --seed 5 --out "$out/run-gpu"
 # BipedalWalker's sizes (observation 24, action 4) with the paper's hidden 300 and batch 256.
+# Each product kernel alone as well, to choose between them on this GPU.
 for runs in 1 15; do
-    step "kernels-p$runs" 90 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu --seconds 2 \
-        --runs "$runs" --kernels
+    for product in auto small tiled; do
+        step "kernels-p$runs-$product" 90 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu \
+            --seconds 2 --runs "$runs" --kernels --gpu-product "$product"
+    done
 done
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot

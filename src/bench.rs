@@ -10,7 +10,7 @@ use crate::algo::sac_diayn::SkillCount;
 use crate::algo::{Agent, AgentConfig};
 use crate::backend::{Backend, CpuBackend};
 use crate::cli::BenchArgs;
-use crate::config::{Method, TrainConfig};
+use crate::config::{GpuProduct, Method, TrainConfig};
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
@@ -222,14 +222,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         Device::Cpu if args.kernels => {
             return Err(Error::Config(format!("--kernels times GPU kernels, but the device is the {why}")));
         }
+        Device::Cpu if args.gpu_product != GpuProduct::Auto => {
+            return Err(Error::Config(format!("--gpu-product chooses a GPU kernel, but the device is the {why}")));
+        }
         Device::Cpu => (measure(CpuBackend::<f32>::new(), &cfg, &spec, args)?, None),
         #[cfg(feature = "gpu")]
         Device::Gpu(ctx) => {
             use crate::backend::gpu::GpuBackend;
             // Timed on a backend of its own, so the throughput figures are untimed.
-            let kernels =
-                if args.kernels { Some(kernel_profile(&GpuBackend::new(ctx.clone()), &spec, args)?) } else { None };
-            (measure(GpuBackend::new(ctx), &cfg, &spec, args)?, kernels)
+            let backend = |ctx| GpuBackend::new(ctx).with_product(args.gpu_product);
+            let kernels = if args.kernels { Some(kernel_profile(&backend(ctx.clone()), &spec, args)?) } else { None };
+            (measure(backend(ctx), &cfg, &spec, args)?, kernels)
         }
     };
     let mut report = json!({
@@ -245,6 +248,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "max_skills": args.max_skills,
         "updates_per_step": args.updates_per_step,
         "runs": args.runs,
+        "gpu_product": args.gpu_product,
         "env_steps_per_sec": env_rate,
         "updates_per_sec": update_rate,
         "loop_steps_per_sec": loop_rate,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
-use crate::config::{DeviceChoice, TrainConfig};
+use crate::config::{DeviceChoice, GpuProduct, TrainConfig};
 use crate::error::{Error, Result};
 
 /// DIAYN skill discovery on Soft Actor-Critic that learns how many skills an environment supports.
@@ -146,6 +146,9 @@ pub struct BenchArgs {
     /// Also time each kernel of an update on the GPU (device timestamps; needs a GPU device).
     #[arg(long)]
     pub kernels: bool,
+    /// Which GPU kernel computes the matrix products.
+    #[arg(long, value_enum, default_value_t = GpuProduct::Auto)]
+    pub gpu_product: GpuProduct,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,

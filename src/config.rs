@@ -46,6 +46,19 @@ pub enum DeviceChoice {
     Cpu,
 }
 
+/// Which GPU kernel computes the matrix products (`bench --gpu-product`, for tuning).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpuProduct {
+    /// The register-tiled kernel for outputs of at least 64×64, the 16×16 kernel otherwise.
+    #[default]
+    Auto,
+    /// The register-tiled kernel (64×64 outputs per workgroup) for every product.
+    Tiled,
+    /// The 16×16 kernel (one output per thread) for every product.
+    Small,
+}
+
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -255,6 +255,10 @@ fn bench_prints_one_json_object() {
     assert_eq!(v["runs"], 3);
     refused(&run(&["bench", "--runs", "0"]), "--runs must be at least 1");
     refused(&run(&["bench", "--device", "cpu", "--kernels"]), "--kernels times GPU kernels, but the device is the cpu");
+    refused(
+        &run(&["bench", "--device", "cpu", "--gpu-product", "tiled"]),
+        "--gpu-product chooses a GPU kernel, but the device is the cpu",
+    );
 }
 
 #[cfg(feature = "mujoco")]

@@ -10,7 +10,7 @@ use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, PARAMS_FIELDS, SHADERS};
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
-use iterdiayn_gpu::config::TrainConfig;
+use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 use iterdiayn_gpu::train::Trainer;
 
@@ -108,24 +108,9 @@ impl Pair {
 fn each_kernel_matches_the_cpu() {
     let Some(gpu) = gpu() else { return };
     let t = Pair { gpu, cpu: CpuBackend::new() };
-    // Linear layers, forward and backward, both activations: thin products (the 16×16 kernel)
-    // and large ones with partial 64×64 tiles and a partial last slice of the inner size (the
-    // tiled kernel).
-    for (p, rows, inp, out) in [(2, 37, 29, 21), (2, 70, 67, 130)] {
-        let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
-        let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
-        let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
-        let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
-        for act in [Activation::Identity, Activation::Relu] {
-            let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
-            t.same("linear", &yg, &yc);
-            let (dxg, gg) = linear_backward_alone(&t.gpu, &xg, &wg, &yg, &dyg, act, true);
-            let (dxc, gc) = linear_backward_alone(&t.cpu, &xc, &wc, &yc, &dyc, act, true);
-            t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
-            t.same("linear dW", &gg.weight, &gc.weight);
-            t.same("linear db", &gg.bias, &gc.bias);
-        }
-    }
+    // Linear layers: thin products (the 16×16 kernel) and large ones with partial 64×64 tiles
+    // and a partial last slice of the inner size (the tiled kernel).
+    linear_layers_match(&t, &[(2, 37, 29, 21), (2, 70, 67, 130)]);
     let (p, rows, inp, out) = (2, 37, 29, 21);
     let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
     let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
@@ -268,6 +253,40 @@ fn each_kernel_matches_the_cpu() {
 }
 
 #[test]
+fn either_product_kernel_computes_every_shape() {
+    let Some(gpu) = gpu() else { return };
+    let ctx = || Arc::new(GpuContext::new(false).expect("the adapter of gpu()"));
+    drop(gpu);
+    // A one-column head (whose bias gradient the tiled kernel stages along k), a one-wide input,
+    // and shapes on either side of the tiles.
+    let shapes = [(1, 5, 3, 1), (2, 37, 1, 21), (2, 70, 67, 130), (1, 64, 64, 64), (3, 17, 80, 65)];
+    for product in [GpuProduct::Tiled, GpuProduct::Small] {
+        let t = Pair { gpu: GpuBackend::new(ctx()).with_product(product), cpu: CpuBackend::new() };
+        linear_layers_match(&t, &shapes);
+    }
+}
+
+/// Linear layers of `(runs, rows, in, out)`, forward and backward, both activations, against the
+/// CPU.
+fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
+    for &(p, rows, inp, out) in shapes {
+        let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
+        let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
+        let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
+        let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+        for act in [Activation::Identity, Activation::Relu] {
+            let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
+            t.same("linear", &yg, &yc);
+            let (dxg, gg) = linear_backward_alone(&t.gpu, &xg, &wg, &yg, &dyg, act, true);
+            let (dxc, gc) = linear_backward_alone(&t.cpu, &xc, &wc, &yc, &dyc, act, true);
+            t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
+            t.same("linear dW", &gg.weight, &gc.weight);
+            t.same("linear db", &gg.bias, &gc.bias);
+        }
+    }
+}
+
+#[test]
 fn ten_updates_match_the_cpu() {
     let Some(gpu) = gpu() else { return };
     let cpu = CpuBackend::<f32>::new();
@@ -370,7 +389,7 @@ fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
 fn bench_times_kernels_on_the_gpu() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
         .args(["bench", "--env", "mountain-car", "--envs", "2", "--hidden", "16", "--batch", "16"])
-        .args(["--seconds", "0.1", "--device", "gpu", "--kernels", "--runs", "2", "--json"])
+        .args(["--seconds", "0.1", "--device", "gpu", "--kernels", "--runs", "2", "--gpu-product", "tiled", "--json"])
         .output()
         .expect("the binary runs");
     if gpu().is_none() {
@@ -381,6 +400,10 @@ fn bench_times_kernels_on_the_gpu() {
     let kernels = v["kernels"].as_array().expect("a kernel table");
     let calls: f64 = kernels.iter().map(|k| k["calls_per_update"].as_f64().unwrap()).sum();
     assert_eq!(calls, RECORDED_PER_UPDATE as f64, "every dispatch of an update (it makes no copies): {v}");
+    // 16-wide layers, which the tiled kernel computes only when asked to.
+    let products: Vec<&str> =
+        kernels.iter().filter_map(|k| k["kernel"].as_str()).filter(|k| k.starts_with("matmul")).collect();
+    assert!(!products.is_empty() && products.iter().all(|&k| k == "matmul_tiled"), "{products:?}");
     let total: f64 = kernels.iter().map(|k| k["us_per_update"].as_f64().unwrap()).sum();
     assert!((v["kernel_us_per_update"].as_f64().unwrap() - total).abs() <= 1e-6 * total && total > 0.0);
 }

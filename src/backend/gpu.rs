@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
+use crate::config::GpuProduct;
 use crate::error::{Error, Result};
 use crate::rng::RngKey;
 
@@ -220,6 +221,8 @@ pub struct GpuBackend {
     submissions: AtomicUsize,
     /// Waits for the device to finish (read-backs) so far.
     waits: AtomicUsize,
+    /// Which kernel computes the matrix products.
+    product: GpuProduct,
 }
 
 /// The work recorded since the last submission: the encoder, the compute pass that consecutive
@@ -341,8 +344,14 @@ impl GpuBackend {
             recorded: AtomicUsize::new(0),
             submissions: AtomicUsize::new(0),
             waits: AtomicUsize::new(0),
+            product: GpuProduct::Auto,
             ctx,
         }
+    }
+
+    /// This backend with `product` computing every matrix product (for tuning and tests).
+    pub fn with_product(self, product: GpuProduct) -> Self {
+        Self { product, ..self }
     }
 
     /// The adapter's description.
@@ -745,7 +754,12 @@ impl GpuBackend {
         }
         // Large outputs take the register-tiled kernel; thin ones (heads, first-layer input
         // gradients) would leave most of its 64×64 tile idle.
-        let (entry, tile) = if rows >= 64 && cols >= 64 { ("matmul_tiled", 64) } else { ("matmul", 16) };
+        let tiled = match self.product {
+            GpuProduct::Auto => rows >= 64 && cols >= 64,
+            GpuProduct::Tiled => true,
+            GpuProduct::Small => false,
+        };
+        let (entry, tile) = if tiled { ("matmul_tiled", 64) } else { ("matmul", 16) };
         self.run(
             "linear",
             entry,
