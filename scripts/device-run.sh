@@ -35,8 +35,8 @@ step train-gpu 60 "$bin/iterdiayn-gpu" train --env mountain-car --device gpu --e
 # Each product kernel alone as well, to choose between them on this GPU.
 for runs in 1 15; do
     for product in auto small tiled; do
-        step "kernels-p$runs-$product" 90 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu \
-            --seconds 2 --runs "$runs" --kernels --gpu-product "$product"
+        step "kernels-p$runs-$product" 45 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu \
+            --seconds 1 --runs "$runs" --kernels --gpu-product "$product"
     done
 done
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
