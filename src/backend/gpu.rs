@@ -2,9 +2,11 @@
 //!
 //! Operations are recorded into one command encoder as they are called; nothing is submitted
 //! until the host needs a number back ([`Backend::download`]) or writes into a tensor, so an
-//! iteration of the training loop (actor pass, replay writes, G updates) is a few submissions
-//! and the host reads back only actions and logged scalars. Tensors, parameters, Adam moments and
-//! the replay buffer live in device buffers.
+//! iteration of the training loop is three submissions: the actor's pass, whose actions the host
+//! waits for, the discriminator's scores of s' (waited for too), and the iteration's updates.
+//! The host reads back only actions, those scores and logged scalars. Tensors, parameters, Adam
+//! moments and the replay buffer live in device buffers; each network's parameters, moments and
+//! gradients are groups, one buffer each, whose members are bound at aligned offsets.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
