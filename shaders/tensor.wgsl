@@ -93,30 +93,15 @@ fn map(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = y;
 }
 
-// Twin minimum: out0[e] = min(in0[e], in0[rows + e]) for the rows = P·B elements of one twin.
-@compute @workgroup_size(256)
-fn min_twin(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i >= P.rows) {
-        return;
-    }
-    out0[i] = min(in0[i], in0[P.rows + i]);
+// The twin critics' values of row i (of p·rows) in q = [2p, rows, 1]: the first critic's at i,
+// the second's at p·rows + i.
+fn twin_second(i: u32) -> u32 {
+    return P.p * P.rows + i;
 }
 
-// Its backward: the gradient in1 goes to the smaller twin (the first on ties), zero to the other.
-@compute @workgroup_size(256)
-fn min_twin_backward(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i >= P.rows) {
-        return;
-    }
-    let first = in0[i] <= in0[P.rows + i];
-    out0[i] = select(0.0, in1[i], first);
-    out0[P.rows + i] = select(in1[i], 0.0, first);
-}
-
-// Soft Bellman target: out0 = r + γ(1 − done)(minQ' − α log π'); in0 = r, in1 = done,
-// in2 = minQ', in3 = log π', out1 (read) = α per run; rows = B per run, p runs; f0 = γ.
+// Soft Bellman target: out0 = r + γ(1 − done)(min(Q'_1, Q'_2) − α log π'); in0 = r, in1 = done,
+// in2 = both Q' ([2p, rows, 1]), in3 = log π', out1 (read) = α per run; rows = B per run, p runs;
+// f0 = γ.
 @compute @workgroup_size(256)
 fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
@@ -124,7 +109,8 @@ fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
         return;
     }
     let alpha = out1[i / P.rows];
-    out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (in2[i] - alpha * in3[i]);
+    let min_q = min(in2[i], in2[twin_second(i)]);
+    out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (min_q - alpha * in3[i]);
 }
 
 // Per-run reductions use one workgroup per run (z) and a tree in shared memory.
@@ -178,8 +164,9 @@ fn mse_twin(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) w
     }
 }
 
-// The actor's loss mean(α log π − minQ): in0 = log π, in1 = minQ, in2 = α per run; out0 = loss,
-// out1 = dL/dlogπ, out2 = dL/dminQ. rows = B.
+// The actor's loss mean(α log π − min(Q_1, Q_2)): in0 = log π, in1 = both Q ([2p, rows, 1]),
+// in2 = α per run; out0 = loss, out1 = dL/dlogπ, out2 = dL/dQ (to the smaller critic, the first
+// on ties). rows = B.
 @compute @workgroup_size(256)
 fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let run = wg.z;
@@ -188,9 +175,11 @@ fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id)
     var s = 0.0;
     for (var b = l.x; b < P.rows; b += 256u) {
         let i = run * P.rows + b;
-        s += (alpha * in0[i] - in1[i]) * inv;
+        let first = in1[i] <= in1[twin_second(i)];
+        s += (alpha * in0[i] - select(in1[twin_second(i)], in1[i], first)) * inv;
         out1[i] = alpha * inv;
-        out2[i] = -inv;
+        out2[i] = select(0.0, -inv, first);
+        out2[twin_second(i)] = select(-inv, 0.0, first);
     }
     partial[l.x] = s;
     let total = reduce(l.x);

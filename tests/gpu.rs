@@ -179,20 +179,18 @@ fn each_kernel_matches_the_cpu() {
     // Critics and losses, on inputs uploaded alike (not the saturated log π above).
     let (lg, lc) = t.up(&lch, [p, rows, 1]);
     let (qg, qc) = t.up(&random(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
-    t.same("min_twin", &t.gpu.min_twin(&qg), &t.cpu.min_twin(&qc));
-    t.same("min_twin_backward", &t.gpu.min_twin_backward(&qg, &dlg), &t.cpu.min_twin_backward(&qc, &dlc));
     let (alg, alc) = t.up(&[0.1, 0.3], [p, 1, 1]);
     let done: Vec<f32> = (0..p * rows).map(|i| (i % 4 == 0) as u8 as f32).collect();
     let (dng, dnc) = t.up(&done, [p, rows, 1]);
     t.same(
         "soft_target",
-        &t.gpu.soft_target(&dlg, &dng, &lg, &dlg, &alg, 0.97),
-        &t.cpu.soft_target(&dlc, &dnc, &lc, &dlc, &alc, 0.97),
+        &t.gpu.soft_target(&dlg, &dng, &qg, &dlg, &alg, 0.97),
+        &t.cpu.soft_target(&dlc, &dnc, &qc, &dlc, &alc, 0.97),
     );
     let ((mlg, mdg), (mlc, mdc)) = (t.gpu.mse_twin(&qg, &lg), t.cpu.mse_twin(&qc, &lc));
     t.same("mse_twin loss", &mlg, &mlc);
     t.same("mse_twin dq", &mdg, &mdc);
-    let (g3, c3) = (t.gpu.actor_loss(&lg, &dlg, &alg), t.cpu.actor_loss(&lc, &dlc, &alc));
+    let (g3, c3) = (t.gpu.actor_loss(&lg, &qg, &alg), t.cpu.actor_loss(&lc, &qc, &alc));
     t.same("actor_loss", &g3.0, &c3.0);
     t.same("actor_loss dlogp", &g3.1, &c3.1);
     t.same("actor_loss dq", &g3.2, &c3.2);
@@ -339,9 +337,9 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 }
 
 /// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
-/// pseudo-reward, 20 for the critics' gradient, 22 for the actor's, 7 for the discriminator's,
+/// pseudo-reward, 19 for the critics' gradient, 20 for the actor's, 7 for the discriminator's,
 /// one Adam step per network, one Polyak step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 65;
+const RECORDED_PER_UPDATE: usize = 62;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

@@ -112,14 +112,11 @@ fn tanh_gaussian_backward_matches_finite_differences() {
 fn losses_backward_match_finite_differences() {
     let be = Be::new();
     let (p, rows, k) = (2, 7, 5);
-    // Twin minimum and MSE.
+    // The twin critics' MSE.
     let mut q = random([2 * p, rows, 1], 9, 1.0);
     let y = random([p, rows, 1], 10, 1.0);
     let (_, dq) = be.mse_twin(&q, &y);
     check_grad("mse_twin dq", &mut q, &dq, |q| total(&be.mse_twin(q, &y).0));
-    let wm = random([p, rows, 1], 11, 1.0);
-    let dmin = be.min_twin_backward(&q, &wm);
-    check_grad("min_twin dq", &mut q, &dmin, |q| be.min_twin(q).data.iter().zip(&wm.data).map(|(a, b)| a * b).sum());
     // Softmax cross-entropy over the first 3 of 5 outputs, labels below 3.
     let mut logits = random([p, rows, k], 12, 1.5);
     let z = T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] };
@@ -133,15 +130,26 @@ fn losses_backward_match_finite_differences() {
         let mean = -logq.data[r * rows..(r + 1) * rows].iter().sum::<f64>() / rows as f64;
         assert!((ce.data[r] - mean).abs() < 1e-12);
     }
-    // Actor objective.
+    // Actor objective, through the smaller of the twin critics.
     let mut logp = random([p, rows, 1], 13, 1.0);
-    let mut minq = random([p, rows, 1], 14, 1.0);
+    let mut q = random([2 * p, rows, 1], 14, 1.0);
     let alpha = T { data: vec![0.1, 0.3], shape: [p, 1, 1] };
-    let (_, dlogp, dq) = be.actor_loss(&logp, &minq, &alpha);
-    let m0 = minq.clone();
-    check_grad("actor_loss dlogp", &mut logp, &dlogp, |l| total(&be.actor_loss(l, &m0, &alpha).0));
+    let (_, dlogp, dq) = be.actor_loss(&logp, &q, &alpha);
+    assert!((0..p * rows).all(|i| (dq.data[i] == 0.0) != (dq.data[p * rows + i] == 0.0)), "one critic per row");
+    let q0 = q.clone();
+    check_grad("actor_loss dlogp", &mut logp, &dlogp, |l| total(&be.actor_loss(l, &q0, &alpha).0));
     let l0 = logp.clone();
-    check_grad("actor_loss dminq", &mut minq, &dq, |m| total(&be.actor_loss(&l0, m, &alpha).0));
+    check_grad("actor_loss dq", &mut q, &dq, |q| total(&be.actor_loss(&l0, q, &alpha).0));
+    // The soft target takes the smaller target critic of each row.
+    let (r, lp) = (random([p, rows, 1], 15, 1.0), random([p, rows, 1], 16, 1.0));
+    let done = T { data: (0..p * rows).map(|i| (i % 3 == 0) as u8 as f64).collect(), shape: [p, rows, 1] };
+    let gamma = 0.9f32;
+    let y = be.soft_target(&r, &done, &q, &lp, &alpha, gamma);
+    for i in 0..p * rows {
+        let (run, q_min) = (i / rows, q.data[i].min(q.data[p * rows + i]));
+        let want = r.data[i] + gamma as f64 * (1.0 - done.data[i]) * (q_min - alpha.data[run] * lp.data[i]);
+        assert!((y.data[i] - want).abs() < 1e-12, "soft_target[{i}]");
+    }
     // Temperature loss −log α · mean(log π + target).
     let mut log_alpha = T { data: vec![0.2f64.ln(), 0.05f64.ln()], shape: [p, 1, 1] };
     let g = be.alpha_grad(&logp, -3.0);

@@ -249,7 +249,7 @@ impl<B: Backend> Agent<B> {
         let head_next = self.actor.forward(be, &inputs.s_next);
         let (a_next, logp_next) = be.tanh_gaussian(&head_next, eps_next);
         let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &a_next], 2));
-        let target = be.soft_target(reward, &batch.done, &be.min_twin(&q_next), &logp_next, alpha, self.cfg.gamma);
+        let target = be.soft_target(reward, &batch.done, &q_next, &logp_next, alpha, self.cfg.gamma);
 
         let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
@@ -270,8 +270,7 @@ impl<B: Backend> Agent<B> {
         let (head, actor_cache) = self.actor.forward_cached(be, &inputs.s);
         let (a_pi, logp) = be.tanh_gaussian(&head, eps);
         let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &a_pi], 2));
-        let (loss, d_logp, d_min_q) = be.actor_loss(&logp, &be.min_twin(&q_pi), alpha);
-        let dq = be.min_twin_backward(&q_pi, &d_min_q);
+        let (loss, d_logp, dq) = be.actor_loss(&logp, &q_pi, alpha);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
         let d_action = be.slice_cols(&be.sum_runs(&dx.expect("asked for dx"), 2), action_cols, self.cfg.act_dim);

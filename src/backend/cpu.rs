@@ -468,37 +468,18 @@ impl<F: Real> Backend for CpuBackend<F> {
         d_head
     }
 
-    fn min_twin(&self, q: &CpuTensor<F>) -> CpuTensor<F> {
-        let [pp, rows, c] = q.shape;
-        check(c == 1 && pp % 2 == 0, "min_twin input is [2P, B, 1]");
-        let n = pp / 2 * rows;
-        let data = (0..n).map(|i| if q.data[i] <= q.data[n + i] { q.data[i] } else { q.data[n + i] }).collect();
-        CpuTensor { data, shape: [pp / 2, rows, 1] }
-    }
-
-    fn min_twin_backward(&self, q: &CpuTensor<F>, d_min: &CpuTensor<F>) -> CpuTensor<F> {
-        let n = q.data.len() / 2;
-        check(d_min.data.len() == n, "min_twin_backward");
-        let mut dq = CpuTensor::zeros(q.shape);
-        for i in 0..n {
-            let first = q.data[i] <= q.data[n + i];
-            dq.data[if first { i } else { n + i }] = d_min.data[i];
-        }
-        dq
-    }
-
     fn soft_target(
         &self,
         reward: &CpuTensor<F>,
         done: &CpuTensor<F>,
-        min_q_next: &CpuTensor<F>,
+        q_next: &CpuTensor<F>,
         logp_next: &CpuTensor<F>,
         alpha: &CpuTensor<F>,
         gamma: f32,
     ) -> CpuTensor<F> {
         let [p, rows, _] = reward.shape;
         check(
-            done.shape == reward.shape && min_q_next.shape == reward.shape && logp_next.shape == reward.shape,
+            done.shape == reward.shape && q_next.shape == [2 * p, rows, 1] && logp_next.shape == reward.shape,
             "soft_target operands",
         );
         let g = F::of(gamma as f64);
@@ -506,7 +487,7 @@ impl<F: Real> Backend for CpuBackend<F> {
         for r in 0..p {
             for b in 0..rows {
                 let i = r * rows + b;
-                let soft_v = min_q_next.data[i] - alpha.data[r] * logp_next.data[i];
+                let soft_v = twin_min(q_next, i).0 - alpha.data[r] * logp_next.data[i];
                 y.data[i] = reward.data[i] + g * (F::ONE - done.data[i]) * soft_v;
             }
         }
@@ -536,21 +517,22 @@ impl<F: Real> Backend for CpuBackend<F> {
     fn actor_loss(
         &self,
         logp: &CpuTensor<F>,
-        min_q: &CpuTensor<F>,
+        q: &CpuTensor<F>,
         alpha: &CpuTensor<F>,
     ) -> (CpuTensor<F>, CpuTensor<F>, CpuTensor<F>) {
         let [p, rows, _] = logp.shape;
-        check(min_q.shape == logp.shape && alpha.shape == [p, 1, 1], "actor_loss operands");
+        check(q.shape == [2 * p, rows, 1] && alpha.shape == [p, 1, 1], "actor_loss operands");
         let inv = F::ONE / F::of(rows as f64);
         let mut loss = CpuTensor::zeros([p, 1, 1]);
         let mut d_logp = CpuTensor::zeros(logp.shape);
-        let mut d_q = CpuTensor::zeros(logp.shape);
+        let mut d_q = CpuTensor::zeros(q.shape);
         for r in 0..p {
             for b in 0..rows {
                 let i = r * rows + b;
-                loss.data[r] += (alpha.data[r] * logp.data[i] - min_q.data[i]) * inv;
+                let (min_q, at) = twin_min(q, i);
+                loss.data[r] += (alpha.data[r] * logp.data[i] - min_q) * inv;
                 d_logp.data[i] = alpha.data[r] * inv;
-                d_q.data[i] = -inv;
+                d_q.data[at] = -inv;
             }
         }
         (loss, d_logp, d_q)
@@ -630,6 +612,17 @@ impl<F: Real> Backend for CpuBackend<F> {
         for (t, s) in targets.iter_mut().zip(sources) {
             polyak_one(t, s, tau);
         }
+    }
+}
+
+/// The smaller of the two critics' values for row `i` of `q: [2P, B, 1]` (the first on ties), and
+/// where it is.
+fn twin_min<F: Real>(q: &CpuTensor<F>, i: usize) -> (F, usize) {
+    let second = q.data.len() / 2 + i;
+    if q.data[i] <= q.data[second] {
+        (q.data[i], i)
+    } else {
+        (q.data[second], second)
     }
 }
 

@@ -1118,51 +1118,21 @@ impl Backend for GpuBackend {
         out
     }
 
-    fn min_twin(&self, q: &GpuTensor) -> GpuTensor {
-        let [pp, rows, c] = q.shape;
-        Self::check(c == 1 && pp.is_multiple_of(2), "min_twin input is [2P, B, 1]");
-        let out = self.tensor([pp / 2, rows, 1]);
-        let n = pp / 2 * rows;
-        self.elementwise("tensor", "min_twin", n, Params { rows: n as u32, ..Params::default() }, &[q], &[&out]);
-        out
-    }
-
-    fn min_twin_backward(&self, q: &GpuTensor, d_min: &GpuTensor) -> GpuTensor {
-        let n = q.len() / 2;
-        Self::check(d_min.len() == n, "min_twin_backward");
-        let out = self.tensor(q.shape);
-        self.elementwise(
-            "tensor",
-            "min_twin_backward",
-            n,
-            Params { rows: n as u32, ..Params::default() },
-            &[q, d_min],
-            &[&out],
-        );
-        out
-    }
-
     fn soft_target(
         &self,
         reward: &GpuTensor,
         done: &GpuTensor,
-        min_q_next: &GpuTensor,
+        q_next: &GpuTensor,
         logp_next: &GpuTensor,
         alpha: &GpuTensor,
         gamma: f32,
     ) -> GpuTensor {
         let [p, rows, _] = reward.shape;
+        Self::check(q_next.shape == [2 * p, rows, 1] && done.shape == reward.shape, "soft_target operands");
         let out = self.tensor(reward.shape);
         let params = Params { p: p as u32, rows: rows as u32, f0: gamma, ..Params::default() };
         // α rides in the second output slot, which the kernel only reads.
-        self.elementwise(
-            "tensor",
-            "soft_target",
-            p * rows,
-            params,
-            &[reward, done, min_q_next, logp_next],
-            &[&out, alpha],
-        );
+        self.elementwise("tensor", "soft_target", p * rows, params, &[reward, done, q_next, logp_next], &[&out, alpha]);
         out
     }
 
@@ -1176,11 +1146,12 @@ impl Backend for GpuBackend {
         (loss, dq)
     }
 
-    fn actor_loss(&self, logp: &GpuTensor, min_q: &GpuTensor, alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
+    fn actor_loss(&self, logp: &GpuTensor, q: &GpuTensor, alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
         let [p, rows, _] = logp.shape;
-        let (loss, d_logp, d_q) = (self.tensor([p, 1, 1]), self.tensor(logp.shape), self.tensor(logp.shape));
+        Self::check(q.shape == [2 * p, rows, 1], "actor_loss takes both critics' values");
+        let (loss, d_logp, d_q) = (self.tensor([p, 1, 1]), self.tensor(logp.shape), self.tensor(q.shape));
         let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
-        self.run("tensor", "actor_loss", params, &[logp, min_q, alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
+        self.run("tensor", "actor_loss", params, &[logp, q, alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
         (loss, d_logp, d_q)
     }
 

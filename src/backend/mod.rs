@@ -202,18 +202,14 @@ pub trait Backend: Sync {
     ) -> Self::Tensor;
 
     // ---- critics ------------------------------------------------------------------------------
-    /// The smaller of the two critics, `[2P, B, 1] → [P, B, 1]`.
-    fn min_twin(&self, q: &Self::Tensor) -> Self::Tensor;
-    /// Backward of [`Backend::min_twin`]: the gradient goes to the critic that was smaller.
-    fn min_twin_backward(&self, q: &Self::Tensor, d_min: &Self::Tensor) -> Self::Tensor;
-    /// Soft Bellman target `r + γ(1 − done)(min Q'(s', a') − α log π(a'|s'))`, all `[P, B, 1]`
-    /// except `alpha: [P, 1, 1]`.
+    /// Soft Bellman target `r + γ(1 − done)(min_i Q'_i(s', a') − α log π(a'|s'))` from both target
+    /// critics' values `q_next: [2P, B, 1]`; the others are `[P, B, 1]` but `alpha: [P, 1, 1]`.
     #[allow(clippy::too_many_arguments)]
     fn soft_target(
         &self,
         reward: &Self::Tensor,
         done: &Self::Tensor,
-        min_q_next: &Self::Tensor,
+        q_next: &Self::Tensor,
         logp_next: &Self::Tensor,
         alpha: &Self::Tensor,
         gamma: f32,
@@ -221,12 +217,13 @@ pub trait Backend: Sync {
     /// Both critics' mean-squared errors to `target`, summed: returns the loss `[P, 1, 1]` and
     /// dL/dq `[2P, B, 1]`.
     fn mse_twin(&self, q: &Self::Tensor, target: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
-    /// The actor's loss `mean(α log π − min Q)`: returns the loss `[P, 1, 1]`, dL/dlogp and
-    /// dL/dminQ.
+    /// The actor's loss `mean(α log π − min_i Q_i)` from both critics' values `q: [2P, B, 1]`:
+    /// returns the loss `[P, 1, 1]`, dL/dlogp and dL/dq (`[2P, B, 1]`: each row's gradient goes
+    /// to the smaller critic, the first on ties).
     fn actor_loss(
         &self,
         logp: &Self::Tensor,
-        min_q: &Self::Tensor,
+        q: &Self::Tensor,
         alpha: &Self::Tensor,
     ) -> (Self::Tensor, Self::Tensor, Self::Tensor);
     /// Gradient of the temperature loss `−mean(log α · (log π + target_entropy))` with respect
