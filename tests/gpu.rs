@@ -12,6 +12,7 @@ use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backen
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
+use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
 use iterdiayn_gpu::train::Trainer;
 
 #[test]
@@ -355,6 +356,44 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
             gpu.submit();
         }
     }
+}
+
+#[test]
+fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
+    let Some(gpu) = gpu() else { return };
+    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 1);
+    let counts = SkillCount { active: 15, softmax: 15 };
+    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 32, 1), counts);
+    let state = CheckpointState {
+        format: checkpoint::FORMAT,
+        config: TrainConfig::default(),
+        agent: agent.cfg.clone(),
+        n_skills: 15,
+        rounds: 0,
+        env_steps: 0,
+        updates: agent.updates,
+        adam_steps: [agent.actor_opt.t, agent.critic_opt.t, agent.disc_opt.t, agent.alpha_opt.t],
+    };
+    let dir = tempfile::tempdir().unwrap();
+    checkpoint::save(&gpu, &agent, &state, dir.path()).unwrap();
+    let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
+    // The same next update, from the same numbers, in the same dispatches.
+    let batch = batch_for_runs(&gpu, &mut replay, 32, 1);
+    agent.update(&gpu, &batch, counts);
+    let before = gpu.recorded();
+    loaded.update(&gpu, &batch, counts);
+    assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "Adam and Polyak over whole groups");
+    let params = |a: &Agent<GpuBackend>| {
+        a.actor
+            .params
+            .iter()
+            .chain(&a.critic.params)
+            .chain(&a.critic_target.params)
+            .chain(&a.disc.params)
+            .map(|t| gpu.download(t))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(params(&agent), params(&loaded));
 }
 
 #[test]
