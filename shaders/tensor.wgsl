@@ -175,11 +175,12 @@ fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id)
     var s = 0.0;
     for (var b = l.x; b < P.rows; b += 256u) {
         let i = run * P.rows + b;
-        let first = in1[i] <= in1[twin_second(i)];
-        s += (alpha * in0[i] - select(in1[twin_second(i)], in1[i], first)) * inv;
+        let j = twin_second(i);
+        let first = in1[i] <= in1[j];
+        s += (alpha * in0[i] - select(in1[j], in1[i], first)) * inv;
         out1[i] = alpha * inv;
         out2[i] = select(0.0, -inv, first);
-        out2[twin_second(i)] = select(-inv, 0.0, first);
+        out2[j] = select(-inv, 0.0, first);
     }
     partial[l.x] = s;
     let total = reduce(l.x);

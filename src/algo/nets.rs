@@ -119,7 +119,7 @@ impl<B: Backend> Mlp<B> {
         want_dx: bool,
         want_grads: bool,
     ) -> (Option<B::Tensor>, Option<Vec<B::Tensor>>) {
-        let mut grads = want_grads.then(|| be.output_group(&self.shapes(be)));
+        let mut grads = want_grads.then(|| be.output_group(&shapes(be, &self.params)));
         let mut d: Option<B::Tensor> = None;
         let mut dx = None;
         for l in (0..self.layers()).rev() {
@@ -145,10 +145,6 @@ impl<B: Backend> Mlp<B> {
         (dx, grads)
     }
 
-    fn shapes(&self, be: &B) -> Vec<Shape> {
-        self.params.iter().map(|p| be.shape(p)).collect()
-    }
-
     /// A copy with parameters in storage of their own (the target critics).
     pub fn duplicate(&self, be: &B) -> Self {
         Self { params: be.duplicate_group(&self.params) }
@@ -158,6 +154,11 @@ impl<B: Backend> Mlp<B> {
     pub fn polyak_towards(&mut self, be: &B, source: &Mlp<B>, tau: f32) {
         be.polyak(&mut self.params, &source.params, tau);
     }
+}
+
+/// The shapes of `tensors`, as the group constructors take them.
+fn shapes<B: Backend>(be: &B, tensors: &[B::Tensor]) -> Vec<Shape> {
+    tensors.iter().map(|t| be.shape(t)).collect()
 }
 
 /// Adam's moment estimates for one set of parameters.
@@ -175,7 +176,7 @@ pub struct Adam<B: Backend> {
 impl<B: Backend> Adam<B> {
     /// Zero moments shaped like `params`.
     pub fn new(be: &B, params: &[B::Tensor], lr: f32) -> Self {
-        let shapes: Vec<_> = params.iter().map(|p| be.shape(p)).collect();
+        let shapes = shapes(be, params);
         Self { m: be.zeros_group(&shapes), v: be.zeros_group(&shapes), t: 0, lr }
     }
 

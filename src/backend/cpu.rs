@@ -635,10 +635,9 @@ fn adam_one<F: Real>(
     s: AdamStep,
 ) {
     check(grad.shape == param.shape && m.shape == param.shape && v.shape == param.shape, "adam operands");
-    let (b1, b2) = (s.beta1 as f64, s.beta2 as f64);
-    let c1 = F::of(1.0 - b1.powi(s.t as i32));
-    let c2 = F::of(1.0 - b2.powi(s.t as i32));
-    let (b1, b2, lr, eps) = (F::of(b1), F::of(b2), F::of(s.lr as f64), F::of(s.eps as f64));
+    let (c1, c2) = s.bias_corrections();
+    let (c1, c2) = (F::of(c1), F::of(c2));
+    let (b1, b2, lr, eps) = (F::of(s.beta1 as f64), F::of(s.beta2 as f64), F::of(s.lr as f64), F::of(s.eps as f64));
     let step = |p: &mut [F], g: &[F], m: &mut [F], v: &mut [F]| {
         for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
             *m = b1 * *m + (F::ONE - b1) * g;

@@ -479,6 +479,14 @@ impl GpuBackend {
         }
     }
 
+    /// Write `data` into `dst` from its number `from` on. Work recorded so far may still read the
+    /// old contents (of a pooled buffer, say), so it is submitted first: a queued write lands
+    /// before the next submission, after earlier ones.
+    fn write(&self, dst: &GpuTensor, from: usize, data: &[f32]) {
+        self.flush();
+        self.ctx.queue.write_buffer(&dst.buf, dst.offset + (from * 4) as u64, bytemuck::cast_slice(data));
+    }
+
     /// Run `f`, which records `commands` copies, on the encoder, the shared compute pass ended
     /// first.
     fn with_encoder<R>(&self, commands: usize, f: impl FnOnce(&mut wgpu::CommandEncoder) -> R) -> R {
@@ -689,6 +697,7 @@ impl GpuBackend {
             }
         });
         if pass.is_none() || timed.is_some() {
+            // The open pass ends before the next begins on the same encoder.
             *pass = None;
             let desc = wgpu::ComputePassDescriptor { label: Some("kernels"), timestamp_writes: timed };
             *pass = Some(encoder(&self.ctx.device, slot).begin_compute_pass(&desc).forget_lifetime());
@@ -862,18 +871,13 @@ impl Backend for GpuBackend {
     fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
         Self::check(data.len() == shape.iter().product::<usize>(), "upload data length");
         let t = self.tensor(shape);
-        // Recorded work may still read the pooled buffer's old contents: it is submitted first,
-        // and the queued write lands after it.
-        self.flush();
-        self.ctx.queue.write_buffer(&t.buf, 0, bytemuck::cast_slice(data));
+        self.write(&t, 0, data);
         t
     }
 
     fn overwrite(&self, dst: &mut GpuTensor, data: &[f32]) {
         Self::check(data.len() == dst.len(), "overwrite data length");
-        // As for write_rows: earlier recorded work sees the old contents.
-        self.flush();
-        self.ctx.queue.write_buffer(&dst.buf, dst.offset, bytemuck::cast_slice(data));
+        self.write(dst, 0, data);
     }
 
     fn download(&self, t: &GpuTensor) -> Vec<f32> {
@@ -930,9 +934,7 @@ impl Backend for GpuBackend {
     fn write_rows(&self, dst: &mut GpuTensor, row: usize, data: &[f32]) {
         let cols = dst.shape[2];
         Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
-        // Earlier recorded work must see the old contents: submit it first.
-        self.flush();
-        self.ctx.queue.write_buffer(&dst.buf, dst.offset + (row * cols * 4) as u64, bytemuck::cast_slice(data));
+        self.write(dst, row * cols, data);
     }
 
     fn gather_rows(&self, src: &GpuTensor, idx: &GpuTensor) -> GpuTensor {
@@ -1228,8 +1230,8 @@ impl Backend for GpuBackend {
     ) {
         let same = |g: &[GpuTensor]| g.len() == params.len() && g.iter().zip(&*params).all(|(a, b)| a.shape == b.shape);
         Self::check(same(grads) && same(m) && same(v), "adam operands");
-        let c1 = (1.0 - (s.beta1 as f64).powi(s.t as i32)) as f32;
-        let c2 = (1.0 - (s.beta2 as f64).powi(s.t as i32)) as f32;
+        let (c1, c2) = s.bias_corrections();
+        let (c1, c2) = (c1 as f32, c2 as f32);
         let params_block = Params {
             a: c1.to_bits(),
             b: c2.to_bits(),

@@ -68,6 +68,13 @@ pub struct AdamStep {
     pub t: u64,
 }
 
+impl AdamStep {
+    /// The bias corrections `1 − β1^t` and `1 − β2^t` of the moments.
+    pub fn bias_corrections(&self) -> (f64, f64) {
+        (1.0 - (self.beta1 as f64).powi(self.t as i32), 1.0 - (self.beta2 as f64).powi(self.t as i32))
+    }
+}
+
 /// A device that runs the batched operations of SAC + DIAYN.
 ///
 /// Shapes are checked by each implementation; a wrong shape is a programming error and panics.
