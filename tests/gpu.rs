@@ -7,7 +7,9 @@ use std::sync::Arc;
 
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::algo::Agent;
-use iterdiayn_gpu::backend::gpu::{shader_source, GpuBackend, GpuContext, PARAMS_FIELDS, SHADERS};
+use iterdiayn_gpu::backend::gpu::{
+    entry_bindings, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_FIELDS, SHADERS,
+};
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
@@ -25,6 +27,28 @@ fn naga_parses_and_validates_every_shader() {
             .validate(&module)
             .unwrap_or_else(|e| panic!("{name}.wgsl does not validate: {e:?}"));
         assert!(!module.entry_points.is_empty(), "{name}.wgsl has kernels");
+    }
+}
+
+#[test]
+fn a_kernel_binds_only_the_buffers_its_entry_point_reaches() {
+    // Reached directly, through a helper function, or not at all (in2, out1, out2).
+    let src = format!(
+        "{COMMON}\nfn second(i: u32) -> f32 {{ return in1[i]; }}\n\
+         @compute @workgroup_size(64) fn both(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
+             if id.x < P.rows {{ out0[id.x] = in0[id.x] + second(id.x); }}\n}}\n\
+         @compute @workgroup_size(64) fn alone(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
+             out0[id.x] = in3[0];\n}}\n"
+    );
+    let uses = entry_bindings(&src).unwrap();
+    assert_eq!(uses["both"], 0b0010_0111, "P, in0, in1 and out0");
+    assert_eq!(uses["alone"], 0b0011_0000, "in3 and out0");
+    assert!(entry_bindings("fn broken(").is_err());
+    // Every kernel of the project reads its parameter slot and writes at least one output.
+    for (name, _) in SHADERS {
+        for (entry, mask) in entry_bindings(&shader_source(name).unwrap()).unwrap() {
+            assert!(mask & 1 != 0 && mask & 0b1110_0000 != 0, "{name}::{entry} binds {mask:#010b}");
+        }
     }
 }
 
@@ -342,6 +366,10 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 /// one Adam step per network, one Polyak step and the logged mean.
 const RECORDED_PER_UPDATE: usize = 62;
 
+/// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
+/// each, 434 in all, when every dispatch bound them all).
+const BOUND_PER_UPDATE: usize = 308;
+
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
     let Some(gpu) = gpu() else { return };
@@ -350,9 +378,10 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
         let counts = SkillCount { active: 15, softmax: 15 };
         for _ in 0..3 {
             let batch = batch_for_runs(&gpu, &mut replay, 32, runs);
-            let before = gpu.recorded();
+            let (before, bound) = (gpu.recorded(), gpu.bound());
             agent.update(&gpu, &batch, counts);
             assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
+            assert_eq!(gpu.bound() - bound, BOUND_PER_UPDATE, "{runs} runs");
             gpu.submit();
         }
     }

@@ -198,10 +198,11 @@ impl GpuContext {
 /// The GPU device running the kernels.
 pub struct GpuBackend {
     ctx: Arc<GpuContext>,
-    layout: wgpu::PipelineLayout,
-    bind_layout: wgpu::BindGroupLayout,
-    pipelines: Mutex<HashMap<(&'static str, &'static str), Arc<wgpu::ComputePipeline>>>,
-    modules: Mutex<HashMap<&'static str, Arc<wgpu::ShaderModule>>>,
+    kernels: Mutex<HashMap<(&'static str, &'static str), Arc<Kernel>>>,
+    /// Each kernel file's module and the bindings each of its entry points uses.
+    modules: Mutex<HashMap<&'static str, Module>>,
+    /// Bind group and pipeline layouts by the bindings they hold (bit i: binding i).
+    layouts: Mutex<HashMap<u8, (wgpu::BindGroupLayout, wgpu::PipelineLayout)>>,
     recorder: Mutex<Recorder>,
     /// Every dispatch's [`Params`] of one submission, one slot each, bound at a dynamic offset.
     arena: wgpu::Buffer,
@@ -211,20 +212,60 @@ pub struct GpuBackend {
     /// Buffers of operations' outputs and uploads by size in bytes; one that only the pool holds
     /// is free for reuse.
     pool: Mutex<HashMap<u64, Vec<Arc<wgpu::Buffer>>>>,
-    /// Bind groups by the storage buffer ranges they bind (the same recur in every update).
-    bind_groups: Mutex<HashMap<[Binding; 7], wgpu::BindGroup>>,
+    /// Bind groups by the bindings their layout holds and the storage buffer ranges they bind
+    /// (the same recur in every update).
+    bind_groups: Mutex<HashMap<(u8, [Binding; 7]), wgpu::BindGroup>>,
     /// Read-back buffers by size in bytes.
     staging: Mutex<HashMap<u64, wgpu::Buffer>>,
     dummy_in: wgpu::Buffer,
     dummy_out: [wgpu::Buffer; 3],
     /// Dispatches and buffer copies recorded so far.
     recorded: AtomicUsize,
+    /// Storage buffer ranges bound by the dispatches recorded so far.
+    bound: AtomicUsize,
     /// Submissions so far.
     submissions: AtomicUsize,
     /// Waits for the device to finish (read-backs) so far.
     waits: AtomicUsize,
     /// Which kernel computes the matrix products.
     product: GpuProduct,
+}
+
+/// A compiled kernel file and the bindings each of its entry points uses.
+type Module = (Arc<wgpu::ShaderModule>, HashMap<String, u8>);
+
+/// A compute pipeline and the bindings its entry point uses (bit i: `@binding(i)`). Its layout
+/// holds those alone, so a dispatch binds, and wgpu tracks, only the buffers the kernel touches.
+struct Kernel {
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    uses: u8,
+}
+
+/// The bindings of group 0 that each entry point of WGSL module `src` uses, as masks (bit i:
+/// `@binding(i)`), from naga's analysis of which globals each entry point reaches.
+pub fn entry_bindings(src: &str) -> std::result::Result<HashMap<String, u8>, String> {
+    use naga::valid::{Capabilities, ValidationFlags, Validator};
+    let module = naga::front::wgsl::parse_str(src).map_err(|e| e.emit_to_string(src))?;
+    let info = Validator::new(ValidationFlags::all(), Capabilities::all())
+        .validate(&module)
+        .map_err(|e| e.emit_to_string(src))?;
+    Ok(module
+        .entry_points
+        .iter()
+        .enumerate()
+        .map(|(i, entry)| {
+            let reached = info.get_entry_point(i);
+            let uses = module
+                .global_variables
+                .iter()
+                .filter(|(handle, _)| !reached[*handle].is_empty())
+                .filter_map(|(_, global)| global.binding.as_ref())
+                .filter(|b| b.group == 0 && b.binding < 8)
+                .fold(0u8, |mask, b| mask | 1 << b.binding);
+            (entry.name.clone(), uses)
+        })
+        .collect())
 }
 
 /// The work recorded since the last submission: the encoder, the compute pass that consecutive
@@ -286,35 +327,6 @@ impl GpuBackend {
     /// A backend on `ctx`'s device.
     pub fn new(ctx: Arc<GpuContext>) -> Self {
         let d = &ctx.device;
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let mut entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: true,
-                min_binding_size: wgpu::BufferSize::new(PARAMS_BYTES),
-            },
-            count: None,
-        }];
-        entries.extend((1..=4).map(|b| storage(b, true)));
-        entries.extend((5..=7).map(|b| storage(b, false)));
-        let bind_layout =
-            d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("kernels"), entries: &entries });
-        let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("kernels"),
-            bind_group_layouts: &[Some(&bind_layout)],
-            immediate_size: 0,
-        });
         let dummy = || {
             d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("unused"),
@@ -331,10 +343,9 @@ impl GpuBackend {
             mapped_at_creation: false,
         });
         Self {
-            layout,
-            bind_layout,
-            pipelines: Mutex::new(HashMap::new()),
+            kernels: Mutex::new(HashMap::new()),
             modules: Mutex::new(HashMap::new()),
+            layouts: Mutex::new(HashMap::new()),
             recorder: Mutex::new(Recorder::default()),
             arena,
             slot,
@@ -344,6 +355,7 @@ impl GpuBackend {
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
             recorded: AtomicUsize::new(0),
+            bound: AtomicUsize::new(0),
             submissions: AtomicUsize::new(0),
             waits: AtomicUsize::new(0),
             product: GpuProduct::Auto,
@@ -361,33 +373,79 @@ impl GpuBackend {
         &self.ctx.info
     }
 
-    fn pipeline(&self, file: &'static str, entry: &'static str) -> Arc<wgpu::ComputePipeline> {
-        if let Some(p) = self.pipelines.lock().expect("pipelines").get(&(file, entry)) {
-            return p.clone();
+    /// The bind group and pipeline layouts holding the bindings in `uses` (bit i: binding i):
+    /// the parameter slot at 0 (a dynamic offset into the arena), inputs at 1–4, outputs at 5–7.
+    fn layout(&self, uses: u8) -> (wgpu::BindGroupLayout, wgpu::PipelineLayout) {
+        let mut layouts = self.layouts.lock().expect("layouts");
+        let made = layouts.entry(uses).or_insert_with(|| {
+            let ty = |binding: u32| match binding {
+                0 => wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(PARAMS_BYTES),
+                },
+                _ => wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: binding <= 4 },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+            };
+            let entries: Vec<_> = (0..8)
+                .filter(|b| uses & 1 << b != 0)
+                .map(|binding| wgpu::BindGroupLayoutEntry {
+                    binding,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: ty(binding),
+                    count: None,
+                })
+                .collect();
+            let d = &self.ctx.device;
+            let bind = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("kernel"),
+                entries: &entries,
+            });
+            let pipeline = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("kernel"),
+                bind_group_layouts: &[Some(&bind)],
+                immediate_size: 0,
+            });
+            (bind, pipeline)
+        });
+        made.clone()
+    }
+
+    fn kernel(&self, file: &'static str, entry: &'static str) -> Arc<Kernel> {
+        if let Some(k) = self.kernels.lock().expect("kernels").get(&(file, entry)) {
+            return k.clone();
         }
-        let module = self
+        let (module, uses) = self
             .modules
             .lock()
             .expect("modules")
             .entry(file)
             .or_insert_with(|| {
                 let src = shader_source(file).expect("a known kernel file");
-                Arc::new(self.ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                let uses = entry_bindings(&src).unwrap_or_else(|e| panic!("{file}.wgsl does not validate: {e}"));
+                let module = self.ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(file),
                     source: wgpu::ShaderSource::Wgsl(src.into()),
-                }))
+                });
+                (Arc::new(module), uses)
             })
             .clone();
-        let p = Arc::new(self.ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        let uses = *uses.get(entry).unwrap_or_else(|| panic!("{file}.wgsl has no entry point {entry}"));
+        let (bind_layout, layout) = self.layout(uses);
+        let pipeline = self.ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(entry),
-            layout: Some(&self.layout),
+            layout: Some(&layout),
             module: &module,
             entry_point: Some(entry),
             compilation_options: Default::default(),
             cache: None,
-        }));
-        self.pipelines.lock().expect("pipelines").insert((file, entry), p.clone());
-        p
+        });
+        let k = Arc::new(Kernel { pipeline, bind_layout, uses });
+        self.kernels.lock().expect("kernels").insert((file, entry), k.clone());
+        k
     }
 
     fn buffer(&self, len: usize) -> wgpu::Buffer {
@@ -570,6 +628,12 @@ impl GpuBackend {
         self.recorded.load(Ordering::Relaxed)
     }
 
+    /// How many storage buffer ranges the dispatches recorded so far have bound (each is
+    /// tracked by wgpu as the work is encoded).
+    pub fn bound(&self) -> usize {
+        self.bound.load(Ordering::Relaxed)
+    }
+
     /// How many submissions this backend has made so far, and how many times it waited for the
     /// device to finish (to read numbers back).
     pub fn submitted(&self) -> (usize, usize) {
@@ -633,31 +697,37 @@ impl GpuBackend {
         }
     }
 
-    /// The bind group of these storage buffer ranges (the arena at binding 0), made once.
-    fn bind_group(&self, buffers: [Binding; 7]) -> wgpu::BindGroup {
+    /// The bind group of `kernel`'s bindings: the arena at binding 0 and those of these storage
+    /// buffer ranges (for bindings 1–7) that the kernel uses; made once.
+    fn bind_group(&self, kernel: &Kernel, buffers: [Binding; 7]) -> wgpu::BindGroup {
         let mut cache = self.bind_groups.lock().expect("bind groups");
-        if let Some(bg) = cache.get(&buffers) {
+        let key = (kernel.uses, buffers);
+        if let Some(bg) = cache.get(&key) {
             return bg.clone();
         }
         if cache.len() >= MAX_BIND_GROUPS {
             cache.clear();
         }
         let uniform = wgpu::BufferBinding { buffer: &self.arena, offset: 0, size: wgpu::BufferSize::new(PARAMS_BYTES) };
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::Buffer(uniform) }];
-        entries.extend(buffers.iter().enumerate().map(|(i, (buffer, offset, size))| wgpu::BindGroupEntry {
-            binding: 1 + i as u32,
-            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+        let storage = key.1.iter().map(|(buffer, offset, size)| {
+            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                 buffer,
                 offset: *offset,
                 size: wgpu::BufferSize::new(*size),
-            }),
-        }));
+            })
+        });
+        let entries: Vec<_> = std::iter::once(wgpu::BindingResource::Buffer(uniform))
+            .chain(storage)
+            .enumerate()
+            .filter(|(b, _)| kernel.uses & 1 << b != 0)
+            .map(|(binding, resource)| wgpu::BindGroupEntry { binding: binding as u32, resource })
+            .collect();
         let bg = self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
-            layout: &self.bind_layout,
+            layout: &kernel.bind_layout,
             entries: &entries,
         });
-        cache.insert(buffers, bg.clone());
+        cache.insert(key, bg.clone());
         bg
     }
 
@@ -671,13 +741,13 @@ impl GpuBackend {
         outs: &[&GpuTensor],
         groups: [u32; 3],
     ) {
-        let pipeline = self.pipeline(file, entry);
+        let kernel = self.kernel(file, entry);
         let unused = |b: &wgpu::Buffer| (b.clone(), 0, b.size());
         let buffers = std::array::from_fn(|slot| match slot {
             0..4 => ins.get(slot).map_or_else(|| unused(&self.dummy_in), |t| t.binding()),
             _ => outs.get(slot - 4).map_or_else(|| unused(&self.dummy_out[slot - 4]), |t| t.binding()),
         });
-        let bind = self.bind_group(buffers);
+        let bind = self.bind_group(&kernel, buffers);
         let mut rec = self.recorder.lock().expect("recorder");
         if rec.params.len() == ARENA_SLOTS * self.slot {
             self.submit_recorded(&mut rec);
@@ -703,9 +773,11 @@ impl GpuBackend {
             *pass = Some(encoder(&self.ctx.device, slot).begin_compute_pass(&desc).forget_lifetime());
         }
         self.recorded.fetch_add(1, Ordering::Relaxed);
+        self.bound.fetch_add((kernel.uses >> 1).count_ones() as usize, Ordering::Relaxed);
         let pass = rec.pass.as_mut().expect("a pass is open");
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bind, &[offset as u32]);
+        pass.set_pipeline(&kernel.pipeline);
+        let slot = offset as u32;
+        pass.set_bind_group(0, &bind, if kernel.uses & 1 != 0 { std::slice::from_ref(&slot) } else { &[] });
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
