@@ -20,6 +20,11 @@ const SKILLS: usize = 15;
 const HIDDEN: usize = 300;
 const BATCH: usize = 256;
 
+/// Updates submitted before each wait in the streamed GPU benchmarks (2 on a software adapter,
+/// whose device time bounds the rate either way).
+#[cfg(feature = "gpu")]
+const STREAMED: [usize; 2] = [16, 2];
+
 fn updates(c: &mut Criterion) {
     let be = CpuBackend::<f32>::new();
     let (mut agent, mut replay) = update_fixture(&be, OBS, ACT, SKILLS, HIDDEN, BATCH, 1);
@@ -49,6 +54,7 @@ fn gpu_updates(c: &mut Criterion) {
     let mut g = c.benchmark_group("update_runs");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(5));
+    g.throughput(Throughput::Elements(1));
     let cpu = CpuBackend::<f32>::new();
     let (mut agent, mut replay) = update_fixture(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
     g.bench_function("cpu_p15", |b| {
@@ -61,6 +67,7 @@ fn gpu_updates(c: &mut Criterion) {
         Ok(ctx) => {
             let gpu = GpuBackend::new(std::sync::Arc::new(ctx));
             eprintln!("GPU benchmarks on {}", gpu.name());
+            let streamed = STREAMED[(gpu.info().device_type == wgpu::DeviceType::Cpu) as usize];
             for runs in [1, 15] {
                 let (mut agent, mut replay) = update_fixture(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
@@ -72,6 +79,20 @@ fn gpu_updates(c: &mut Criterion) {
                         gpu.download(&agent.log_alpha)
                     })
                 });
+                // Training's way: an iteration's updates recorded and submitted one after
+                // another while the device works, then one wait. Reported per update.
+                g.throughput(Throughput::Elements(streamed as u64));
+                g.bench_function(format!("gpu_stream_p{runs}"), |b| {
+                    b.iter(|| {
+                        for _ in 0..streamed {
+                            let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                            agent.update(&gpu, &batch, skills);
+                            gpu.submit();
+                        }
+                        gpu.download(&agent.log_alpha)
+                    })
+                });
+                g.throughput(Throughput::Elements(1));
                 // The host's side alone: recording one update's dispatches, then dropping them.
                 // On a fast GPU this bounds the updates per second from above.
                 g.bench_function(format!("gpu_record_p{runs}"), |b| {

@@ -42,5 +42,5 @@ done
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
 step bench-cpu 45 "$bin/throughput" --bench 'update/cpu_paper_sizes' --noplot
-grep -h -A1 -E "^update" "$out"/bench-*.txt | grep -E "update|time:" >"$out/bench-times.txt" || true
+grep -h -A2 -E "^update" "$out"/bench-*.txt | grep -E "update|time:|thrpt:" >"$out/bench-times.txt" || true
 cat "$out/summary.txt"

@@ -15,7 +15,7 @@ fn log_sum_exp(row: u32) -> vec2<f32> {
     return vec2<f32>(m + log(s), f32(best));
 }
 
-// out0 = log q(z|s), out1 = 1 where argmax = z.
+// out0 = log q(z|s) + f0, out1 = 1 where argmax = z.
 @compute @workgroup_size(256)
 fn pick(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
@@ -24,7 +24,7 @@ fn pick(@builtin(global_invocation_id) g: vec3<u32>) {
     }
     let z = u32(in1[i]);
     let lse = log_sum_exp(i);
-    out0[i] = in0[i * P.cols + z] - lse.x;
+    out0[i] = in0[i * P.cols + z] - lse.x + P.f0;
     out1[i] = select(0.0, 1.0, u32(lse.y) == z);
 }
 

@@ -15,6 +15,7 @@ fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
 
 // Up to four tensors side by side into columns k.. of out0 (cols columns): out0[row, k + j] is
 // in0[row, j] for j < a, then in1 (b columns), in2 (c) and in3 (d); a part not given has width 0.
+// With f = 1, in3 holds a label per row instead, written as a one-hot of d columns.
 // The result is written e times along the run axis (copy c at rows c·rows..).
 @compute @workgroup_size(256)
 fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
@@ -32,8 +33,11 @@ fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
         v = in1[row * P.b + j - P.a];
     } else if (j < P.a + P.b + P.c) {
         v = in2[row * P.c + j - P.a - P.b];
-    } else {
+    } else if (P.f == 0u) {
         v = in3[row * P.d + j - P.a - P.b - P.c];
+    } else {
+        // in3 holds one label per row, expanded to a one-hot of width d.
+        v = select(0.0, 1.0, u32(in3[row]) == j - P.a - P.b - P.c);
     }
     for (var copy = 0u; copy < P.e; copy++) {
         out0[(copy * P.rows + row) * P.cols + P.k + j] = v;
@@ -52,16 +56,18 @@ fn gather(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = in0[u32(in1[row]) * P.cols + j];
 }
 
-// Sum of the k groups of runs: out0[e] = Σ_g in0[g·rows + e]; rows = elements per group.
+// Sum of the k groups of runs, columns b..b + cols of each c-column row: out0[row, j] =
+// Σ_g in0[g·d + row·c + b + j], where d = elements per group of in0; rows = elements of out0.
 @compute @workgroup_size(256)
 fn sum_groups(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     if (i >= P.rows) {
         return;
     }
+    let at = i / P.cols * P.c + P.b + i % P.cols;
     var s = 0.0;
     for (var grp = 0u; grp < P.k; grp++) {
-        s += in0[grp * P.rows + i];
+        s += in0[grp * P.d + at];
     }
     out0[i] = s;
 }

@@ -19,13 +19,20 @@ use crate::train::Trainer;
 
 /// Call `f` until `seconds` have passed (at least `min_calls` times); returns calls per second of
 /// the work units `f` reports.
-pub fn rate(seconds: f64, min_calls: usize, mut f: impl FnMut() -> u64) -> f64 {
+pub fn rate(seconds: f64, min_calls: usize, f: impl FnMut() -> u64) -> f64 {
+    rate_then(seconds, min_calls, f, || ())
+}
+
+/// [`rate`], with `finish` called once the time is up and counted in it: work that `f` queues
+/// on a device is waited for, so the rate is of work done, not of work submitted.
+pub fn rate_then(seconds: f64, min_calls: usize, mut f: impl FnMut() -> u64, finish: impl FnOnce()) -> f64 {
     let start = Instant::now();
     let (mut calls, mut units) = (0usize, 0u64);
     while calls < min_calls || start.elapsed().as_secs_f64() < seconds {
         units += f();
         calls += 1;
     }
+    finish();
     units as f64 / start.elapsed().as_secs_f64()
 }
 
@@ -111,7 +118,8 @@ pub fn batch_for_runs<B: Backend>(
 }
 
 /// Gradient updates per second at the given sizes, each update training `runs` runs side by
-/// side.
+/// side. Updates are submitted as they are recorded, as the training loop submits an
+/// iteration's, and the time ends when the device has finished the last of them.
 #[allow(clippy::too_many_arguments)]
 pub fn updates_per_sec<B: Backend>(
     be: &B,
@@ -125,12 +133,19 @@ pub fn updates_per_sec<B: Backend>(
 ) -> f64 {
     let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, runs);
     let counts = SkillCount { active: skills, softmax: skills };
-    rate(seconds, 3, || {
-        let b = batch_for_runs(be, &mut replay, batch, runs);
-        agent.update(be, &b, counts);
-        be.submit();
-        1
-    })
+    let log_alpha = agent.log_alpha.clone();
+    rate_then(
+        seconds,
+        3,
+        || {
+            let b = batch_for_runs(be, &mut replay, batch, runs);
+            agent.update(be, &b, counts);
+            be.submit();
+            1
+        },
+        // A read-back waits for everything queued before it.
+        || drop(be.download(&log_alpha)),
+    )
 }
 
 /// Updates timed kernel by kernel.

@@ -150,12 +150,21 @@ fn each_kernel_matches_the_cpu() {
     let (five_g, five_c) = (vec![&xg, &dyg, &xg, &dyg, &xg], vec![&xc, &dyc, &xc, &dyc, &xc]);
     t.same("concat_cols_repeated", &t.gpu.concat_cols_repeated(&five_g, 3), &t.cpu.concat_cols_repeated(&five_c, 3));
     t.same("sum_runs", &t.gpu.sum_runs(&xg, 2), &t.cpu.sum_runs(&xc, 2));
+    // Summed and sliced in one dispatch, against the two steps one after another.
+    t.same("sum_runs_cols", &t.gpu.sum_runs_cols(&xg, 2, 5, 9), &t.cpu.sum_runs_cols(&xc, 2, 5, 9));
     t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
     t.same("exp", &t.gpu.exp(&xg), &t.cpu.exp(&xc));
     t.same("add_scalar", &t.gpu.add_scalar(&xg, 0.7), &t.cpu.add_scalar(&xc, 0.7));
     let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
     let (zg, zc) = t.up(&labels, [p, rows, 1]);
     t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
+    // The one-hot expanded by the concatenation, against one_hot then concat_cols: beside one
+    // part, in the last slot of a full dispatch, and in a dispatch of its own.
+    for n in [1, 3, 4, 5] {
+        let (parts_g, parts_c): (Vec<_>, Vec<_>) = [(&xg, &xc), (&dyg, &dyc)].into_iter().cycle().take(n).unzip();
+        let (g, c) = (t.gpu.concat_one_hot(&parts_g, &zg, 6), t.cpu.concat_one_hot(&parts_c, &zc, 6));
+        t.same(&format!("concat_one_hot after {n} parts"), &g, &c);
+    }
     let idx: Vec<usize> = (0..50).map(|i| (i * 13) % rows).collect();
     let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
@@ -221,9 +230,15 @@ fn each_kernel_matches_the_cpu() {
     t.same("actor_loss dq", &g3.2, &c3.2);
     t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
     let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
-    let ((pg, hg2), (pc, hc2)) = (t.gpu.log_softmax_pick(&log_g, &zg, 5), t.cpu.log_softmax_pick(&log_c, &zc, 5));
+    let ((pg, hg2), (pc, hc2)) =
+        (t.gpu.log_softmax_pick(&log_g, &zg, 5, 0.0), t.cpu.log_softmax_pick(&log_c, &zc, 5, 0.0));
     t.same("log_softmax_pick", &pg, &pc);
     t.same("argmax hits", &hg2, &hc2);
+    // Shifted by a constant (the pseudo-reward's log n) in the same dispatch.
+    let (shifted_g, shifted_c) =
+        (t.gpu.log_softmax_pick(&log_g, &zg, 5, 0.3).0, t.cpu.log_softmax_pick(&log_c, &zc, 5, 0.3).0);
+    t.same("log_softmax_pick shifted", &shifted_g, &shifted_c);
+    close("a shift adds to log q", &t.cpu.download(&shifted_c), &t.cpu.download(&t.cpu.add_scalar(&pc, 0.3)), 1e-6);
     let ((xlg, xdg), (xlc, xdc)) =
         (t.gpu.softmax_cross_entropy(&log_g, &zg, 5), t.cpu.softmax_cross_entropy(&log_c, &zc, 5));
     t.same("cross entropy loss", &xlg, &xlc);
@@ -361,14 +376,14 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
 }
 
-/// Dispatches and copies of one update (α held fixed): 11 for the noise, α, the inputs and the
-/// pseudo-reward, 19 for the critics' gradient, 20 for the actor's, 7 for the discriminator's,
-/// one Adam step per network, one Polyak step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 62;
+/// Dispatches and copies of one update (α held fixed): 9 for the noise, α, the inputs with
+/// their one-hot skills and the pseudo-reward, 19 for the critics' gradient, 19 for the actor's,
+/// 7 for the discriminator's, one Adam step per network, one Polyak step and the logged mean.
+const RECORDED_PER_UPDATE: usize = 59;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
-/// each, 434 in all, when every dispatch bound them all).
-const BOUND_PER_UPDATE: usize = 308;
+/// each, 413 in all, when every dispatch bound them all).
+const BOUND_PER_UPDATE: usize = 302;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

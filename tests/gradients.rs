@@ -124,7 +124,7 @@ fn losses_backward_match_finite_differences() {
     assert!(dl.data.chunks(k).all(|r| r[3] == 0.0 && r[4] == 0.0), "inactive outputs get no gradient");
     check_grad("softmax_cross_entropy dlogits", &mut logits, &dl, |l| total(&be.softmax_cross_entropy(l, &z, 3).0));
     // The loss is the mean of −log q(z|s) from log_softmax_pick.
-    let (logq, _) = be.log_softmax_pick(&logits, &z, 3);
+    let (logq, _) = be.log_softmax_pick(&logits, &z, 3, 0.0);
     let ce = be.softmax_cross_entropy(&logits, &z, 3).0;
     for r in 0..p {
         let mean = -logq.data[r * rows..(r + 1) * rows].iter().sum::<f64>() / rows as f64;

@@ -143,7 +143,7 @@ impl<B: Backend> Agent<B> {
 
     /// `observation ‖ one-hot(z)`.
     pub fn actor_input(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor) -> B::Tensor {
-        be.concat_cols(&[obs, &be.one_hot(skill, self.cfg.max_skills)])
+        be.concat_one_hot(&[obs], skill, self.cfg.max_skills)
     }
 
     /// Sampled actions for `obs` under `skill`, with noise at `noise_offset` of `stream`.
@@ -167,7 +167,7 @@ impl<B: Backend> Agent<B> {
         skill: &B::Tensor,
         skills: SkillCount,
     ) -> (B::Tensor, B::Tensor) {
-        be.log_softmax_pick(&self.disc.forward(be, obs), skill, skills.softmax)
+        be.log_softmax_pick(&self.disc.forward(be, obs), skill, skills.softmax, 0.0)
     }
 
     // ---- one update ----------------------------------------------------------------------------
@@ -222,16 +222,15 @@ impl<B: Backend> Agent<B> {
 
     /// The networks' inputs `s ‖ one-hot(z)` and `s' ‖ one-hot(z)`.
     pub fn inputs(&self, be: &B, batch: &Batch<B::Tensor>) -> Inputs<B::Tensor> {
-        let z = be.one_hot(&batch.skill, self.cfg.max_skills);
-        Inputs { s: be.concat_cols(&[&batch.obs, &z]), s_next: be.concat_cols(&[&batch.next_obs, &z]) }
+        let with_skill = |obs: &B::Tensor| be.concat_one_hot(&[obs], &batch.skill, self.cfg.max_skills);
+        Inputs { s: with_skill(&batch.obs), s_next: with_skill(&batch.next_obs) }
     }
 
     /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
     /// well, so this forward pass also serves its update.
     pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> Scored<B> {
         let (logits, cache) = self.disc.forward_cached(be, &batch.next_obs);
-        let (log_q, _) = be.log_softmax_pick(&logits, &batch.skill, skills.softmax);
-        let reward = be.add_scalar(&log_q, (skills.active as f32).ln());
+        let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, skills.softmax, (skills.active as f32).ln());
         Scored { reward, logits, cache }
     }
 
@@ -273,7 +272,7 @@ impl<B: Backend> Agent<B> {
         let (loss, d_logp, dq) = be.actor_loss(&logp, &q_pi, alpha);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
-        let d_action = be.slice_cols(&be.sum_runs(&dx.expect("asked for dx"), 2), action_cols, self.cfg.act_dim);
+        let d_action = be.sum_runs_cols(&dx.expect("asked for dx"), 2, action_cols, self.cfg.act_dim);
         let d_head = be.tanh_gaussian_backward(&head, eps, &d_action, &d_logp);
         let (_, grads) = self.actor.backward(be, &actor_cache, &d_head, false, true);
         (loss, grads.expect("asked for gradients"), logp)

@@ -547,7 +547,14 @@ impl<F: Real> Backend for CpuBackend<F> {
         t.map(|x| x.exp())
     }
 
-    fn log_softmax_pick(&self, logits: &CpuTensor<F>, z: &CpuTensor<F>, active: usize) -> (CpuTensor<F>, CpuTensor<F>) {
+    fn log_softmax_pick(
+        &self,
+        logits: &CpuTensor<F>,
+        z: &CpuTensor<F>,
+        active: usize,
+        shift: f32,
+    ) -> (CpuTensor<F>, CpuTensor<F>) {
+        let shift = F::of(shift as f64);
         let [p, rows, k] = logits.shape;
         check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
         let mut logq = CpuTensor::zeros([p, rows, 1]);
@@ -557,7 +564,7 @@ impl<F: Real> Backend for CpuBackend<F> {
             let (lse, argmax) = log_sum_exp(row);
             let label = z.label(i);
             check(label < active, "log_softmax_pick label is an active skill");
-            logq.data[i] = row[label] - lse;
+            logq.data[i] = row[label] - lse + shift;
             hit.data[i] = if argmax == label { F::ONE } else { F::ZERO };
         }
         (logq, hit)

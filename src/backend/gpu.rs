@@ -198,7 +198,7 @@ impl GpuContext {
 /// The GPU device running the kernels.
 pub struct GpuBackend {
     ctx: Arc<GpuContext>,
-    kernels: Mutex<HashMap<(&'static str, &'static str), Arc<Kernel>>>,
+    kernels: Mutex<QuickMap<(&'static str, &'static str), Arc<Kernel>>>,
     /// Each kernel file's module and the bindings each of its entry points uses.
     modules: Mutex<HashMap<&'static str, Module>>,
     /// Bind group and pipeline layouts by the bindings they hold (bit i: binding i).
@@ -211,10 +211,10 @@ pub struct GpuBackend {
     slot: usize,
     /// Buffers of operations' outputs and uploads by size in bytes; one that only the pool holds
     /// is free for reuse.
-    pool: Mutex<HashMap<u64, Vec<Arc<wgpu::Buffer>>>>,
+    pool: Mutex<QuickMap<u64, Vec<Arc<wgpu::Buffer>>>>,
     /// Bind groups by the bindings their layout holds and the storage buffer ranges they bind
     /// (the same recur in every update).
-    bind_groups: Mutex<HashMap<(u8, [Binding; 7]), wgpu::BindGroup>>,
+    bind_groups: Mutex<QuickMap<(u8, [Binding; 7]), wgpu::BindGroup>>,
     /// Read-back buffers by size in bytes.
     staging: Mutex<HashMap<u64, wgpu::Buffer>>,
     dummy_in: wgpu::Buffer,
@@ -229,6 +229,44 @@ pub struct GpuBackend {
     waits: AtomicUsize,
     /// Which kernel computes the matrix products.
     product: GpuProduct,
+}
+
+/// A map for the lookups every dispatch makes (kernels, bind groups, pooled buffers), hashed by
+/// [`Quick`] rather than SipHash: their keys are few, small and the program's own.
+type QuickMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<Quick>>;
+
+/// A multiply-rotate hasher of whole words (the scheme of rustc's FxHasher).
+#[derive(Default)]
+struct Quick(u64);
+
+impl std::hash::Hasher for Quick {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for word in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..word.len()].copy_from_slice(word);
+            self.write_u64(u64::from_le_bytes(w));
+        }
+    }
+
+    fn write_u64(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(5) ^ word).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+
+    fn write_u8(&mut self, v: u8) {
+        self.write_u64(v.into());
+    }
+
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v.into());
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
 }
 
 /// A compiled kernel file and the bindings each of its entry points uses.
@@ -343,14 +381,14 @@ impl GpuBackend {
             mapped_at_creation: false,
         });
         Self {
-            kernels: Mutex::new(HashMap::new()),
+            kernels: Mutex::default(),
             modules: Mutex::new(HashMap::new()),
             layouts: Mutex::new(HashMap::new()),
             recorder: Mutex::new(Recorder::default()),
             arena,
             slot,
-            pool: Mutex::new(HashMap::new()),
-            bind_groups: Mutex::new(HashMap::new()),
+            pool: Mutex::default(),
+            bind_groups: Mutex::default(),
             staging: Mutex::new(HashMap::new()),
             dummy_in: dummy(),
             dummy_out: [dummy(), dummy(), dummy()],
@@ -781,6 +819,51 @@ impl GpuBackend {
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
+    /// `parts` side by side, then the one-hot of `hot`'s labels (a tensor and a width) when
+    /// given, all `times` times along the run axis. Each dispatch takes up to four parts, at
+    /// bindings in0–in3; the labels take in3 of the last, whose kernel expands them.
+    fn concat(&self, parts: &[&GpuTensor], hot: Option<(&GpuTensor, usize)>, times: usize) -> GpuTensor {
+        let [p, r, _] = parts[0].shape;
+        let labels = hot.map(|(z, _)| z);
+        let same_rows = parts.iter().chain(&labels).all(|t| t.shape[0] == p && t.shape[1] == r);
+        Self::check(same_rows, "concat_cols runs and rows");
+        let total = parts.iter().map(|t| t.shape[2]).sum::<usize>() + hot.map_or(0, |(_, w)| w);
+        let out = self.tensor([p * times, r, total]);
+        let mut slots: Vec<[Option<(&GpuTensor, u32)>; 4]> = parts
+            .chunks(4)
+            .map(|group| std::array::from_fn(|i| group.get(i).map(|t| (*t, t.shape[2] as u32))))
+            .collect();
+        if let Some((z, w)) = hot {
+            match slots.last_mut() {
+                Some(last) if last[3].is_none() => last[3] = Some((z, w as u32)),
+                _ => slots.push([None, None, None, Some((z, w as u32))]),
+            }
+        }
+        let mut offset = 0;
+        for (i, slot) in slots.iter().enumerate() {
+            let width = |j: usize| slot[j].map_or(0, |(_, w)| w);
+            let params = Params {
+                rows: (p * r) as u32,
+                cols: total as u32,
+                k: offset,
+                a: width(0),
+                b: width(1),
+                c: width(2),
+                d: width(3),
+                e: times as u32,
+                f: (hot.is_some() && i + 1 == slots.len()) as u32,
+                ..Params::default()
+            };
+            // An empty slot binds a part of the same dispatch; its width of 0 leaves it unread.
+            let any = slot.iter().flatten().next().expect("a part in every dispatch").0;
+            let ins: Vec<&GpuTensor> = slot.iter().map(|s| s.map_or(any, |(t, _)| t)).collect();
+            let n = (0..4).map(width).sum::<u32>();
+            self.elementwise("tensor", "concat", p * r * n as usize, params, &ins, &[&out]);
+            offset += n;
+        }
+        out
+    }
+
     /// Workgroups for `n` invocations of a 1-D kernel, tiled over y beyond 65535 in x.
     fn groups_1d(n: usize) -> [u32; 3] {
         let g = (n as u32).div_ceil(WG).max(1);
@@ -1039,30 +1122,12 @@ impl Backend for GpuBackend {
     }
 
     fn concat_cols_repeated(&self, parts: &[&GpuTensor], times: usize) -> GpuTensor {
-        let [p, r, _] = parts[0].shape;
-        Self::check(parts.iter().all(|t| t.shape[0] == p && t.shape[1] == r), "concat_cols runs and rows");
-        let total: usize = parts.iter().map(|t| t.shape[2]).sum();
-        let out = self.tensor([p * times, r, total]);
-        let mut offset = 0;
-        // Four parts per dispatch, one per input binding.
-        for group in parts.chunks(4) {
-            let width = |i: usize| group.get(i).map_or(0, |t| t.shape[2] as u32);
-            let params = Params {
-                rows: (p * r) as u32,
-                cols: total as u32,
-                k: offset,
-                a: width(0),
-                b: width(1),
-                c: width(2),
-                d: width(3),
-                e: times as u32,
-                ..Params::default()
-            };
-            let n = (0..4).map(width).sum::<u32>();
-            self.elementwise("tensor", "concat", p * r * n as usize, params, group, &[&out]);
-            offset += n;
-        }
-        out
+        self.concat(parts, None, times)
+    }
+
+    fn concat_one_hot(&self, parts: &[&GpuTensor], z: &GpuTensor, width: usize) -> GpuTensor {
+        Self::check(z.shape[2] == 1, "one_hot labels are one column");
+        self.concat(parts, Some((z, width)), 1)
     }
 
     fn repeat_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
@@ -1078,11 +1143,23 @@ impl Backend for GpuBackend {
     }
 
     fn sum_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
+        self.sum_runs_cols(t, times, 0, t.shape[2])
+    }
+
+    fn sum_runs_cols(&self, t: &GpuTensor, times: usize, start: usize, len: usize) -> GpuTensor {
         let [pt, r, c] = t.shape;
-        Self::check(pt.is_multiple_of(times), "sum_runs groups");
-        let out = self.tensor([pt / times, r, c]);
+        Self::check(pt.is_multiple_of(times) && start + len <= c, "sum_runs groups and columns");
+        let out = self.tensor([pt / times, r, len]);
         let n = out.len();
-        let params = Params { rows: n as u32, k: times as u32, ..Params::default() };
+        let params = Params {
+            rows: n as u32,
+            cols: len as u32,
+            k: times as u32,
+            b: start as u32,
+            c: c as u32,
+            d: (pt / times * r * c) as u32,
+            ..Params::default()
+        };
         self.elementwise("tensor", "sum_groups", n, params, &[t], &[&out]);
         out
     }
@@ -1251,11 +1328,12 @@ impl Backend for GpuBackend {
         out
     }
 
-    fn log_softmax_pick(&self, logits: &GpuTensor, z: &GpuTensor, active: usize) -> (GpuTensor, GpuTensor) {
+    fn log_softmax_pick(&self, logits: &GpuTensor, z: &GpuTensor, active: usize, shift: f32) -> (GpuTensor, GpuTensor) {
         let [p, rows, k] = logits.shape;
         Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
         let (logq, hit) = (self.tensor([p, rows, 1]), self.tensor([p, rows, 1]));
-        let params = Params { rows: (p * rows) as u32, cols: k as u32, k: active as u32, ..Params::default() };
+        let params =
+            Params { rows: (p * rows) as u32, cols: k as u32, k: active as u32, f0: shift, ..Params::default() };
         self.elementwise("softmax", "pick", p * rows, params, &[logits, z], &[&logq, &hit]);
         (logq, hit)
     }

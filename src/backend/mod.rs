@@ -140,8 +140,20 @@ pub trait Backend: Sync {
     }
     /// The sum of the `times` groups of runs of `t`: the backward of [`Backend::repeat_runs`].
     fn sum_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// `slice_cols(sum_runs(t, times), start, len)`, which a backend may do in one step (the
+    /// actor's gradient from both critics' input gradients).
+    fn sum_runs_cols(&self, t: &Self::Tensor, times: usize, start: usize, len: usize) -> Self::Tensor {
+        self.slice_cols(&self.sum_runs(t, times), start, len)
+    }
     /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
     fn one_hot(&self, z: &Self::Tensor, width: usize) -> Self::Tensor;
+    /// `concat_cols(parts ‖ one_hot(z, width))`, which a backend may do in one step (the
+    /// networks' inputs `s ‖ one-hot(z)`).
+    fn concat_one_hot(&self, parts: &[&Self::Tensor], z: &Self::Tensor, width: usize) -> Self::Tensor {
+        let hot = self.one_hot(z, width);
+        let all: Vec<&Self::Tensor> = parts.iter().copied().chain([&hot]).collect();
+        self.concat_cols(&all)
+    }
     /// The mean over rows and columns of each run, `[P, 1, 1]`.
     fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
 
@@ -241,8 +253,15 @@ pub trait Backend: Sync {
 
     // ---- discriminator ------------------------------------------------------------------------
     /// For logits `[P, B, K]` and labels `z: [P, B, 1]`, with the softmax over the first
-    /// `active` columns: `log q(z|s)` and whether `argmax q = z` (1 or 0), both `[P, B, 1]`.
-    fn log_softmax_pick(&self, logits: &Self::Tensor, z: &Self::Tensor, active: usize) -> (Self::Tensor, Self::Tensor);
+    /// `active` columns: `log q(z|s) + shift` and whether `argmax q = z` (1 or 0), both
+    /// `[P, B, 1]`.
+    fn log_softmax_pick(
+        &self,
+        logits: &Self::Tensor,
+        z: &Self::Tensor,
+        active: usize,
+        shift: f32,
+    ) -> (Self::Tensor, Self::Tensor);
     /// Softmax cross-entropy over the first `active` columns, averaged over rows: the loss
     /// `[P, 1, 1]` and dL/dlogits.
     fn softmax_cross_entropy(
@@ -251,7 +270,7 @@ pub trait Backend: Sync {
         z: &Self::Tensor,
         active: usize,
     ) -> (Self::Tensor, Self::Tensor);
-    /// `a + s`, elementwise (the pseudo-reward adds `− log p(z)` to `log q(z|s')`).
+    /// `a + s`, elementwise.
     fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
 
     // ---- optimiser ----------------------------------------------------------------------------
