@@ -68,15 +68,41 @@ fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
 }
 
-// Uniform indices in [0, cols): multiply-shift of word position % 4 of block position / 4.
+// Uniform index i in [0, cols): multiply-shift of word position % 4 of block position / 4.
+fn below_at(i: u32) -> u32 {
+    let pos = position(i);
+    let b = shift_down(pos, 2u);
+    let w = block(b.x, b.y, 0u)[pos.x & 3u];
+    return mul_wide(w, P.cols).y;
+}
+
+// Uniform indices in [0, cols).
 @compute @workgroup_size(256)
 fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     if (i >= P.rows) {
         return;
     }
-    let pos = position(i);
-    let b = shift_down(pos, 2u);
-    let w = block(b.x, b.y, 0u)[pos.x & 3u];
-    out0[i] = f32(mul_wide(w, P.cols).y);
+    out0[i] = f32(below_at(i));
+}
+
+// Rows below_at(row) of up to three blocks, in0–in2 of e, f and g columns, into out0–out2; rows
+// = how many rows are drawn.
+@compute @workgroup_size(256)
+fn sample_rows(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    let width = P.e + P.f + P.g;
+    if (i >= P.rows * width) {
+        return;
+    }
+    let row = i / width;
+    let j = i % width;
+    let at = below_at(row);
+    if (j < P.e) {
+        out0[row * P.e + j] = in0[at * P.e + j];
+    } else if (j < P.e + P.f) {
+        out1[row * P.f + j - P.e] = in1[at * P.f + j - P.e];
+    } else {
+        out2[row * P.g + j - P.e - P.f] = in2[at * P.g + j - P.e - P.f];
+    }
 }

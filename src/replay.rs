@@ -106,10 +106,13 @@ impl<B: Backend> Replay<B> {
     pub fn sample(&mut self, be: &B, batch: usize) -> Batch<B::Tensor> {
         assert!(self.len > 0, "sampling from an empty replay buffer");
         let key = RngKey::new(self.seed, Stream::Replay);
-        let idx = be.random_indices(key, self.sampled, self.len, batch);
+        let blocks: Vec<&B::Tensor> = self.blocks.iter().collect();
+        let [obs, action, next_obs, skill, done]: [B::Tensor; 5] = be
+            .sample_rows(&blocks, key, self.sampled, self.len, batch)
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("five blocks"));
         self.sampled += batch as u64;
-        let g = |k: usize| be.gather_rows(&self.blocks[k], &idx);
-        Batch { obs: g(0), action: g(1), next_obs: g(2), skill: g(3), done: g(4) }
+        Batch { obs, action, next_obs, skill, done }
     }
 }
 

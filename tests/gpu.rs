@@ -170,6 +170,17 @@ fn each_kernel_matches_the_cpu() {
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
     let (rg, rc) = t.up(&random(rows * 9, 5, 1.0), [1, rows, 9]);
     t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
+    // A replay batch drawn and gathered in the same dispatches (three blocks each), against the
+    // indices drawn first and each block gathered after; the offset crosses 2³².
+    let widths = [9, 2, 9, 1, 1];
+    let (blocks_g, blocks_c): (Vec<_>, Vec<_>) =
+        widths.iter().enumerate().map(|(i, &w)| t.up(&random(rows * w, 20 + i as u64, 1.0), [1, rows, w])).unzip();
+    let key = RngKey::new(77, Stream::Replay);
+    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), key, (1 << 32) - 20, rows - 3, 50);
+    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), key, (1 << 32) - 20, rows - 3, 50);
+    for (i, (g, c)) in drawn_g.iter().zip(&drawn_c).enumerate() {
+        close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
+    }
     // Random numbers: the same generator on both devices.
     let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);
     t.same(

@@ -949,7 +949,13 @@ impl GpuBackend {
     }
 
     fn random(&self, entry: &'static str, key: RngKey, offset: u64, n: usize, upper: u32, out: &GpuTensor) {
-        let params = Params {
+        self.elementwise("random", entry, n, Self::random_params(key, offset, n, upper), &[], &[out]);
+    }
+
+    /// The parameters of `random.wgsl`: `key`'s seed and stream, the position `offset`, `n`
+    /// numbers and the bound `upper` of indices.
+    fn random_params(key: RngKey, offset: u64, n: usize, upper: u32) -> Params {
+        Params {
             rows: n as u32,
             cols: upper,
             a: key.seed as u32,
@@ -958,8 +964,7 @@ impl GpuBackend {
             d: offset as u32,
             k: (offset >> 32) as u32,
             ..Params::default()
-        };
-        self.elementwise("random", entry, n, params, &[], &[out]);
+        }
     }
 }
 
@@ -1192,6 +1197,30 @@ impl Backend for GpuBackend {
         let out = self.tensor([1, count, 1]);
         self.random("below", key, offset, count, upper as u32, &out);
         out
+    }
+
+    fn sample_rows(
+        &self,
+        blocks: &[&GpuTensor],
+        key: RngKey,
+        offset: u64,
+        upper: usize,
+        count: usize,
+    ) -> Vec<GpuTensor> {
+        let outs: Vec<GpuTensor> = blocks.iter().map(|b| self.tensor([1, count, b.shape[2]])).collect();
+        // Three blocks per dispatch, one per output binding; each draws the same indices.
+        for (ins, outs) in blocks.chunks(3).zip(outs.chunks(3)) {
+            let width = |i: usize| ins.get(i).map_or(0, |t| t.shape[2] as u32);
+            let params = Params {
+                e: width(0),
+                f: width(1),
+                g: width(2),
+                ..Self::random_params(key, offset, count, upper as u32)
+            };
+            let n = count * (0..3).map(width).sum::<u32>() as usize;
+            self.elementwise("random", "sample_rows", n, params, ins, &outs.iter().collect::<Vec<_>>());
+        }
+        outs
     }
 
     fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {

@@ -185,6 +185,19 @@ pub trait Backend: Sync {
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
+    /// The rows of each of `blocks` at the indices `random_indices(key, offset, upper, count)`
+    /// (a replay batch), which a backend may draw and gather in fewer steps.
+    fn sample_rows(
+        &self,
+        blocks: &[&Self::Tensor],
+        key: RngKey,
+        offset: u64,
+        upper: usize,
+        count: usize,
+    ) -> Vec<Self::Tensor> {
+        let idx = self.random_indices(key, offset, upper, count);
+        blocks.iter().map(|b| self.gather_rows(b, &idx)).collect()
+    }
 
     // ---- layers -------------------------------------------------------------------------------
     /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`.
