@@ -188,6 +188,13 @@ fn each_kernel_matches_the_cpu() {
         &t.gpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
         &t.cpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
     );
+    // Both draws of a pair in one dispatch, for three runs, against two single draws.
+    let (pair_g, pair_c) = (t.gpu.normal_pair(key, 50, [3, 40, 3]), t.cpu.normal_pair(key, 50, [3, 40, 3]));
+    let second = t.cpu.normal(key, 50 + 120, [3, 40, 3]);
+    for (i, (g, c)) in pair_g.iter().zip(&pair_c).enumerate() {
+        t.same(&format!("normal_pair draw {i}"), g, c);
+    }
+    close("the second draw follows the first", &t.cpu.download(&pair_c[1]), &t.cpu.download(&second), 0.0);
     let gi = t.gpu.download(&t.gpu.random_indices(key, 77, 1000, 300));
     let ci: Vec<f32> = t.cpu.random_indices(key, 77, 1000, 300).iter().map(|&i| i as f32).collect();
     assert_eq!(gi, ci, "replay indices");
@@ -387,10 +394,10 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
 }
 
-/// Dispatches and copies of one update (α held fixed): 9 for the noise, α, the inputs with
+/// Dispatches and copies of one update (α held fixed): 8 for the noise, α, the inputs with
 /// their one-hot skills and the pseudo-reward, 19 for the critics' gradient, 19 for the actor's,
 /// 7 for the discriminator's, one Adam step per network, one Polyak step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 59;
+const RECORDED_PER_UPDATE: usize = 58;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
 /// each, 413 in all, when every dispatch bound them all).

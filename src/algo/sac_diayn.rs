@@ -212,12 +212,10 @@ impl<B: Backend> Agent<B> {
     /// positions no other update uses.
     pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> [B::Tensor; 2] {
         let [p, rows, _] = be.shape(&batch.obs);
-        let shape = [p, rows, self.cfg.act_dim];
         // Positions per run: each run's stream is its own (see Backend::normal).
         let per_draw = (rows * self.cfg.act_dim) as u64;
         let key = RngKey::new(self.cfg.seed, Stream::UpdateNoise);
-        let base = self.updates * 2 * per_draw;
-        [be.normal(key, base, shape), be.normal(key, base + per_draw, shape)]
+        be.normal_pair(key, self.updates * 2 * per_draw, [p, rows, self.cfg.act_dim])
     }
 
     /// The networks' inputs `s ‖ one-hot(z)` and `s' ‖ one-hot(z)`.

@@ -1193,6 +1193,14 @@ impl Backend for GpuBackend {
         out
     }
 
+    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> [GpuTensor; 2] {
+        let (first, second) = (self.tensor(shape), self.tensor(shape));
+        let n = first.len();
+        let params = Params { e: 1, ..Self::random_params(key, offset, n, (shape[1] * shape[2]) as u32) };
+        self.elementwise("random", "normal", 2 * n, params, &[], &[&first, &second]);
+        [first, second]
+    }
+
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
         let out = self.tensor([1, count, 1]);
         self.random("below", key, offset, count, upper as u32, &out);

@@ -183,6 +183,12 @@ pub trait Backend: Sync {
     /// `offset..offset + rows·cols` of the stream of seed `key.seed + p` (so independent runs
     /// draw what one-run agents with those seeds would).
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
+    /// Two draws of [`Backend::normal`], the second at the positions that follow the first's
+    /// (an update's noise), which a backend may make in one step.
+    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> [Self::Tensor; 2] {
+        let per_run = (shape[1] * shape[2]) as u64;
+        [self.normal(key, offset, shape), self.normal(key, offset + per_run, shape)]
+    }
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
     /// The rows of each of `blocks` at the indices `random_indices(key, offset, upper, count)`
