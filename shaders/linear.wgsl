@@ -4,11 +4,17 @@
 //   c, d = in1's row and column strides; f0 = 1 adds the bias; f1 = 1 applies ReLU.
 // ReLU's backward is folded into the products that read dz = dy ⊙ (y > 0): f2 = 1 reads in0 as
 // zero where in3 (y, laid out as in0) is not positive, f3 = 1 does the same for in1.
+// g > 0: in1 and the bias have g runs, repeated over the output's (one network, stacked inputs).
 // e = 1 also writes the column sums of in1 as read (Σ over k, mask applied) to out1[run, col]:
 // the bias gradient Σ_rows dz beside dW = xᵀ·dz. The top row of workgroups writes them, each
 // thread summing what it staged and the workgroup adding those partial sums up at the end.
 
 const T: u32 = 16u;
+
+// The run of in1 and the bias that output run `run` reads.
+fn b_run_of(run: u32) -> u32 {
+    return select(run, run % P.g, P.g > 0u);
+}
 var<workgroup> ta: array<array<f32, 16>, 16>;
 var<workgroup> tb: array<array<f32, 16>, 16>;
 
@@ -18,7 +24,7 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let row = wg.y * T + lid.y;
     let col = wg.x * T + lid.x;
     let a_run = run * P.rows * P.k;
-    let b_run = run * P.k * P.cols;
+    let b_run = b_run_of(run) * P.k * P.cols;
     var acc = 0.0;
     var staged_sum = 0.0;
     let tiles = (P.k + T - 1u) / T;
@@ -62,7 +68,7 @@ fn matmul(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     }
     if (row < P.rows && col < P.cols) {
         if (P.f0 > 0.5) {
-            acc += in2[run * P.cols + col];
+            acc += in2[b_run_of(run) * P.cols + col];
         }
         if (P.f1 > 0.5) {
             acc = max(acc, 0.0);
@@ -100,7 +106,7 @@ fn matmul_tiled(
     let row0 = wg.y * BIG;
     let col0 = wg.x * BIG;
     let a_run = run * P.rows * P.k;
-    let b_run = run * P.k * P.cols;
+    let b_run = b_run_of(run) * P.k * P.cols;
     var acc: array<array<f32, 4>, 4>;
     // What this thread staged of in1, summed per q; its column is the same in every slice.
     var staged_sums: array<f32, 4>;
@@ -174,7 +180,7 @@ fn matmul_tiled(
             if (row < P.rows && col < P.cols) {
                 var v = acc[i][j];
                 if (P.f0 > 0.5) {
-                    v += in2[run * P.cols + col];
+                    v += in2[b_run_of(run) * P.cols + col];
                 }
                 if (P.f1 > 0.5) {
                     v = max(v, 0.0);

@@ -52,7 +52,7 @@ fn shift_down(pos: vec2<u32>, bits: u32) -> vec2<u32> {
 
 // Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd;
 // `cols` numbers per run, run r from the stream of seed + r. With e = 1, a second draw of as
-// many, at the `cols` positions of each run that follow the first's, into out1.
+// many follows in out0 (runs stacked), at the `cols` positions of each run after the first's.
 @compute @workgroup_size(256)
 fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
@@ -68,12 +68,7 @@ fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     let u2 = f32(w.y >> 8u) * (1.0 / 16777216.0);
     let r = sqrt(-2.0 * log(u1));
     let theta = 6.28318530717958647692 * u2;
-    let v = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
-    if (draw == 0u) {
-        out0[n] = v;
-    } else {
-        out1[n] = v;
-    }
+    out0[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
 }
 
 // Uniform index i in [0, cols): multiply-shift of word position % 4 of block position / 4.

@@ -15,7 +15,6 @@ fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
 
 // Up to four tensors side by side into columns k.. of out0 (cols columns): out0[row, k + j] is
 // in0[row, j] for j < a, then in1 (b columns), in2 (c) and in3 (d); a part not given has width 0.
-// With f = 1, in3 holds a label per row instead, written as a one-hot of d columns.
 // The result is written e times along the run axis (copy c at rows c·rows..).
 @compute @workgroup_size(256)
 fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
@@ -33,15 +32,39 @@ fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
         v = in1[row * P.b + j - P.a];
     } else if (j < P.a + P.b + P.c) {
         v = in2[row * P.c + j - P.a - P.b];
-    } else if (P.f == 0u) {
-        v = in3[row * P.d + j - P.a - P.b - P.c];
     } else {
-        // in3 holds one label per row, expanded to a one-hot of width d.
-        v = select(0.0, 1.0, u32(in3[row]) == j - P.a - P.b - P.c);
+        v = in3[row * P.d + j - P.a - P.b - P.c];
     }
     for (var copy = 0u; copy < P.e; copy++) {
         out0[(copy * P.rows + row) * P.cols + P.k + j] = v;
     }
+}
+
+// e stacks (in0, in1, in2, each of a columns) beside the one-hot of d columns of the labels in3,
+// one stack after another along the run axis, from element k of out0: rows = rows per stack,
+// cols = a + d.
+@compute @workgroup_size(256)
+fn stack_one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    let per_stack = P.rows * P.cols;
+    if (i >= P.e * per_stack) {
+        return;
+    }
+    let stack = i / per_stack;
+    let row = (i % per_stack) / P.cols;
+    let j = i % P.cols;
+    var v = select(0.0, 1.0, u32(in3[row]) == j - P.a);
+    if (j < P.a) {
+        let at = row * P.a + j;
+        if (stack == 0u) {
+            v = in0[at];
+        } else if (stack == 1u) {
+            v = in1[at];
+        } else {
+            v = in2[at];
+        }
+    }
+    out0[P.k + i] = v;
 }
 
 // Gather rows: out0[i, :] = in0[u32(in1[i]), :]; rows = indices, cols = width.

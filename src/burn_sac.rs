@@ -157,12 +157,14 @@ pub struct BurnBatch {
 }
 
 impl BurnBatch {
-    /// A copy of one of this project's one-run batches and the noise of its update.
-    pub fn from_batch<B: Backend>(be: &B, batch: &Batch<B::Tensor>, eps: &[B::Tensor; 2], device: &Device) -> Self {
+    /// A copy of one of this project's one-run batches and the noise of its update (both draws
+    /// stacked, as `Agent::update_noise` makes them).
+    pub fn from_batch<B: Backend>(be: &B, batch: &Batch<B::Tensor>, eps: &B::Tensor, device: &Device) -> Self {
         let d = |t: &B::Tensor| be.download(t);
         let skill: Vec<u32> = d(&batch.skill).iter().map(|&z| z as u32).collect();
-        let (e0, e1) = (d(&eps[0]), d(&eps[1]));
-        Self::new(device, &d(&batch.obs), &d(&batch.action), &d(&batch.next_obs), &skill, &d(&batch.done), [&e0, &e1])
+        let eps = d(eps);
+        let (e0, e1) = eps.split_at(eps.len() / 2);
+        Self::new(device, &d(&batch.obs), &d(&batch.action), &d(&batch.next_obs), &skill, &d(&batch.done), [e0, e1])
     }
 
     /// A batch from host rows (`skill` as indices).

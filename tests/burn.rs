@@ -34,8 +34,9 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
     let scored = agent.pseudo_reward(&be, &batch, skills);
-    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &scored.reward, &noise[0], &alpha);
-    let (actor_loss, actor_grads, _) = agent.actor_grads(&be, &inputs, &noise[1], &alpha);
+    let pass = agent.actor_pass(&be, &inputs, &noise);
+    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &alpha);
+    let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &alpha);
     let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored, skills);
 
     #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the backend the issue names

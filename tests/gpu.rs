@@ -158,13 +158,24 @@ fn each_kernel_matches_the_cpu() {
     let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
     let (zg, zc) = t.up(&labels, [p, rows, 1]);
     t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
-    // The one-hot expanded by the concatenation, against one_hot then concat_cols: beside one
-    // part, in the last slot of a full dispatch, and in a dispatch of its own.
-    for n in [1, 3, 4, 5] {
-        let (parts_g, parts_c): (Vec<_>, Vec<_>) = [(&xg, &xc), (&dyg, &dyc)].into_iter().cycle().take(n).unzip();
-        let (g, c) = (t.gpu.concat_one_hot(&parts_g, &zg, 6), t.cpu.concat_one_hot(&parts_c, &zc, 6));
-        t.same(&format!("concat_one_hot after {n} parts"), &g, &c);
+    // Inputs beside their one-hot labels, stacked along the runs: one stack, two, and more than
+    // one dispatch takes; each stack is its input then one_hot.
+    let (x2g, x2c) = t.up(&random(p * rows * inp, 9, 1.0), [p, rows, inp]);
+    for n in [1, 2, 4] {
+        let (stacks_g, stacks_c): (Vec<_>, Vec<_>) = [(&xg, &xc), (&x2g, &x2c)].into_iter().cycle().take(n).unzip();
+        let (g, c) = (t.gpu.concat_one_hot(&stacks_g, &zg, 6), t.cpu.concat_one_hot(&stacks_c, &zc, 6));
+        t.same(&format!("concat_one_hot of {n} stacks"), &g, &c);
+        let last = t.cpu.concat_cols(&[stacks_c[n - 1], &t.cpu.one_hot(&zc, 6)]);
+        close("the last stack", &t.cpu.download(&t.cpu.runs(&c, (n - 1) * p, p)), &t.cpu.download(&last), 0.0);
     }
+    // Runs of a tensor: a view where they start at an aligned offset (1,024 bytes a run here, so
+    // nothing is recorded), a copy otherwise.
+    let (sg, sc) = t.up(&random(3 * 64 * 4, 12, 1.0), [3, 16, 16]);
+    let before = t.gpu.recorded();
+    let view = t.gpu.runs(&sg, 1, 2);
+    assert_eq!(t.gpu.recorded(), before, "runs at an aligned offset are a view");
+    t.same("runs (a view)", &view, &t.cpu.runs(&sc, 1, 2));
+    t.same("runs", &t.gpu.runs(&xg, 1, 1), &t.cpu.runs(&xc, 1, 1));
     let idx: Vec<usize> = (0..50).map(|i| (i * 13) % rows).collect();
     let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
@@ -188,13 +199,17 @@ fn each_kernel_matches_the_cpu() {
         &t.gpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
         &t.cpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
     );
-    // Both draws of a pair in one dispatch, for three runs, against two single draws.
+    // Both draws of a pair in one dispatch, for three runs, stacked; the second is a single
+    // draw at the positions after the first's.
     let (pair_g, pair_c) = (t.gpu.normal_pair(key, 50, [3, 40, 3]), t.cpu.normal_pair(key, 50, [3, 40, 3]));
+    t.same("normal_pair", &pair_g, &pair_c);
     let second = t.cpu.normal(key, 50 + 120, [3, 40, 3]);
-    for (i, (g, c)) in pair_g.iter().zip(&pair_c).enumerate() {
-        t.same(&format!("normal_pair draw {i}"), g, c);
-    }
-    close("the second draw follows the first", &t.cpu.download(&pair_c[1]), &t.cpu.download(&second), 0.0);
+    close(
+        "the second draw follows the first",
+        &t.cpu.download(&t.cpu.runs(&pair_c, 3, 3)),
+        &t.cpu.download(&second),
+        0.0,
+    );
     let gi = t.gpu.download(&t.gpu.random_indices(key, 77, 1000, 300));
     let ci: Vec<f32> = t.cpu.random_indices(key, 77, 1000, 300).iter().map(|&i| i as f32).collect();
     assert_eq!(gi, ci, "replay indices");
@@ -339,6 +354,13 @@ fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
             t.same("linear dW", &gg.weight, &gc.weight);
             t.same("linear db", &gg.bias, &gc.bias);
         }
+        // Two stacked inputs of the same layer: run r of x uses run r mod p of W and b.
+        let (x2g, x2c) = t.up(&random(2 * p * rows * inp, 5, 1.0), [2 * p, rows, inp]);
+        let relu = Activation::Relu;
+        let (y2g, y2c) = (t.gpu.linear(&x2g, &wg, &bg, relu), t.cpu.linear(&x2c, &wc, &bc, relu));
+        t.same("linear on stacked inputs", &y2g, &y2c);
+        let second = t.cpu.linear(&t.cpu.runs(&x2c, p, p), &wc, &bc, relu);
+        close("the second stack", &t.cpu.download(&t.cpu.runs(&y2c, p, p)), &t.cpu.download(&second), 1e-6);
     }
 }
 
@@ -394,23 +416,25 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
 }
 
-/// Dispatches and copies of one update (α held fixed): 8 for the noise, α, the inputs with
-/// their one-hot skills and the pseudo-reward, 19 for the critics' gradient, 19 for the actor's,
-/// 7 for the discriminator's, one Adam step per network, one Polyak step and the logged mean.
-const RECORDED_PER_UPDATE: usize = 58;
+/// Dispatches and copies of one update (α held fixed): 7 for the noise, α, the stacked inputs
+/// with their one-hot skills and the pseudo-reward, 4 for the actor at s' and s at once, 15 for
+/// the critics' gradient, 15 for the actor's, 7 for the discriminator's, one Adam step per
+/// network, one Polyak step and the logged mean. At a batch of 64 every run of a stacked tensor
+/// starts 256·k bytes in, so the halves are views (no copies) on any adapter.
+const RECORDED_PER_UPDATE: usize = 53;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
-/// each, 413 in all, when every dispatch bound them all).
-const BOUND_PER_UPDATE: usize = 302;
+/// each, 371 in all, when every dispatch bound them all).
+const BOUND_PER_UPDATE: usize = 274;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
     let Some(gpu) = gpu() else { return };
     for runs in [1, 3] {
-        let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, runs);
+        let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
         let counts = SkillCount { active: 15, softmax: 15 };
         for _ in 0..3 {
-            let batch = batch_for_runs(&gpu, &mut replay, 32, runs);
+            let batch = batch_for_runs(&gpu, &mut replay, 64, runs);
             let (before, bound) = (gpu.recorded(), gpu.bound());
             agent.update(&gpu, &batch, counts);
             assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
@@ -423,9 +447,9 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
 #[test]
 fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let Some(gpu) = gpu() else { return };
-    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 1);
+    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, 1);
     let counts = SkillCount { active: 15, softmax: 15 };
-    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 32, 1), counts);
+    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 64, 1), counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
         config: TrainConfig::default(),
@@ -440,7 +464,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     checkpoint::save(&gpu, &agent, &state, dir.path()).unwrap();
     let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
     // The same next update, from the same numbers, in the same dispatches.
-    let batch = batch_for_runs(&gpu, &mut replay, 32, 1);
+    let batch = batch_for_runs(&gpu, &mut replay, 64, 1);
     agent.update(&gpu, &batch, counts);
     let before = gpu.recorded();
     loaded.update(&gpu, &batch, counts);
@@ -487,7 +511,7 @@ fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
 #[test]
 fn bench_times_kernels_on_the_gpu() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
-        .args(["bench", "--env", "mountain-car", "--envs", "2", "--hidden", "16", "--batch", "16"])
+        .args(["bench", "--env", "mountain-car", "--envs", "2", "--hidden", "16", "--batch", "64"])
         .args(["--seconds", "0.1", "--device", "gpu", "--kernels", "--runs", "2", "--gpu-product", "tiled", "--json"])
         .output()
         .expect("the binary runs");

@@ -203,12 +203,14 @@ fn critic_loss_gradient_matches_finite_differences() {
     let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
     let reward = agent.pseudo_reward(&be, &batch, SKILLS).reward;
-    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &reward, &noise[0], &alpha);
+    // The actor's pass does not depend on the critics.
+    let pass = agent.actor_pass(&be, &inputs, &noise);
+    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &alpha);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.critic.params[i].clone();
         check_grad(&format!("critic loss param {i}"), &mut param, g, |v| {
             agent.critic.params[i] = v.clone();
-            total(&agent.critic_grads(&be, &batch, &inputs, &reward, &noise[0], &alpha).0)
+            total(&agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &alpha).0)
         });
     }
 }
@@ -220,12 +222,13 @@ fn actor_loss_gradient_matches_finite_differences() {
     let noise = agent.update_noise(&be, &batch);
     let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
-    let (_, grads, _) = agent.actor_grads(&be, &inputs, &noise[1], &alpha);
+    let (_, grads) = agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &alpha);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.actor.params[i].clone();
         check_grad(&format!("actor loss param {i}"), &mut param, g, |v| {
             agent.actor.params[i] = v.clone();
-            total(&agent.actor_grads(&be, &inputs, &noise[1], &alpha).0)
+            // The pass again, through the perturbed actor.
+            total(&agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &alpha).0)
         });
     }
 }

@@ -66,6 +66,11 @@ pub struct MlpCache<T> {
 }
 
 impl<T> MlpCache<T> {
+    /// The cache with `f` applied to each tensor (to keep some runs of a stacked pass, say).
+    pub fn map(&self, f: impl Fn(&T) -> T) -> MlpCache<T> {
+        MlpCache { input: f(&self.input), outputs: self.outputs.iter().map(f).collect() }
+    }
+
     fn layer_input(&self, l: usize) -> &T {
         if l == 0 {
             &self.input

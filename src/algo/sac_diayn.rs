@@ -186,15 +186,17 @@ impl<B: Backend> Agent<B> {
         // DIAYN pseudo-reward, scored by the current discriminator and the current n.
         let scored = self.pseudo_reward(be, batch, skills);
 
-        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &scored.reward, &noise[0], &alpha);
+        let pass = self.actor_pass(be, &inputs, &noise);
+
+        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward, &alpha);
         self.critic_opt.step(be, &mut self.critic.params, &grads);
 
-        let (actor_loss, grads, logp) = self.actor_grads(be, &inputs, &noise[1], &alpha);
+        let (actor_loss, grads) = self.actor_grads(be, &inputs, &pass, &alpha);
         self.actor_opt.step(be, &mut self.actor.params, &grads);
 
         // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
         if self.cfg.auto_alpha {
-            let grad = be.alpha_grad(&logp, -(self.cfg.act_dim as f32));
+            let grad = be.alpha_grad(&pass.logp, -(self.cfg.act_dim as f32));
             self.alpha_opt.step(be, std::slice::from_mut(&mut self.log_alpha), &[grad]);
         }
 
@@ -208,9 +210,9 @@ impl<B: Backend> Agent<B> {
         UpdateStats { critic_loss, actor_loss, disc_loss, pseudo_reward: be.mean(&scored.reward), alpha }
     }
 
-    /// This update's reparameterisation noise: one draw for a' at s', one for a at s, at
-    /// positions no other update uses.
-    pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> [B::Tensor; 2] {
+    /// This update's reparameterisation noise, `[2P, B, |A|]`: runs `0..P` for a' at s', runs
+    /// `P..2P` for a at s, at positions no other update uses.
+    pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> B::Tensor {
         let [p, rows, _] = be.shape(&batch.obs);
         // Positions per run: each run's stream is its own (see Backend::normal).
         let per_draw = (rows * self.cfg.act_dim) as u64;
@@ -218,10 +220,29 @@ impl<B: Backend> Agent<B> {
         be.normal_pair(key, self.updates * 2 * per_draw, [p, rows, self.cfg.act_dim])
     }
 
-    /// The networks' inputs `s ‖ one-hot(z)` and `s' ‖ one-hot(z)`.
+    /// The networks' inputs `s' ‖ one-hot(z)` and `s ‖ one-hot(z)`, stacked and apart.
     pub fn inputs(&self, be: &B, batch: &Batch<B::Tensor>) -> Inputs<B::Tensor> {
-        let with_skill = |obs: &B::Tensor| be.concat_one_hot(&[obs], &batch.skill, self.cfg.max_skills);
-        Inputs { s: with_skill(&batch.obs), s_next: with_skill(&batch.next_obs) }
+        let stacked = be.concat_one_hot(&[&batch.next_obs, &batch.obs], &batch.skill, self.cfg.max_skills);
+        let p = be.shape(&batch.obs)[0];
+        Inputs { s_next: be.runs(&stacked, 0, p), s: be.runs(&stacked, p, p), stacked }
+    }
+
+    /// The actor at s' and at s in one forward pass over the stacked inputs (its parameters are
+    /// the same for both until its own step), with `noise` from [`Agent::update_noise`].
+    pub fn actor_pass(&self, be: &B, inputs: &Inputs<B::Tensor>, noise: &B::Tensor) -> ActorPass<B::Tensor> {
+        let (head, cache) = self.actor.forward_cached(be, &inputs.stacked);
+        let (a, logp) = be.tanh_gaussian(&head, noise);
+        let p = be.shape(&inputs.s)[0];
+        let (at_next, at_s) = (|t: &B::Tensor| be.runs(t, 0, p), |t: &B::Tensor| be.runs(t, p, p));
+        ActorPass {
+            a_next: at_next(&a),
+            logp_next: at_next(&logp),
+            a: at_s(&a),
+            logp: at_s(&logp),
+            head: at_s(&head),
+            eps: at_s(noise),
+            cache: cache.map(at_s),
+        }
     }
 
     /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
@@ -239,14 +260,12 @@ impl<B: Backend> Agent<B> {
         be: &B,
         batch: &Batch<B::Tensor>,
         inputs: &Inputs<B::Tensor>,
+        pass: &ActorPass<B::Tensor>,
         reward: &B::Tensor,
-        eps_next: &B::Tensor,
         alpha: &B::Tensor,
     ) -> (B::Tensor, Vec<B::Tensor>) {
-        let head_next = self.actor.forward(be, &inputs.s_next);
-        let (a_next, logp_next) = be.tanh_gaussian(&head_next, eps_next);
-        let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &a_next], 2));
-        let target = be.soft_target(reward, &batch.done, &q_next, &logp_next, alpha, self.cfg.gamma);
+        let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &pass.a_next], 2));
+        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, alpha, self.cfg.gamma);
 
         let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
@@ -255,25 +274,24 @@ impl<B: Backend> Agent<B> {
         (loss, grads.expect("asked for gradients"))
     }
 
-    /// The actor's loss `mean(α log π(a|s) − min_i Q_i(s, a))` at a = tanh(μ + σ·eps), its
-    /// gradient, and log π. Only the critics' input gradient is computed, not their weights'.
+    /// The actor's loss `mean(α log π(a|s) − min_i Q_i(s, a))` at a = tanh(μ + σ·eps) from
+    /// `pass`, and its gradient. Only the critics' input gradient is computed, not their
+    /// weights'.
     pub fn actor_grads(
         &self,
         be: &B,
         inputs: &Inputs<B::Tensor>,
-        eps: &B::Tensor,
+        pass: &ActorPass<B::Tensor>,
         alpha: &B::Tensor,
-    ) -> (B::Tensor, Vec<B::Tensor>, B::Tensor) {
-        let (head, actor_cache) = self.actor.forward_cached(be, &inputs.s);
-        let (a_pi, logp) = be.tanh_gaussian(&head, eps);
-        let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &a_pi], 2));
-        let (loss, d_logp, dq) = be.actor_loss(&logp, &q_pi, alpha);
+    ) -> (B::Tensor, Vec<B::Tensor>) {
+        let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &pass.a], 2));
+        let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, alpha);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
         let d_action = be.sum_runs_cols(&dx.expect("asked for dx"), 2, action_cols, self.cfg.act_dim);
-        let d_head = be.tanh_gaussian_backward(&head, eps, &d_action, &d_logp);
-        let (_, grads) = self.actor.backward(be, &actor_cache, &d_head, false, true);
-        (loss, grads.expect("asked for gradients"), logp)
+        let d_head = be.tanh_gaussian_backward(&pass.head, &pass.eps, &d_action, &d_logp);
+        let (_, grads) = self.actor.backward(be, &pass.cache, &d_head, false, true);
+        (loss, grads.expect("asked for gradients"))
     }
 
     /// The discriminator's cross-entropy of q(·|s') against z over the softmax's skills, and its
@@ -293,10 +311,30 @@ impl<B: Backend> Agent<B> {
 
 /// The actor's and critics' inputs for a batch.
 pub struct Inputs<T> {
+    /// `s' ‖ one-hot(z)` at runs `0..P` and `s ‖ one-hot(z)` at runs `P..2P`.
+    pub stacked: T,
     /// `s ‖ one-hot(z)`.
     pub s: T,
     /// `s' ‖ one-hot(z)`.
     pub s_next: T,
+}
+
+/// The actor's pass over an update's stacked inputs, split by state.
+pub struct ActorPass<T> {
+    /// a' ~ π(·|s'), for the critics' target.
+    pub a_next: T,
+    /// log π(a'|s').
+    pub logp_next: T,
+    /// a ~ π(·|s), for the actor's loss.
+    pub a: T,
+    /// log π(a|s).
+    pub logp: T,
+    /// The policy head at s (for the actor's backward, as are the next two).
+    pub head: T,
+    /// The noise that drew a.
+    pub eps: T,
+    /// The actor's forward pass at s.
+    pub cache: MlpCache<T>,
 }
 
 /// A batch scored by the discriminator.

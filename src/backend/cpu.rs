@@ -290,6 +290,19 @@ impl<F: Real> Backend for CpuBackend<F> {
         out
     }
 
+    fn concat_one_hot(&self, stacks: &[&CpuTensor<F>], z: &CpuTensor<F>, width: usize) -> CpuTensor<F> {
+        let hot = self.one_hot(z, width);
+        let parts: Vec<CpuTensor<F>> = stacks.iter().map(|t| self.concat_cols(&[t, &hot])).collect();
+        let [p, r, c] = parts[0].shape;
+        CpuTensor { data: parts.iter().flat_map(|t| t.data.iter().copied()).collect(), shape: [p * parts.len(), r, c] }
+    }
+
+    fn runs(&self, t: &CpuTensor<F>, start: usize, count: usize) -> CpuTensor<F> {
+        let [p, r, c] = t.shape;
+        check(start + count <= p, "runs range");
+        CpuTensor { data: t.data[start * r * c..(start + count) * r * c].to_vec(), shape: [count, r, c] }
+    }
+
     fn mean(&self, t: &CpuTensor<F>) -> CpuTensor<F> {
         let [p, r, c] = t.shape;
         let n = F::of((r * c) as f64);
@@ -308,24 +321,31 @@ impl<F: Real> Backend for CpuBackend<F> {
         CpuTensor { data, shape }
     }
 
+    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+        let [p, r, c] = shape;
+        let first = self.normal(key, offset, shape);
+        let second = self.normal(key, offset + (r * c) as u64, shape);
+        CpuTensor { data: [first.data, second.data].concat(), shape: [2 * p, r, c] }
+    }
+
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {
         (0..count as u64).map(|i| rng::below(key, offset + i, upper as u32) as usize).collect()
     }
 
     fn linear(&self, x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {
         let [p, rows, inp] = x.shape;
-        let out = w.shape[2];
-        check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
+        let [pw, _, out] = w.shape;
+        check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
         made_in_parts([p, rows, out], |y| {
             per_run(y, rows * out, |r, yr, split| {
+                let (w, b) = (w.run(r % pw), b.run(r % pw));
                 // Product, bias and activation on each half of the rows where the product splits.
                 split_rows(split, rows, out, rows * inp * out, yr, |first, part| {
                     let m = part.len() / out;
-                    let yh =
-                        part.product(m, inp, out, &x.run(r)[first * inp..], inp as isize, 1, w.run(r), out as isize, 1);
+                    let yh = part.product(m, inp, out, &x.run(r)[first * inp..], inp as isize, 1, w, out as isize, 1);
                     let relu = act == Activation::Relu;
                     for row in yh.chunks_mut(out) {
-                        for (v, &bias) in row.iter_mut().zip(b.run(r)) {
+                        for (v, &bias) in row.iter_mut().zip(b) {
                             *v = if relu { (*v + bias).max(F::ZERO) } else { *v + bias };
                         }
                     }

@@ -819,51 +819,6 @@ impl GpuBackend {
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
-    /// `parts` side by side, then the one-hot of `hot`'s labels (a tensor and a width) when
-    /// given, all `times` times along the run axis. Each dispatch takes up to four parts, at
-    /// bindings in0–in3; the labels take in3 of the last, whose kernel expands them.
-    fn concat(&self, parts: &[&GpuTensor], hot: Option<(&GpuTensor, usize)>, times: usize) -> GpuTensor {
-        let [p, r, _] = parts[0].shape;
-        let labels = hot.map(|(z, _)| z);
-        let same_rows = parts.iter().chain(&labels).all(|t| t.shape[0] == p && t.shape[1] == r);
-        Self::check(same_rows, "concat_cols runs and rows");
-        let total = parts.iter().map(|t| t.shape[2]).sum::<usize>() + hot.map_or(0, |(_, w)| w);
-        let out = self.tensor([p * times, r, total]);
-        let mut slots: Vec<[Option<(&GpuTensor, u32)>; 4]> = parts
-            .chunks(4)
-            .map(|group| std::array::from_fn(|i| group.get(i).map(|t| (*t, t.shape[2] as u32))))
-            .collect();
-        if let Some((z, w)) = hot {
-            match slots.last_mut() {
-                Some(last) if last[3].is_none() => last[3] = Some((z, w as u32)),
-                _ => slots.push([None, None, None, Some((z, w as u32))]),
-            }
-        }
-        let mut offset = 0;
-        for (i, slot) in slots.iter().enumerate() {
-            let width = |j: usize| slot[j].map_or(0, |(_, w)| w);
-            let params = Params {
-                rows: (p * r) as u32,
-                cols: total as u32,
-                k: offset,
-                a: width(0),
-                b: width(1),
-                c: width(2),
-                d: width(3),
-                e: times as u32,
-                f: (hot.is_some() && i + 1 == slots.len()) as u32,
-                ..Params::default()
-            };
-            // An empty slot binds a part of the same dispatch; its width of 0 leaves it unread.
-            let any = slot.iter().flatten().next().expect("a part in every dispatch").0;
-            let ins: Vec<&GpuTensor> = slot.iter().map(|s| s.map_or(any, |(t, _)| t)).collect();
-            let n = (0..4).map(width).sum::<u32>();
-            self.elementwise("tensor", "concat", p * r * n as usize, params, &ins, &[&out]);
-            offset += n;
-        }
-        out
-    }
-
     /// Workgroups for `n` invocations of a 1-D kernel, tiled over y beyond 65535 in x.
     fn groups_1d(n: usize) -> [u32; 3] {
         let g = (n as u32).div_ceil(WG).max(1);
@@ -881,7 +836,7 @@ impl GpuBackend {
     /// `out = a·b` through `strides` (a's row and column, b's row and column), with the bias
     /// added and ReLU applied when given, and with a or b read as zero where `mask` (laid out as
     /// that operand) is not positive; `col_sums`, when given, gets b's column sums as read
-    /// (`[P, 1, cols]`).
+    /// (`[P, 1, cols]`). A `b` of fewer runs than `out` (and its bias) repeats over out's runs.
     #[allow(clippy::too_many_arguments)]
     fn matmul(
         &self,
@@ -896,7 +851,10 @@ impl GpuBackend {
         mask: Mask<'_>,
     ) {
         let [p, rows, cols] = out.shape;
+        let b_runs = b.shape[0];
+        Self::check(p.is_multiple_of(b_runs), "matmul runs");
         let params = Params {
+            g: if b_runs < p { b_runs as u32 } else { 0 },
             p: p as u32,
             rows: rows as u32,
             cols: cols as u32,
@@ -1127,12 +1085,65 @@ impl Backend for GpuBackend {
     }
 
     fn concat_cols_repeated(&self, parts: &[&GpuTensor], times: usize) -> GpuTensor {
-        self.concat(parts, None, times)
+        let [p, r, _] = parts[0].shape;
+        Self::check(parts.iter().all(|t| t.shape[0] == p && t.shape[1] == r), "concat_cols runs and rows");
+        let total: usize = parts.iter().map(|t| t.shape[2]).sum();
+        let out = self.tensor([p * times, r, total]);
+        let mut offset = 0;
+        // Four parts per dispatch, one per input binding.
+        for group in parts.chunks(4) {
+            let width = |i: usize| group.get(i).map_or(0, |t| t.shape[2] as u32);
+            let params = Params {
+                rows: (p * r) as u32,
+                cols: total as u32,
+                k: offset,
+                a: width(0),
+                b: width(1),
+                c: width(2),
+                d: width(3),
+                e: times as u32,
+                ..Params::default()
+            };
+            let n = (0..4).map(width).sum::<u32>();
+            self.elementwise("tensor", "concat", p * r * n as usize, params, group, &[&out]);
+            offset += n;
+        }
+        out
     }
 
-    fn concat_one_hot(&self, parts: &[&GpuTensor], z: &GpuTensor, width: usize) -> GpuTensor {
-        Self::check(z.shape[2] == 1, "one_hot labels are one column");
-        self.concat(parts, Some((z, width)), 1)
+    fn concat_one_hot(&self, stacks: &[&GpuTensor], z: &GpuTensor, width: usize) -> GpuTensor {
+        let [p, r, c] = stacks[0].shape;
+        Self::check(stacks.iter().all(|t| t.shape == [p, r, c]) && z.shape == [p, r, 1], "concat_one_hot operands");
+        let out = self.tensor([p * stacks.len(), r, c + width]);
+        // Three stacks per dispatch at in0–in2, the labels at in3.
+        for (i, group) in stacks.chunks(3).enumerate() {
+            let params = Params {
+                rows: (p * r) as u32,
+                cols: (c + width) as u32,
+                a: c as u32,
+                d: width as u32,
+                e: group.len() as u32,
+                k: (3 * i * p * r * (c + width)) as u32,
+                ..Params::default()
+            };
+            let ins: Vec<&GpuTensor> = (0..3).map(|s| *group.get(s).unwrap_or(&group[0])).chain([z]).collect();
+            self.elementwise("tensor", "stack_one_hot", group.len() * p * r * (c + width), params, &ins, &[&out]);
+        }
+        out
+    }
+
+    fn runs(&self, t: &GpuTensor, start: usize, count: usize) -> GpuTensor {
+        let [p, r, c] = t.shape;
+        Self::check(start + count <= p, "runs range");
+        let offset = t.offset + (start * r * c * 4) as u64;
+        let align = self.ctx.device.limits().min_storage_buffer_offset_alignment as u64;
+        if offset.is_multiple_of(align) {
+            // A view: the same storage, bound from its own offset.
+            return GpuTensor { buf: t.buf.clone(), offset, shape: [count, r, c] };
+        }
+        let out = self.tensor([count, r, c]);
+        self.with_encoder(1, |enc| enc.copy_buffer_to_buffer(&t.buf, offset, &out.buf, out.offset, out.bytes()));
+        out
     }
 
     fn repeat_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
@@ -1193,12 +1204,13 @@ impl Backend for GpuBackend {
         out
     }
 
-    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> [GpuTensor; 2] {
-        let (first, second) = (self.tensor(shape), self.tensor(shape));
-        let n = first.len();
-        let params = Params { e: 1, ..Self::random_params(key, offset, n, (shape[1] * shape[2]) as u32) };
-        self.elementwise("random", "normal", 2 * n, params, &[], &[&first, &second]);
-        [first, second]
+    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+        let [p, r, c] = shape;
+        let out = self.tensor([2 * p, r, c]);
+        let n = p * r * c;
+        let params = Params { e: 1, ..Self::random_params(key, offset, n, (r * c) as u32) };
+        self.elementwise("random", "normal", 2 * n, params, &[], &[&out]);
+        out
     }
 
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
@@ -1233,8 +1245,8 @@ impl Backend for GpuBackend {
 
     fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
         let [p, rows, inp] = x.shape;
-        let out = w.shape[2];
-        Self::check(w.shape == [p, inp, out] && b.shape == [p, 1, out], "linear operands");
+        let [pw, _, out] = w.shape;
+        Self::check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
         let y = self.tensor([p, rows, out]);
         self.matmul(&y, None, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
         y

@@ -147,13 +147,11 @@ pub trait Backend: Sync {
     }
     /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
     fn one_hot(&self, z: &Self::Tensor, width: usize) -> Self::Tensor;
-    /// `concat_cols(parts ‖ one_hot(z, width))`, which a backend may do in one step (the
-    /// networks' inputs `s ‖ one-hot(z)`).
-    fn concat_one_hot(&self, parts: &[&Self::Tensor], z: &Self::Tensor, width: usize) -> Self::Tensor {
-        let hot = self.one_hot(z, width);
-        let all: Vec<&Self::Tensor> = parts.iter().copied().chain([&hot]).collect();
-        self.concat_cols(&all)
-    }
+    /// `t ‖ one_hot(z, width)` for each `t` of `stacks` (all `[P, B, cols]`), stacked along the
+    /// run axis: stack `s` at runs `s·P..(s+1)·P` (the networks' inputs `s ‖ one-hot(z)`).
+    fn concat_one_hot(&self, stacks: &[&Self::Tensor], z: &Self::Tensor, width: usize) -> Self::Tensor;
+    /// Runs `start..start + count` of `t` (a backend may share `t`'s storage).
+    fn runs(&self, t: &Self::Tensor, start: usize, count: usize) -> Self::Tensor;
     /// The mean over rows and columns of each run, `[P, 1, 1]`.
     fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
 
@@ -183,12 +181,10 @@ pub trait Backend: Sync {
     /// `offset..offset + rows·cols` of the stream of seed `key.seed + p` (so independent runs
     /// draw what one-run agents with those seeds would).
     fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
-    /// Two draws of [`Backend::normal`], the second at the positions that follow the first's
-    /// (an update's noise), which a backend may make in one step.
-    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> [Self::Tensor; 2] {
-        let per_run = (shape[1] * shape[2]) as u64;
-        [self.normal(key, offset, shape), self.normal(key, offset + per_run, shape)]
-    }
+    /// Two draws of [`Backend::normal`] for `shape = [P, rows, cols]`, the second at the
+    /// positions that follow the first's, stacked along the run axis into `[2P, rows, cols]`
+    /// (an update's noise).
+    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
     /// The rows of each of `blocks` at the indices `random_indices(key, offset, upper, count)`
@@ -206,7 +202,9 @@ pub trait Backend: Sync {
     }
 
     // ---- layers -------------------------------------------------------------------------------
-    /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`.
+    /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`; or for `x` of
+    /// `m·P` runs, stacked inputs of the same network, run `r` using run `r mod P` of `W` and
+    /// `b`.
     fn linear(&self, x: &Self::Tensor, w: &Self::Tensor, b: &Self::Tensor, act: Activation) -> Self::Tensor;
     /// Backward of [`Backend::linear`] given its input `x`, output `y` and `dy = dL/dy`: returns
     /// dL/dx when `want_dx`, and writes the parameter gradients into `grads` when given (tensors
