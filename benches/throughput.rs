@@ -20,10 +20,13 @@ const SKILLS: usize = 15;
 const HIDDEN: usize = 300;
 const BATCH: usize = 256;
 
-/// Updates submitted before each wait in the streamed GPU benchmarks (2 on a software adapter,
-/// whose device time bounds the rate either way).
+/// Updates submitted before each wait in the streamed GPU benchmarks.
 #[cfg(feature = "gpu")]
-const STREAMED: [usize; 2] = [16, 2];
+const STREAMED: usize = 16;
+
+/// The same on a software adapter, whose device time bounds the rate either way.
+#[cfg(feature = "gpu")]
+const STREAMED_SOFTWARE: usize = 2;
 
 fn updates(c: &mut Criterion) {
     let be = CpuBackend::<f32>::new();
@@ -67,7 +70,8 @@ fn gpu_updates(c: &mut Criterion) {
         Ok(ctx) => {
             let gpu = GpuBackend::new(std::sync::Arc::new(ctx));
             eprintln!("GPU benchmarks on {}", gpu.name());
-            let streamed = STREAMED[(gpu.info().device_type == wgpu::DeviceType::Cpu) as usize];
+            let software = gpu.info().device_type == wgpu::DeviceType::Cpu;
+            let streamed = if software { STREAMED_SOFTWARE } else { STREAMED };
             for runs in [1, 15] {
                 let (mut agent, mut replay) = update_fixture(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
                 g.bench_function(format!("gpu_p{runs}"), |b| {

@@ -53,16 +53,16 @@ fn stack_one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
     let stack = i / per_stack;
     let row = (i % per_stack) / P.cols;
     let j = i % P.cols;
-    var v = select(0.0, 1.0, u32(in3[row]) == j - P.a);
-    if (j < P.a) {
-        let at = row * P.a + j;
-        if (stack == 0u) {
-            v = in0[at];
-        } else if (stack == 1u) {
-            v = in1[at];
-        } else {
-            v = in2[at];
-        }
+    let at = row * P.a + j;
+    var v: f32;
+    if (j >= P.a) {
+        v = select(0.0, 1.0, u32(in3[row]) == j - P.a);
+    } else if (stack == 0u) {
+        v = in0[at];
+    } else if (stack == 1u) {
+        v = in1[at];
+    } else {
+        v = in2[at];
     }
     out0[P.k + i] = v;
 }

@@ -71,6 +71,11 @@ impl<T> MlpCache<T> {
         MlpCache { input: f(&self.input), outputs: self.outputs.iter().map(f).collect() }
     }
 
+    /// The network's output (the last layer's).
+    pub fn output(&self) -> &T {
+        self.outputs.last().expect("at least one layer")
+    }
+
     fn layer_input(&self, l: usize) -> &T {
         if l == 0 {
             &self.input
@@ -110,7 +115,7 @@ impl<B: Backend> Mlp<B> {
             cache.outputs.push(y);
         }
         // The output is small (actions, Q-values, logits); the hidden layers are not copied.
-        let out = cache.outputs.last().expect("at least one layer").clone();
+        let out = cache.output().clone();
         (out, cache)
     }
 

@@ -239,7 +239,6 @@ impl<B: Backend> Agent<B> {
             logp_next: at_next(&logp),
             a: at_s(&a),
             logp: at_s(&logp),
-            head: at_s(&head),
             eps: at_s(noise),
             cache: cache.map(at_s),
         }
@@ -289,7 +288,7 @@ impl<B: Backend> Agent<B> {
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
         let d_action = be.sum_runs_cols(&dx.expect("asked for dx"), 2, action_cols, self.cfg.act_dim);
-        let d_head = be.tanh_gaussian_backward(&pass.head, &pass.eps, &d_action, &d_logp);
+        let d_head = be.tanh_gaussian_backward(pass.cache.output(), &pass.eps, &d_action, &d_logp);
         let (_, grads) = self.actor.backward(be, &pass.cache, &d_head, false, true);
         (loss, grads.expect("asked for gradients"))
     }
@@ -329,11 +328,9 @@ pub struct ActorPass<T> {
     pub a: T,
     /// log π(a|s).
     pub logp: T,
-    /// The policy head at s (for the actor's backward, as are the next two).
-    pub head: T,
-    /// The noise that drew a.
+    /// The noise that drew a (for the actor's backward, as is the next).
     pub eps: T,
-    /// The actor's forward pass at s.
+    /// The actor's forward pass at s, its output the policy head.
     pub cache: MlpCache<T>,
 }
 

@@ -152,6 +152,12 @@ impl<F: Real> CpuTensor<F> {
     fn label(&self, i: usize) -> usize {
         self.data[i].f64() as usize
     }
+    /// `parts` (of one shape) one after another along the run axis.
+    fn stacked(parts: &[Self]) -> Self {
+        let [p, r, c] = parts[0].shape;
+        check(parts.iter().all(|t| t.shape == [p, r, c]), "stacked shapes");
+        Self { data: parts.iter().flat_map(|t| t.data.iter().copied()).collect(), shape: [p * parts.len(), r, c] }
+    }
 }
 
 /// The CPU device, computing in `F`.
@@ -293,8 +299,7 @@ impl<F: Real> Backend for CpuBackend<F> {
     fn concat_one_hot(&self, stacks: &[&CpuTensor<F>], z: &CpuTensor<F>, width: usize) -> CpuTensor<F> {
         let hot = self.one_hot(z, width);
         let parts: Vec<CpuTensor<F>> = stacks.iter().map(|t| self.concat_cols(&[t, &hot])).collect();
-        let [p, r, c] = parts[0].shape;
-        CpuTensor { data: parts.iter().flat_map(|t| t.data.iter().copied()).collect(), shape: [p * parts.len(), r, c] }
+        CpuTensor::stacked(&parts)
     }
 
     fn runs(&self, t: &CpuTensor<F>, start: usize, count: usize) -> CpuTensor<F> {
@@ -322,10 +327,8 @@ impl<F: Real> Backend for CpuBackend<F> {
     }
 
     fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
-        let [p, r, c] = shape;
-        let first = self.normal(key, offset, shape);
-        let second = self.normal(key, offset + (r * c) as u64, shape);
-        CpuTensor { data: [first.data, second.data].concat(), shape: [2 * p, r, c] }
+        let per_run = (shape[1] * shape[2]) as u64;
+        CpuTensor::stacked(&[self.normal(key, offset, shape), self.normal(key, offset + per_run, shape)])
     }
 
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {

@@ -209,6 +209,9 @@ pub struct GpuBackend {
     /// The slot stride of `arena`: the size of [`Params`] rounded up to the device's uniform
     /// offset alignment.
     slot: usize,
+    /// The device's alignment of storage buffer offsets in bytes (group members and views of
+    /// runs start at multiples of it).
+    storage_align: u64,
     /// Buffers of operations' outputs and uploads by size in bytes; one that only the pool holds
     /// is free for reuse.
     pool: Mutex<QuickMap<u64, Vec<Arc<wgpu::Buffer>>>>,
@@ -387,6 +390,7 @@ impl GpuBackend {
             recorder: Mutex::new(Recorder::default()),
             arena,
             slot,
+            storage_align: d.limits().min_storage_buffer_offset_alignment as u64,
             pool: Mutex::default(),
             bind_groups: Mutex::default(),
             staging: Mutex::new(HashMap::new()),
@@ -520,7 +524,7 @@ impl GpuBackend {
     /// Where each member of a group of `shapes` starts, in bytes (at the device's storage
     /// binding alignment), and the numbers the group spans.
     fn group_layout(&self, shapes: impl IntoIterator<Item = Shape>) -> (Vec<u64>, usize) {
-        let align = self.ctx.device.limits().min_storage_buffer_offset_alignment as u64;
+        let align = self.storage_align;
         let mut end = 0u64;
         let offsets = shapes
             .into_iter()
@@ -1136,8 +1140,7 @@ impl Backend for GpuBackend {
         let [p, r, c] = t.shape;
         Self::check(start + count <= p, "runs range");
         let offset = t.offset + (start * r * c * 4) as u64;
-        let align = self.ctx.device.limits().min_storage_buffer_offset_alignment as u64;
-        if offset.is_multiple_of(align) {
+        if offset.is_multiple_of(self.storage_align) {
             // A view: the same storage, bound from its own offset.
             return GpuTensor { buf: t.buf.clone(), offset, shape: [count, r, c] };
         }
