@@ -31,14 +31,14 @@ const STREAMED_SOFTWARE: usize = 2;
 fn updates(c: &mut Criterion) {
     let be = CpuBackend::<f32>::new();
     let (mut agent, mut replay) = update_fixture(&be, OBS, ACT, SKILLS, HIDDEN, BATCH, 1);
-    let skills = SkillCount { active: SKILLS, softmax: SKILLS };
+    let skills = SkillCount { active: SKILLS, softmax: SKILLS }.for_runs(&be, 1);
     let mut g = c.benchmark_group("update");
     g.throughput(Throughput::Elements(1));
     g.measurement_time(Duration::from_secs(8));
     g.bench_function("cpu_paper_sizes", |b| {
         b.iter(|| {
             let batch = replay.sample(&be, BATCH);
-            agent.update(&be, &batch, skills)
+            agent.update(&be, &batch, &skills)
         })
     });
     g.finish();
@@ -53,17 +53,18 @@ fn updates(c: &mut Criterion) {
 #[cfg(feature = "gpu")]
 fn gpu_updates(c: &mut Criterion) {
     use iterdiayn_gpu::backend::gpu::{GpuBackend, GpuContext};
-    let skills = SkillCount { active: SKILLS, softmax: SKILLS };
+    let counts = SkillCount { active: SKILLS, softmax: SKILLS };
     let mut g = c.benchmark_group("update_runs");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(5));
     g.throughput(Throughput::Elements(1));
     let cpu = CpuBackend::<f32>::new();
     let (mut agent, mut replay) = update_fixture(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
+    let skills = counts.for_runs(&cpu, 15);
     g.bench_function("cpu_p15", |b| {
         b.iter(|| {
             let batch = batch_for_runs(&cpu, &mut replay, BATCH, 15);
-            agent.update(&cpu, &batch, skills)
+            agent.update(&cpu, &batch, &skills)
         })
     });
     match GpuContext::new(false) {
@@ -74,10 +75,11 @@ fn gpu_updates(c: &mut Criterion) {
             let streamed = if software { STREAMED_SOFTWARE } else { STREAMED };
             for runs in [1, 15] {
                 let (mut agent, mut replay) = update_fixture(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
+                let skills = counts.for_runs(&gpu, runs);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
                     b.iter(|| {
                         let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
-                        agent.update(&gpu, &batch, skills);
+                        agent.update(&gpu, &batch, &skills);
                         gpu.submit();
                         // Wait for the device so the time is the update's, not the queue's.
                         gpu.download(&agent.log_alpha)
@@ -90,7 +92,7 @@ fn gpu_updates(c: &mut Criterion) {
                     b.iter(|| {
                         for _ in 0..streamed {
                             let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
-                            agent.update(&gpu, &batch, skills);
+                            agent.update(&gpu, &batch, &skills);
                             gpu.submit();
                         }
                         gpu.download(&agent.log_alpha)
@@ -102,7 +104,7 @@ fn gpu_updates(c: &mut Criterion) {
                 g.bench_function(format!("gpu_record_p{runs}"), |b| {
                     b.iter(|| {
                         let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
-                        let stats = agent.update(&gpu, &batch, skills);
+                        let stats = agent.update(&gpu, &batch, &skills);
                         gpu.discard();
                         stats
                     })

@@ -132,14 +132,14 @@ pub fn updates_per_sec<B: Backend>(
     seconds: f64,
 ) -> f64 {
     let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, runs);
-    let counts = SkillCount { active: skills, softmax: skills };
+    let counts = SkillCount { active: skills, softmax: skills }.for_runs(be, runs);
     let log_alpha = agent.log_alpha.clone();
     rate_then(
         seconds,
         3,
         || {
             let b = batch_for_runs(be, &mut replay, batch, runs);
-            agent.update(be, &b, counts);
+            agent.update(be, &b, &counts);
             be.submit();
             1
         },
@@ -163,15 +163,15 @@ fn kernel_profile(
 ) -> Result<Vec<serde_json::Value>> {
     let (mut agent, mut replay) =
         update_fixture(be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.runs);
-    let counts = SkillCount { active: args.max_skills, softmax: args.max_skills };
+    let counts = SkillCount { active: args.max_skills, softmax: args.max_skills }.for_runs(be, args.runs);
     let mut batches: Vec<_> =
         (0..3 + TIMED_UPDATES).map(|_| batch_for_runs(be, &mut replay, args.batch, args.runs)).collect();
     for b in batches.drain(..3) {
-        agent.update(be, &b, counts);
+        agent.update(be, &b, &counts);
     }
     be.time_kernels()?;
     for b in &batches {
-        agent.update(be, b, counts);
+        agent.update(be, b, &counts);
         be.submit();
     }
     let n = TIMED_UPDATES as f64;

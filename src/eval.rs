@@ -58,6 +58,7 @@ pub fn evaluate<B: Backend>(
     let skill_of = |c: usize| c / episodes;
     let z: Vec<f32> = (0..copies).map(|c| skill_of(c) as f32).collect();
     let z_t = be.upload(&z, [1, copies, 1]);
+    let table = skills.for_runs(be, 1);
     let mut returns = vec![0.0f64; copies];
     let mut running = vec![true; copies];
     let mut hits = vec![0.0f64; n];
@@ -74,7 +75,7 @@ pub fn evaluate<B: Backend>(
         let scaled = venv.spec().scale_actions(&a);
         let step = venv.step(&scaled).clone();
         let next_t = be.upload(&step.next_obs, [1, copies, od]);
-        let (_, hit) = agent.discriminate(be, &next_t, &z_t, skills);
+        let (_, hit) = agent.discriminate(be, &next_t, &z_t, &table);
         let hit = be.download(&hit);
         for c in 0..copies {
             if !running[c] {

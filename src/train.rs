@@ -6,7 +6,7 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
-use crate::algo::sac_diayn::SkillCount;
+use crate::algo::sac_diayn::{SkillCount, Skills};
 use crate::algo::{Agent, AgentConfig, UpdateStats};
 use crate::backend::Backend;
 use crate::config::{Method, Rules, TrainConfig};
@@ -202,11 +202,11 @@ impl<B: Backend> Trainer<B> {
         self.env_steps += copies as u64;
 
         // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
-        let skills = self.skill_count();
+        let skills = Skills::new(&self.be, vec![self.skill_count()]);
         let next_t = self.be.upload(&step.next_obs, [1, copies, od]);
-        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, skills);
+        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, &skills);
         let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
-        let log_p = -(skills.active as f64).ln();
+        let log_p = -(skills.counts[0].active as f64).ln();
 
         let mut rows = Vec::with_capacity(copies * self.layout.width());
         for c in 0..copies {
@@ -232,7 +232,7 @@ impl<B: Backend> Trainer<B> {
                 continue;
             }
             let batch = self.replay.sample(&self.be, self.cfg.batch);
-            let stats = self.agent.update(&self.be, &batch, skills);
+            let stats = self.agent.update(&self.be, &batch, &skills);
             if self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference {
                 // The published code's Diverse1 sums the sampled batches' pseudo-rewards.
                 let r = self.be.download(&stats.pseudo_reward)[0] as f64;

@@ -27,17 +27,18 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let (obs, act, k, hidden, rows) = SIZES;
     let (agent, mut replay) = update_fixture(&be, obs, act, k, hidden, rows, 1);
     let skills = SkillCount { active: 3, softmax: k };
+    let table = skills.for_runs(&be, 1);
     let batch = replay.sample(&be, rows);
 
     // Ours, through the pieces `Agent::update` is made of, before any step.
     let noise = agent.update_noise(&be, &batch);
     let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
-    let scored = agent.pseudo_reward(&be, &batch, skills);
+    let scored = agent.pseudo_reward(&be, &batch, &table);
     let pass = agent.actor_pass(&be, &inputs, &noise);
     let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &alpha);
     let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &alpha);
-    let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored, skills);
+    let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored, &table);
 
     #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the backend the issue names
     let burn_agent = BurnAgent::from_agent(&be, &agent, &Device::ndarray());
@@ -81,13 +82,14 @@ fn three_updates_match_ours() {
     let (obs, act, k, hidden, rows) = SIZES;
     let (mut agent, mut replay) = update_fixture(&be, obs, act, k, hidden, rows, 1);
     let skills = SkillCount { active: k, softmax: k };
+    let table = skills.for_runs(&be, 1);
     #[allow(deprecated)]
     let mut burn_agent = BurnAgent::from_agent(&be, &agent, &Device::ndarray());
     for _ in 0..3 {
         let batch = replay.sample(&be, rows);
         let noise = agent.update_noise(&be, &batch);
         let b = BurnBatch::from_batch(&be, &batch, &noise, &burn_agent.device);
-        agent.update(&be, &batch, skills);
+        agent.update(&be, &batch, &table);
         burn_agent.update(&b, skills).read();
     }
     let nets = [

@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
 use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{
     entry_bindings, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_FIELDS, SHADERS,
@@ -263,17 +263,21 @@ fn each_kernel_matches_the_cpu() {
     t.same("actor_loss dq", &g3.2, &c3.2);
     t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
     let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
+    // Each run its own softmax width and ln n: run 0 over 5 of the 6 outputs, run 1 over all.
+    let (sk_g, sk_c) = t.up(&[5.0, 0.3, 6.0, -0.2], [p, 1, 2]);
     let ((pg, hg2), (pc, hc2)) =
-        (t.gpu.log_softmax_pick(&log_g, &zg, 5, 0.0), t.cpu.log_softmax_pick(&log_c, &zc, 5, 0.0));
+        (t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, false), t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, false));
     t.same("log_softmax_pick", &pg, &pc);
     t.same("argmax hits", &hg2, &hc2);
-    // Shifted by a constant (the pseudo-reward's log n) in the same dispatch.
+    // Shifted by each run's ln n (the pseudo-reward's log n) in the same dispatch.
     let (shifted_g, shifted_c) =
-        (t.gpu.log_softmax_pick(&log_g, &zg, 5, 0.3).0, t.cpu.log_softmax_pick(&log_c, &zc, 5, 0.3).0);
+        (t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, true).0, t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, true).0);
     t.same("log_softmax_pick shifted", &shifted_g, &shifted_c);
-    close("a shift adds to log q", &t.cpu.download(&shifted_c), &t.cpu.download(&t.cpu.add_scalar(&pc, 0.3)), 1e-6);
+    let shifts: Vec<f32> = (0..p * rows).map(|i| if i < rows { 0.3 } else { -0.2 }).collect();
+    let expected: Vec<f32> = t.cpu.download(&pc).iter().zip(&shifts).map(|(x, s)| x + s).collect();
+    close("a run's shift adds to its log q", &t.cpu.download(&shifted_c), &expected, 1e-6);
     let ((xlg, xdg), (xlc, xdc)) =
-        (t.gpu.softmax_cross_entropy(&log_g, &zg, 5), t.cpu.softmax_cross_entropy(&log_c, &zc, 5));
+        (t.gpu.softmax_cross_entropy(&log_g, &zg, &sk_g), t.cpu.softmax_cross_entropy(&log_c, &zc, &sk_c));
     t.same("cross entropy loss", &xlg, &xlc);
     t.same("cross entropy dlogits", &xdg, &xdc);
     // Optimiser steps, in place, on groups (one dispatch each, padding between members of
@@ -372,10 +376,11 @@ fn ten_updates_match_the_cpu() {
     let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch, 1);
     let (mut ca, mut cr) = update_fixture(&cpu, obs, act, skills, hidden, batch, 1);
     let counts = SkillCount { active: skills, softmax: skills };
+    let (g_counts, c_counts) = (counts.for_runs(&gpu, 1), counts.for_runs(&cpu, 1));
     for _ in 0..10 {
         let (gb, cb) = (gr.sample(&gpu, batch), cr.sample(&cpu, batch));
-        ga.update(&gpu, &gb, counts);
-        ca.update(&cpu, &cb, counts);
+        ga.update(&gpu, &gb, &g_counts);
+        ca.update(&cpu, &cb, &c_counts);
     }
     let params = |a: &Agent<GpuBackend>| {
         a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).map(|t| gpu.download(t)).collect::<Vec<_>>()
@@ -393,7 +398,7 @@ fn ten_updates_match_the_cpu() {
 fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 2);
-    let counts = SkillCount { active: 15, softmax: 15 };
+    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
     let mut step = 0;
     // A rollout step (observations and skills uploaded, actions read back), then an update.
     let mut update = || {
@@ -403,7 +408,7 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
         assert!(action.iter().all(|a| a.abs() <= 1.0), "actions are squashed");
         step += 1;
         let batch = batch_for_runs(&gpu, &mut replay, 32, 2);
-        agent.update(&gpu, &batch, counts);
+        agent.update(&gpu, &batch, &counts);
         gpu.submit();
     };
     update();
@@ -424,19 +429,20 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 const RECORDED_PER_UPDATE: usize = 53;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
-/// each, 371 in all, when every dispatch bound them all).
-const BOUND_PER_UPDATE: usize = 274;
+/// each, 371 in all, when every dispatch bound them all). The two softmax kernels read each
+/// run's skill count from a table.
+const BOUND_PER_UPDATE: usize = 276;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
     let Some(gpu) = gpu() else { return };
     for runs in [1, 3] {
         let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
-        let counts = SkillCount { active: 15, softmax: 15 };
+        let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, runs);
         for _ in 0..3 {
             let batch = batch_for_runs(&gpu, &mut replay, 64, runs);
             let (before, bound) = (gpu.recorded(), gpu.bound());
-            agent.update(&gpu, &batch, counts);
+            agent.update(&gpu, &batch, &counts);
             assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
             assert_eq!(gpu.bound() - bound, BOUND_PER_UPDATE, "{runs} runs");
             gpu.submit();
@@ -448,8 +454,8 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
 fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, 1);
-    let counts = SkillCount { active: 15, softmax: 15 };
-    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 64, 1), counts);
+    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 1);
+    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 64, 1), &counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
         config: TrainConfig::default(),
@@ -465,9 +471,9 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
     // The same next update, from the same numbers, in the same dispatches.
     let batch = batch_for_runs(&gpu, &mut replay, 64, 1);
-    agent.update(&gpu, &batch, counts);
+    agent.update(&gpu, &batch, &counts);
     let before = gpu.recorded();
-    loaded.update(&gpu, &batch, counts);
+    loaded.update(&gpu, &batch, &counts);
     assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "Adam and Polyak over whole groups");
     let params = |a: &Agent<GpuBackend>| {
         a.actor
@@ -486,12 +492,12 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
 fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 64, 64, 2);
-    let counts = SkillCount { active: 15, softmax: 15 };
+    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
     let batches: Vec<_> = (0..2).map(|_| batch_for_runs(&gpu, &mut replay, 64, 2)).collect();
     gpu.time_kernels().expect("lavapipe and hardware GPUs write timestamps");
     let before = gpu.recorded();
     for b in &batches {
-        agent.update(&gpu, b, counts);
+        agent.update(&gpu, b, &counts);
         gpu.submit();
     }
     let dispatched = gpu.recorded() - before;
@@ -504,7 +510,7 @@ fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
     assert!(calls("matmul_tiled") > 0 && calls("adam") == 2 * 3, "{times:?}");
     assert!(times.iter().map(|k| k.seconds).sum::<f64>() > 0.0);
     // Timing stopped.
-    agent.update(&gpu, &batches[0], counts);
+    agent.update(&gpu, &batches[0], &counts);
     assert!(gpu.kernel_times().is_empty());
 }
 
@@ -669,22 +675,25 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
     };
     let mut on_gpu = Agent::new(&gpu, cfg(runs, seed));
     let mut on_cpu: Vec<_> = (0..runs).map(|p| Agent::new(&cpu, cfg(1, seed + p as u64))).collect();
-    let counts = SkillCount { active: 3, softmax: 3 };
+    // Each run its own skill count (the runs' schedules move apart): a softmax over 2 of 2, 4
+    // of 3 (reference rules) and 3 of 3 outputs.
+    let counts = [(2, 2), (3, 4), (3, 3)].map(|(active, softmax)| SkillCount { active, softmax });
+    let on_gpu_counts = Skills::new(&gpu, counts.to_vec());
     for step in 0..6u64 {
         // Each run its own batch; the GPU gets them stacked along the run axis.
         let parts: Vec<[Vec<f32>; 5]> = (0..runs as u64)
             .map(|p| {
                 let salt = 1000 * step + 10 * p;
-                let skill = (0..batch).map(|i| ((i as u64 + p + step) % 3) as f32).collect();
+                let skill = (0..batch).map(|i| ((i as u64 + p + step) % counts[p as usize].active as u64) as f32).collect();
                 let done = (0..batch).map(|i| (i % 9 == 0) as u8 as f32).collect();
                 let action = random(batch * act, salt + 1, 0.5).iter().map(|x| x.tanh()).collect();
                 [random(batch * obs, salt, 1.0), action, random(batch * obs, salt + 2, 1.0), skill, done]
             })
             .collect();
         let stacked: Vec<Vec<f32>> = (0..5).map(|k| parts.iter().flat_map(|p| p[k].clone()).collect()).collect();
-        on_gpu.update(&gpu, &to_batch(&gpu, runs, batch, [obs, act], &stacked), counts);
+        on_gpu.update(&gpu, &to_batch(&gpu, runs, batch, [obs, act], &stacked), &on_gpu_counts);
         for (p, agent) in on_cpu.iter_mut().enumerate() {
-            agent.update(&cpu, &to_batch(&cpu, 1, batch, [obs, act], &parts[p]), counts);
+            agent.update(&cpu, &to_batch(&cpu, 1, batch, [obs, act], &parts[p]), &counts[p].for_runs(&cpu, 1));
         }
     }
     // Run p of every GPU tensor (copy c of a twin at index c·P + p) is CPU run p's tensor.

@@ -1,7 +1,7 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
@@ -117,15 +117,22 @@ fn losses_backward_match_finite_differences() {
     let y = random([p, rows, 1], 10, 1.0);
     let (_, dq) = be.mse_twin(&q, &y);
     check_grad("mse_twin dq", &mut q, &dq, |q| total(&be.mse_twin(q, &y).0));
-    // Softmax cross-entropy over the first 3 of 5 outputs, labels below 3.
+    // Softmax cross-entropy over the first 3 of 5 outputs in run 0 and 4 in run 1, labels below 3.
     let mut logits = random([p, rows, k], 12, 1.5);
     let z = T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] };
-    let (_, dl) = be.softmax_cross_entropy(&logits, &z, 3);
-    assert!(dl.data.chunks(k).all(|r| r[3] == 0.0 && r[4] == 0.0), "inactive outputs get no gradient");
-    check_grad("softmax_cross_entropy dlogits", &mut logits, &dl, |l| total(&be.softmax_cross_entropy(l, &z, 3).0));
+    let widths = [3, 4];
+    let skills = T { data: vec![3.0, 0.0, 4.0, 0.0], shape: [p, 1, 2] };
+    let (_, dl) = be.softmax_cross_entropy(&logits, &z, &skills);
+    for (i, row) in dl.data.chunks(k).enumerate() {
+        assert!(row[widths[i / rows]..].iter().all(|&g| g == 0.0), "inactive outputs get no gradient");
+        assert!(row[..widths[i / rows]].iter().all(|&g| g != 0.0), "active outputs get a gradient");
+    }
+    check_grad("softmax_cross_entropy dlogits", &mut logits, &dl, |l| {
+        total(&be.softmax_cross_entropy(l, &z, &skills).0)
+    });
     // The loss is the mean of −log q(z|s) from log_softmax_pick.
-    let (logq, _) = be.log_softmax_pick(&logits, &z, 3, 0.0);
-    let ce = be.softmax_cross_entropy(&logits, &z, 3).0;
+    let (logq, _) = be.log_softmax_pick(&logits, &z, &skills, false);
+    let ce = be.softmax_cross_entropy(&logits, &z, &skills).0;
     for r in 0..p {
         let mean = -logq.data[r * rows..(r + 1) * rows].iter().sum::<f64>() / rows as f64;
         assert!((ce.data[r] - mean).abs() < 1e-12);
@@ -193,7 +200,10 @@ fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
     (agent, batch)
 }
 
-const SKILLS: SkillCount = SkillCount { active: 3, softmax: 3 };
+/// Three skills in play, in each of the agent's runs.
+fn skills(be: &Be) -> Skills<T> {
+    SkillCount { active: 3, softmax: 3 }.for_runs(be, 2)
+}
 
 #[test]
 fn critic_loss_gradient_matches_finite_differences() {
@@ -202,7 +212,7 @@ fn critic_loss_gradient_matches_finite_differences() {
     let noise = agent.update_noise(&be, &batch);
     let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
-    let reward = agent.pseudo_reward(&be, &batch, SKILLS).reward;
+    let reward = agent.pseudo_reward(&be, &batch, &skills(&be)).reward;
     // The actor's pass does not depend on the critics.
     let pass = agent.actor_pass(&be, &inputs, &noise);
     let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &alpha);
@@ -237,14 +247,15 @@ fn actor_loss_gradient_matches_finite_differences() {
 fn discriminator_loss_gradient_matches_finite_differences() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(false);
-    let scored = agent.pseudo_reward(&be, &batch, SKILLS);
-    let (_, grads) = agent.disc_grads(&be, &batch, &scored, SKILLS);
+    let skills = skills(&be);
+    let scored = agent.pseudo_reward(&be, &batch, &skills);
+    let (_, grads) = agent.disc_grads(&be, &batch, &scored, &skills);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.disc.params[i].clone();
         check_grad(&format!("discriminator loss param {i}"), &mut param, g, |v| {
             agent.disc.params[i] = v.clone();
-            let scored = agent.pseudo_reward(&be, &batch, SKILLS);
-            total(&agent.disc_grads(&be, &batch, &scored, SKILLS).0)
+            let scored = agent.pseudo_reward(&be, &batch, &skills);
+            total(&agent.disc_grads(&be, &batch, &scored, &skills).0)
         });
     }
 }
@@ -253,14 +264,17 @@ fn discriminator_loss_gradient_matches_finite_differences() {
 fn pseudo_reward_is_log_q_minus_log_p() {
     let be = Be::new();
     let (agent, batch) = small_agent(false);
-    let scored = agent.pseudo_reward(&be, &batch, SkillCount { active: 3, softmax: 4 });
-    let k = 4;
+    // Run 0 under reference rules (a softmax over all 4 outputs, 3 in play), run 1 with 4 in play.
+    let counts = vec![SkillCount { active: 3, softmax: 4 }, SkillCount { active: 4, softmax: 4 }];
+    let scored = agent.pseudo_reward(&be, &batch, &Skills::new(&be, counts.clone()));
+    let (k, rows) = (4, be.shape(&batch.skill)[1]);
     for (i, r) in scored.reward.data.iter().enumerate() {
         let row = &scored.logits.data[i * k..(i + 1) * k];
         let lse = row.iter().map(|x| x.exp()).sum::<f64>().ln();
         let z = batch.skill.data[i] as usize;
         // log p(z) reaches the backend as an f32 constant.
-        assert!((r - (row[z] - lse + 3f64.ln())).abs() < 1e-6);
+        let log_n = (counts[i / rows].active as f64).ln();
+        assert!((r - (row[z] - lse + log_n)).abs() < 1e-6);
     }
 }
 
@@ -271,7 +285,7 @@ fn an_update_moves_every_network_and_auto_alpha() {
     let before = (agent.actor.params.clone(), agent.critic.params.clone(), agent.disc.params.clone());
     let target_before = agent.critic_target.params.clone();
     let la = agent.log_alpha.clone();
-    agent.update(&be, &batch, SKILLS);
+    agent.update(&be, &batch, &skills(&be));
     assert!(agent.actor.params.iter().zip(&before.0).all(|(a, b)| a != b));
     assert!(agent.critic.params.iter().zip(&before.1).all(|(a, b)| a != b));
     assert!(agent.disc.params.iter().zip(&before.2).all(|(a, b)| a != b));

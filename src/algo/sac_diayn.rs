@@ -72,6 +72,32 @@ pub struct SkillCount {
     pub softmax: usize,
 }
 
+impl SkillCount {
+    /// The same count for each of `runs` runs, on `be`'s device.
+    pub fn for_runs<B: Backend>(self, be: &B, runs: usize) -> Skills<B::Tensor> {
+        Skills::new(be, vec![self; runs])
+    }
+}
+
+/// The skills in play in each of P runs, as the host and the device read them.
+pub struct Skills<T> {
+    /// Run p's count.
+    pub counts: Vec<SkillCount>,
+    /// `[P, 1, 2]`: each run's softmax width and ln n, which the backend's softmax reads.
+    pub table: T,
+}
+
+impl<T> Skills<T> {
+    /// `counts` (one per run) uploaded to `be`. Panics on a count with no active skill or with
+    /// a softmax narrower than the active skills (the trainer's schedules never make one).
+    pub fn new<B: Backend<Tensor = T>>(be: &B, counts: Vec<SkillCount>) -> Self {
+        assert!(counts.iter().all(|c| c.active >= 1 && c.softmax >= c.active), "skill counts {counts:?}");
+        let table: Vec<f32> = counts.iter().flat_map(|c| [c.softmax as f32, (c.active as f32).ln()]).collect();
+        let table = be.upload(&table, [counts.len(), 1, 2]);
+        Self { counts, table }
+    }
+}
+
 /// Losses and the like of one update, each `[P, 1, 1]`, read back only when logged.
 pub struct UpdateStats<T> {
     /// Both critics' summed MSE.
@@ -165,20 +191,20 @@ impl<B: Backend> Agent<B> {
         be: &B,
         obs: &B::Tensor,
         skill: &B::Tensor,
-        skills: SkillCount,
+        skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, B::Tensor) {
-        be.log_softmax_pick(&self.disc.forward(be, obs), skill, skills.softmax, 0.0)
+        be.log_softmax_pick(&self.disc.forward(be, obs), skill, &skills.table, false)
     }
 
     // ---- one update ----------------------------------------------------------------------------
 
     /// One gradient update of the critics, the actor, α (if tuned) and the discriminator, then
     /// the target critics.
-    pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> UpdateStats<B::Tensor> {
+    pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
         be.scope(|| self.update_now(be, batch, skills))
     }
 
-    fn update_now(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> UpdateStats<B::Tensor> {
+    fn update_now(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
         let noise = self.update_noise(be, batch);
         let alpha = be.exp(&self.log_alpha);
         let inputs = self.inputs(be, batch);
@@ -246,9 +272,9 @@ impl<B: Backend> Agent<B> {
 
     /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
     /// well, so this forward pass also serves its update.
-    pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: SkillCount) -> Scored<B> {
+    pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> Scored<B> {
         let (logits, cache) = self.disc.forward_cached(be, &batch.next_obs);
-        let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, skills.softmax, (skills.active as f32).ln());
+        let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, &skills.table, true);
         Scored { reward, logits, cache }
     }
 
@@ -300,9 +326,9 @@ impl<B: Backend> Agent<B> {
         be: &B,
         batch: &Batch<B::Tensor>,
         scored: &Scored<B>,
-        skills: SkillCount,
+        skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, Vec<B::Tensor>) {
-        let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, skills.softmax);
+        let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, &skills.table);
         let (_, grads) = self.disc.backward(be, &scored.cache, &d_logits, false, true);
         (loss, grads.expect("asked for gradients"))
     }

@@ -152,6 +152,12 @@ impl<F: Real> CpuTensor<F> {
     fn label(&self, i: usize) -> usize {
         self.data[i].f64() as usize
     }
+    /// Run p's softmax width (at most `k`) and ln n, from a `[P, 1, 2]` skills table.
+    fn softmax_of(&self, p: usize, k: usize) -> (usize, F) {
+        let width = self.label(2 * p);
+        check(width >= 1 && width <= k, "softmax width within the logits");
+        (width, self.data[2 * p + 1])
+    }
     /// `parts` (of one shape) one after another along the run axis.
     fn stacked(parts: &[Self]) -> Self {
         let [p, r, c] = parts[0].shape;
@@ -574,20 +580,20 @@ impl<F: Real> Backend for CpuBackend<F> {
         &self,
         logits: &CpuTensor<F>,
         z: &CpuTensor<F>,
-        active: usize,
-        shift: f32,
+        skills: &CpuTensor<F>,
+        shifted: bool,
     ) -> (CpuTensor<F>, CpuTensor<F>) {
-        let shift = F::of(shift as f64);
         let [p, rows, k] = logits.shape;
-        check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
+        check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "log_softmax_pick operands");
         let mut logq = CpuTensor::zeros([p, rows, 1]);
         let mut hit = CpuTensor::zeros([p, rows, 1]);
         for i in 0..p * rows {
+            let (active, ln_n) = skills.softmax_of(i / rows, k);
             let row = &logits.data[i * k..i * k + active];
             let (lse, argmax) = log_sum_exp(row);
             let label = z.label(i);
             check(label < active, "log_softmax_pick label is an active skill");
-            logq.data[i] = row[label] - lse + shift;
+            logq.data[i] = row[label] - lse + if shifted { ln_n } else { F::ZERO };
             hit.data[i] = if argmax == label { F::ONE } else { F::ZERO };
         }
         (logq, hit)
@@ -597,14 +603,15 @@ impl<F: Real> Backend for CpuBackend<F> {
         &self,
         logits: &CpuTensor<F>,
         z: &CpuTensor<F>,
-        active: usize,
+        skills: &CpuTensor<F>,
     ) -> (CpuTensor<F>, CpuTensor<F>) {
         let [p, rows, k] = logits.shape;
-        check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
+        check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "softmax_cross_entropy operands");
         let inv = F::ONE / F::of(rows as f64);
         let mut loss = CpuTensor::zeros([p, 1, 1]);
         let mut d = CpuTensor::zeros(logits.shape);
         for i in 0..p * rows {
+            let (active, _) = skills.softmax_of(i / rows, k);
             let row = &logits.data[i * k..i * k + active];
             let (lse, _) = log_sum_exp(row);
             let label = z.label(i);

@@ -1380,22 +1380,27 @@ impl Backend for GpuBackend {
         out
     }
 
-    fn log_softmax_pick(&self, logits: &GpuTensor, z: &GpuTensor, active: usize, shift: f32) -> (GpuTensor, GpuTensor) {
+    fn log_softmax_pick(
+        &self,
+        logits: &GpuTensor,
+        z: &GpuTensor,
+        skills: &GpuTensor,
+        shifted: bool,
+    ) -> (GpuTensor, GpuTensor) {
         let [p, rows, k] = logits.shape;
-        Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "log_softmax_pick operands");
+        Self::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "log_softmax_pick operands");
         let (logq, hit) = (self.tensor([p, rows, 1]), self.tensor([p, rows, 1]));
-        let params =
-            Params { rows: (p * rows) as u32, cols: k as u32, k: active as u32, f0: shift, ..Params::default() };
-        self.elementwise("softmax", "pick", p * rows, params, &[logits, z], &[&logq, &hit]);
+        let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, a: shifted as u32, ..Params::default() };
+        self.elementwise("softmax", "pick", p * rows, params, &[logits, z, skills], &[&logq, &hit]);
         (logq, hit)
     }
 
-    fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, active: usize) -> (GpuTensor, GpuTensor) {
+    fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, skills: &GpuTensor) -> (GpuTensor, GpuTensor) {
         let [p, rows, k] = logits.shape;
-        Self::check(z.shape == [p, rows, 1] && active >= 1 && active <= k, "softmax_cross_entropy operands");
+        Self::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "softmax_cross_entropy operands");
         let (d, per_row) = (self.tensor(logits.shape), self.tensor([p, rows, 1]));
-        let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, k: active as u32, ..Params::default() };
-        self.elementwise("softmax", "cross_entropy", p * rows, params, &[logits, z], &[&d, &per_row]);
+        let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, ..Params::default() };
+        self.elementwise("softmax", "cross_entropy", p * rows, params, &[logits, z, skills], &[&d, &per_row]);
         let loss = self.tensor([p, 1, 1]);
         self.run(
             "tensor",

@@ -269,23 +269,25 @@ pub trait Backend: Sync {
     fn exp(&self, t: &Self::Tensor) -> Self::Tensor;
 
     // ---- discriminator ------------------------------------------------------------------------
-    /// For logits `[P, B, K]` and labels `z: [P, B, 1]`, with the softmax over the first
-    /// `active` columns: `log q(z|s) + shift` and whether `argmax q = z` (1 or 0), both
-    /// `[P, B, 1]`.
+    /// For logits `[P, B, K]`, labels `z: [P, B, 1]` and each run's skills `skills: [P, 1, 2]`
+    /// (softmax width w and ln n, see [`Skills`](crate::algo::sac_diayn::Skills)), with run p's
+    /// softmax over its first w columns: `log q(z|s)`, plus ln n when `shifted`, and whether
+    /// `argmax q = z` (1 or 0), both `[P, B, 1]`.
     fn log_softmax_pick(
         &self,
         logits: &Self::Tensor,
         z: &Self::Tensor,
-        active: usize,
-        shift: f32,
+        skills: &Self::Tensor,
+        shifted: bool,
     ) -> (Self::Tensor, Self::Tensor);
-    /// Softmax cross-entropy over the first `active` columns, averaged over rows: the loss
-    /// `[P, 1, 1]` and dL/dlogits.
+    /// Softmax cross-entropy over each run's first w columns (`skills` as for
+    /// [`Backend::log_softmax_pick`]), averaged over rows: the loss `[P, 1, 1]` and dL/dlogits
+    /// (zero beyond w).
     fn softmax_cross_entropy(
         &self,
         logits: &Self::Tensor,
         z: &Self::Tensor,
-        active: usize,
+        skills: &Self::Tensor,
     ) -> (Self::Tensor, Self::Tensor);
     /// `a + s`, elementwise.
     fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
