@@ -71,11 +71,12 @@ fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
 }
 
-// Uniform index i in [0, cols): multiply-shift of word position % 4 of block position / 4.
-fn below_at(i: u32) -> u32 {
+// Uniform index i in [0, cols) of run `run`'s stream: multiply-shift of word position % 4 of
+// block position / 4.
+fn below_at(i: u32, run: u32) -> u32 {
     let pos = position(i);
     let b = shift_down(pos, 2u);
-    let w = block(b.x, b.y, 0u)[pos.x & 3u];
+    let w = block(b.x, b.y, run)[pos.x & 3u];
     return mul_wide(w, P.cols).y;
 }
 
@@ -86,21 +87,23 @@ fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     if (i >= P.rows) {
         return;
     }
-    out0[i] = f32(below_at(i));
+    out0[i] = f32(below_at(i, 0u));
 }
 
-// Rows below_at(row) of up to three blocks, in0–in2 of e, f and g columns, into out0–out2; rows
-// = how many rows are drawn.
+// A replay batch: for each of p runs, `rows` rows drawn from its own stream (seed + run) among
+// the first cols of its h rows, of up to three blocks ([p, h, ·], in0–in2 of e, f and g
+// columns) into out0–out2 ([p, rows, ·]).
 @compute @workgroup_size(256)
 fn sample_rows(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     let width = P.e + P.f + P.g;
-    if (i >= P.rows * width) {
+    if (i >= P.p * P.rows * width) {
         return;
     }
     let row = i / width;
     let j = i % width;
-    let at = below_at(row);
+    let run = row / P.rows;
+    let at = run * P.h + below_at(row % P.rows, run);
     if (j < P.e) {
         out0[row * P.e + j] = in0[at * P.e + j];
     } else if (j < P.e + P.f) {

@@ -82,7 +82,7 @@ pub fn update_fixture<B: Backend>(
     };
     let agent = Agent::new(be, cfg);
     let size = 4 * batch;
-    let mut replay = Replay::new(be, layout, size, 0).expect("a small replay buffer fits any device");
+    let mut replay = Replay::new(be, layout, size, 1, 0).expect("a small replay buffer fits any device");
     let key = RngKey::new(1, Stream::Init);
     let mut rows = Vec::new();
     for t in 0..size as u64 {

@@ -39,12 +39,14 @@ impl Layout {
     }
 }
 
-/// A ring buffer of transitions on the backend's device, one tensor per column block (so that
-/// no single device buffer outgrows what a GPU can bind).
+/// A ring buffer of transitions on the backend's device for each of P runs, one tensor per
+/// column block (so that no single device buffer outgrows what a GPU can bind). The runs step
+/// together, so each holds as many transitions as the others.
 pub struct Replay<B: Backend> {
-    /// obs, action, next_obs, skill, done: `[1, capacity, width]` each.
+    /// obs, action, next_obs, skill, done: `[P, capacity, width]` each.
     blocks: Vec<B::Tensor>,
     layout: Layout,
+    runs: usize,
     capacity: usize,
     len: usize,
     head: usize,
@@ -53,25 +55,27 @@ pub struct Replay<B: Backend> {
 }
 
 impl<B: Backend> Replay<B> {
-    /// An empty buffer of `capacity` transitions; batches are drawn from `seed`'s replay stream.
-    /// An error when one column block would not fit in a device buffer.
-    pub fn new(be: &B, layout: Layout, capacity: usize, seed: u64) -> Result<Self> {
+    /// An empty buffer of `capacity` transitions for each of `runs` runs; run p's batches are
+    /// drawn from the replay stream of `seed + p`. An error when one column block would not fit
+    /// in a device buffer.
+    pub fn new(be: &B, layout: Layout, capacity: usize, runs: usize, seed: u64) -> Result<Self> {
         let widths = layout.block_widths();
         let widest = widths.iter().max().copied().unwrap_or(1);
-        if capacity.saturating_mul(widest) > be.max_elements() {
+        if capacity.saturating_mul(widest).saturating_mul(runs) > be.max_elements() {
+            let runs_note = if runs > 1 { format!(" for each of {runs} runs") } else { String::new() };
             return Err(Error::Config(format!(
-                "--buffer-size {capacity} needs {} MB for its observations, more than the {} MB one buffer of {} may hold; lower --buffer-size to {} or less",
-                capacity * widest * 4 / 1_000_000,
+                "--buffer-size {capacity}{runs_note} needs {} MB for its observations, more than the {} MB one buffer of {} may hold; lower --buffer-size to {} or less",
+                (capacity * widest * runs) as u64 * 4 / 1_000_000,
                 be.max_elements() * 4 / 1_000_000,
                 be.name(),
-                be.max_elements() / widest
+                be.max_elements() / widest / runs
             )));
         }
-        let blocks = widths.iter().map(|&w| be.zeros([1, capacity, w])).collect();
-        Ok(Self { blocks, layout, capacity, len: 0, head: 0, seed, sampled: 0 })
+        let blocks = widths.iter().map(|&w| be.zeros([runs, capacity, w])).collect();
+        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seed, sampled: 0 })
     }
 
-    /// Transitions held.
+    /// Transitions held by each run.
     pub fn len(&self) -> usize {
         self.len
     }
@@ -81,28 +85,34 @@ impl<B: Backend> Replay<B> {
         self.len == 0
     }
 
-    /// Append rows made with [`Layout::push`], overwriting the oldest when full.
+    /// Append rows made with [`Layout::push`], as many for each run, run 0's first,
+    /// overwriting the oldest when full.
     pub fn extend(&mut self, be: &B, rows: &[f32]) {
         let w = self.layout.width();
         let widths = self.layout.block_widths();
-        let mut rows = rows;
-        while !rows.is_empty() {
-            let n = (rows.len() / w).min(self.capacity - self.head);
-            let mut start = 0;
-            for (block, &bw) in self.blocks.iter_mut().zip(&widths) {
-                let part: Vec<f32> =
-                    rows[..n * w].chunks(w).flat_map(|r| r[start..start + bw].iter().copied()).collect();
-                be.write_rows(block, self.head, &part);
-                start += bw;
+        assert!(rows.len().is_multiple_of(w * self.runs), "as many whole transitions for each run");
+        let per_run = rows.len() / w / self.runs;
+        let mut done = 0;
+        while done < per_run {
+            let n = (per_run - done).min(self.capacity - self.head);
+            for p in 0..self.runs {
+                let run_rows = &rows[(p * per_run + done) * w..(p * per_run + done + n) * w];
+                let mut start = 0;
+                for (block, &bw) in self.blocks.iter_mut().zip(&widths) {
+                    let part: Vec<f32> =
+                        run_rows.chunks(w).flat_map(|r| r[start..start + bw].iter().copied()).collect();
+                    be.write_rows(block, p * self.capacity + self.head, &part);
+                    start += bw;
+                }
             }
             self.head = (self.head + n) % self.capacity;
             self.len = (self.len + n).min(self.capacity);
-            rows = &rows[n * w..];
+            done += n;
         }
     }
 
-    /// `batch` transitions drawn uniformly with replacement, from positions of the replay stream
-    /// that no other batch uses.
+    /// `batch` transitions of each run, `[P, batch, ·]`, drawn uniformly with replacement from
+    /// positions of the run's replay stream that no other batch uses.
     pub fn sample(&mut self, be: &B, batch: usize) -> Batch<B::Tensor> {
         assert!(self.len > 0, "sampling from an empty replay buffer");
         let key = RngKey::new(self.seed, Stream::Replay);
@@ -125,7 +135,7 @@ mod tests {
     fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
         let be = CpuBackend::<f32>::new();
         let layout = Layout { obs_dim: 2, act_dim: 1 };
-        let mut replay = Replay::new(&be, layout, 5, 0).unwrap();
+        let mut replay = Replay::new(&be, layout, 5, 1, 0).unwrap();
         let mut rows = Vec::new();
         for t in 0..7 {
             let x = t as f32;
@@ -149,5 +159,40 @@ mod tests {
         }
         // Transitions 0 and 1 were overwritten; 2..=6 remain and are all drawn.
         assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![2, 3, 4, 5, 6]);
+    }
+
+    #[test]
+    fn each_run_keeps_its_own_ring_and_draws_as_a_one_run_buffer_of_its_seed() {
+        let be = CpuBackend::<f32>::new();
+        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let (runs, capacity, seed) = (3, 4, 9);
+        let mut together = Replay::new(&be, layout, capacity, runs, seed).unwrap();
+        let mut apart: Vec<_> = (0..runs).map(|p| Replay::new(&be, layout, capacity, 1, seed + p as u64).unwrap()).collect();
+        // Three steps of two copies each; run p's transitions carry 100·p.
+        for step in 0..3 {
+            let mut rows = Vec::new();
+            for (p, one) in apart.iter_mut().enumerate() {
+                let mut run_rows = Vec::new();
+                for c in 0..2 {
+                    let x = (100 * p + 10 * step + c) as f32;
+                    layout.push(&mut run_rows, &[x], &[-x], &[x + 0.5], c, false);
+                }
+                one.extend(&be, &run_rows);
+                rows.extend(run_rows);
+            }
+            together.extend(&be, &rows);
+        }
+        assert_eq!(together.len(), capacity);
+        for _ in 0..2 {
+            let batch = together.sample(&be, 30);
+            assert_eq!(be.shape(&batch.obs), [runs, 30, 1]);
+            let obs = be.download(&batch.obs);
+            for (p, one) in apart.iter_mut().enumerate() {
+                let expected = be.download(&one.sample(&be, 30).obs);
+                assert_eq!(&obs[30 * p..30 * (p + 1)], &expected[..], "run {p}");
+                // The ring kept steps 1 and 2 only: 100·p + 10 or + 20, plus the copy.
+                assert!(expected.iter().all(|&x| x as usize / 100 == p && x as usize % 100 >= 10), "{expected:?}");
+            }
+        }
     }
 }

@@ -37,6 +37,12 @@ impl RngKey {
     pub fn new(seed: u64, stream: Stream) -> Self {
         Self { seed, stream }
     }
+
+    /// The same stream for run p of a run axis: seed + p, so that run draws what a one-run
+    /// agent of that seed would.
+    pub fn run(self, p: usize) -> Self {
+        Self { seed: self.seed.wrapping_add(p as u64), ..self }
+    }
 }
 
 const M0: u32 = 0xD251_1F53;

@@ -94,7 +94,7 @@ impl<B: Backend> Trainer<B> {
                 seed: cfg.seed,
             },
         );
-        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.seed)?;
+        let replay = Replay::new(&be, layout, cfg.buffer_size, 1, cfg.seed)?;
         let schedule = Schedule::new(ScheduleConfig::from_train(cfg));
         let mut t = Self {
             cfg: cfg.clone(),

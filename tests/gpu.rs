@@ -181,16 +181,28 @@ fn each_kernel_matches_the_cpu() {
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
     let (rg, rc) = t.up(&random(rows * 9, 5, 1.0), [1, rows, 9]);
     t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
-    // A replay batch drawn and gathered in the same dispatches (three blocks each), against the
-    // indices drawn first and each block gathered after; the offset crosses 2³².
+    // A replay batch drawn and gathered in the same dispatches (three blocks each), the offset
+    // across 2³²; three runs, each drawing from its own stream among its own rows.
     let widths = [9, 2, 9, 1, 1];
-    let (blocks_g, blocks_c): (Vec<_>, Vec<_>) =
-        widths.iter().enumerate().map(|(i, &w)| t.up(&random(rows * w, 20 + i as u64, 1.0), [1, rows, w])).unzip();
+    let runs = 3;
+    let (blocks_g, blocks_c): (Vec<_>, Vec<_>) = widths
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| t.up(&random(runs * rows * w, 20 + i as u64, 1.0), [runs, rows, w]))
+        .unzip();
     let key = RngKey::new(77, Stream::Replay);
-    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), key, (1 << 32) - 20, rows - 3, 50);
-    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), key, (1 << 32) - 20, rows - 3, 50);
+    let offset = (1 << 32) - 20;
+    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), key, offset, rows - 3, 50);
+    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), key, offset, rows - 3, 50);
     for (i, (g, c)) in drawn_g.iter().zip(&drawn_c).enumerate() {
         close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
+        // Run r is run r's rows at the indices of seed + r, as a one-run buffer draws them.
+        for r in 0..runs {
+            let idx = t.cpu.random_indices(key.run(r), offset, rows - 3, 50);
+            let expected = t.cpu.gather_rows(&t.cpu.runs(&blocks_c[i], r, 1), &idx);
+            let what = format!("sample_rows block {i} run {r}");
+            close(&what, &t.cpu.download(&t.cpu.runs(c, r, 1)), &t.cpu.download(&expected), 0.0);
+        }
     }
     // Random numbers: the same generator on both devices.
     let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);

@@ -235,7 +235,7 @@ impl<F: Real> Backend for CpuBackend<F> {
 
     fn write_rows(&self, dst: &mut CpuTensor<F>, row: usize, data: &[f32]) {
         let cols = dst.shape[2];
-        check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
+        check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.data.len(), "write_rows");
         for (d, &s) in dst.data[row * cols..row * cols + data.len()].iter_mut().zip(data) {
             *d = F::of(s as f64);
         }
@@ -325,7 +325,7 @@ impl<F: Real> Backend for CpuBackend<F> {
         let per_run = (shape[1] * shape[2]) as u64;
         let data = (0..shape[0] as u64)
             .flat_map(|p| {
-                let k = RngKey::new(key.seed.wrapping_add(p), key.stream);
+                let k = key.run(p as usize);
                 (0..per_run).map(move |i| F::of(rng::normal(k, offset + i) as f64))
             })
             .collect();
@@ -339,6 +339,30 @@ impl<F: Real> Backend for CpuBackend<F> {
 
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {
         (0..count as u64).map(|i| rng::below(key, offset + i, upper as u32) as usize).collect()
+    }
+
+    fn sample_rows(
+        &self,
+        blocks: &[&CpuTensor<F>],
+        key: RngKey,
+        offset: u64,
+        upper: usize,
+        count: usize,
+    ) -> Vec<CpuTensor<F>> {
+        let [p, capacity, _] = blocks[0].shape;
+        check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
+        // Flat row indices: run r's rows come from its own stream, within its own rows.
+        let rows: Vec<usize> = (0..p)
+            .flat_map(|r| self.random_indices(key.run(r), offset, upper, count).into_iter().map(move |i| r * capacity + i))
+            .collect();
+        blocks
+            .iter()
+            .map(|b| {
+                let cols = b.shape[2];
+                let data = rows.iter().flat_map(|&i| b.data[i * cols..(i + 1) * cols].iter().copied()).collect();
+                CpuTensor { data, shape: [p, count, cols] }
+            })
+            .collect()
     }
 
     fn linear(&self, x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {

@@ -1055,7 +1055,7 @@ impl Backend for GpuBackend {
 
     fn write_rows(&self, dst: &mut GpuTensor, row: usize, data: &[f32]) {
         let cols = dst.shape[2];
-        Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.shape[1] * cols, "write_rows");
+        Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.len(), "write_rows");
         self.write(dst, row * cols, data);
     }
 
@@ -1230,7 +1230,9 @@ impl Backend for GpuBackend {
         upper: usize,
         count: usize,
     ) -> Vec<GpuTensor> {
-        let outs: Vec<GpuTensor> = blocks.iter().map(|b| self.tensor([1, count, b.shape[2]])).collect();
+        let [p, capacity, _] = blocks[0].shape;
+        Self::check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
+        let outs: Vec<GpuTensor> = blocks.iter().map(|b| self.tensor([p, count, b.shape[2]])).collect();
         // Three blocks per dispatch, one per output binding; each draws the same indices.
         for (ins, outs) in blocks.chunks(3).zip(outs.chunks(3)) {
             let width = |i: usize| ins.get(i).map_or(0, |t| t.shape[2] as u32);
@@ -1238,9 +1240,11 @@ impl Backend for GpuBackend {
                 e: width(0),
                 f: width(1),
                 g: width(2),
+                p: p as u32,
+                h: capacity as u32,
                 ..Self::random_params(key, offset, count, upper as u32)
             };
-            let n = count * (0..3).map(width).sum::<u32>() as usize;
+            let n = p * count * (0..3).map(width).sum::<u32>() as usize;
             self.elementwise("random", "sample_rows", n, params, ins, &outs.iter().collect::<Vec<_>>());
         }
         outs

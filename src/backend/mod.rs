@@ -123,7 +123,8 @@ pub trait Backend: Sync {
     }
     /// The tensor's shape.
     fn shape(&self, t: &Self::Tensor) -> Shape;
-    /// Overwrite rows `row..row + data.len() / cols` of run 0 of `dst`.
+    /// Overwrite rows `row..row + data.len() / cols` of `dst`, counting rows across its runs (run
+    /// p's row i is row `p·rows + i`).
     fn write_rows(&self, dst: &mut Self::Tensor, row: usize, data: &[f32]);
     /// Rows `idx` of run 0 of `src`, as a `[1, idx.len(), cols]` tensor.
     fn gather_rows(&self, src: &Self::Tensor, idx: &Self::Index) -> Self::Tensor;
@@ -187,8 +188,10 @@ pub trait Backend: Sync {
     fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
-    /// The rows of each of `blocks` at the indices `random_indices(key, offset, upper, count)`
-    /// (a replay batch), which a backend may draw and gather in fewer steps.
+    /// A replay batch from `blocks` of `[P, capacity, ·]`: run p's `count` rows of each block at
+    /// the indices `random_indices(key.run(p), offset, upper, count)` among its own first
+    /// `upper` rows, as `[P, count, ·]` (so each run draws what a one-run buffer of seed + p
+    /// would).
     fn sample_rows(
         &self,
         blocks: &[&Self::Tensor],
@@ -196,10 +199,7 @@ pub trait Backend: Sync {
         offset: u64,
         upper: usize,
         count: usize,
-    ) -> Vec<Self::Tensor> {
-        let idx = self.random_indices(key, offset, upper, count);
-        blocks.iter().map(|b| self.gather_rows(b, &idx)).collect()
-    }
+    ) -> Vec<Self::Tensor>;
 
     // ---- layers -------------------------------------------------------------------------------
     /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`; or for `x` of
