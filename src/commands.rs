@@ -13,15 +13,24 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     // Catch a bad environment name before anything is written.
     iterdiayn_envs::spec(&cfg.env)?;
     let (device, why) = device::resolve(cfg.device)?;
-    let path = cfg.out.clone().unwrap_or_else(|| run::default_dir(cfg));
-    let mut run = RunDir::create(&path, cfg)?;
-    run.log(&serde_json::json!({ "event": "device", "device": why }))?;
-    match device {
-        Device::Cpu => drop(crate::train::train(cfg, CpuBackend::<f32>::new(), &mut run)?),
-        #[cfg(feature = "gpu")]
-        Device::Gpu(ctx) => drop(crate::train::train(cfg, crate::backend::gpu::GpuBackend::new(ctx), &mut run)?),
+    let paths = run::run_dirs(cfg);
+    // Refuse before anything is made: no run directory is left half-made by another's refusal.
+    for path in &paths {
+        RunDir::check_free(path)?;
     }
-    eprintln!("done: {}", path.display());
+    let mut dirs =
+        paths.iter().enumerate().map(|(p, path)| RunDir::create(path, &cfg.for_run(p))).collect::<Result<Vec<_>>>()?;
+    for dir in &mut dirs {
+        dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
+    }
+    match device {
+        Device::Cpu => drop(crate::train::train(cfg, CpuBackend::<f32>::new(), &mut dirs)?),
+        #[cfg(feature = "gpu")]
+        Device::Gpu(ctx) => drop(crate::train::train(cfg, crate::backend::gpu::GpuBackend::new(ctx), &mut dirs)?),
+    }
+    for path in &paths {
+        eprintln!("done: {}", path.display());
+    }
     Ok(())
 }
 

@@ -113,10 +113,15 @@ pub struct TrainConfig {
     /// Seed of every random number in the run.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Independent runs trained side by side in the same dispatches, with seeds --seed,
+    /// --seed + 1, …; each is the run its seed alone would give, in its own run directory.
+    #[arg(long, default_value_t = 1)]
+    pub runs: usize,
     /// Device for the networks.
     #[arg(long, value_enum, default_value_t = DeviceChoice::Auto)]
     pub device: DeviceChoice,
-    /// Run directory (default: runs/<env>__<method>__<seed>__<time>).
+    /// Run directory (default: runs/<env>__<method>__<seed>__<time>); with --runs above 1, the
+    /// folder that holds one `seed-<seed>` directory per run.
     #[arg(long)]
     #[serde(skip)]
     pub out: Option<PathBuf>,
@@ -185,6 +190,12 @@ impl TrainConfig {
         self.threshold.unwrap_or(if self.method == Method::Diverse2 { 0.05 } else { 0.7 })
     }
 
+    /// The settings of run p of the runs trained side by side: its own seed, one run, as
+    /// `--config` repeats it alone.
+    pub fn for_run(&self, p: usize) -> TrainConfig {
+        TrainConfig { seed: self.seed.wrapping_add(p as u64), runs: 1, ..self.clone() }
+    }
+
     /// The number of skills active at the start.
     pub fn initial_skills(&self) -> usize {
         if self.method == Method::Baseline {
@@ -203,6 +214,7 @@ impl TrainConfig {
             ("--batch", self.batch),
             ("--buffer-size", self.buffer_size),
             ("--episodes", self.episodes),
+            ("--runs", self.runs),
             ("--max-skills", self.max_skills),
             ("--log-every", self.log_every),
             ("--skill-increment", self.skill_increment),

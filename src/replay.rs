@@ -167,7 +167,8 @@ mod tests {
         let layout = Layout { obs_dim: 1, act_dim: 1 };
         let (runs, capacity, seed) = (3, 4, 9);
         let mut together = Replay::new(&be, layout, capacity, runs, seed).unwrap();
-        let mut apart: Vec<_> = (0..runs).map(|p| Replay::new(&be, layout, capacity, 1, seed + p as u64).unwrap()).collect();
+        let mut apart: Vec<_> =
+            (0..runs).map(|p| Replay::new(&be, layout, capacity, 1, seed + p as u64).unwrap()).collect();
         // Three steps of two copies each; run p's transitions carry 100·p.
         for step in 0..3 {
             let mut rows = Vec::new();

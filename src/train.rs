@@ -32,88 +32,39 @@ struct Episode {
     diverse2: f64,
 }
 
-/// Everything a training run holds between iterations.
-pub struct Trainer<B: Backend> {
-    /// The settings.
+/// One of the runs a trainer trains side by side: its copies, its skill schedule and its
+/// episodes. Run p has seed `cfg.seed + p` and is the run that seed alone would give.
+pub struct RunState {
+    /// The run's settings (its own seed, one run).
     pub cfg: TrainConfig,
-    /// The device.
-    pub be: B,
-    /// The networks.
-    pub agent: Agent<B>,
     /// The copies.
     pub venv: VecEnv,
-    /// The replay buffer.
-    pub replay: Replay<B>,
     /// The skill schedule.
     pub schedule: Schedule,
-    layout: Layout,
     episodes: Vec<Episode>,
     /// Rounds finished.
     pub rounds: usize,
     skills_drawn: u64,
-    /// Environment steps over all copies.
-    pub env_steps: u64,
-    update_budget: f64,
     max_returns: Vec<Option<f64>>,
-    /// The stats of the latest update, read back only when logged.
-    pub last_stats: Option<UpdateStats<B::Tensor>>,
 }
 
-/// What one iteration finished.
-pub struct Iteration {
-    /// Rounds that ended, in copy order.
-    pub rounds: Vec<Round>,
-    /// Increments the schedule made at those rounds.
-    pub increments: Vec<Increment>,
-    /// Gradient updates done.
-    pub updates: usize,
-}
-
-impl<B: Backend> Trainer<B> {
-    /// A fresh run: copies reset, networks initialised, replay empty, first skills drawn.
-    pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
-        cfg.validate()?;
+impl RunState {
+    fn new(cfg: TrainConfig) -> Result<Self> {
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
         let venv =
             VecEnv::with_options(&cfg.env, cfg.env_options(), cfg.envs, cfg.max_episode_steps, threads, cfg.seed)?;
-        let spec = venv.spec().clone();
-        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
-        let agent = Agent::new(
-            &be,
-            AgentConfig {
-                obs_dim: layout.obs_dim,
-                act_dim: layout.act_dim,
-                max_skills: cfg.max_skills,
-                hidden: cfg.hidden,
-                lr: cfg.lr as f32,
-                gamma: cfg.gamma as f32,
-                tau: cfg.tau as f32,
-                alpha: cfg.alpha as f32,
-                auto_alpha: cfg.auto_alpha,
-                runs: 1,
-                seed: cfg.seed,
-            },
-        );
-        let replay = Replay::new(&be, layout, cfg.buffer_size, 1, cfg.seed)?;
-        let schedule = Schedule::new(ScheduleConfig::from_train(cfg));
-        let mut t = Self {
-            cfg: cfg.clone(),
-            be,
-            agent,
+        let schedule = Schedule::new(ScheduleConfig::from_train(&cfg));
+        let mut run = Self {
             venv,
-            replay,
             schedule,
-            layout,
             episodes: Vec::new(),
             rounds: 0,
             skills_drawn: 0,
-            env_steps: 0,
-            update_budget: 0.0,
             max_returns: vec![None; cfg.max_skills],
-            last_stats: None,
+            cfg,
         };
-        t.episodes = (0..cfg.envs).map(|_| t.new_episode()).collect();
-        Ok(t)
+        run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
+        Ok(run)
     }
 
     /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order.
@@ -134,131 +85,9 @@ impl<B: Backend> Trainer<B> {
         SkillCount { active, softmax }
     }
 
-    /// The copies' current skills as a `[1, N, 1]` tensor.
-    fn skill_tensor(&self, skills: impl Iterator<Item = usize>) -> B::Tensor {
-        let z: Vec<f32> = skills.map(|k| k as f32).collect();
-        let n = z.len();
-        self.be.upload(&z, [1, n, 1])
-    }
-
-    /// The Diverse2 metric at the copies' current states: for each copy, the distance of the
-    /// newest skill's action to every other active skill's, from one actor pass over
-    /// copies × skills. Paper rules: mean actions, averaged over the other n − 1 skills;
-    /// reference rules: sampled actions, summed over all n skills.
-    fn diverse2_step(&self, obs: &[f32]) -> Vec<f64> {
-        let (n, copies, od, ad) = (self.schedule.n(), self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
-        let mut rep = Vec::with_capacity(n * copies * od);
-        for _ in 0..n {
-            rep.extend_from_slice(obs);
-        }
-        let obs_t = self.be.upload(&rep, [1, n * copies, od]);
-        let z = self.skill_tensor((0..n).flat_map(|k| std::iter::repeat_n(k, copies)));
-        let actions = match self.cfg.rules {
-            Rules::Paper => self.agent.act_mean(&self.be, &obs_t, &z),
-            Rules::Reference => {
-                let offset = self.env_steps * (n * ad) as u64;
-                self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset)
-            }
-        };
-        let a = self.be.download(&actions);
-        let row = |k: usize, c: usize| &a[(k * copies + c) * ad..(k * copies + c + 1) * ad];
-        (0..copies)
-            .map(|c| {
-                let newest = row(n - 1, c);
-                let others = match self.cfg.rules {
-                    Rules::Paper => 0..n - 1,
-                    Rules::Reference => 0..n,
-                };
-                let total: f64 = others
-                    .map(|k| row(k, c).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt())
-                    .sum();
-                match self.cfg.rules {
-                    Rules::Paper => total / (n - 1) as f64,
-                    Rules::Reference => total,
-                }
-            })
-            .collect()
-    }
-
-    /// Step every copy once, store the transitions, run the gradient updates that are due and
-    /// close the rounds that ended.
-    pub fn iterate(&mut self) -> Iteration {
-        let (copies, od, ad) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
-        let obs = self.venv.obs().to_vec();
-        let obs_t = self.be.upload(&obs, [1, copies, od]);
-        let z_t = self.skill_tensor(self.episodes.iter().map(|e| e.skill));
-
-        // Act: one batched actor pass and tanh-Gaussian sample for all copies.
-        let noise_offset = self.env_steps * ad as u64;
-        let actions = self.be.download(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
-        if self.cfg.method == Method::Diverse2 {
-            let spread = self.diverse2_step(&obs);
-            for (ep, d) in self.episodes.iter_mut().zip(spread) {
-                ep.diverse2 += d;
-            }
-        }
-        let scaled = self.venv.spec().scale_actions(&actions);
-        let step = self.venv.step(&scaled).clone();
-        self.env_steps += copies as u64;
-
-        // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
-        let skills = Skills::new(&self.be, vec![self.skill_count()]);
-        let next_t = self.be.upload(&step.next_obs, [1, copies, od]);
-        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, &skills);
-        let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
-        let log_p = -(skills.counts[0].active as f64).ln();
-
-        let mut rows = Vec::with_capacity(copies * self.layout.width());
-        for c in 0..copies {
-            let ep = &mut self.episodes[c];
-            ep.env_return += step.reward[c];
-            ep.length += 1;
-            ep.log_q += log_q[c] as f64;
-            ep.hits += hit[c] as f64;
-            ep.pseudo_reward += log_q[c] as f64 - log_p;
-            let (s, a, s2) =
-                (&obs[c * od..(c + 1) * od], &actions[c * ad..(c + 1) * ad], &step.next_obs[c * od..(c + 1) * od]);
-            // Bootstrapping stops at termination only; truncation keeps the target's tail.
-            self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[c]);
-        }
-        self.replay.extend(&self.be, &rows);
-
-        // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
-        self.update_budget += copies as f64 * self.cfg.updates_per_step;
-        let mut updates = 0;
-        while self.update_budget >= 1.0 {
-            self.update_budget -= 1.0;
-            if self.replay.len() < self.cfg.batch {
-                continue;
-            }
-            let batch = self.replay.sample(&self.be, self.cfg.batch);
-            let stats = self.agent.update(&self.be, &batch, &skills);
-            if self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference {
-                // The published code's Diverse1 sums the sampled batches' pseudo-rewards.
-                let r = self.be.download(&stats.pseudo_reward)[0] as f64;
-                for ep in &mut self.episodes {
-                    ep.update_reward += r;
-                }
-            }
-            self.last_stats = Some(stats);
-            updates += 1;
-        }
-        // One submission for the iteration's updates.
-        self.be.submit();
-
-        // Close finished rounds in copy order; the schedule may grow n before the next episode.
-        let mut out = Iteration { rounds: Vec::new(), increments: Vec::new(), updates };
-        for c in 0..copies {
-            if !(step.terminated[c] || step.truncated[c]) {
-                continue;
-            }
-            let next = self.new_episode_after_round(c, &mut out);
-            self.episodes[c] = next;
-        }
-        out
-    }
-
-    fn new_episode_after_round(&mut self, copy: usize, out: &mut Iteration) -> Episode {
+    /// Close the round copy `copy` just finished, at `env_steps`: record it, let the schedule
+    /// see it, and start the copy's next episode.
+    fn close_round(&mut self, copy: usize, env_steps: u64, out: &mut RunIteration) {
         let ep = std::mem::take(&mut self.episodes[copy]);
         self.rounds += 1;
         let best = &mut self.max_returns[ep.skill];
@@ -279,7 +108,7 @@ impl<B: Backend> Trainer<B> {
             disc_accuracy: ep.hits / len,
             diverse1,
             diverse2: (self.cfg.method == Method::Diverse2).then(|| ep.diverse2 / len),
-            env_steps: self.env_steps,
+            env_steps,
             max_returns: self.max_returns.clone(),
         };
         let record = RoundRecord {
@@ -292,17 +121,262 @@ impl<B: Backend> Trainer<B> {
             out.increments.push(inc);
         }
         out.rounds.push(round);
-        self.new_episode()
+        self.episodes[copy] = self.new_episode();
+    }
+}
+
+/// Everything a training run holds between iterations: P runs side by side (`--runs`), one
+/// agent whose run axis holds them all, one replay buffer with a ring per run.
+pub struct Trainer<B: Backend> {
+    /// The settings.
+    pub cfg: TrainConfig,
+    /// The device.
+    pub be: B,
+    /// The networks of every run.
+    pub agent: Agent<B>,
+    /// The runs.
+    pub runs: Vec<RunState>,
+    /// The replay buffer.
+    pub replay: Replay<B>,
+    layout: Layout,
+    /// Each run's skill counts on the device, as the latest schedules left them.
+    skills: Skills<B::Tensor>,
+    /// Environment steps of each run, over its copies.
+    pub env_steps: u64,
+    update_budget: f64,
+    /// The stats of the latest update, read back only when logged.
+    pub last_stats: Option<UpdateStats<B::Tensor>>,
+}
+
+/// What one iteration finished in one run.
+#[derive(Default)]
+pub struct RunIteration {
+    /// Rounds that ended, in copy order.
+    pub rounds: Vec<Round>,
+    /// Increments the schedule made at those rounds.
+    pub increments: Vec<Increment>,
+}
+
+/// What one iteration finished.
+pub struct Iteration {
+    /// Each run's share.
+    pub runs: Vec<RunIteration>,
+    /// Gradient updates done (each trains every run).
+    pub updates: usize,
+}
+
+impl<B: Backend> Trainer<B> {
+    /// A fresh run: copies reset, networks initialised, replay empty, first skills drawn.
+    pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
+        cfg.validate()?;
+        let runs = (0..cfg.runs).map(|p| RunState::new(cfg.for_run(p))).collect::<Result<Vec<_>>>()?;
+        let spec = runs[0].venv.spec().clone();
+        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+        let agent = Agent::new(
+            &be,
+            AgentConfig {
+                obs_dim: layout.obs_dim,
+                act_dim: layout.act_dim,
+                max_skills: cfg.max_skills,
+                hidden: cfg.hidden,
+                lr: cfg.lr as f32,
+                gamma: cfg.gamma as f32,
+                tau: cfg.tau as f32,
+                alpha: cfg.alpha as f32,
+                auto_alpha: cfg.auto_alpha,
+                runs: cfg.runs,
+                seed: cfg.seed,
+            },
+        );
+        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, cfg.seed)?;
+        let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());
+        Ok(Self {
+            cfg: cfg.clone(),
+            be,
+            agent,
+            runs,
+            replay,
+            layout,
+            skills,
+            env_steps: 0,
+            update_budget: 0.0,
+            last_stats: None,
+        })
     }
 
-    /// The JSON half of a checkpoint of the run as it stands.
-    pub fn checkpoint_state(&self) -> CheckpointState {
+    /// Rounds finished by the run that has finished fewest.
+    pub fn rounds(&self) -> usize {
+        self.runs.iter().map(|r| r.rounds).min().unwrap_or(0)
+    }
+
+    /// A `[P, N, 1]` tensor of skill indices, `skill(p, c)` for copy c of run p.
+    fn skill_tensor(&self, copies: usize, skill: impl Fn(usize, usize) -> usize) -> B::Tensor {
+        let p = self.runs.len();
+        let z: Vec<f32> = (0..p * copies).map(|i| skill(i / copies, i % copies) as f32).collect();
+        self.be.upload(&z, [p, copies, 1])
+    }
+
+    /// The Diverse2 metric at each run's copies' current states: for each copy, the distance of
+    /// the newest skill's action to every other active skill's, from one actor pass over runs ×
+    /// skills × copies (each run's skills padded to the most any run has). Paper rules: mean
+    /// actions, averaged over the other n − 1 skills; reference rules: sampled actions, summed
+    /// over all n skills.
+    fn diverse2_step(&self, obs: &[f32]) -> Vec<Vec<f64>> {
+        let (copies, od, ad) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
+        let widest = self.runs.iter().map(|r| r.schedule.n()).max().unwrap_or(1);
+        let mut rep = Vec::with_capacity(self.runs.len() * widest * copies * od);
+        for run_obs in obs.chunks(copies * od) {
+            for _ in 0..widest {
+                rep.extend_from_slice(run_obs);
+            }
+        }
+        let obs_t = self.be.upload(&rep, [self.runs.len(), widest * copies, od]);
+        let z = self.skill_tensor(widest * copies, |_, i| i / copies);
+        let actions = match self.cfg.rules {
+            Rules::Paper => self.agent.act_mean(&self.be, &obs_t, &z),
+            Rules::Reference => {
+                // Positions for every skill the run could have, so they depend on nothing else.
+                let offset = self.env_steps * (self.cfg.max_skills * ad) as u64;
+                self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset)
+            }
+        };
+        let a = self.be.download(&actions);
+        self.runs
+            .iter()
+            .enumerate()
+            .map(|(p, run)| {
+                let n = run.schedule.n();
+                let row = |k: usize, c: usize| {
+                    let at = ((p * widest + k) * copies + c) * ad;
+                    &a[at..at + ad]
+                };
+                (0..copies)
+                    .map(|c| {
+                        let newest = row(n - 1, c);
+                        let others = match self.cfg.rules {
+                            Rules::Paper => 0..n - 1,
+                            Rules::Reference => 0..n,
+                        };
+                        let total: f64 = others
+                            .map(|k| {
+                                row(k, c).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()
+                            })
+                            .sum();
+                        match self.cfg.rules {
+                            Rules::Paper => total / (n - 1) as f64,
+                            Rules::Reference => total,
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Step every copy of every run once, store the transitions, run the gradient updates that
+    /// are due and close the rounds that ended.
+    pub fn iterate(&mut self) -> Iteration {
+        let (copies, od, ad, runs) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim, self.runs.len());
+        let obs: Vec<f32> = self.runs.iter().flat_map(|r| r.venv.obs().iter().copied()).collect();
+        let obs_t = self.be.upload(&obs, [runs, copies, od]);
+        let z_t = self.skill_tensor(copies, |p, c| self.runs[p].episodes[c].skill);
+
+        // Act: one batched actor pass and tanh-Gaussian sample for all copies of all runs.
+        let noise_offset = self.env_steps * ad as u64;
+        let actions = self.be.download(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
+        if self.cfg.method == Method::Diverse2 {
+            let spread = self.diverse2_step(&obs);
+            for (run, spread) in self.runs.iter_mut().zip(spread) {
+                for (ep, d) in run.episodes.iter_mut().zip(spread) {
+                    ep.diverse2 += d;
+                }
+            }
+        }
+        let steps: Vec<_> = self
+            .runs
+            .iter_mut()
+            .zip(actions.chunks(copies * ad))
+            .map(|(run, a)| {
+                let scaled = run.venv.spec().scale_actions(a);
+                run.venv.step(&scaled).clone()
+            })
+            .collect();
+        self.env_steps += copies as u64;
+
+        // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
+        let next: Vec<f32> = steps.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
+        let next_t = self.be.upload(&next, [runs, copies, od]);
+        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, &self.skills);
+        let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
+
+        let mut rows = Vec::with_capacity(runs * copies * self.layout.width());
+        for (p, (run, step)) in self.runs.iter_mut().zip(&steps).enumerate() {
+            let log_p = -(self.skills.counts[p].active as f64).ln();
+            for c in 0..copies {
+                let (ep, i) = (&mut run.episodes[c], p * copies + c);
+                ep.env_return += step.reward[c];
+                ep.length += 1;
+                ep.log_q += log_q[i] as f64;
+                ep.hits += hit[i] as f64;
+                ep.pseudo_reward += log_q[i] as f64 - log_p;
+                let (s, a, s2) =
+                    (&obs[i * od..(i + 1) * od], &actions[i * ad..(i + 1) * ad], &step.next_obs[c * od..(c + 1) * od]);
+                // Bootstrapping stops at termination only; truncation keeps the target's tail.
+                self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[c]);
+            }
+        }
+        self.replay.extend(&self.be, &rows);
+
+        // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
+        self.update_budget += copies as f64 * self.cfg.updates_per_step;
+        let mut updates = 0;
+        while self.update_budget >= 1.0 {
+            self.update_budget -= 1.0;
+            if self.replay.len() < self.cfg.batch {
+                continue;
+            }
+            let batch = self.replay.sample(&self.be, self.cfg.batch);
+            let stats = self.agent.update(&self.be, &batch, &self.skills);
+            if self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference {
+                // The published code's Diverse1 sums the sampled batches' pseudo-rewards.
+                let r = self.be.download(&stats.pseudo_reward);
+                for (run, &r) in self.runs.iter_mut().zip(&r) {
+                    for ep in &mut run.episodes {
+                        ep.update_reward += r as f64;
+                    }
+                }
+            }
+            self.last_stats = Some(stats);
+            updates += 1;
+        }
+        // One submission for the iteration's updates.
+        self.be.submit();
+
+        // Close finished rounds in copy order; a schedule may grow n before the next episode.
+        let mut out = Iteration { runs: Vec::with_capacity(runs), updates };
+        for (run, step) in self.runs.iter_mut().zip(&steps) {
+            let mut finished = RunIteration::default();
+            for c in 0..copies {
+                if step.terminated[c] || step.truncated[c] {
+                    run.close_round(c, self.env_steps, &mut finished);
+                }
+            }
+            out.runs.push(finished);
+        }
+        if out.runs.iter().any(|r| !r.increments.is_empty()) {
+            self.skills = Skills::new(&self.be, self.runs.iter().map(RunState::skill_count).collect());
+        }
+        out
+    }
+
+    /// The JSON half of run p's checkpoint as it stands.
+    pub fn checkpoint_state(&self, p: usize) -> CheckpointState {
+        let run = &self.runs[p];
         CheckpointState {
             format: FORMAT,
-            config: self.cfg.clone(),
-            agent: self.agent.cfg.clone(),
-            n_skills: self.schedule.n(),
-            rounds: self.rounds,
+            config: run.cfg.clone(),
+            agent: AgentConfig { runs: 1, seed: run.cfg.seed, ..self.agent.cfg.clone() },
+            n_skills: run.schedule.n(),
+            rounds: run.rounds,
             env_steps: self.env_steps,
             updates: self.agent.updates,
             adam_steps: [
@@ -314,76 +388,121 @@ impl<B: Backend> Trainer<B> {
         }
     }
 
-    /// The latest update's losses as a log.jsonl object.
-    fn log_line(&self, sps: f64, recent_return: Option<f64>) -> serde_json::Value {
-        let read = |t: &B::Tensor| self.be.download(t)[0] as f64;
+    /// Each run's latest losses, read back in one go: `[P]` of each stat, or none before the
+    /// first update.
+    fn read_stats(&self) -> Option<[Vec<f32>; 5]> {
+        let s = self.last_stats.as_ref()?;
+        let all = self.be.download_all(&[&s.critic_loss, &s.actor_loss, &s.disc_loss, &s.pseudo_reward, &s.alpha]);
+        all.try_into().ok()
+    }
+
+    /// Run p's latest losses as a log.jsonl object.
+    fn log_line(
+        &self,
+        p: usize,
+        stats: Option<&[Vec<f32>; 5]>,
+        sps: f64,
+        recent_return: Option<f64>,
+    ) -> serde_json::Value {
+        let run = &self.runs[p];
         let mut v = json!({
             "env_steps": self.env_steps,
-            "rounds": self.rounds,
+            "rounds": run.rounds,
             "updates": self.agent.updates,
-            "charts/n_skills": self.schedule.n(),
+            "charts/n_skills": run.schedule.n(),
             "charts/sps": sps,
         });
         if let Some(r) = recent_return {
             v["charts/episodic_return"] = json!(r);
         }
-        if let Some(s) = &self.last_stats {
-            v["losses/critic"] = json!(read(&s.critic_loss));
-            v["losses/actor"] = json!(read(&s.actor_loss));
-            v["losses/discriminator"] = json!(read(&s.disc_loss));
-            v["charts/pseudo_reward"] = json!(read(&s.pseudo_reward));
-            v["charts/alpha"] = json!(read(&s.alpha));
+        if let Some(s) = stats {
+            let names =
+                ["losses/critic", "losses/actor", "losses/discriminator", "charts/pseudo_reward", "charts/alpha"];
+            for (name, values) in names.iter().zip(s) {
+                v[*name] = json!(values[p] as f64);
+            }
         }
         v
     }
 }
 
-/// Train until `cfg.episodes` rounds have finished, writing every output into `run`.
-pub fn train<B: Backend>(cfg: &TrainConfig, be: B, run: &mut RunDir) -> Result<Trainer<B>> {
+/// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
+/// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
+/// runs still going carry on in the same dispatches.
+pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
     let mut t = Trainer::new(cfg, be)?;
-    let mut progress = Progress::new(cfg.episodes);
-    progress.println(&format!(
-        "training on {} with {} copies; run directory {}",
-        t.be.name(),
-        cfg.envs,
-        run.path.display()
-    ));
-    run.log(
-        &json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method }),
-    )?;
+    assert_eq!(dirs.len(), cfg.runs, "one run directory per run");
+    let mut progress = Progress::new(cfg.episodes * cfg.runs);
+    let place = match dirs {
+        [one] => format!("run directory {}", one.path.display()),
+        [first, .., last] => format!(
+            "{} runs side by side, seeds {}..={}, run directories {} … {}",
+            cfg.runs,
+            t.runs[0].cfg.seed,
+            t.runs[cfg.runs - 1].cfg.seed,
+            first.path.display(),
+            last.path.display()
+        ),
+        [] => unreachable!("--runs is at least 1"),
+    };
+    progress.println(&format!("training on {} with {} copies; {place}", t.be.name(), cfg.envs));
+    for dir in dirs.iter_mut() {
+        let start = json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method, "runs_side_by_side": cfg.runs });
+        dir.log(&start)?;
+    }
+    let label = |p: usize| if cfg.runs > 1 { format!("seed {}: ", t.runs[p].cfg.seed) } else { String::new() };
+    let labels: Vec<String> = (0..cfg.runs).map(label).collect();
     let start = Instant::now();
     let (mut last_log_steps, mut last_log_time) = (0u64, Instant::now());
-    let mut recent: Vec<f64> = Vec::new();
-    while t.rounds < cfg.episodes {
+    let mut recent: Vec<Vec<f64>> = vec![Vec::new(); cfg.runs];
+    let mut finished = vec![false; cfg.runs];
+    while finished.contains(&false) {
         let it = t.iterate();
-        for r in &it.rounds {
-            if r.episode <= cfg.episodes {
-                run.round(r)?;
-                recent.push(r.env_return);
+        for (p, (dir, done)) in dirs.iter_mut().zip(&it.runs).enumerate().filter(|(p, _)| !finished[*p]) {
+            for r in done.rounds.iter().filter(|r| r.episode <= cfg.episodes) {
+                dir.round(r)?;
+                recent[p].push(r.env_return);
+            }
+            for inc in done.increments.iter().filter(|inc| inc.episode <= cfg.episodes) {
+                dir.increment(inc)?;
+                progress.println(&format!("{}round {}: skills {} -> {}", labels[p], inc.episode, inc.from, inc.to));
             }
         }
-        for inc in &it.increments {
-            if inc.episode <= cfg.episodes {
-                run.increment(inc)?;
-                progress.println(&format!("round {}: skills {} -> {}", inc.episode, inc.from, inc.to));
-            }
+        let due = t.env_steps - last_log_steps >= cfg.log_every as u64;
+        let ending: Vec<bool> = (0..cfg.runs).map(|p| !finished[p] && t.runs[p].rounds >= cfg.episodes).collect();
+        if !(due || ending.contains(&true)) {
+            continue;
         }
-        if t.env_steps - last_log_steps >= cfg.log_every as u64 || t.rounds >= cfg.episodes {
-            let sps = (t.env_steps - last_log_steps) as f64 / last_log_time.elapsed().as_secs_f64().max(1e-9);
-            let mean = (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64);
-            let mut line = t.log_line(sps, mean);
+        let sps = (t.env_steps - last_log_steps) as f64 / last_log_time.elapsed().as_secs_f64().max(1e-9);
+        let stats = t.read_stats();
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        let all_recent: Vec<f64> = recent.iter().flatten().copied().collect();
+        for p in (0..cfg.runs).filter(|&p| !finished[p] && (due || ending[p])) {
+            let mut line = t.log_line(p, stats.as_ref(), sps, mean(&recent[p]));
             line["time_s"] = json!(start.elapsed().as_secs_f64());
-            run.log(&line)?;
-            run.flush()?;
-            let status = format!("n={} return={:.2} sps={:.0}", t.schedule.n(), mean.unwrap_or(f64::NAN), sps);
-            progress.update(t.rounds.min(cfg.episodes), &status);
-            recent.clear();
+            dirs[p].log(&line)?;
+            dirs[p].flush()?;
+            recent[p].clear();
+        }
+        for p in (0..cfg.runs).filter(|&p| ending[p]) {
+            checkpoint::save(&t.be, &t.agent, p, &t.checkpoint_state(p), &dirs[p].path)?;
+            let end = json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": start.elapsed().as_secs_f64() });
+            dirs[p].log(&end)?;
+            dirs[p].flush()?;
+            finished[p] = true;
+        }
+        let n: Vec<String> = t.runs.iter().map(|r| r.schedule.n().to_string()).collect();
+        let status = format!(
+            "n={} return={:.2} sps={:.0}",
+            n.join(","),
+            mean(&all_recent).unwrap_or(f64::NAN),
+            sps * cfg.runs as f64
+        );
+        progress.update(t.runs.iter().map(|r| r.rounds.min(cfg.episodes)).sum(), &status);
+        if due {
             (last_log_steps, last_log_time) = (t.env_steps, Instant::now());
         }
     }
     progress.finish();
-    checkpoint::save(&t.be, &t.agent, &t.checkpoint_state(), &run.path)?;
-    run.log(&json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": start.elapsed().as_secs_f64() }))?;
-    run.flush()?;
     Ok(t)
 }

@@ -35,6 +35,12 @@ fn tiny(out: &Path, extra: &[&str]) -> Output {
         "--out",
         out,
     ];
+    // A flag given in `extra` replaces the default above.
+    for flag in extra.iter().filter(|a| a.starts_with("--")) {
+        if let Some(i) = args.iter().position(|a| a == flag) {
+            args.drain(i..i + 2);
+        }
+    }
     args.extend_from_slice(extra);
     run(&args)
 }
@@ -136,6 +142,38 @@ fn one_seed_gives_one_run_whatever_the_thread_count() {
 }
 
 #[test]
+fn runs_side_by_side_are_the_runs_their_seeds_give_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    // Schedules that move the runs' skill counts apart: new best returns, and the spread of
+    // the skills' sampled actions (each run's pass padded to the most skills any run has).
+    let methods: [&[&str]; 2] = [
+        &["--method", "envinformed", "--min-rounds", "2", "--episodes", "24"],
+        &["--method", "diverse2", "--rules", "reference", "--window", "2", "--min-rounds", "2", "--episodes", "24"],
+    ];
+    for (m, method) in methods.iter().enumerate() {
+        let together = dir.path().join(format!("together-{m}"));
+        ok(&tiny(&together, &[&method[..], &["--runs", "3", "--seed", "5"]].concat()));
+        let mut schedules = Vec::new();
+        for seed in ["5", "6", "7"] {
+            let alone = dir.path().join(format!("alone-{m}-{seed}"));
+            ok(&tiny(&alone, &[&method[..], &["--seed", seed]].concat()));
+            let side = together.join(format!("seed-{seed}"));
+            for file in ["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "config.toml"] {
+                let (a, b) = (std::fs::read(alone.join(file)).unwrap(), std::fs::read(side.join(file)).unwrap());
+                assert!(a == b, "{method:?} seed {seed}: {file} differs between the run alone and beside others");
+            }
+            schedules.push(read(alone.join("schedule.csv")));
+        }
+        assert!(schedules.iter().any(|s| s != &schedules[0]), "{method:?}: the runs' schedules never moved apart");
+        // A run's saved config repeats it alone.
+        let again = dir.path().join(format!("again-{m}"));
+        let config = together.join("seed-6").join("config.toml");
+        ok(&run(&["train", "--config", config.to_str().unwrap(), "--out", again.to_str().unwrap()]));
+        assert_eq!(read(again.join("metrics.csv")), read(together.join("seed-6").join("metrics.csv")));
+    }
+}
+
+#[test]
 fn config_file_repeats_a_run_and_flags_override_it() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, c) = (dir.path().join("a"), dir.path().join("b"), dir.path().join("c"));
@@ -175,6 +213,7 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--env", "moon-car", "--out", o]), "unknown environment 'moon-car'");
     refused(&run(&["train", "--method", "smart", "--out", o]), "invalid value 'smart'");
     refused(&run(&["train", "--envs", "0", "--out", o]), "--envs must be at least 1");
+    refused(&run(&["train", "--runs", "0", "--out", o]), "--runs must be at least 1");
     refused(&run(&["train", "--lr", "-0.001", "--out", o]), "--lr must be a positive number");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
@@ -205,6 +244,12 @@ fn an_existing_run_is_never_overwritten() {
     refused(&tiny(&out, &["--seed", "1"]), "already holds a run");
     assert_eq!(before, read(out.join("metrics.csv")));
     assert!(out.join("checkpoint.safetensors").exists());
+    // Runs side by side are refused as a whole when one of their folders holds a run, before
+    // any folder is made.
+    let side = dir.path().join("side");
+    ok(&tiny(&side.join("seed-6"), &["--seed", "6"]));
+    refused(&tiny(&side, &["--runs", "2", "--seed", "5"]), "seed-6 already holds a run");
+    assert!(!side.join("seed-5").exists(), "a refused run made another run's folder");
 }
 
 #[test]

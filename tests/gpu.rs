@@ -479,7 +479,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
         adam_steps: [agent.actor_opt.t, agent.critic_opt.t, agent.disc_opt.t, agent.alpha_opt.t],
     };
     let dir = tempfile::tempdir().unwrap();
-    checkpoint::save(&gpu, &agent, &state, dir.path()).unwrap();
+    checkpoint::save(&gpu, &agent, 0, &state, dir.path()).unwrap();
     let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
     // The same next update, from the same numbers, in the same dispatches.
     let batch = batch_for_runs(&gpu, &mut replay, 64, 1);
@@ -590,33 +590,66 @@ fn a_submission_longer_than_the_parameter_arena_is_split() {
 }
 
 fn train(device: &str, out: &std::path::Path) {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
-        .args([
-            "train",
-            "--env",
-            "mountain-car",
-            "--device",
-            device,
-            "--envs",
-            "4",
-            "--skills",
-            "3",
-            "--episodes",
-            "8",
-            "--max-episode-steps",
-            "40",
-            "--hidden",
-            "32",
-            "--batch",
-            "32",
-            "--seed",
-            "5",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    train_with(device, out, &[]);
+}
+
+fn train_with(device: &str, out: &std::path::Path, extra: &[&str]) {
+    let mut args = vec![
+        "train",
+        "--env",
+        "mountain-car",
+        "--device",
+        device,
+        "--envs",
+        "4",
+        "--skills",
+        "3",
+        "--episodes",
+        "8",
+        "--max-episode-steps",
+        "40",
+        "--hidden",
+        "32",
+        "--batch",
+        "32",
+        "--seed",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    // A flag given in `extra` replaces the default above.
+    for flag in extra.iter().filter(|a| a.starts_with("--")) {
+        if let Some(i) = args.iter().position(|a| a == flag) {
+            args.drain(i..i + 2);
+        }
+    }
+    args.extend_from_slice(extra);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu")).args(&args).output().unwrap();
     assert!(o.status.success(), "{device}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn runs_side_by_side_on_the_gpu_are_the_runs_their_seeds_give_alone() {
+    if gpu().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // Skills added on new best returns, so the runs' skill counts move apart.
+    let method = ["--method", "envinformed", "--min-rounds", "2", "--max-skills", "6"];
+    let together = dir.path().join("together");
+    train_with("gpu", &together, &[&method[..], &["--runs", "2"]].concat());
+    let mut final_n = Vec::new();
+    for seed in ["5", "6"] {
+        let alone = dir.path().join(seed);
+        train_with("gpu", &alone, &[&method[..], &["--seed", seed]].concat());
+        let side = together.join(format!("seed-{seed}"));
+        for file in ["metrics.csv", "schedule.csv", "checkpoint.safetensors", "config.toml"] {
+            let (a, b) = (std::fs::read(alone.join(file)).unwrap(), std::fs::read(side.join(file)).unwrap());
+            assert!(a == b, "seed {seed}: {file} differs between the run alone and beside another");
+        }
+        final_n.push(std::fs::read_to_string(alone.join("schedule.csv")).unwrap().lines().count());
+    }
+    assert_ne!(final_n[0], final_n[1], "the runs' schedules never moved apart, so the test shows less than it says");
 }
 
 #[test]
@@ -696,7 +729,8 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
         let parts: Vec<[Vec<f32>; 5]> = (0..runs as u64)
             .map(|p| {
                 let salt = 1000 * step + 10 * p;
-                let skill = (0..batch).map(|i| ((i as u64 + p + step) % counts[p as usize].active as u64) as f32).collect();
+                let skill =
+                    (0..batch).map(|i| ((i as u64 + p + step) % counts[p as usize].active as u64) as f32).collect();
                 let done = (0..batch).map(|i| (i % 9 == 0) as u8 as f32).collect();
                 let action = random(batch * act, salt + 1, 0.5).iter().map(|x| x.tanh()).collect();
                 [random(batch * obs, salt, 1.0), action, random(batch * obs, salt + 2, 1.0), skill, done]

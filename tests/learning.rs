@@ -27,10 +27,10 @@ fn four_skills_on_mountain_car_become_distinguishable() {
         ..TrainConfig::default()
     };
     let mut t = Trainer::new(&cfg, CpuBackend::<f32>::new()).unwrap();
-    while t.rounds < cfg.episodes {
+    while t.rounds() < cfg.episodes {
         t.iterate();
     }
-    let skills = t.skill_count();
+    let skills = t.runs[0].skill_count();
     let evals =
         evaluate(&t.be, &t.agent, &cfg.env, cfg.env_options(), cfg.max_episode_steps, skills, 3, Policy::Sampled, 99)
             .unwrap();

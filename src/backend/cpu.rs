@@ -353,7 +353,9 @@ impl<F: Real> Backend for CpuBackend<F> {
         check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
         // Flat row indices: run r's rows come from its own stream, within its own rows.
         let rows: Vec<usize> = (0..p)
-            .flat_map(|r| self.random_indices(key.run(r), offset, upper, count).into_iter().map(move |i| r * capacity + i))
+            .flat_map(|r| {
+                self.random_indices(key.run(r), offset, upper, count).into_iter().map(move |i| r * capacity + i)
+            })
             .collect();
         blocks
             .iter()

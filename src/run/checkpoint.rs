@@ -69,12 +69,23 @@ macro_rules! visit_tensors {
 visit_tensors!(visit, iter,);
 visit_tensors!(visit_mut, iter_mut, mut);
 
-/// Write `checkpoint.safetensors` and `checkpoint.json` into `dir`, each atomically.
-pub fn save<B: Backend>(be: &B, agent: &Agent<B>, state: &CheckpointState, dir: &Path) -> Result<()> {
+/// Write run p of the agent's runs into `dir` as `checkpoint.safetensors` and
+/// `checkpoint.json`, each atomically: a one-run checkpoint, as that run alone would write it
+/// (`state` describes that run).
+pub fn save<B: Backend>(be: &B, agent: &Agent<B>, p: usize, state: &CheckpointState, dir: &Path) -> Result<()> {
+    let runs = agent.cfg.runs;
+    assert!(p < runs && state.agent.runs == 1, "a checkpoint holds one of the agent's runs");
     let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     visit(agent, |name, t| {
-        let bytes = be.download(t).iter().flat_map(|x| x.to_le_bytes()).collect();
-        named.push((name, be.shape(t).to_vec(), bytes));
+        let [copies, rows, cols] = be.shape(t);
+        let data = be.download(t);
+        // Copy c of run p (twin critics have two) sits at run index c·P + p.
+        let per_run = rows * cols;
+        let bytes = (0..copies / runs)
+            .flat_map(|c| &data[(c * runs + p) * per_run..(c * runs + p + 1) * per_run])
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        named.push((name, vec![copies / runs, rows, cols], bytes));
         Ok(())
     })?;
     let views = named

@@ -64,6 +64,21 @@ pub fn default_dir(cfg: &TrainConfig) -> PathBuf {
     PathBuf::from("runs").join(format!("{}__{}__{}__{}", cfg.env, method, cfg.seed, utc_stamp()))
 }
 
+/// The folder of each run `cfg` trains: `--out` itself for one run, `--out/seed-<seed>` for each
+/// of several, and the default folder of each run's seed without `--out`.
+pub fn run_dirs(cfg: &TrainConfig) -> Vec<PathBuf> {
+    (0..cfg.runs)
+        .map(|p| {
+            let run = cfg.for_run(p);
+            match &cfg.out {
+                Some(out) if cfg.runs > 1 => out.join(format!("seed-{}", run.seed)),
+                Some(out) => out.clone(),
+                None => default_dir(&run),
+            }
+        })
+        .collect()
+}
+
 fn utc_stamp() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let (days, rem) = (secs / 86_400, secs % 86_400);
@@ -84,12 +99,7 @@ impl RunDir {
     /// Make the run folder and write `config.toml`. A folder that already holds a run is
     /// refused, so no run's data is ever overwritten.
     pub fn create(path: &Path, cfg: &TrainConfig) -> Result<Self> {
-        if path.join("config.toml").exists() || path.join("metrics.csv").exists() {
-            return Err(Error::Config(format!(
-                "{} already holds a run; pass another --out or move that run away first",
-                path.display()
-            )));
-        }
+        Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
         write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
         let open = |name: &str| -> Result<BufWriter<File>> {
@@ -110,6 +120,17 @@ impl RunDir {
         run.write(Stream::Metrics, &header)?;
         run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
         Ok(run)
+    }
+
+    /// An error when `path` already holds a run.
+    pub fn check_free(path: &Path) -> Result<()> {
+        if path.join("config.toml").exists() || path.join("metrics.csv").exists() {
+            return Err(Error::Config(format!(
+                "{} already holds a run; pass another --out or move that run away first",
+                path.display()
+            )));
+        }
+        Ok(())
     }
 
     fn write(&mut self, stream: Stream, text: &str) -> Result<()> {
