@@ -205,7 +205,7 @@ fn measure<B: Backend>(
     }
     let loop_rate = rate(args.seconds, 3, || {
         trainer.iterate();
-        args.envs as u64
+        (args.envs * args.runs) as u64
     });
     Ok((trainer.be.name(), ups, loop_rate))
 }
@@ -225,12 +225,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         batch: args.batch,
         buffer_size: 100_000.max(args.batch),
         updates_per_step: args.updates_per_step,
+        runs: args.runs,
         ..TrainConfig::default()
     };
     cfg.validate()?;
-    if args.runs == 0 {
-        return Err(Error::Config("--runs must be at least 1".into()));
-    }
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
     let ((name, update_rate, loop_rate), kernels) = match device {

@@ -140,7 +140,8 @@ pub struct BenchArgs {
     /// Gradient updates per environment step in the whole-loop measurement.
     #[arg(long, default_value_t = 1.0)]
     pub updates_per_step: f64,
-    /// Independent runs each measured update trains side by side (the run axis P).
+    /// Independent runs trained side by side (the run axis P) by each measured update and by
+    /// the whole loop, whose steps per second count every run's copies.
     #[arg(long, default_value_t = 1)]
     pub runs: usize,
     /// Also time each kernel of an update on the GPU (device timestamps; needs a GPU device).
