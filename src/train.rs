@@ -32,13 +32,11 @@ struct Episode {
     diverse2: f64,
 }
 
-/// One of the runs a trainer trains side by side: its copies, its skill schedule and its
-/// episodes. Run p has seed `cfg.seed + p` and is the run that seed alone would give.
+/// One of the runs a trainer trains side by side: its skill schedule and its episodes. Run p
+/// has seed `cfg.seed + p` and is the run that seed alone would give.
 pub struct RunState {
     /// The run's settings (its own seed, one run).
     pub cfg: TrainConfig,
-    /// The copies.
-    pub venv: VecEnv,
     /// The skill schedule.
     pub schedule: Schedule,
     episodes: Vec<Episode>,
@@ -49,13 +47,9 @@ pub struct RunState {
 }
 
 impl RunState {
-    fn new(cfg: TrainConfig) -> Result<Self> {
-        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
-        let venv =
-            VecEnv::with_options(&cfg.env, cfg.env_options(), cfg.envs, cfg.max_episode_steps, threads, cfg.seed)?;
+    fn new(cfg: TrainConfig) -> Self {
         let schedule = Schedule::new(ScheduleConfig::from_train(&cfg));
         let mut run = Self {
-            venv,
             schedule,
             episodes: Vec::new(),
             rounds: 0,
@@ -64,7 +58,7 @@ impl RunState {
             cfg,
         };
         run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
-        Ok(run)
+        run
     }
 
     /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order.
@@ -136,6 +130,8 @@ pub struct Trainer<B: Backend> {
     pub agent: Agent<B>,
     /// The runs.
     pub runs: Vec<RunState>,
+    /// Every run's copies, run by run, on one thread pool.
+    pub venv: VecEnv,
     /// The replay buffer.
     pub replay: Replay<B>,
     layout: Layout,
@@ -169,8 +165,11 @@ impl<B: Backend> Trainer<B> {
     /// A fresh run: copies reset, networks initialised, replay empty, first skills drawn.
     pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
         cfg.validate()?;
-        let runs = (0..cfg.runs).map(|p| RunState::new(cfg.for_run(p))).collect::<Result<Vec<_>>>()?;
-        let spec = runs[0].venv.spec().clone();
+        let runs: Vec<RunState> = (0..cfg.runs).map(|p| RunState::new(cfg.for_run(p))).collect();
+        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
+        let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
+        let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.max_episode_steps, threads)?;
+        let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
         let agent = Agent::new(
             &be,
@@ -195,6 +194,7 @@ impl<B: Backend> Trainer<B> {
             be,
             agent,
             runs,
+            venv,
             replay,
             layout,
             skills,
@@ -276,7 +276,7 @@ impl<B: Backend> Trainer<B> {
     /// are due and close the rounds that ended.
     pub fn iterate(&mut self) -> Iteration {
         let (copies, od, ad, runs) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim, self.runs.len());
-        let obs: Vec<f32> = self.runs.iter().flat_map(|r| r.venv.obs().iter().copied()).collect();
+        let obs = self.venv.obs().to_vec();
         let obs_t = self.be.upload(&obs, [runs, copies, od]);
         let z_t = self.skill_tensor(copies, |p, c| self.runs[p].episodes[c].skill);
 
@@ -291,37 +291,29 @@ impl<B: Backend> Trainer<B> {
                 }
             }
         }
-        let steps: Vec<_> = self
-            .runs
-            .iter_mut()
-            .zip(actions.chunks(copies * ad))
-            .map(|(run, a)| {
-                let scaled = run.venv.spec().scale_actions(a);
-                run.venv.step(&scaled).clone()
-            })
-            .collect();
+        let scaled = self.venv.spec().scale_actions(&actions);
+        let step = self.venv.step(&scaled).clone();
         self.env_steps += copies as u64;
 
         // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
-        let next: Vec<f32> = steps.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
-        let next_t = self.be.upload(&next, [runs, copies, od]);
+        let next_t = self.be.upload(&step.next_obs, [runs, copies, od]);
         let scores = self.agent.discriminate(&self.be, &next_t, &z_t, &self.skills);
         let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
 
         let mut rows = Vec::with_capacity(runs * copies * self.layout.width());
-        for (p, (run, step)) in self.runs.iter_mut().zip(&steps).enumerate() {
+        for (p, run) in self.runs.iter_mut().enumerate() {
             let log_p = -(self.skills.counts[p].active as f64).ln();
             for c in 0..copies {
                 let (ep, i) = (&mut run.episodes[c], p * copies + c);
-                ep.env_return += step.reward[c];
+                ep.env_return += step.reward[i];
                 ep.length += 1;
                 ep.log_q += log_q[i] as f64;
                 ep.hits += hit[i] as f64;
                 ep.pseudo_reward += log_q[i] as f64 - log_p;
                 let (s, a, s2) =
-                    (&obs[i * od..(i + 1) * od], &actions[i * ad..(i + 1) * ad], &step.next_obs[c * od..(c + 1) * od]);
+                    (&obs[i * od..(i + 1) * od], &actions[i * ad..(i + 1) * ad], &step.next_obs[i * od..(i + 1) * od]);
                 // Bootstrapping stops at termination only; truncation keeps the target's tail.
-                self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[c]);
+                self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[i]);
             }
         }
         self.replay.extend(&self.be, &rows);
@@ -353,10 +345,10 @@ impl<B: Backend> Trainer<B> {
 
         // Close finished rounds in copy order; a schedule may grow n before the next episode.
         let mut out = Iteration { runs: Vec::with_capacity(runs), updates };
-        for (run, step) in self.runs.iter_mut().zip(&steps) {
+        for (p, run) in self.runs.iter_mut().enumerate() {
             let mut finished = RunIteration::default();
             for c in 0..copies {
-                if step.terminated[c] || step.truncated[c] {
+                if step.terminated[p * copies + c] || step.truncated[p * copies + c] {
                     run.close_round(c, self.env_steps, &mut finished);
                 }
             }

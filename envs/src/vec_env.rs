@@ -20,25 +20,34 @@ pub struct VecStep {
 
 /// One thread's share of a step: its copies, their observation, next observation, reward,
 /// terminated and truncated slices, and their actions.
-type Chunk<'a> = (
-    usize,
-    (((((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), &'a mut [f64]), (&'a mut [bool], &'a mut [bool])), &'a [f32]),
-);
+type Chunk<'a> =
+    (((((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), &'a mut [f64]), (&'a mut [bool], &'a mut [bool])), &'a [f32]);
 
 struct Copy {
     env: TimeLimit,
+    /// The seed of the run the copy belongs to, and its index in that run.
+    seed: u64,
+    index: u64,
     episode: u64,
 }
 
-/// `n` copies of one environment, stepped on a thread pool of their own.
+impl Copy {
+    /// Start the copy's current episode.
+    fn reset(&mut self, obs: &mut [f32]) {
+        self.env.reset(SplitMix64::mix(&[self.seed, self.index, self.episode]), obs);
+    }
+}
+
+/// `n` copies of one environment, stepped on a thread pool of their own; or `n` copies for each
+/// of several runs (seeds), all on that one pool.
 ///
 /// Copies whose episode ends are reset at once. Copy `i`'s `e`-th episode starts from a seed mixed
-/// from `(seed, i, e)`, so trajectories do not depend on the number of threads.
+/// from `(seed, i, e)`, so trajectories depend neither on the number of threads nor on the other
+/// runs stepped beside.
 pub struct VecEnv {
     copies: Vec<Copy>,
     spec: EnvSpec,
     pool: rayon::ThreadPool,
-    seed: u64,
     obs: Vec<f32>,
     last: VecStep,
 }
@@ -65,7 +74,21 @@ impl VecEnv {
         threads: usize,
         seed: u64,
     ) -> Result<Self, EnvError> {
-        if n == 0 {
+        Self::of_runs(name, options, &[seed], n, max_episode_steps, threads)
+    }
+
+    /// `n` copies for each of the runs of `seeds`, run by run (copy `i` of run p is copy
+    /// `p·n + i`), stepped on `threads` threads: each run's copies step as a `VecEnv` of its
+    /// seed alone would step them.
+    pub fn of_runs(
+        name: &str,
+        options: EnvOptions,
+        seeds: &[u64],
+        n: usize,
+        max_episode_steps: Option<usize>,
+        threads: usize,
+    ) -> Result<Self, EnvError> {
+        if n == 0 || seeds.is_empty() {
             return Err(EnvError::Invalid("the number of environment copies must be at least 1".into()));
         }
         if threads == 0 {
@@ -74,8 +97,13 @@ impl VecEnv {
         if max_episode_steps == Some(0) {
             return Err(EnvError::Invalid("the episode step limit must be at least 1".into()));
         }
-        let copies = (0..n)
-            .map(|_| Ok(Copy { env: TimeLimit::new(make_with(name, options)?, max_episode_steps), episode: 0 }))
+        let copies = seeds
+            .iter()
+            .flat_map(|&seed| (0..n as u64).map(move |index| (seed, index)))
+            .map(|(seed, index)| {
+                let env = TimeLimit::new(make_with(name, options)?, max_episode_steps);
+                Ok(Copy { env, seed, index, episode: 0 })
+            })
             .collect::<Result<Vec<_>, EnvError>>()?;
         let mut spec = copies[0].env.spec().clone();
         if let Some(limit) = max_episode_steps {
@@ -86,14 +114,15 @@ impl VecEnv {
             .thread_name(|i| format!("env-{i}"))
             .build()
             .map_err(|e| EnvError::Invalid(format!("could not start the environment threads: {e}")))?;
-        let obs = vec![0.0; n * spec.obs_dim()];
+        let total = copies.len();
+        let obs = vec![0.0; total * spec.obs_dim()];
         let last = VecStep {
             next_obs: obs.clone(),
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
+            reward: vec![0.0; total],
+            terminated: vec![false; total],
+            truncated: vec![false; total],
         };
-        let mut venv = Self { copies, spec, pool, seed, obs, last };
+        let mut venv = Self { copies, spec, pool, obs, last };
         venv.reset();
         Ok(venv)
     }
@@ -126,10 +155,9 @@ impl VecEnv {
     /// Start every copy's episode counter again and reset all copies.
     pub fn reset(&mut self) -> &[f32] {
         let od = self.spec.obs_dim();
-        let seed = self.seed;
-        for (i, (copy, obs)) in self.copies.iter_mut().zip(self.obs.chunks_mut(od)).enumerate() {
+        for (copy, obs) in self.copies.iter_mut().zip(self.obs.chunks_mut(od)) {
             copy.episode = 0;
-            copy.env.reset(SplitMix64::mix(&[seed, i as u64, 0]), obs);
+            copy.reset(obs);
         }
         &self.obs
     }
@@ -140,7 +168,6 @@ impl VecEnv {
         assert_eq!(actions.len(), n * ad, "actions must be [copies, act_dim]");
         let threads = self.pool.current_num_threads();
         let chunk = n.div_ceil(threads);
-        let seed = self.seed;
         let last = &mut self.last;
         let work = self
             .copies
@@ -150,11 +177,9 @@ impl VecEnv {
             .zip(last.reward.chunks_mut(chunk))
             .zip(last.terminated.chunks_mut(chunk).zip(last.truncated.chunks_mut(chunk)))
             .zip(actions.chunks(chunk * ad))
-            .enumerate()
             .collect::<Vec<_>>();
-        let run = |(c, (((((copies, obs), next), rew), (term, trunc)), act)): Chunk<'_>| {
+        let run = |(((((copies, obs), next), rew), (term, trunc)), act): Chunk<'_>| {
             for (j, copy) in copies.iter_mut().enumerate() {
-                let index = (c * chunk + j) as u64;
                 let next = &mut next[j * od..(j + 1) * od];
                 let step = copy.env.step(&act[j * ad..(j + 1) * ad], next);
                 rew[j] = step.reward;
@@ -163,7 +188,7 @@ impl VecEnv {
                 let obs = &mut obs[j * od..(j + 1) * od];
                 if step.terminated || step.truncated {
                     copy.episode += 1;
-                    copy.env.reset(SplitMix64::mix(&[seed, index, copy.episode]), obs);
+                    copy.reset(obs);
                 } else {
                     obs.copy_from_slice(next);
                 }
@@ -240,5 +265,27 @@ mod tests {
         assert!(VecEnv::new("mountain-car", 1, Some(0), 1, 0).is_err());
         let err = VecEnv::new("moon-car", 1, None, 1, 0).err().unwrap().to_string();
         assert!(err.contains("moon-car") && err.contains("mountain-car"), "{err}");
+    }
+
+    #[test]
+    fn runs_stepped_together_are_the_runs_stepped_alone() {
+        let seeds = [4, 9, 5];
+        let mut together = VecEnv::of_runs("mountain-car", EnvOptions::default(), &seeds, 3, Some(30), 2).unwrap();
+        let mut alone: Vec<_> =
+            seeds.iter().map(|&s| VecEnv::new("mountain-car", 3, Some(30), 1, s).unwrap()).collect();
+        assert_eq!(together.len(), 9);
+        for t in 0..70 {
+            // Episodes of 30 steps: resets happen on the way.
+            let actions: Vec<f32> = (0..9).map(|i| ((t * 5 + i * 3) % 13) as f32 / 6.0 - 1.0).collect();
+            let step = together.step(&actions).clone();
+            for (p, venv) in alone.iter_mut().enumerate() {
+                let s = venv.step(&actions[3 * p..3 * p + 3]).clone();
+                assert_eq!(&step.next_obs[6 * p..6 * p + 6], &s.next_obs[..]);
+                assert_eq!(&step.reward[3 * p..3 * p + 3], &s.reward[..]);
+                assert_eq!(&step.truncated[3 * p..3 * p + 3], &s.truncated[..]);
+                assert_eq!(&together.obs()[6 * p..6 * p + 6], venv.obs());
+            }
+        }
+        assert_ne!(alone[0].obs(), alone[1].obs(), "another seed gives other starts");
     }
 }
