@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU check for a lent machine, on the executables of scripts/device-prepare.sh: the adapter,
-# the GPU tests, a short training run on the GPU, each kernel's device time in one update at
-# P = 1 and P = 15, and the update benchmarks (ours at P = 1 and P = 15, the host's recording
+# the GPU tests, a short training run on the GPU and two runs side by side against one alone,
+# each kernel's device time in one update at P = 1 and P = 15, the whole training loop of one
+# run and of fifteen, and the update benchmarks (ours at P = 1 and P = 15, the host's recording
 # time, burn's wgpu path, the CPU beside them). Each result is a file under $OUT; a step that
 # fails or runs out of time does not stop the others.
 #   bash scripts/device-run.sh            (on the device: run with carry ["target/device"])
@@ -27,10 +28,22 @@ step() {
 
 { nvidia-smi; nproc; uname -a; } >"$out/machine.txt" 2>&1
 step devices 60 "$bin/iterdiayn-gpu" devices
-# The whole-run test calls the CLI at its build path; the short run below replaces it here.
-step gpu-tests 120 env CI=true "$bin/gpu-tests" --skip a_gpu_run_is_the_cpu_run_up_to_rounding
-step train-gpu 60 "$bin/iterdiayn-gpu" train --env mountain-car --device gpu --envs 4 --skills 3 \
-    --episodes 8 --max-episode-steps 40 --hidden 32 --batch 32 --seed 5 --out "$out/run-gpu"
+# The whole-run tests call the CLI at its build path; the short runs below replace them here.
+step gpu-tests 120 env CI=true "$bin/gpu-tests" --skip a_gpu_run_is_the_cpu_run_up_to_rounding \
+    --skip runs_side_by_side_on_the_gpu
+tiny=(train --env mountain-car --device gpu --envs 4 --skills 3 --episodes 8 --max-episode-steps 40
+    --hidden 32 --batch 32)
+step train-gpu 60 "$bin/iterdiayn-gpu" "${tiny[@]}" --seed 5 --out "$out/run-gpu"
+# Two runs side by side against the second alone: the same files, byte for byte.
+side_by_side() {
+    local m=(--method envinformed --min-rounds 2 --max-skills 6)
+    "$bin/iterdiayn-gpu" "${tiny[@]}" "${m[@]}" --seed 5 --runs 2 --out "$out/runs-2" &&
+        "$bin/iterdiayn-gpu" "${tiny[@]}" "${m[@]}" --seed 6 --out "$out/run-6" &&
+        for f in metrics.csv schedule.csv checkpoint.safetensors; do
+            cmp "$out/runs-2/seed-6/$f" "$out/run-6/$f" && echo "$f: the same"
+        done
+}
+step train-gpu-side-by-side 90 bash -c "$(declare -p bin out tiny); $(declare -f side_by_side); side_by_side"
 # BipedalWalker's sizes (observation 24, action 4) with the paper's hidden 300 and batch 256.
 # Each product kernel alone as well, to choose between them on this GPU.
 for runs in 1 15; do
@@ -38,6 +51,11 @@ for runs in 1 15; do
         step "kernels-p$runs-$product" 45 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu \
             --seconds 1 --runs "$runs" --kernels --gpu-product "$product"
     done
+done
+# The whole training loop (64 copies a run, updates included) of one run and of fifteen.
+for runs in 1 15; do
+    step "loop-p$runs" 60 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu --envs 64 \
+        --seconds 2 --runs "$runs"
 done
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
