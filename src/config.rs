@@ -161,6 +161,10 @@ pub struct TrainConfig {
     /// Environment steps between lines of log.jsonl.
     #[arg(long, default_value_t = 1000)]
     pub log_every: usize,
+    /// Rounds between checkpoints written while the run goes on, each replacing the last (0:
+    /// only the final one), so a run that is stopped keeps its latest weights.
+    #[arg(long, default_value_t = 100)]
+    pub checkpoint_every: usize,
 }
 
 impl Default for TrainConfig {

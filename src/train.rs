@@ -449,6 +449,7 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
     let mut recent: Vec<Vec<f64>> = vec![Vec::new(); cfg.runs];
     let mut finished = vec![false; cfg.runs];
     while finished.contains(&false) {
+        let rounds_before: Vec<usize> = t.runs.iter().map(|r| r.rounds).collect();
         let it = t.iterate();
         for (p, (dir, done)) in dirs.iter_mut().zip(&it.runs).enumerate().filter(|(p, _)| !finished[*p]) {
             for r in done.rounds.iter().filter(|r| r.episode <= cfg.episodes) {
@@ -462,6 +463,15 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
         }
         let due = t.env_steps - last_log_steps >= cfg.log_every as u64;
         let ending: Vec<bool> = (0..cfg.runs).map(|p| !finished[p] && t.runs[p].rounds >= cfg.episodes).collect();
+        // A checkpoint on the way for each run that passed a multiple of --checkpoint-every.
+        for p in (0..cfg.runs).filter(|&p| !finished[p] && !ending[p] && cfg.checkpoint_every > 0) {
+            let every = cfg.checkpoint_every;
+            if t.runs[p].rounds / every > rounds_before[p] / every {
+                checkpoint::save(&t.be, &t.agent, p, &t.checkpoint_state(p), &dirs[p].path)?;
+                dirs[p].log(&json!({ "event": "checkpoint", "rounds": t.runs[p].rounds, "env_steps": t.env_steps }))?;
+                dirs[p].flush()?;
+            }
+        }
         if !(due || ending.contains(&true)) {
             continue;
         }

@@ -12,7 +12,9 @@ fn run(args: &[&str]) -> Output {
     Command::new(BIN).args(args).env("NO_COLOR", "1").output().expect("the binary runs")
 }
 
-fn tiny(out: &Path, extra: &[&str]) -> Output {
+/// The arguments of a small, fast mountain-car run into `out`; a flag given in `extra` replaces
+/// the default here.
+fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
     let out = out.to_str().unwrap();
     let mut args = vec![
         "train",
@@ -35,14 +37,17 @@ fn tiny(out: &Path, extra: &[&str]) -> Output {
         "--out",
         out,
     ];
-    // A flag given in `extra` replaces the default above.
     for flag in extra.iter().filter(|a| a.starts_with("--")) {
         if let Some(i) = args.iter().position(|a| a == flag) {
             args.drain(i..i + 2);
         }
     }
     args.extend_from_slice(extra);
-    run(&args)
+    args.into_iter().map(String::from).collect()
+}
+
+fn tiny(out: &Path, extra: &[&str]) -> Output {
+    Command::new(BIN).args(tiny_args(out, extra)).env("NO_COLOR", "1").output().expect("the binary runs")
 }
 
 fn ok(o: &Output) {
@@ -171,6 +176,43 @@ fn runs_side_by_side_are_the_runs_their_seeds_give_alone() {
         ok(&run(&["train", "--config", config.to_str().unwrap(), "--out", again.to_str().unwrap()]));
         assert_eq!(read(again.join("metrics.csv")), read(together.join("seed-6").join("metrics.csv")));
     }
+}
+
+#[test]
+fn checkpoints_on_the_way_leave_the_run_unchanged_and_survive_a_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let (every, end_only) = (dir.path().join("every"), dir.path().join("end-only"));
+    ok(&tiny(&every, &["--checkpoint-every", "2", "--seed", "3"]));
+    ok(&tiny(&end_only, &["--checkpoint-every", "0", "--seed", "3"]));
+    for file in ["metrics.csv", "checkpoint.safetensors"] {
+        assert!(std::fs::read(every.join(file)).unwrap() == std::fs::read(end_only.join(file)).unwrap(), "{file}");
+    }
+    let events = |p: &Path, kind: &str| -> Vec<u64> {
+        read(p.join("log.jsonl"))
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter(|v| v["event"] == kind)
+            .map(|v| v["rounds"].as_u64().unwrap())
+            .collect()
+    };
+    // Rounds 2 and 4 passed on the way (three copies end together, so at 3 and 6); 6 is the end.
+    assert_eq!(events(&every, "checkpoint"), vec![3]);
+    assert!(events(&end_only, "checkpoint").is_empty());
+    // A long run stopped once it has written a checkpoint: the checkpoint loads, and the rounds
+    // it counts are in metrics.csv.
+    let stopped = dir.path().join("stopped");
+    let args = tiny_args(&stopped, &["--episodes", "1000000", "--checkpoint-every", "3"]);
+    let mut child = Command::new(BIN).args(args).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(stopped.join("log.jsonl")).map_or(true, |l| !l.contains("\"checkpoint\"")) {
+        assert!(started.elapsed().as_secs() < 120, "no checkpoint within two minutes");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &stopped).unwrap();
+    assert!(state.rounds >= 3);
+    assert!(read(stopped.join("metrics.csv")).lines().count() > state.rounds, "rounds of the checkpoint are saved");
 }
 
 #[test]
