@@ -2,8 +2,9 @@
 //! in PyTorch with `safetensors.torch.load_file`), everything else as JSON (`checkpoint.json`).
 //!
 //! Tensor names are `<net>.<i>` for the i-th parameter of `actor`, `critic`, `critic_target` and
-//! `disc` (weights `[P, in, out]`, biases `[P, 1, out]`, alternating), `<net>.adam_m.<i>` and
-//! `<net>.adam_v.<i>` for Adam's moments, and `log_alpha` (`[P, 1, 1]`).
+//! `disc` (weights `[1, in, out]`, biases `[1, 1, out]`, alternating; `[2, ·, ·]` for the twin
+//! critics), `<net>.adam_m.<i>` and `<net>.adam_v.<i>` for Adam's moments, and `log_alpha`
+//! (`[1, 1, 1]`). A checkpoint holds one run, also of runs trained side by side.
 
 use std::path::Path;
 
