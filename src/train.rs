@@ -380,6 +380,13 @@ impl<B: Backend> Trainer<B> {
         }
     }
 
+    /// Write run p's checkpoint into its directory, then `event` into its log, and flush both.
+    fn save_checkpoint(&self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
+        checkpoint::save(&self.be, &self.agent, p, &self.checkpoint_state(p), &dir.path)?;
+        dir.log(event)?;
+        dir.flush()
+    }
+
     /// Each run's latest losses, read back in one go: `[P]` of each stat, or none before the
     /// first update.
     fn read_stats(&self) -> Option<[Vec<f32>; 5]> {
@@ -467,9 +474,8 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
         for p in (0..cfg.runs).filter(|&p| !finished[p] && !ending[p] && cfg.checkpoint_every > 0) {
             let every = cfg.checkpoint_every;
             if t.runs[p].rounds / every > rounds_before[p] / every {
-                checkpoint::save(&t.be, &t.agent, p, &t.checkpoint_state(p), &dirs[p].path)?;
-                dirs[p].log(&json!({ "event": "checkpoint", "rounds": t.runs[p].rounds, "env_steps": t.env_steps }))?;
-                dirs[p].flush()?;
+                let event = json!({ "event": "checkpoint", "rounds": t.runs[p].rounds, "env_steps": t.env_steps });
+                t.save_checkpoint(p, &mut dirs[p], &event)?;
             }
         }
         if !(due || ending.contains(&true)) {
@@ -487,10 +493,9 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
             recent[p].clear();
         }
         for p in (0..cfg.runs).filter(|&p| ending[p]) {
-            checkpoint::save(&t.be, &t.agent, p, &t.checkpoint_state(p), &dirs[p].path)?;
-            let end = json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": start.elapsed().as_secs_f64() });
-            dirs[p].log(&end)?;
-            dirs[p].flush()?;
+            let time_s = start.elapsed().as_secs_f64();
+            let end = json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": time_s });
+            t.save_checkpoint(p, &mut dirs[p], &end)?;
             finished[p] = true;
         }
         let n: Vec<String> = t.runs.iter().map(|r| r.schedule.n().to_string()).collect();
