@@ -902,25 +902,27 @@ fn split_rows<F: Real>(
 }
 
 /// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`. Several runs are
-/// independent products and go side by side, one per thread, each unsplit (`split = false`);
-/// a single run may split its product (`split = true`).
+/// independent products and go side by side, half of them on each of two cores (through the
+/// spinning helper of [`super::pair`]: a sleeping pool's wake-up costs more than a small product),
+/// each unsplit (`split = false`); a single run may split its product (`split = true`).
 fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usize, Parts<'_, F>, bool) + Sync) {
-    let len = data.cells.len();
-    if len == 2 * chunk {
-        // Two runs (the twin critics): one per core.
-        let (first, second) = data.split_at(chunk);
-        let second = std::sync::Mutex::new(Some(second));
-        super::pair::join(
-            || f(0, first, false),
-            || f(1, second.lock().expect("one user").take().expect("the helper runs once"), false),
-        );
-    } else if len > chunk {
-        use rayon::prelude::*;
-        let written = data.written;
-        data.cells.par_chunks_mut(chunk).enumerate().for_each(|(r, cells)| f(r, Parts { cells, written }, false));
-    } else {
-        f(0, data, true);
+    let runs = data.len() / chunk;
+    if runs == 1 {
+        return f(0, data, true);
     }
+    let each = |first: usize, part: Parts<'_, F>| {
+        let written = part.written;
+        for (i, cells) in part.cells.chunks_mut(chunk).enumerate() {
+            f(first + i, Parts { cells, written }, false);
+        }
+    };
+    let half = runs.div_ceil(2);
+    let (first, second) = data.split_at(half * chunk);
+    let second = std::sync::Mutex::new(Some(second));
+    super::pair::join(
+        || each(0, first),
+        || each(half, second.lock().expect("one user").take().expect("the helper runs once")),
+    );
 }
 
 /// The number of threads the CPU backend's matrix products use.
