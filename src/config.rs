@@ -200,6 +200,16 @@ impl TrainConfig {
         TrainConfig { seed: self.seed.wrapping_add(p as u64), runs: 1, ..self.clone() }
     }
 
+    /// The skills in play when `active` are: the discriminator's softmax runs over the active
+    /// skills under paper rules and over all `--max-skills` outputs under reference rules.
+    pub fn skill_count(&self, active: usize) -> crate::algo::sac_diayn::SkillCount {
+        let softmax = match self.rules {
+            Rules::Paper => active,
+            Rules::Reference => self.max_skills,
+        };
+        crate::algo::sac_diayn::SkillCount { active, softmax }
+    }
+
     /// The number of skills active at the start.
     pub fn initial_skills(&self) -> usize {
         if self.method == Method::Baseline {

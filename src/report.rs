@@ -7,7 +7,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::algo::sac_diayn::SkillCount;
 use crate::backend::CpuBackend;
 use crate::config::{Rules, TrainConfig};
 use crate::error::{Error, Result};
@@ -99,8 +98,7 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
     let be = CpuBackend::<f32>::new();
     let (agent, state) = checkpoint::load(&be, &run.dir)?;
     let cfg = &state.config;
-    let softmax = if cfg.rules == Rules::Reference { cfg.max_skills } else { state.n_skills };
-    let skills = SkillCount { active: state.n_skills, softmax };
+    let skills = cfg.skill_count(state.n_skills);
     let evals = evaluate(
         &be,
         &agent,

@@ -71,12 +71,7 @@ impl RunState {
 
     /// The skills in play now, and the softmax's width under the run's rules.
     pub fn skill_count(&self) -> SkillCount {
-        let active = self.schedule.n();
-        let softmax = match self.cfg.rules {
-            Rules::Paper => active,
-            Rules::Reference => self.cfg.max_skills,
-        };
-        SkillCount { active, softmax }
+        self.cfg.skill_count(self.schedule.n())
     }
 
     /// Close the round copy `copy` just finished, at `env_steps`: record it, let the schedule
