@@ -1,5 +1,7 @@
 //! Whole-CLI runs: smoke runs, determinism, repeating a run from its config, and bad input.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -12,11 +14,11 @@ fn run(args: &[&str]) -> Output {
     Command::new(BIN).args(args).env("NO_COLOR", "1").output().expect("the binary runs")
 }
 
-/// The arguments of a small, fast mountain-car run into `out`; a flag given in `extra` replaces
-/// the default here.
+/// The arguments of a small, fast mountain-car run into `out`, with `extra` (see
+/// [`common::with_overrides`]).
 fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
     let out = out.to_str().unwrap();
-    let mut args = vec![
+    let args = vec![
         "train",
         "--env",
         "mountain-car",
@@ -37,13 +39,7 @@ fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
         "--out",
         out,
     ];
-    for flag in extra.iter().filter(|a| a.starts_with("--")) {
-        if let Some(i) = args.iter().position(|a| a == flag) {
-            args.drain(i..i + 2);
-        }
-    }
-    args.extend_from_slice(extra);
-    args.into_iter().map(String::from).collect()
+    common::with_overrides(args, extra).into_iter().map(String::from).collect()
 }
 
 fn tiny(out: &Path, extra: &[&str]) -> Output {

@@ -3,6 +3,8 @@
 //! With `CI=true`, a missing adapter fails these tests instead of skipping them.
 #![cfg(feature = "gpu")]
 
+mod common;
+
 use std::sync::Arc;
 
 use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
@@ -594,7 +596,7 @@ fn train(device: &str, out: &std::path::Path) {
 }
 
 fn train_with(device: &str, out: &std::path::Path, extra: &[&str]) {
-    let mut args = vec![
+    let args = vec![
         "train",
         "--env",
         "mountain-car",
@@ -617,13 +619,7 @@ fn train_with(device: &str, out: &std::path::Path, extra: &[&str]) {
         "--out",
         out.to_str().unwrap(),
     ];
-    // A flag given in `extra` replaces the default above.
-    for flag in extra.iter().filter(|a| a.starts_with("--")) {
-        if let Some(i) = args.iter().position(|a| a == flag) {
-            args.drain(i..i + 2);
-        }
-    }
-    args.extend_from_slice(extra);
+    let args = common::with_overrides(args, extra);
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu")).args(&args).output().unwrap();
     assert!(o.status.success(), "{device}: {}", String::from_utf8_lossy(&o.stderr));
 }
