@@ -245,24 +245,7 @@ impl<B: Backend> Trainer<B> {
                     let at = ((p * widest + k) * copies + c) * ad;
                     &a[at..at + ad]
                 };
-                (0..copies)
-                    .map(|c| {
-                        let newest = row(n - 1, c);
-                        let others = match self.cfg.rules {
-                            Rules::Paper => 0..n - 1,
-                            Rules::Reference => 0..n,
-                        };
-                        let total: f64 = others
-                            .map(|k| {
-                                row(k, c).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()
-                            })
-                            .sum();
-                        match self.cfg.rules {
-                            Rules::Paper => total / (n - 1) as f64,
-                            Rules::Reference => total,
-                        }
-                    })
-                    .collect()
+                (0..copies).map(|c| action_spread(self.cfg.rules, n, |k| row(k, c))).collect()
             })
             .collect()
     }
@@ -417,6 +400,23 @@ impl<B: Backend> Trainer<B> {
             }
         }
         v
+    }
+}
+
+/// Diverse2 at one state, from the actions `action(k)` of its `n` skills: the distance of the
+/// newest skill's action to the others', averaged over the other n − 1 (paper rules) or summed
+/// over all n, the newest's zero included (reference rules).
+fn action_spread<'a>(rules: Rules, n: usize, action: impl Fn(usize) -> &'a [f32]) -> f64 {
+    let newest = action(n - 1);
+    let others = match rules {
+        Rules::Paper => 0..n - 1,
+        Rules::Reference => 0..n,
+    };
+    let total: f64 =
+        others.map(|k| action(k).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()).sum();
+    match rules {
+        Rules::Paper => total / (n - 1) as f64,
+        Rules::Reference => total,
     }
 }
 
