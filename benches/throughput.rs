@@ -10,7 +10,7 @@ use iterdiayn_envs::VecEnv;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
-use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
+use iterdiayn_gpu::bench::update_fixture;
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
@@ -63,7 +63,7 @@ fn gpu_updates(c: &mut Criterion) {
     let skills = counts.for_runs(&cpu, 15);
     g.bench_function("cpu_p15", |b| {
         b.iter(|| {
-            let batch = batch_for_runs(&cpu, &mut replay, BATCH, 15);
+            let batch = replay.sample(&cpu, BATCH);
             agent.update(&cpu, &batch, &skills)
         })
     });
@@ -78,7 +78,7 @@ fn gpu_updates(c: &mut Criterion) {
                 let skills = counts.for_runs(&gpu, runs);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
                     b.iter(|| {
-                        let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                        let batch = replay.sample(&gpu, BATCH);
                         agent.update(&gpu, &batch, &skills);
                         gpu.submit();
                         // Wait for the device so the time is the update's, not the queue's.
@@ -91,7 +91,7 @@ fn gpu_updates(c: &mut Criterion) {
                 g.bench_function(format!("gpu_stream_p{runs}"), |b| {
                     b.iter(|| {
                         for _ in 0..streamed {
-                            let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                            let batch = replay.sample(&gpu, BATCH);
                             agent.update(&gpu, &batch, &skills);
                             gpu.submit();
                         }
@@ -103,7 +103,7 @@ fn gpu_updates(c: &mut Criterion) {
                 // On a fast GPU this bounds the updates per second from above.
                 g.bench_function(format!("gpu_record_p{runs}"), |b| {
                     b.iter(|| {
-                        let batch = batch_for_runs(&gpu, &mut replay, BATCH, runs);
+                        let batch = replay.sample(&gpu, BATCH);
                         let stats = agent.update(&gpu, &batch, &skills);
                         gpu.discard();
                         stats

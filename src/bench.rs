@@ -54,8 +54,9 @@ pub fn env_steps_per_sec(env: &str, envs: usize, threads: usize, seconds: f64) -
     }))
 }
 
-/// A replay buffer of random transitions and an agent of the given sizes with `runs`
-/// independent runs (the run axis P), for timing updates.
+/// An agent of the given sizes with `runs` independent runs (the run axis P), and a replay
+/// buffer of `runs` rings of random transitions (each run's its own), for timing updates: a
+/// batch sampled from it is `[P, batch, ·]`, drawn as training draws one.
 #[allow(clippy::too_many_arguments)]
 pub fn update_fixture<B: Backend>(
     be: &B,
@@ -82,39 +83,21 @@ pub fn update_fixture<B: Backend>(
     };
     let agent = Agent::new(be, cfg);
     let size = 4 * batch;
-    let mut replay = Replay::new(be, layout, size, 1, 0).expect("a small replay buffer fits any device");
-    let key = RngKey::new(1, Stream::Init);
+    let mut replay = Replay::new(be, layout, size, runs, 0).expect("a small replay buffer fits any device");
     let mut rows = Vec::new();
-    for t in 0..size as u64 {
-        let r = |j: u64| rng::normal(key, t * 64 + j);
-        let obs: Vec<f32> = (0..obs_dim as u64).map(r).collect();
-        let act: Vec<f32> = (0..act_dim as u64).map(|j| r(20 + j).tanh()).collect();
-        let next: Vec<f32> = (0..obs_dim as u64).map(|j| r(40 + j)).collect();
-        layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false);
+    for p in 0..runs as u64 {
+        // Run p's transitions from seed 1 + p.
+        let key = RngKey::new(1 + p, Stream::Init);
+        for t in 0..size as u64 {
+            let r = |j: u64| rng::normal(key, t * 64 + j);
+            let obs: Vec<f32> = (0..obs_dim as u64).map(r).collect();
+            let act: Vec<f32> = (0..act_dim as u64).map(|j| r(20 + j).tanh()).collect();
+            let next: Vec<f32> = (0..obs_dim as u64).map(|j| r(40 + j)).collect();
+            layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false);
+        }
     }
     replay.extend(be, &rows);
     (agent, replay)
-}
-
-/// A batch for every run of the agent: the sampled transitions repeated along the run axis.
-pub fn batch_for_runs<B: Backend>(
-    be: &B,
-    replay: &mut Replay<B>,
-    batch: usize,
-    runs: usize,
-) -> crate::algo::Batch<B::Tensor> {
-    let b = replay.sample(be, batch);
-    if runs == 1 {
-        return b;
-    }
-    let r = |t: &B::Tensor| be.repeat_runs(t, runs);
-    crate::algo::Batch {
-        obs: r(&b.obs),
-        action: r(&b.action),
-        next_obs: r(&b.next_obs),
-        skill: r(&b.skill),
-        done: r(&b.done),
-    }
 }
 
 /// Gradient updates per second at the given sizes, each update training `runs` runs side by
@@ -138,7 +121,7 @@ pub fn updates_per_sec<B: Backend>(
         seconds,
         3,
         || {
-            let b = batch_for_runs(be, &mut replay, batch, runs);
+            let b = replay.sample(be, batch);
             agent.update(be, &b, &counts);
             be.submit();
             1
@@ -164,8 +147,7 @@ fn kernel_profile(
     let (mut agent, mut replay) =
         update_fixture(be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.runs);
     let counts = SkillCount { active: args.max_skills, softmax: args.max_skills }.for_runs(be, args.runs);
-    let mut batches: Vec<_> =
-        (0..3 + TIMED_UPDATES).map(|_| batch_for_runs(be, &mut replay, args.batch, args.runs)).collect();
+    let mut batches: Vec<_> = (0..3 + TIMED_UPDATES).map(|_| replay.sample(be, args.batch)).collect();
     for b in batches.drain(..3) {
         agent.update(be, &b, &counts);
     }

@@ -13,7 +13,7 @@ use iterdiayn_gpu::backend::gpu::{
     entry_bindings, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_FIELDS, SHADERS,
 };
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
-use iterdiayn_gpu::bench::{batch_for_runs, update_fixture};
+use iterdiayn_gpu::bench::update_fixture;
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
@@ -421,7 +421,7 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
         let action = gpu.download(&agent.act(&gpu, &obs, &z, Stream::RolloutNoise, step * 16));
         assert!(action.iter().all(|a| a.abs() <= 1.0), "actions are squashed");
         step += 1;
-        let batch = batch_for_runs(&gpu, &mut replay, 32, 2);
+        let batch = replay.sample(&gpu, 32);
         agent.update(&gpu, &batch, &counts);
         gpu.submit();
     };
@@ -454,7 +454,7 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
         let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
         let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, runs);
         for _ in 0..3 {
-            let batch = batch_for_runs(&gpu, &mut replay, 64, runs);
+            let batch = replay.sample(&gpu, 64);
             let (before, bound) = (gpu.recorded(), gpu.bound());
             agent.update(&gpu, &batch, &counts);
             assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
@@ -469,7 +469,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, 1);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 1);
-    agent.update(&gpu, &batch_for_runs(&gpu, &mut replay, 64, 1), &counts);
+    agent.update(&gpu, &replay.sample(&gpu, 64), &counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
         config: TrainConfig::default(),
@@ -484,7 +484,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     checkpoint::save(&gpu, &agent, 0, &state, dir.path()).unwrap();
     let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
     // The same next update, from the same numbers, in the same dispatches.
-    let batch = batch_for_runs(&gpu, &mut replay, 64, 1);
+    let batch = replay.sample(&gpu, 64);
     agent.update(&gpu, &batch, &counts);
     let before = gpu.recorded();
     loaded.update(&gpu, &batch, &counts);
@@ -507,7 +507,7 @@ fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
     let Some(gpu) = gpu() else { return };
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 64, 64, 2);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
-    let batches: Vec<_> = (0..2).map(|_| batch_for_runs(&gpu, &mut replay, 64, 2)).collect();
+    let batches: Vec<_> = (0..2).map(|_| replay.sample(&gpu, 64)).collect();
     gpu.time_kernels().expect("lavapipe and hardware GPUs write timestamps");
     let before = gpu.recorded();
     for b in &batches {
