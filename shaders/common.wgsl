@@ -33,3 +33,18 @@ struct Params {
 fn flat(g: vec3<u32>) -> u32 {
     return g.x + g.y * 65535u * 256u;
 }
+
+// Per-run reductions use one workgroup of 256 per run (z): each thread leaves its partial sum in
+// `partial`, and `reduce` adds them up in a tree, returning the total to every thread.
+var<workgroup> partial: array<f32, 256>;
+
+fn reduce(lid: u32) -> f32 {
+    workgroupBarrier();
+    for (var s = 128u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            partial[lid] += partial[lid + s];
+        }
+        workgroupBarrier();
+    }
+    return partial[0];
+}

@@ -35,23 +35,30 @@ fn pick(@builtin(global_invocation_id) g: vec3<u32>) {
     out1[i] = select(0.0, 1.0, u32(lse.y) == z);
 }
 
-// dL/dlogits of the mean cross-entropy into out0 (zero beyond w), per-row losses into out1.
+// The mean cross-entropy of each run's rows, one workgroup per run (z): dL/dlogits into out0
+// (zero beyond w) and the loss into out1[run].
 @compute @workgroup_size(256)
-fn cross_entropy(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i >= P.p * P.rows) {
-        return;
-    }
+fn cross_entropy(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+    let run = wg.z;
     let inv = 1.0 / f32(P.rows);
-    let w = width(i / P.rows);
-    let z = u32(in1[i]);
-    let lse = log_sum_exp(i, w).x;
-    for (var j = 0u; j < P.cols; j++) {
-        var d = 0.0;
-        if (j < w) {
-            d = (exp(in0[i * P.cols + j] - lse) - select(0.0, 1.0, j == z)) * inv;
+    let w = width(run);
+    var s = 0.0;
+    for (var b = l.x; b < P.rows; b += 256u) {
+        let i = run * P.rows + b;
+        let z = u32(in1[i]);
+        let lse = log_sum_exp(i, w).x;
+        for (var j = 0u; j < P.cols; j++) {
+            var d = 0.0;
+            if (j < w) {
+                d = (exp(in0[i * P.cols + j] - lse) - select(0.0, 1.0, j == z)) * inv;
+            }
+            out0[i * P.cols + j] = d;
         }
-        out0[i * P.cols + j] = d;
+        s += (lse - in0[i * P.cols + z]) * inv;
     }
-    out1[i] = (lse - in0[i * P.cols + z]) * inv;
+    partial[l.x] = s;
+    let total = reduce(l.x);
+    if (l.x == 0u) {
+        out1[run] = total;
+    }
 }

@@ -105,7 +105,7 @@ fn one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = select(0.0, 1.0, u32(in0[i / P.cols]) == i % P.cols);
 }
 
-// out0 = in0 + f0 (a = 0), exp(in0) (a = 1) or −(in0 + f0) (a = 2), over rows elements.
+// out0 = in0 + f0 (a = 0) or −(in0 + f0) (a = 2), over rows elements.
 @compute @workgroup_size(256)
 fn map(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
@@ -113,13 +113,7 @@ fn map(@builtin(global_invocation_id) g: vec3<u32>) {
         return;
     }
     let x = in0[i];
-    var y = x + P.f0;
-    if (P.a == 1u) {
-        y = exp(x);
-    } else if (P.a == 2u) {
-        y = -(x + P.f0);
-    }
-    out0[i] = y;
+    out0[i] = select(x + P.f0, -(x + P.f0), P.a == 2u);
 }
 
 // The twin critics' values of row i (of p·rows) in q = [2p, rows, 1]: the first critic's at i,
@@ -129,31 +123,17 @@ fn twin_second(i: u32) -> u32 {
 }
 
 // Soft Bellman target: out0 = r + γ(1 − done)(min(Q'_1, Q'_2) − α log π'); in0 = r, in1 = done,
-// in2 = both Q' ([2p, rows, 1]), in3 = log π', out1 (read) = α per run; rows = B per run, p runs;
-// f0 = γ.
+// in2 = both Q' ([2p, rows, 1]), in3 = log π', out1 (read) = log α per run; rows = B per run,
+// p runs; f0 = γ.
 @compute @workgroup_size(256)
 fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     if (i >= P.p * P.rows) {
         return;
     }
-    let alpha = out1[i / P.rows];
+    let alpha = exp(out1[i / P.rows]);
     let min_q = min(in2[i], in2[twin_second(i)]);
     out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (min_q - alpha * in3[i]);
-}
-
-// Per-run reductions use one workgroup per run (z) and a tree in shared memory.
-var<workgroup> partial: array<f32, 256>;
-
-fn reduce(lid: u32) -> f32 {
-    workgroupBarrier();
-    for (var s = 128u; s > 0u; s >>= 1u) {
-        if (lid < s) {
-            partial[lid] += partial[lid + s];
-        }
-        workgroupBarrier();
-    }
-    return partial[0];
 }
 
 // Mean (or with f0 = 1, the sum) of each run's rows·cols values: out0[run].
@@ -194,13 +174,13 @@ fn mse_twin(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) w
 }
 
 // The actor's loss mean(α log π − min(Q_1, Q_2)): in0 = log π, in1 = both Q ([2p, rows, 1]),
-// in2 = α per run; out0 = loss, out1 = dL/dlogπ, out2 = dL/dQ (to the smaller critic, the first
+// in2 = log α per run; out0 = loss, out1 = dL/dlogπ, out2 = dL/dQ (to the smaller critic, the first
 // on ties). rows = B.
 @compute @workgroup_size(256)
 fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let run = wg.z;
     let inv = 1.0 / f32(P.rows);
-    let alpha = in2[run];
+    let alpha = exp(in2[run]);
     var s = 0.0;
     for (var b = l.x; b < P.rows; b += 256u) {
         let i = run * P.rows + b;

@@ -6,7 +6,7 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
-use crate::algo::sac_diayn::{SkillCount, Skills};
+use crate::algo::sac_diayn::{mean_pseudo_reward, SkillCount, Skills};
 use crate::algo::{Agent, AgentConfig, UpdateStats};
 use crate::backend::Backend;
 use crate::config::{Method, Rules, TrainConfig};
@@ -299,6 +299,9 @@ impl<B: Backend> Trainer<B> {
         // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
+        // The reference rules' Diverse1 sums every update's mean pseudo-reward.
+        let sums_rewards = self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference;
+        let mut scored = Vec::new();
         while self.update_budget >= 1.0 {
             self.update_budget -= 1.0;
             if self.replay.len() < self.cfg.batch {
@@ -306,20 +309,25 @@ impl<B: Backend> Trainer<B> {
             }
             let batch = self.replay.sample(&self.be, self.cfg.batch);
             let stats = self.agent.update(&self.be, &batch, &self.skills);
-            if self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference {
-                // The published code's Diverse1 sums the sampled batches' pseudo-rewards.
-                let r = self.be.download(&stats.pseudo_reward);
-                for (run, &r) in self.runs.iter_mut().zip(&r) {
-                    for ep in &mut run.episodes {
-                        ep.update_reward += r as f64;
-                    }
-                }
+            if sums_rewards {
+                scored.push((stats.disc_loss.clone(), stats.log_n.clone()));
             }
             self.last_stats = Some(stats);
             updates += 1;
         }
         // One submission for the iteration's updates.
         self.be.submit();
+        if sums_rewards {
+            // Read back once, after all of them.
+            let losses = self.be.download_all(&scored.iter().map(|(loss, _)| loss).collect::<Vec<_>>());
+            for ((_, log_n), loss) in scored.iter().zip(&losses) {
+                for (run, r) in self.runs.iter_mut().zip(mean_pseudo_reward(log_n, loss)) {
+                    for ep in &mut run.episodes {
+                        ep.update_reward += r;
+                    }
+                }
+            }
+        }
 
         // Close finished rounds in copy order; a schedule may grow n before the next episode.
         let mut out = Iteration { runs: Vec::with_capacity(runs), updates };
@@ -365,19 +373,25 @@ impl<B: Backend> Trainer<B> {
         dir.flush()
     }
 
-    /// Each run's latest losses, read back in one go: `[P]` of each stat, or none before the
-    /// first update.
-    fn read_stats(&self) -> Option<[Vec<f32>; 5]> {
+    /// Each run's latest losses, read back in one go, with the batch's mean pseudo-reward and
+    /// α now: `[P]` of each stat, or none before the first update.
+    fn read_stats(&self) -> Option<[Vec<f64>; 5]> {
         let s = self.last_stats.as_ref()?;
-        let all = self.be.download_all(&[&s.critic_loss, &s.actor_loss, &s.disc_loss, &s.pseudo_reward, &s.alpha]);
-        all.try_into().ok()
+        let [critic, actor, disc, log_alpha] =
+            &self.be.download_all(&[&s.critic_loss, &s.actor_loss, &s.disc_loss, &self.agent.log_alpha])[..]
+        else {
+            unreachable!("four read")
+        };
+        let wide = |v: &[f32]| v.iter().map(|&x| x as f64).collect();
+        let alpha = log_alpha.iter().map(|&x| x.exp() as f64).collect();
+        Some([wide(critic), wide(actor), wide(disc), mean_pseudo_reward(&s.log_n, disc), alpha])
     }
 
     /// Run p's latest losses as a log.jsonl object.
     fn log_line(
         &self,
         p: usize,
-        stats: Option<&[Vec<f32>; 5]>,
+        stats: Option<&[Vec<f64>; 5]>,
         sps: f64,
         recent_return: Option<f64>,
     ) -> serde_json::Value {
@@ -396,7 +410,7 @@ impl<B: Backend> Trainer<B> {
             let names =
                 ["losses/critic", "losses/actor", "losses/discriminator", "charts/pseudo_reward", "charts/alpha"];
             for (name, values) in names.iter().zip(s) {
-                v[*name] = json!(values[p] as f64);
+                v[*name] = json!(values[p]);
             }
         }
         v

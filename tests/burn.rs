@@ -32,12 +32,11 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
 
     // Ours, through the pieces `Agent::update` is made of, before any step.
     let noise = agent.update_noise(&be, &batch);
-    let alpha = be.exp(&agent.log_alpha);
     let inputs = agent.inputs(&be, &batch);
     let scored = agent.pseudo_reward(&be, &batch, &table);
     let pass = agent.actor_pass(&be, &inputs, &noise);
-    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &alpha);
-    let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &alpha);
+    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &agent.log_alpha);
+    let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &agent.log_alpha);
     let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored, &table);
 
     #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the backend the issue names

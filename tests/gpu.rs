@@ -155,7 +155,6 @@ fn each_kernel_matches_the_cpu() {
     // Summed and sliced in one dispatch, against the two steps one after another.
     t.same("sum_runs_cols", &t.gpu.sum_runs_cols(&xg, 2, 5, 9), &t.cpu.sum_runs_cols(&xc, 2, 5, 9));
     t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
-    t.same("exp", &t.gpu.exp(&xg), &t.cpu.exp(&xc));
     t.same("add_scalar", &t.gpu.add_scalar(&xg, 0.7), &t.cpu.add_scalar(&xc, 0.7));
     let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
     let (zg, zc) = t.up(&labels, [p, rows, 1]);
@@ -260,7 +259,8 @@ fn each_kernel_matches_the_cpu() {
     // Critics and losses, on inputs uploaded alike (not the saturated log π above).
     let (lg, lc) = t.up(&lch, [p, rows, 1]);
     let (qg, qc) = t.up(&random(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
-    let (alg, alc) = t.up(&[0.1, 0.3], [p, 1, 1]);
+    // log α of each run.
+    let (alg, alc) = t.up(&[0.1f32.ln(), 0.3f32.ln()], [p, 1, 1]);
     let done: Vec<f32> = (0..p * rows).map(|i| (i % 4 == 0) as u8 as f32).collect();
     let (dng, dnc) = t.up(&done, [p, rows, 1]);
     t.same(
@@ -383,6 +383,33 @@ fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
 }
 
 #[test]
+fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu() {
+    // One workgroup of 256 per run sums its rows: 300 rows make some threads take two.
+    let Some(gpu) = gpu() else { return };
+    let t = Pair { gpu, cpu: CpuBackend::new() };
+    let (p, rows) = (3, 300);
+    let (lg, lc) = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
+    let (qg, qc) = t.up(&random(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
+    let (alg, alc) = t.up(&[0.05f32.ln(), 0.1f32.ln(), 0.2f32.ln()], [p, 1, 1]);
+    t.same("mean", &t.gpu.mean(&lg), &t.cpu.mean(&lc));
+    let ((mlg, mdg), (mlc, mdc)) = (t.gpu.mse_twin(&qg, &lg), t.cpu.mse_twin(&qc, &lc));
+    t.same("mse_twin loss", &mlg, &mlc);
+    t.same("mse_twin dq", &mdg, &mdc);
+    let (g3, c3) = (t.gpu.actor_loss(&lg, &qg, &alg), t.cpu.actor_loss(&lc, &qc, &alc));
+    t.same("actor_loss", &g3.0, &c3.0);
+    t.same("actor_loss dlogp", &g3.1, &c3.1);
+    t.same("actor_loss dq", &g3.2, &c3.2);
+    let (log_g, log_c) = t.up(&random(p * rows * 7, 33, 2.0), [p, rows, 7]);
+    let labels: Vec<f32> = (0..p * rows).map(|i| (i % 4) as f32).collect();
+    let (zg, zc) = t.up(&labels, [p, rows, 1]);
+    let (sk_g, sk_c) = t.up(&[4.0, 1.4, 7.0, 1.4, 5.0, 1.4], [p, 1, 2]);
+    let ((xlg, xdg), (xlc, xdc)) =
+        (t.gpu.softmax_cross_entropy(&log_g, &zg, &sk_g), t.cpu.softmax_cross_entropy(&log_c, &zc, &sk_c));
+    t.same("cross entropy loss", &xlg, &xlc);
+    t.same("cross entropy dlogits", &xdg, &xdc);
+}
+
+#[test]
 fn ten_updates_match_the_cpu() {
     let Some(gpu) = gpu() else { return };
     let cpu = CpuBackend::<f32>::new();
@@ -435,17 +462,19 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     assert_eq!(gpu.made(), made, "steps after the first made new buffers or bind groups");
 }
 
-/// Dispatches and copies of one update (α held fixed): 7 for the noise, α, the stacked inputs
-/// with their one-hot skills and the pseudo-reward, 4 for the actor at s' and s at once, 15 for
-/// the critics' gradient, 15 for the actor's, 7 for the discriminator's, one Adam step per
-/// network, one Polyak step and the logged mean. At a batch of 64 every run of a stacked tensor
-/// starts 256·k bytes in, so the halves are views (no copies) on any adapter.
-const RECORDED_PER_UPDATE: usize = 53;
+/// Dispatches and copies of one update (α held fixed): 6 for the noise, the stacked inputs with
+/// their one-hot skills and the pseudo-reward, 4 for the actor at s' and s at once, 15 for the
+/// critics' gradient, 15 for the actor's, 6 for the discriminator's, one Adam step per network
+/// and one Polyak step. (α enters the kernels that weigh by it as log α, and the logged mean
+/// pseudo-reward is ln n less the discriminator's loss, so neither takes a dispatch.) At a batch
+/// of 64 every run of a stacked tensor starts 256·k bytes in, so the halves are views (no
+/// copies) on any adapter.
+const RECORDED_PER_UPDATE: usize = 50;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
-/// each, 371 in all, when every dispatch bound them all). The two softmax kernels read each
+/// each, 350 in all, when every dispatch bound them all). The two softmax kernels read each
 /// run's skill count from a table.
-const BOUND_PER_UPDATE: usize = 276;
+const BOUND_PER_UPDATE: usize = 270;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

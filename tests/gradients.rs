@@ -1,7 +1,7 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
+use iterdiayn_gpu::algo::sac_diayn::{mean_pseudo_reward, SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
@@ -140,21 +140,23 @@ fn losses_backward_match_finite_differences() {
     // Actor objective, through the smaller of the twin critics.
     let mut logp = random([p, rows, 1], 13, 1.0);
     let mut q = random([2 * p, rows, 1], 14, 1.0);
-    let alpha = T { data: vec![0.1, 0.3], shape: [p, 1, 1] };
-    let (_, dlogp, dq) = be.actor_loss(&logp, &q, &alpha);
+    // α = exp(log α) of each run.
+    let log_alpha = T { data: vec![0.1f64.ln(), 0.3f64.ln()], shape: [p, 1, 1] };
+    let (_, dlogp, dq) = be.actor_loss(&logp, &q, &log_alpha);
     assert!((0..p * rows).all(|i| (dq.data[i] == 0.0) != (dq.data[p * rows + i] == 0.0)), "one critic per row");
     let q0 = q.clone();
-    check_grad("actor_loss dlogp", &mut logp, &dlogp, |l| total(&be.actor_loss(l, &q0, &alpha).0));
+    check_grad("actor_loss dlogp", &mut logp, &dlogp, |l| total(&be.actor_loss(l, &q0, &log_alpha).0));
     let l0 = logp.clone();
-    check_grad("actor_loss dq", &mut q, &dq, |q| total(&be.actor_loss(&l0, q, &alpha).0));
+    check_grad("actor_loss dq", &mut q, &dq, |q| total(&be.actor_loss(&l0, q, &log_alpha).0));
     // The soft target takes the smaller target critic of each row.
     let (r, lp) = (random([p, rows, 1], 15, 1.0), random([p, rows, 1], 16, 1.0));
     let done = T { data: (0..p * rows).map(|i| (i % 3 == 0) as u8 as f64).collect(), shape: [p, rows, 1] };
     let gamma = 0.9f32;
-    let y = be.soft_target(&r, &done, &q, &lp, &alpha, gamma);
+    let y = be.soft_target(&r, &done, &q, &lp, &log_alpha, gamma);
     for i in 0..p * rows {
         let (run, q_min) = (i / rows, q.data[i].min(q.data[p * rows + i]));
-        let want = r.data[i] + gamma as f64 * (1.0 - done.data[i]) * (q_min - alpha.data[run] * lp.data[i]);
+        let alpha = [0.1, 0.3][run];
+        let want = r.data[i] + gamma as f64 * (1.0 - done.data[i]) * (q_min - alpha * lp.data[i]);
         assert!((y.data[i] - want).abs() < 1e-12, "soft_target[{i}]");
     }
     // Temperature loss −log α · mean(log π + target).
@@ -210,17 +212,17 @@ fn critic_loss_gradient_matches_finite_differences() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(false);
     let noise = agent.update_noise(&be, &batch);
-    let alpha = be.exp(&agent.log_alpha);
+    let log_alpha = agent.log_alpha.clone();
     let inputs = agent.inputs(&be, &batch);
     let reward = agent.pseudo_reward(&be, &batch, &skills(&be)).reward;
     // The actor's pass does not depend on the critics.
     let pass = agent.actor_pass(&be, &inputs, &noise);
-    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &alpha);
+    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &log_alpha);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.critic.params[i].clone();
         check_grad(&format!("critic loss param {i}"), &mut param, g, |v| {
             agent.critic.params[i] = v.clone();
-            total(&agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &alpha).0)
+            total(&agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &log_alpha).0)
         });
     }
 }
@@ -230,16 +232,41 @@ fn actor_loss_gradient_matches_finite_differences() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(false);
     let noise = agent.update_noise(&be, &batch);
-    let alpha = be.exp(&agent.log_alpha);
+    let log_alpha = agent.log_alpha.clone();
     let inputs = agent.inputs(&be, &batch);
-    let (_, grads) = agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &alpha);
+    let (_, grads) = agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &log_alpha);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.actor.params[i].clone();
         check_grad(&format!("actor loss param {i}"), &mut param, g, |v| {
             agent.actor.params[i] = v.clone();
             // The pass again, through the perturbed actor.
-            total(&agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &alpha).0)
+            total(&agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &log_alpha).0)
         });
+    }
+}
+
+#[test]
+fn the_mean_pseudo_reward_is_ln_n_less_the_discriminator_loss() {
+    // The trainer logs (and the reference rules' Diverse1 sums) ln n − disc_loss instead of
+    // averaging the batch's pseudo-rewards: the same softmax of the same logits.
+    let be = Be::new();
+    let (agent, batch) = small_agent(false);
+    // Paper rules (softmax over the n active skills) and reference rules (over all outputs), a
+    // different n in each run.
+    for counts in [[(3, 3), (4, 4)], [(3, 4), (4, 4)]] {
+        let counts = counts.map(|(active, softmax)| SkillCount { active, softmax }).to_vec();
+        let skills = Skills::new(&be, counts.clone());
+        let scored = agent.pseudo_reward(&be, &batch, &skills);
+        let (loss, _) = agent.disc_grads(&be, &batch, &scored, &skills);
+        let log_n: Vec<f64> = counts.iter().map(|c| (c.active as f64).ln()).collect();
+        let loss: Vec<f32> = loss.data.iter().map(|&x| x as f32).collect();
+        let derived = mean_pseudo_reward(&log_n, &loss);
+        let rows = be.shape(&scored.reward)[1];
+        for (p, r) in scored.reward.data.chunks(rows).enumerate() {
+            let mean = r.iter().sum::<f64>() / rows as f64;
+            assert!((mean - derived[p]).abs() < 1e-6, "run {p} of {counts:?}: {mean} against {}", derived[p]);
+            assert!(mean.abs() > 1e-3, "a reward that tells the cases apart");
+        }
     }
 }
 

@@ -98,7 +98,8 @@ impl<T> Skills<T> {
     }
 }
 
-/// Losses and the like of one update, each `[P, 1, 1]`, read back only when logged.
+/// The losses of one update, each `[P, 1, 1]` on the device (read back only when logged), and
+/// the skill counts it ran with.
 pub struct UpdateStats<T> {
     /// Both critics' summed MSE.
     pub critic_loss: T,
@@ -106,10 +107,16 @@ pub struct UpdateStats<T> {
     pub actor_loss: T,
     /// The discriminator's cross-entropy.
     pub disc_loss: T,
-    /// Mean pseudo-reward of the batch (the reference rules' Diverse1 sums these).
-    pub pseudo_reward: T,
-    /// α in use.
-    pub alpha: T,
+    /// Each run's ln n in this update.
+    pub log_n: Vec<f64>,
+}
+
+/// Each run's mean pseudo-reward of a batch, from the update's ln n and its `disc_loss` as read
+/// back: the discriminator's loss is the mean of −log q(z|s') over the batch, from the same
+/// softmax of the same logits as the pseudo-reward `log q(z|s') + ln n`, so the mean reward is
+/// `ln n − disc_loss` (the reference rules' Diverse1 sums these).
+pub fn mean_pseudo_reward(log_n: &[f64], disc_loss: &[f32]) -> Vec<f64> {
+    log_n.iter().zip(disc_loss).map(|(&log_n, &loss)| log_n - loss as f64).collect()
 }
 
 // ---- networks ----------------------------------------------------------------------------------
@@ -206,7 +213,6 @@ impl<B: Backend> Agent<B> {
 
     fn update_now(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
         let noise = self.update_noise(be, batch);
-        let alpha = be.exp(&self.log_alpha);
         let inputs = self.inputs(be, batch);
 
         // DIAYN pseudo-reward, scored by the current discriminator and the current n.
@@ -214,10 +220,10 @@ impl<B: Backend> Agent<B> {
 
         let pass = self.actor_pass(be, &inputs, &noise);
 
-        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward, &alpha);
+        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward, &self.log_alpha);
         self.critic_opt.step(be, &mut self.critic.params, &grads);
 
-        let (actor_loss, grads) = self.actor_grads(be, &inputs, &pass, &alpha);
+        let (actor_loss, grads) = self.actor_grads(be, &inputs, &pass, &self.log_alpha);
         self.actor_opt.step(be, &mut self.actor.params, &grads);
 
         // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
@@ -233,7 +239,8 @@ impl<B: Backend> Agent<B> {
         self.critic_target.polyak_towards(be, &self.critic, self.cfg.tau);
         self.updates += 1;
 
-        UpdateStats { critic_loss, actor_loss, disc_loss, pseudo_reward: be.mean(&scored.reward), alpha }
+        let log_n = skills.counts.iter().map(|c| (c.active as f64).ln()).collect();
+        UpdateStats { critic_loss, actor_loss, disc_loss, log_n }
     }
 
     /// This update's reparameterisation noise, `[2P, B, |A|]`: runs `0..P` for a' at s', runs
@@ -287,10 +294,10 @@ impl<B: Backend> Agent<B> {
         inputs: &Inputs<B::Tensor>,
         pass: &ActorPass<B::Tensor>,
         reward: &B::Tensor,
-        alpha: &B::Tensor,
+        log_alpha: &B::Tensor,
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &pass.a_next], 2));
-        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, alpha, self.cfg.gamma);
+        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, log_alpha, self.cfg.gamma);
 
         let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
@@ -307,10 +314,10 @@ impl<B: Backend> Agent<B> {
         be: &B,
         inputs: &Inputs<B::Tensor>,
         pass: &ActorPass<B::Tensor>,
-        alpha: &B::Tensor,
+        log_alpha: &B::Tensor,
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &pass.a], 2));
-        let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, alpha);
+        let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, log_alpha);
         let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
         let d_action = be.sum_runs_cols(&dx.expect("asked for dx"), 2, action_cols, self.cfg.act_dim);

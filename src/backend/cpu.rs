@@ -529,20 +529,24 @@ impl<F: Real> Backend for CpuBackend<F> {
         done: &CpuTensor<F>,
         q_next: &CpuTensor<F>,
         logp_next: &CpuTensor<F>,
-        alpha: &CpuTensor<F>,
+        log_alpha: &CpuTensor<F>,
         gamma: f32,
     ) -> CpuTensor<F> {
         let [p, rows, _] = reward.shape;
         check(
-            done.shape == reward.shape && q_next.shape == [2 * p, rows, 1] && logp_next.shape == reward.shape,
+            done.shape == reward.shape
+                && q_next.shape == [2 * p, rows, 1]
+                && logp_next.shape == reward.shape
+                && log_alpha.shape == [p, 1, 1],
             "soft_target operands",
         );
         let g = F::of(gamma as f64);
         let mut y = CpuTensor::zeros(reward.shape);
         for r in 0..p {
+            let alpha = log_alpha.data[r].exp();
             for b in 0..rows {
                 let i = r * rows + b;
-                let soft_v = twin_min(q_next, i).0 - alpha.data[r] * logp_next.data[i];
+                let soft_v = twin_min(q_next, i).0 - alpha * logp_next.data[i];
                 y.data[i] = reward.data[i] + g * (F::ONE - done.data[i]) * soft_v;
             }
         }
@@ -573,20 +577,21 @@ impl<F: Real> Backend for CpuBackend<F> {
         &self,
         logp: &CpuTensor<F>,
         q: &CpuTensor<F>,
-        alpha: &CpuTensor<F>,
+        log_alpha: &CpuTensor<F>,
     ) -> (CpuTensor<F>, CpuTensor<F>, CpuTensor<F>) {
         let [p, rows, _] = logp.shape;
-        check(q.shape == [2 * p, rows, 1] && alpha.shape == [p, 1, 1], "actor_loss operands");
+        check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "actor_loss operands");
         let inv = F::ONE / F::of(rows as f64);
         let mut loss = CpuTensor::zeros([p, 1, 1]);
         let mut d_logp = CpuTensor::zeros(logp.shape);
         let mut d_q = CpuTensor::zeros(q.shape);
         for r in 0..p {
+            let alpha = log_alpha.data[r].exp();
             for b in 0..rows {
                 let i = r * rows + b;
                 let (min_q, at) = twin_min(q, i);
-                loss.data[r] += (alpha.data[r] * logp.data[i] - min_q) * inv;
-                d_logp.data[i] = alpha.data[r] * inv;
+                loss.data[r] += (alpha * logp.data[i] - min_q) * inv;
+                d_logp.data[i] = alpha * inv;
                 d_q.data[at] = -inv;
             }
         }
@@ -596,10 +601,6 @@ impl<F: Real> Backend for CpuBackend<F> {
     fn alpha_grad(&self, logp: &CpuTensor<F>, target_entropy: f32) -> CpuTensor<F> {
         let m = self.mean(logp);
         m.map(|x| -(x + F::of(target_entropy as f64)))
-    }
-
-    fn exp(&self, t: &CpuTensor<F>) -> CpuTensor<F> {
-        t.map(|x| x.exp())
     }
 
     fn log_softmax_pick(

@@ -1331,15 +1331,19 @@ impl Backend for GpuBackend {
         done: &GpuTensor,
         q_next: &GpuTensor,
         logp_next: &GpuTensor,
-        alpha: &GpuTensor,
+        log_alpha: &GpuTensor,
         gamma: f32,
     ) -> GpuTensor {
         let [p, rows, _] = reward.shape;
-        Self::check(q_next.shape == [2 * p, rows, 1] && done.shape == reward.shape, "soft_target operands");
+        Self::check(
+            q_next.shape == [2 * p, rows, 1] && done.shape == reward.shape && log_alpha.shape == [p, 1, 1],
+            "soft_target operands",
+        );
         let out = self.tensor(reward.shape);
         let params = Params { p: p as u32, rows: rows as u32, f0: gamma, ..Params::default() };
-        // α rides in the second output slot, which the kernel only reads.
-        self.elementwise("tensor", "soft_target", p * rows, params, &[reward, done, q_next, logp_next], &[&out, alpha]);
+        // log α rides in the second output slot, which the kernel only reads.
+        let ins = [reward, done, q_next, logp_next];
+        self.elementwise("tensor", "soft_target", p * rows, params, &ins, &[&out, log_alpha]);
         out
     }
 
@@ -1353,12 +1357,12 @@ impl Backend for GpuBackend {
         (loss, dq)
     }
 
-    fn actor_loss(&self, logp: &GpuTensor, q: &GpuTensor, alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
+    fn actor_loss(&self, logp: &GpuTensor, q: &GpuTensor, log_alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
         let [p, rows, _] = logp.shape;
-        Self::check(q.shape == [2 * p, rows, 1], "actor_loss takes both critics' values");
+        Self::check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "actor_loss operands");
         let (loss, d_logp, d_q) = (self.tensor([p, 1, 1]), self.tensor(logp.shape), self.tensor(q.shape));
         let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
-        self.run("tensor", "actor_loss", params, &[logp, q, alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
+        self.run("tensor", "actor_loss", params, &[logp, q, log_alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
         (loss, d_logp, d_q)
     }
 
@@ -1374,13 +1378,6 @@ impl Backend for GpuBackend {
             &[&m],
             &[&out],
         );
-        out
-    }
-
-    fn exp(&self, t: &GpuTensor) -> GpuTensor {
-        let out = self.tensor(t.shape);
-        let n = t.len();
-        self.elementwise("tensor", "map", n, Params { rows: n as u32, a: 1, ..Params::default() }, &[t], &[&out]);
         out
     }
 
@@ -1402,18 +1399,10 @@ impl Backend for GpuBackend {
     fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, skills: &GpuTensor) -> (GpuTensor, GpuTensor) {
         let [p, rows, k] = logits.shape;
         Self::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "softmax_cross_entropy operands");
-        let (d, per_row) = (self.tensor(logits.shape), self.tensor([p, rows, 1]));
+        let (d, loss) = (self.tensor(logits.shape), self.tensor([p, 1, 1]));
         let params = Params { p: p as u32, rows: rows as u32, cols: k as u32, ..Params::default() };
-        self.elementwise("softmax", "cross_entropy", p * rows, params, &[logits, z, skills], &[&d, &per_row]);
-        let loss = self.tensor([p, 1, 1]);
-        self.run(
-            "tensor",
-            "mean",
-            Params { rows: rows as u32, cols: 1, f0: 1.0, ..Params::default() },
-            &[&per_row],
-            &[&loss],
-            [1, 1, p as u32],
-        );
+        // One workgroup per run, summing its rows' losses as it writes their gradients.
+        self.run("softmax", "cross_entropy", params, &[logits, z, skills], &[&d, &loss], [1, 1, p as u32]);
         (loss, d)
     }
 

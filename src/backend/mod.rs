@@ -239,7 +239,8 @@ pub trait Backend: Sync {
 
     // ---- critics ------------------------------------------------------------------------------
     /// Soft Bellman target `r + γ(1 − done)(min_i Q'_i(s', a') − α log π(a'|s'))` from both target
-    /// critics' values `q_next: [2P, B, 1]`; the others are `[P, B, 1]` but `alpha: [P, 1, 1]`.
+    /// critics' values `q_next: [2P, B, 1]`, with α = exp(`log_alpha`); the others are `[P, B, 1]`
+    /// but `log_alpha: [P, 1, 1]`.
     #[allow(clippy::too_many_arguments)]
     fn soft_target(
         &self,
@@ -247,26 +248,25 @@ pub trait Backend: Sync {
         done: &Self::Tensor,
         q_next: &Self::Tensor,
         logp_next: &Self::Tensor,
-        alpha: &Self::Tensor,
+        log_alpha: &Self::Tensor,
         gamma: f32,
     ) -> Self::Tensor;
     /// Both critics' mean-squared errors to `target`, summed: returns the loss `[P, 1, 1]` and
     /// dL/dq `[2P, B, 1]`.
     fn mse_twin(&self, q: &Self::Tensor, target: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
-    /// The actor's loss `mean(α log π − min_i Q_i)` from both critics' values `q: [2P, B, 1]`:
+    /// The actor's loss `mean(α log π − min_i Q_i)` from both critics' values `q: [2P, B, 1]` and
+    /// α = exp(`log_alpha`), `[P, 1, 1]`:
     /// returns the loss `[P, 1, 1]`, dL/dlogp and dL/dq (`[2P, B, 1]`: each row's gradient goes
     /// to the smaller critic, the first on ties).
     fn actor_loss(
         &self,
         logp: &Self::Tensor,
         q: &Self::Tensor,
-        alpha: &Self::Tensor,
+        log_alpha: &Self::Tensor,
     ) -> (Self::Tensor, Self::Tensor, Self::Tensor);
     /// Gradient of the temperature loss `−mean(log α · (log π + target_entropy))` with respect
     /// to `log α`, `[P, 1, 1]`.
     fn alpha_grad(&self, logp: &Self::Tensor, target_entropy: f32) -> Self::Tensor;
-    /// Elementwise `exp`.
-    fn exp(&self, t: &Self::Tensor) -> Self::Tensor;
 
     // ---- discriminator ------------------------------------------------------------------------
     /// For logits `[P, B, K]`, labels `z: [P, B, 1]` and each run's skills `skills: [P, 1, 2]`
