@@ -367,7 +367,10 @@ impl<B: Backend> Trainer<B> {
     }
 
     /// Write run p's checkpoint into its directory, then `event` into its log, and flush both.
+    /// The rounds written so far reach the disk first, so a run stopped at any moment never has
+    /// a checkpoint that counts rounds its `metrics.csv` lacks.
     fn save_checkpoint(&self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
+        dir.flush()?;
         checkpoint::save(&self.be, &self.agent, p, &self.checkpoint_state(p), &dir.path)?;
         dir.log(event)?;
         dir.flush()
