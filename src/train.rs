@@ -443,7 +443,7 @@ fn action_spread<'a>(rules: Rules, n: usize, action: impl Fn(usize) -> &'a [f32]
 pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
     let mut t = Trainer::new(cfg, be)?;
     assert_eq!(dirs.len(), cfg.runs, "one run directory per run");
-    let mut progress = Progress::new(cfg.episodes * cfg.runs);
+    let mut progress = Progress::new(cfg.episodes * cfg.runs, cfg.runs);
     let place = match dirs {
         [one] => format!("run directory {}", one.path.display()),
         [first, .., last] => format!(

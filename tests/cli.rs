@@ -153,7 +153,10 @@ fn runs_side_by_side_are_the_runs_their_seeds_give_alone() {
     ];
     for (m, method) in methods.iter().enumerate() {
         let together = dir.path().join(format!("together-{m}"));
-        ok(&tiny(&together, &[&method[..], &["--runs", "3", "--seed", "5"]].concat()));
+        let o = tiny(&together, &[&method[..], &["--runs", "3", "--seed", "5"]].concat());
+        ok(&o);
+        // Progress counts the rounds of all three runs, and says so.
+        assert!(String::from_utf8_lossy(&o.stderr).contains("round 72/72 over 3 runs"), "{o:?}");
         let mut schedules = Vec::new();
         for seed in ["5", "6", "7"] {
             let alone = dir.path().join(format!("alone-{m}-{seed}"));

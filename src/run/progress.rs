@@ -7,24 +7,25 @@ use std::time::{Duration, Instant};
 pub struct Progress {
     bar: Option<indicatif::ProgressBar>,
     total: u64,
+    /// " over P runs" when the rounds are counted over several runs.
+    whose: String,
     last_line: Instant,
     start: Instant,
 }
 
 impl Progress {
-    /// Progress over `total` rounds; a bar when stderr is a terminal.
-    pub fn new(total: usize) -> Self {
+    /// Progress over `total` rounds, counted over all of `runs` runs side by side; a bar when
+    /// stderr is a terminal.
+    pub fn new(total: usize, runs: usize) -> Self {
+        let whose = if runs > 1 { format!(" over {runs} runs") } else { String::new() };
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(total as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:30} {pos}/{len} rounds [{elapsed_precise}<{eta_precise}] {msg}",
-                )
-                .expect("a valid template"),
-            );
+            let template =
+                format!("{{bar:30}} {{pos}}/{{len}} rounds{whose} [{{elapsed_precise}}<{{eta_precise}}] {{msg}}");
+            bar.set_style(indicatif::ProgressStyle::with_template(&template).expect("a valid template"));
             bar
         });
-        Self { bar, total: total as u64, last_line: Instant::now(), start: Instant::now() }
+        Self { bar, total: total as u64, whose, last_line: Instant::now(), start: Instant::now() }
     }
 
     /// Rounds done so far and a short status.
@@ -37,7 +38,8 @@ impl Progress {
             None => {
                 if self.last_line.elapsed() >= Duration::from_secs(10) || rounds as u64 >= self.total {
                     self.last_line = Instant::now();
-                    eprintln!("[{:>7.1}s] round {rounds}/{} {status}", self.start.elapsed().as_secs_f64(), self.total);
+                    let (t, total, whose) = (self.start.elapsed().as_secs_f64(), self.total, &self.whose);
+                    eprintln!("[{t:>7.1}s] round {rounds}/{total}{whose} {status}");
                 }
             }
         }
