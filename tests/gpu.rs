@@ -129,7 +129,31 @@ impl Pair {
     fn same(&self, what: &str, g: &<GpuBackend as Backend>::Tensor, c: &<CpuBackend as Backend>::Tensor) {
         close(what, &self.gpu.download(g), &self.cpu.download(c), TOL);
     }
+    /// The critics' and the actor's losses and their gradients from log π `logp`, both critics'
+    /// values `q` and `log_alpha`, each uploaded to both devices (a pair of [`Pair::up`]).
+    fn same_losses(&self, logp: &Both, q: &Both, log_alpha: &Both) {
+        let ((mlg, mdg), (mlc, mdc)) = (self.gpu.mse_twin(&q.0, &logp.0), self.cpu.mse_twin(&q.1, &logp.1));
+        self.same("mse_twin loss", &mlg, &mlc);
+        self.same("mse_twin dq", &mdg, &mdc);
+        let (g3, c3) =
+            (self.gpu.actor_loss(&logp.0, &q.0, &log_alpha.0), self.cpu.actor_loss(&logp.1, &q.1, &log_alpha.1));
+        self.same("actor_loss", &g3.0, &c3.0);
+        self.same("actor_loss dlogp", &g3.1, &c3.1);
+        self.same("actor_loss dq", &g3.2, &c3.2);
+    }
+    /// The discriminator's cross-entropy and its gradient, as [`Pair::same_losses`].
+    fn same_cross_entropy(&self, logits: &Both, z: &Both, skills: &Both) {
+        let ((lg, dg), (lc, dc)) = (
+            self.gpu.softmax_cross_entropy(&logits.0, &z.0, &skills.0),
+            self.cpu.softmax_cross_entropy(&logits.1, &z.1, &skills.1),
+        );
+        self.same("cross entropy loss", &lg, &lc);
+        self.same("cross entropy dlogits", &dg, &dc);
+    }
 }
+
+/// One tensor on both devices.
+type Both = (<GpuBackend as Backend>::Tensor, <CpuBackend as Backend>::Tensor);
 
 #[test]
 fn each_kernel_matches_the_cpu() {
@@ -268,13 +292,7 @@ fn each_kernel_matches_the_cpu() {
         &t.gpu.soft_target(&dlg, &dng, &qg, &dlg, &alg, 0.97),
         &t.cpu.soft_target(&dlc, &dnc, &qc, &dlc, &alc, 0.97),
     );
-    let ((mlg, mdg), (mlc, mdc)) = (t.gpu.mse_twin(&qg, &lg), t.cpu.mse_twin(&qc, &lc));
-    t.same("mse_twin loss", &mlg, &mlc);
-    t.same("mse_twin dq", &mdg, &mdc);
-    let (g3, c3) = (t.gpu.actor_loss(&lg, &qg, &alg), t.cpu.actor_loss(&lc, &qc, &alc));
-    t.same("actor_loss", &g3.0, &c3.0);
-    t.same("actor_loss dlogp", &g3.1, &c3.1);
-    t.same("actor_loss dq", &g3.2, &c3.2);
+    t.same_losses(&(lg.clone(), lc.clone()), &(qg.clone(), qc.clone()), &(alg.clone(), alc.clone()));
     t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
     let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
     // Each run its own softmax width and ln n: run 0 over 5 of the 6 outputs, run 1 over all.
@@ -290,10 +308,7 @@ fn each_kernel_matches_the_cpu() {
     let shifts: Vec<f32> = (0..p * rows).map(|i| if i < rows { 0.3 } else { -0.2 }).collect();
     let expected: Vec<f32> = t.cpu.download(&pc).iter().zip(&shifts).map(|(x, s)| x + s).collect();
     close("a run's shift adds to its log q", &t.cpu.download(&shifted_c), &expected, 1e-6);
-    let ((xlg, xdg), (xlc, xdc)) =
-        (t.gpu.softmax_cross_entropy(&log_g, &zg, &sk_g), t.cpu.softmax_cross_entropy(&log_c, &zc, &sk_c));
-    t.same("cross entropy loss", &xlg, &xlc);
-    t.same("cross entropy dlogits", &xdg, &xdc);
+    t.same_cross_entropy(&(log_g.clone(), log_c.clone()), &(zg.clone(), zc.clone()), &(sk_g.clone(), sk_c.clone()));
     // Optimiser steps, in place, on groups (one dispatch each, padding between members of
     // unaligned sizes) and on tensors stored apart (one dispatch per tensor).
     let shapes = [[1, 10, 100], [1, 1, 7], [2, 3, 5]];
@@ -388,25 +403,14 @@ fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu(
     let Some(gpu) = gpu() else { return };
     let t = Pair { gpu, cpu: CpuBackend::new() };
     let (p, rows) = (3, 300);
-    let (lg, lc) = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
-    let (qg, qc) = t.up(&random(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
-    let (alg, alc) = t.up(&[0.05f32.ln(), 0.1f32.ln(), 0.2f32.ln()], [p, 1, 1]);
-    t.same("mean", &t.gpu.mean(&lg), &t.cpu.mean(&lc));
-    let ((mlg, mdg), (mlc, mdc)) = (t.gpu.mse_twin(&qg, &lg), t.cpu.mse_twin(&qc, &lc));
-    t.same("mse_twin loss", &mlg, &mlc);
-    t.same("mse_twin dq", &mdg, &mdc);
-    let (g3, c3) = (t.gpu.actor_loss(&lg, &qg, &alg), t.cpu.actor_loss(&lc, &qc, &alc));
-    t.same("actor_loss", &g3.0, &c3.0);
-    t.same("actor_loss dlogp", &g3.1, &c3.1);
-    t.same("actor_loss dq", &g3.2, &c3.2);
-    let (log_g, log_c) = t.up(&random(p * rows * 7, 33, 2.0), [p, rows, 7]);
+    let logp = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
+    t.same("mean", &t.gpu.mean(&logp.0), &t.cpu.mean(&logp.1));
+    let q = t.up(&random(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
+    t.same_losses(&logp, &q, &t.up(&[0.05f32.ln(), 0.1f32.ln(), 0.2f32.ln()], [p, 1, 1]));
     let labels: Vec<f32> = (0..p * rows).map(|i| (i % 4) as f32).collect();
-    let (zg, zc) = t.up(&labels, [p, rows, 1]);
-    let (sk_g, sk_c) = t.up(&[4.0, 1.4, 7.0, 1.4, 5.0, 1.4], [p, 1, 2]);
-    let ((xlg, xdg), (xlc, xdc)) =
-        (t.gpu.softmax_cross_entropy(&log_g, &zg, &sk_g), t.cpu.softmax_cross_entropy(&log_c, &zc, &sk_c));
-    t.same("cross entropy loss", &xlg, &xlc);
-    t.same("cross entropy dlogits", &xdg, &xdc);
+    let logits = t.up(&random(p * rows * 7, 33, 2.0), [p, rows, 7]);
+    let skills = t.up(&[4.0, 1.4, 7.0, 1.4, 5.0, 1.4], [p, 1, 2]);
+    t.same_cross_entropy(&logits, &t.up(&labels, [p, rows, 1]), &skills);
 }
 
 #[test]
