@@ -3,8 +3,9 @@
 # the GPU tests, a short training run on the GPU and two runs side by side against one alone,
 # each kernel's device time in one update at P = 1 and P = 15, the whole training loop of one
 # run and of fifteen, and the update benchmarks (ours at P = 1 and P = 15, the host's recording
-# time, burn's wgpu path, the CPU beside them). Each result is a file under $OUT; a step that
-# fails or runs out of time does not stop the others.
+# time, burn's wgpu path, the CPU beside them), then the verdict on the three speed targets
+# (verdict.txt). Each result is a file under $OUT; a step that fails or runs out of time does not
+# stop the others.
 #   bash scripts/device-run.sh            (on the device: run with carry ["target/device"])
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -57,8 +58,12 @@ for runs in 1 15; do
     step "loop-p$runs" 60 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu --envs 64 \
         --seconds 2 --runs "$runs"
 done
+# Criterion's estimates go under $OUT, where scripts/device-verdict.py reads them.
+export CRITERION_HOME="$out/criterion"
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
 step bench-cpu 45 "$bin/throughput" --bench 'update/cpu_paper_sizes' --noplot
 grep -h -A2 -E "^update" "$out"/bench-*.txt | grep -E "update|time:|thrpt:" >"$out/bench-times.txt" || true
-cat "$out/summary.txt"
+# The three targets, each PASS, FAIL or missing, with the figures behind it.
+step verdict 10 python3 scripts/device-verdict.py "$CRITERION_HOME"
+cat "$out/summary.txt" "$out/verdict.txt"
