@@ -105,15 +105,14 @@ fn one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = select(0.0, 1.0, u32(in0[i / P.cols]) == i % P.cols);
 }
 
-// out0 = in0 + f0 (a = 0) or −(in0 + f0) (a = 2), over rows elements.
+// out0 = in0 + f0, over rows elements.
 @compute @workgroup_size(256)
 fn map(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
     if (i >= P.rows) {
         return;
     }
-    let x = in0[i];
-    out0[i] = select(x + P.f0, -(x + P.f0), P.a == 2u);
+    out0[i] = in0[i] + P.f0;
 }
 
 // The twin critics' values of row i (of p·rows) in q = [2p, rows, 1]: the first critic's at i,
@@ -136,7 +135,8 @@ fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
     out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (min_q - alpha * in3[i]);
 }
 
-// Mean (or with f0 = 1, the sum) of each run's rows·cols values: out0[run].
+// Mean of each run's rows·cols values into out0[run]; with a = 1, −(mean + f0) instead (the
+// temperature's gradient from log π, f0 the target entropy).
 @compute @workgroup_size(256)
 fn mean(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let n = P.rows * P.cols;
@@ -147,7 +147,8 @@ fn mean(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: v
     partial[l.x] = s;
     let total = reduce(l.x);
     if (l.x == 0u) {
-        out0[wg.z] = select(total / f32(n), total, P.f0 > 0.5);
+        let m = total / f32(n);
+        out0[wg.z] = select(m, -(m + P.f0), P.a == 1u);
     }
 }
 

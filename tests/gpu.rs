@@ -405,6 +405,7 @@ fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu(
     let (p, rows) = (3, 300);
     let logp = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
     t.same("mean", &t.gpu.mean(&logp.0), &t.cpu.mean(&logp.1));
+    t.same("alpha_grad", &t.gpu.alpha_grad(&logp.0, -3.0), &t.cpu.alpha_grad(&logp.1, -3.0));
     let q = t.up(&random(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
     t.same_losses(&logp, &q, &t.up(&[0.05f32.ln(), 0.1f32.ln(), 0.2f32.ln()], [p, 1, 1]));
     let labels: Vec<f32> = (0..p * rows).map(|i| (i % 4) as f32).collect();
@@ -483,15 +484,20 @@ const BOUND_PER_UPDATE: usize = 270;
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
     let Some(gpu) = gpu() else { return };
-    for runs in [1, 3] {
+    for (runs, auto_alpha) in [(1, false), (3, false), (1, true)] {
         let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
+        agent.cfg.auto_alpha = auto_alpha;
         let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, runs);
+        // A tuned α adds its gradient (one reduction: log π in, one number out) and its Adam
+        // step (log α, its gradient and both moments).
+        let (dispatches, bound) = if auto_alpha { (2, 2 + 4) } else { (0, 0) };
         for _ in 0..3 {
             let batch = replay.sample(&gpu, 64);
-            let (before, bound) = (gpu.recorded(), gpu.bound());
+            let (before, bound_before) = (gpu.recorded(), gpu.bound());
             agent.update(&gpu, &batch, &counts);
-            assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE, "{runs} runs");
-            assert_eq!(gpu.bound() - bound, BOUND_PER_UPDATE, "{runs} runs");
+            let what = format!("{runs} runs, auto α {auto_alpha}");
+            assert_eq!(gpu.recorded() - before, RECORDED_PER_UPDATE + dispatches, "{what}");
+            assert_eq!(gpu.bound() - bound_before, BOUND_PER_UPDATE + bound, "{what}");
             gpu.submit();
         }
     }

@@ -1367,17 +1367,11 @@ impl Backend for GpuBackend {
     }
 
     fn alpha_grad(&self, logp: &GpuTensor, target_entropy: f32) -> GpuTensor {
-        let m = self.mean(logp);
-        let out = self.tensor(m.shape);
-        let n = m.len();
-        self.elementwise(
-            "tensor",
-            "map",
-            n,
-            Params { rows: n as u32, a: 2, f0: target_entropy, ..Params::default() },
-            &[&m],
-            &[&out],
-        );
+        let [p, r, c] = logp.shape;
+        let out = self.tensor([p, 1, 1]);
+        // The mean kernel negates mean + target itself.
+        let params = Params { rows: r as u32, cols: c as u32, a: 1, f0: target_entropy, ..Params::default() };
+        self.run("tensor", "mean", params, &[logp], &[&out], [1, 1, p as u32]);
         out
     }
 
@@ -1409,14 +1403,7 @@ impl Backend for GpuBackend {
     fn add_scalar(&self, a: &GpuTensor, s: f32) -> GpuTensor {
         let out = self.tensor(a.shape);
         let n = a.len();
-        self.elementwise(
-            "tensor",
-            "map",
-            n,
-            Params { rows: n as u32, a: 0, f0: s, ..Params::default() },
-            &[a],
-            &[&out],
-        );
+        self.elementwise("tensor", "map", n, Params { rows: n as u32, f0: s, ..Params::default() }, &[a], &[&out]);
         out
     }
 
