@@ -16,6 +16,8 @@ fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 
 cargo fmt --all --check
+# The device check's verdict on the GPU speed targets, on criterion output made by the test.
+python3 scripts/test_device_verdict.py
 cargo clippy --release --workspace --all-targets --features mujoco,burn -- -D warnings
 # Tests build with optimisation (see [profile.test]); benches compile and run once as tests.
 # `burn` adds the comparison with burn (a cold build of burn takes about 20 minutes here).
