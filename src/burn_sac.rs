@@ -19,7 +19,7 @@ use crate::algo::nets::Mlp;
 use crate::algo::sac_diayn::{Agent, AgentConfig, Batch, SkillCount};
 use crate::backend::Backend;
 
-use crate::backend::cpu::{LOG_STD_MAX, LOG_STD_MIN};
+use crate::backend::{LOG_STD_MAX, LOG_STD_MIN};
 
 /// An MLP with ReLU between its layers.
 #[derive(Module, Debug)]

@@ -8,11 +8,15 @@
 pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
-mod pair;
 
 pub use cpu::CpuBackend;
 
 use crate::rng::RngKey;
+
+/// log σ is clamped to [-20, 2] (as in the SAC reference implementation) so σ stays usable.
+pub const LOG_STD_MIN: f64 = -20.0;
+/// Upper end of the log σ clamp.
+pub const LOG_STD_MAX: f64 = 2.0;
 
 /// A tensor shape `[runs, rows, cols]`.
 pub type Shape = [usize; 3];

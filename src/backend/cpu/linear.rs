@@ -1,0 +1,170 @@
+//! Linear layers: `act(x·W + b)` and its backward, on the two-core GEMM split.
+
+use super::split::{gemm_split, made_in_parts, per_run, split_rows, SPLIT_ELEMENTWISE, SPLIT_MIN_WORK};
+use super::{check, CpuTensor, Real};
+use crate::backend::{Activation, LinearGrads};
+
+pub(super) fn linear<F: Real>(x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {
+    let [p, rows, inp] = x.shape;
+    let [pw, _, out] = w.shape;
+    check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
+    made_in_parts([p, rows, out], |y| {
+        per_run(y, rows * out, |r, yr, split| {
+            let (w, b) = (w.run(r % pw), b.run(r % pw));
+            // Product, bias and activation on each half of the rows where the product splits.
+            split_rows(split, rows, out, rows * inp * out, yr, |first, part| {
+                let m = part.len() / out;
+                let yh = part.product(m, inp, out, &x.run(r)[first * inp..], inp as isize, 1, w, out as isize, 1);
+                let relu = act == Activation::Relu;
+                for row in yh.chunks_mut(out) {
+                    for (v, &bias) in row.iter_mut().zip(b) {
+                        *v = if relu { (*v + bias).max(F::ZERO) } else { *v + bias };
+                    }
+                }
+            });
+        })
+    })
+}
+
+pub(super) fn linear_backward<F: Real>(
+    x: &CpuTensor<F>,
+    w: &CpuTensor<F>,
+    y: &CpuTensor<F>,
+    dy: &CpuTensor<F>,
+    act: Activation,
+    want_dx: bool,
+    into: Option<LinearGrads<&mut CpuTensor<F>>>,
+) -> Option<CpuTensor<F>> {
+    let [p, rows, inp] = x.shape;
+    let out = w.shape[2];
+    check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+    let want_grads = into.is_some();
+    // dL/d(pre-activation): ReLU passes the gradient where its output was positive.
+    let dz = match act {
+        Activation::Identity => std::borrow::Cow::Borrowed(dy),
+        Activation::Relu => std::borrow::Cow::Owned(made_in_parts(dy.shape, |dz| {
+            split_rows(true, p * rows, out, p * rows * out * SPLIT_ELEMENTWISE, dz, |first, part| {
+                let at = first * out;
+                let mask = dy.data[at..].iter().zip(&y.data[at..]);
+                part.init_from(mask.map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO }));
+            })
+        })),
+    };
+    // dx = dz · Wᵀ and dW = xᵀ · dz (transposes read through strides). `split` lets a single
+    // run's product use both cores.
+    let dx_of = |split: bool| {
+        made_in_parts([p, rows, inp], |dx| {
+            per_run(dx, rows * inp, |r, dxr, one_run| {
+                let (a, b) = (dz.run(r), w.run(r));
+                gemm_split(split && one_run, rows, out, inp, a, out as isize, 1, b, 1, out as isize, dxr);
+            })
+        })
+    };
+    let grads_of = |split: bool| {
+        let dw = made_in_parts([p, inp, out], |dw| {
+            per_run(dw, inp * out, |r, dwr, one_run| {
+                let (a, b) = (x.run(r), dz.run(r));
+                gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, dwr);
+            })
+        });
+        let mut db = CpuTensor::zeros([p, 1, out]);
+        for r in 0..p {
+            let dbr = &mut db.data[r * out..(r + 1) * out];
+            for row in dz.run(r).chunks(out) {
+                for (d, &g) in dbr.iter_mut().zip(row) {
+                    *d += g;
+                }
+            }
+        }
+        LinearGrads { weight: dw, bias: db }
+    };
+    let (dx, grads) = if p == 1 && want_dx && want_grads && rows * inp * out >= SPLIT_MIN_WORK {
+        // One run needing both: the two products side by side, one per core, each whole.
+        let dx = std::sync::Mutex::new(None);
+        let mut grads = None;
+        super::pair::join(|| grads = Some(grads_of(false)), || *dx.lock().expect("one user") = Some(dx_of(false)));
+        (dx.into_inner().expect("one user"), grads)
+    } else {
+        (want_dx.then(|| dx_of(true)), want_grads.then(|| grads_of(true)))
+    };
+    if let (Some(into), Some(grads)) = (into, grads) {
+        check(into.weight.shape == w.shape && into.bias.shape == [p, 1, out], "linear_backward gradients");
+        *into.weight = grads.weight;
+        *into.bias = grads.bias;
+    }
+    dx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::CpuBackend;
+    use super::*;
+    use crate::backend::Backend;
+    use crate::rng::{self, RngKey};
+
+    /// `relu?(x·W + b)` and its backward by the definitions, in f64, for run `r`.
+    fn reference(
+        x: &CpuTensor<f32>,
+        w: &CpuTensor<f32>,
+        b: &CpuTensor<f32>,
+        dy: &CpuTensor<f32>,
+        r: usize,
+    ) -> [Vec<f64>; 4] {
+        let [_, rows, inp] = x.shape;
+        let out = w.shape[2];
+        let (x, w, b, dy) = (x.run(r), w.run(r), b.run(r), dy.run(r));
+        let mut y = vec![0.0; rows * out];
+        for i in 0..rows {
+            for j in 0..out {
+                let z: f64 = b[j] as f64 + (0..inp).map(|p| x[i * inp + p] as f64 * w[p * out + j] as f64).sum::<f64>();
+                y[i * out + j] = z.max(0.0);
+            }
+        }
+        let dz: Vec<f64> = dy.iter().zip(&y).map(|(&g, &v)| if v > 0.0 { g as f64 } else { 0.0 }).collect();
+        let mut dx = vec![0.0; rows * inp];
+        let mut dw = vec![0.0; inp * out];
+        let mut db = vec![0.0; out];
+        for i in 0..rows {
+            for j in 0..out {
+                let g = dz[i * out + j];
+                db[j] += g;
+                for p in 0..inp {
+                    dx[i * inp + p] += g * w[p * out + j] as f64;
+                    dw[p * out + j] += g * x[i * inp + p] as f64;
+                }
+            }
+        }
+        [y, dx, dw, db]
+    }
+
+    #[test]
+    fn linear_and_its_backward_match_the_definitions_whether_or_not_products_split() {
+        let be = CpuBackend::<f32>::new();
+        let key = RngKey::new(3, rng::Stream::Init);
+        // 64·80·70 multiply-adds is above SPLIT_MIN_WORK, so one run splits its rows across the
+        // two cores, two runs go one per core and three go to the thread pool; 8·5·6 never
+        // splits.
+        for &(rows, inp, out) in &[(64, 80, 70), (8, 5, 6)] {
+            for runs in 1..=3 {
+                let x = be.normal(key, 0, [runs, rows, inp]);
+                let w = be.normal(key, 100_000, [runs, inp, out]);
+                let b = be.normal(key, 200_000, [runs, 1, out]);
+                let dy = be.normal(key, 300_000, [runs, rows, out]);
+                let y = be.linear(&x, &w, &b, Activation::Relu);
+                let (dx, grads) = crate::backend::linear_backward_alone(&be, &x, &w, &y, &dy, Activation::Relu, true);
+                let got = [&y, &dx.expect("asked for dx"), &grads.weight, &grads.bias];
+                for r in 0..runs {
+                    let want = reference(&x, &w, &b, &dy, r);
+                    for (name, (got, want)) in ["y", "dx", "dW", "db"].iter().zip(got.iter().zip(&want)) {
+                        for (i, (&g, &e)) in got.run(r).iter().zip(want).enumerate() {
+                            assert!(
+                                (g as f64 - e).abs() <= 1e-4 * (1.0 + e.abs()),
+                                "{rows}×{inp}×{out}, {runs} runs: {name}[{r}][{i}] = {g}, want {e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! Random numbers from the counter-based generator, and replay rows sampled with them.
+
+use super::{check, CpuTensor, Real};
+use crate::backend::Shape;
+use crate::rng::{self, RngKey};
+
+pub(super) fn normal<F: Real>(key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+    let per_run = (shape[1] * shape[2]) as u64;
+    let data = (0..shape[0] as u64)
+        .flat_map(|p| {
+            let k = key.run(p as usize);
+            (0..per_run).map(move |i| F::of(rng::normal(k, offset + i) as f64))
+        })
+        .collect();
+    CpuTensor { data, shape }
+}
+
+pub(super) fn normal_pair<F: Real>(key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+    let per_run = (shape[1] * shape[2]) as u64;
+    CpuTensor::stacked(&[normal(key, offset, shape), normal(key, offset + per_run, shape)])
+}
+
+pub(super) fn random_indices(key: RngKey, offset: u64, upper: usize, count: usize) -> Vec<usize> {
+    (0..count as u64).map(|i| rng::below(key, offset + i, upper as u32) as usize).collect()
+}
+
+pub(super) fn sample_rows<F: Real>(
+    blocks: &[&CpuTensor<F>],
+    key: RngKey,
+    offset: u64,
+    upper: usize,
+    count: usize,
+) -> Vec<CpuTensor<F>> {
+    let [p, capacity, _] = blocks[0].shape;
+    check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
+    // Flat row indices: run r's rows come from its own stream, within its own rows.
+    let rows: Vec<usize> = (0..p)
+        .flat_map(|r| random_indices(key.run(r), offset, upper, count).into_iter().map(move |i| r * capacity + i))
+        .collect();
+    blocks
+        .iter()
+        .map(|b| {
+            let cols = b.shape[2];
+            let data = rows.iter().flat_map(|&i| b.data[i * cols..(i + 1) * cols].iter().copied()).collect();
+            CpuTensor { data, shape: [p, count, cols] }
+        })
+        .collect()
+}

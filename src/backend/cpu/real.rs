@@ -1,0 +1,123 @@
+//! The element type and its GEMM: `f32` for training, `f64` for gradient checks, each on
+//! `matrixmultiply`'s packed kernels.
+
+use std::mem::MaybeUninit;
+
+/// Numbers the CPU backend computes with: `f32` for training, `f64` for gradient checks.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + PartialOrd
+    + std::fmt::Debug
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + std::ops::AddAssign
+    + 'static
+{
+    /// Zero.
+    const ZERO: Self;
+    /// One.
+    const ONE: Self;
+    /// Conversion from f64 (rounding for f32).
+    fn of(x: f64) -> Self;
+    /// Conversion to f64.
+    fn f64(self) -> f64;
+    /// e^x.
+    fn exp(self) -> Self;
+    /// ln x.
+    fn ln(self) -> Self;
+    /// tanh x.
+    fn tanh(self) -> Self;
+    /// √x.
+    fn sqrt(self) -> Self;
+    /// The larger of two numbers (vectorises, unlike a branch).
+    fn max(self, other: Self) -> Self;
+    /// `C ← A·B` for A and B read through arbitrary strides and a row-major m×n block C, every
+    /// one of whose numbers is written (so C may be uninitialised).
+    #[allow(clippy::too_many_arguments)]
+    fn product(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[Self],
+        rsa: isize,
+        csa: isize,
+        b: &[Self],
+        rsb: isize,
+        csb: isize,
+        c: &mut [MaybeUninit<Self>],
+    );
+}
+
+macro_rules! real {
+    ($t:ty, $gemm:path) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            fn of(x: f64) -> Self {
+                x as $t
+            }
+            fn f64(self) -> f64 {
+                self as f64
+            }
+            fn exp(self) -> Self {
+                <$t>::exp(self)
+            }
+            fn ln(self) -> Self {
+                <$t>::ln(self)
+            }
+            fn tanh(self) -> Self {
+                <$t>::tanh(self)
+            }
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            fn product(
+                m: usize,
+                k: usize,
+                n: usize,
+                a: &[Self],
+                rsa: isize,
+                csa: isize,
+                b: &[Self],
+                rsb: isize,
+                csb: isize,
+                c: &mut [MaybeUninit<Self>],
+            ) {
+                assert!(c.len() >= m * n);
+                // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their
+                // slices (checked by the debug assertions of each call site's shape checks), and
+                // `c` is a contiguous row-major m×n block of at least m·n elements. With β = 0,
+                // matrixmultiply writes C without reading it ("C does not need to be
+                // initialized").
+                unsafe {
+                    $gemm(
+                        m,
+                        k,
+                        n,
+                        1.0,
+                        a.as_ptr(),
+                        rsa,
+                        csa,
+                        b.as_ptr(),
+                        rsb,
+                        csb,
+                        0.0,
+                        c.as_mut_ptr().cast(),
+                        n as isize,
+                        1,
+                    );
+                }
+            }
+        }
+    };
+}
+real!(f32, matrixmultiply::sgemm);
+real!(f64, matrixmultiply::dgemm);

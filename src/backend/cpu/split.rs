@@ -1,0 +1,158 @@
+//! The two-core split: outputs written in parts by the threads that compute them, products cut
+//! in two halves of rows, and several runs side by side, each half on one core through the
+//! spinning helper of [`super::pair`].
+
+use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use super::{CpuTensor, Real};
+use crate::backend::Shape;
+
+/// Elementwise updates of fewer elements than this run on one thread.
+pub(super) const SPLIT_MIN_ELEMENTS: usize = 1 << 15;
+
+/// Products below this many multiply-adds run on one thread: splitting costs more than it saves.
+pub(super) const SPLIT_MIN_WORK: usize = 1 << 18;
+
+/// `C ← A·B` with C's rows split in two halves computed on two threads when the product is
+/// large enough. Each half is an independent single-threaded packed GEMM, so the result does not
+/// depend on the number of threads.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn gemm_split<F: Real>(
+    split: bool,
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[F],
+    rsa: isize,
+    csa: isize,
+    b: &[F],
+    rsb: isize,
+    csb: isize,
+    c: Parts<'_, F>,
+) {
+    split_rows(split, m, n, m * n * k, c, |first, part| {
+        let rows = part.len() / n;
+        part.product(rows, k, n, &a[first * rsa as usize..], rsa, csa, b, rsb, csb);
+    });
+}
+
+/// Elementwise work per element counts as this many multiply-adds when deciding to split.
+pub(super) const SPLIT_ELEMENTWISE: usize = 8;
+
+/// A tensor whose parts are first written by the threads that compute them: were one core to
+/// zero the whole output first, its cache would own every line, and each write of the other core
+/// would have to fetch its line from there (measured: a tenth of an update spent waiting at
+/// joins). `fill` must initialise every number through [`Parts`].
+pub(super) fn made_in_parts<F: Real>(shape: Shape, fill: impl FnOnce(Parts<'_, F>)) -> CpuTensor<F> {
+    let n = shape.iter().product();
+    let mut data = Vec::with_capacity(n);
+    let written = AtomicUsize::new(0);
+    fill(Parts { cells: &mut data.spare_capacity_mut()[..n], written: &written });
+    assert_eq!(written.into_inner(), n, "every part of an output was computed");
+    // SAFETY: `Parts`' methods are the only way to reach the cells; each initialises the whole
+    // part it consumes and counts it. Parts are disjoint (split borrows, consumed when split or
+    // written), so a count of n means all n cells are initialised.
+    unsafe { data.set_len(n) };
+    CpuTensor { data, shape }
+}
+
+/// Uninitialised numbers of an output in [`made_in_parts`], reached only by initialising all
+/// of them.
+pub(super) struct Parts<'a, F> {
+    cells: &'a mut [MaybeUninit<F>],
+    written: &'a AtomicUsize,
+}
+
+impl<'a, F: Real> Parts<'a, F> {
+    pub(super) fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a, b) = self.cells.split_at_mut(mid);
+        (Parts { cells: a, written: self.written }, Parts { cells: b, written: self.written })
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// The numbers of `values`, which must yield exactly one per cell.
+    pub(super) fn init_from(self, values: impl Iterator<Item = F>) -> &'a mut [F] {
+        let mut count = 0;
+        for (c, v) in self.cells.iter_mut().zip(values) {
+            c.write(v);
+            count += 1;
+        }
+        assert_eq!(count, self.cells.len(), "one value per cell");
+        self.initialised()
+    }
+
+    /// `A·B` (see [`Real::product`]) in these `m·n` cells.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn product(
+        self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[F],
+        rsa: isize,
+        csa: isize,
+        b: &[F],
+        rsb: isize,
+        csb: isize,
+    ) -> &'a mut [F] {
+        assert_eq!(self.cells.len(), m * n, "the product fills its cells");
+        F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
+        self.initialised()
+    }
+
+    pub(super) fn initialised(self) -> &'a mut [F] {
+        self.written.fetch_add(self.cells.len(), Ordering::Relaxed);
+        // SAFETY: every cell was initialised by the caller (above), and `MaybeUninit<F>` has
+        // `F`'s layout.
+        unsafe { &mut *(self.cells as *mut [MaybeUninit<F>] as *mut [F]) }
+    }
+}
+
+/// Run `f(first_row, part)` on the `m` rows of `n` columns in `c` (all of them): in two halves
+/// on two cores when `split` is set and `work` (multiply-adds) is large enough, else on all rows
+/// here. Each half's result must not depend on where the rows were cut.
+pub(super) fn split_rows<F: Real>(
+    split: bool,
+    m: usize,
+    n: usize,
+    work: usize,
+    c: Parts<'_, F>,
+    f: impl Fn(usize, Parts<'_, F>) + Sync,
+) {
+    assert_eq!(c.len(), m * n, "split_rows covers its cells");
+    if !split || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
+        return f(0, c);
+    }
+    let h = m / 2;
+    let (top, bottom) = c.split_at(h * n);
+    let bottom = std::sync::Mutex::new(Some(bottom));
+    super::pair::join(|| f(0, top), || f(h, bottom.lock().expect("one user").take().expect("the helper runs once")));
+}
+
+/// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`. Several runs are
+/// independent products and go side by side, half of them on each of two cores (through the
+/// spinning helper of [`super::pair`]: a sleeping pool's wake-up costs more than a small product),
+/// each unsplit (`split = false`); a single run may split its product (`split = true`).
+pub(super) fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usize, Parts<'_, F>, bool) + Sync) {
+    let runs = data.len() / chunk;
+    if runs == 1 {
+        return f(0, data, true);
+    }
+    let each = |first: usize, part: Parts<'_, F>| {
+        let written = part.written;
+        for (i, cells) in part.cells.chunks_mut(chunk).enumerate() {
+            f(first + i, Parts { cells, written }, false);
+        }
+    };
+    let half = runs.div_ceil(2);
+    let (first, second) = data.split_at(half * chunk);
+    let second = std::sync::Mutex::new(Some(second));
+    super::pair::join(
+        || each(0, first),
+        || each(half, second.lock().expect("one user").take().expect("the helper runs once")),
+    );
+}

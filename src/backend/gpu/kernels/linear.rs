@@ -1,0 +1,119 @@
+//! Matrix products (`linear.wgsl`): a layer's forward with bias and ReLU, and its backward with
+//! ReLU's mask folded into the products.
+
+use super::super::shaders::Params;
+use super::super::{GpuBackend, GpuTensor};
+use crate::backend::{Activation, LinearGrads};
+use crate::config::GpuProduct;
+
+/// Which operand of a product reads as zero where ReLU's output (the tensor held) was not
+/// positive: ReLU's backward folded into the products.
+#[derive(Clone, Copy)]
+pub(crate) enum Mask<'a> {
+    None,
+    A(&'a GpuTensor),
+    B(&'a GpuTensor),
+}
+
+impl GpuBackend {
+    /// `out = a·b` through `strides` (a's row and column, b's row and column), with the bias
+    /// added and ReLU applied when given, and with a or b read as zero where `mask` (laid out as
+    /// that operand) is not positive; `col_sums`, when given, gets b's column sums as read
+    /// (`[P, 1, cols]`). A `b` of fewer runs than `out` (and its bias) repeats over out's runs.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn matmul(
+        &self,
+        out: &GpuTensor,
+        col_sums: Option<&GpuTensor>,
+        a: &GpuTensor,
+        b: &GpuTensor,
+        bias: Option<&GpuTensor>,
+        strides: [u32; 4],
+        k: usize,
+        relu: bool,
+        mask: Mask<'_>,
+    ) {
+        let [p, rows, cols] = out.shape;
+        let b_runs = b.shape[0];
+        Self::check(p.is_multiple_of(b_runs), "matmul runs");
+        let params = Params {
+            g: if b_runs < p { b_runs as u32 } else { 0 },
+            p: p as u32,
+            rows: rows as u32,
+            cols: cols as u32,
+            k: k as u32,
+            a: strides[0],
+            b: strides[1],
+            c: strides[2],
+            d: strides[3],
+            f0: if bias.is_some() { 1.0 } else { 0.0 },
+            f1: if relu { 1.0 } else { 0.0 },
+            f2: if matches!(mask, Mask::A(_)) { 1.0 } else { 0.0 },
+            f3: if matches!(mask, Mask::B(_)) { 1.0 } else { 0.0 },
+            e: col_sums.is_some() as u32,
+            ..Params::default()
+        };
+        let mut ins = vec![a, b];
+        match (bias, mask) {
+            (None, Mask::None) => {}
+            (Some(bias), Mask::None) => ins.push(bias),
+            (bias, Mask::A(y) | Mask::B(y)) => ins.extend([bias.unwrap_or(y), y]),
+        }
+        // Large outputs take the register-tiled kernel; thin ones (heads, first-layer input
+        // gradients) would leave most of its 64×64 tile idle.
+        let tiled = match self.product {
+            GpuProduct::Auto => rows >= 64 && cols >= 64,
+            GpuProduct::Tiled => true,
+            GpuProduct::Small => false,
+        };
+        let (entry, tile) = if tiled { ("matmul_tiled", 64) } else { ("matmul", 16) };
+        self.run(
+            "linear",
+            entry,
+            params,
+            &ins,
+            &[Some(out), col_sums].into_iter().flatten().collect::<Vec<_>>(),
+            [(cols as u32).div_ceil(tile), (rows as u32).div_ceil(tile), p as u32],
+        );
+    }
+}
+
+pub(crate) fn linear(be: &GpuBackend, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
+    let [p, rows, inp] = x.shape;
+    let [pw, _, out] = w.shape;
+    GpuBackend::check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
+    let y = be.tensor([p, rows, out]);
+    be.matmul(&y, None, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
+    y
+}
+
+pub(crate) fn linear_backward(
+    be: &GpuBackend,
+    x: &GpuTensor,
+    w: &GpuTensor,
+    y: &GpuTensor,
+    dy: &GpuTensor,
+    act: Activation,
+    want_dx: bool,
+    into: Option<LinearGrads<&mut GpuTensor>>,
+) -> Option<GpuTensor> {
+    let [p, rows, inp] = x.shape;
+    let out = w.shape[2];
+    GpuBackend::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+    // dz = dy where ReLU's output was positive, applied as each kernel reads dy.
+    let relu = (act == Activation::Relu).then_some(y);
+    let dx = want_dx.then(|| {
+        // dx = dz · Wᵀ: W read as its transpose.
+        let dx = be.tensor([p, rows, inp]);
+        let mask = relu.map_or(Mask::None, Mask::A);
+        be.matmul(&dx, None, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
+        dx
+    });
+    if let Some(LinearGrads { weight: dw, bias: db }) = into {
+        GpuBackend::check(dw.shape == w.shape && db.shape == [p, 1, out], "linear_backward gradients");
+        // dW = xᵀ · dz, x read as its transpose, and db = Σ_rows dz in the same dispatch.
+        let mask = relu.map_or(Mask::None, Mask::B);
+        be.matmul(dw, Some(db), x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
+    }
+    dx
+}
