@@ -36,6 +36,10 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// The larger of two numbers (vectorises, unlike a branch).
     fn max(self, other: Self) -> Self;
+    /// Zero in place of a subnormal number (one below the smallest normal in magnitude), else
+    /// the number itself: arithmetic on subnormals costs tens of times more on x86, and Adam's
+    /// first moment decays into them wherever a gradient stays at zero.
+    fn flush_subnormal(self) -> Self;
     /// `C ← A·B` for A and B read through arbitrary strides and a row-major m×n block C, every
     /// one of whose numbers is written (so C may be uninitialised).
     #[allow(clippy::too_many_arguments)]
@@ -78,6 +82,13 @@ macro_rules! real {
             }
             fn max(self, other: Self) -> Self {
                 <$t>::max(self, other)
+            }
+            fn flush_subnormal(self) -> Self {
+                if self.abs() < <$t>::MIN_POSITIVE {
+                    0.0
+                } else {
+                    self
+                }
             }
             fn product(
                 m: usize,
