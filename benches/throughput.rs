@@ -1,20 +1,28 @@
 //! Throughput benchmarks: gradient updates at the paper's sizes, and environment stepping.
 //!
-//! `cargo bench` — compare the update figure with `../shared/peers/torch_diayn_update.py`, and
-//! the stepping figures with EnvPool, run on the same machine in the same minute.
+//! `cargo bench` — compare the update figure with `benches/peers/torch_diayn_update.py` (the
+//! same update in PyTorch), run on the same machine in the same minute. Updates are timed on an
+//! agent warmed by real training (see [`warmup_steps`]), not on fresh networks.
 
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use iterdiayn_envs::VecEnv;
+#[cfg(feature = "burn")]
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
-use iterdiayn_gpu::bench::update_fixture;
+#[cfg(feature = "burn")]
+use iterdiayn_gpu::commands::bench::update_fixture;
+use iterdiayn_gpu::commands::bench::warmed_trainer;
+use iterdiayn_gpu::config::{Method, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
+use iterdiayn_gpu::train::Trainer;
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
+#[cfg(feature = "burn")]
 const OBS: usize = 11;
+#[cfg(feature = "burn")]
 const ACT: usize = 3;
 const SKILLS: usize = 15;
 const HIDDEN: usize = 300;
@@ -28,19 +36,53 @@ const STREAMED: usize = 16;
 #[cfg(feature = "gpu")]
 const STREAMED_SOFTWARE: usize = 2;
 
+/// The environment the update benchmarks train on: Hopper where the build has MuJoCo, else
+/// BipedalWalker (24 observations, 4 actions), at the paper's network sizes either way.
+const PAPER_ENV: &str = if cfg!(feature = "mujoco") { "hopper" } else { "bipedal-walker" };
+
+/// Environment steps of real training (one update per step) before an update benchmark times
+/// its agent: trained networks cost more than fresh ones (Adam's moments of gradients that stay
+/// at zero once decayed into subnormals after a few thousand updates). When `cargo test` runs
+/// the benchmarks once as tests, only until the replay holds a batch.
+/// `BENCH_WARMUP_STEPS` sets it (5,000 by default).
+fn warmup_steps() -> u64 {
+    if !std::env::args().any(|a| a == "--bench") {
+        return 0;
+    }
+    std::env::var("BENCH_WARMUP_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000)
+}
+
+/// A trainer of `runs` runs at the paper's sizes on [`PAPER_ENV`], warmed by `warmup` steps.
+fn paper_trainer<B: Backend>(be: B, runs: usize, warmup: u64) -> Trainer<B> {
+    // 16 copies a run: the same updates per environment step as one copy, and a first batch
+    // after 16 iterations rather than 256.
+    let cfg = TrainConfig {
+        env: PAPER_ENV.into(),
+        envs: 16,
+        method: Method::Baseline,
+        skills: SKILLS,
+        max_skills: SKILLS,
+        hidden: HIDDEN,
+        batch: BATCH,
+        buffer_size: 100_000,
+        runs,
+        ..TrainConfig::default()
+    };
+    warmed_trainer(&cfg, be, warmup).expect("the benchmark's settings are valid")
+}
+
+/// One update of `t`'s agent on a batch from its own replay.
+fn update<B: Backend>(t: &mut Trainer<B>) -> impl Sized {
+    let batch = t.replay.sample(&t.be, BATCH);
+    t.agent.update(&t.be, &batch, &t.skills)
+}
+
 fn updates(c: &mut Criterion) {
-    let be = CpuBackend::<f32>::new();
-    let (mut agent, mut replay) = update_fixture(&be, OBS, ACT, SKILLS, HIDDEN, BATCH, 1);
-    let skills = SkillCount { active: SKILLS, softmax: SKILLS }.for_runs(&be, 1);
+    let mut t = paper_trainer(CpuBackend::<f32>::new(), 1, warmup_steps());
     let mut g = c.benchmark_group("update");
     g.throughput(Throughput::Elements(1));
     g.measurement_time(Duration::from_secs(8));
-    g.bench_function("cpu_paper_sizes", |b| {
-        b.iter(|| {
-            let batch = replay.sample(&be, BATCH);
-            agent.update(&be, &batch, &skills)
-        })
-    });
+    g.bench_function("cpu_paper_sizes", |b| b.iter(|| update(&mut t)));
     g.finish();
     #[cfg(feature = "gpu")]
     gpu_updates(c);
@@ -53,36 +95,30 @@ fn updates(c: &mut Criterion) {
 #[cfg(feature = "gpu")]
 fn gpu_updates(c: &mut Criterion) {
     use iterdiayn_gpu::backend::gpu::{GpuBackend, GpuContext};
-    let counts = SkillCount { active: SKILLS, softmax: SKILLS };
     let mut g = c.benchmark_group("update_runs");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(5));
     g.throughput(Throughput::Elements(1));
-    let cpu = CpuBackend::<f32>::new();
-    let (mut agent, mut replay) = update_fixture(&cpu, OBS, ACT, SKILLS, HIDDEN, BATCH, 15);
-    let skills = counts.for_runs(&cpu, 15);
-    g.bench_function("cpu_p15", |b| {
-        b.iter(|| {
-            let batch = replay.sample(&cpu, BATCH);
-            agent.update(&cpu, &batch, &skills)
-        })
-    });
+    // Fifteen runs on the CPU make about 8 updates/s here: a tenth of the warm-up keeps this
+    // benchmark's set-up near a minute.
+    let mut cpu = paper_trainer(CpuBackend::<f32>::new(), 15, warmup_steps() / 10);
+    g.bench_function("cpu_p15", |b| b.iter(|| update(&mut cpu)));
     match GpuContext::new(false) {
         Ok(ctx) => {
-            let gpu = GpuBackend::new(std::sync::Arc::new(ctx));
+            let ctx = std::sync::Arc::new(ctx);
+            let gpu = GpuBackend::new(ctx.clone());
             eprintln!("GPU benchmarks on {}", gpu.name());
             let software = gpu.info().device_type == wgpu::DeviceType::Cpu;
             let streamed = if software { STREAMED_SOFTWARE } else { STREAMED };
             for runs in [1, 15] {
-                let (mut agent, mut replay) = update_fixture(&gpu, OBS, ACT, SKILLS, HIDDEN, BATCH, runs);
-                let skills = counts.for_runs(&gpu, runs);
+                let mut t = paper_trainer(GpuBackend::new(ctx.clone()), runs, warmup_steps());
+                let done = |t: &Trainer<GpuBackend>| t.be.download(&t.agent.log_alpha);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
                     b.iter(|| {
-                        let batch = replay.sample(&gpu, BATCH);
-                        agent.update(&gpu, &batch, &skills);
-                        gpu.submit();
+                        update(&mut t);
+                        t.be.submit();
                         // Wait for the device so the time is the update's, not the queue's.
-                        gpu.download(&agent.log_alpha)
+                        done(&t)
                     })
                 });
                 // Training's way: an iteration's updates recorded and submitted one after
@@ -91,11 +127,10 @@ fn gpu_updates(c: &mut Criterion) {
                 g.bench_function(format!("gpu_stream_p{runs}"), |b| {
                     b.iter(|| {
                         for _ in 0..streamed {
-                            let batch = replay.sample(&gpu, BATCH);
-                            agent.update(&gpu, &batch, &skills);
-                            gpu.submit();
+                            update(&mut t);
+                            t.be.submit();
                         }
-                        gpu.download(&agent.log_alpha)
+                        done(&t)
                     })
                 });
                 g.throughput(Throughput::Elements(1));
@@ -103,9 +138,8 @@ fn gpu_updates(c: &mut Criterion) {
                 // On a fast GPU this bounds the updates per second from above.
                 g.bench_function(format!("gpu_record_p{runs}"), |b| {
                     b.iter(|| {
-                        let batch = replay.sample(&gpu, BATCH);
-                        let stats = agent.update(&gpu, &batch, &skills);
-                        gpu.discard();
+                        let stats = update(&mut t);
+                        t.be.discard();
                         stats
                     })
                 });

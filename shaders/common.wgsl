@@ -1,33 +1,7 @@
-// Prepended to every kernel file by the GPU backend: the parameter block and the bindings that
-// every kernel shares (each entry point uses some of them; inputs are read-only, outputs are
-// read-write).
-struct Params {
-    p: u32,
-    rows: u32,
-    cols: u32,
-    k: u32,
-    a: u32,
-    b: u32,
-    c: u32,
-    d: u32,
-    f0: f32,
-    f1: f32,
-    f2: f32,
-    f3: f32,
-    e: u32,
-    f: u32,
-    g: u32,
-    h: u32,
-}
-
-@group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> in0: array<f32>;
-@group(0) @binding(2) var<storage, read> in1: array<f32>;
-@group(0) @binding(3) var<storage, read> in2: array<f32>;
-@group(0) @binding(4) var<storage, read> in3: array<f32>;
-@group(0) @binding(5) var<storage, read_write> out0: array<f32>;
-@group(0) @binding(6) var<storage, read_write> out1: array<f32>;
-@group(0) @binding(7) var<storage, read_write> out2: array<f32>;
+// Prepended to every kernel file by the GPU backend: helpers every family uses. Each family
+// declares its own parameter block at binding 0 (a struct with named fields, mirrored by a
+// `#[repr(C)]` struct in src/backend/gpu/kernels/<family>.rs) and names its operands: inputs at
+// bindings 1–4 (read-only), outputs at 5–7 (read-write).
 
 // The flat index of a 1-D dispatch tiled over x and y (at most 65535 workgroups of 256 in x).
 fn flat(g: vec3<u32>) -> u32 {

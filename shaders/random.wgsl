@@ -1,7 +1,37 @@
 // Philox4x32-10 keyed by (seed, stream), as in src/rng.rs: any random number is a pure function
 // of its position, so the GPU draws exactly the numbers the CPU draws.
-//   a, b = the seed's low and high words; c = the stream; d = the offset's low word, k = its high
-//   word; rows = how many numbers; cols = `upper` for indices.
+
+struct DrawParams {
+    // How many numbers (normal, below) or rows per run (sample_rows).
+    count: u32,
+    // Numbers per run (normal; run r draws from the stream of seed + r).
+    per_run: u32,
+    // Indices are drawn in [0, upper).
+    upper: u32,
+    seed_lo: u32,
+    seed_hi: u32,
+    stream: u32,
+    // The position of the first number.
+    offset_lo: u32,
+    offset_hi: u32,
+    // normal: 1 draws a second set of as many after the first (runs stacked).
+    pair: u32,
+    // sample_rows: the runs, each run's rows in the blocks, and the blocks' columns.
+    runs: u32,
+    capacity: u32,
+    width0: u32,
+    width1: u32,
+    width2: u32,
+}
+
+@group(0) @binding(0) var<uniform> draw: DrawParams;
+@group(0) @binding(1) var<storage, read> block0: array<f32>;
+@group(0) @binding(2) var<storage, read> block1: array<f32>;
+@group(0) @binding(3) var<storage, read> block2: array<f32>;
+@group(0) @binding(5) var<storage, read_write> numbers: array<f32>;
+@group(0) @binding(5) var<storage, read_write> drawn0: array<f32>;
+@group(0) @binding(6) var<storage, read_write> drawn1: array<f32>;
+@group(0) @binding(7) var<storage, read_write> drawn2: array<f32>;
 
 fn philox(ctr_in: vec4<u32>, key_in: vec2<u32>) -> vec4<u32> {
     var c = ctr_in;
@@ -31,18 +61,18 @@ fn mul_wide(a: u32, b: u32) -> vec2<u32> {
     return vec2<u32>(lo, hi);
 }
 
-// Block `block` (a 64-bit number as low, high) of the stream of seed (a, b) + run.
+// Block `block` (a 64-bit number as low, high) of the stream of seed + run.
 fn block(lo: u32, hi: u32, run: u32) -> vec4<u32> {
-    let seed_lo = P.a + run;
-    let seed_hi = P.b + select(0u, 1u, seed_lo < P.a);
-    return philox(vec4<u32>(lo, hi, P.c, 0u), vec2<u32>(seed_lo, seed_hi));
+    let seed_lo = draw.seed_lo + run;
+    let seed_hi = draw.seed_hi + select(0u, 1u, seed_lo < draw.seed_lo);
+    return philox(vec4<u32>(lo, hi, draw.stream, 0u), vec2<u32>(seed_lo, seed_hi));
 }
 
 // Position offset + i as (low, high).
 fn position(i: u32) -> vec2<u32> {
-    let lo = P.d + i;
-    let carry = select(0u, 1u, lo < P.d);
-    return vec2<u32>(lo, P.k + carry);
+    let lo = draw.offset_lo + i;
+    let carry = select(0u, 1u, lo < draw.offset_lo);
+    return vec2<u32>(lo, draw.offset_hi + carry);
 }
 
 // A 64-bit position divided by 2 or 4.
@@ -51,64 +81,68 @@ fn shift_down(pos: vec2<u32>, bits: u32) -> vec2<u32> {
 }
 
 // Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd;
-// `cols` numbers per run, run r from the stream of seed + r. With e = 1, a second draw of as
-// many follows in out0 (runs stacked), at the `cols` positions of each run after the first's.
+// `per_run` numbers per run, run r from the stream of seed + r. With pair = 1, a second draw of
+// as many follows in `numbers` (runs stacked), at the `per_run` positions of each run after the
+// first's.
 @compute @workgroup_size(256)
 fn normal(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
-    if (i >= P.rows * (1u + P.e)) {
+    if (i >= draw.count * (1u + draw.pair)) {
         return;
     }
-    let draw = i / P.rows;
-    let n = i % P.rows;
-    let pos = position(n % P.cols + draw * P.cols);
+    let second = i / draw.count;
+    let n = i % draw.count;
+    let pos = position(n % draw.per_run + second * draw.per_run);
     let b = shift_down(pos, 1u);
-    let w = block(b.x, b.y, n / P.cols);
+    let w = block(b.x, b.y, n / draw.per_run);
     let u1 = (f32(w.x >> 8u) + 1.0) * (1.0 / 16777216.0);
     let u2 = f32(w.y >> 8u) * (1.0 / 16777216.0);
     let r = sqrt(-2.0 * log(u1));
     let theta = 6.28318530717958647692 * u2;
-    out0[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
+    numbers[i] = select(r * sin(theta), r * cos(theta), (pos.x & 1u) == 0u);
 }
 
-// Uniform index i in [0, cols) of run `run`'s stream: multiply-shift of word position % 4 of
+// Uniform index i in [0, upper) of run `run`'s stream: multiply-shift of word position % 4 of
 // block position / 4.
 fn below_at(i: u32, run: u32) -> u32 {
     let pos = position(i);
     let b = shift_down(pos, 2u);
     let w = block(b.x, b.y, run)[pos.x & 3u];
-    return mul_wide(w, P.cols).y;
+    return mul_wide(w, draw.upper).y;
 }
 
-// Uniform indices in [0, cols).
+// Uniform indices in [0, upper).
 @compute @workgroup_size(256)
 fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
-    if (i >= P.rows) {
+    if (i >= draw.count) {
         return;
     }
-    out0[i] = f32(below_at(i, 0u));
+    numbers[i] = f32(below_at(i, 0u));
 }
 
-// A replay batch: for each of p runs, `rows` rows drawn from its own stream (seed + run) among
-// the first cols of its h rows, of up to three blocks ([p, h, ·], in0–in2 of e, f and g
-// columns) into out0–out2 ([p, rows, ·]).
+// A replay batch: for each run, `count` rows drawn from its own stream (seed + run) among the
+// first `upper` of its `capacity` rows, of up to three blocks ([runs, capacity, width0..2])
+// into drawn0–drawn2 ([runs, count, ·]).
 @compute @workgroup_size(256)
 fn sample_rows(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
-    let width = P.e + P.f + P.g;
-    if (i >= P.p * P.rows * width) {
+    let w0 = draw.width0;
+    let w1 = draw.width1;
+    let w2 = draw.width2;
+    let width = w0 + w1 + w2;
+    if (i >= draw.runs * draw.count * width) {
         return;
     }
     let row = i / width;
     let j = i % width;
-    let run = row / P.rows;
-    let at = run * P.h + below_at(row % P.rows, run);
-    if (j < P.e) {
-        out0[row * P.e + j] = in0[at * P.e + j];
-    } else if (j < P.e + P.f) {
-        out1[row * P.f + j - P.e] = in1[at * P.f + j - P.e];
+    let run = row / draw.count;
+    let at = run * draw.capacity + below_at(row % draw.count, run);
+    if (j < w0) {
+        drawn0[row * w0 + j] = block0[at * w0 + j];
+    } else if (j < w0 + w1) {
+        drawn1[row * w1 + j - w0] = block1[at * w1 + j - w0];
     } else {
-        out2[row * P.g + j - P.e - P.f] = in2[at * P.g + j - P.e - P.f];
+        drawn2[row * w2 + j - w0 - w1] = block2[at * w2 + j - w0 - w1];
     }
 }

@@ -1,200 +1,203 @@
-// Data movement and small elementwise operations. Sizes: rows = how many rows (over all runs),
-// cols = the output's columns; other fields as each kernel says.
+// Data movement and a scalar added: each kernel its own parameter block and operands.
 
-// Columns: out0[row, a + j] = in0[row, b + j] for j < k; in0 has c columns, out0 has cols.
-@compute @workgroup_size(256)
-fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i >= P.rows * P.k) {
-        return;
-    }
-    let row = i / P.k;
-    let j = i % P.k;
-    out0[row * P.cols + P.a + j] = in0[row * P.c + P.b + j];
+struct CopyColsParams {
+    // Rows over all runs.
+    rows: u32,
+    // Columns of dst, and how many are copied from src.
+    dst_cols: u32,
+    len: u32,
+    // The first column written in dst and read in src, and src's columns.
+    dst_start: u32,
+    src_start: u32,
+    src_cols: u32,
 }
 
-// Up to four tensors side by side into columns k.. of out0 (cols columns): out0[row, k + j] is
-// in0[row, j] for j < a, then in1 (b columns), in2 (c) and in3 (d); a part not given has width 0.
-// The result is written e times along the run axis (copy c at rows c·rows..).
+@group(0) @binding(0) var<uniform> copy_cols_params: CopyColsParams;
+@group(0) @binding(1) var<storage, read> src: array<f32>;
+@group(0) @binding(5) var<storage, read_write> dst: array<f32>;
+
+// dst[row, dst_start + j] = src[row, src_start + j] for j < len.
+@compute @workgroup_size(256)
+fn copy_cols(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = copy_cols_params;
+    let i = flat(g);
+    if (i >= s.rows * s.len) {
+        return;
+    }
+    let row = i / s.len;
+    let j = i % s.len;
+    dst[row * s.dst_cols + s.dst_start + j] = src[row * s.src_cols + s.src_start + j];
+}
+
+struct ConcatParams {
+    rows: u32,
+    dst_cols: u32,
+    // The first column of dst written.
+    dst_start: u32,
+    // The columns of part0..part3 (0: a part not given).
+    width0: u32,
+    width1: u32,
+    width2: u32,
+    width3: u32,
+    // The result is written this many times along the run axis (copy c at rows c·rows..).
+    copies: u32,
+}
+
+@group(0) @binding(0) var<uniform> concat_params: ConcatParams;
+@group(0) @binding(1) var<storage, read> part0: array<f32>;
+@group(0) @binding(2) var<storage, read> part1: array<f32>;
+@group(0) @binding(3) var<storage, read> part2: array<f32>;
+@group(0) @binding(4) var<storage, read> part3: array<f32>;
+
+// Up to four tensors side by side into columns dst_start.. of dst.
 @compute @workgroup_size(256)
 fn concat(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = concat_params;
     let i = flat(g);
-    let width = P.a + P.b + P.c + P.d;
-    if (i >= P.rows * width) {
+    let w0 = s.width0;
+    let w1 = s.width1;
+    let w2 = s.width2;
+    let w3 = s.width3;
+    let width = w0 + w1 + w2 + w3;
+    if (i >= s.rows * width) {
         return;
     }
     let row = i / width;
     let j = i % width;
     var v: f32;
-    if (j < P.a) {
-        v = in0[row * P.a + j];
-    } else if (j < P.a + P.b) {
-        v = in1[row * P.b + j - P.a];
-    } else if (j < P.a + P.b + P.c) {
-        v = in2[row * P.c + j - P.a - P.b];
+    if (j < w0) {
+        v = part0[row * w0 + j];
+    } else if (j < w0 + w1) {
+        v = part1[row * w1 + j - w0];
+    } else if (j < w0 + w1 + w2) {
+        v = part2[row * w2 + j - w0 - w1];
     } else {
-        v = in3[row * P.d + j - P.a - P.b - P.c];
+        v = part3[row * w3 + j - w0 - w1 - w2];
     }
-    for (var copy = 0u; copy < P.e; copy++) {
-        out0[(copy * P.rows + row) * P.cols + P.k + j] = v;
+    for (var copy = 0u; copy < s.copies; copy++) {
+        dst[(copy * s.rows + row) * s.dst_cols + s.dst_start + j] = v;
     }
 }
 
-// e stacks (in0, in1, in2, each of a columns) beside the one-hot of d columns of the labels in3,
-// one stack after another along the run axis, from element k of out0: rows = rows per stack,
-// cols = a + d.
+struct StackOneHotParams {
+    // Rows per stack.
+    rows: u32,
+    // dst's columns: a stack's columns, then the one-hot's.
+    dst_cols: u32,
+    stack_cols: u32,
+    stacks: u32,
+    // The first element of dst written.
+    dst_start: u32,
+}
+
+@group(0) @binding(0) var<uniform> stack_params: StackOneHotParams;
+@group(0) @binding(1) var<storage, read> stack0: array<f32>;
+@group(0) @binding(2) var<storage, read> stack1: array<f32>;
+@group(0) @binding(3) var<storage, read> stack2: array<f32>;
+@group(0) @binding(4) var<storage, read> stack_labels: array<f32>;
+
+// Up to three stacks, each beside the one-hot of the labels, one stack after another along the
+// run axis.
 @compute @workgroup_size(256)
 fn stack_one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = stack_params;
     let i = flat(g);
-    let per_stack = P.rows * P.cols;
-    if (i >= P.e * per_stack) {
+    let per_stack = s.rows * s.dst_cols;
+    if (i >= s.stacks * per_stack) {
         return;
     }
     let stack = i / per_stack;
-    let row = (i % per_stack) / P.cols;
-    let j = i % P.cols;
-    let at = row * P.a + j;
+    let row = (i % per_stack) / s.dst_cols;
+    let j = i % s.dst_cols;
+    let at = row * s.stack_cols + j;
     var v: f32;
-    if (j >= P.a) {
-        v = select(0.0, 1.0, u32(in3[row]) == j - P.a);
+    if (j >= s.stack_cols) {
+        v = select(0.0, 1.0, u32(stack_labels[row]) == j - s.stack_cols);
     } else if (stack == 0u) {
-        v = in0[at];
+        v = stack0[at];
     } else if (stack == 1u) {
-        v = in1[at];
+        v = stack1[at];
     } else {
-        v = in2[at];
+        v = stack2[at];
     }
-    out0[P.k + i] = v;
+    dst[s.dst_start + i] = v;
 }
 
-// Gather rows: out0[i, :] = in0[u32(in1[i]), :]; rows = indices, cols = width.
+struct RowsParams {
+    rows: u32,
+    cols: u32,
+}
+
+@group(0) @binding(0) var<uniform> rows_params: RowsParams;
+@group(0) @binding(2) var<storage, read> index: array<f32>;
+
+// Gather rows: dst[i, :] = src[index[i], :]; rows = indices, cols = width.
 @compute @workgroup_size(256)
 fn gather(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = rows_params;
     let i = flat(g);
-    if (i >= P.rows * P.cols) {
+    if (i >= s.rows * s.cols) {
         return;
     }
-    let row = i / P.cols;
-    let j = i % P.cols;
-    out0[i] = in0[u32(in1[row]) * P.cols + j];
+    let row = i / s.cols;
+    let j = i % s.cols;
+    dst[i] = src[u32(index[row]) * s.cols + j];
 }
 
-// Sum of the k groups of runs, columns b..b + cols of each c-column row: out0[row, j] =
-// Σ_g in0[g·d + row·c + b + j], where d = elements per group of in0; rows = elements of out0.
-@compute @workgroup_size(256)
-fn sum_groups(@builtin(global_invocation_id) g: vec3<u32>) {
-    let i = flat(g);
-    if (i >= P.rows) {
-        return;
-    }
-    let at = i / P.cols * P.c + P.b + i % P.cols;
-    var s = 0.0;
-    for (var grp = 0u; grp < P.k; grp++) {
-        s += in0[grp * P.d + at];
-    }
-    out0[i] = s;
-}
-
-// One-hot rows of `cols` columns from labels in0; rows labels.
+// One-hot rows of `cols` columns from the labels in src, one per row.
 @compute @workgroup_size(256)
 fn one_hot(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = rows_params;
     let i = flat(g);
-    if (i >= P.rows * P.cols) {
+    if (i >= s.rows * s.cols) {
         return;
     }
-    out0[i] = select(0.0, 1.0, u32(in0[i / P.cols]) == i % P.cols);
+    dst[i] = select(0.0, 1.0, u32(src[i / s.cols]) == i % s.cols);
 }
 
-// out0 = in0 + f0, over rows elements.
+struct SumGroupsParams {
+    // Elements of dst, and its columns.
+    len: u32,
+    cols: u32,
+    // How many groups of runs are summed, and the elements of src per group.
+    groups: u32,
+    group_len: u32,
+    // The first column read of each src row, and src's columns.
+    src_start: u32,
+    src_cols: u32,
+}
+
+@group(0) @binding(0) var<uniform> sum_params: SumGroupsParams;
+
+// dst[row, j] = Σ_g src[g·group_len + row·src_cols + src_start + j].
 @compute @workgroup_size(256)
-fn map(@builtin(global_invocation_id) g: vec3<u32>) {
+fn sum_groups(@builtin(global_invocation_id) g: vec3<u32>) {
+    let s = sum_params;
     let i = flat(g);
-    if (i >= P.rows) {
+    if (i >= s.len) {
         return;
     }
-    out0[i] = in0[i] + P.f0;
+    let at = i / s.cols * s.src_cols + s.src_start + i % s.cols;
+    var total = 0.0;
+    for (var grp = 0u; grp < s.groups; grp++) {
+        total += src[grp * s.group_len + at];
+    }
+    dst[i] = total;
 }
 
-// The twin critics' values of row i (of p·rows) in q = [2p, rows, 1]: the first critic's at i,
-// the second's at p·rows + i.
-fn twin_second(i: u32) -> u32 {
-    return P.p * P.rows + i;
+struct AddScalarParams {
+    len: u32,
+    value: f32,
 }
 
-// Soft Bellman target: out0 = r + γ(1 − done)(min(Q'_1, Q'_2) − α log π'); in0 = r, in1 = done,
-// in2 = both Q' ([2p, rows, 1]), in3 = log π', out1 (read) = log α per run; rows = B per run,
-// p runs; f0 = γ.
+@group(0) @binding(0) var<uniform> add_params: AddScalarParams;
+
+// dst = src + value.
 @compute @workgroup_size(256)
-fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
+fn add_scalar(@builtin(global_invocation_id) g: vec3<u32>) {
     let i = flat(g);
-    if (i >= P.p * P.rows) {
+    if (i >= add_params.len) {
         return;
     }
-    let alpha = exp(out1[i / P.rows]);
-    let min_q = min(in2[i], in2[twin_second(i)]);
-    out0[i] = in0[i] + P.f0 * (1.0 - in1[i]) * (min_q - alpha * in3[i]);
-}
-
-// Mean of each run's rows·cols values into out0[run]; with a = 1, −(mean + f0) instead (the
-// temperature's gradient from log π, f0 the target entropy).
-@compute @workgroup_size(256)
-fn mean(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
-    let n = P.rows * P.cols;
-    var s = 0.0;
-    for (var i = l.x; i < n; i += 256u) {
-        s += in0[wg.z * n + i];
-    }
-    partial[l.x] = s;
-    let total = reduce(l.x);
-    if (l.x == 0u) {
-        let m = total / f32(n);
-        out0[wg.z] = select(m, -(m + P.f0), P.a == 1u);
-    }
-}
-
-// Both critics' MSE to the target: in0 = q [2P, B], in1 = y [P, B]; out0 = loss per run,
-// out1 = dL/dq. rows = B.
-@compute @workgroup_size(256)
-fn mse_twin(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
-    let run = wg.z;
-    let inv = 1.0 / f32(P.rows);
-    var s = 0.0;
-    for (var c = 0u; c < 2u; c++) {
-        for (var b = l.x; b < P.rows; b += 256u) {
-            let i = (c * P.p + run) * P.rows + b;
-            let diff = in0[i] - in1[run * P.rows + b];
-            s += diff * diff * inv;
-            out1[i] = 2.0 * diff * inv;
-        }
-    }
-    partial[l.x] = s;
-    let total = reduce(l.x);
-    if (l.x == 0u) {
-        out0[run] = total;
-    }
-}
-
-// The actor's loss mean(α log π − min(Q_1, Q_2)): in0 = log π, in1 = both Q ([2p, rows, 1]),
-// in2 = log α per run; out0 = loss, out1 = dL/dlogπ, out2 = dL/dQ (to the smaller critic, the first
-// on ties). rows = B.
-@compute @workgroup_size(256)
-fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
-    let run = wg.z;
-    let inv = 1.0 / f32(P.rows);
-    let alpha = exp(in2[run]);
-    var s = 0.0;
-    for (var b = l.x; b < P.rows; b += 256u) {
-        let i = run * P.rows + b;
-        let j = twin_second(i);
-        let first = in1[i] <= in1[j];
-        s += (alpha * in0[i] - select(in1[j], in1[i], first)) * inv;
-        out1[i] = alpha * inv;
-        out2[i] = select(0.0, -inv, first);
-        out2[j] = select(-inv, 0.0, first);
-    }
-    partial[l.x] = s;
-    let total = reduce(l.x);
-    if (l.x == 0u) {
-        out0[run] = total;
-    }
+    dst[i] = src[i] + add_params.value;
 }

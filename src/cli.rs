@@ -144,6 +144,11 @@ pub struct BenchArgs {
     /// the whole loop, whose steps per second count every run's copies.
     #[arg(long, default_value_t = 1)]
     pub runs: usize,
+    /// Environment steps of real training before anything is timed, so that updates and the loop
+    /// are timed on networks, Adam moments and a replay buffer of a run in progress (0: from the
+    /// first full batch).
+    #[arg(long, default_value_t = 5000)]
+    pub warmup_steps: u64,
     /// Also time each kernel of an update on the GPU (device timestamps; needs a GPU device).
     #[arg(long)]
     pub kernels: bool,
@@ -155,6 +160,20 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
+/// The `--env` help of this build: every environment it has, with its engine.
+fn env_help() -> String {
+    let names: Vec<String> =
+        iterdiayn_envs::built().iter().map(|(name, engine)| format!("{name} ({engine})")).collect();
+    let hopper = if cfg!(feature = "mujoco") { "" } else { "; hopper needs a build with --features mujoco" };
+    format!("Environment: {}{hopper}", names.join(", "))
+}
+
+/// The command line with the help that depends on the build (which environments it has).
+pub fn command() -> clap::Command {
+    let env = |c: clap::Command| c.mut_arg("env", |a| a.help(env_help()));
+    env(Cli::command()).mut_subcommand("train", env).mut_subcommand("bench", env).mut_subcommand("rollout", env)
+}
+
 /// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.
 pub fn parse<I, T>(args: I) -> std::result::Result<Result<Cli>, clap::Error>
 where
@@ -162,7 +181,7 @@ where
     T: Into<OsString> + Clone,
 {
     let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
-    let cli = Cli::try_parse_from(&args)?;
+    let cli = Cli::from_arg_matches(&command().try_get_matches_from(&args)?)?;
     let config = match &cli.command {
         Some(Command::Train(t)) => t.config.clone(),
         None => cli.train.config.clone(),
@@ -189,7 +208,7 @@ where
         }
         cmd
     };
-    let cmd = with_defaults(Cli::command()).mut_subcommand("train", with_defaults);
+    let cmd = with_defaults(command()).mut_subcommand("train", with_defaults);
     let matches = cmd.try_get_matches_from(&args)?;
     Ok(Ok(Cli::from_arg_matches(&matches)?))
 }

@@ -6,33 +6,10 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
+pub use crate::backend::GpuProduct;
 use crate::error::{Error, Result};
-
-/// How the number of skills changes during training (the paper's methods).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// A fixed number of skills (`--skills`) from the start.
-    Baseline,
-    /// Add skills every `--interval` rounds.
-    Naive,
-    /// Add skills on the environment-return signal.
-    Envinformed,
-    /// Add skills when the diversity pseudo-reward rises (Diverse1).
-    Diverse1,
-    /// Add skills when the spread of the skills' actions stops falling (Diverse2).
-    Diverse2,
-}
-
-/// Which of the two published readings of the schedules to follow.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Rules {
-    /// The paper's text.
-    Paper,
-    /// The published code that produced the paper's tables.
-    Reference,
-}
+use crate::schedule::ScheduleConfig;
+pub use crate::schedule::{Method, Rules};
 
 /// Where the networks run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
@@ -46,24 +23,47 @@ pub enum DeviceChoice {
     Cpu,
 }
 
-/// Which GPU kernel computes the matrix products (`bench --gpu-product`, for tuning).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GpuProduct {
-    /// The register-tiled kernel for outputs of at least 64×64, the 16×16 kernel otherwise.
-    #[default]
-    Auto,
-    /// The register-tiled kernel (64×64 outputs per workgroup) for every product.
-    Tiled,
-    /// The 16×16 kernel (one output per thread) for every product.
-    Small,
+/// The flags of the settings types that the layers below define without clap: the names are
+/// serde's (lowercase), the help the variants' own.
+macro_rules! value_enum {
+    ($t:ty { $($variant:ident => $name:literal: $help:literal),+ $(,)? }) => {
+        impl ValueEnum for $t {
+            fn value_variants<'a>() -> &'a [Self] {
+                &[$(<$t>::$variant),+]
+            }
+            fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+                Some(match self {
+                    $(<$t>::$variant => clap::builder::PossibleValue::new($name).help($help)),+
+                })
+            }
+        }
+    };
 }
+
+value_enum!(Method {
+    Baseline => "baseline": "A fixed number of skills (`--skills`) from the start",
+    Naive => "naive": "Add skills every `--interval` rounds",
+    Envinformed => "envinformed": "Add skills on the environment-return signal",
+    Diverse1 => "diverse1": "Add skills when the diversity pseudo-reward rises (Diverse1)",
+    Diverse2 => "diverse2": "Add skills when the spread of the skills' actions stops falling (Diverse2)",
+});
+
+value_enum!(Rules {
+    Paper => "paper": "The paper's text",
+    Reference => "reference": "The published code that produced the paper's tables",
+});
+
+value_enum!(GpuProduct {
+    Auto => "auto": "The register-tiled kernel for outputs of at least 64×64, the 16×16 kernel otherwise",
+    Tiled => "tiled": "The register-tiled kernel (64×64 outputs per workgroup) for every product",
+    Small => "small": "The 16×16 kernel (one output per thread) for every product",
+});
 
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
-    /// Environment to train on: bipedal-walker, bipedal-walker-hardcore, mountain-car.
+    /// Environment to train on (`--help` lists those of this build).
     #[arg(long, default_value = "bipedal-walker")]
     pub env: String,
     /// Environment copies stepped in parallel.
@@ -179,6 +179,40 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// The networks' settings for an environment of `obs_dim` observations and `act_dim`
+    /// actions: the one place the agent's configuration is made from the flags.
+    pub fn agent_config(&self, obs_dim: usize, act_dim: usize) -> crate::algo::AgentConfig {
+        crate::algo::AgentConfig {
+            obs_dim,
+            act_dim,
+            max_skills: self.max_skills,
+            hidden: self.hidden,
+            lr: self.lr as f32,
+            gamma: self.gamma as f32,
+            tau: self.tau as f32,
+            alpha: self.alpha as f32,
+            auto_alpha: self.auto_alpha,
+            runs: self.runs,
+            seed: self.seed,
+        }
+    }
+
+    /// The settings of this run's skill schedule.
+    pub fn schedule_config(&self) -> ScheduleConfig {
+        ScheduleConfig {
+            method: self.method,
+            rules: self.rules,
+            start: self.initial_skills(),
+            increment: self.skill_increment,
+            max: self.max_skills,
+            min_rounds: self.min_rounds as f64,
+            min_rounds_mult: self.min_rounds_mult,
+            interval: self.interval,
+            window: self.window(),
+            threshold: self.threshold(),
+        }
+    }
+
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
         iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise }
@@ -301,5 +335,20 @@ impl TrainConfig {
     /// The config as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a TrainConfig always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_of_window_and_threshold_follow_the_method() {
+        let mut t = TrainConfig { method: Method::Diverse1, ..TrainConfig::default() };
+        assert_eq!((t.window(), t.threshold()), (10, 0.7));
+        t.method = Method::Diverse2;
+        assert_eq!((t.window(), t.threshold()), (30, 0.05));
+        t.window = Some(7);
+        assert_eq!(t.schedule_config().window, 7);
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod algo;
 pub mod backend;
+pub mod collect;
 pub mod config;
 pub mod error;
 pub mod replay;
@@ -17,7 +18,6 @@ pub fn cores() -> usize {
     static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *CORES.get_or_init(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
 }
-pub mod bench;
 #[cfg(feature = "burn")]
 pub mod burn_sac;
 pub mod cli;
@@ -25,4 +25,3 @@ pub mod commands;
 pub mod device;
 pub mod eval;
 pub mod report;
-pub mod rollout;

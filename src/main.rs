@@ -3,10 +3,12 @@
 use std::process::ExitCode;
 
 use iterdiayn_gpu::cli::{self, Command};
+use iterdiayn_gpu::commands;
 use iterdiayn_gpu::error::Result;
-use iterdiayn_gpu::{bench, commands};
 
 fn main() -> ExitCode {
+    #[cfg(feature = "gpu")]
+    iterdiayn_gpu::backend::gpu::quiet_vulkan_layers();
     let cli = match cli::parse(std::env::args_os()) {
         Ok(Ok(cli)) => cli,
         Ok(Err(e)) => return fail(e),
@@ -15,10 +17,10 @@ fn main() -> ExitCode {
     let result: Result<()> = match cli.command {
         None => commands::train(&cli.train),
         Some(Command::Train(args)) => commands::train(&args),
-        Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Bench(args)) => commands::bench::run(&args),
         Some(Command::Table(args)) => commands::table(&args),
         Some(Command::Devices) => commands::devices(),
-        Some(Command::Rollout(args)) => iterdiayn_gpu::rollout::run(&args).map(|_| ()),
+        Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,7 +5,33 @@
 //! DESIGN.md §5, under the paper's text (`Rules::Paper`) or the published code
 //! (`Rules::Reference`).
 
-use crate::config::{Method, Rules, TrainConfig};
+use serde::{Deserialize, Serialize};
+
+/// How the number of skills changes during training (the paper's methods).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A fixed number of skills (`--skills`) from the start.
+    Baseline,
+    /// Add skills every `--interval` rounds.
+    Naive,
+    /// Add skills on the environment-return signal.
+    Envinformed,
+    /// Add skills when the diversity pseudo-reward rises (Diverse1).
+    Diverse1,
+    /// Add skills when the spread of the skills' actions stops falling (Diverse2).
+    Diverse2,
+}
+
+/// Which of the two published readings of the schedules to follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rules {
+    /// The paper's text.
+    Paper,
+    /// The published code that produced the paper's tables.
+    Reference,
+}
 
 /// What the schedule sees of one finished round.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,7 +46,7 @@ pub struct RoundRecord {
     pub diverse2: f64,
 }
 
-/// The settings of a schedule (taken from [`TrainConfig`]).
+/// The settings of a schedule (`TrainConfig::schedule_config` makes them from the flags).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScheduleConfig {
     /// Which signal.
@@ -43,24 +69,6 @@ pub struct ScheduleConfig {
     pub window: usize,
     /// The diverse methods' threshold.
     pub threshold: f64,
-}
-
-impl ScheduleConfig {
-    /// The schedule settings of a training config.
-    pub fn from_train(cfg: &TrainConfig) -> Self {
-        Self {
-            method: cfg.method,
-            rules: cfg.rules,
-            start: cfg.initial_skills(),
-            increment: cfg.skill_increment,
-            max: cfg.max_skills,
-            min_rounds: cfg.min_rounds as f64,
-            min_rounds_mult: cfg.min_rounds_mult,
-            interval: cfg.interval,
-            window: cfg.window(),
-            threshold: cfg.threshold(),
-        }
-    }
 }
 
 /// An increment the schedule made.
@@ -318,15 +326,5 @@ mod tests {
         assert_eq!(run(c.clone(), 29, m), vec![(29, 3)]);
         let c = ScheduleConfig { rules: Rules::Reference, ..c };
         assert_eq!(run(c, 20, m), vec![(20, 3)]);
-    }
-
-    #[test]
-    fn defaults_of_window_and_threshold_follow_the_method() {
-        let mut t = TrainConfig { method: Method::Diverse1, ..TrainConfig::default() };
-        assert_eq!((t.window(), t.threshold()), (10, 0.7));
-        t.method = Method::Diverse2;
-        assert_eq!((t.window(), t.threshold()), (30, 0.05));
-        t.window = Some(7);
-        assert_eq!(ScheduleConfig::from_train(&t).window, 7);
     }
 }

@@ -6,113 +6,18 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
-use crate::algo::sac_diayn::{mean_pseudo_reward, SkillCount, Skills};
+use crate::algo::sac_diayn::{mean_pseudo_reward, Skills};
 use crate::algo::{Agent, AgentConfig, UpdateStats};
 use crate::backend::Backend;
+pub use crate::collect::RunIteration;
+use crate::collect::{action_spread, RunState, Seen};
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::Result;
 use crate::replay::{Layout, Replay};
-use crate::rng::{self, RngKey, Stream};
+use crate::rng::Stream;
 use crate::run::checkpoint::{self, CheckpointState, FORMAT};
 use crate::run::progress::Progress;
-use crate::run::{Round, RunDir};
-use crate::schedule::{Increment, RoundRecord, Schedule, ScheduleConfig};
-
-/// Per-copy sums over the episode in progress.
-#[derive(Debug, Clone, Default)]
-struct Episode {
-    skill: usize,
-    n_skills: usize,
-    env_return: f64,
-    length: usize,
-    log_q: f64,
-    hits: f64,
-    pseudo_reward: f64,
-    update_reward: f64,
-    diverse2: f64,
-}
-
-/// One of the runs a trainer trains side by side: its skill schedule and its episodes. Run p
-/// has seed `cfg.seed + p` and is the run that seed alone would give.
-pub struct RunState {
-    /// The run's settings (its own seed, one run).
-    pub cfg: TrainConfig,
-    /// The skill schedule.
-    pub schedule: Schedule,
-    episodes: Vec<Episode>,
-    /// Rounds finished.
-    pub rounds: usize,
-    skills_drawn: u64,
-    max_returns: Vec<Option<f64>>,
-}
-
-impl RunState {
-    fn new(cfg: TrainConfig) -> Self {
-        let schedule = Schedule::new(ScheduleConfig::from_train(&cfg));
-        let mut run = Self {
-            schedule,
-            episodes: Vec::new(),
-            rounds: 0,
-            skills_drawn: 0,
-            max_returns: vec![None; cfg.max_skills],
-            cfg,
-        };
-        run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
-        run
-    }
-
-    /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order.
-    fn new_episode(&mut self) -> Episode {
-        let n = self.schedule.n();
-        let skill = rng::below(RngKey::new(self.cfg.seed, Stream::Skill), self.skills_drawn, n as u32) as usize;
-        self.skills_drawn += 1;
-        Episode { skill, n_skills: n, ..Episode::default() }
-    }
-
-    /// The skills in play now, and the softmax's width under the run's rules.
-    pub fn skill_count(&self) -> SkillCount {
-        self.cfg.skill_count(self.schedule.n())
-    }
-
-    /// Close the round copy `copy` just finished, at `env_steps`: record it, let the schedule
-    /// see it, and start the copy's next episode.
-    fn close_round(&mut self, copy: usize, env_steps: u64, out: &mut RunIteration) {
-        let ep = std::mem::take(&mut self.episodes[copy]);
-        self.rounds += 1;
-        let best = &mut self.max_returns[ep.skill];
-        *best = Some(best.map_or(ep.env_return, |b| b.max(ep.env_return)));
-        let len = ep.length as f64;
-        let diverse1 = match self.cfg.rules {
-            Rules::Paper => ep.pseudo_reward,
-            Rules::Reference => ep.update_reward,
-        };
-        let round = Round {
-            episode: self.rounds,
-            copy,
-            skill: ep.skill,
-            n_skills: ep.n_skills,
-            env_return: ep.env_return,
-            length: ep.length,
-            log_q: ep.log_q / len,
-            disc_accuracy: ep.hits / len,
-            diverse1,
-            diverse2: (self.cfg.method == Method::Diverse2).then(|| ep.diverse2 / len),
-            env_steps,
-            max_returns: self.max_returns.clone(),
-        };
-        let record = RoundRecord {
-            episode: round.episode,
-            env_return: round.env_return,
-            diverse1: round.diverse1,
-            diverse2: round.diverse2.unwrap_or(0.0),
-        };
-        if let Some(inc) = self.schedule.observe(&record) {
-            out.increments.push(inc);
-        }
-        out.rounds.push(round);
-        self.episodes[copy] = self.new_episode();
-    }
-}
+use crate::run::RunDir;
 
 /// Everything a training run holds between iterations: P runs side by side (`--runs`), one
 /// agent whose run axis holds them all, one replay buffer with a ring per run.
@@ -131,21 +36,12 @@ pub struct Trainer<B: Backend> {
     pub replay: Replay<B>,
     layout: Layout,
     /// Each run's skill counts on the device, as the latest schedules left them.
-    skills: Skills<B::Tensor>,
+    pub skills: Skills<B::Tensor>,
     /// Environment steps of each run, over its copies.
     pub env_steps: u64,
     update_budget: f64,
     /// The stats of the latest update, read back only when logged.
     pub last_stats: Option<UpdateStats<B::Tensor>>,
-}
-
-/// What one iteration finished in one run.
-#[derive(Default)]
-pub struct RunIteration {
-    /// Rounds that ended, in copy order.
-    pub rounds: Vec<Round>,
-    /// Increments the schedule made at those rounds.
-    pub increments: Vec<Increment>,
 }
 
 /// What one iteration finished.
@@ -166,22 +62,7 @@ impl<B: Backend> Trainer<B> {
         let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.max_episode_steps, threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
-        let agent = Agent::new(
-            &be,
-            AgentConfig {
-                obs_dim: layout.obs_dim,
-                act_dim: layout.act_dim,
-                max_skills: cfg.max_skills,
-                hidden: cfg.hidden,
-                lr: cfg.lr as f32,
-                gamma: cfg.gamma as f32,
-                tau: cfg.tau as f32,
-                alpha: cfg.alpha as f32,
-                auto_alpha: cfg.auto_alpha,
-                runs: cfg.runs,
-                seed: cfg.seed,
-            },
-        );
+        let agent = Agent::new(&be, cfg.agent_config(layout.obs_dim, layout.act_dim));
         let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, cfg.seed)?;
         let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());
         Ok(Self {
@@ -280,19 +161,8 @@ impl<B: Backend> Trainer<B> {
 
         let mut rows = Vec::with_capacity(runs * copies * self.layout.width());
         for (p, run) in self.runs.iter_mut().enumerate() {
-            let log_p = -(self.skills.counts[p].active as f64).ln();
-            for c in 0..copies {
-                let (ep, i) = (&mut run.episodes[c], p * copies + c);
-                ep.env_return += step.reward[i];
-                ep.length += 1;
-                ep.log_q += log_q[i] as f64;
-                ep.hits += hit[i] as f64;
-                ep.pseudo_reward += log_q[i] as f64 - log_p;
-                let (s, a, s2) =
-                    (&obs[i * od..(i + 1) * od], &actions[i * ad..(i + 1) * ad], &step.next_obs[i * od..(i + 1) * od]);
-                // Bootstrapping stops at termination only; truncation keeps the target's tail.
-                self.layout.push(&mut rows, s, a, s2, ep.skill, step.terminated[i]);
-            }
+            let seen = Seen { obs: &obs, actions: &actions, step: &step, log_q, hit };
+            run.record_step(p, &self.layout, &seen, &mut rows);
         }
         self.replay.extend(&self.be, &rows);
 
@@ -420,23 +290,6 @@ impl<B: Backend> Trainer<B> {
     }
 }
 
-/// Diverse2 at one state, from the actions `action(k)` of its `n` skills: the distance of the
-/// newest skill's action to the others', averaged over the other n − 1 (paper rules) or summed
-/// over all n, the newest's zero included (reference rules).
-fn action_spread<'a>(rules: Rules, n: usize, action: impl Fn(usize) -> &'a [f32]) -> f64 {
-    let newest = action(n - 1);
-    let others = match rules {
-        Rules::Paper => 0..n - 1,
-        Rules::Reference => 0..n,
-    };
-    let total: f64 =
-        others.map(|k| action(k).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()).sum();
-    match rules {
-        Rules::Paper => total / (n - 1) as f64,
-        Rules::Reference => total,
-    }
-}
-
 /// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
 /// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
 /// runs still going carry on in the same dispatches.
@@ -511,12 +364,11 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
             finished[p] = true;
         }
         let n: Vec<String> = t.runs.iter().map(|r| r.schedule.n().to_string()).collect();
-        let status = format!(
-            "n={} return={:.2} sps={:.0}",
-            n.join(","),
-            mean(&all_recent).unwrap_or(f64::NAN),
-            sps * cfg.runs as f64
-        );
+        let returns = match mean(&all_recent) {
+            Some(r) => format!("mean return {r:.2}"),
+            None => "no episode ended since the last report".into(),
+        };
+        let status = format!("n={} steps={} sps={:.0} {returns}", n.join(","), t.env_steps, sps * cfg.runs as f64);
         progress.update(t.runs.iter().map(|r| r.rounds.min(cfg.episodes)).sum(), &status);
         if due {
             (last_log_steps, last_log_time) = (t.env_steps, Instant::now());

@@ -1,10 +1,12 @@
 //! The burn version of the update against ours: same weights, same batch, same noise.
 #![cfg(feature = "burn")]
 
+mod common;
+
 use burn::tensor::Device;
+use common::fixture::update_fixture;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::{Backend, CpuBackend};
-use iterdiayn_gpu::bench::update_fixture;
 use iterdiayn_gpu::burn_sac::{run_of, weights_of, BurnAgent, BurnBatch};
 
 /// Small sizes: 5 observations, 2 actions, 4 skills, hidden 32, batch 16.

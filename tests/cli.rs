@@ -2,57 +2,13 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::run::checkpoint;
 
-const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).env("NO_COLOR", "1").output().expect("the binary runs")
-}
-
-/// The arguments of a small, fast mountain-car run into `out`, with `extra` (see
-/// [`common::with_overrides`]).
-fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
-    let out = out.to_str().unwrap();
-    let args = vec![
-        "train",
-        "--env",
-        "mountain-car",
-        "--envs",
-        "3",
-        "--episodes",
-        "6",
-        "--max-episode-steps",
-        "25",
-        "--hidden",
-        "16",
-        "--batch",
-        "16",
-        "--skills",
-        "3",
-        "--max-skills",
-        "5",
-        "--out",
-        out,
-    ];
-    common::with_overrides(args, extra).into_iter().map(String::from).collect()
-}
-
-fn tiny(out: &Path, extra: &[&str]) -> Output {
-    Command::new(BIN).args(tiny_args(out, extra)).env("NO_COLOR", "1").output().expect("the binary runs")
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "failed: {}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn read(p: PathBuf) -> String {
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
+use common::{ok, read, run, tiny, tiny_args, BIN};
 
 #[test]
 fn train_writes_every_run_output() {
@@ -330,12 +286,15 @@ fn bench_prints_one_json_object() {
         assert!(v.get(key).is_some(), "bench JSON lacks {key}");
     }
     assert!(v["updates_per_sec"].as_f64().unwrap() > 0.0);
-    let table = run(&["bench", "--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1"]);
+    // Timed on a trained agent, and saying so.
+    assert_eq!(v["warmup_steps"], 5000);
+    assert!(v["timed_state"].as_str().unwrap().contains("after 5000 environment steps"), "{v}");
+    let short = ["--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1", "--warmup-steps", "300"];
+    let table = run(&[&["bench"][..], &short[..]].concat());
     ok(&table);
     assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));
     // Updates of three runs side by side; kernel times only where there is a GPU.
-    let three =
-        run(&["bench", "--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1", "--runs", "3", "--json"]);
+    let three = run(&[&["bench"][..], &short[..], &["--runs", "3", "--json"][..]].concat());
     ok(&three);
     let v: serde_json::Value = serde_json::from_slice(&three.stdout).expect("one JSON object");
     assert_eq!(v["runs"], 3);
@@ -386,4 +345,40 @@ fn hopper_without_mujoco_says_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
     let o = run(&["train", "--env", "hopper", "--out", dir.path().join("h").to_str().unwrap()]);
     refused(&o, "scripts/setup-mujoco.sh");
+}
+
+#[test]
+fn a_plain_run_starts_quietly_and_says_which_device_it_uses() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("r");
+    // No runtime folder, as on a headless machine or under a batch system.
+    let o = std::process::Command::new(BIN)
+        .args(tiny_args(&out, &["--device", "auto"]))
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.lines().any(|l| l.starts_with("error")), "{err}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("device: ")).count(), 1, "{err}");
+    // Progress lines without a terminal: rounds, steps, and never a NaN return.
+    let progress: Vec<&str> = err.lines().filter(|l| l.contains(" round ")).collect();
+    assert!(!progress.is_empty() && progress.iter().all(|l| l.contains("steps=") && !l.contains("NaN")), "{err}");
+}
+
+#[test]
+fn help_lists_the_environments_this_build_has() {
+    for args in [&["train", "--help"][..], &["--help"], &["bench", "--help"], &["rollout", "--help"]] {
+        let o = run(args);
+        ok(&o);
+        let help = String::from_utf8_lossy(&o.stdout);
+        for env in ["bipedal-walker (rapier2d)", "bipedal-walker-hardcore (rapier2d)", "mountain-car (plain Rust)"] {
+            assert!(help.contains(env), "{args:?} lacks {env}: {help}");
+        }
+        if cfg!(feature = "mujoco") {
+            assert!(help.contains("hopper (MuJoCo 3.17)"), "{help}");
+        } else {
+            assert!(help.contains("hopper needs a build with --features mujoco"), "{help}");
+        }
+    }
 }

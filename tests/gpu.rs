@@ -1,19 +1,20 @@
-//! The GPU backend: naga validates every shader (no GPU needed); each kernel matches the CPU
-//! backend on random inputs; ten whole updates match; a short training run works on the GPU.
-//! With `CI=true`, a missing adapter fails these tests instead of skipping them.
+//! The GPU backend: naga validates every shader and holds each kernel's parameter block to the
+//! host's (no GPU needed); each kernel family matches the CPU backend on random inputs; ten whole
+//! updates match; a short training run works on the GPU. A machine without an adapter fails the
+//! tests that need one (Mesa's software adapter runs them where there is no GPU).
 #![cfg(feature = "gpu")]
 
 mod common;
 
 use std::sync::Arc;
 
+use common::fixture::{agent_config, update_fixture};
 use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
 use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{
-    entry_bindings, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_FIELDS, SHADERS,
+    entry_bindings, param_layouts, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_BYTES, SHADERS,
 };
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
-use iterdiayn_gpu::bench::update_fixture;
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
@@ -34,17 +35,26 @@ fn naga_parses_and_validates_every_shader() {
 
 #[test]
 fn a_kernel_binds_only_the_buffers_its_entry_point_reaches() {
-    // Reached directly, through a helper function, or not at all (in2, out1, out2).
+    // Reached directly, through a helper function, or not at all; two entry points may give the
+    // same binding different names.
     let src = format!(
-        "{COMMON}\nfn second(i: u32) -> f32 {{ return in1[i]; }}\n\
+        "{COMMON}\n\
+         struct Sizes {{ len: u32 }}\n\
+         @group(0) @binding(0) var<uniform> sizes: Sizes;\n\
+         @group(0) @binding(1) var<storage, read> x: array<f32>;\n\
+         @group(0) @binding(2) var<storage, read> y: array<f32>;\n\
+         @group(0) @binding(4) var<storage, read> z: array<f32>;\n\
+         @group(0) @binding(5) var<storage, read_write> sum: array<f32>;\n\
+         @group(0) @binding(5) var<storage, read_write> copy: array<f32>;\n\
+         fn second(i: u32) -> f32 {{ return y[i]; }}\n\
          @compute @workgroup_size(64) fn both(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
-             if id.x < P.rows {{ out0[id.x] = in0[id.x] + second(id.x); }}\n}}\n\
+             if id.x < sizes.len {{ sum[id.x] = x[id.x] + second(id.x); }}\n}}\n\
          @compute @workgroup_size(64) fn alone(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
-             out0[id.x] = in3[0];\n}}\n"
+             copy[id.x] = z[0];\n}}\n"
     );
     let uses = entry_bindings(&src).unwrap();
-    assert_eq!(uses["both"], 0b0010_0111, "P, in0, in1 and out0");
-    assert_eq!(uses["alone"], 0b0011_0000, "in3 and out0");
+    assert_eq!(uses["both"], 0b0010_0111, "sizes, x, y and sum");
+    assert_eq!(uses["alone"], 0b0011_0000, "z and copy");
     assert!(entry_bindings("fn broken(").is_err());
     // Every kernel of the project reads its parameter slot and writes at least one output.
     for (name, _) in SHADERS {
@@ -54,46 +64,64 @@ fn a_kernel_binds_only_the_buffers_its_entry_point_reaches() {
     }
 }
 
+/// Every kernel's parameter block as its shader declares it: field names, WGSL types, offsets.
 #[test]
-fn the_shaders_parameter_block_is_the_hosts() {
-    let module = naga::front::wgsl::parse_str(&shader_source("tensor").unwrap()).unwrap();
-    let members = module
-        .types
-        .iter()
-        .find_map(|(_, t)| match &t.inner {
-            naga::TypeInner::Struct { members, .. } if t.name.as_deref() == Some("Params") => Some(members.clone()),
-            _ => None,
-        })
-        .expect("common.wgsl declares Params");
-    let shader: Vec<(String, String)> = members
-        .iter()
-        .map(|m| {
-            let ty = match module.types[m.ty].inner {
-                naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Uint, width: 4 }) => "u32",
-                naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Float, width: 4 }) => "f32",
-                ref other => panic!("Params.{:?} is {other:?}", m.name),
-            };
-            (m.name.clone().unwrap_or_default(), ty.to_string())
-        })
-        .collect();
-    let host: Vec<(String, String)> = PARAMS_FIELDS.iter().map(|(n, t)| (n.to_string(), t.to_string())).collect();
-    assert_eq!(shader, host);
-    // Tightly packed, as the host writes it.
-    assert!(members.iter().enumerate().all(|(i, m)| m.offset == 4 * i as u32));
+fn each_kernels_parameter_block_is_the_hosts() {
+    let layouts = param_layouts();
+    for (file, _) in SHADERS {
+        let module = naga::front::wgsl::parse_str(&shader_source(file).unwrap()).unwrap();
+        // Every uniform the shader declares is one of the host's blocks for that file.
+        for (_, global) in module.global_variables.iter() {
+            if global.space == naga::AddressSpace::Uniform {
+                let name = module.types[global.ty].name.clone().unwrap_or_default();
+                assert!(
+                    layouts.iter().any(|l| l.file == *file && l.name == name),
+                    "{file}.wgsl's uniform {name} has no host struct"
+                );
+            }
+        }
+    }
+    for layout in &layouts {
+        let module = naga::front::wgsl::parse_str(&shader_source(layout.file).unwrap()).unwrap();
+        let (members, span) = module
+            .types
+            .iter()
+            .find_map(|(_, t)| match &t.inner {
+                naga::TypeInner::Struct { members, span } if t.name.as_deref() == Some(layout.name) => {
+                    Some((members.clone(), *span))
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("{}.wgsl declares no struct {}", layout.file, layout.name));
+        let shader: Vec<(String, String)> = members
+            .iter()
+            .map(|m| {
+                let ty = match module.types[m.ty].inner {
+                    naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Uint, width: 4 }) => "u32",
+                    naga::TypeInner::Scalar(naga::Scalar { kind: naga::ScalarKind::Float, width: 4 }) => "f32",
+                    ref other => panic!("{}.{:?} is {other:?}", layout.name, m.name),
+                };
+                (m.name.clone().unwrap_or_default(), ty.to_string())
+            })
+            .collect();
+        let host: Vec<(String, String)> = layout.fields.iter().map(|(n, t)| (n.to_string(), t.to_string())).collect();
+        assert_eq!(shader, host, "{} in {}.wgsl", layout.name, layout.file);
+        // Tightly packed, as the host writes it, and within a parameter slot.
+        assert!(members.iter().enumerate().all(|(i, m)| m.offset == 4 * i as u32), "{} is packed", layout.name);
+        assert!(span as u64 <= PARAMS_BYTES, "{} fits a slot", layout.name);
+    }
 }
 
-/// The GPU, or None outside CI when this machine has no adapter (said on stderr).
-fn gpu() -> Option<GpuBackend> {
+/// The GPU. A machine without an adapter fails these tests rather than passing them unrun: on one
+/// without a GPU, Mesa's software adapter (Debian's `mesa-vulkan-drivers`, which
+/// `scripts/test.sh` installs) runs them.
+fn gpu() -> GpuBackend {
     match GpuContext::new(false) {
         Ok(ctx) => {
             eprintln!("GPU tests on {:?}", ctx.info.name);
-            Some(GpuBackend::new(Arc::new(ctx)))
+            GpuBackend::new(Arc::new(ctx))
         }
-        Err(e) if std::env::var("CI").as_deref() == Ok("true") => panic!("CI=true and no GPU adapter: {e}"),
-        Err(e) => {
-            eprintln!("NOT RUN (no GPU adapter on this machine): {e}");
-            None
-        }
+        Err(e) => panic!("no GPU adapter, so this GPU test cannot run (install mesa-vulkan-drivers): {e}"),
     }
 }
 
@@ -155,16 +183,29 @@ impl Pair {
 /// One tensor on both devices.
 type Both = (<GpuBackend as Backend>::Tensor, <CpuBackend as Backend>::Tensor);
 
+/// The GPU beside the CPU backend.
+fn pair() -> Pair {
+    Pair { gpu: gpu(), cpu: CpuBackend::new() }
+}
+
+// One test per kernel family (`shaders/<family>.wgsl`), each against the CPU backend.
+
 #[test]
-fn each_kernel_matches_the_cpu() {
-    let Some(gpu) = gpu() else { return };
-    let t = Pair { gpu, cpu: CpuBackend::new() };
-    // Linear layers: thin products (the 16×16 kernel) and large ones with partial 64×64 tiles
-    // and a partial last slice of the inner size (the tiled kernel).
+fn linear_kernels_match_the_cpu() {
+    let t = pair();
+    // Thin products (the 16×16 kernel) and large ones with partial 64×64 tiles and a partial
+    // last slice of the inner size (the tiled kernel).
     linear_layers_match(&t, &[(2, 37, 29, 21), (2, 70, 67, 130)]);
+}
+
+#[test]
+fn tensor_kernels_match_the_cpu() {
+    let t = pair();
     let (p, rows, inp, out) = (2, 37, 29, 21);
     let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
     let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+    let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
+    let (zg, zc) = t.up(&labels, [p, rows, 1]);
     // Data movement.
     t.same("slice_cols", &t.gpu.slice_cols(&xg, 3, 7), &t.cpu.slice_cols(&xc, 3, 7));
     t.same("concat_cols", &t.gpu.concat_cols(&[&xg, &dyg]), &t.cpu.concat_cols(&[&xc, &dyc]));
@@ -180,8 +221,6 @@ fn each_kernel_matches_the_cpu() {
     t.same("sum_runs_cols", &t.gpu.sum_runs_cols(&xg, 2, 5, 9), &t.cpu.sum_runs_cols(&xc, 2, 5, 9));
     t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
     t.same("add_scalar", &t.gpu.add_scalar(&xg, 0.7), &t.cpu.add_scalar(&xc, 0.7));
-    let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
-    let (zg, zc) = t.up(&labels, [p, rows, 1]);
     t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
     // Inputs beside their one-hot labels, stacked along the runs: one stack, two, and more than
     // one dispatch takes; each stack is its input then one_hot.
@@ -206,6 +245,18 @@ fn each_kernel_matches_the_cpu() {
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
     let (rg, rc) = t.up(&random(rows * 9, 5, 1.0), [1, rows, 9]);
     t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
+    // Rows written into a large tensor land where the CPU puts them.
+    let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
+    let rows_in = random(30, 16, 1.0);
+    t.gpu.write_rows(&mut big_g, 190, &rows_in);
+    t.cpu.write_rows(&mut big_c, 190, &rows_in);
+    t.same("write_rows", &big_g, &big_c);
+}
+
+#[test]
+fn random_kernels_match_the_cpu() {
+    let t = pair();
+    let rows = 37;
     // A replay batch drawn and gathered in the same dispatches (three blocks each), the offset
     // across 2³²; three runs, each drawing from its own stream among its own rows.
     let widths = [9, 2, 9, 1, 1];
@@ -250,6 +301,12 @@ fn each_kernel_matches_the_cpu() {
     let gi = t.gpu.download(&t.gpu.random_indices(key, 77, 1000, 300));
     let ci: Vec<f32> = t.cpu.random_indices(key, 77, 1000, 300).iter().map(|&i| i as f32).collect();
     assert_eq!(gi, ci, "replay indices");
+}
+
+#[test]
+fn policy_kernels_match_the_cpu() {
+    let t = pair();
+    let (p, rows) = (2, 37);
     // Policy head.
     let a = 3;
     let mut head = random(p * rows * 2 * a, 6, 1.0);
@@ -280,6 +337,14 @@ fn each_kernel_matches_the_cpu() {
     }
     // The clamped log σ entries get no gradient on either device.
     assert_eq!((dhg[a], dhg[2 * a + a]), (0.0, 0.0));
+}
+
+#[test]
+fn loss_kernels_match_the_cpu() {
+    let t = pair();
+    let (p, rows) = (2, 37);
+    let (dlg, dlc) = t.up(&random(p * rows, 9, 1.0), [p, rows, 1]);
+    let lch = t.cpu.download(&t.cpu.upload(&random(p * rows, 30, 1.0), [p, rows, 1]));
     // Critics and losses, on inputs uploaded alike (not the saturated log π above).
     let (lg, lc) = t.up(&lch, [p, rows, 1]);
     let (qg, qc) = t.up(&random(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
@@ -294,6 +359,14 @@ fn each_kernel_matches_the_cpu() {
     );
     t.same_losses(&(lg.clone(), lc.clone()), &(qg.clone(), qc.clone()), &(alg.clone(), alc.clone()));
     t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
+}
+
+#[test]
+fn softmax_kernels_match_the_cpu() {
+    let t = pair();
+    let (p, rows) = (2, 37);
+    let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
+    let (zg, zc) = t.up(&labels, [p, rows, 1]);
     let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
     // Each run its own softmax width and ln n: run 0 over 5 of the 6 outputs, run 1 over all.
     let (sk_g, sk_c) = t.up(&[5.0, 0.3, 6.0, -0.2], [p, 1, 2]);
@@ -309,6 +382,13 @@ fn each_kernel_matches_the_cpu() {
     let expected: Vec<f32> = t.cpu.download(&pc).iter().zip(&shifts).map(|(x, s)| x + s).collect();
     close("a run's shift adds to its log q", &t.cpu.download(&shifted_c), &expected, 1e-6);
     t.same_cross_entropy(&(log_g.clone(), log_c.clone()), &(zg.clone(), zc.clone()), &(sk_g.clone(), sk_c.clone()));
+}
+
+#[test]
+fn optim_kernels_match_the_cpu() {
+    let t = pair();
+    let (p, rows, inp) = (2, 37, 29);
+    let xg = t.gpu.upload(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
     // Optimiser steps, in place, on groups (one dispatch each, padding between members of
     // unaligned sizes) and on tensors stored apart (one dispatch per tensor).
     let shapes = [[1, 10, 100], [1, 1, 7], [2, 3, 5]];
@@ -348,17 +428,11 @@ fn each_kernel_matches_the_cpu() {
             t.same(&format!("adam v {i}"), &vg[i], &vc[i]);
         }
     }
-    // Rows written into a large tensor land where the CPU puts them.
-    let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
-    let rows_in = random(30, 16, 1.0);
-    t.gpu.write_rows(&mut big_g, 190, &rows_in);
-    t.cpu.write_rows(&mut big_c, 190, &rows_in);
-    t.same("write_rows", &big_g, &big_c);
 }
 
 #[test]
 fn either_product_kernel_computes_every_shape() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let ctx = || Arc::new(GpuContext::new(false).expect("the adapter of gpu()"));
     drop(gpu);
     // A one-column head (whose bias gradient the tiled kernel stages along k), a one-wide input,
@@ -400,7 +474,7 @@ fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
 #[test]
 fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu() {
     // One workgroup of 256 per run sums its rows: 300 rows make some threads take two.
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let t = Pair { gpu, cpu: CpuBackend::new() };
     let (p, rows) = (3, 300);
     let logp = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
@@ -416,7 +490,7 @@ fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu(
 
 #[test]
 fn ten_updates_match_the_cpu() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let cpu = CpuBackend::<f32>::new();
     let (obs, act, skills, hidden, batch) = (11, 3, 15, 64, 64);
     let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch, 1);
@@ -442,7 +516,7 @@ fn ten_updates_match_the_cpu() {
 
 #[test]
 fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 2);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
     let mut step = 0;
@@ -483,7 +557,7 @@ const BOUND_PER_UPDATE: usize = 270;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     for (runs, auto_alpha) in [(1, false), (3, false), (1, true)] {
         let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
         agent.cfg.auto_alpha = auto_alpha;
@@ -505,7 +579,7 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
 
 #[test]
 fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, 1);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 1);
     agent.update(&gpu, &replay.sample(&gpu, 64), &counts);
@@ -543,7 +617,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
 
 #[test]
 fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 64, 64, 2);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
     let batches: Vec<_> = (0..2).map(|_| replay.sample(&gpu, 64)).collect();
@@ -572,11 +646,10 @@ fn bench_times_kernels_on_the_gpu() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
         .args(["bench", "--env", "mountain-car", "--envs", "2", "--hidden", "16", "--batch", "64"])
         .args(["--seconds", "0.1", "--device", "gpu", "--kernels", "--runs", "2", "--gpu-product", "tiled", "--json"])
+        .args(["--warmup-steps", "0"])
         .output()
         .expect("the binary runs");
-    if gpu().is_none() {
-        return;
-    }
+    gpu();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
     let kernels = v["kernels"].as_array().expect("a kernel table");
@@ -592,7 +665,7 @@ fn bench_times_kernels_on_the_gpu() {
 
 #[test]
 fn a_training_iteration_waits_for_the_device_twice_and_submits_its_updates_once() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let cfg = TrainConfig {
         env: "mountain-car".into(),
         envs: 4,
@@ -619,7 +692,7 @@ fn a_training_iteration_waits_for_the_device_twice_and_submits_its_updates_once(
 
 #[test]
 fn a_submission_longer_than_the_parameter_arena_is_split() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     // Each dispatch takes a parameter slot; 5000 exceed one submission's slots, and the values
     // show that every dispatch ran with its own parameters, in order.
     let mut t = gpu.upload(&[0.0; 8], [1, 1, 8]);
@@ -658,16 +731,12 @@ fn train_with(device: &str, out: &std::path::Path, extra: &[&str]) {
         "--out",
         out.to_str().unwrap(),
     ];
-    let args = common::with_overrides(args, extra);
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu")).args(&args).output().unwrap();
-    assert!(o.status.success(), "{device}: {}", String::from_utf8_lossy(&o.stderr));
+    common::ok(&common::run(&common::with_overrides(args, extra)));
 }
 
 #[test]
 fn runs_side_by_side_on_the_gpu_are_the_runs_their_seeds_give_alone() {
-    if gpu().is_none() {
-        return;
-    }
+    gpu();
     let dir = tempfile::tempdir().unwrap();
     // Skills added on new best returns, so the runs' skill counts move apart.
     let method = ["--method", "envinformed", "--min-rounds", "2", "--max-skills", "6"];
@@ -689,9 +758,7 @@ fn runs_side_by_side_on_the_gpu_are_the_runs_their_seeds_give_alone() {
 
 #[test]
 fn a_gpu_run_is_the_cpu_run_up_to_rounding() {
-    if gpu().is_none() {
-        return;
-    }
+    gpu();
     let dir = tempfile::tempdir().unwrap();
     let (g, c) = (dir.path().join("gpu"), dir.path().join("cpu"));
     train("gpu", &g);
@@ -710,9 +777,31 @@ fn a_gpu_run_is_the_cpu_run_up_to_rounding() {
         let (x, y): (f64, f64) = (a[4].parse().unwrap(), b[4].parse().unwrap());
         assert!((x - y).abs() <= 1e-3 * y.abs(), "first-episode return {x} vs {y}");
     }
-    // Every round's skill and n agree: the same run.
+    // Every round's skill and n agree, and so do what the networks made of it: the return (the
+    // actor's actions), log q(z|s') (the discriminator) and the logged losses, up to rounding
+    // grown over the run's updates.
+    let near = |what: &str, x: &str, y: &str| {
+        let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
+        assert!((x - y).abs() <= 1e-2 * y.abs().max(1.0), "{what}: gpu {x} vs cpu {y}");
+    };
     for (a, b) in gr.iter().zip(&cr) {
         assert_eq!((&a[2], &a[3]), (&b[2], &b[3]));
+        near("return", &a[4], &b[4]);
+        near("log q", &a[6], &b[6]);
+    }
+    let losses = |p: &std::path::Path| -> Vec<serde_json::Value> {
+        let text = std::fs::read_to_string(p.join("log.jsonl")).unwrap();
+        text.lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter(|v| v.get("losses/critic").is_some())
+            .collect()
+    };
+    let (gl, cl) = (losses(&g), losses(&c));
+    assert!(!gl.is_empty() && gl.len() == cl.len(), "both runs log their losses alike");
+    for (a, b) in gl.iter().zip(&cl) {
+        for key in ["losses/critic", "losses/actor", "losses/discriminator"] {
+            near(key, &a[key].to_string(), &b[key].to_string());
+        }
     }
 }
 
@@ -737,21 +826,15 @@ fn to_batch<B: Backend>(
 #[test]
 fn three_runs_in_one_dispatch_match_three_cpu_runs() {
     use iterdiayn_gpu::algo::AgentConfig;
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let cpu = CpuBackend::<f32>::new();
     let (obs, act, skills, hidden, batch, runs, seed) = (5, 2, 4, 32, 48, 3, 40);
     let cfg = |runs, seed| AgentConfig {
-        obs_dim: obs,
-        act_dim: act,
-        max_skills: skills,
-        hidden,
         lr: 1e-3,
-        gamma: 0.99,
         tau: 0.01,
-        alpha: 0.1,
         auto_alpha: true,
-        runs,
         seed,
+        ..agent_config(obs, act, skills, hidden, runs)
     };
     let mut on_gpu = Agent::new(&gpu, cfg(runs, seed));
     let mut on_cpu: Vec<_> = (0..runs).map(|p| Agent::new(&cpu, cfg(1, seed + p as u64))).collect();
@@ -798,4 +881,33 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
     for (p, agent) in on_cpu.iter().enumerate() {
         close("log alpha", &alphas[p..p + 1], &cpu.download(&agent.log_alpha), 1e-4);
     }
+}
+
+/// Adam on the GPU flushes moments that would turn subnormal, as the CPU does, so the two keep
+/// agreeing (and neither slows down) where gradients vanish.
+#[test]
+fn adam_on_the_gpu_leaves_no_subnormal_moments_when_gradients_vanish() {
+    let gpu = gpu();
+    let t = Pair { gpu, cpu: CpuBackend::new() };
+    let n = 4096;
+    let shape = [1, 1, n];
+    let first: Vec<f32> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 1e-20 }).collect();
+    let vanishing: Vec<f32> = (0..n).map(|i| if i % 2 == 0 { 0.0 } else { 1e-20 }).collect();
+    let (mut pg, mut pc) = (vec![t.gpu.upload(&vec![0.5; n], shape)], vec![t.cpu.upload(&vec![0.5; n], shape)]);
+    let (mut mg, mut mc) = (vec![t.gpu.zeros(shape)], vec![t.cpu.zeros(shape)]);
+    let (mut vg, mut vc) = (vec![t.gpu.zeros(shape)], vec![t.cpu.zeros(shape)]);
+    let step = |t| AdamStep { lr: 3e-4, beta1: 0.9, beta2: 0.999, eps: 1e-8, t };
+    for s in 1..=1000u64 {
+        let g = if s == 1 { &first } else { &vanishing };
+        let (gg, gc) = t.up(g, shape);
+        t.gpu.adam(&mut pg, &[gg], &mut mg, &mut vg, step(s));
+        t.cpu.adam(&mut pc, &[gc], &mut mc, &mut vc, step(s));
+    }
+    for (what, g) in [("param", &pg[0]), ("m", &mg[0]), ("v", &vg[0])] {
+        let got = t.gpu.download(g);
+        assert_eq!(got.iter().filter(|x| x.is_subnormal()).count(), 0, "subnormal {what} on the GPU");
+    }
+    t.same("adam param after vanishing gradients", &pg[0], &pc[0]);
+    t.same("adam m after vanishing gradients", &mg[0], &mc[0]);
+    assert!(t.gpu.download(&mg[0]).iter().step_by(2).all(|&x| x == 0.0), "m of vanished gradients is zero");
 }

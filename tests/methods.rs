@@ -1,13 +1,9 @@
 //! Every method, under both rule sets, end to end on MountainCar: `n_skills` in metrics.csv
 //! changes exactly where schedule.csv says the schedule added skills.
 
-use std::process::Command;
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
-
-fn csv(path: &std::path::Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
-}
+use common::csv_rows as csv;
 
 /// Train one method with one copy (so round e + 1 is the first episode started after round e)
 /// and check metrics.csv against schedule.csv; returns the increments.
@@ -50,10 +46,10 @@ fn check(method: &str, rules: &str, extra: &[&str]) -> Vec<(usize, usize, usize)
         out.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let o = Command::new(BIN).args(&args).output().unwrap();
+    let o = common::run(&args);
     assert!(o.status.success(), "{method}/{rules}: {}", String::from_utf8_lossy(&o.stderr));
-    let rows = csv(&out.join("metrics.csv"));
-    let incs: Vec<(usize, usize, usize)> = csv(&out.join("schedule.csv"))
+    let rows = csv(out.join("metrics.csv"));
+    let incs: Vec<(usize, usize, usize)> = csv(out.join("schedule.csv"))
         .iter()
         .map(|r| (r[0].parse().unwrap(), r[1].parse().unwrap(), r[2].parse().unwrap()))
         .collect();
@@ -102,7 +98,13 @@ fn naive_adds_at_the_interval() {
 fn envinformed_diverse1_diverse2_follow_their_logs() {
     for method in ["envinformed", "diverse1", "diverse2"] {
         for rules in ["paper", "reference"] {
-            check(method, rules, &[]);
+            // The reference rules' Diverse1 sums the batches' pseudo-rewards, negative in these
+            // short runs, and divides by m1 itself: a rising negative sum reads as a fall, so the
+            // default 70 % is never exceeded here; a low threshold lets the rule act.
+            let extra: &[&str] =
+                if (method, rules) == ("diverse1", "reference") { &["--threshold", "0.01"] } else { &[] };
+            let increments = check(method, rules, extra);
+            assert!(!increments.is_empty(), "{method}/{rules} never added a skill, so its rule was never shown to act");
         }
     }
     // With a threshold nothing can exceed, the diverse methods never add.

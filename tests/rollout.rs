@@ -1,12 +1,8 @@
 //! `iterdiayn-gpu rollout`: per-episode JSON, the per-step trajectory CSV, replayed actions.
 
-use std::process::{Command, Output};
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().expect("the binary runs")
-}
+use common::run;
 
 #[test]
 fn json_lines_and_the_trajectory_csv_agree() {

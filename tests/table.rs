@@ -1,9 +1,10 @@
 //! `iterdiayn-gpu table` on run directories made here, with values worked out by hand.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
+use std::path::Path;
+
+use common::{ok, run};
 
 /// A run directory with a config naming `method` and a metrics.csv whose last row holds
 /// `n_skills = n` and the per-skill maximum returns `maxes` (None: never played).
@@ -33,18 +34,15 @@ fn table_averages_top1_top3_and_mean_over_seeds() {
     // baseline: 10, 0, −10, 4 → top-1 10, top-3 14/3, average 1.
     fake_run(&c, "baseline", 4, &[Some(10.0), Some(0.0), Some(-10.0), Some(4.0)]);
     let csv_path = d.path().join("table.csv");
-    let o = Command::new(BIN)
-        .args([
-            "table",
-            a.to_str().unwrap(),
-            b.to_str().unwrap(),
-            c.to_str().unwrap(),
-            "--csv",
-            csv_path.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&[
+        "table",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        c.to_str().unwrap(),
+        "--csv",
+        csv_path.to_str().unwrap(),
+    ]);
+    ok(&o);
     let md = String::from_utf8(o.stdout).unwrap();
     assert!(md.starts_with("| method | runs | skills | top1 | top3 | average |"), "{md}");
     assert!(md.contains("| naive | 2 | 2.50 | 4.00 | 2.00 | 2.00 |"), "{md}");
@@ -60,35 +58,10 @@ fn table_averages_top1_top3_and_mean_over_seeds() {
 #[test]
 fn table_eval_scores_each_skill_of_the_checkpoint() {
     let d = tempfile::tempdir().unwrap();
-    let run = d.path().join("r");
-    let o = Command::new(BIN)
-        .args([
-            "train",
-            "--env",
-            "mountain-car",
-            "--envs",
-            "2",
-            "--skills",
-            "3",
-            "--max-skills",
-            "3",
-            "--episodes",
-            "4",
-            "--max-episode-steps",
-            "15",
-            "--hidden",
-            "16",
-            "--batch",
-            "16",
-            "--out",
-            run.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o =
-        Command::new(BIN).args(["table", "--eval", "--eval-episodes", "2", run.to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = d.path().join("r");
+    ok(&common::tiny(&out, &["--envs", "2", "--max-skills", "3", "--episodes", "4", "--max-episode-steps", "15"]));
+    let o = run(&["table", "--eval", "--eval-episodes", "2", out.to_str().unwrap()]);
+    ok(&o);
     let md = String::from_utf8(o.stdout).unwrap();
     let row: Vec<&str> = md.lines().nth(2).unwrap().trim_matches('|').split('|').map(str::trim).collect();
     assert_eq!(row.len(), 9, "{md}");
@@ -101,7 +74,7 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
 #[test]
 fn table_refuses_a_folder_that_is_not_a_run() {
     let d = tempfile::tempdir().unwrap();
-    let o = Command::new(BIN).args(["table", d.path().to_str().unwrap()]).output().unwrap();
+    let o = run(&["table", d.path().to_str().unwrap()]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("cannot read the config file") && !err.contains("panicked"), "{err}");

@@ -165,6 +165,23 @@ pub const ENVIRONMENTS: &[(&str, &str)] = &[
     ("mountain-car", "MountainCarContinuous-v0"),
 ];
 
+/// The environments this build can make, each with the engine it runs on (Hopper only where the
+/// `mujoco` feature is built).
+pub fn built() -> Vec<(&'static str, &'static str)> {
+    ENVIRONMENTS
+        .iter()
+        .filter(|(name, _)| cfg!(feature = "mujoco") || *name != "hopper")
+        .map(|&(name, _)| {
+            let engine = match name {
+                "hopper" => "MuJoCo 3.17",
+                "mountain-car" => "plain Rust",
+                _ => "rapier2d",
+            };
+            (name, engine)
+        })
+        .collect()
+}
+
 /// Settings of an environment beyond its name.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnvOptions {

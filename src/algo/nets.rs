@@ -119,9 +119,22 @@ impl<B: Backend> Mlp<B> {
         (out, cache)
     }
 
+    /// The gradients of the loss with respect to every parameter (in `params` order, one
+    /// group), from `dy = dL/doutput`; the input's gradient is not computed.
+    pub fn param_grads(&self, be: &B, cache: &MlpCache<B::Tensor>, dy: &B::Tensor) -> Vec<B::Tensor> {
+        self.backward(be, cache, dy, false, true).1.expect("parameter gradients asked for")
+    }
+
+    /// The gradient of the loss with respect to the network's input, from `dy = dL/doutput`,
+    /// without the parameters' gradients (the actor's loss reaches the action through the
+    /// critics, whose own weights it does not train).
+    pub fn input_grad(&self, be: &B, cache: &MlpCache<B::Tensor>, dy: &B::Tensor) -> B::Tensor {
+        self.backward(be, cache, dy, true, false).0.expect("the input gradient asked for")
+    }
+
     /// Backward from `dy = dL/doutput`: dL/dinput when `want_dx`, and the parameter gradients
     /// (in `params` order, one group) when `want_grads`. Only what is asked for is computed.
-    pub fn backward(
+    fn backward(
         &self,
         be: &B,
         cache: &MlpCache<B::Tensor>,

@@ -302,8 +302,7 @@ impl<B: Backend> Agent<B> {
         let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
         let (loss, dq) = be.mse_twin(&q, &target);
-        let (_, grads) = self.critic.backward(be, &cache, &dq, false, true);
-        (loss, grads.expect("asked for gradients"))
+        (loss, self.critic.param_grads(be, &cache, &dq))
     }
 
     /// The actor's loss `mean(α log π(a|s) − min_i Q_i(s, a))` at a = tanh(μ + σ·eps) from
@@ -318,12 +317,12 @@ impl<B: Backend> Agent<B> {
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &pass.a], 2));
         let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, log_alpha);
-        let (dx, _) = self.critic.backward(be, &critic_cache, &dq, true, false);
+        // dL/da: both critics' input gradients summed, at the action's columns.
+        let dx = self.critic.input_grad(be, &critic_cache, &dq);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
-        let d_action = be.sum_runs_cols(&dx.expect("asked for dx"), 2, action_cols, self.cfg.act_dim);
+        let d_action = be.sum_runs_cols(&dx, 2, action_cols, self.cfg.act_dim);
         let d_head = be.tanh_gaussian_backward(pass.cache.output(), &pass.eps, &d_action, &d_logp);
-        let (_, grads) = self.actor.backward(be, &pass.cache, &d_head, false, true);
-        (loss, grads.expect("asked for gradients"))
+        (loss, self.actor.param_grads(be, &pass.cache, &d_head))
     }
 
     /// The discriminator's cross-entropy of q(·|s') against z over the softmax's skills, and its
@@ -336,8 +335,7 @@ impl<B: Backend> Agent<B> {
         skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, &skills.table);
-        let (_, grads) = self.disc.backward(be, &scored.cache, &d_logits, false, true);
-        (loss, grads.expect("asked for gradients"))
+        (loss, self.disc.param_grads(be, &scored.cache, &d_logits))
     }
 }
 

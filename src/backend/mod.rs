@@ -18,6 +18,19 @@ pub const LOG_STD_MIN: f64 = -20.0;
 /// Upper end of the log σ clamp.
 pub const LOG_STD_MAX: f64 = 2.0;
 
+/// Which GPU kernel computes the matrix products (`bench --gpu-product`, for tuning).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpuProduct {
+    /// The register-tiled kernel for outputs of at least 64×64, the 16×16 kernel otherwise.
+    #[default]
+    Auto,
+    /// The register-tiled kernel (64×64 outputs per workgroup) for every product.
+    Tiled,
+    /// The 16×16 kernel (one output per thread) for every product.
+    Small,
+}
+
 /// A tensor shape `[runs, rows, cols]`.
 pub type Shape = [usize; 3];
 

@@ -6,14 +6,11 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
-use crate::algo::sac_diayn::SkillCount;
-use crate::algo::{Agent, AgentConfig};
 use crate::backend::{Backend, CpuBackend};
 use crate::cli::BenchArgs;
 use crate::config::{GpuProduct, Method, TrainConfig};
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
-use crate::replay::{Layout, Replay};
 use crate::rng::{self, RngKey, Stream};
 use crate::train::Trainer;
 
@@ -54,83 +51,6 @@ pub fn env_steps_per_sec(env: &str, envs: usize, threads: usize, seconds: f64) -
     }))
 }
 
-/// An agent of the given sizes with `runs` independent runs (the run axis P), and a replay
-/// buffer of `runs` rings of random transitions (each run's its own), for timing updates: a
-/// batch sampled from it is `[P, batch, ·]`, drawn as training draws one.
-#[allow(clippy::too_many_arguments)]
-pub fn update_fixture<B: Backend>(
-    be: &B,
-    obs_dim: usize,
-    act_dim: usize,
-    skills: usize,
-    hidden: usize,
-    batch: usize,
-    runs: usize,
-) -> (Agent<B>, Replay<B>) {
-    let layout = Layout { obs_dim, act_dim };
-    let cfg = AgentConfig {
-        obs_dim,
-        act_dim,
-        max_skills: skills,
-        hidden,
-        lr: 3e-4,
-        gamma: 0.99,
-        tau: 0.005,
-        alpha: 0.1,
-        auto_alpha: false,
-        runs,
-        seed: 0,
-    };
-    let agent = Agent::new(be, cfg);
-    let size = 4 * batch;
-    let mut replay = Replay::new(be, layout, size, runs, 0).expect("a small replay buffer fits any device");
-    let mut rows = Vec::new();
-    for p in 0..runs as u64 {
-        // Run p's transitions from seed 1 + p.
-        let key = RngKey::new(1 + p, Stream::Init);
-        for t in 0..size as u64 {
-            let r = |j: u64| rng::normal(key, t * 64 + j);
-            let obs: Vec<f32> = (0..obs_dim as u64).map(r).collect();
-            let act: Vec<f32> = (0..act_dim as u64).map(|j| r(20 + j).tanh()).collect();
-            let next: Vec<f32> = (0..obs_dim as u64).map(|j| r(40 + j)).collect();
-            layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false);
-        }
-    }
-    replay.extend(be, &rows);
-    (agent, replay)
-}
-
-/// Gradient updates per second at the given sizes, each update training `runs` runs side by
-/// side. Updates are submitted as they are recorded, as the training loop submits an
-/// iteration's, and the time ends when the device has finished the last of them.
-#[allow(clippy::too_many_arguments)]
-pub fn updates_per_sec<B: Backend>(
-    be: &B,
-    obs_dim: usize,
-    act_dim: usize,
-    skills: usize,
-    hidden: usize,
-    batch: usize,
-    runs: usize,
-    seconds: f64,
-) -> f64 {
-    let (mut agent, mut replay) = update_fixture(be, obs_dim, act_dim, skills, hidden, batch, runs);
-    let counts = SkillCount { active: skills, softmax: skills }.for_runs(be, runs);
-    let log_alpha = agent.log_alpha.clone();
-    rate_then(
-        seconds,
-        3,
-        || {
-            let b = replay.sample(be, batch);
-            agent.update(be, &b, &counts);
-            be.submit();
-            1
-        },
-        // A read-back waits for everything queued before it.
-        || drop(be.download(&log_alpha)),
-    )
-}
-
 /// Updates timed kernel by kernel.
 #[cfg(feature = "gpu")]
 const TIMED_UPDATES: usize = 10;
@@ -140,20 +60,17 @@ const TIMED_UPDATES: usize = 10;
 /// the updates' dispatches are timed).
 #[cfg(feature = "gpu")]
 fn kernel_profile(
-    be: &crate::backend::gpu::GpuBackend,
-    spec: &iterdiayn_envs::EnvSpec,
+    trainer: &mut Trainer<crate::backend::gpu::GpuBackend>,
     args: &BenchArgs,
 ) -> Result<Vec<serde_json::Value>> {
-    let (mut agent, mut replay) =
-        update_fixture(be, spec.obs_dim(), spec.act_dim(), args.max_skills, args.hidden, args.batch, args.runs);
-    let counts = SkillCount { active: args.max_skills, softmax: args.max_skills }.for_runs(be, args.runs);
+    let Trainer { be, agent, replay, skills: counts, .. } = trainer;
     let mut batches: Vec<_> = (0..3 + TIMED_UPDATES).map(|_| replay.sample(be, args.batch)).collect();
     for b in batches.drain(..3) {
-        agent.update(be, &b, &counts);
+        agent.update(be, &b, counts);
     }
     be.time_kernels()?;
     for b in &batches {
-        agent.update(be, b, &counts);
+        agent.update(be, b, counts);
         be.submit();
     }
     let n = TIMED_UPDATES as f64;
@@ -171,25 +88,47 @@ fn kernel_profile(
         .collect())
 }
 
-/// Updates per second and whole-loop steps per second on one backend.
-fn measure<B: Backend>(
-    be: B,
-    cfg: &TrainConfig,
-    spec: &iterdiayn_envs::EnvSpec,
-    args: &BenchArgs,
-) -> Result<(String, f64, f64)> {
-    let (o, a) = (spec.obs_dim(), spec.act_dim());
-    let ups = updates_per_sec(&be, o, a, args.max_skills, args.hidden, args.batch, args.runs, args.seconds);
+/// A trainer of `cfg` after `steps` environment steps of real training (and at least until its
+/// replay holds one batch): its networks, their Adam moments and its replay buffer are those of a
+/// run in progress, which is what a benchmark must time. Fresh networks are faster than trained
+/// ones wherever the numbers themselves decide the cost (subnormal moments were one such case).
+pub fn warmed_trainer<B: Backend>(cfg: &TrainConfig, be: B, steps: u64) -> Result<Trainer<B>> {
     let mut trainer = Trainer::new(cfg, be)?;
-    // Fill one batch first so the loop measures steady state, updates included.
-    while trainer.replay.len() < args.batch {
+    while trainer.env_steps < steps || trainer.replay.len() < cfg.batch {
         trainer.iterate();
     }
+    Ok(trainer)
+}
+
+/// Gradient updates per second of `trainer`'s own networks on batches from its own replay, as
+/// its training loop makes them (the schedule's skill counts included).
+pub fn trainer_updates_per_sec<B: Backend>(trainer: &mut Trainer<B>, seconds: f64) -> f64 {
+    let batch = trainer.cfg.batch;
+    let Trainer { be, agent, replay, skills, .. } = trainer;
+    let log_alpha = agent.log_alpha.clone();
+    rate_then(
+        seconds,
+        3,
+        || {
+            let b = replay.sample(be, batch);
+            agent.update(be, &b, skills);
+            be.submit();
+            1
+        },
+        || drop(be.download(&log_alpha)),
+    )
+}
+
+/// Updates per second and whole-loop steps per second on one backend, both timed on a trainer
+/// warmed by `--warmup-steps` of real training.
+fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Trainer<B>, f64, f64)> {
+    let mut trainer = warmed_trainer(cfg, be, args.warmup_steps)?;
+    let ups = trainer_updates_per_sec(&mut trainer, args.seconds);
     let loop_rate = rate(args.seconds, 3, || {
         trainer.iterate();
         (args.envs * args.runs) as u64
     });
-    Ok((trainer.be.name(), ups, loop_rate))
+    Ok((trainer, ups, loop_rate))
 }
 
 /// `iterdiayn-gpu bench`.
@@ -213,21 +152,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     cfg.validate()?;
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
-    let ((name, update_rate, loop_rate), kernels) = match device {
+    let ((name, update_rate, loop_rate), kernels): (_, Option<Vec<serde_json::Value>>) = match device {
         Device::Cpu if args.kernels => {
             return Err(Error::Config(format!("--kernels times GPU kernels, but the device is the {why}")));
         }
         Device::Cpu if args.gpu_product != GpuProduct::Auto => {
             return Err(Error::Config(format!("--gpu-product chooses a GPU kernel, but the device is the {why}")));
         }
-        Device::Cpu => (measure(CpuBackend::<f32>::new(), &cfg, &spec, args)?, None),
+        Device::Cpu => {
+            let (trainer, ups, loop_rate) = measure(CpuBackend::<f32>::new(), &cfg, args)?;
+            ((trainer.be.name(), ups, loop_rate), None)
+        }
         #[cfg(feature = "gpu")]
         Device::Gpu(ctx) => {
             use crate::backend::gpu::GpuBackend;
-            // Timed on a backend of its own, so the throughput figures are untimed.
-            let backend = |ctx| GpuBackend::new(ctx).with_product(args.gpu_product);
-            let kernels = if args.kernels { Some(kernel_profile(&backend(ctx.clone()), &spec, args)?) } else { None };
-            (measure(backend(ctx), &cfg, &spec, args)?, kernels)
+            let (mut trainer, ups, loop_rate) =
+                measure(GpuBackend::new(ctx).with_product(args.gpu_product), &cfg, args)?;
+            // Timed after the throughput figures, which are untimed, on the same trained agent.
+            let kernels = if args.kernels { Some(kernel_profile(&mut trainer, args)?) } else { None };
+            ((trainer.be.name(), ups, loop_rate), kernels)
         }
     };
     let mut report = json!({
@@ -244,6 +187,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "updates_per_step": args.updates_per_step,
         "runs": args.runs,
         "gpu_product": args.gpu_product,
+        "warmup_steps": args.warmup_steps,
+        "timed_state": format!(
+            "networks, Adam moments and replay after {} environment steps of baseline training with {} skills",
+            args.warmup_steps, args.max_skills
+        ),
         "env_steps_per_sec": env_rate,
         "updates_per_sec": update_rate,
         "loop_steps_per_sec": loop_rate,
@@ -265,6 +213,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "batch",
             "hidden",
             "runs",
+            "warmup_steps",
             "env_steps_per_sec",
             "updates_per_sec",
             "loop_steps_per_sec",

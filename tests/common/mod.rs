@@ -1,4 +1,34 @@
-//! Helpers shared by the integration tests.
+//! Helpers and fixtures shared by the integration tests (each test crate uses some of them).
+#![allow(dead_code)]
+
+pub mod fixture;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// The CLI binary under test.
+pub const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
+
+/// The CLI run with `args`, its output collected.
+pub fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
+    Command::new(BIN).args(args).env("NO_COLOR", "1").output().expect("the binary runs")
+}
+
+/// Panics with the run's stderr unless it succeeded.
+pub fn ok(o: &Output) {
+    assert!(o.status.success(), "failed: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A text file, or a panic naming it.
+pub fn read(p: impl AsRef<Path>) -> String {
+    let p = p.as_ref();
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// A CSV file's rows after its header, split at commas.
+pub fn csv_rows(p: impl AsRef<Path>) -> Vec<Vec<String>> {
+    read(p).lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+}
 
 /// `defaults` (flag, value pairs and words) with `extra` appended, a flag given in `extra`
 /// replacing its default.
@@ -10,4 +40,37 @@ pub fn with_overrides<'a>(mut defaults: Vec<&'a str>, extra: &[&'a str]) -> Vec<
     }
     defaults.extend_from_slice(extra);
     defaults
+}
+
+/// `train` of a small, fast mountain-car run into `out`: 3 copies, 6 rounds of at most 25 steps,
+/// hidden 16, batch 16, 3 of 5 skills; `extra` overrides or adds flags.
+pub fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
+    let out = out.to_str().expect("a UTF-8 path");
+    let args = vec![
+        "train",
+        "--env",
+        "mountain-car",
+        "--envs",
+        "3",
+        "--episodes",
+        "6",
+        "--max-episode-steps",
+        "25",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--skills",
+        "3",
+        "--max-skills",
+        "5",
+        "--out",
+        out,
+    ];
+    with_overrides(args, extra).into_iter().map(String::from).collect()
+}
+
+/// The tiny run of [`tiny_args`], trained.
+pub fn tiny(out: &Path, extra: &[&str]) -> Output {
+    run(&tiny_args(out, extra))
 }

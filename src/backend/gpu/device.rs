@@ -13,8 +13,28 @@ pub struct AdapterSummary {
     pub device_type: String,
 }
 
+/// Keeps Mesa's Vulkan device-select layer (an implicit layer every Mesa install enables) from
+/// printing `error: XDG_RUNTIME_DIR is invalid or not set` when it looks for a display that a
+/// machine without one does not have: the layer only orders GPUs for a display, and wgpu sees
+/// every adapter either way. It sets `NODEVICE_SELECT=1`, the layer's own switch, when there is
+/// no runtime folder and the user has not chosen. Call it first thing in `main`, before any
+/// thread starts (it changes the process's environment).
+pub fn quiet_vulkan_layers() {
+    let runtime_dir = std::env::var_os("XDG_RUNTIME_DIR").map(std::path::PathBuf::from);
+    if !runtime_dir.is_some_and(|d| d.is_dir()) && std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
 pub(crate) fn instance() -> wgpu::Instance {
-    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    // Vulkan, Metal and DX12 unless WGPU_BACKEND asks otherwise: wgpu's GL backend adds nothing
+    // for compute (every GL adapter here is also a Vulkan one), and on a machine without a display
+    // its EGL start prints errors about XDG_RUNTIME_DIR before training begins.
+    if std::env::var_os("WGPU_BACKEND").is_none() {
+        desc.backends = wgpu::Backends::PRIMARY;
+    }
+    wgpu::Instance::new(desc)
 }
 
 /// Every adapter wgpu can see.

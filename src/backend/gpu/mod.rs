@@ -20,15 +20,15 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-pub use device::{adapters, AdapterSummary, GpuContext};
+pub use device::{adapters, quiet_vulkan_layers, AdapterSummary, GpuContext};
 use kernels::{linear, loss, optim, policy, random, softmax, tensor};
 use pipelines::{Kernel, Module, QuickMap};
 pub use profiler::KernelTime;
 use recorder::Recorder;
-pub use shaders::{entry_bindings, shader_source, COMMON, PARAMS_FIELDS, SHADERS};
+pub use shaders::{entry_bindings, param_layouts, shader_source, ParamLayout, COMMON, PARAMS_BYTES, SHADERS};
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
-use crate::config::GpuProduct;
+use crate::backend::GpuProduct;
 use crate::rng::RngKey;
 
 /// f32 numbers in a device buffer, with their shape: the whole buffer, or one member of a group
@@ -68,9 +68,10 @@ pub struct GpuBackend {
     /// Bind group and pipeline layouts by the bindings they hold (bit i: binding i).
     layouts: Mutex<HashMap<u8, (wgpu::BindGroupLayout, wgpu::PipelineLayout)>>,
     recorder: Mutex<Recorder>,
-    /// Every dispatch's [`Params`] of one submission, one slot each, bound at a dynamic offset.
+    /// Every dispatch's parameter block of one submission, one slot each, bound at a dynamic
+    /// offset.
     arena: wgpu::Buffer,
-    /// The slot stride of `arena`: the size of [`Params`] rounded up to the device's uniform
+    /// The slot stride of `arena`: [`PARAMS_BYTES`] rounded up to the device's uniform
     /// offset alignment.
     slot: usize,
     /// The device's alignment of storage buffer offsets in bytes (group members and views of
@@ -105,7 +106,6 @@ pub(crate) const ARENA_SLOTS: usize = 2048;
 pub(crate) const MAX_BIND_GROUPS: usize = 4096;
 
 pub(crate) const WG: u32 = 256;
-pub(crate) const PARAMS_BYTES: u64 = std::mem::size_of::<shaders::Params>() as u64;
 pub(crate) const MAX_GROUPS: u32 = 65535;
 
 impl GpuBackend {

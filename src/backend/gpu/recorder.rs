@@ -3,7 +3,7 @@
 
 use std::sync::atomic::Ordering;
 
-use super::shaders::Params;
+use super::shaders::ParamBlock;
 use super::{GpuBackend, GpuTensor, ARENA_SLOTS};
 
 /// The work recorded since the last submission: the encoder, the compute pass that consecutive
@@ -29,12 +29,13 @@ pub(crate) fn encoder<'r>(
 }
 
 impl GpuBackend {
-    /// Record one dispatch of `file::entry` with `ins` at bindings 1–4 and `outs` at 5–7.
-    pub(crate) fn run(
+    /// Record one dispatch of `file::entry` with its parameter block `params` at binding 0,
+    /// `ins` at bindings 1–4 and `outs` at 5–7.
+    pub(crate) fn run<P: ParamBlock>(
         &self,
         file: &'static str,
         entry: &'static str,
-        params: Params,
+        params: P,
         ins: &[&GpuTensor],
         outs: &[&GpuTensor],
         groups: [u32; 3],
@@ -79,12 +80,13 @@ impl GpuBackend {
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
     }
 
-    pub(crate) fn elementwise(
+    /// [`GpuBackend::run`] of a 1-D kernel over `n` invocations.
+    pub(crate) fn elementwise<P: ParamBlock>(
         &self,
         file: &'static str,
         entry: &'static str,
         n: usize,
-        params: Params,
+        params: P,
         ins: &[&GpuTensor],
         outs: &[&GpuTensor],
     ) {

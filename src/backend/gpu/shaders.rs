@@ -2,17 +2,19 @@
 
 use std::collections::HashMap;
 
-/// The kernel files, each compiled after `common.wgsl`.
+/// The kernel files, each compiled after `common.wgsl`, one per family (`kernels/<family>.rs`
+/// dispatches its entry points).
 pub const SHADERS: &[(&str, &str)] = &[
     ("linear", include_str!("../../../shaders/linear.wgsl")),
     ("tensor", include_str!("../../../shaders/tensor.wgsl")),
+    ("loss", include_str!("../../../shaders/loss.wgsl")),
     ("policy", include_str!("../../../shaders/policy.wgsl")),
     ("softmax", include_str!("../../../shaders/softmax.wgsl")),
     ("optim", include_str!("../../../shaders/optim.wgsl")),
     ("random", include_str!("../../../shaders/random.wgsl")),
 ];
 
-/// The parameter block every kernel shares (`common.wgsl`).
+/// The helpers every kernel file is compiled after (`common.wgsl`).
 pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 
 /// The full WGSL source of kernel file `name`.
@@ -20,48 +22,76 @@ pub fn shader_source(name: &str) -> Option<String> {
     SHADERS.iter().find(|(n, _)| *n == name).map(|(_, src)| format!("{COMMON}\n{src}"))
 }
 
-/// The fields of [`Params`] in order with their WGSL types, as `common.wgsl` declares them (a test
-/// holds the shader to this list, and the build holds the struct's size to it).
-pub const PARAMS_FIELDS: &[(&str, &str)] = &[
-    ("p", "u32"),
-    ("rows", "u32"),
-    ("cols", "u32"),
-    ("k", "u32"),
-    ("a", "u32"),
-    ("b", "u32"),
-    ("c", "u32"),
-    ("d", "u32"),
-    ("f0", "f32"),
-    ("f1", "f32"),
-    ("f2", "f32"),
-    ("f3", "f32"),
-    ("e", "u32"),
-    ("f", "u32"),
-    ("g", "u32"),
-    ("h", "u32"),
-];
+/// The most bytes a kernel's parameter block may take: each dispatch's block gets a slot of this
+/// size (rounded up to the device's alignment) in one uniform buffer.
+pub const PARAMS_BYTES: u64 = 64;
 
-const _: () = assert!(std::mem::size_of::<Params>() == 4 * PARAMS_FIELDS.len());
+/// A kernel's parameter block: a `#[repr(C)]` struct of 4-byte fields, mirrored field for field
+/// by the WGSL struct of the same name in its family's shader (a test holds the two together).
+pub trait ParamBlock: bytemuck::Pod {
+    /// The struct's name, in Rust and in WGSL.
+    const NAME: &'static str;
+    /// Its fields in order, with their WGSL types.
+    const FIELDS: &'static [(&'static str, &'static str)];
+}
 
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub(crate) struct Params {
-    pub p: u32,
-    pub rows: u32,
-    pub cols: u32,
-    pub k: u32,
-    pub a: u32,
-    pub b: u32,
-    pub c: u32,
-    pub d: u32,
-    pub f0: f32,
-    pub f1: f32,
-    pub f2: f32,
-    pub f3: f32,
-    pub e: u32,
-    pub f: u32,
-    pub g: u32,
-    pub h: u32,
+/// A parameter block as the layout check sees it: which shader file declares it, its name and
+/// its fields.
+#[derive(Debug, Clone, Copy)]
+pub struct ParamLayout {
+    /// The kernel file (a name in [`SHADERS`]).
+    pub file: &'static str,
+    /// The struct's name.
+    pub name: &'static str,
+    /// Its fields in order, with their WGSL types.
+    pub fields: &'static [(&'static str, &'static str)],
+}
+
+impl ParamLayout {
+    /// The layout of `P`, declared in `file`.
+    pub const fn of<P: ParamBlock>(file: &'static str) -> Self {
+        Self { file, name: P::NAME, fields: P::FIELDS }
+    }
+}
+
+/// Declares a kernel's parameter block: the struct (`#[repr(C)]`, `Pod`, named `u32` and `f32`
+/// fields) and its [`ParamBlock`] description, checked at build time to be tightly packed and to
+/// fit a parameter slot.
+macro_rules! param_block {
+    ($(#[$meta:meta])* $name:ident { $($(#[$fmeta:meta])* $field:ident: $ty:ident),+ $(,)? }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+        pub(crate) struct $name {
+            $($(#[$fmeta])* pub $field: $ty),+
+        }
+
+        impl $crate::backend::gpu::shaders::ParamBlock for $name {
+            const NAME: &'static str = stringify!($name);
+            const FIELDS: &'static [(&'static str, &'static str)] = &[$((stringify!($field), stringify!($ty))),+];
+        }
+
+        const _: () = assert!(
+            std::mem::size_of::<$name>() == 4 * <$name as $crate::backend::gpu::shaders::ParamBlock>::FIELDS.len()
+                && std::mem::size_of::<$name>() as u64 <= $crate::backend::gpu::shaders::PARAMS_BYTES
+        );
+    };
+}
+pub(crate) use param_block;
+
+/// Every kernel's parameter block with the shader file that mirrors it.
+pub fn param_layouts() -> Vec<ParamLayout> {
+    use super::kernels::{linear, loss, optim, policy, random, softmax, tensor};
+    [
+        linear::LAYOUTS,
+        tensor::LAYOUTS,
+        loss::LAYOUTS,
+        policy::LAYOUTS,
+        softmax::LAYOUTS,
+        optim::LAYOUTS,
+        random::LAYOUTS,
+    ]
+    .concat()
 }
 
 /// The bindings of group 0 that each entry point of WGSL module `src` uses, as masks (bit i:

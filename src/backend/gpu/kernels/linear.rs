@@ -1,10 +1,38 @@
 //! Matrix products (`linear.wgsl`): a layer's forward with bias and ReLU, and its backward with
 //! ReLU's mask folded into the products.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
+use crate::backend::GpuProduct;
 use crate::backend::{Activation, LinearGrads};
-use crate::config::GpuProduct;
+
+const FILE: &str = "linear";
+
+param_block!(
+    /// `linear.wgsl`'s `matmul` and `matmul_tiled`: `c = a·b` through strides.
+    ProductParams {
+        /// The output's rows and columns, and the inner size.
+        rows: u32,
+        cols: u32,
+        inner: u32,
+        a_row_stride: u32,
+        a_col_stride: u32,
+        b_row_stride: u32,
+        b_col_stride: u32,
+        /// Flags (0 or 1): add the bias, apply ReLU, read a or b as zero where the mask is not
+        /// positive, write b's column sums.
+        add_bias: u32,
+        relu: u32,
+        mask_a: u32,
+        mask_b: u32,
+        col_sums: u32,
+        /// > 0: b and the bias have this many runs, repeated over the output's.
+        b_runs: u32,
+    }
+);
+
+/// The parameter blocks of `linear.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<ProductParams>(FILE)];
 
 /// Which operand of a product reads as zero where ReLU's output (the tensor held) was not
 /// positive: ReLU's backward folded into the products.
@@ -36,22 +64,20 @@ impl GpuBackend {
         let [p, rows, cols] = out.shape;
         let b_runs = b.shape[0];
         Self::check(p.is_multiple_of(b_runs), "matmul runs");
-        let params = Params {
-            g: if b_runs < p { b_runs as u32 } else { 0 },
-            p: p as u32,
+        let params = ProductParams {
             rows: rows as u32,
             cols: cols as u32,
-            k: k as u32,
-            a: strides[0],
-            b: strides[1],
-            c: strides[2],
-            d: strides[3],
-            f0: if bias.is_some() { 1.0 } else { 0.0 },
-            f1: if relu { 1.0 } else { 0.0 },
-            f2: if matches!(mask, Mask::A(_)) { 1.0 } else { 0.0 },
-            f3: if matches!(mask, Mask::B(_)) { 1.0 } else { 0.0 },
-            e: col_sums.is_some() as u32,
-            ..Params::default()
+            inner: k as u32,
+            a_row_stride: strides[0],
+            a_col_stride: strides[1],
+            b_row_stride: strides[2],
+            b_col_stride: strides[3],
+            add_bias: bias.is_some() as u32,
+            relu: relu as u32,
+            mask_a: matches!(mask, Mask::A(_)) as u32,
+            mask_b: matches!(mask, Mask::B(_)) as u32,
+            col_sums: col_sums.is_some() as u32,
+            b_runs: if b_runs < p { b_runs as u32 } else { 0 },
         };
         let mut ins = vec![a, b];
         match (bias, mask) {
@@ -68,7 +94,7 @@ impl GpuBackend {
         };
         let (entry, tile) = if tiled { ("matmul_tiled", 64) } else { ("matmul", 16) };
         self.run(
-            "linear",
+            FILE,
             entry,
             params,
             &ins,
@@ -87,6 +113,8 @@ pub(crate) fn linear(be: &GpuBackend, x: &GpuTensor, w: &GpuTensor, b: &GpuTenso
     y
 }
 
+// The trait method's arguments and the backend that runs it.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn linear_backward(
     be: &GpuBackend,
     x: &GpuTensor,

@@ -1,14 +1,42 @@
-//! The SAC losses (`tensor.wgsl`): the soft Bellman target, the twin critics' squared error,
+//! The SAC losses (`loss.wgsl`): the soft Bellman target, the twin critics' squared error,
 //! the actor's loss, per-run means and the temperature's gradient.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
+
+const FILE: &str = "loss";
+
+param_block!(
+    /// `loss.wgsl`'s `soft_target`, `mse_twin` and `actor_loss`.
+    LossParams {
+        runs: u32,
+        /// Rows per run (the batch).
+        rows: u32,
+        /// γ (the soft target only).
+        gamma: f32,
+    }
+);
+
+param_block!(
+    /// `loss.wgsl`'s `mean`.
+    MeanParams {
+        /// Rows and columns of each run.
+        rows: u32,
+        cols: u32,
+        /// 1: −(mean + target_entropy), the temperature's gradient.
+        alpha_grad: u32,
+        target_entropy: f32,
+    }
+);
+
+/// The parameter blocks of `loss.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<LossParams>(FILE), ParamLayout::of::<MeanParams>(FILE)];
 
 pub(crate) fn mean(be: &GpuBackend, t: &GpuTensor) -> GpuTensor {
     let [p, r, c] = t.shape;
     let out = be.tensor([p, 1, 1]);
-    let params = Params { rows: r as u32, cols: c as u32, ..Params::default() };
-    be.run("tensor", "mean", params, &[t], &[&out], [1, 1, p as u32]);
+    let params = MeanParams { rows: r as u32, cols: c as u32, alpha_grad: 0, target_entropy: 0.0 };
+    be.run(FILE, "mean", params, &[t], &[&out], [1, 1, p as u32]);
     out
 }
 
@@ -27,10 +55,10 @@ pub(crate) fn soft_target(
         "soft_target operands",
     );
     let out = be.tensor(reward.shape);
-    let params = Params { p: p as u32, rows: rows as u32, f0: gamma, ..Params::default() };
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma };
     // log α rides in the second output slot, which the kernel only reads.
     let ins = [reward, done, q_next, logp_next];
-    be.elementwise("tensor", "soft_target", p * rows, params, &ins, &[&out, log_alpha]);
+    be.elementwise(FILE, "soft_target", p * rows, params, &ins, &[&out, log_alpha]);
     out
 }
 
@@ -39,8 +67,8 @@ pub(crate) fn mse_twin(be: &GpuBackend, q: &GpuTensor, target: &GpuTensor) -> (G
     let p = pp / 2;
     GpuBackend::check(target.shape == [p, rows, 1], "mse_twin target");
     let (loss, dq) = (be.tensor([p, 1, 1]), be.tensor(q.shape));
-    let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
-    be.run("tensor", "mse_twin", params, &[q, target], &[&loss, &dq], [1, 1, p as u32]);
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0 };
+    be.run(FILE, "mse_twin", params, &[q, target], &[&loss, &dq], [1, 1, p as u32]);
     (loss, dq)
 }
 
@@ -53,16 +81,16 @@ pub(crate) fn actor_loss(
     let [p, rows, _] = logp.shape;
     GpuBackend::check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "actor_loss operands");
     let (loss, d_logp, d_q) = (be.tensor([p, 1, 1]), be.tensor(logp.shape), be.tensor(q.shape));
-    let params = Params { p: p as u32, rows: rows as u32, ..Params::default() };
-    be.run("tensor", "actor_loss", params, &[logp, q, log_alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0 };
+    be.run(FILE, "actor_loss", params, &[logp, q, log_alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
     (loss, d_logp, d_q)
 }
 
 pub(crate) fn alpha_grad(be: &GpuBackend, logp: &GpuTensor, target_entropy: f32) -> GpuTensor {
     let [p, r, c] = logp.shape;
     let out = be.tensor([p, 1, 1]);
-    // The mean kernel negates mean + target itbe.
-    let params = Params { rows: r as u32, cols: c as u32, a: 1, f0: target_entropy, ..Params::default() };
-    be.run("tensor", "mean", params, &[logp], &[&out], [1, 1, p as u32]);
+    // The mean kernel negates mean + target itself.
+    let params = MeanParams { rows: r as u32, cols: c as u32, alpha_grad: 1, target_entropy };
+    be.run(FILE, "mean", params, &[logp], &[&out], [1, 1, p as u32]);
     out
 }

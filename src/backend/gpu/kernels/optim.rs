@@ -1,16 +1,48 @@
 //! Optimiser steps (`optim.wgsl`): Adam and Polyak averaging, one dispatch per parameter group.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamBlock, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::AdamStep;
 
+const FILE: &str = "optim";
+
+param_block!(
+    /// `optim.wgsl`'s `adam`.
+    AdamParams {
+        /// Elements stepped.
+        len: u32,
+        lr: f32,
+        beta1: f32,
+        beta2: f32,
+        eps: f32,
+        /// 1 − β1^t.
+        bias_correction1: f32,
+        /// 1 − β2^t.
+        bias_correction2: f32,
+    }
+);
+
+param_block!(
+    /// `optim.wgsl`'s `polyak`.
+    PolyakParams {
+        /// Elements averaged.
+        len: u32,
+        tau: f32,
+    }
+);
+
+/// The parameter blocks of `optim.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] =
+    &[ParamLayout::of::<AdamParams>(FILE), ParamLayout::of::<PolyakParams>(FILE)];
+
 impl GpuBackend {
     /// One elementwise dispatch of `entry` over whole groups when every operand is one (the
-    /// padding between members included, which nothing else reads), else one per member.
-    pub(crate) fn over_groups(
+    /// padding between members included, which nothing else reads), else one per member;
+    /// `params(len)` is the parameter block of a dispatch over `len` elements.
+    pub(crate) fn over_groups<P: ParamBlock>(
         &self,
         entry: &'static str,
-        params: Params,
+        params: impl Fn(u32) -> P,
         ins: &[&[GpuTensor]],
         outs: &mut [&mut [GpuTensor]],
     ) {
@@ -30,7 +62,7 @@ impl GpuBackend {
             let n = operands[0].len();
             let (i, o) = operands.split_at(ins.len());
             let (i, o): (Vec<_>, Vec<_>) = (i.iter().collect(), o.iter().collect());
-            self.elementwise("optim", entry, n, Params { rows: n as u32, ..params }, &i, &o);
+            self.elementwise(FILE, entry, n, params(n as u32), &i, &o);
         }
     }
 }
@@ -46,10 +78,16 @@ pub(crate) fn adam(
     let same = |g: &[GpuTensor]| g.len() == params.len() && g.iter().zip(&*params).all(|(a, b)| a.shape == b.shape);
     GpuBackend::check(same(grads) && same(m) && same(v), "adam operands");
     let (c1, c2) = s.bias_corrections();
-    let (c1, c2) = (c1 as f32, c2 as f32);
-    let params_block =
-        Params { a: c1.to_bits(), b: c2.to_bits(), f0: s.lr, f1: s.beta1, f2: s.beta2, f3: s.eps, ..Params::default() };
-    be.over_groups("adam", params_block, &[grads], &mut [params, m, v]);
+    let block = |len| AdamParams {
+        len,
+        lr: s.lr,
+        beta1: s.beta1,
+        beta2: s.beta2,
+        eps: s.eps,
+        bias_correction1: c1 as f32,
+        bias_correction2: c2 as f32,
+    };
+    be.over_groups("adam", block, &[grads], &mut [params, m, v]);
 }
 
 pub(crate) fn polyak(be: &GpuBackend, targets: &mut [GpuTensor], sources: &[GpuTensor], tau: f32) {
@@ -57,5 +95,5 @@ pub(crate) fn polyak(be: &GpuBackend, targets: &mut [GpuTensor], sources: &[GpuT
         targets.len() == sources.len() && targets.iter().zip(sources).all(|(t, s)| t.shape == s.shape),
         "polyak operands",
     );
-    be.over_groups("polyak", Params { f0: tau, ..Params::default() }, &[sources], &mut [targets]);
+    be.over_groups("polyak", |len| PolyakParams { len, tau }, &[sources], &mut [targets]);
 }

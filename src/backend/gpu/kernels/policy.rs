@@ -1,16 +1,30 @@
 //! The tanh-Gaussian policy head (`policy.wgsl`): sampling with log-probabilities, mean actions,
 //! and their backward.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
+
+const FILE: &str = "policy";
+
+param_block!(
+    /// `policy.wgsl`'s kernels: the head's rows (over all runs) and the action width A (the head
+    /// has 2A columns).
+    HeadParams {
+        rows: u32,
+        actions: u32,
+    }
+);
+
+/// The parameter blocks of `policy.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<HeadParams>(FILE)];
 
 pub(crate) fn tanh_gaussian(be: &GpuBackend, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
     let [p, rows, two_a] = head.shape;
     let a = two_a / 2;
     GpuBackend::check(eps.shape == [p, rows, a], "tanh_gaussian noise");
     let (action, logp) = (be.tensor([p, rows, a]), be.tensor([p, rows, 1]));
-    let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
-    be.elementwise("policy", "sample", p * rows, params, &[head, eps], &[&action, &logp]);
+    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+    be.elementwise(FILE, "sample", p * rows, params, &[head, eps], &[&action, &logp]);
     (action, logp)
 }
 
@@ -18,8 +32,8 @@ pub(crate) fn tanh_mean(be: &GpuBackend, head: &GpuTensor) -> GpuTensor {
     let [p, rows, two_a] = head.shape;
     let a = two_a / 2;
     let out = be.tensor([p, rows, a]);
-    let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
-    be.elementwise("policy", "mean_action", p * rows * a, params, &[head], &[&out]);
+    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+    be.elementwise(FILE, "mean_action", p * rows * a, params, &[head], &[&out]);
     out
 }
 
@@ -34,7 +48,7 @@ pub(crate) fn tanh_gaussian_backward(
     let a = two_a / 2;
     GpuBackend::check(d_action.shape == [p, rows, a] && d_logp.shape == [p, rows, 1], "tanh_gaussian_backward");
     let out = be.tensor(head.shape);
-    let params = Params { rows: (p * rows) as u32, k: a as u32, ..Params::default() };
-    be.elementwise("policy", "sample_backward", p * rows, params, &[head, eps, d_action, d_logp], &[&out]);
+    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+    be.elementwise(FILE, "sample_backward", p * rows, params, &[head, eps, d_action, d_logp], &[&out]);
     out
 }

@@ -1,35 +1,59 @@
 //! Random numbers (`random.wgsl`): Philox normals and indices, and replay rows sampled with them.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::Shape;
 use crate::rng::RngKey;
 
-impl GpuBackend {
-    pub(crate) fn random(&self, entry: &'static str, key: RngKey, offset: u64, n: usize, upper: u32, out: &GpuTensor) {
-        self.elementwise("random", entry, n, Self::random_params(key, offset, n, upper), &[], &[out]);
-    }
+const FILE: &str = "random";
 
-    /// The parameters of `random.wgsl`: `key`'s seed and stream, the position `offset`, `n`
-    /// numbers and the bound `upper` of indices.
-    pub(crate) fn random_params(key: RngKey, offset: u64, n: usize, upper: u32) -> Params {
-        Params {
-            rows: n as u32,
-            cols: upper,
-            a: key.seed as u32,
-            b: (key.seed >> 32) as u32,
-            c: key.stream as u32,
-            d: offset as u32,
-            k: (offset >> 32) as u32,
-            ..Params::default()
-        }
+param_block!(
+    /// `random.wgsl`'s kernels: `key`, the position of the first number, and what each kernel
+    /// draws.
+    DrawParams {
+        /// Numbers (normal, below) or rows per run (sample_rows).
+        count: u32,
+        /// Numbers per run (normal; run r from the stream of seed + r).
+        per_run: u32,
+        /// Indices are drawn in [0, upper).
+        upper: u32,
+        seed_lo: u32,
+        seed_hi: u32,
+        stream: u32,
+        offset_lo: u32,
+        offset_hi: u32,
+        /// normal: 1 draws a second set after the first.
+        pair: u32,
+        /// sample_rows: runs, each run's rows, and the blocks' columns.
+        runs: u32,
+        capacity: u32,
+        width0: u32,
+        width1: u32,
+        width2: u32,
+    }
+);
+
+/// The parameter blocks of `random.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<DrawParams>(FILE)];
+
+/// `count` numbers of `key`'s streams from position `offset` on.
+fn draw(key: RngKey, offset: u64, count: usize) -> DrawParams {
+    DrawParams {
+        count: count as u32,
+        seed_lo: key.seed as u32,
+        seed_hi: (key.seed >> 32) as u32,
+        stream: key.stream as u32,
+        offset_lo: offset as u32,
+        offset_hi: (offset >> 32) as u32,
+        ..DrawParams::default()
     }
 }
 
 pub(crate) fn normal(be: &GpuBackend, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
     let out = be.tensor(shape);
-    // `cols` carries the numbers per run; run p's seed is key.seed + p.
-    be.random("normal", key, offset, out.len(), (shape[1] * shape[2]) as u32, &out);
+    // Run p's seed is key.seed + p.
+    let params = DrawParams { per_run: (shape[1] * shape[2]) as u32, ..draw(key, offset, out.len()) };
+    be.elementwise(FILE, "normal", out.len(), params, &[], &[&out]);
     out
 }
 
@@ -37,14 +61,15 @@ pub(crate) fn normal_pair(be: &GpuBackend, key: RngKey, offset: u64, shape: Shap
     let [p, r, c] = shape;
     let out = be.tensor([2 * p, r, c]);
     let n = p * r * c;
-    let params = Params { e: 1, ..GpuBackend::random_params(key, offset, n, (r * c) as u32) };
-    be.elementwise("random", "normal", 2 * n, params, &[], &[&out]);
+    let params = DrawParams { per_run: (r * c) as u32, pair: 1, ..draw(key, offset, n) };
+    be.elementwise(FILE, "normal", 2 * n, params, &[], &[&out]);
     out
 }
 
 pub(crate) fn random_indices(be: &GpuBackend, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
     let out = be.tensor([1, count, 1]);
-    be.random("below", key, offset, count, upper as u32, &out);
+    let params = DrawParams { upper: upper as u32, ..draw(key, offset, count) };
+    be.elementwise(FILE, "below", count, params, &[], &[&out]);
     out
 }
 
@@ -62,16 +87,17 @@ pub(crate) fn sample_rows(
     // Three blocks per dispatch, one per output binding; each draws the same indices.
     for (ins, outs) in blocks.chunks(3).zip(outs.chunks(3)) {
         let width = |i: usize| ins.get(i).map_or(0, |t| t.shape[2] as u32);
-        let params = Params {
-            e: width(0),
-            f: width(1),
-            g: width(2),
-            p: p as u32,
-            h: capacity as u32,
-            ..GpuBackend::random_params(key, offset, count, upper as u32)
+        let params = DrawParams {
+            upper: upper as u32,
+            runs: p as u32,
+            capacity: capacity as u32,
+            width0: width(0),
+            width1: width(1),
+            width2: width(2),
+            ..draw(key, offset, count)
         };
         let n = p * count * (0..3).map(width).sum::<u32>() as usize;
-        be.elementwise("random", "sample_rows", n, params, ins, &outs.iter().collect::<Vec<_>>());
+        be.elementwise(FILE, "sample_rows", n, params, ins, &outs.iter().collect::<Vec<_>>());
     }
     outs
 }

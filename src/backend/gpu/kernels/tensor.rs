@@ -1,15 +1,102 @@
 //! Data movement (`tensor.wgsl`): gathers, column slices and joins, run repeats and sums,
 //! one-hot codes, a scalar added.
 
-use super::super::shaders::Params;
+use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::Backend;
+
+const FILE: &str = "tensor";
+
+param_block!(
+    /// `tensor.wgsl`'s `copy_cols`.
+    CopyColsParams {
+        /// Rows over all runs.
+        rows: u32,
+        dst_cols: u32,
+        /// Columns copied.
+        len: u32,
+        dst_start: u32,
+        src_start: u32,
+        src_cols: u32,
+    }
+);
+
+param_block!(
+    /// `tensor.wgsl`'s `concat`.
+    ConcatParams {
+        rows: u32,
+        dst_cols: u32,
+        /// The first column of dst written.
+        dst_start: u32,
+        /// The columns of each part (0: not given).
+        width0: u32,
+        width1: u32,
+        width2: u32,
+        width3: u32,
+        /// Copies along the run axis.
+        copies: u32,
+    }
+);
+
+param_block!(
+    /// `tensor.wgsl`'s `stack_one_hot`.
+    StackOneHotParams {
+        /// Rows per stack.
+        rows: u32,
+        /// A stack's columns and then the one-hot's.
+        dst_cols: u32,
+        stack_cols: u32,
+        stacks: u32,
+        /// The first element of dst written.
+        dst_start: u32,
+    }
+);
+
+param_block!(
+    /// `tensor.wgsl`'s `gather` and `one_hot`.
+    RowsParams {
+        rows: u32,
+        cols: u32,
+    }
+);
+
+param_block!(
+    /// `tensor.wgsl`'s `sum_groups`.
+    SumGroupsParams {
+        /// Elements of dst, and its columns.
+        len: u32,
+        cols: u32,
+        /// Groups of runs summed, and src's elements per group.
+        groups: u32,
+        group_len: u32,
+        src_start: u32,
+        src_cols: u32,
+    }
+);
+
+param_block!(
+    /// `tensor.wgsl`'s `add_scalar`.
+    AddScalarParams {
+        len: u32,
+        value: f32,
+    }
+);
+
+/// The parameter blocks of `tensor.wgsl`.
+pub(crate) const LAYOUTS: &[ParamLayout] = &[
+    ParamLayout::of::<CopyColsParams>(FILE),
+    ParamLayout::of::<ConcatParams>(FILE),
+    ParamLayout::of::<StackOneHotParams>(FILE),
+    ParamLayout::of::<RowsParams>(FILE),
+    ParamLayout::of::<SumGroupsParams>(FILE),
+    ParamLayout::of::<AddScalarParams>(FILE),
+];
 
 pub(crate) fn gather_rows(be: &GpuBackend, src: &GpuTensor, idx: &GpuTensor) -> GpuTensor {
     let (n, cols) = (idx.len(), src.shape[2]);
     let out = be.tensor([1, n, cols]);
-    let params = Params { rows: n as u32, cols: cols as u32, ..Params::default() };
-    be.elementwise("tensor", "gather", n * cols, params, &[src, idx], &[&out]);
+    let params = RowsParams { rows: n as u32, cols: cols as u32 };
+    be.elementwise(FILE, "gather", n * cols, params, &[src, idx], &[&out]);
     out
 }
 
@@ -17,16 +104,15 @@ pub(crate) fn slice_cols(be: &GpuBackend, t: &GpuTensor, start: usize, len: usiz
     let [p, r, c] = t.shape;
     GpuBackend::check(start + len <= c, "slice_cols range");
     let out = be.tensor([p, r, len]);
-    let params = Params {
+    let params = CopyColsParams {
         rows: (p * r) as u32,
-        cols: len as u32,
-        k: len as u32,
-        a: 0,
-        b: start as u32,
-        c: c as u32,
-        ..Params::default()
+        dst_cols: len as u32,
+        len: len as u32,
+        dst_start: 0,
+        src_start: start as u32,
+        src_cols: c as u32,
     };
-    be.elementwise("tensor", "copy_cols", p * r * len, params, &[t], &[&out]);
+    be.elementwise(FILE, "copy_cols", p * r * len, params, &[t], &[&out]);
     out
 }
 
@@ -43,19 +129,18 @@ pub(crate) fn concat_cols_repeated(be: &GpuBackend, parts: &[&GpuTensor], times:
     // Four parts per dispatch, one per input binding.
     for group in parts.chunks(4) {
         let width = |i: usize| group.get(i).map_or(0, |t| t.shape[2] as u32);
-        let params = Params {
+        let params = ConcatParams {
             rows: (p * r) as u32,
-            cols: total as u32,
-            k: offset,
-            a: width(0),
-            b: width(1),
-            c: width(2),
-            d: width(3),
-            e: times as u32,
-            ..Params::default()
+            dst_cols: total as u32,
+            dst_start: offset,
+            width0: width(0),
+            width1: width(1),
+            width2: width(2),
+            width3: width(3),
+            copies: times as u32,
         };
         let n = (0..4).map(width).sum::<u32>();
-        be.elementwise("tensor", "concat", p * r * n as usize, params, group, &[&out]);
+        be.elementwise(FILE, "concat", p * r * n as usize, params, group, &[&out]);
         offset += n;
     }
     out
@@ -67,17 +152,15 @@ pub(crate) fn concat_one_hot(be: &GpuBackend, stacks: &[&GpuTensor], z: &GpuTens
     let out = be.tensor([p * stacks.len(), r, c + width]);
     // Three stacks per dispatch at in0–in2, the labels at in3.
     for (i, group) in stacks.chunks(3).enumerate() {
-        let params = Params {
+        let params = StackOneHotParams {
             rows: (p * r) as u32,
-            cols: (c + width) as u32,
-            a: c as u32,
-            d: width as u32,
-            e: group.len() as u32,
-            k: (3 * i * p * r * (c + width)) as u32,
-            ..Params::default()
+            dst_cols: (c + width) as u32,
+            stack_cols: c as u32,
+            stacks: group.len() as u32,
+            dst_start: (3 * i * p * r * (c + width)) as u32,
         };
         let ins: Vec<&GpuTensor> = (0..3).map(|s| *group.get(s).unwrap_or(&group[0])).chain([z]).collect();
-        be.elementwise("tensor", "stack_one_hot", group.len() * p * r * (c + width), params, &ins, &[&out]);
+        be.elementwise(FILE, "stack_one_hot", group.len() * p * r * (c + width), params, &ins, &[&out]);
     }
     out
 }
@@ -116,16 +199,15 @@ pub(crate) fn sum_runs_cols(be: &GpuBackend, t: &GpuTensor, times: usize, start:
     GpuBackend::check(pt.is_multiple_of(times) && start + len <= c, "sum_runs groups and columns");
     let out = be.tensor([pt / times, r, len]);
     let n = out.len();
-    let params = Params {
-        rows: n as u32,
+    let params = SumGroupsParams {
+        len: n as u32,
         cols: len as u32,
-        k: times as u32,
-        b: start as u32,
-        c: c as u32,
-        d: (pt / times * r * c) as u32,
-        ..Params::default()
+        groups: times as u32,
+        group_len: (pt / times * r * c) as u32,
+        src_start: start as u32,
+        src_cols: c as u32,
     };
-    be.elementwise("tensor", "sum_groups", n, params, &[t], &[&out]);
+    be.elementwise(FILE, "sum_groups", n, params, &[t], &[&out]);
     out
 }
 
@@ -133,14 +215,14 @@ pub(crate) fn one_hot(be: &GpuBackend, z: &GpuTensor, width: usize) -> GpuTensor
     let [p, r, c] = z.shape;
     GpuBackend::check(c == 1, "one_hot labels are one column");
     let out = be.tensor([p, r, width]);
-    let params = Params { rows: (p * r) as u32, cols: width as u32, ..Params::default() };
-    be.elementwise("tensor", "one_hot", p * r * width, params, &[z], &[&out]);
+    let params = RowsParams { rows: (p * r) as u32, cols: width as u32 };
+    be.elementwise(FILE, "one_hot", p * r * width, params, &[z], &[&out]);
     out
 }
 
 pub(crate) fn add_scalar(be: &GpuBackend, a: &GpuTensor, s: f32) -> GpuTensor {
     let out = be.tensor(a.shape);
     let n = a.len();
-    be.elementwise("tensor", "map", n, Params { rows: n as u32, f0: s, ..Params::default() }, &[a], &[&out]);
+    be.elementwise(FILE, "add_scalar", n, AddScalarParams { len: n as u32, value: s }, &[a], &[&out]);
     out
 }

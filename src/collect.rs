@@ -1,0 +1,170 @@
+//! Experience from the environment copies: the skill each copy's episode plays (z ~ p(z) at its
+//! start), the per-step scores of s' (log q(z|s'), the discriminator's hit, Diverse1's r_z),
+//! Diverse2's spread of the skills' actions, the transitions for the replay buffer, and each
+//! finished episode closed as a round for the run's schedule and its metrics.
+
+use iterdiayn_envs::VecStep;
+
+use crate::algo::sac_diayn::SkillCount;
+use crate::config::{Method, Rules, TrainConfig};
+use crate::replay::Layout;
+use crate::rng::{self, RngKey, Stream};
+use crate::run::Round;
+use crate::schedule::{Increment, RoundRecord, Schedule};
+
+/// Per-copy sums over the episode in progress.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Episode {
+    pub(crate) skill: usize,
+    n_skills: usize,
+    env_return: f64,
+    length: usize,
+    log_q: f64,
+    hits: f64,
+    pseudo_reward: f64,
+    pub(crate) update_reward: f64,
+    pub(crate) diverse2: f64,
+}
+
+/// One of the runs a trainer trains side by side: its skill schedule and its episodes. Run p
+/// has seed `cfg.seed + p` and is the run that seed alone would give.
+pub struct RunState {
+    /// The run's settings (its own seed, one run).
+    pub cfg: TrainConfig,
+    /// The skill schedule.
+    pub schedule: Schedule,
+    pub(crate) episodes: Vec<Episode>,
+    /// Rounds finished.
+    pub rounds: usize,
+    skills_drawn: u64,
+    max_returns: Vec<Option<f64>>,
+}
+
+impl RunState {
+    pub(crate) fn new(cfg: TrainConfig) -> Self {
+        let schedule = Schedule::new(cfg.schedule_config());
+        let mut run = Self {
+            schedule,
+            episodes: Vec::new(),
+            rounds: 0,
+            skills_drawn: 0,
+            max_returns: vec![None; cfg.max_skills],
+            cfg,
+        };
+        run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
+        run
+    }
+
+    /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order.
+    fn new_episode(&mut self) -> Episode {
+        let n = self.schedule.n();
+        let skill = rng::below(RngKey::new(self.cfg.seed, Stream::Skill), self.skills_drawn, n as u32) as usize;
+        self.skills_drawn += 1;
+        Episode { skill, n_skills: n, ..Episode::default() }
+    }
+
+    /// The skills in play now, and the softmax's width under the run's rules.
+    pub fn skill_count(&self) -> SkillCount {
+        self.cfg.skill_count(self.schedule.n())
+    }
+
+    /// Close the round copy `copy` just finished, at `env_steps`: record it, let the schedule
+    /// see it, and start the copy's next episode.
+    pub(crate) fn close_round(&mut self, copy: usize, env_steps: u64, out: &mut RunIteration) {
+        let ep = std::mem::take(&mut self.episodes[copy]);
+        self.rounds += 1;
+        let best = &mut self.max_returns[ep.skill];
+        *best = Some(best.map_or(ep.env_return, |b| b.max(ep.env_return)));
+        let len = ep.length as f64;
+        let diverse1 = match self.cfg.rules {
+            Rules::Paper => ep.pseudo_reward,
+            Rules::Reference => ep.update_reward,
+        };
+        let round = Round {
+            episode: self.rounds,
+            copy,
+            skill: ep.skill,
+            n_skills: ep.n_skills,
+            env_return: ep.env_return,
+            length: ep.length,
+            log_q: ep.log_q / len,
+            disc_accuracy: ep.hits / len,
+            diverse1,
+            diverse2: (self.cfg.method == Method::Diverse2).then(|| ep.diverse2 / len),
+            env_steps,
+            max_returns: self.max_returns.clone(),
+        };
+        let record = RoundRecord {
+            episode: round.episode,
+            env_return: round.env_return,
+            diverse1: round.diverse1,
+            diverse2: round.diverse2.unwrap_or(0.0),
+        };
+        if let Some(inc) = self.schedule.observe(&record) {
+            out.increments.push(inc);
+        }
+        out.rounds.push(round);
+        self.episodes[copy] = self.new_episode();
+    }
+}
+
+/// What the copies of all runs saw in one step: the observations acted on, the actions, the step's
+/// outcome, and the discriminator's log q(z|s') and argmax hits of s', each `[runs × copies]`.
+pub(crate) struct Seen<'a> {
+    pub obs: &'a [f32],
+    pub actions: &'a [f32],
+    pub step: &'a VecStep,
+    pub log_q: &'a [f32],
+    pub hit: &'a [f32],
+}
+
+impl RunState {
+    /// Add run `p`'s share of one step to its episodes' sums and its transitions to `rows`.
+    pub(crate) fn record_step(&mut self, p: usize, layout: &Layout, seen: &Seen<'_>, rows: &mut Vec<f32>) {
+        let (copies, od, ad) = (self.cfg.envs, layout.obs_dim, layout.act_dim);
+        // Diverse1's r_z = log q(z|s') − log p(z), p(z) = 1/n.
+        let log_p = -(self.skill_count().active as f64).ln();
+        let step = seen.step;
+        for c in 0..copies {
+            let (ep, i) = (&mut self.episodes[c], p * copies + c);
+            ep.env_return += step.reward[i];
+            ep.length += 1;
+            ep.log_q += seen.log_q[i] as f64;
+            ep.hits += seen.hit[i] as f64;
+            ep.pseudo_reward += seen.log_q[i] as f64 - log_p;
+            let (s, a, s2) = (
+                &seen.obs[i * od..(i + 1) * od],
+                &seen.actions[i * ad..(i + 1) * ad],
+                &step.next_obs[i * od..(i + 1) * od],
+            );
+            // Bootstrapping stops at termination only; truncation keeps the target's tail.
+            layout.push(rows, s, a, s2, ep.skill, step.terminated[i]);
+        }
+    }
+}
+
+/// What one iteration finished in one run.
+#[derive(Default)]
+pub struct RunIteration {
+    /// Rounds that ended, in copy order.
+    pub rounds: Vec<Round>,
+    /// Increments the schedule made at those rounds.
+    pub increments: Vec<Increment>,
+}
+
+/// Diverse2 at one state, from the actions `action(k)` of its `n` skills: the distance of the
+/// newest skill's action to the others', averaged over the other n − 1 (paper rules) or summed
+/// over all n, the newest's zero included (reference rules).
+pub(crate) fn action_spread<'a>(rules: Rules, n: usize, action: impl Fn(usize) -> &'a [f32]) -> f64 {
+    let newest = action(n - 1);
+    let others = match rules {
+        Rules::Paper => 0..n - 1,
+        Rules::Reference => 0..n,
+    };
+    let total: f64 =
+        others.map(|k| action(k).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()).sum();
+    match rules {
+        Rules::Paper => total / (n - 1) as f64,
+        Rules::Reference => total,
+    }
+}

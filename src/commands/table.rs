@@ -1,0 +1,26 @@
+//! `iterdiayn-gpu table`: the paper's results table from run directories.
+
+use crate::cli::TableArgs;
+use crate::error::{Error, Result};
+use crate::run;
+
+/// `iterdiayn-gpu table`.
+pub fn table(args: &TableArgs) -> Result<()> {
+    if args.eval_episodes == 0 {
+        return Err(Error::Config("--eval-episodes must be at least 1".into()));
+    }
+    let mut runs = Vec::new();
+    for dir in &args.runs {
+        let mut r = crate::report::read_run(dir)?;
+        if args.eval {
+            crate::report::eval_run(&mut r, args.eval_episodes, args.eval_seed)?;
+        }
+        runs.push(r);
+    }
+    let rows = crate::report::rows(&runs);
+    print!("{}", crate::report::markdown(&rows));
+    if let Some(path) = &args.csv {
+        run::write_atomic(path, crate::report::csv(&rows).as_bytes())?;
+    }
+    Ok(())
+}
