@@ -12,8 +12,12 @@ use iterdiayn_envs::VecEnv;
 use iterdiayn_gpu::algo::sac_diayn::SkillCount;
 use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
+// burn's update is timed on fresh networks with the tests' fixture: burn trains no agent here.
 #[cfg(feature = "burn")]
-use iterdiayn_gpu::commands::bench::update_fixture;
+#[path = "../tests/common/fixture.rs"]
+mod fixture;
+#[cfg(feature = "burn")]
+use fixture::update_fixture;
 use iterdiayn_gpu::commands::bench::warmed_trainer;
 use iterdiayn_gpu::config::{Method, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
@@ -77,12 +81,21 @@ fn update<B: Backend>(t: &mut Trainer<B>) -> impl Sized {
     t.agent.update(&t.be, &batch, &t.skills)
 }
 
+/// The trainer in `slot`, made by `make` the first time a benchmark asks: criterion runs only the
+/// benchmarks its filter selects, and an unselected one should not cost its warm-up.
+fn made<B: Backend>(slot: &mut Option<Trainer<B>>, make: impl FnOnce() -> Trainer<B>) -> &mut Trainer<B> {
+    slot.get_or_insert_with(make)
+}
+
 fn updates(c: &mut Criterion) {
-    let mut t = paper_trainer(CpuBackend::<f32>::new(), 1, warmup_steps());
+    let mut t = None;
     let mut g = c.benchmark_group("update");
     g.throughput(Throughput::Elements(1));
     g.measurement_time(Duration::from_secs(8));
-    g.bench_function("cpu_paper_sizes", |b| b.iter(|| update(&mut t)));
+    g.bench_function("cpu_paper_sizes", |b| {
+        let t = made(&mut t, || paper_trainer(CpuBackend::<f32>::new(), 1, warmup_steps()));
+        b.iter(|| update(t))
+    });
     g.finish();
     #[cfg(feature = "gpu")]
     gpu_updates(c);
@@ -101,8 +114,11 @@ fn gpu_updates(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     // Fifteen runs on the CPU make about 8 updates/s here: a tenth of the warm-up keeps this
     // benchmark's set-up near a minute.
-    let mut cpu = paper_trainer(CpuBackend::<f32>::new(), 15, warmup_steps() / 10);
-    g.bench_function("cpu_p15", |b| b.iter(|| update(&mut cpu)));
+    let mut cpu = None;
+    g.bench_function("cpu_p15", |b| {
+        let t = made(&mut cpu, || paper_trainer(CpuBackend::<f32>::new(), 15, warmup_steps() / 10));
+        b.iter(|| update(t))
+    });
     match GpuContext::new(false) {
         Ok(ctx) => {
             let ctx = std::sync::Arc::new(ctx);
@@ -110,35 +126,42 @@ fn gpu_updates(c: &mut Criterion) {
             eprintln!("GPU benchmarks on {}", gpu.name());
             let software = gpu.info().device_type == wgpu::DeviceType::Cpu;
             let streamed = if software { STREAMED_SOFTWARE } else { STREAMED };
+            // A software adapter checks that the GPU path runs, not how fast: its trainers are
+            // timed from their first batch.
+            let warmup = if software { 0 } else { warmup_steps() };
             for runs in [1, 15] {
-                let mut t = paper_trainer(GpuBackend::new(ctx.clone()), runs, warmup_steps());
+                let mut t = None;
+                let make = || paper_trainer(GpuBackend::new(ctx.clone()), runs, warmup);
                 let done = |t: &Trainer<GpuBackend>| t.be.download(&t.agent.log_alpha);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
+                    let t = made(&mut t, make);
                     b.iter(|| {
-                        update(&mut t);
+                        update(t);
                         t.be.submit();
                         // Wait for the device so the time is the update's, not the queue's.
-                        done(&t)
+                        done(t)
                     })
                 });
                 // Training's way: an iteration's updates recorded and submitted one after
                 // another while the device works, then one wait. Reported per update.
                 g.throughput(Throughput::Elements(streamed as u64));
                 g.bench_function(format!("gpu_stream_p{runs}"), |b| {
+                    let t = made(&mut t, make);
                     b.iter(|| {
                         for _ in 0..streamed {
-                            update(&mut t);
+                            update(t);
                             t.be.submit();
                         }
-                        done(&t)
+                        done(t)
                     })
                 });
                 g.throughput(Throughput::Elements(1));
                 // The host's side alone: recording one update's dispatches, then dropping them.
                 // On a fast GPU this bounds the updates per second from above.
                 g.bench_function(format!("gpu_record_p{runs}"), |b| {
+                    let t = made(&mut t, make);
                     b.iter(|| {
-                        let stats = update(&mut t);
+                        let stats = update(t);
                         t.be.discard();
                         stats
                     })

@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
-# Our CPU update against the PyTorch peer, alternated ROUNDS times in one run so that both see the
-# same machine; prints each pair and the ratio of the medians. Needs `pip install torch`.
-#   bash scripts/bench-vs-torch.sh [ROUNDS] [PEER]
+# Our CPU update against the same update in PyTorch (benches/peers/torch_diayn_update.py),
+# alternated ROUNDS times in one run so that both see the same machine; prints each pair and the
+# ratio of the medians. Our benchmark trains on BipedalWalker (24 observations, 4 actions) before
+# it times the update, so the peer runs at those sizes too. Needs `pip install torch`.
+#   bash scripts/bench-vs-torch.sh [ROUNDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rounds="${1:-5}"
-peer="${2:-../shared/peers/torch_diayn_update.py}"
+peer=benches/peers/torch_diayn_update.py
 cargo bench --bench throughput --no-run >/dev/null 2>&1
 ours=() theirs=()
 for i in $(seq "$rounds"); do
     o=$(cargo bench --bench throughput -- update/cpu_paper_sizes 2>/dev/null | awk '/thrpt:/ {print $4; exit}')
-    t=$(python3 "$peer" | sed -E 's/.*: ([0-9.]+) updates\/s/\1/')
+    t=$(python3 "$peer" --obs 24 --act 4 | sed -E 's/.*: ([0-9.]+) updates\/s/\1/')
     echo "round $i: ours $o updates/s, torch $t updates/s"
     ours+=("$o") theirs+=("$t")
 done

@@ -58,8 +58,10 @@ for runs in 1 15; do
     step "loop-p$runs" 60 "$bin/iterdiayn-gpu" bench --env bipedal-walker --device gpu --envs 64 \
         --seconds 2 --runs "$runs"
 done
-# Criterion's estimates go under $OUT, where scripts/device-verdict.py reads them.
-export CRITERION_HOME="$out/criterion"
+# Criterion's estimates go under $OUT, where scripts/device-verdict.py reads them. Each update
+# benchmark first trains its agent (2,000 steps here, to fit the step's time; the CPU's fifteen
+# runs a tenth of that).
+export CRITERION_HOME="$out/criterion" BENCH_WARMUP_STEPS=2000
 step bench-ours 200 "$bin/throughput" --bench 'update_runs/' --noplot
 step bench-burn 150 "$bin/throughput" --bench 'update_burn/wgpu' --noplot
 step bench-cpu 45 "$bin/throughput" --bench 'update/cpu_paper_sizes' --noplot

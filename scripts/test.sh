@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test of the project, installing first what the tests need.
+# Runs every test of the project that does not need burn, installing first what the tests need.
+# burn's comparison (a cold build of burn takes about 20 minutes on 2 cores) has its own command:
+# scripts/test-burn.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -18,10 +20,9 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 cargo fmt --all --check
 # The device check's verdict on the GPU speed targets, on criterion output made by the test.
 python3 scripts/test_device_verdict.py
-cargo clippy --release --workspace --all-targets --features mujoco,burn -- -D warnings
-# Tests build with optimisation (see [profile.test]); benches compile and run once as tests.
-# `burn` adds the comparison with burn (a cold build of burn takes about 20 minutes here).
-cargo test --release --workspace --all-targets --features mujoco,burn
-cargo test --release --workspace --doc --features mujoco,burn
-# The default build (no MuJoCo) says how to get Hopper.
-cargo test --release --workspace --lib --test cli -- hopper
+cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
+# Tests build with optimisation; benches compile and run once as tests.
+cargo test --release --workspace --all-targets --features mujoco
+cargo test --release --workspace --doc --features mujoco
+# The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper.
+cargo test --release --workspace --no-default-features --lib --test cli
