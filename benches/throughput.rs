@@ -129,7 +129,11 @@ fn gpu_updates(c: &mut Criterion) {
             // A software adapter checks that the GPU path runs, not how fast: its trainers are
             // timed from their first batch.
             let warmup = if software { 0 } else { warmup_steps() };
-            for runs in [1, 15] {
+            // Run once as a test on a software adapter, P = 1 shows the path works; fifteen runs
+            // at the paper's sizes there take minutes.
+            let testing = !std::env::args().any(|a| a == "--bench");
+            let all_runs: &[usize] = if software && testing { &[1] } else { &[1, 15] };
+            for &runs in all_runs {
                 let mut t = None;
                 let make = || paper_trainer(GpuBackend::new(ctx.clone()), runs, warmup);
                 let done = |t: &Trainer<GpuBackend>| t.be.download(&t.agent.log_alpha);
