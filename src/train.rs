@@ -160,8 +160,8 @@ impl<B: Backend> Trainer<B> {
         let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
 
         let mut rows = Vec::with_capacity(runs * copies * self.layout.width());
+        let seen = Seen { obs: &obs, actions: &actions, step: &step, log_q, hit };
         for (p, run) in self.runs.iter_mut().enumerate() {
-            let seen = Seen { obs: &obs, actions: &actions, step: &step, log_q, hit };
             run.record_step(p, &self.layout, &seen, &mut rows);
         }
         self.replay.extend(&self.be, &rows);
