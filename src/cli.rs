@@ -21,6 +21,8 @@ pub struct Cli {
 }
 
 /// The subcommands.
+// Parsed once per process: the size of the train variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Train skills (the default when no subcommand is given).
@@ -105,6 +107,11 @@ pub struct TrainArgs {
     /// Repeat a run from its config.toml; flags given as well override the file.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint, exactly as if it had never
+    /// stopped; --episodes may be raised to train further (and --device, --env-threads,
+    /// --log-every, --checkpoint-every changed).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "out"])]
+    pub resume: Option<PathBuf>,
     /// The run's settings.
     #[command(flatten)]
     pub cfg: TrainConfig,
@@ -182,12 +189,16 @@ where
 {
     let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
     let cli = Cli::from_arg_matches(&command().try_get_matches_from(&args)?)?;
-    let config = match &cli.command {
-        Some(Command::Train(t)) => t.config.clone(),
-        None => cli.train.config.clone(),
+    let train = match &cli.command {
+        Some(Command::Train(t)) => Some(t),
+        None => Some(&cli.train),
         Some(_) => None,
     };
+    let config = train.and_then(|t| t.config.clone().or_else(|| t.resume.as_ref().map(|d| d.join("config.toml"))));
     let Some(path) = config else { return Ok(Ok(cli)) };
+    if let Some(dir) = train.and_then(|t| t.resume.as_ref()).filter(|_| !path.exists()) {
+        return Ok(Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))));
+    }
     let saved = match TrainConfig::load(&path) {
         Ok(c) => c,
         Err(e) => return Ok(Err(e)),

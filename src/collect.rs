@@ -4,6 +4,7 @@
 //! finished episode closed as a round for the run's schedule and its metrics.
 
 use iterdiayn_envs::VecStep;
+use serde::{Deserialize, Serialize};
 
 use crate::algo::sac_diayn::SkillCount;
 use crate::config::{Method, Rules, TrainConfig};
@@ -13,7 +14,7 @@ use crate::run::Round;
 use crate::schedule::{Increment, RoundRecord, Schedule};
 
 /// Per-copy sums over the episode in progress.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Episode {
     pub(crate) skill: usize,
     n_skills: usize,
@@ -63,6 +64,39 @@ impl RunState {
         Episode { skill, n_skills: n, ..Episode::default() }
     }
 
+    /// What the run's future depends on, besides its networks, replay buffer and copies.
+    pub fn snapshot(&self) -> RunSnapshot {
+        RunSnapshot {
+            schedule: self.schedule.clone(),
+            episodes: self.episodes.clone(),
+            rounds: self.rounds,
+            skills_drawn: self.skills_drawn,
+            max_returns: self.max_returns.clone(),
+        }
+    }
+
+    /// The run of `cfg` as `snap` left it; an error when the snapshot does not fit `cfg`.
+    pub(crate) fn restored(cfg: TrainConfig, snap: RunSnapshot) -> Result<Self, String> {
+        if snap.episodes.len() != cfg.envs || snap.max_returns.len() != cfg.max_skills {
+            return Err(format!(
+                "it holds {} episodes in flight and {} skills' returns where the run has {} copies and {} skills",
+                snap.episodes.len(),
+                snap.max_returns.len(),
+                cfg.envs,
+                cfg.max_skills
+            ));
+        }
+        if snap.schedule != Schedule::new(cfg.schedule_config()).with_progress_of(&snap.schedule) {
+            return Err("its skill schedule was set up with other settings than the run's".into());
+        }
+        let n = snap.schedule.n();
+        if let Some(ep) = snap.episodes.iter().find(|ep| ep.skill >= n || ep.n_skills > n) {
+            return Err(format!("an episode in flight plays skill {} of {n}", ep.skill));
+        }
+        let RunSnapshot { schedule, episodes, rounds, skills_drawn, max_returns } = snap;
+        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns })
+    }
+
     /// The skills in play now, and the softmax's width under the run's rules.
     pub fn skill_count(&self) -> SkillCount {
         self.cfg.skill_count(self.schedule.n())
@@ -106,6 +140,17 @@ impl RunState {
         out.rounds.push(round);
         self.episodes[copy] = self.new_episode();
     }
+}
+
+/// A run's state between iterations, as checkpoints save it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSnapshot {
+    schedule: Schedule,
+    episodes: Vec<Episode>,
+    /// Rounds finished (also those past `--episodes` that ended in the run's last iteration).
+    pub rounds: usize,
+    skills_drawn: u64,
+    max_returns: Vec<Option<f64>>,
 }
 
 /// What the copies of all runs saw in one step: the observations acted on, the actions, the step's

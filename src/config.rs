@@ -287,6 +287,13 @@ impl TrainConfig {
                 return bad(format!("{flag} must be a positive number, not {v}"));
             }
         }
+        // The networks compute in f32: a value finite in f64 may not be there.
+        for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha), ("--gamma", self.gamma), ("--tau", self.tau)] {
+            let narrow = v as f32;
+            if !narrow.is_finite() || (narrow == 0.0) != (v == 0.0) {
+                return bad(format!("{flag} {v} does not fit a 32-bit float, which the networks compute in"));
+            }
+        }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad(format!("--gamma must lie in [0, 1], not {}", self.gamma));
         }

@@ -17,6 +17,17 @@ pub enum Error {
     /// A checkpoint is missing, unreadable or does not fit.
     #[error("{0}")]
     Checkpoint(String),
+    /// A value of training (a loss, an action, a weight) is not finite; the text names it.
+    #[error("training diverged: {0}")]
+    Diverged(String),
+    /// A stop signal ended the run after its checkpoint was written; the text says how to go on.
+    #[error("{message}")]
+    Stopped {
+        /// The signal's number (SIGINT 2, SIGTERM 15).
+        signal: i32,
+        /// What was saved and how to resume.
+        message: String,
+    },
     /// A file or folder could not be read or written.
     #[error("cannot {action} {path}: {source}")]
     Io {

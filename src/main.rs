@@ -29,6 +29,11 @@ fn main() -> ExitCode {
 }
 
 fn fail(e: iterdiayn_gpu::error::Error) -> ExitCode {
+    if let iterdiayn_gpu::error::Error::Stopped { signal, message } = &e {
+        // The shell's convention: 128 + the signal (130 for SIGINT, 143 for SIGTERM).
+        eprintln!("{message}");
+        return ExitCode::from((128 + signal) as u8);
+    }
     eprintln!("error: {e}");
     ExitCode::FAILURE
 }

@@ -52,6 +52,17 @@ pub struct Replay<B: Backend> {
     head: usize,
     seed: u64,
     sampled: u64,
+    added: u64,
+}
+
+/// Where a replay buffer stands: transitions added to each run's ring so far (its length and
+/// head follow) and batch rows drawn (the replay stream's position).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct ReplayPosition {
+    /// Transitions added to each run's ring since the start.
+    pub added: u64,
+    /// Rows drawn into batches since the start.
+    pub sampled: u64,
 }
 
 impl<B: Backend> Replay<B> {
@@ -72,7 +83,40 @@ impl<B: Backend> Replay<B> {
             )));
         }
         let blocks = widths.iter().map(|&w| be.zeros([runs, capacity, w])).collect();
-        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seed, sampled: 0 })
+        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seed, sampled: 0, added: 0 })
+    }
+
+    /// Transitions each run's ring holds.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Where the buffer stands.
+    pub fn position(&self) -> ReplayPosition {
+        ReplayPosition { added: self.added, sampled: self.sampled }
+    }
+
+    /// Put a one-run buffer where `at` says, holding `rows`: the newest transitions, the last
+    /// of them added `at.added`-th (as many as the ring keeps: `min(added, capacity)`).
+    pub fn restore(&mut self, be: &B, at: ReplayPosition, rows: &[f32]) -> Result<()> {
+        let w = self.layout.width();
+        let keep = (at.added as usize).min(self.capacity);
+        if self.runs != 1 || rows.len() != keep * w {
+            return Err(Error::Checkpoint(format!(
+                "the saved replay buffer holds {} transitions where its position needs {keep}",
+                rows.len() / w
+            )));
+        }
+        // Transition i (counted from the start) sits at ring position i mod capacity.
+        let first = at.added - keep as u64;
+        let start = (first % self.capacity as u64) as usize;
+        let (tail, head) = rows.split_at(((self.capacity - start).min(keep)) * w);
+        (self.head, self.len, self.added) = (start, 0, first);
+        self.extend(be, tail);
+        self.extend(be, head);
+        debug_assert_eq!((self.added, self.len), (at.added, keep));
+        self.sampled = at.sampled;
+        Ok(())
     }
 
     /// Transitions held by each run.
@@ -107,6 +151,7 @@ impl<B: Backend> Replay<B> {
             }
             self.head = (self.head + n) % self.capacity;
             self.len = (self.len + n).min(self.capacity);
+            self.added += n as u64;
             done += n;
         }
     }
@@ -159,6 +204,38 @@ mod tests {
         }
         // Transitions 0 and 1 were overwritten; 2..=6 remain and are all drawn.
         assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![2, 3, 4, 5, 6]);
+    }
+
+    #[test]
+    fn a_restored_buffer_draws_as_the_one_it_was_saved_from() {
+        let be = CpuBackend::<f32>::new();
+        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let mut rows = Vec::new();
+        for t in 0..11 {
+            let x = t as f32;
+            layout.push(&mut rows, &[x], &[-x], &[x + 0.5], t % 2, false);
+        }
+        let w = layout.width();
+        // 11 transitions in a ring of 4: it wrapped twice and holds 7..=10.
+        let mut going = Replay::new(&be, layout, 4, 1, 3).unwrap();
+        going.extend(&be, &rows[..6 * w]);
+        going.sample(&be, 5);
+        going.extend(&be, &rows[6 * w..]);
+        let at = going.position();
+        assert_eq!(at, ReplayPosition { added: 11, sampled: 5 });
+        let mut restored = Replay::new(&be, layout, 4, 1, 3).unwrap();
+        assert!(restored.restore(&be, at, &rows[6 * w..]).is_err(), "five rows for a ring of four");
+        restored.restore(&be, at, &rows[7 * w..]).unwrap();
+        assert_eq!(restored.len(), 4);
+        for _ in 0..3 {
+            let (a, b) = (going.sample(&be, 9), restored.sample(&be, 9));
+            assert_eq!(be.download(&a.obs), be.download(&b.obs));
+            assert_eq!(be.download(&a.skill), be.download(&b.skill));
+        }
+        // And added after, both rings stay the same.
+        going.extend(&be, &rows[..2 * w]);
+        restored.extend(&be, &rows[..2 * w]);
+        assert_eq!(be.download(&going.sample(&be, 16).obs), be.download(&restored.sample(&be, 16).obs));
     }
 
     #[test]

@@ -47,7 +47,7 @@ pub struct RoundRecord {
 }
 
 /// The settings of a schedule (`TrainConfig::schedule_config` makes them from the flags).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScheduleConfig {
     /// Which signal.
     pub method: Method,
@@ -72,7 +72,7 @@ pub struct ScheduleConfig {
 }
 
 /// An increment the schedule made.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Increment {
     /// The round after which skills were added.
     pub episode: usize,
@@ -82,14 +82,16 @@ pub struct Increment {
     pub to: usize,
 }
 
-/// The state of a schedule between rounds.
-#[derive(Debug, Clone)]
+/// The state of a schedule between rounds (saved in checkpoints, so a resumed run's schedule
+/// goes on as it would have).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Schedule {
     cfg: ScheduleConfig,
     n: usize,
     min_rounds: f64,
     last_increment: usize,
-    best_return: f64,
+    /// None before the first round.
+    best_return: Option<f64>,
     last_improvement: usize,
     history: Vec<f64>,
 }
@@ -101,11 +103,17 @@ impl Schedule {
             n: cfg.start.min(cfg.max),
             min_rounds: cfg.min_rounds,
             last_increment: 0,
-            best_return: f64::NEG_INFINITY,
+            best_return: None,
             last_improvement: 0,
             history: Vec::new(),
             cfg,
         }
+    }
+
+    /// This schedule's settings with the progress of `other` (for checking that a saved schedule
+    /// was made by these settings).
+    pub fn with_progress_of(&self, other: &Schedule) -> Schedule {
+        Schedule { cfg: self.cfg.clone(), ..other.clone() }
     }
 
     /// The number of active skills.
@@ -122,9 +130,9 @@ impl Schedule {
     pub fn observe(&mut self, rec: &RoundRecord) -> Option<Increment> {
         let e = rec.episode;
         // Signals are tracked every round, whether or not a check is allowed.
-        let new_best = rec.env_return > self.best_return;
+        let new_best = rec.env_return > self.best_return.unwrap_or(f64::NEG_INFINITY);
         if new_best {
-            self.best_return = rec.env_return;
+            self.best_return = Some(rec.env_return);
             self.last_improvement = e;
         }
         match self.cfg.method {

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use iterdiayn_envs::VecEnv;
+use iterdiayn_envs::{CopyState, VecEnv};
 use serde_json::json;
 
 use crate::algo::sac_diayn::{mean_pseudo_reward, Skills};
@@ -12,12 +12,13 @@ use crate::backend::Backend;
 pub use crate::collect::RunIteration;
 use crate::collect::{action_spread, RunState, Seen};
 use crate::config::{Method, Rules, TrainConfig};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::Stream;
-use crate::run::checkpoint::{self, CheckpointState, FORMAT};
+use crate::run::checkpoint::{self, CheckpointState, Extra, FORMAT};
 use crate::run::progress::Progress;
-use crate::run::RunDir;
+use crate::run::resume::{ReplayFile, ResumeState};
+use crate::run::{signals, RunDir};
 
 /// Everything a training run holds between iterations: P runs side by side (`--runs`), one
 /// agent whose run axis holds them all, one replay buffer with a ring per run.
@@ -42,6 +43,19 @@ pub struct Trainer<B: Backend> {
     update_budget: f64,
     /// The stats of the latest update, read back only when logged.
     pub last_stats: Option<UpdateStats<B::Tensor>>,
+    /// Each run's transitions added since its last checkpoint, for `replay.bin`.
+    staged: Vec<Staged>,
+    /// Each run's transitions added when its last checkpoint was written.
+    saved_added: Vec<u64>,
+    /// Rounds that ended past `--episodes` in each run's last iteration (see
+    /// [`ResumeState::pending_rounds`]).
+    pending: Vec<RunIteration>,
+}
+
+/// Transitions `from..` of one run, not yet in its `replay.bin`.
+struct Staged {
+    from: u64,
+    rows: Vec<f32>,
 }
 
 /// What one iteration finished.
@@ -77,7 +91,77 @@ impl<B: Backend> Trainer<B> {
             env_steps: 0,
             update_budget: 0.0,
             last_stats: None,
+            staged: (0..cfg.runs).map(|_| Staged { from: 0, rows: Vec::new() }).collect(),
+            saved_added: vec![0; cfg.runs],
+            pending: (0..cfg.runs).map(|_| RunIteration::default()).collect(),
         })
+    }
+
+    /// The run in `dir` as its latest checkpoint left it, to go on with settings `cfg` (the
+    /// run's own, `--episodes` perhaps raised). Its copies replay their episodes in flight, its
+    /// replay buffer is read back from `replay.bin`.
+    pub fn resume(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<(Self, ResumeState)> {
+        cfg.validate()?;
+        let loaded = checkpoint::load_with(&be, dir, &["envs.actions"])?;
+        let bad =
+            |why: String| Error::Checkpoint(format!("the checkpoint in {} cannot be resumed: {why}", dir.display()));
+        let resume = loaded
+            .state
+            .resume
+            .clone()
+            .ok_or_else(|| bad("it was written by an earlier version, which saved no resume state".into()))?;
+        let run = RunState::restored(cfg.clone(), resume.run.clone()).map_err(bad)?;
+        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
+        let mut venv =
+            VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.max_episode_steps, threads)?;
+        let spec = venv.spec().clone();
+        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+        if loaded.agent.cfg != cfg.agent_config(layout.obs_dim, layout.act_dim) {
+            return Err(bad("its networks were made with other settings than the run's".into()));
+        }
+        let (shape, actions) = &loaded.extras["envs.actions"];
+        let fits = shape.len() == 3
+            && shape[0] == cfg.envs
+            && shape[2] == layout.act_dim
+            && resume.copy_steps.len() == cfg.envs
+            && resume.copy_episodes.len() == cfg.envs
+            && resume.copy_steps.iter().all(|&n| n <= shape[1]);
+        if !fits {
+            return Err(bad(format!("its saved episodes in flight ({shape:?}) do not fit {} copies", cfg.envs)));
+        }
+        let per_copy = shape[1] * layout.act_dim;
+        let states: Vec<CopyState> = (0..cfg.envs)
+            .map(|c| CopyState {
+                episode: resume.copy_episodes[c],
+                actions: actions[c * per_copy..c * per_copy + resume.copy_steps[c] * layout.act_dim].to_vec(),
+            })
+            .collect();
+        venv.restore(&states).map_err(|e| bad(e.to_string()))?;
+        let mut replay = Replay::new(&be, layout, cfg.buffer_size, 1, cfg.seed)?;
+        let added = resume.replay.added;
+        let held = added.min(cfg.buffer_size as u64);
+        let rows = ReplayFile::new(dir, layout.width()).read(added - held, added)?;
+        replay.restore(&be, resume.replay, &rows)?;
+        let skills = Skills::new(&be, vec![run.skill_count()]);
+        let pending =
+            RunIteration { rounds: resume.pending_rounds.clone(), increments: resume.pending_increments.clone() };
+        let t = Self {
+            cfg: cfg.clone(),
+            be,
+            agent: loaded.agent,
+            runs: vec![run],
+            venv,
+            replay,
+            layout,
+            skills,
+            env_steps: loaded.state.env_steps,
+            update_budget: resume.update_budget,
+            last_stats: None,
+            staged: vec![Staged { from: added, rows: Vec::new() }],
+            saved_added: vec![added],
+            pending: vec![pending],
+        };
+        Ok((t, resume))
     }
 
     /// Rounds finished by the run that has finished fewest.
@@ -133,15 +217,24 @@ impl<B: Backend> Trainer<B> {
 
     /// Step every copy of every run once, store the transitions, run the gradient updates that
     /// are due and close the rounds that ended.
-    pub fn iterate(&mut self) -> Iteration {
+    /// A value that is not finite (an action from diverged networks, an observation from a
+    /// simulation that blew up) stops the iteration before it reaches the environment or the
+    /// replay buffer.
+    pub fn iterate(&mut self) -> Result<Iteration> {
         let (copies, od, ad, runs) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim, self.runs.len());
         let obs = self.venv.obs().to_vec();
+        if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
+            return Err(Error::Diverged(format!("an observation is {x}")));
+        }
         let obs_t = self.be.upload(&obs, [runs, copies, od]);
         let z_t = self.skill_tensor(copies, |p, c| self.runs[p].episodes[c].skill);
 
         // Act: one batched actor pass and tanh-Gaussian sample for all copies of all runs.
         let noise_offset = self.env_steps * ad as u64;
         let actions = self.be.download(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
+        if let Some(x) = actions.iter().find(|x| !x.is_finite()) {
+            return Err(Error::Diverged(format!("an action of the policy is {x}")));
+        }
         if self.cfg.method == Method::Diverse2 {
             let spread = self.diverse2_step(&obs);
             for (run, spread) in self.runs.iter_mut().zip(spread) {
@@ -165,6 +258,7 @@ impl<B: Backend> Trainer<B> {
             run.record_step(p, &self.layout, &seen, &mut rows);
         }
         self.replay.extend(&self.be, &rows);
+        self.stage(&rows);
 
         // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
@@ -213,18 +307,44 @@ impl<B: Backend> Trainer<B> {
         if out.runs.iter().any(|r| !r.increments.is_empty()) {
             self.skills = Skills::new(&self.be, self.runs.iter().map(RunState::skill_count).collect());
         }
-        out
+        Ok(out)
     }
 
-    /// The JSON half of run p's checkpoint as it stands.
-    pub fn checkpoint_state(&self, p: usize) -> CheckpointState {
+    /// Keep each run's share of `rows` (this step's transitions, run by run) for its next
+    /// checkpoint, no more than its ring holds.
+    fn stage(&mut self, rows: &[f32]) {
+        let (w, capacity) = (self.layout.width(), self.replay.capacity());
+        for (staged, run_rows) in self.staged.iter_mut().zip(rows.chunks(rows.len() / self.runs.len())) {
+            staged.rows.extend_from_slice(run_rows);
+            let held = staged.rows.len() / w;
+            if held > 2 * capacity {
+                staged.rows.drain(..(held - capacity) * w);
+                staged.from += (held - capacity) as u64;
+            }
+        }
+    }
+
+    /// The JSON half of run p's checkpoint as it stands, its run directory's files at `files`.
+    pub fn checkpoint_state(&self, p: usize, files: crate::run::resume::FileLengths) -> CheckpointState {
         let run = &self.runs[p];
+        let copies = self.cfg.envs;
+        let resume = ResumeState {
+            run: run.snapshot(),
+            copy_episodes: (0..copies).map(|c| self.venv.copy_state(p * copies + c).episode).collect(),
+            copy_steps: (0..copies).map(|c| self.venv.elapsed(p * copies + c)).collect(),
+            update_budget: self.update_budget,
+            replay: self.replay.position(),
+            files,
+            pending_rounds: self.pending[p].rounds.clone(),
+            pending_increments: self.pending[p].increments.clone(),
+        };
         CheckpointState {
             format: FORMAT,
             config: run.cfg.clone(),
             agent: AgentConfig { runs: 1, seed: run.cfg.seed, ..self.agent.cfg.clone() },
             n_skills: run.schedule.n(),
-            rounds: run.rounds,
+            // The rounds in metrics.csv: copies ending together may pass --episodes.
+            rounds: run.rounds.min(run.cfg.episodes),
             env_steps: self.env_steps,
             updates: self.agent.updates,
             adam_steps: [
@@ -233,15 +353,34 @@ impl<B: Backend> Trainer<B> {
                 self.agent.disc_opt.t,
                 self.agent.alpha_opt.t,
             ],
+            resume: Some(resume),
         }
     }
 
     /// Write run p's checkpoint into its directory, then `event` into its log, and flush both.
     /// The rounds written so far reach the disk first, so a run stopped at any moment never has
-    /// a checkpoint that counts rounds its `metrics.csv` lacks.
-    fn save_checkpoint(&self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
+    /// a checkpoint that counts rounds its `metrics.csv` lacks; the replay file's new rows come
+    /// next, and the weights with the state last, in one rename.
+    fn save_checkpoint(&mut self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
         dir.flush()?;
-        checkpoint::save(&self.be, &self.agent, p, &self.checkpoint_state(p), &dir.path)?;
+        let files = dir.lengths();
+        let staged = &self.staged[p];
+        let replay = ReplayFile::new(&dir.path, self.layout.width());
+        replay.save(self.saved_added[p], staged.from, &staged.rows, self.replay.capacity())?;
+        // Each copy's actions of its episode in flight, padded to the longest.
+        let copies = self.cfg.envs;
+        let ad = self.layout.act_dim;
+        let states: Vec<CopyState> = (0..copies).map(|c| self.venv.copy_state(p * copies + c)).collect();
+        let longest = states.iter().map(|s| s.actions.len() / ad).max().unwrap_or(0);
+        let mut actions = vec![0.0; copies * longest * ad];
+        for (c, s) in states.iter().enumerate() {
+            actions[c * longest * ad..c * longest * ad + s.actions.len()].copy_from_slice(&s.actions);
+        }
+        let extras = [Extra { name: "envs.actions", shape: vec![copies, longest, ad], data: &actions }];
+        checkpoint::save(&self.be, &self.agent, p, &self.checkpoint_state(p, files), &extras, &dir.path)?;
+        let added = self.replay.position().added;
+        self.staged[p] = Staged { from: added, rows: Vec::new() };
+        self.saved_added[p] = added;
         dir.log(event)?;
         dir.flush()
     }
@@ -294,10 +433,81 @@ impl<B: Backend> Trainer<B> {
 /// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
 /// runs still going carry on in the same dispatches.
 pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
-    let mut t = Trainer::new(cfg, be)?;
+    let t = Trainer::new(cfg, be)?;
     assert_eq!(dirs.len(), cfg.runs, "one run directory per run");
+    for dir in dirs.iter_mut() {
+        let start = json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method, "runs_side_by_side": cfg.runs });
+        dir.log(&start)?;
+    }
+    run_loop(t, dirs)
+}
+
+/// Go on with the run in `dir` from its latest checkpoint, with settings `cfg` (the run's own,
+/// `--episodes` perhaps raised), until it has `cfg.episodes` rounds: what it writes is what the
+/// run would have written had it never stopped.
+pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
+    let (mut t, state) = Trainer::resume(cfg, be, dir)?;
+    if state.run.rounds >= cfg.episodes {
+        return Err(Error::Config(format!(
+            "the run in {} has finished its {} rounds; give --episodes above {} to train it further",
+            dir.display(),
+            state.run.rounds,
+            state.run.rounds
+        )));
+    }
+    let mut run_dir = RunDir::reopen(dir, state.files)?;
+    // The settings now in force (--episodes perhaps raised), so --config repeats this run.
+    crate::run::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    // Rounds that ended past the old --episodes, before it was raised.
+    let pending = std::mem::take(&mut t.pending[0]);
+    for r in &pending.rounds {
+        run_dir.round(r)?;
+    }
+    for inc in &pending.increments {
+        run_dir.increment(inc)?;
+    }
+    let event = json!({ "event": "resume", "device": t.be.name(), "rounds": state.run.rounds, "env_steps": t.env_steps, "episodes": cfg.episodes });
+    run_dir.log(&event)?;
+    run_loop(t, std::slice::from_mut(&mut run_dir))
+}
+
+/// Where training has gone wrong, in words: the quantity, the step and the update, the usual
+/// causes, and what is kept. The event goes to each run's log too.
+fn diverged<B: Backend>(t: &Trainer<B>, what: &str, dirs: &mut [RunDir]) -> Error {
+    let kept: Vec<String> = dirs
+        .iter()
+        .map(|d| match d.path.join("checkpoint.safetensors").exists() {
+            true => format!("the last good checkpoint in {} is kept", d.path.display()),
+            false => format!("{} has no checkpoint yet", d.path.display()),
+        })
+        .collect();
+    for dir in dirs.iter_mut() {
+        let event = json!({ "event": "diverged", "what": what, "env_steps": t.env_steps, "updates": t.agent.updates });
+        // The error below says what matters; a log that cannot be written adds nothing to it.
+        let _ = dir.log(&event).and_then(|()| dir.flush());
+    }
+    Error::Diverged(format!(
+        "{what} at environment step {}, update {}; the usual causes are a learning rate too high (--lr), \
+         --auto-alpha with a high --lr, or many --updates-per-step; {}",
+        t.env_steps,
+        t.agent.updates,
+        kept.join(", ")
+    ))
+}
+
+/// A divergence with its place and causes; any other error as it is.
+fn explained<B: Backend>(t: &Trainer<B>, e: Error, dirs: &mut [RunDir]) -> Error {
+    match e {
+        Error::Diverged(what) => diverged(t, &what, dirs),
+        e => e,
+    }
+}
+
+/// The training loop of [`train`] and [`resume`].
+fn run_loop<B: Backend>(mut t: Trainer<B>, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
+    let cfg = t.cfg.clone();
     let mut progress = Progress::new(cfg.episodes * cfg.runs, cfg.runs);
-    let place = match dirs {
+    let place = match &*dirs {
         [one] => format!("run directory {}", one.path.display()),
         [first, .., last] => format!(
             "{} runs side by side, seeds {}..={}, run directories {} … {}",
@@ -310,19 +520,22 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
         [] => unreachable!("--runs is at least 1"),
     };
     progress.println(&format!("training on {} with {} copies; {place}", t.be.name(), cfg.envs));
-    for dir in dirs.iter_mut() {
-        let start = json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method, "runs_side_by_side": cfg.runs });
-        dir.log(&start)?;
-    }
     let label = |p: usize| if cfg.runs > 1 { format!("seed {}: ", t.runs[p].cfg.seed) } else { String::new() };
     let labels: Vec<String> = (0..cfg.runs).map(label).collect();
     let start = Instant::now();
-    let (mut last_log_steps, mut last_log_time) = (0u64, Instant::now());
+    let (mut last_log_steps, mut last_log_time, mut last_flush) = (t.env_steps, Instant::now(), Instant::now());
     let mut recent: Vec<Vec<f64>> = vec![Vec::new(); cfg.runs];
     let mut finished = vec![false; cfg.runs];
     while finished.contains(&false) {
+        // A stop signal is taken between iterations, when every file is as the last one left it.
+        if let Some(signal) = signals::requested() {
+            return Err(stop(&mut t, dirs, &finished, signal));
+        }
         let rounds_before: Vec<usize> = t.runs.iter().map(|r| r.rounds).collect();
-        let it = t.iterate();
+        let it = match t.iterate() {
+            Ok(it) => it,
+            Err(e) => return Err(explained(&t, e, dirs)),
+        };
         for (p, (dir, done)) in dirs.iter_mut().zip(&it.runs).enumerate().filter(|(p, _)| !finished[*p]) {
             for r in done.rounds.iter().filter(|r| r.episode <= cfg.episodes) {
                 dir.round(r)?;
@@ -332,6 +545,11 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
                 dir.increment(inc)?;
                 progress.println(&format!("{}round {}: skills {} -> {}", labels[p], inc.episode, inc.from, inc.to));
             }
+            // What ended past --episodes waits in the final checkpoint, for a run trained further.
+            t.pending[p] = RunIteration {
+                rounds: done.rounds.iter().filter(|r| r.episode > cfg.episodes).cloned().collect(),
+                increments: done.increments.iter().filter(|inc| inc.episode > cfg.episodes).copied().collect(),
+            };
         }
         let due = t.env_steps - last_log_steps >= cfg.log_every as u64;
         let ending: Vec<bool> = (0..cfg.runs).map(|p| !finished[p] && t.runs[p].rounds >= cfg.episodes).collect();
@@ -340,14 +558,30 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
             let every = cfg.checkpoint_every;
             if t.runs[p].rounds / every > rounds_before[p] / every {
                 let event = json!({ "event": "checkpoint", "rounds": t.runs[p].rounds, "env_steps": t.env_steps });
-                t.save_checkpoint(p, &mut dirs[p], &event)?;
+                if let Err(e) = t.save_checkpoint(p, &mut dirs[p], &event) {
+                    return Err(explained(&t, e, dirs));
+                }
             }
+        }
+        if last_flush.elapsed().as_secs_f64() >= 2.0 {
+            for dir in dirs.iter_mut() {
+                dir.flush()?;
+            }
+            last_flush = Instant::now();
         }
         if !(due || ending.contains(&true)) {
             continue;
         }
         let sps = (t.env_steps - last_log_steps) as f64 / last_log_time.elapsed().as_secs_f64().max(1e-9);
         let stats = t.read_stats();
+        if let Some(s) = &stats {
+            let names = ["the critics' loss", "the actor's loss", "the discriminator's loss", "the pseudo-reward", "α"];
+            if let Some((name, x)) =
+                names.iter().zip(s).find_map(|(n, v)| v.iter().find(|x| !x.is_finite()).map(|x| (n, x)))
+            {
+                return Err(diverged(&t, &format!("{name} is {x}"), dirs));
+            }
+        }
         let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         let all_recent: Vec<f64> = recent.iter().flatten().copied().collect();
         for p in (0..cfg.runs).filter(|&p| !finished[p] && (due || ending[p])) {
@@ -360,7 +594,9 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
         for p in (0..cfg.runs).filter(|&p| ending[p]) {
             let time_s = start.elapsed().as_secs_f64();
             let end = json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": time_s });
-            t.save_checkpoint(p, &mut dirs[p], &end)?;
+            if let Err(e) = t.save_checkpoint(p, &mut dirs[p], &end) {
+                return Err(explained(&t, e, dirs));
+            }
             finished[p] = true;
         }
         let n: Vec<String> = t.runs.iter().map(|r| r.schedule.n().to_string()).collect();
@@ -376,4 +612,26 @@ pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Resul
     }
     progress.finish();
     Ok(t)
+}
+
+/// A stop signal arrived: checkpoint every run still going, and say how to go on.
+fn stop<B: Backend>(t: &mut Trainer<B>, dirs: &mut [RunDir], finished: &[bool], signal: i32) -> Error {
+    let name = signals::name(signal);
+    let mut going = Vec::new();
+    for (p, dir) in dirs.iter_mut().enumerate().filter(|(p, _)| !finished[*p]) {
+        let event = json!({ "event": "stopped", "signal": name, "rounds": t.runs[p].rounds, "env_steps": t.env_steps });
+        if let Err(e) = t.save_checkpoint(p, dir, &event) {
+            return e;
+        }
+        going.push(dir.path.display().to_string());
+    }
+    let resume: Vec<String> = going.iter().map(|d| format!("iterdiayn-gpu train --resume {d}")).collect();
+    Error::Stopped {
+        signal,
+        message: format!(
+            "stopped by {name} after {} environment steps; the checkpoint holds everything, continue with: {}",
+            t.env_steps,
+            resume.join(" ; ")
+        ),
+    }
 }

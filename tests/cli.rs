@@ -139,8 +139,19 @@ fn checkpoints_on_the_way_leave_the_run_unchanged_and_survive_a_stop() {
     let (every, end_only) = (dir.path().join("every"), dir.path().join("end-only"));
     ok(&tiny(&every, &["--checkpoint-every", "2", "--seed", "3"]));
     ok(&tiny(&end_only, &["--checkpoint-every", "0", "--seed", "3"]));
-    for file in ["metrics.csv", "checkpoint.safetensors"] {
-        assert!(std::fs::read(every.join(file)).unwrap() == std::fs::read(end_only.join(file)).unwrap(), "{file}");
+    assert_eq!(read(every.join("metrics.csv")), read(end_only.join("metrics.csv")));
+    // Every tensor the same (the state beside them names its own --checkpoint-every).
+    let (a, b) = (
+        std::fs::read(every.join("checkpoint.safetensors")).unwrap(),
+        std::fs::read(end_only.join("checkpoint.safetensors")).unwrap(),
+    );
+    let (a, b) =
+        (safetensors::SafeTensors::deserialize(&a).unwrap(), safetensors::SafeTensors::deserialize(&b).unwrap());
+    let mut names = a.names();
+    names.sort();
+    assert_eq!(names.len(), b.names().len());
+    for name in names {
+        assert!(a.tensor(name).unwrap().data() == b.tensor(name).unwrap().data(), "{name}");
     }
     let events = |p: &Path, kind: &str| -> Vec<u64> {
         read(p.join("log.jsonl"))

@@ -580,21 +580,23 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
 #[test]
 fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let gpu = gpu();
-    let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, 1);
+    // BipedalWalker's sizes, so that the checkpoint's settings fit its networks.
+    let (mut agent, mut replay) = update_fixture(&gpu, 24, 4, 15, 32, 64, 1);
     let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 1);
     agent.update(&gpu, &replay.sample(&gpu, 64), &counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
-        config: TrainConfig::default(),
+        config: TrainConfig { env: "bipedal-walker".into(), hidden: 32, max_skills: 15, ..TrainConfig::default() },
         agent: agent.cfg.clone(),
         n_skills: 15,
         rounds: 0,
         env_steps: 0,
         updates: agent.updates,
         adam_steps: [agent.actor_opt.t, agent.critic_opt.t, agent.disc_opt.t, agent.alpha_opt.t],
+        resume: None,
     };
     let dir = tempfile::tempdir().unwrap();
-    checkpoint::save(&gpu, &agent, 0, &state, dir.path()).unwrap();
+    checkpoint::save(&gpu, &agent, 0, &state, &[], dir.path()).unwrap();
     let (mut loaded, _) = checkpoint::load(&gpu, dir.path()).unwrap();
     // The same next update, from the same numbers, in the same dispatches.
     let batch = replay.sample(&gpu, 64);
@@ -679,10 +681,10 @@ fn a_training_iteration_waits_for_the_device_twice_and_submits_its_updates_once(
     };
     let mut t = Trainer::new(&cfg, gpu).unwrap();
     // Fill the replay buffer past a batch, so the iterations measured all update.
-    while t.iterate().updates == 0 {}
+    while t.iterate().unwrap().updates == 0 {}
     for _ in 0..3 {
         let before = t.be.submitted();
-        assert_eq!(t.iterate().updates, 2, "4 copies × 0.5 updates each");
+        assert_eq!(t.iterate().unwrap().updates, 2, "4 copies × 0.5 updates each");
         let after = t.be.submitted();
         // The actions, then the discriminator's scores of s' read back (one wait each, each a
         // submission), then the two updates in one submission.

@@ -28,7 +28,7 @@ fn four_skills_on_mountain_car_become_distinguishable() {
     };
     let mut t = Trainer::new(&cfg, CpuBackend::<f32>::new()).unwrap();
     while t.rounds() < cfg.episodes {
-        t.iterate();
+        t.iterate().unwrap();
     }
     let skills = t.runs[0].skill_count();
     let evals =

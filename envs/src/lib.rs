@@ -15,7 +15,7 @@ mod vec_env;
 
 pub use mountain_car::MountainCarContinuous;
 pub use rng::SplitMix64;
-pub use vec_env::{VecEnv, VecStep};
+pub use vec_env::{CopyState, VecEnv, VecStep};
 
 /// Errors raised by this crate.
 #[derive(Debug, thiserror::Error)]

@@ -29,13 +29,34 @@ struct Copy {
     seed: u64,
     index: u64,
     episode: u64,
+    /// The actions of the episode in flight, so far.
+    actions: Vec<f32>,
 }
 
 impl Copy {
     /// Start the copy's current episode.
     fn reset(&mut self, obs: &mut [f32]) {
+        self.actions.clear();
         self.env.reset(SplitMix64::mix(&[self.seed, self.index, self.episode]), obs);
     }
+
+    /// Step the episode in flight with `action`, writing the observation it leads to.
+    fn step(&mut self, action: &[f32], next: &mut [f32]) -> crate::Step {
+        self.actions.extend_from_slice(action);
+        self.env.step(action, next)
+    }
+}
+
+/// Where one copy stands: the number of its episode in flight and the actions taken in it so
+/// far. Every environment here starts each episode from its own seed and steps
+/// deterministically, so this names the copy's whole state (MuJoCo's physics, the rapier world,
+/// the car) exactly, and [`VecEnv::restore`] rebuilds it by playing the actions again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CopyState {
+    /// Episodes the copy finished before the one in flight.
+    pub episode: u64,
+    /// The episode's actions so far, `[steps, act_dim]`, as they were given to [`VecEnv::step`].
+    pub actions: Vec<f32>,
 }
 
 /// `n` copies of one environment, stepped on a thread pool of their own; or `n` copies for each
@@ -102,7 +123,7 @@ impl VecEnv {
             .flat_map(|&seed| (0..n as u64).map(move |index| (seed, index)))
             .map(|(seed, index)| {
                 let env = TimeLimit::new(make_with(name, options)?, max_episode_steps);
-                Ok(Copy { env, seed, index, episode: 0 })
+                Ok(Copy { env, seed, index, episode: 0, actions: Vec::new() })
             })
             .collect::<Result<Vec<_>, EnvError>>()?;
         let mut spec = copies[0].env.spec().clone();
@@ -162,6 +183,49 @@ impl VecEnv {
         &self.obs
     }
 
+    /// Where copy `copy` stands now.
+    pub fn copy_state(&self, copy: usize) -> CopyState {
+        let c = &self.copies[copy];
+        CopyState { episode: c.episode, actions: c.actions.clone() }
+    }
+
+    /// Put every copy where `states` say (one per copy): start its episode in flight from that
+    /// episode's seed and take its actions again. An error when a state does not fit: the wrong
+    /// number of copies, actions not whole rows, or an episode that ends before its last action.
+    pub fn restore(&mut self, states: &[CopyState]) -> Result<(), EnvError> {
+        let (od, ad) = (self.spec.obs_dim(), self.spec.act_dim());
+        if states.len() != self.copies.len() {
+            return Err(EnvError::Invalid(format!(
+                "the saved state has {} environment copies where this run has {}",
+                states.len(),
+                self.copies.len()
+            )));
+        }
+        let mut next = vec![0.0; od];
+        for (i, (copy, state)) in self.copies.iter_mut().zip(states).enumerate() {
+            if !state.actions.len().is_multiple_of(ad) {
+                return Err(EnvError::Invalid(format!(
+                    "the saved actions of copy {i} are not whole rows of {ad} values"
+                )));
+            }
+            let obs = &mut self.obs[i * od..(i + 1) * od];
+            copy.episode = state.episode;
+            copy.reset(obs);
+            let rows = state.actions.len() / ad;
+            for (t, action) in state.actions.chunks(ad).enumerate() {
+                let step = copy.step(action, &mut next);
+                if (step.terminated || step.truncated) && t + 1 < rows {
+                    return Err(EnvError::Invalid(format!(
+                        "the saved episode of copy {i} ends at step {} of its {rows} actions",
+                        t + 1
+                    )));
+                }
+                obs.copy_from_slice(&next);
+            }
+        }
+        Ok(())
+    }
+
     /// Step every copy with its row of `actions` (`[n, act_dim]`), resetting copies that finish.
     pub fn step(&mut self, actions: &[f32]) -> &VecStep {
         let (od, ad, n) = (self.spec.obs_dim(), self.spec.act_dim(), self.copies.len());
@@ -181,7 +245,7 @@ impl VecEnv {
         let run = |(((((copies, obs), next), rew), (term, trunc)), act): Chunk<'_>| {
             for (j, copy) in copies.iter_mut().enumerate() {
                 let next = &mut next[j * od..(j + 1) * od];
-                let step = copy.env.step(&act[j * ad..(j + 1) * ad], next);
+                let step = copy.step(&act[j * ad..(j + 1) * ad], next);
                 rew[j] = step.reward;
                 term[j] = step.terminated;
                 trunc[j] = step.truncated;
@@ -256,6 +320,42 @@ mod tests {
                 assert_eq!(step.reward[i], s.reward);
             }
         }
+    }
+
+    #[test]
+    fn a_restored_copy_steps_as_the_one_never_stopped() {
+        for name in ["mountain-car", "bipedal-walker"] {
+            let ad = crate::spec(name).unwrap().act_dim();
+            let mut going = VecEnv::new(name, 3, Some(40), 2, 7).unwrap();
+            let mut rng = SplitMix64::new(5);
+            let mut act = |_: usize| -> Vec<f32> { (0..3 * ad).map(|_| rng.uniform(-1.0, 1.0) as f32).collect() };
+            // 90 steps of 40-step episodes (or sooner falls): copies are mid-episode, some past resets.
+            for t in 0..90 {
+                going.step(&act(t));
+            }
+            let states: Vec<CopyState> = (0..3).map(|c| going.copy_state(c)).collect();
+            assert!(states.iter().any(|s| s.episode > 0), "{name}: some copy has reset");
+            let mut restored = VecEnv::new(name, 3, Some(40), 1, 7).unwrap();
+            restored.restore(&states).unwrap();
+            assert_eq!(restored.obs(), going.obs(), "{name}");
+            for t in 90..150 {
+                let a = act(t);
+                let (x, y) = (going.step(&a).clone(), restored.step(&a).clone());
+                assert_eq!(x.next_obs, y.next_obs, "{name}, step {t}");
+                assert_eq!((x.reward, x.terminated, x.truncated), (y.reward, y.terminated, y.truncated));
+                assert_eq!(going.obs(), restored.obs());
+            }
+        }
+    }
+
+    #[test]
+    fn states_that_do_not_fit_are_refused() {
+        let mut venv = VecEnv::new("mountain-car", 2, Some(5), 1, 0).unwrap();
+        let ok = CopyState { episode: 1, actions: vec![0.5; 3] };
+        assert!(venv.restore(std::slice::from_ref(&ok)).is_err(), "one state for two copies");
+        let long = CopyState { episode: 0, actions: vec![0.5; 9] };
+        let err = venv.restore(&[ok, long]).unwrap_err().to_string();
+        assert!(err.contains("copy 1") && err.contains("step 5"), "{err}");
     }
 
     #[test]

@@ -95,7 +95,7 @@ fn kernel_profile(
 pub fn warmed_trainer<B: Backend>(cfg: &TrainConfig, be: B, steps: u64) -> Result<Trainer<B>> {
     let mut trainer = Trainer::new(cfg, be)?;
     while trainer.env_steps < steps || trainer.replay.len() < cfg.batch {
-        trainer.iterate();
+        trainer.iterate()?;
     }
     Ok(trainer)
 }
@@ -124,11 +124,17 @@ pub fn trainer_updates_per_sec<B: Backend>(trainer: &mut Trainer<B>, seconds: f6
 fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Trainer<B>, f64, f64)> {
     let mut trainer = warmed_trainer(cfg, be, args.warmup_steps)?;
     let ups = trainer_updates_per_sec(&mut trainer, args.seconds);
+    let mut failed = None;
     let loop_rate = rate(args.seconds, 3, || {
-        trainer.iterate();
+        if let Err(e) = trainer.iterate() {
+            failed.get_or_insert(e);
+        }
         (args.envs * args.runs) as u64
     });
-    Ok((trainer, ups, loop_rate))
+    match failed {
+        Some(e) => Err(e),
+        None => Ok((trainer, ups, loop_rate)),
+    }
 }
 
 /// `iterdiayn-gpu bench`.

@@ -1,24 +1,31 @@
 //! Checkpoints: weights and optimiser moments as safetensors (`checkpoint.safetensors`, loadable
-//! in PyTorch with `safetensors.torch.load_file`), everything else as JSON (`checkpoint.json`).
+//! in PyTorch with `safetensors.torch.load_file`), everything else as JSON, both in that file's
+//! metadata (under `state`, so one rename moves weights and state together) and, for people and
+//! tools, in `checkpoint.json`.
 //!
 //! Tensor names are `<net>.<i>` for the i-th parameter of `actor`, `critic`, `critic_target` and
 //! `disc` (weights `[1, in, out]`, biases `[1, 1, out]`, alternating; `[2, ·, ·]` for the twin
-//! critics), `<net>.adam_m.<i>` and `<net>.adam_v.<i>` for Adam's moments, and `log_alpha`
-//! (`[1, 1, 1]`). A checkpoint holds one run, also of runs trained side by side.
+//! critics), `<net>.adam_m.<i>` and `<net>.adam_v.<i>` for Adam's moments, `log_alpha`
+//! (`[1, 1, 1]`) with its moments `log_alpha.adam_m.0` and `log_alpha.adam_v.0`, and the extra
+//! tensors the trainer adds (`envs.actions`, see [`super::resume`]). A checkpoint holds one run,
+//! also of runs trained side by side.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
+use super::resume::ResumeState;
 use super::write_atomic;
 use crate::algo::{Agent, AgentConfig};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 
-/// The checkpoint format this build writes and reads.
-pub const FORMAT: u32 = 1;
+/// The checkpoint format this build writes. It also reads format 1 (no resume state, no moments
+/// of log α) for evaluation.
+pub const FORMAT: u32 = 2;
 
 /// The JSON half of a checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -39,6 +46,29 @@ pub struct CheckpointState {
     pub updates: u64,
     /// Adam steps of actor, critic, discriminator and α.
     pub adam_steps: [u64; 4],
+    /// What `train --resume` needs besides the tensors (absent in format 1).
+    #[serde(default)]
+    pub resume: Option<ResumeState>,
+}
+
+/// A tensor saved beside the agent's: name, shape and values.
+pub struct Extra<'a> {
+    /// The tensor's name.
+    pub name: &'a str,
+    /// Its shape.
+    pub shape: Vec<usize>,
+    /// Its values, row-major.
+    pub data: &'a [f32],
+}
+
+/// A checkpoint read back.
+pub struct Loaded<B: Backend> {
+    /// The networks, moments and counters.
+    pub agent: Agent<B>,
+    /// The state.
+    pub state: CheckpointState,
+    /// The extra tensors asked for, by name: shape and values.
+    pub extras: HashMap<String, (Vec<usize>, Vec<f32>)>,
 }
 
 /// Visit every tensor of an agent with its checkpoint name, in one fixed order; one list makes
@@ -46,7 +76,7 @@ pub struct CheckpointState {
 macro_rules! visit_tensors {
     ($name:ident, $iter:ident, $($mut:ident)?) => {
         fn $name<B: Backend>(agent: &$($mut)? Agent<B>, mut f: impl FnMut(String, &$($mut)? B::Tensor) -> Result<()>) -> Result<()> {
-            let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, .. } = agent;
+            let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, alpha_opt, .. } = agent;
             for (name, net, opt) in [
                 ("actor", actor, Some(actor_opt)),
                 ("critic", critic, Some(critic_opt)),
@@ -63,17 +93,30 @@ macro_rules! visit_tensors {
                     }
                 }
             }
-            f("log_alpha".into(), log_alpha)
+            f("log_alpha".into(), log_alpha)?;
+            for (m, v) in alpha_opt.m.$iter().zip(alpha_opt.v.$iter()) {
+                f("log_alpha.adam_m.0".into(), m)?;
+                f("log_alpha.adam_v.0".into(), v)?;
+            }
+            Ok(())
         }
     };
 }
 visit_tensors!(visit, iter,);
 visit_tensors!(visit_mut, iter_mut, mut);
 
-/// Write run p of the agent's runs into `dir` as `checkpoint.safetensors` and
+/// Write run p of the agent's runs into `dir` as `checkpoint.safetensors` (with `extras`) and
 /// `checkpoint.json`, each atomically: a one-run checkpoint, as that run alone would write it
-/// (`state` describes that run).
-pub fn save<B: Backend>(be: &B, agent: &Agent<B>, p: usize, state: &CheckpointState, dir: &Path) -> Result<()> {
+/// (`state` describes that run). Nothing is written when a tensor holds a value that is not
+/// finite: the error names it, and the last checkpoint stays as it was.
+pub fn save<B: Backend>(
+    be: &B,
+    agent: &Agent<B>,
+    p: usize,
+    state: &CheckpointState,
+    extras: &[Extra<'_>],
+    dir: &Path,
+) -> Result<()> {
     let runs = agent.cfg.runs;
     assert!(p < runs && state.agent.runs == 1, "a checkpoint holds one of the agent's runs");
     let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
@@ -82,20 +125,28 @@ pub fn save<B: Backend>(be: &B, agent: &Agent<B>, p: usize, state: &CheckpointSt
         let data = be.download(t);
         // Copy c of run p (twin critics have two) sits at run index c·P + p.
         let per_run = rows * cols;
-        let bytes = (0..copies / runs)
+        let values: Vec<f32> = (0..copies / runs)
             .flat_map(|c| &data[(c * runs + p) * per_run..(c * runs + p + 1) * per_run])
-            .flat_map(|x| x.to_le_bytes())
+            .copied()
             .collect();
-        named.push((name, vec![copies / runs, rows, cols], bytes));
+        if let Some(bad) = values.iter().find(|x| !x.is_finite()) {
+            return Err(Error::Diverged(format!("the tensor {name} of the checkpoint holds {bad}")));
+        }
+        named.push((name, vec![copies / runs, rows, cols], values.iter().flat_map(|x| x.to_le_bytes()).collect()));
         Ok(())
     })?;
+    for e in extras {
+        named.push((e.name.to_string(), e.shape.clone(), e.data.iter().flat_map(|x| x.to_le_bytes()).collect()));
+    }
     let views = named
         .iter()
         .map(|(n, s, b)| {
             Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?))
         })
         .collect::<Result<Vec<_>>>()?;
-    let bytes = safetensors::serialize(views, &None)
+    let json = serde_json::to_string(state).expect("checkpoint state serialises");
+    let metadata = HashMap::from([("state".to_string(), json)]);
+    let bytes = safetensors::serialize(views, &Some(metadata))
         .map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
     write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
     let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
@@ -104,29 +155,64 @@ pub fn save<B: Backend>(be: &B, agent: &Agent<B>, p: usize, state: &CheckpointSt
 
 /// Read the checkpoint in `dir` back into a fresh agent on `be`.
 pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState)> {
+    load_with(be, dir, &[]).map(|l| (l.agent, l.state))
+}
+
+/// Read the checkpoint in `dir` back into a fresh agent on `be`, with the extra tensors named.
+/// Refused: a state that does not fit its weights or its settings, and values that are not
+/// finite.
+pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result<Loaded<B>> {
     let json_path = dir.join("checkpoint.json");
     let weights_path = dir.join("checkpoint.safetensors");
     let bad =
         |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
     let text = std::fs::read(&json_path).map_err(|e| bad(&json_path, e.to_string()))?;
-    let state: CheckpointState = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
-    if state.format != FORMAT {
-        return Err(bad(&json_path, format!("format {} (this build reads format {FORMAT})", state.format)));
-    }
+    let json: serde_json::Value = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
     let bytes = std::fs::read(&weights_path).map_err(|e| bad(&weights_path, e.to_string()))?;
+    let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
     let tensors = SafeTensors::deserialize(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
-    let mut agent = Agent::new(be, state.agent.clone());
-    let fill = |name: String, t: &mut B::Tensor| -> Result<()> {
-        let view = tensors.tensor(&name).map_err(|_| bad(&weights_path, format!("tensor {name} is missing")))?;
-        let want = be.shape(t);
-        if view.dtype() != Dtype::F32 || view.shape() != want {
-            return Err(bad(
-                &weights_path,
-                format!("tensor {name} is {:?} {:?}, expected F32 {want:?}", view.dtype(), view.shape()),
-            ));
+    // The weights file's own record of the state is the one that counts; the JSON must agree.
+    let recorded = meta.metadata().as_ref().and_then(|m| m.get("state"));
+    let state_value = match recorded {
+        Some(s) => {
+            let v: serde_json::Value = serde_json::from_str(s).map_err(|e| bad(&weights_path, e.to_string()))?;
+            if v != json {
+                return Err(bad(
+                    &json_path,
+                    "it does not match the state recorded in checkpoint.safetensors (edited by hand, or from another run)".into(),
+                ));
+            }
+            v
+        }
+        None => json,
+    };
+    let state: CheckpointState = serde_json::from_value(state_value).map_err(|e| bad(&json_path, e.to_string()))?;
+    if state.format != FORMAT && state.format != 1 {
+        return Err(bad(&json_path, format!("format {} (this build reads formats 1 and {FORMAT})", state.format)));
+    }
+    check_fits(&state).map_err(|why| bad(&json_path, why))?;
+    let read = |name: &str| -> Result<(Vec<usize>, Vec<f32>)> {
+        let view = tensors.tensor(name).map_err(|_| bad(&weights_path, format!("tensor {name} is missing")))?;
+        if view.dtype() != Dtype::F32 {
+            return Err(bad(&weights_path, format!("tensor {name} is {:?}, expected F32", view.dtype())));
         }
         let data: Vec<f32> =
             view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        if let Some(x) = data.iter().find(|x| !x.is_finite()) {
+            return Err(bad(&weights_path, format!("tensor {name} holds {x}")));
+        }
+        Ok((view.shape().to_vec(), data))
+    };
+    let mut agent = Agent::new(be, state.agent.clone());
+    let fill = |name: String, t: &mut B::Tensor| -> Result<()> {
+        if state.format == 1 && name.starts_with("log_alpha.adam") {
+            return Ok(());
+        }
+        let (shape, data) = read(&name)?;
+        let want = be.shape(t);
+        if shape != want {
+            return Err(bad(&weights_path, format!("tensor {name} is {shape:?}, expected {want:?}")));
+        }
         be.overwrite(t, &data);
         Ok(())
     };
@@ -136,5 +222,30 @@ pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState
     agent.disc_opt.t = state.adam_steps[2];
     agent.alpha_opt.t = state.adam_steps[3];
     agent.updates = state.updates;
-    Ok((agent, state))
+    let extras = extra_names.iter().map(|&n| Ok((n.to_string(), read(n)?))).collect::<Result<_>>()?;
+    Ok(Loaded { agent, state, extras })
+}
+
+/// Whether a state is one this run could have written: its skills within its settings, its
+/// networks the size its environment needs.
+fn check_fits(state: &CheckpointState) -> std::result::Result<(), String> {
+    let (cfg, agent) = (&state.config, &state.agent);
+    if agent.max_skills != cfg.max_skills || agent.hidden != cfg.hidden || agent.runs != 1 {
+        return Err("its networks' sizes are not those of its settings".into());
+    }
+    if state.n_skills < 1 || state.n_skills > cfg.max_skills {
+        return Err(format!("it has {} skills active, outside 1..={} (--max-skills)", state.n_skills, cfg.max_skills));
+    }
+    let spec = iterdiayn_envs::spec(&cfg.env).map_err(|e| e.to_string())?;
+    if (spec.obs_dim(), spec.act_dim()) != (agent.obs_dim, agent.act_dim) {
+        return Err(format!(
+            "its networks take {} observations and give {} actions, but {} has {} and {}",
+            agent.obs_dim,
+            agent.act_dim,
+            cfg.env,
+            spec.obs_dim(),
+            spec.act_dim()
+        ));
+    }
+    Ok(())
 }

@@ -4,6 +4,8 @@
 
 pub mod checkpoint;
 pub mod progress;
+pub mod resume;
+pub mod signals;
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -12,9 +14,10 @@ use std::path::{Path, PathBuf};
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::schedule::Increment;
+use resume::FileLengths;
 
 /// One finished round (training episode) as it is written to `metrics.csv`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Round {
     /// Round number, from 1, over all copies in step-then-copy order.
     pub episode: usize,
@@ -49,6 +52,8 @@ pub struct RunDir {
     metrics: BufWriter<File>,
     log: BufWriter<File>,
     schedule: BufWriter<File>,
+    /// Bytes in `metrics.csv` and `schedule.csv`, written or not yet flushed.
+    lengths: FileLengths,
 }
 
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
@@ -102,24 +107,53 @@ impl RunDir {
         Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
         write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
-        let open = |name: &str| -> Result<BufWriter<File>> {
-            let p = path.join(name);
-            let f = OpenOptions::new().create(true).append(true).open(&p).map_err(Error::io("open", &p))?;
-            Ok(BufWriter::new(f))
-        };
-        let mut run = Self {
-            path: path.to_path_buf(),
-            metrics: open("metrics.csv")?,
-            log: open("log.jsonl")?,
-            schedule: open("schedule.csv")?,
-        };
+        let mut run = Self::open(path, FileLengths::default())?;
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
             "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,env_steps{skills}\n"
         );
         run.write(Stream::Metrics, &header)?;
         run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
+        // The headers are on disk from the start.
+        run.flush()?;
         Ok(run)
+    }
+
+    /// Open the files of a run folder for appending, `metrics.csv` and `schedule.csv` cut back
+    /// to `lengths` (what a checkpoint recorded).
+    fn open(path: &Path, lengths: FileLengths) -> Result<Self> {
+        let open = |name: &str, len: Option<u64>| -> Result<(BufWriter<File>, u64)> {
+            let p = path.join(name);
+            let f = OpenOptions::new().create(true).append(true).open(&p).map_err(Error::io("open", &p))?;
+            let held = f.metadata().map_err(Error::io("read", &p))?.len();
+            let Some(len) = len else { return Ok((BufWriter::new(f), held)) };
+            if held < len {
+                return Err(Error::Checkpoint(format!(
+                    "{} holds {held} bytes where its checkpoint counted {len}; it was cut or replaced since",
+                    p.display()
+                )));
+            }
+            if held > len {
+                f.set_len(len).map_err(Error::io("write", &p))?;
+            }
+            Ok((BufWriter::new(f), held.min(len)))
+        };
+        let (metrics, m) = open("metrics.csv", Some(lengths.metrics))?;
+        let (log, _) = open("log.jsonl", None)?;
+        let (schedule, s) = open("schedule.csv", Some(lengths.schedule))?;
+        let lengths = FileLengths { metrics: m, schedule: s };
+        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, lengths })
+    }
+
+    /// The folder of a run being resumed from a checkpoint that recorded its files at `lengths`:
+    /// what the run wrote after that checkpoint is cut away, to be written again.
+    pub fn reopen(path: &Path, lengths: FileLengths) -> Result<Self> {
+        Self::open(path, lengths)
+    }
+
+    /// The lengths of `metrics.csv` and `schedule.csv` as written so far.
+    pub fn lengths(&self) -> FileLengths {
+        self.lengths
     }
 
     /// An error when `path` already holds a run.
@@ -134,11 +168,13 @@ impl RunDir {
     }
 
     fn write(&mut self, stream: Stream, text: &str) -> Result<()> {
-        let (w, name) = match stream {
-            Stream::Metrics => (&mut self.metrics, "metrics.csv"),
-            Stream::Log => (&mut self.log, "log.jsonl"),
-            Stream::Schedule => (&mut self.schedule, "schedule.csv"),
+        let mut uncounted = 0;
+        let (w, name, len) = match stream {
+            Stream::Metrics => (&mut self.metrics, "metrics.csv", &mut self.lengths.metrics),
+            Stream::Log => (&mut self.log, "log.jsonl", &mut uncounted),
+            Stream::Schedule => (&mut self.schedule, "schedule.csv", &mut self.lengths.schedule),
         };
+        *len += text.len() as u64;
         w.write_all(text.as_bytes()).map_err(Error::io("write", self.path.join(name)))
     }
 

@@ -1,0 +1,274 @@
+//! Runs that survive: a run stopped at any moment (SIGKILL, SIGINT, SIGTERM) and resumed with
+//! `train --resume` writes what the run never stopped writes, byte for byte; a diverging run stops
+//! with the quantity named and keeps its last good checkpoint.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iterdiayn_gpu::backend::CpuBackend;
+use iterdiayn_gpu::run::checkpoint;
+
+use common::{ok, read, run, with_overrides, BIN};
+
+/// A run long enough to be stopped on the way: 3 copies of `env`, 200-step episodes, a
+/// checkpoint every 3 rounds, `episodes` rounds.
+fn args(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> Vec<String> {
+    let out = out.to_str().expect("a UTF-8 path");
+    let defaults = vec![
+        "train",
+        "--env",
+        env,
+        "--envs",
+        "3",
+        "--episodes",
+        episodes,
+        "--max-episode-steps",
+        "200",
+        "--hidden",
+        "32",
+        "--batch",
+        "32",
+        "--method",
+        "naive",
+        "--interval",
+        "4",
+        "--min-rounds",
+        "2",
+        "--max-skills",
+        "6",
+        "--checkpoint-every",
+        "3",
+        "--device",
+        "cpu",
+        "--out",
+        out,
+    ];
+    with_overrides(defaults, extra).into_iter().map(String::from).collect()
+}
+
+/// The files a resumed run must write as the run never stopped writes them.
+const SAME: &[&str] = &["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "config.toml"];
+
+/// The events of `dir`'s log.jsonl called `name`.
+fn events(dir: &Path, name: &str) -> usize {
+    let needle = format!("\"event\":\"{name}\"");
+    std::fs::read_to_string(dir.join("log.jsonl")).map_or(0, |l| l.lines().filter(|l| l.contains(&needle)).count())
+}
+
+/// Wait until `dir` has logged `count` events `name` (or the child has exited).
+fn wait_for(child: &mut Child, dir: &Path, name: &str, count: usize) {
+    let started = Instant::now();
+    while events(dir, name) < count {
+        if child.try_wait().unwrap().is_some() {
+            return;
+        }
+        assert!(started.elapsed() < Duration::from_secs(300), "no {name} event {count} in five minutes");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn spawn(args: &[String]) -> Child {
+    Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("the binary runs")
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+/// Compare the files of two runs byte for byte.
+fn assert_same(reference: &Path, resumed: &Path, what: &str) {
+    for name in SAME {
+        let (a, b) = (std::fs::read(reference.join(name)).unwrap(), std::fs::read(resumed.join(name)).unwrap());
+        assert!(a == b, "{what}: {name} differs from the run never stopped ({} and {} bytes)", a.len(), b.len());
+    }
+}
+
+/// The run `env` trains for `episodes` rounds without a stop, moved to `<out>.reference`; the
+/// path `out` is then free for the run that will be stopped (so both name the same folder).
+fn reference(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> PathBuf {
+    ok(&run(&args(env, out, episodes, extra)));
+    let moved = out.with_extension("reference");
+    std::fs::rename(out, &moved).unwrap();
+    moved
+}
+
+/// Kill the run with SIGKILL once it has written `checkpoints` checkpoints and `delay` more,
+/// resume it with `--episodes episodes`, and compare with the reference.
+fn killed_and_resumed(env: &str, out: &Path, reference: &Path, episodes: &str, extra: &[&str], delay: Duration) {
+    let mut child = spawn(&args(env, out, "1000000", extra));
+    wait_for(&mut child, out, "checkpoint", 2);
+    std::thread::sleep(delay);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = run(&["train", "--resume", out.to_str().unwrap(), "--episodes", episodes]);
+    ok(&resumed);
+    assert!(events(out, "resume") >= 1);
+    assert_same(reference, out, &format!("{env} killed {delay:?} after its second checkpoint"));
+}
+
+fn resume_equals_the_run_never_stopped(env: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let reference = reference(env, &out, "18", &[]);
+    killed_and_resumed(env, &out, &reference, "18", &[], Duration::ZERO);
+}
+
+#[test]
+fn mountain_car_resumed_after_a_kill_is_the_run_never_stopped() {
+    resume_equals_the_run_never_stopped("mountain-car");
+}
+
+#[test]
+fn bipedal_walker_resumed_after_a_kill_is_the_run_never_stopped() {
+    resume_equals_the_run_never_stopped("bipedal-walker");
+}
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn hopper_resumed_after_a_kill_is_the_run_never_stopped() {
+    resume_equals_the_run_never_stopped("hopper");
+}
+
+#[cfg(feature = "gpu")]
+#[test]
+fn a_gpu_run_resumed_after_a_kill_is_the_run_never_stopped() {
+    // On the software adapter in CI: fewer rounds, the same check.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let gpu = ["--device", "gpu", "--hidden", "16", "--batch", "16", "--max-episode-steps", "60"];
+    let reference = reference("mountain-car", &out, "12", &gpu);
+    killed_and_resumed("mountain-car", &out, &reference, "12", &gpu, Duration::ZERO);
+}
+
+#[test]
+fn runs_killed_at_random_moments_resume_to_the_run_never_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Shorter episodes and a checkpoint every 2 rounds: kills land in steps, updates and writes.
+    let extra = ["--max-episode-steps", "80", "--checkpoint-every", "2"];
+    let reference = reference("mountain-car", &out, "30", &extra);
+    // Moments from a fixed stream, so a failure repeats.
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    for trial in 0..5 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let delay = Duration::from_millis(state % 400);
+        std::fs::remove_dir_all(&out).ok();
+        killed_and_resumed("mountain-car", &out, &reference, "30", &extra, delay);
+        eprintln!("trial {trial}: killed {delay:?} after the second checkpoint, resumed the same");
+    }
+}
+
+/// Stop the run with `sig` after its first checkpoint: it writes a checkpoint, flushes its files,
+/// says how to go on and exits with `code`; resumed, it is the run never stopped.
+fn stopped_by(sig: i32, code: i32, name: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let reference = reference("mountain-car", &out, "18", &[]);
+    let mut child = spawn(&args("mountain-car", &out, "1000000", &[]));
+    wait_for(&mut child, &out, "checkpoint", 1);
+    signal(&child, sig);
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(code), "{stderr}");
+    assert!(stderr.contains(name) && stderr.contains(&format!("train --resume {}", out.display())), "{stderr}");
+    assert_eq!(events(&out, "stopped"), 1);
+    // The checkpoint counts the rounds metrics.csv holds, every line whole.
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    let metrics = read(out.join("metrics.csv"));
+    assert!(metrics.ends_with('\n'));
+    assert_eq!(metrics.lines().count() - 1, state.rounds, "one row per round the checkpoint counts");
+    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", "18"]));
+    assert_same(&reference, &out, name);
+}
+
+#[test]
+fn sigint_checkpoints_and_exits_130() {
+    stopped_by(libc::SIGINT, 130, "SIGINT");
+}
+
+#[test]
+fn sigterm_checkpoints_and_exits_143() {
+    stopped_by(libc::SIGTERM, 143, "SIGTERM");
+}
+
+#[test]
+fn a_finished_run_trains_further_as_if_it_had_been_set_longer() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let reference = reference("mountain-car", &out, "14", &[]);
+    // 3 copies end together: the run set to 10 rounds sees rounds past 10 in its last iteration.
+    ok(&run(&args("mountain-car", &out, "10", &[])));
+    let again = run(&["train", "--resume", out.to_str().unwrap()]);
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("--episodes above"), "{err}");
+    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", "14"]));
+    assert_same(&reference, &out, "trained further");
+}
+
+#[test]
+fn resume_refuses_what_it_cannot_continue() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&run(&args("mountain-car", &out, "6", &[])));
+    let refused = |extra: &[&str], needle: &str| {
+        let mut a = vec!["train", "--resume", out.to_str().unwrap(), "--episodes", "9"];
+        a.extend_from_slice(extra);
+        let o = run(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(err.contains(needle) && err.lines().count() == 1, "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    refused(&["--hidden", "64"], "--hidden (32 → 64)");
+    refused(&["--lr", "0.001"], "--lr");
+    let not_a_run = dir.path().join("empty");
+    std::fs::create_dir(&not_a_run).unwrap();
+    let o = run(&["train", "--resume", not_a_run.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder"), "{o:?}");
+    // A run folder without a checkpoint yet.
+    let early = dir.path().join("early");
+    std::fs::create_dir(&early).unwrap();
+    std::fs::copy(out.join("config.toml"), early.join("config.toml")).unwrap();
+    let o = run(&["train", "--resume", early.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no checkpoint yet"), "{o:?}");
+    // Nothing of the refused resumes touched the run.
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    assert_eq!(state.rounds, 6);
+    assert_eq!(read(out.join("metrics.csv")).lines().count(), 7);
+}
+
+#[test]
+fn a_diverging_run_stops_names_the_quantity_and_keeps_a_finite_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Few updates per step, so that rounds (and their checkpoints) pass before the weights blow up.
+    let extra = ["--lr", "1e3", "--auto-alpha", "--checkpoint-every", "1", "--max-episode-steps", "20"];
+    let o = run(&args("mountain-car", &out, "300", &[&extra[..], &["--updates-per-step", "0.05"]].concat()));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("training diverged") && err.contains(", update ") && err.contains("--lr"), "{err}");
+    assert!(err.contains("is NaN") || err.contains("is inf") || err.contains("holds"), "{err}");
+    assert!(err.contains("the last good checkpoint in"), "{err}");
+    assert_eq!(events(&out, "diverged"), 1);
+    // The last checkpoint loads (loading refuses values that are not finite) and was trained.
+    let (agent, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).expect("the last good checkpoint loads");
+    assert!(agent.updates > 0 && state.rounds > 0);
+}
+
+#[test]
+fn learning_rates_that_overflow_f32_are_refused_at_parse_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = run(&args("mountain-car", &out, "6", &["--lr", "1e308"]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--lr") && err.contains("32-bit"), "{err}");
+    assert!(!out.exists(), "a refused run leaves no folder");
+}
