@@ -142,7 +142,7 @@ pub struct BenchArgs {
     #[arg(long, value_enum, default_value_t = DeviceChoice::Auto)]
     pub device: DeviceChoice,
     /// Seconds each measurement runs for (at least).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Gradient updates per environment step in the whole-loop measurement.
     #[arg(long, default_value_t = 1.0)]

@@ -94,7 +94,7 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 20)]
     pub min_rounds: usize,
     /// Factor that R is multiplied by after each increment (the paper's R_mult).
-    #[arg(long, default_value_t = 1.3)]
+    #[arg(long, default_value_t = 1.3, allow_negative_numbers = true)]
     pub min_rounds_mult: f64,
     /// Rounds between increments of the naive method (the paper's j).
     #[arg(long, default_value_t = 20)]
@@ -105,7 +105,7 @@ pub struct TrainConfig {
     pub window: Option<usize>,
     /// Relative change that triggers an increment (0.7 for diverse1, 0.05 for diverse2 when
     /// not given).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
     /// Training rounds (completed episodes over all copies) to run.
     #[arg(long, default_value_t = 1000)]
@@ -153,7 +153,7 @@ pub struct TrainConfig {
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
     /// Scale of the uniform noise on the start state (hopper; default 5e-3).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
     /// Gradient updates per environment step (over all copies).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
@@ -256,6 +256,34 @@ impl TrainConfig {
     /// Check every value; the error is one sentence naming the flag.
     pub fn validate(&self) -> Result<()> {
         let bad = |msg: String| Err(Error::Config(msg));
+        // config.toml stores integers as TOML's, which stop at 2^63 − 1.
+        let last_seed = self.seed.checked_add(self.runs.saturating_sub(1) as u64).unwrap_or(u64::MAX);
+        let counts = [
+            ("--seed", last_seed),
+            ("--envs", self.envs as u64),
+            ("--env-threads", self.env_threads as u64),
+            ("--hidden", self.hidden as u64),
+            ("--batch", self.batch as u64),
+            ("--buffer-size", self.buffer_size as u64),
+            ("--episodes", self.episodes as u64),
+            ("--runs", self.runs as u64),
+            ("--skills", self.skills as u64),
+            ("--start-skills", self.start_skills as u64),
+            ("--max-skills", self.max_skills as u64),
+            ("--min-rounds", self.min_rounds as u64),
+            ("--interval", self.interval as u64),
+            ("--log-every", self.log_every as u64),
+            ("--checkpoint-every", self.checkpoint_every as u64),
+            ("--skill-increment", self.skill_increment as u64),
+            ("--window", self.window.unwrap_or(0) as u64),
+            ("--max-episode-steps", self.max_episode_steps.unwrap_or(0) as u64),
+        ];
+        if let Some((flag, v)) = counts.iter().find(|(_, v)| *v > i64::MAX as u64) {
+            let what = if *flag == "--seed" && self.runs > 1 { " (with --runs, the last run's seed)" } else { "" };
+            return bad(format!(
+                "{flag}{what} {v} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
+            ));
+        }
         let positive = [
             ("--envs", self.envs),
             ("--hidden", self.hidden),
@@ -327,21 +355,50 @@ impl TrainConfig {
         if n0 > self.max_skills {
             return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
         }
+        if self.env_threads > self.envs.saturating_mul(self.runs) {
+            return bad(format!(
+                "--env-threads {} is more than the {} environment copies there are to step; give at most that (0: one per core)",
+                self.env_threads,
+                self.envs.saturating_mul(self.runs)
+            ));
+        }
         Ok(())
     }
 
-    /// Read a config file saved by a run (or written by hand).
+    /// Read a config file saved by a run (or written by hand). It must name every setting (a
+    /// run's config.toml does), so that it repeats one run whatever the defaults become; the
+    /// optional ones (`window`, `threshold`, `out`, …) may be left out.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(Error::io("read the config file", path))?;
-        toml::from_str(&text).map_err(|e| {
-            let reason = e.message().to_string();
-            Error::Config(format!("config file {} is not valid: {reason}", path.display()))
-        })
+        let invalid = |e: toml::de::Error| {
+            let place = e.span().map_or(String::new(), |span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+                format!(" at line {line}, column {column}")
+            });
+            Error::Config(format!("config file {} is not valid{place}: {}", path.display(), e.message().trim()))
+        };
+        let cfg: TrainConfig = toml::from_str(&text).map_err(invalid)?;
+        let table: toml::Table = toml::from_str(&text).map_err(invalid)?;
+        let required = match toml::Value::try_from(TrainConfig::default()) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => unreachable!("a TrainConfig is a table"),
+        };
+        let missing: Vec<&str> = required.keys().filter(|k| !table.contains_key(*k)).map(String::as_str).collect();
+        if !missing.is_empty() {
+            return Err(Error::Config(format!(
+                "config file {} lacks {} (a config names every setting, as a run's config.toml does)",
+                path.display(),
+                missing.join(", ")
+            )));
+        }
+        Ok(cfg)
     }
 
-    /// The config as TOML.
+    /// The config as TOML ([`TrainConfig::validate`] keeps every integer within TOML's range).
     pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a TrainConfig always serialises")
+        toml::to_string(self).expect("a validated TrainConfig serialises")
     }
 }
 

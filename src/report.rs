@@ -71,7 +71,8 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     let path = dir.join("metrics.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
     let bad = |why: &str| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
-    let mut lines = text.lines();
+    // Blank lines (a trailing one, say) hold no round.
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty"))?.split(',').collect();
     let last: Vec<&str> = lines.last().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
     if last.len() != header.len() {
@@ -83,7 +84,11 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     for k in 0..n_skills {
         let v = last[col(&format!("max_return_{k}"))?];
         if !v.is_empty() {
-            returns.push(v.parse::<f64>().map_err(|_| bad(&format!("max_return_{k} is not a number")))?);
+            let x = v.parse::<f64>().map_err(|_| bad(&format!("max_return_{k} is not a number")))?;
+            if !x.is_finite() {
+                return Err(bad(&format!("max_return_{k} is {x}, not a finite return")));
+            }
+            returns.push(x);
         }
     }
     let mut label = format!("{:?}", cfg.method).to_lowercase();

@@ -393,3 +393,147 @@ fn help_lists_the_environments_this_build_has() {
         }
     }
 }
+
+/// One sentence, a failure, and no folder left where the refused run would have been.
+fn refused_leaving_nothing(args: &[&str], out: &Path, needle: &str) {
+    let o = run(args);
+    refused(&o, needle);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().filter(|l| l.starts_with("error:")).count(), 1, "{err}");
+    assert!(!out.exists(), "{args:?} left {}", out.display());
+}
+
+#[test]
+fn hostile_counts_are_refused_before_anything_is_made() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = out.to_str().unwrap();
+    let train = |extra: &[&'static str]| -> Vec<String> { tiny_args(&out, extra) };
+    let args = |v: Vec<String>| v;
+    for (extra, needle) in [
+        (vec!["--seed", "9223372036854775808"], "2^63"),
+        (vec!["--seed", "9223372036854775807", "--runs", "2"], "the last run's seed"),
+        (vec!["--envs", "1000000000"], "needs about"),
+        (vec!["--hidden", "100000000"], "needs about"),
+        (vec!["--buffer-size", "1000000000000"], "needs about"),
+        (vec!["--env-threads", "100000"], "more than the 3 environment copies"),
+    ] {
+        let a = args(train(&extra));
+        let started = std::time::Instant::now();
+        refused_leaving_nothing(&a.iter().map(String::as_str).collect::<Vec<_>>(), &out, needle);
+        assert!(started.elapsed().as_secs() < 20, "{extra:?} took {:?} to be refused", started.elapsed());
+    }
+    // Negative values are values, not flags.
+    ok(&tiny(&out, &["--method", "diverse1", "--threshold", "-1"]));
+    assert_eq!(iterdiayn_gpu::config::TrainConfig::load(&out.join("config.toml")).unwrap().threshold, Some(-1.0));
+    let _ = o;
+}
+
+#[cfg(feature = "gpu")]
+#[test]
+fn a_run_that_fails_at_start_removes_its_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Fits the machine's memory but not one buffer of the software adapter: refused by the
+    // replay buffer, after the folder was made.
+    let a = tiny_args(&out, &["--device", "gpu", "--env", "bipedal-walker", "--buffer-size", "40000000"]);
+    refused_leaving_nothing(&a.iter().map(String::as_str).collect::<Vec<_>>(), &out, "--buffer-size");
+}
+
+#[test]
+fn config_files_must_name_every_setting_and_say_where_they_are_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let saved = read(out.join("config.toml"));
+    let without_env: String = saved.lines().filter(|l| !l.starts_with("env ")).map(|l| format!("{l}\n")).collect();
+    let partial = dir.path().join("partial.toml");
+    std::fs::write(&partial, without_env).unwrap();
+    let again = dir.path().join("again");
+    refused_leaving_nothing(
+        &["train", "--config", partial.to_str().unwrap(), "--out", again.to_str().unwrap()],
+        &again,
+        "lacks env",
+    );
+    let broken = dir.path().join("broken.toml");
+    std::fs::write(&broken, saved.replacen("envs = 3", "envs = = 3", 1)).unwrap();
+    let line = saved.lines().position(|l| l.starts_with("envs =")).unwrap() + 1;
+    let o = run(&["train", "--config", broken.to_str().unwrap(), "--out", again.to_str().unwrap()]);
+    refused(&o, &format!("at line {line}, column"));
+}
+
+#[test]
+fn the_final_checkpoint_counts_the_rounds_metrics_csv_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Three copies end together at rounds 3 and 6: round 6 ends past --episodes 5.
+    ok(&tiny(&out, &["--episodes", "5"]));
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    assert_eq!(read(out.join("metrics.csv")).lines().count() - 1, 5);
+    assert_eq!(state.rounds, 5);
+    assert_eq!(state.resume.unwrap().run.rounds, 6, "the resume state keeps the sixth for a longer run");
+}
+
+#[test]
+fn edited_or_non_finite_checkpoints_are_refused_on_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let be = CpuBackend::<f32>::new();
+    let json = read(out.join("checkpoint.json"));
+    for (from, to) in
+        [("\"n_skills\": 3", "\"n_skills\": 99"), ("\"env\": \"mountain-car\"", "\"env\": \"bipedal-walker\"")]
+    {
+        assert!(json.contains(from), "{from}");
+        std::fs::write(out.join("checkpoint.json"), json.replacen(from, to, 1)).unwrap();
+        let err = checkpoint::load(&be, &out).err().expect("an edited checkpoint is refused").to_string();
+        assert!(err.contains("does not match"), "{err}");
+        refused(&run(&["table", "--eval", out.to_str().unwrap()]), "does not match");
+    }
+    std::fs::write(out.join("checkpoint.json"), &json).unwrap();
+    checkpoint::load(&be, &out).expect("the checkpoint as written loads");
+    // The first value of the first tensor's data made NaN.
+    let path = out.join("checkpoint.safetensors");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    bytes[8 + header..8 + header + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&path, bytes).unwrap();
+    let err = checkpoint::load(&be, &out).err().expect("NaN weights are refused").to_string();
+    assert!(err.contains("holds NaN"), "{err}");
+}
+
+#[test]
+fn bench_rollout_and_table_refuse_what_they_cannot_use() {
+    for seconds in ["NaN", "0", "-1", "inf"] {
+        refused(&run(&["bench", "--env", "mountain-car", "--seconds", seconds]), "--seconds must be");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let actions = dir.path().join("actions.csv");
+    std::fs::write(&actions, "act_0\n0.5\n-0.5\n").unwrap();
+    let a = actions.to_str().unwrap();
+    refused(&run(&["rollout", "--env", "mountain-car", "--actions", a, "--out", a]), "already exists");
+    assert_eq!(read(&actions), "act_0\n0.5\n-0.5\n", "the actions file is untouched");
+    let traj = dir.path().join("traj.csv");
+    ok(&run(&["rollout", "--env", "mountain-car", "--actions", a, "--out", traj.to_str().unwrap()]));
+    refused(
+        &run(&["rollout", "--env", "mountain-car", "--actions", a, "--out", traj.to_str().unwrap()]),
+        "already exists",
+    );
+    std::fs::write(&actions, "0.5\nNaN\n").unwrap();
+    refused(&run(&["rollout", "--env", "mountain-car", "--actions", a]), "line 2: an action that is not finite");
+    // table: a trailing blank line is fine, a return that is not finite is not.
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let metrics = read(out.join("metrics.csv"));
+    std::fs::write(out.join("metrics.csv"), format!("{metrics}\n")).unwrap();
+    ok(&run(&["table", out.to_str().unwrap()]));
+    let mut lines: Vec<String> = metrics.lines().map(String::from).collect();
+    let last = lines.pop().unwrap();
+    let mut cells: Vec<&str> = last.split(',').collect();
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let k = header.iter().position(|h| *h == "max_return_0").unwrap();
+    cells[k] = "inf";
+    lines.push(cells.join(","));
+    std::fs::write(out.join("metrics.csv"), lines.join("\n") + "\n").unwrap();
+    refused(&run(&["table", out.to_str().unwrap()]), "max_return_0 is inf");
+}

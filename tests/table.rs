@@ -5,12 +5,17 @@ mod common;
 use std::path::Path;
 
 use common::{ok, run};
+use iterdiayn_gpu::config::TrainConfig;
 
 /// A run directory with a config naming `method` and a metrics.csv whose last row holds
 /// `n_skills = n` and the per-skill maximum returns `maxes` (None: never played).
 fn fake_run(dir: &Path, method: &str, n: usize, maxes: &[Option<f64>]) {
     std::fs::create_dir_all(dir).unwrap();
-    std::fs::write(dir.join("config.toml"), format!("method = \"{method}\"\nmax_skills = {}\n", maxes.len())).unwrap();
+    // A whole config, as a run writes it, with the method and skill count set.
+    let mut cfg: toml::Table = toml::from_str(&TrainConfig::default().to_toml()).unwrap();
+    cfg.insert("method".into(), method.into());
+    cfg.insert("max_skills".into(), (maxes.len() as i64).into());
+    std::fs::write(dir.join("config.toml"), toml::to_string(&cfg).unwrap()).unwrap();
     let cols: String = (0..maxes.len()).map(|k| format!(",max_return_{k}")).collect();
     let vals: String = maxes.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
     let earlier: String = maxes.iter().map(|_| ",-1000").collect();

@@ -139,12 +139,20 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
 
 /// `iterdiayn-gpu bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    // A day at most: more is a typo, and inf would never end.
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 86_400.0) {
+        return Err(Error::Config(format!(
+            "--seconds must be a number of seconds above 0 and at most 86400, not {}",
+            args.seconds
+        )));
+    }
     let (device, why) = device::resolve(args.device)?;
     let threads = if args.env_threads == 0 { crate::cores() } else { args.env_threads };
     let cfg = TrainConfig {
         env: args.env.clone(),
         envs: args.envs,
-        env_threads: threads,
+        // No more threads than copies (a train run refuses more).
+        env_threads: threads.min(args.envs.saturating_mul(args.runs)).max(1),
         method: Method::Baseline,
         skills: args.max_skills,
         max_skills: args.max_skills,

@@ -33,6 +33,9 @@ pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let parsed: std::result::Result<Vec<f32>, _> = line.split(',').map(|v| v.trim().parse::<f32>()).collect();
         match parsed {
+            Ok(row) if row.iter().any(|v| !v.is_finite()) => {
+                return Err(Error::Config(format!("{} line {}: an action that is not finite", path.display(), i + 1)))
+            }
             Ok(row) if row.len() == act_dim => rows.push(row),
             Ok(row) => {
                 return Err(Error::Config(format!(
@@ -76,7 +79,14 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     };
     let mut csv = match &args.out {
         Some(p) => {
-            let f = std::fs::File::create(p).map_err(Error::io("create", p))?;
+            // Never over another file, the actions being replayed least of all.
+            let f = std::fs::OpenOptions::new().write(true).create_new(true).open(p).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    Error::Config(format!("--out {} already exists; give a new file or remove that one", p.display()))
+                } else {
+                    Error::io("create", p)(e)
+                }
+            })?;
             let mut w = std::io::BufWriter::new(f);
             let obs: String = (0..od).map(|i| format!(",obs_{i}")).collect();
             let act: String = (0..ad).map(|i| format!(",act_{i}")).collect();

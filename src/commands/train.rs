@@ -23,13 +23,32 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     // Catch a bad environment name before anything is written.
     iterdiayn_envs::spec(&cfg.env)?;
     let (device, why) = device::resolve(cfg.device)?;
+    check_memory(cfg)?;
     let paths = run::run_dirs(cfg);
     // Refuse before anything is made: no run directory is left half-made by another's refusal.
     for path in &paths {
         RunDir::check_free(path)?;
     }
-    let mut dirs =
-        paths.iter().enumerate().map(|(p, path)| RunDir::create(path, &cfg.for_run(p))).collect::<Result<Vec<_>>>()?;
+    let started = start(cfg, device, &why, &paths);
+    if started.is_err() {
+        // A run that fails before its first round leaves nothing behind.
+        for path in &paths {
+            run::discard_if_unstarted(path);
+        }
+    }
+    started?;
+    for path in &paths {
+        eprintln!("done: {}", path.display());
+    }
+    Ok(())
+}
+
+/// Make the run folders and train.
+fn start(cfg: &TrainConfig, device: Device, why: &str, paths: &[std::path::PathBuf]) -> Result<()> {
+    let mut dirs = Vec::with_capacity(paths.len());
+    for (p, path) in paths.iter().enumerate() {
+        dirs.push(RunDir::create(path, &cfg.for_run(p))?);
+    }
     eprintln!("device: {why}");
     for dir in &mut dirs {
         dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
@@ -40,10 +59,52 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         #[cfg(feature = "gpu")]
         Device::Gpu(ctx) => drop(crate::train::train(cfg, crate::backend::gpu::GpuBackend::new(ctx), &mut dirs)?),
     }
-    for path in &paths {
-        eprintln!("done: {}", path.display());
-    }
     Ok(())
+}
+
+/// Memory the run needs for its replay buffer, networks and environment copies, in bytes, by
+/// part. The copies' share is an upper estimate (a MuJoCo model and data, or a rapier world).
+fn memory_needed(cfg: &TrainConfig) -> Result<[(&'static str, f64); 3]> {
+    let spec = iterdiayn_envs::spec(&cfg.env)?;
+    let (o, a, k, h) = (spec.obs_dim() as f64, spec.act_dim() as f64, cfg.max_skills as f64, cfg.hidden as f64);
+    let runs = cfg.runs as f64;
+    let replay = runs * cfg.buffer_size as f64 * (2.0 * o + a + 2.0) * 4.0;
+    // Weights of actor, twin critics, their targets and the discriminator.
+    let actor = (o + k) * h + h * h + h * 2.0 * a;
+    let critic = 2.0 * ((o + k + a) * h + h * h + h);
+    let disc = o * h + h * h + h * k;
+    // Weights, gradients and two Adam moments each (targets: weights only), and a batch's
+    // activations.
+    let weights = 4.0 * (4.0 * (actor + critic + disc) + critic) * runs;
+    let activations = 4.0 * 40.0 * cfg.batch as f64 * h * runs;
+    let copies = runs * cfg.envs as f64 * 512.0 * 1024.0;
+    Ok([("replay buffer", replay), ("networks", weights + activations), ("environment copies", copies)])
+}
+
+/// Refuse a run that cannot fit in this machine's available memory, before anything is made.
+fn check_memory(cfg: &TrainConfig) -> Result<()> {
+    let Some(available) = available_memory() else { return Ok(()) };
+    let parts = memory_needed(cfg)?;
+    let total: f64 = parts.iter().map(|(_, b)| b).sum();
+    if total <= available as f64 {
+        return Ok(());
+    }
+    let gb = |b: f64| format!("{:.1} GB", b / 1e9);
+    let list: Vec<String> = parts.iter().map(|(what, b)| format!("{what} {}", gb(*b))).collect();
+    Err(Error::Config(format!(
+        "this run needs about {} of memory ({}) and this machine has {} available; lower --buffer-size, --hidden, --envs or --runs",
+        gb(total),
+        list.join(", "),
+        gb(available as f64)
+    )))
+}
+
+/// The memory the kernel says is available (Linux's MemAvailable), if it says.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 /// `iterdiayn-gpu train --resume DIR`: `cfg` is the run's config.toml with the flags given over it.

@@ -59,8 +59,40 @@ pub struct RunDir {
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    std::fs::write(&tmp, contents).map_err(Error::io("write", &tmp))?;
-    std::fs::rename(&tmp, path).map_err(Error::io("rename into place", path))
+    let written = std::fs::write(&tmp, contents)
+        .map_err(Error::io("write", &tmp))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(Error::io("rename into place", path)));
+    if written.is_err() {
+        // A full disk leaves no half file behind.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// The files a run writes into its folder.
+const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "metrics.csv",
+    "log.jsonl",
+    "schedule.csv",
+    "replay.bin",
+    "checkpoint.json",
+    "checkpoint.safetensors",
+];
+
+/// Remove the run in `path` if it never got going: no checkpoint and no round in `metrics.csv`.
+/// Only the run's own files go, then the folder if that leaves it empty; a run with anything
+/// to keep is left as it is. Whether it was removed.
+pub fn discard_if_unstarted(path: &Path) -> bool {
+    let rounds = std::fs::read_to_string(path.join("metrics.csv")).map_or(0, |m| m.lines().count().saturating_sub(1));
+    if rounds > 0 || path.join("checkpoint.safetensors").exists() {
+        return false;
+    }
+    for name in RUN_FILES {
+        let _ = std::fs::remove_file(path.join(name));
+    }
+    let _ = std::fs::remove_dir(path);
+    true
 }
 
 /// The default run folder `runs/<env>__<method>__<seed>__<UTC time>`.
@@ -227,4 +259,22 @@ enum Stream {
     Metrics,
     Log,
     Schedule,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_write_that_fails_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // A folder where the file should go: the rename into place fails.
+        let target = dir.path().join("checkpoint.json");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join("inside"), "x").unwrap();
+        assert!(write_atomic(&target, b"{}").is_err());
+        let names: Vec<String> =
+            std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
+        assert_eq!(names, vec!["checkpoint.json".to_string()], "{names:?}");
+    }
 }
