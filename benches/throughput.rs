@@ -14,7 +14,7 @@ use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
 // burn's update is timed on fresh networks with the tests' fixture: burn trains no agent here.
 #[cfg(feature = "burn")]
-#[path = "../tests/common/fixture.rs"]
+#[path = "../tests/suite/common/fixture.rs"]
 mod fixture;
 #[cfg(feature = "burn")]
 use fixture::update_fixture;

@@ -25,4 +25,4 @@ cargo clippy --release --workspace --all-targets --features mujoco -- -D warning
 cargo test --release --workspace --all-targets --features mujoco
 cargo test --release --workspace --doc --features mujoco
 # The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper.
-cargo test --release --no-default-features --test cli
+cargo test --release --no-default-features --test suite cli::

@@ -1,6 +1,7 @@
 //! The burn version of the update against ours: same weights, same batch, same noise.
 #![cfg(feature = "burn")]
 
+#[path = "suite/common/mod.rs"]
 mod common;
 
 use burn::tensor::Device;

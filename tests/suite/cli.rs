@@ -1,14 +1,12 @@
 //! Whole-CLI runs: smoke runs, determinism, repeating a run from its config, and bad input.
 
-mod common;
-
 use std::path::Path;
 use std::process::{Command, Output};
 
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::run::checkpoint;
 
-use common::{ok, read, run, tiny, tiny_args, BIN};
+use crate::common::{ok, read, run, tiny, tiny_args, BIN};
 
 #[test]
 fn train_writes_every_run_output() {

@@ -1,9 +1,7 @@
 //! Every method, under both rule sets, end to end on MountainCar: `n_skills` in metrics.csv
 //! changes exactly where schedule.csv says the schedule added skills.
 
-mod common;
-
-use common::csv_rows as csv;
+use crate::common::csv_rows as csv;
 
 /// Train one method with one copy (so round e + 1 is the first episode started after round e)
 /// and check metrics.csv against schedule.csv; returns the increments.
@@ -46,7 +44,7 @@ fn check(method: &str, rules: &str, extra: &[&str]) -> Vec<(usize, usize, usize)
         out.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let o = common::run(&args);
+    let o = crate::common::run(&args);
     assert!(o.status.success(), "{method}/{rules}: {}", String::from_utf8_lossy(&o.stderr));
     let rows = csv(out.join("metrics.csv"));
     let incs: Vec<(usize, usize, usize)> = csv(out.join("schedule.csv"))

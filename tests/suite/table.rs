@@ -1,10 +1,8 @@
 //! `iterdiayn-gpu table` on run directories made here, with values worked out by hand.
 
-mod common;
-
 use std::path::Path;
 
-use common::{ok, run};
+use crate::common::{ok, run};
 use iterdiayn_gpu::config::TrainConfig;
 
 /// A run directory with a config naming `method` and a metrics.csv whose last row holds
@@ -64,7 +62,10 @@ fn table_averages_top1_top3_and_mean_over_seeds() {
 fn table_eval_scores_each_skill_of_the_checkpoint() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("r");
-    ok(&common::tiny(&out, &["--envs", "2", "--max-skills", "3", "--episodes", "4", "--max-episode-steps", "15"]));
+    ok(&crate::common::tiny(
+        &out,
+        &["--envs", "2", "--max-skills", "3", "--episodes", "4", "--max-episode-steps", "15"],
+    ));
     let o = run(&["table", "--eval", "--eval-episodes", "2", out.to_str().unwrap()]);
     ok(&o);
     let md = String::from_utf8(o.stdout).unwrap();

@@ -2,8 +2,6 @@
 //! `train --resume` writes what the run never stopped writes, byte for byte; a diverging run stops
 //! with the quantity named and keeps its last good checkpoint.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -11,7 +9,7 @@ use std::time::{Duration, Instant};
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::run::checkpoint;
 
-use common::{ok, read, run, with_overrides, BIN};
+use crate::common::{ok, read, run, with_overrides, BIN};
 
 /// A run long enough to be stopped on the way: 3 copies of `env`, 200-step episodes, a
 /// checkpoint every 3 rounds, `episodes` rounds.

@@ -4,11 +4,9 @@
 //! tests that need one (Mesa's software adapter runs them where there is no GPU).
 #![cfg(feature = "gpu")]
 
-mod common;
-
 use std::sync::Arc;
 
-use common::fixture::{agent_config, update_fixture};
+use crate::common::fixture::{agent_config, update_fixture};
 use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
 use iterdiayn_gpu::algo::Agent;
 use iterdiayn_gpu::backend::gpu::{
@@ -733,7 +731,7 @@ fn train_with(device: &str, out: &std::path::Path, extra: &[&str]) {
         "--out",
         out.to_str().unwrap(),
     ];
-    common::ok(&common::run(&common::with_overrides(args, extra)));
+    crate::common::ok(&crate::common::run(&crate::common::with_overrides(args, extra)));
 }
 
 #[test]

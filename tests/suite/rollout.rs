@@ -1,8 +1,6 @@
 //! `iterdiayn-gpu rollout`: per-episode JSON, the per-step trajectory CSV, replayed actions.
 
-mod common;
-
-use common::run;
+use crate::common::run;
 
 #[test]
 fn json_lines_and_the_trajectory_csv_agree() {

@@ -1,0 +1,14 @@
+//! The integration tests, one binary (each test binary costs a minute of compiling and linking
+//! on two cores): the whole CLI, the GPU backend against the CPU, gradients against finite
+//! differences, learning, the schedules, rollouts, results tables, and runs that survive stops.
+
+mod common;
+
+mod cli;
+mod gpu;
+mod gradients;
+mod learning;
+mod methods;
+mod resume;
+mod rollout;
+mod table;
