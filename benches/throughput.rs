@@ -21,6 +21,7 @@ use fixture::update_fixture;
 use iterdiayn_gpu::commands::bench::warmed_trainer;
 use iterdiayn_gpu::config::{Method, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
+use iterdiayn_gpu::run::RunDir;
 use iterdiayn_gpu::train::Trainer;
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.
@@ -50,10 +51,15 @@ const PAPER_ENV: &str = if cfg!(feature = "mujoco") { "hopper" } else { "bipedal
 /// the benchmarks once as tests, only until the replay holds a batch.
 /// `BENCH_WARMUP_STEPS` sets it (5,000 by default).
 fn warmup_steps() -> u64 {
-    if !std::env::args().any(|a| a == "--bench") {
+    if !benching() {
         return 0;
     }
     std::env::var("BENCH_WARMUP_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000)
+}
+
+/// Whether criterion measures (`cargo bench`) rather than runs each benchmark once as a test.
+fn benching() -> bool {
+    std::env::args().any(|a| a == "--bench")
 }
 
 /// A trainer of `runs` runs at the paper's sizes on [`PAPER_ENV`], warmed by `warmup` steps.
@@ -273,8 +279,68 @@ fn hopper_steps(c: &mut Criterion) {
     g.finish();
 }
 
+/// Rounds between checkpoints by default (`--checkpoint-every`), and steps per round at the
+/// paper's episode cap.
+const CHECKPOINT_ROUNDS: usize = 100;
+const ROUND_STEPS: usize = 1000;
+
+/// One checkpoint of a run at the paper's sizes whose replay buffer is full (10^6 transitions,
+/// the default), as training writes it every 100 rounds: weights, moments and state, and the
+/// 100 rounds × 1,000 transitions added since the last one appended to `replay.bin` (which
+/// settles at 1–2 × 10^6 rows, compacted now and then, as in a long run). Its size is printed.
+/// Run once as a test, a buffer of 10^4 and 10 rounds of 100 steps.
+fn checkpoint_cost(c: &mut Criterion) {
+    let (full, added) = if benching() { (1_000_000, CHECKPOINT_ROUNDS * ROUND_STEPS) } else { (10_000, 1_000) };
+    let mut t = None;
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let mut group = c.benchmark_group("checkpoint");
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("paper_sizes_full_replay", PAPER_ENV), |b| {
+        let t = made(&mut t, || {
+            let cfg = TrainConfig { buffer_size: full, ..paper_trainer(CpuBackend::<f32>::new(), 1, 0).cfg };
+            let mut t = warmed_trainer(&cfg, CpuBackend::<f32>::new(), 0).expect("valid settings");
+            let rows = transitions(&t, full);
+            t.add_transitions(&rows);
+            t
+        });
+        let mut run = RunDir::create(&dir.path().join(format!("run-{}", t.env_steps)), &t.cfg).expect("a run folder");
+        let rows = transitions(t, added);
+        let event = serde_json::json!({ "event": "checkpoint" });
+        b.iter_custom(|iters| {
+            let mut spent = Duration::ZERO;
+            for _ in 0..iters {
+                t.add_transitions(&rows);
+                let start = std::time::Instant::now();
+                t.save_checkpoint(0, &mut run, &event).expect("the checkpoint is written");
+                spent += start.elapsed();
+            }
+            spent
+        });
+        let size = |name: &str| std::fs::metadata(run.path.join(name)).map_or(0, |m| m.len());
+        eprintln!(
+            "checkpoint bytes: weights and state {} MB, checkpoint.json {} kB, replay.bin {} MB after the last",
+            size("checkpoint.safetensors") / 1_000_000,
+            size("checkpoint.json") / 1_000,
+            size("replay.bin") / 1_000_000
+        );
+    });
+    group.finish();
+}
+
+/// `n` transitions of `t`'s layout, made up (their values do not change what writing costs).
+fn transitions<B: Backend>(t: &Trainer<B>, n: usize) -> Vec<f32> {
+    let spec = t.venv.spec();
+    let layout = iterdiayn_gpu::replay::Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+    let mut rows = Vec::with_capacity(n * layout.width());
+    let (obs, act) = (vec![0.25f32; layout.obs_dim], vec![-0.5f32; layout.act_dim]);
+    for i in 0..n {
+        layout.push(&mut rows, &obs, &act, &obs, i % SKILLS, i % ROUND_STEPS == 0);
+    }
+    rows
+}
+
 #[cfg(feature = "mujoco")]
-criterion_group!(benches, updates, env_steps, hopper_steps);
+criterion_group!(benches, updates, env_steps, hopper_steps, checkpoint_cost);
 #[cfg(not(feature = "mujoco"))]
-criterion_group!(benches, updates, env_steps);
+criterion_group!(benches, updates, env_steps, checkpoint_cost);
 criterion_main!(benches);

@@ -17,6 +17,14 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
 fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 
+# TensorBoard's own reader, for the tests of the event files (into .pytools, git-ignored).
+if ! python3 -c "import tensorboard" >/dev/null 2>&1; then
+    if ! PYTHONPATH="$PWD/.pytools" python3 -c "import tensorboard" >/dev/null 2>&1; then
+        python3 -m pip install --quiet --disable-pip-version-check --target .pytools "tensorboard==2.18.0"
+    fi
+    export PYTHONPATH="$PWD/.pytools${PYTHONPATH:+:$PYTHONPATH}"
+fi
+
 cargo fmt --all --check
 # The device check's verdict on the GPU speed targets, on criterion output made by the test.
 python3 scripts/test_device_verdict.py

@@ -165,6 +165,10 @@ pub struct TrainConfig {
     /// only the final one), so a run that is stopped keeps its latest weights.
     #[arg(long, default_value_t = 100)]
     pub checkpoint_every: usize,
+    /// Write no TensorBoard event files (by default the run directory holds them, with the
+    /// scalars of log.jsonl and of every round).
+    #[arg(long)]
+    pub no_tensorboard: bool,
 }
 
 impl Default for TrainConfig {
@@ -257,7 +261,7 @@ impl TrainConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |msg: String| Err(Error::Config(msg));
         // config.toml stores integers as TOML's, which stop at 2^63 − 1.
-        let last_seed = self.seed.checked_add(self.runs.saturating_sub(1) as u64).unwrap_or(u64::MAX);
+        let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
         let counts = [
             ("--seed", last_seed),
             ("--envs", self.envs as u64),

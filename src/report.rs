@@ -74,7 +74,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     // Blank lines (a trailing one, say) hold no round.
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty"))?.split(',').collect();
-    let last: Vec<&str> = lines.last().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
+    let last: Vec<&str> = lines.next_back().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
     if last.len() != header.len() {
         return Err(bad("its last row is cut short"));
     }

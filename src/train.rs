@@ -257,8 +257,7 @@ impl<B: Backend> Trainer<B> {
         for (p, run) in self.runs.iter_mut().enumerate() {
             run.record_step(p, &self.layout, &seen, &mut rows);
         }
-        self.replay.extend(&self.be, &rows);
-        self.stage(&rows);
+        self.add_transitions(&rows);
 
         // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
@@ -310,9 +309,11 @@ impl<B: Backend> Trainer<B> {
         Ok(out)
     }
 
-    /// Keep each run's share of `rows` (this step's transitions, run by run) for its next
-    /// checkpoint, no more than its ring holds.
-    fn stage(&mut self, rows: &[f32]) {
+    /// Add `rows` (as many transitions for each run, run by run, made with
+    /// [`Layout::push`](crate::replay::Layout::push)) to every run's replay ring, and keep them
+    /// for its next checkpoint's `replay.bin` (no more than its ring holds).
+    pub fn add_transitions(&mut self, rows: &[f32]) {
+        self.replay.extend(&self.be, rows);
         let (w, capacity) = (self.layout.width(), self.replay.capacity());
         for (staged, run_rows) in self.staged.iter_mut().zip(rows.chunks(rows.len() / self.runs.len())) {
             staged.rows.extend_from_slice(run_rows);
@@ -361,7 +362,7 @@ impl<B: Backend> Trainer<B> {
     /// The rounds written so far reach the disk first, so a run stopped at any moment never has
     /// a checkpoint that counts rounds its `metrics.csv` lacks; the replay file's new rows come
     /// next, and the weights with the state last, in one rename.
-    fn save_checkpoint(&mut self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
+    pub fn save_checkpoint(&mut self, p: usize, dir: &mut RunDir, event: &serde_json::Value) -> Result<()> {
         dir.flush()?;
         let files = dir.lengths();
         let staged = &self.staged[p];
@@ -455,7 +456,7 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Re
             state.run.rounds
         )));
     }
-    let mut run_dir = RunDir::reopen(dir, state.files)?;
+    let mut run_dir = RunDir::reopen(dir, state.files, t.env_steps, cfg)?;
     // The settings now in force (--episodes perhaps raised), so --config repeats this run.
     crate::run::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
     // Rounds that ended past the old --episodes, before it was raised.

@@ -11,7 +11,8 @@ use crate::error::{Error, Result};
 use crate::run::{self, signals, RunDir};
 
 /// Settings a resumed run may change: none of them changes what the run computes.
-const CHANGEABLE_ON_RESUME: &[&str] = &["episodes", "device", "env_threads", "log_every", "checkpoint_every", "out"];
+const CHANGEABLE_ON_RESUME: &[&str] =
+    &["episodes", "device", "env_threads", "log_every", "checkpoint_every", "out", "no_tensorboard"];
 
 /// `iterdiayn-gpu train`.
 pub fn train(args: &TrainArgs) -> Result<()> {
@@ -125,7 +126,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
         .collect();
     if !changed.is_empty() {
         return Err(Error::Config(format!(
-            "--resume continues the run as it was set up, but {} differ from it; only --episodes, --device, --env-threads, --log-every and --checkpoint-every may change",
+            "--resume continues the run as it was set up, but {} differ from it; only --episodes, --device, --env-threads, --log-every, --checkpoint-every and --no-tensorboard may change",
             changed.join(", ")
         )));
     }

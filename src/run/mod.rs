@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod progress;
 pub mod resume;
 pub mod signals;
+pub mod tensorboard;
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -15,6 +16,7 @@ use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::schedule::Increment;
 use resume::FileLengths;
+use tensorboard::EventWriter;
 
 /// One finished round (training episode) as it is written to `metrics.csv`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -54,6 +56,8 @@ pub struct RunDir {
     schedule: BufWriter<File>,
     /// Bytes in `metrics.csv` and `schedule.csv`, written or not yet flushed.
     lengths: FileLengths,
+    /// The TensorBoard event file, unless `--no-tensorboard`.
+    events: Option<EventWriter>,
 }
 
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
@@ -80,6 +84,11 @@ const RUN_FILES: &[&str] = &[
     "checkpoint.safetensors",
 ];
 
+/// Whether `name` is a file a run writes (its TensorBoard event files included).
+fn is_run_file(name: &str) -> bool {
+    RUN_FILES.contains(&name) || name.starts_with("events.out.tfevents.")
+}
+
 /// Remove the run in `path` if it never got going: no checkpoint and no round in `metrics.csv`.
 /// Only the run's own files go, then the folder if that leaves it empty; a run with anything
 /// to keep is left as it is. Whether it was removed.
@@ -88,8 +97,10 @@ pub fn discard_if_unstarted(path: &Path) -> bool {
     if rounds > 0 || path.join("checkpoint.safetensors").exists() {
         return false;
     }
-    for name in RUN_FILES {
-        let _ = std::fs::remove_file(path.join(name));
+    for entry in std::fs::read_dir(path).into_iter().flatten().flatten() {
+        if entry.file_name().to_str().is_some_and(is_run_file) {
+            let _ = std::fs::remove_file(entry.path());
+        }
     }
     let _ = std::fs::remove_dir(path);
     true
@@ -139,7 +150,7 @@ impl RunDir {
         Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
         write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
-        let mut run = Self::open(path, FileLengths::default())?;
+        let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
             "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,env_steps{skills}\n"
@@ -152,8 +163,9 @@ impl RunDir {
     }
 
     /// Open the files of a run folder for appending, `metrics.csv` and `schedule.csv` cut back
-    /// to `lengths` (what a checkpoint recorded).
-    fn open(path: &Path, lengths: FileLengths) -> Result<Self> {
+    /// to `lengths` (what a checkpoint recorded), and a new TensorBoard event file when `events`
+    /// is given (holding the step a resumed run goes on from).
+    fn open(path: &Path, lengths: FileLengths, events: Option<Option<u64>>) -> Result<Self> {
         let open = |name: &str, len: Option<u64>| -> Result<(BufWriter<File>, u64)> {
             let p = path.join(name);
             let f = OpenOptions::new().create(true).append(true).open(&p).map_err(Error::io("open", &p))?;
@@ -174,13 +186,15 @@ impl RunDir {
         let (log, _) = open("log.jsonl", None)?;
         let (schedule, s) = open("schedule.csv", Some(lengths.schedule))?;
         let lengths = FileLengths { metrics: m, schedule: s };
-        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, lengths })
+        let events = events.map(|from| EventWriter::create(path, from)).transpose()?;
+        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, lengths, events })
     }
 
-    /// The folder of a run being resumed from a checkpoint that recorded its files at `lengths`:
-    /// what the run wrote after that checkpoint is cut away, to be written again.
-    pub fn reopen(path: &Path, lengths: FileLengths) -> Result<Self> {
-        Self::open(path, lengths)
+    /// The folder of a run being resumed from a checkpoint that recorded its files at `lengths`
+    /// and its environment steps at `env_steps`: what the run wrote after that checkpoint is
+    /// cut away, to be written again (TensorBoard is told to drop it too).
+    pub fn reopen(path: &Path, lengths: FileLengths, env_steps: u64, cfg: &TrainConfig) -> Result<Self> {
+        Self::open(path, lengths, (!cfg.no_tensorboard).then_some(Some(env_steps)))
     }
 
     /// The lengths of `metrics.csv` and `schedule.csv` as written so far.
@@ -230,7 +244,23 @@ impl RunDir {
             r.env_steps,
             maxes
         );
-        self.write(Stream::Metrics, &line)
+        self.write(Stream::Metrics, &line)?;
+        if let Some(events) = &mut self.events {
+            let mut values = vec![
+                ("charts/episodic_return", r.env_return),
+                ("charts/episodic_length", r.length as f64),
+                ("charts/episode_n_skills", r.n_skills as f64),
+                ("rounds/skill", r.skill as f64),
+                ("rounds/log_q", r.log_q),
+                ("rounds/disc_accuracy", r.disc_accuracy),
+                ("rounds/diverse1", r.diverse1),
+            ];
+            if let Some(d2) = r.diverse2 {
+                values.push(("rounds/diverse2", d2));
+            }
+            events.scalars(r.env_steps, &values)?;
+        }
+        Ok(())
     }
 
     /// Append an increment to `schedule.csv`.
@@ -238,9 +268,17 @@ impl RunDir {
         self.write(Stream::Schedule, &format!("{},{},{}\n", inc.episode, inc.from, inc.to))
     }
 
-    /// Append one JSON object to `log.jsonl`.
+    /// Append one JSON object to `log.jsonl`; a line of training figures (no `event`) also goes
+    /// to TensorBoard, at its `env_steps`.
     pub fn log(&mut self, value: &serde_json::Value) -> Result<()> {
-        self.write(Stream::Log, &format!("{value}\n"))
+        self.write(Stream::Log, &format!("{value}\n"))?;
+        let (Some(events), Some(step)) = (&mut self.events, value["env_steps"].as_u64()) else { return Ok(()) };
+        if value.get("event").is_some() {
+            return Ok(());
+        }
+        let values: Vec<(&str, f64)> =
+            tensorboard::LOG_TAGS.iter().filter_map(|(key, tag)| value[*key].as_f64().map(|v| (*tag, v))).collect();
+        events.scalars(step, &values)
     }
 
     /// Push everything written so far to disk.
@@ -250,7 +288,10 @@ impl RunDir {
         {
             w.flush().map_err(Error::io("write", self.path.join(name)))?;
         }
-        Ok(())
+        match &mut self.events {
+            Some(events) => events.flush(),
+            None => Ok(()),
+        }
     }
 }
 

@@ -9,6 +9,7 @@ mod gpu;
 mod gradients;
 mod learning;
 mod methods;
+mod results;
 mod resume;
 mod rollout;
 mod table;
