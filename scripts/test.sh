@@ -25,12 +25,20 @@ if ! python3 -c "import tensorboard" >/dev/null 2>&1; then
     export PYTHONPATH="$PWD/.pytools${PYTHONPATH:+:$PYTHONPATH}"
 fi
 
-cargo fmt --all --check
+# Each stage says how long it took, so CI's time can be read stage by stage.
+stage() {
+    local start=$SECONDS
+    "$@"
+    echo "stage took $((SECONDS - start)) s: $*" >&2
+}
+
+stage cargo fmt --all --check
 # The device check's verdict on the GPU speed targets, on criterion output made by the test.
-python3 scripts/test_device_verdict.py
-cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
+stage python3 scripts/test_device_verdict.py
+stage cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
 # Tests build with optimisation; benches compile and run once as tests.
-cargo test --release --workspace --all-targets --features mujoco
-cargo test --release --workspace --doc --features mujoco
+stage cargo test --release --workspace --all-targets --features mujoco --no-run
+stage cargo test --release --workspace --all-targets --features mujoco
+stage cargo test --release --workspace --doc --features mujoco
 # The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper.
-cargo test --release --no-default-features --test suite cli::
+stage cargo test --release --no-default-features --test suite cli::

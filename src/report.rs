@@ -1,8 +1,9 @@
 //! `iterdiayn-gpu table`: the paper's results table from run directories.
 //!
-//! Per method: Top-1, Top-3 and the average of the per-skill maximum training returns (the last
-//! row of each run's metrics.csv), each averaged over the runs given. With `--eval`, each skill
-//! of each run's final checkpoint is also evaluated with mean actions and tabulated the same way.
+//! Per environment, method and setting: Top-1, Top-3 and the average of the per-skill maximum
+//! training returns (the last row of each run's metrics.csv, over the skills its schedule left
+//! active), each as mean ± std over the runs. With `--eval`, each skill of each run's final
+//! checkpoint is also evaluated with mean actions and tabulated the same way.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -39,15 +40,6 @@ impl Summary {
             average: r.iter().sum::<f64>() / r.len() as f64,
         })
     }
-
-    fn mean(all: &[Summary]) -> Summary {
-        let n = all.len() as f64;
-        Summary {
-            top1: all.iter().map(|s| s.top1).sum::<f64>() / n,
-            top3: all.iter().map(|s| s.top3).sum::<f64>() / n,
-            average: all.iter().map(|s| s.average).sum::<f64>() / n,
-        }
-    }
 }
 
 /// What one run directory contributes.
@@ -55,17 +47,28 @@ impl Summary {
 pub struct RunResult {
     /// The folder.
     pub dir: PathBuf,
-    /// The method's label (method, and the rules when they are the reference's).
-    pub label: String,
-    /// Skills active at the end.
+    /// The run's settings.
+    pub cfg: TrainConfig,
+    /// Skills active at the end, by the schedule (`schedule.csv`'s last increment, else the
+    /// start).
     pub n_skills: usize,
+    /// Rounds in `metrics.csv`.
+    pub rounds: usize,
     /// Per-skill maximum training returns.
     pub train: Summary,
     /// Per-skill mean evaluation returns, when evaluated.
     pub eval: Option<Summary>,
 }
 
-/// Read one run's config and the last row of its metrics.csv.
+impl RunResult {
+    /// Whether the run stopped before its last round.
+    pub fn stopped_early(&self) -> bool {
+        self.rounds < self.cfg.episodes
+    }
+}
+
+/// Read one run's config, the skill count its schedule reached, and the last row of its
+/// metrics.csv.
 pub fn read_run(dir: &Path) -> Result<RunResult> {
     let cfg = TrainConfig::load(&dir.join("config.toml"))?;
     let path = dir.join("metrics.csv");
@@ -74,12 +77,16 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     // Blank lines (a trailing one, say) hold no round.
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty"))?.split(',').collect();
-    let last: Vec<&str> = lines.next_back().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
+    let rows: Vec<&str> = lines.collect();
+    let last: Vec<&str> = rows.last().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
     if last.len() != header.len() {
         return Err(bad("its last row is cut short"));
     }
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(&format!("no {name} column")));
-    let n_skills: usize = last[col("n_skills")?].parse().map_err(|_| bad("n_skills is not a number"))?;
+    let n_skills = schedule_skills(dir, &cfg)?;
+    if n_skills > cfg.max_skills {
+        return Err(bad(&format!("its schedule reached {n_skills} skills, more than max_skills {}", cfg.max_skills)));
+    }
     let mut returns = Vec::new();
     for k in 0..n_skills {
         let v = last[col(&format!("max_return_{k}"))?];
@@ -91,11 +98,31 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
             returns.push(x);
         }
     }
-    let mut label = format!("{:?}", cfg.method).to_lowercase();
-    if cfg.rules == Rules::Reference {
-        label.push_str(" (reference)");
+    Ok(RunResult {
+        dir: dir.to_path_buf(),
+        rounds: rows.len(),
+        n_skills,
+        train: Summary::of(&returns)?,
+        eval: None,
+        cfg,
+    })
+}
+
+/// The skills the run's schedule left active: the last increment's `n_after` in
+/// `schedule.csv`, or the start when it made none.
+fn schedule_skills(dir: &Path, cfg: &TrainConfig) -> Result<usize> {
+    let path = dir.join("schedule.csv");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cfg.initial_skills()),
+        Err(e) => return Err(Error::io("read", &path)(e)),
+    };
+    match text.lines().skip(1).filter(|l| !l.trim().is_empty()).last() {
+        None => Ok(cfg.initial_skills()),
+        Some(line) => line.split(',').nth(2).and_then(|n| n.trim().parse().ok()).ok_or_else(|| {
+            Error::Config(format!("{} is not a schedule file of this program: {line:?}", path.display()))
+        }),
     }
-    Ok(RunResult { dir: dir.to_path_buf(), label, n_skills, train: Summary::of(&returns)?, eval: None })
 }
 
 /// Evaluate every skill of the run's final checkpoint with mean actions.
@@ -120,81 +147,202 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
     Ok(())
 }
 
-/// One row of the table: a method over its runs.
+/// A mean over runs with its spread (the standard deviation over the runs, numpy's default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// The mean.
+    pub mean: f64,
+    /// The standard deviation.
+    pub std: f64,
+}
+
+impl Spread {
+    fn of(values: impl Iterator<Item = f64>) -> Spread {
+        let v: Vec<f64> = values.collect();
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        Spread { mean, std: (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() }
+    }
+}
+
+/// Top-1, Top-3 and average, each over runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spreads {
+    /// Top-1.
+    pub top1: Spread,
+    /// Top-3.
+    pub top3: Spread,
+    /// Average.
+    pub average: Spread,
+}
+
+impl Spreads {
+    fn of(all: &[Summary]) -> Spreads {
+        Spreads {
+            top1: Spread::of(all.iter().map(|s| s.top1)),
+            top3: Spread::of(all.iter().map(|s| s.top3)),
+            average: Spread::of(all.iter().map(|s| s.average)),
+        }
+    }
+}
+
+/// Settings that say nothing about what a run computes, or that the table shows on their own.
+const NOT_COMPARED: &[&str] = &[
+    "seed",
+    "out",
+    "device",
+    "env_threads",
+    "log_every",
+    "checkpoint_every",
+    "no_tensorboard",
+    "runs",
+    "env",
+    "method",
+    "rules",
+];
+
+/// One row of the table: the runs of one environment, method and setting.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
-    /// Method label.
+    /// Environment.
+    pub env: String,
+    /// Method, with the rules when they are the reference's and each setting in which runs of
+    /// that method differ.
     pub label: String,
-    /// Runs averaged.
+    /// Runs.
     pub runs: usize,
-    /// Mean final number of skills.
-    pub skills: f64,
-    /// Training returns, averaged over runs.
-    pub train: Summary,
-    /// Evaluation returns, averaged over runs.
-    pub eval: Option<Summary>,
+    /// Of those, runs that stopped before their last round.
+    pub stopped_early: usize,
+    /// Final number of skills.
+    pub skills: Spread,
+    /// Training returns.
+    pub train: Spreads,
+    /// Evaluation returns and the number of runs evaluated, when any was.
+    pub eval: Option<(Spreads, usize)>,
 }
 
-/// Group runs by method and average each group.
+/// Group runs by environment, method and rules, and within those by every setting in which
+/// runs of that method differ; rows in the paper's order of methods.
 pub fn rows(runs: &[RunResult]) -> Vec<Row> {
-    let mut groups: BTreeMap<&str, Vec<&RunResult>> = BTreeMap::new();
-    for r in runs {
-        groups.entry(&r.label).or_default().push(r);
-    }
-    groups
-        .into_iter()
-        .map(|(label, g)| {
-            let train: Vec<Summary> = g.iter().map(|r| r.train).collect();
-            let eval: Option<Vec<Summary>> = g.iter().map(|r| r.eval).collect();
-            Row {
-                label: label.to_string(),
-                runs: g.len(),
-                skills: g.iter().map(|r| r.n_skills as f64).sum::<f64>() / g.len() as f64,
-                train: Summary::mean(&train),
-                eval: eval.map(|e| Summary::mean(&e)),
-            }
-        })
-        .collect()
-}
-
-fn header(eval: bool) -> Vec<&'static str> {
-    let mut h = vec!["method", "runs", "skills", "top1", "top3", "average"];
-    if eval {
-        h.extend(["eval_top1", "eval_top3", "eval_average"]);
-    }
-    h
-}
-
-fn cells(r: &Row, precision: Option<usize>) -> Vec<String> {
-    let f = |x: f64| match precision {
-        Some(p) => format!("{x:.p$}"),
-        None => x.to_string(),
+    let table = |c: &TrainConfig| match toml::Value::try_from(c) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => unreachable!("a TrainConfig is a table"),
     };
-    let mut c =
-        vec![r.label.clone(), r.runs.to_string(), f(r.skills), f(r.train.top1), f(r.train.top3), f(r.train.average)];
-    if let Some(e) = r.eval {
-        c.extend([f(e.top1), f(e.top3), f(e.average)]);
+    let method_key = |r: &RunResult| (r.cfg.env.clone(), r.cfg.method, r.cfg.rules);
+    let mut by_method: BTreeMap<_, Vec<&RunResult>> = BTreeMap::new();
+    for r in runs {
+        by_method.entry(method_key(r)).or_default().push(r);
     }
-    c
+    let mut out = Vec::new();
+    for ((env, method, rules), group) in by_method {
+        let tables: Vec<toml::Table> = group.iter().map(|r| table(&r.cfg)).collect();
+        let mut keys: Vec<&String> = tables.iter().flat_map(|t| t.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        let differing: Vec<&String> = keys
+            .into_iter()
+            .filter(|k| !NOT_COMPARED.contains(&k.as_str()))
+            .filter(|k| tables.iter().any(|t| t.get(*k) != tables[0].get(*k)))
+            .collect();
+        let mut by_setting: BTreeMap<String, Vec<&RunResult>> = BTreeMap::new();
+        for (r, t) in group.iter().zip(&tables) {
+            let setting: Vec<String> = differing
+                .iter()
+                .map(|k| {
+                    format!(
+                        "{k}={}",
+                        t.get(*k).map_or("default".into(), |v| v.to_string().trim_matches('"').to_string())
+                    )
+                })
+                .collect();
+            by_setting.entry(setting.join(", ")).or_default().push(r);
+        }
+        for (setting, g) in by_setting {
+            let mut label = format!("{method:?}").to_lowercase();
+            if rules == Rules::Reference {
+                label.push_str(" (reference)");
+            }
+            if !setting.is_empty() {
+                label.push_str(&format!(" [{setting}]"));
+            }
+            let train: Vec<Summary> = g.iter().map(|r| r.train).collect();
+            let eval: Vec<Summary> = g.iter().filter_map(|r| r.eval).collect();
+            out.push(Row {
+                env: env.clone(),
+                label,
+                runs: g.len(),
+                stopped_early: g.iter().filter(|r| r.stopped_early()).count(),
+                skills: Spread::of(g.iter().map(|r| r.n_skills as f64)),
+                train: Spreads::of(&train),
+                eval: (!eval.is_empty()).then(|| (Spreads::of(&eval), eval.len())),
+            });
+        }
+    }
+    out
 }
 
-/// The table as Markdown.
+/// The table as Markdown: each figure as mean ± std over the row's runs.
 pub fn markdown(rows: &[Row]) -> String {
     let eval = rows.iter().any(|r| r.eval.is_some());
-    let h = header(eval);
+    let mut h = vec!["env", "method", "runs", "skills", "top1", "top3", "average"];
+    if eval {
+        h.extend(["evaluated", "eval_top1", "eval_top3", "eval_average"]);
+    }
     let mut s = format!("| {} |\n|{}\n", h.join(" | "), "---|".repeat(h.len()));
+    let f = |x: Spread| format!("{:.2} ± {:.2}", x.mean, x.std);
     for r in rows {
-        s.push_str(&format!("| {} |\n", cells(r, Some(2)).join(" | ")));
+        let runs = match r.stopped_early {
+            0 => r.runs.to_string(),
+            k => format!("{} ({k} stopped early)", r.runs),
+        };
+        let mut c = vec![
+            r.env.clone(),
+            r.label.clone(),
+            runs,
+            f(r.skills),
+            f(r.train.top1),
+            f(r.train.top3),
+            f(r.train.average),
+        ];
+        match (eval, r.eval) {
+            (true, Some((e, n))) => c.extend([n.to_string(), f(e.top1), f(e.top3), f(e.average)]),
+            (true, None) => c.extend(["0".into(), "—".into(), "—".into(), "—".into()]),
+            (false, _) => {}
+        }
+        s.push_str(&format!("| {} |\n", c.join(" | ")));
     }
     s
 }
 
-/// The table as CSV, full precision.
+/// The table as CSV, full precision, each figure's mean and std in columns of their own.
 pub fn csv(rows: &[Row]) -> String {
     let eval = rows.iter().any(|r| r.eval.is_some());
-    let mut s = format!("{}\n", header(eval).join(","));
+    let figures = ["skills", "top1", "top3", "average"];
+    let mut h: Vec<String> = ["env", "method", "runs", "stopped_early"].map(String::from).to_vec();
+    h.extend(figures.iter().flat_map(|f| [f.to_string(), format!("{f}_std")]));
+    if eval {
+        h.push("evaluated".into());
+        h.extend(figures[1..].iter().flat_map(|f| [format!("eval_{f}"), format!("eval_{f}_std")]));
+    }
+    let mut s = format!("{}\n", h.join(","));
+    let pair = |x: Spread| [x.mean.to_string(), x.std.to_string()];
     for r in rows {
-        s.push_str(&format!("{}\n", cells(r, None).join(",")));
+        let label = if r.label.contains(',') { format!("\"{}\"", r.label) } else { r.label.clone() };
+        let mut c = vec![r.env.clone(), label, r.runs.to_string(), r.stopped_early.to_string()];
+        for x in [r.skills, r.train.top1, r.train.top3, r.train.average] {
+            c.extend(pair(x));
+        }
+        match (eval, r.eval) {
+            (true, Some((e, n))) => {
+                c.push(n.to_string());
+                for x in [e.top1, e.top3, e.average] {
+                    c.extend(pair(x));
+                }
+            }
+            (true, None) => c.extend(std::iter::once("0".to_string()).chain(std::iter::repeat_n(String::new(), 6))),
+            (false, _) => {}
+        }
+        s.push_str(&format!("{}\n", c.join(",")));
     }
     s
 }

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 /// How the number of skills changes during training (the paper's methods).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// A fixed number of skills (`--skills`) from the start.
@@ -24,7 +24,7 @@ pub enum Method {
 }
 
 /// Which of the two published readings of the schedules to follow.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Rules {
     /// The paper's text.

@@ -13,7 +13,10 @@ pub fn table(args: &TableArgs) -> Result<()> {
     for dir in &args.runs {
         let mut r = crate::report::read_run(dir)?;
         if args.eval {
-            crate::report::eval_run(&mut r, args.eval_episodes, args.eval_seed)?;
+            // A run that cannot be evaluated (no checkpoint yet) still has its training figures.
+            if let Err(e) = crate::report::eval_run(&mut r, args.eval_episodes, args.eval_seed) {
+                eprintln!("not evaluated: {}: {e}", dir.display());
+            }
         }
         runs.push(r);
     }

@@ -486,7 +486,9 @@ fn edited_or_non_finite_checkpoints_are_refused_on_load() {
         std::fs::write(out.join("checkpoint.json"), json.replacen(from, to, 1)).unwrap();
         let err = checkpoint::load(&be, &out).err().expect("an edited checkpoint is refused").to_string();
         assert!(err.contains("does not match"), "{err}");
-        refused(&run(&["table", "--eval", out.to_str().unwrap()]), "does not match");
+        // table --eval names the run it cannot evaluate, and why.
+        let o = run(&["table", "--eval", out.to_str().unwrap()]);
+        assert!(String::from_utf8_lossy(&o.stderr).contains("does not match"), "{o:?}");
     }
     std::fs::write(out.join("checkpoint.json"), &json).unwrap();
     checkpoint::load(&be, &out).expect("the checkpoint as written loads");

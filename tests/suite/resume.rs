@@ -41,6 +41,10 @@ fn args(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> Vec<String> {
         "3",
         "--device",
         "cpu",
+        // One thread steps the copies: tiny runs gain nothing from a pool, and the tests run
+        // two at a time on two cores.
+        "--env-threads",
+        "1",
         "--out",
         out,
     ];

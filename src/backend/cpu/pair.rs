@@ -61,6 +61,7 @@ impl Helper {
             while self.state.load(Ordering::Acquire) != READY {
                 std::hint::spin_loop();
                 spins += 1;
+                polite(spins);
                 if spins.is_multiple_of(256) && start.elapsed() > SPIN {
                     self.sleeping.store(true, Ordering::SeqCst);
                     if self.state.load(Ordering::SeqCst) != READY {
@@ -76,6 +77,15 @@ impl Helper {
             self.panicked.store(!ok, Ordering::Relaxed);
             self.state.store(DONE, Ordering::Release);
         }
+    }
+}
+
+/// Every 256 spins, give the core to any other thread that wants it: free when the machine is
+/// idle (the call returns at once), and on a busy machine (other processes, tests side by side)
+/// a spinning thread no longer takes the time slice of the thread it waits for.
+fn polite(spins: u32) {
+    if spins.is_multiple_of(256) {
+        thread::yield_now();
     }
 }
 
@@ -104,8 +114,11 @@ pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) {
     }
     // Wait for the helper even if `a` panics, so `b` is never used after it is gone.
     let result = panic::catch_unwind(AssertUnwindSafe(a));
+    let mut spins = 0u32;
     while h.state.load(Ordering::Acquire) != DONE {
         std::hint::spin_loop();
+        spins += 1;
+        polite(spins);
     }
     h.state.store(IDLE, Ordering::Release);
     let helper_panicked = h.panicked.load(Ordering::Relaxed);

@@ -42,8 +42,8 @@ pub fn with_overrides<'a>(mut defaults: Vec<&'a str>, extra: &[&'a str]) -> Vec<
     defaults
 }
 
-/// `train` of a small, fast mountain-car run into `out`: 3 copies, 6 rounds of at most 25 steps,
-/// hidden 16, batch 16, 3 of 5 skills; `extra` overrides or adds flags.
+/// `train` of a small, fast mountain-car run into `out`: 3 copies on one thread, 6 rounds of at
+/// most 25 steps, hidden 16, batch 16, 3 of 5 skills; `extra` overrides or adds flags.
 pub fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
     let out = out.to_str().expect("a UTF-8 path");
     let args = vec![
@@ -64,6 +64,10 @@ pub fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
         "3",
         "--max-skills",
         "5",
+        // One thread steps the copies: tiny runs gain nothing from a pool, and the tests run
+        // two at a time on two cores.
+        "--env-threads",
+        "1",
         "--out",
         out,
     ];
