@@ -295,6 +295,7 @@ fn checkpoint_cost(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("a temporary folder");
     let mut group = c.benchmark_group("checkpoint");
     group.sample_size(10);
+    let mut calls = 0;
     group.bench_function(BenchmarkId::new("paper_sizes_full_replay", PAPER_ENV), |b| {
         let t = made(&mut t, || {
             let cfg = TrainConfig { buffer_size: full, ..paper_trainer(CpuBackend::<f32>::new(), 1, 0).cfg };
@@ -303,7 +304,9 @@ fn checkpoint_cost(c: &mut Criterion) {
             t.add_transitions(&rows);
             t
         });
-        let mut run = RunDir::create(&dir.path().join(format!("run-{}", t.env_steps)), &t.cfg).expect("a run folder");
+        // Criterion calls this more than once (warm-up, then measurement): a folder for each.
+        calls += 1;
+        let mut run = RunDir::create(&dir.path().join(format!("run-{calls}")), &t.cfg).expect("a run folder");
         let rows = transitions(t, added);
         let event = serde_json::json!({ "event": "checkpoint" });
         b.iter_custom(|iters| {

@@ -20,7 +20,9 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 # TensorBoard's own reader, for the tests of the event files (into .pytools, git-ignored).
 if ! python3 -c "import tensorboard" >/dev/null 2>&1; then
     if ! PYTHONPATH="$PWD/.pytools" python3 -c "import tensorboard" >/dev/null 2>&1; then
-        python3 -m pip install --quiet --disable-pip-version-check --target .pytools "tensorboard==2.18.0"
+        # Only what its event-file reader imports (the server's own dependencies are left out).
+        python3 -m pip install --quiet --disable-pip-version-check --no-deps --target .pytools \
+            "tensorboard==2.18.0" "protobuf==5.29.3" "numpy==2.2.1" "absl-py==2.1.0"
     fi
     export PYTHONPATH="$PWD/.pytools${PYTHONPATH:+:$PYTHONPATH}"
 fi
@@ -40,5 +42,25 @@ stage cargo clippy --release --workspace --all-targets --features mujoco -- -D w
 stage cargo test --release --workspace --all-targets --features mujoco --no-run
 stage cargo test --release --workspace --all-targets --features mujoco
 stage cargo test --release --workspace --doc --features mujoco
-# The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper.
-stage cargo test --release --no-default-features --test suite cli::
+# The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper
+# (its binary replaces the full one in target/, last).
+cpu_only() {
+    cargo build --release --no-default-features --bin iterdiayn-gpu
+    local bin=target/release/iterdiayn-gpu dir
+    dir=$(mktemp -d)
+    "$bin" train --env mountain-car --envs 2 --episodes 2 --max-episode-steps 20 --hidden 16 --batch 16 \
+        --device cpu --out "$dir/run" >/dev/null 2>&1
+    test "$(wc -l < "$dir/run/metrics.csv")" = 3
+    if "$bin" train --env hopper --out "$dir/hopper" 2>"$dir/err"; then
+        echo "the CPU-only build trained hopper" >&2
+        return 1
+    fi
+    grep -q "scripts/setup-mujoco.sh" "$dir/err"
+    grep -q -- "--features mujoco" "$dir/err"
+    if "$bin" train --device gpu --out "$dir/gpu" 2>/dev/null; then
+        echo "the CPU-only build trained on a GPU" >&2
+        return 1
+    fi
+    rm -rf "$dir"
+}
+stage cpu_only
