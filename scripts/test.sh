@@ -42,25 +42,7 @@ stage cargo clippy --release --workspace --all-targets --features mujoco -- -D w
 stage cargo test --release --workspace --all-targets --features mujoco --no-run
 stage cargo test --release --workspace --all-targets --features mujoco
 stage cargo test --release --workspace --doc --features mujoco
-# The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper
-# (its binary replaces the full one in target/, last).
-cpu_only() {
-    cargo build --release --no-default-features --bin iterdiayn-gpu
-    local bin=target/release/iterdiayn-gpu dir
-    dir=$(mktemp -d)
-    "$bin" train --env mountain-car --envs 2 --episodes 2 --max-episode-steps 20 --hidden 16 --batch 16 \
-        --device cpu --out "$dir/run" >/dev/null 2>&1
-    test "$(wc -l < "$dir/run/metrics.csv")" = 3
-    if "$bin" train --env hopper --out "$dir/hopper" 2>"$dir/err"; then
-        echo "the CPU-only build trained hopper" >&2
-        return 1
-    fi
-    grep -q "scripts/setup-mujoco.sh" "$dir/err"
-    grep -q -- "--features mujoco" "$dir/err"
-    if "$bin" train --device gpu --out "$dir/gpu" 2>/dev/null; then
-        echo "the CPU-only build trained on a GPU" >&2
-        return 1
-    fi
-    rm -rf "$dir"
-}
-stage cpu_only
+# The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper. As a
+# test build, so that the dev-dependencies' features match the full build's and no dependency is
+# compiled again.
+stage cargo test --release --no-default-features --test suite cli::

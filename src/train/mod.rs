@@ -1,7 +1,10 @@
-//! The training loop: N environment copies, one batched actor pass per step, G gradient updates
-//! per iteration, and the skill schedule at each finished round.
+//! The trainer: N environment copies, one batched actor pass per step, G gradient updates per
+//! iteration, and the skill schedule at each finished round; its checkpoints and its resume.
+//! The loop that drives it, writes its run directories and stops it lives in [`session`].
 
-use std::time::Instant;
+mod session;
+
+pub use session::{resume, train};
 
 use iterdiayn_envs::{CopyState, VecEnv};
 use serde_json::json;
@@ -16,9 +19,8 @@ use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::Stream;
 use crate::run::checkpoint::{self, CheckpointState, Extra, FORMAT};
-use crate::run::progress::Progress;
 use crate::run::resume::{ReplayFile, ResumeState};
-use crate::run::{signals, RunDir};
+use crate::run::RunDir;
 
 /// Everything a training run holds between iterations: P runs side by side (`--runs`), one
 /// agent whose run axis holds them all, one replay buffer with a ring per run.
@@ -427,212 +429,5 @@ impl<B: Backend> Trainer<B> {
             }
         }
         v
-    }
-}
-
-/// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
-/// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
-/// runs still going carry on in the same dispatches.
-pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
-    let t = Trainer::new(cfg, be)?;
-    assert_eq!(dirs.len(), cfg.runs, "one run directory per run");
-    for dir in dirs.iter_mut() {
-        let start = json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method, "runs_side_by_side": cfg.runs });
-        dir.log(&start)?;
-    }
-    run_loop(t, dirs)
-}
-
-/// Go on with the run in `dir` from its latest checkpoint, with settings `cfg` (the run's own,
-/// `--episodes` perhaps raised), until it has `cfg.episodes` rounds: what it writes is what the
-/// run would have written had it never stopped.
-pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
-    let (mut t, state) = Trainer::resume(cfg, be, dir)?;
-    if state.run.rounds >= cfg.episodes {
-        return Err(Error::Config(format!(
-            "the run in {} has finished its {} rounds; give --episodes above {} to train it further",
-            dir.display(),
-            state.run.rounds,
-            state.run.rounds
-        )));
-    }
-    let mut run_dir = RunDir::reopen(dir, state.files, t.env_steps, cfg)?;
-    // The settings now in force (--episodes perhaps raised), so --config repeats this run.
-    crate::run::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-    // Rounds that ended past the old --episodes, before it was raised.
-    let pending = std::mem::take(&mut t.pending[0]);
-    for r in &pending.rounds {
-        run_dir.round(r)?;
-    }
-    for inc in &pending.increments {
-        run_dir.increment(inc)?;
-    }
-    let event = json!({ "event": "resume", "device": t.be.name(), "rounds": state.run.rounds, "env_steps": t.env_steps, "episodes": cfg.episodes });
-    run_dir.log(&event)?;
-    run_loop(t, std::slice::from_mut(&mut run_dir))
-}
-
-/// Where training has gone wrong, in words: the quantity, the step and the update, the usual
-/// causes, and what is kept. The event goes to each run's log too.
-fn diverged<B: Backend>(t: &Trainer<B>, what: &str, dirs: &mut [RunDir]) -> Error {
-    let kept: Vec<String> = dirs
-        .iter()
-        .map(|d| match d.path.join("checkpoint.safetensors").exists() {
-            true => format!("the last good checkpoint in {} is kept", d.path.display()),
-            false => format!("{} has no checkpoint yet", d.path.display()),
-        })
-        .collect();
-    for dir in dirs.iter_mut() {
-        let event = json!({ "event": "diverged", "what": what, "env_steps": t.env_steps, "updates": t.agent.updates });
-        // The error below says what matters; a log that cannot be written adds nothing to it.
-        let _ = dir.log(&event).and_then(|()| dir.flush());
-    }
-    Error::Diverged(format!(
-        "{what} at environment step {}, update {}; the usual causes are a learning rate too high (--lr), \
-         --auto-alpha with a high --lr, or many --updates-per-step; {}",
-        t.env_steps,
-        t.agent.updates,
-        kept.join(", ")
-    ))
-}
-
-/// A divergence with its place and causes; any other error as it is.
-fn explained<B: Backend>(t: &Trainer<B>, e: Error, dirs: &mut [RunDir]) -> Error {
-    match e {
-        Error::Diverged(what) => diverged(t, &what, dirs),
-        e => e,
-    }
-}
-
-/// The training loop of [`train`] and [`resume`].
-fn run_loop<B: Backend>(mut t: Trainer<B>, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
-    let cfg = t.cfg.clone();
-    let mut progress = Progress::new(cfg.episodes * cfg.runs, cfg.runs);
-    let place = match &*dirs {
-        [one] => format!("run directory {}", one.path.display()),
-        [first, .., last] => format!(
-            "{} runs side by side, seeds {}..={}, run directories {} … {}",
-            cfg.runs,
-            t.runs[0].cfg.seed,
-            t.runs[cfg.runs - 1].cfg.seed,
-            first.path.display(),
-            last.path.display()
-        ),
-        [] => unreachable!("--runs is at least 1"),
-    };
-    progress.println(&format!("training on {} with {} copies; {place}", t.be.name(), cfg.envs));
-    let label = |p: usize| if cfg.runs > 1 { format!("seed {}: ", t.runs[p].cfg.seed) } else { String::new() };
-    let labels: Vec<String> = (0..cfg.runs).map(label).collect();
-    let start = Instant::now();
-    let (mut last_log_steps, mut last_log_time, mut last_flush) = (t.env_steps, Instant::now(), Instant::now());
-    let mut recent: Vec<Vec<f64>> = vec![Vec::new(); cfg.runs];
-    let mut finished = vec![false; cfg.runs];
-    while finished.contains(&false) {
-        // A stop signal is taken between iterations, when every file is as the last one left it.
-        if let Some(signal) = signals::requested() {
-            return Err(stop(&mut t, dirs, &finished, signal));
-        }
-        let rounds_before: Vec<usize> = t.runs.iter().map(|r| r.rounds).collect();
-        let it = match t.iterate() {
-            Ok(it) => it,
-            Err(e) => return Err(explained(&t, e, dirs)),
-        };
-        for (p, (dir, done)) in dirs.iter_mut().zip(&it.runs).enumerate().filter(|(p, _)| !finished[*p]) {
-            for r in done.rounds.iter().filter(|r| r.episode <= cfg.episodes) {
-                dir.round(r)?;
-                recent[p].push(r.env_return);
-            }
-            for inc in done.increments.iter().filter(|inc| inc.episode <= cfg.episodes) {
-                dir.increment(inc)?;
-                progress.println(&format!("{}round {}: skills {} -> {}", labels[p], inc.episode, inc.from, inc.to));
-            }
-            // What ended past --episodes waits in the final checkpoint, for a run trained further.
-            t.pending[p] = RunIteration {
-                rounds: done.rounds.iter().filter(|r| r.episode > cfg.episodes).cloned().collect(),
-                increments: done.increments.iter().filter(|inc| inc.episode > cfg.episodes).copied().collect(),
-            };
-        }
-        let due = t.env_steps - last_log_steps >= cfg.log_every as u64;
-        let ending: Vec<bool> = (0..cfg.runs).map(|p| !finished[p] && t.runs[p].rounds >= cfg.episodes).collect();
-        // A checkpoint on the way for each run that passed a multiple of --checkpoint-every.
-        for p in (0..cfg.runs).filter(|&p| !finished[p] && !ending[p] && cfg.checkpoint_every > 0) {
-            let every = cfg.checkpoint_every;
-            if t.runs[p].rounds / every > rounds_before[p] / every {
-                let event = json!({ "event": "checkpoint", "rounds": t.runs[p].rounds, "env_steps": t.env_steps });
-                if let Err(e) = t.save_checkpoint(p, &mut dirs[p], &event) {
-                    return Err(explained(&t, e, dirs));
-                }
-            }
-        }
-        if last_flush.elapsed().as_secs_f64() >= 2.0 {
-            for dir in dirs.iter_mut() {
-                dir.flush()?;
-            }
-            last_flush = Instant::now();
-        }
-        if !(due || ending.contains(&true)) {
-            continue;
-        }
-        let sps = (t.env_steps - last_log_steps) as f64 / last_log_time.elapsed().as_secs_f64().max(1e-9);
-        let stats = t.read_stats();
-        if let Some(s) = &stats {
-            let names = ["the critics' loss", "the actor's loss", "the discriminator's loss", "the pseudo-reward", "α"];
-            if let Some((name, x)) =
-                names.iter().zip(s).find_map(|(n, v)| v.iter().find(|x| !x.is_finite()).map(|x| (n, x)))
-            {
-                return Err(diverged(&t, &format!("{name} is {x}"), dirs));
-            }
-        }
-        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-        let all_recent: Vec<f64> = recent.iter().flatten().copied().collect();
-        for p in (0..cfg.runs).filter(|&p| !finished[p] && (due || ending[p])) {
-            let mut line = t.log_line(p, stats.as_ref(), sps, mean(&recent[p]));
-            line["time_s"] = json!(start.elapsed().as_secs_f64());
-            dirs[p].log(&line)?;
-            dirs[p].flush()?;
-            recent[p].clear();
-        }
-        for p in (0..cfg.runs).filter(|&p| ending[p]) {
-            let time_s = start.elapsed().as_secs_f64();
-            let end = json!({ "event": "end", "rounds": cfg.episodes, "env_steps": t.env_steps, "time_s": time_s });
-            if let Err(e) = t.save_checkpoint(p, &mut dirs[p], &end) {
-                return Err(explained(&t, e, dirs));
-            }
-            finished[p] = true;
-        }
-        let n: Vec<String> = t.runs.iter().map(|r| r.schedule.n().to_string()).collect();
-        let returns = match mean(&all_recent) {
-            Some(r) => format!("mean return {r:.2}"),
-            None => "no episode ended since the last report".into(),
-        };
-        let status = format!("n={} steps={} sps={:.0} {returns}", n.join(","), t.env_steps, sps * cfg.runs as f64);
-        progress.update(t.runs.iter().map(|r| r.rounds.min(cfg.episodes)).sum(), &status);
-        if due {
-            (last_log_steps, last_log_time) = (t.env_steps, Instant::now());
-        }
-    }
-    progress.finish();
-    Ok(t)
-}
-
-/// A stop signal arrived: checkpoint every run still going, and say how to go on.
-fn stop<B: Backend>(t: &mut Trainer<B>, dirs: &mut [RunDir], finished: &[bool], signal: i32) -> Error {
-    let name = signals::name(signal);
-    let mut going = Vec::new();
-    for (p, dir) in dirs.iter_mut().enumerate().filter(|(p, _)| !finished[*p]) {
-        let event = json!({ "event": "stopped", "signal": name, "rounds": t.runs[p].rounds, "env_steps": t.env_steps });
-        if let Err(e) = t.save_checkpoint(p, dir, &event) {
-            return e;
-        }
-        going.push(dir.path.display().to_string());
-    }
-    let resume: Vec<String> = going.iter().map(|d| format!("iterdiayn-gpu train --resume {d}")).collect();
-    Error::Stopped {
-        signal,
-        message: format!(
-            "stopped by {name} after {} environment steps; the checkpoint holds everything, continue with: {}",
-            t.env_steps,
-            resume.join(" ; ")
-        ),
     }
 }
