@@ -405,9 +405,7 @@ fn refused_leaving_nothing(args: &[&str], out: &Path, needle: &str) {
 fn hostile_counts_are_refused_before_anything_is_made() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = out.to_str().unwrap();
     let train = |extra: &[&'static str]| -> Vec<String> { tiny_args(&out, extra) };
-    let args = |v: Vec<String>| v;
     for (extra, needle) in [
         (vec!["--seed", "9223372036854775808"], "2^63"),
         (vec!["--seed", "9223372036854775807", "--runs", "2"], "the last run's seed"),
@@ -416,7 +414,7 @@ fn hostile_counts_are_refused_before_anything_is_made() {
         (vec!["--buffer-size", "1000000000000"], "needs about"),
         (vec!["--env-threads", "100000"], "more than the 3 environment copies"),
     ] {
-        let a = args(train(&extra));
+        let a = train(&extra);
         let started = std::time::Instant::now();
         refused_leaving_nothing(&a.iter().map(String::as_str).collect::<Vec<_>>(), &out, needle);
         assert!(started.elapsed().as_secs() < 20, "{extra:?} took {:?} to be refused", started.elapsed());
@@ -424,7 +422,6 @@ fn hostile_counts_are_refused_before_anything_is_made() {
     // Negative values are values, not flags.
     ok(&tiny(&out, &["--method", "diverse1", "--threshold", "-1"]));
     assert_eq!(iterdiayn_gpu::config::TrainConfig::load(&out.join("config.toml")).unwrap().threshold, Some(-1.0));
-    let _ = o;
 }
 
 #[cfg(feature = "gpu")]

@@ -6,7 +6,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use crate::common::{csv_rows, ok, tiny, tiny_args};
+use crate::common::{csv_rows, ok, tiny};
 
 /// The scalars of `dir` as TensorBoard reads them: tag → [(step, value)].
 fn tensorboard(dir: &Path) -> serde_json::Map<String, Value> {
@@ -67,5 +67,4 @@ fn a_resumed_run_shows_each_step_once_in_tensorboard() {
     assert_eq!(rows.len(), 12);
     let want: Vec<u64> = rows.iter().map(|r| r[10].parse().unwrap()).collect();
     assert_eq!(steps, want);
-    let _ = tiny_args;
 }
