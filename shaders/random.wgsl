@@ -1,15 +1,14 @@
 // Philox4x32-10 keyed by (seed, stream), as in src/rng.rs: any random number is a pure function
-// of its position, so the GPU draws exactly the numbers the CPU draws.
+// of its position, so the GPU draws exactly the numbers the CPU draws. Run r of a draw uses the
+// seed seeds[r] (low and high words), its own run's seed.
 
 struct DrawParams {
     // How many numbers (normal, below) or rows per run (sample_rows).
     count: u32,
-    // Numbers per run (normal; run r draws from the stream of seed + r).
+    // Numbers per run (normal; run r draws from the stream of seeds[r]).
     per_run: u32,
     // Indices are drawn in [0, upper).
     upper: u32,
-    seed_lo: u32,
-    seed_hi: u32,
     stream: u32,
     // The position of the first number.
     offset_lo: u32,
@@ -28,6 +27,7 @@ struct DrawParams {
 @group(0) @binding(1) var<storage, read> block0: array<f32>;
 @group(0) @binding(2) var<storage, read> block1: array<f32>;
 @group(0) @binding(3) var<storage, read> block2: array<f32>;
+@group(0) @binding(4) var<storage, read> seeds: array<vec2<u32>>;
 @group(0) @binding(5) var<storage, read_write> numbers: array<f32>;
 @group(0) @binding(5) var<storage, read_write> drawn0: array<f32>;
 @group(0) @binding(6) var<storage, read_write> drawn1: array<f32>;
@@ -61,11 +61,9 @@ fn mul_wide(a: u32, b: u32) -> vec2<u32> {
     return vec2<u32>(lo, hi);
 }
 
-// Block `block` (a 64-bit number as low, high) of the stream of seed + run.
+// Block `block` (a 64-bit number as low, high) of run `run`'s stream.
 fn block(lo: u32, hi: u32, run: u32) -> vec4<u32> {
-    let seed_lo = draw.seed_lo + run;
-    let seed_hi = draw.seed_hi + select(0u, 1u, seed_lo < draw.seed_lo);
-    return philox(vec4<u32>(lo, hi, draw.stream, 0u), vec2<u32>(seed_lo, seed_hi));
+    return philox(vec4<u32>(lo, hi, draw.stream, 0u), seeds[run]);
 }
 
 // Position offset + i as (low, high).
@@ -81,7 +79,7 @@ fn shift_down(pos: vec2<u32>, bits: u32) -> vec2<u32> {
 }
 
 // Standard normals: Box–Muller on block position / 2, cosine for even positions, sine for odd;
-// `per_run` numbers per run, run r from the stream of seed + r. With pair = 1, a second draw of
+// `per_run` numbers per run, run r from the stream of seeds[r]. With pair = 1, a second draw of
 // as many follows in `numbers` (runs stacked), at the `per_run` positions of each run after the
 // first's.
 @compute @workgroup_size(256)
@@ -121,7 +119,7 @@ fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     numbers[i] = f32(below_at(i, 0u));
 }
 
-// A replay batch: for each run, `count` rows drawn from its own stream (seed + run) among the
+// A replay batch: for each run, `count` rows drawn from its own stream (seeds[run]) among the
 // first `upper` of its `capacity` rows, of up to three blocks ([runs, capacity, width0..2])
 // into drawn0–drawn2 ([runs, count, ·]).
 @compute @workgroup_size(256)

@@ -35,6 +35,93 @@ pub enum Command {
     Devices,
     /// Print the paper's results table (Top-1, Top-3, average of per-skill returns) from runs.
     Table(TableArgs),
+    /// Train a grid of methods × swept settings × seeds, side by side on one device, or write it
+    /// as a Slurm job array.
+    Grid(GridArgs),
+}
+
+/// `grid`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct GridArgs {
+    /// A grid folder (with its grid.toml) to go on with: trains what is not yet trained, or with
+    /// --task only that array task's runs. Give no other settings with it.
+    #[arg(value_name = "GRID")]
+    pub folder: Option<PathBuf>,
+    /// The methods, comma separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "baseline,naive,envinformed,diverse1,diverse2")]
+    pub methods: Vec<crate::config::Method>,
+    /// The seeds, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub seeds: Vec<u64>,
+    /// A setting each run may have of its own and its values, as SETTING=V1,V2 (for example
+    /// threshold=0.5,0.7); give it again for another setting. Settings that shape the networks,
+    /// the environment or the updates are one for the whole grid.
+    #[arg(long, value_name = "SETTING=VALUES")]
+    pub sweep: Vec<String>,
+    /// Runs trained side by side in one pass (default: every run on a GPU, one at a time on the
+    /// CPU, where that is fastest per run).
+    #[arg(long)]
+    pub runs_per_pass: Option<usize>,
+    /// Train only array task K's runs of the grid in GRID (what a Slurm array task runs).
+    #[arg(long, value_name = "K", requires = "folder")]
+    pub task: Option<usize>,
+    /// Write the grid's Slurm job array (grid.sbatch in the grid folder) and print the sbatch
+    /// command, instead of training.
+    #[arg(long)]
+    pub slurm: bool,
+    /// Runs per array task.
+    #[arg(long, default_value_t = 1)]
+    pub runs_per_task: usize,
+    /// Slurm partition of the array's tasks.
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// Slurm time limit of each task (for example 02:00:00).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// GPUs per array task.
+    #[arg(long, requires = "slurm")]
+    pub gpus_per_task: Option<usize>,
+    /// CPUs per array task.
+    #[arg(long, requires = "slurm")]
+    pub cpus_per_task: Option<usize>,
+    /// The settings every run starts from (--out is the grid folder).
+    #[command(flatten)]
+    pub cfg: TrainConfig,
+}
+
+/// A grid's flags that its plan replaces or that a grid folder already holds: one sentence
+/// for each misuse, before anything runs.
+fn check_grid_flags(matches: &clap::ArgMatches) -> Result<()> {
+    let given = |id: &str| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
+    for (id, instead) in [("method", "--methods"), ("seed", "--seeds"), ("runs", "--runs-per-pass")] {
+        if given(id) {
+            return Err(Error::Config(format!(
+                "grid takes {instead}, not --{id} (each run of a grid has its own, from the grid's lists)"
+            )));
+        }
+    }
+    if matches.get_one::<PathBuf>("folder").is_none() {
+        return Ok(());
+    }
+    let kept = [
+        "folder",
+        "task",
+        "runs_per_pass",
+        "slurm",
+        "runs_per_task",
+        "partition",
+        "time",
+        "gpus_per_task",
+        "cpus_per_task",
+    ];
+    let ids: Vec<String> = matches.ids().map(|id| id.to_string()).collect();
+    if let Some(id) = ids.iter().find(|id| !kept.contains(&id.as_str()) && given(id)) {
+        return Err(Error::Config(format!(
+            "--{} cannot be given with a grid folder, whose grid.toml holds every run's settings; make a new grid with --out instead",
+            id.replace('_', "-")
+        )));
+    }
+    Ok(())
 }
 
 /// The policies `rollout` can run.
@@ -84,7 +171,7 @@ pub struct RolloutArgs {
 /// `table`'s arguments.
 #[derive(Debug, Clone, Args)]
 pub struct TableArgs {
-    /// Run directories (each with config.toml and metrics.csv).
+    /// Run directories (each with config.toml and metrics.csv), or grid folders (each of their runs).
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
     /// Also write the table as CSV to this file.
@@ -178,7 +265,11 @@ fn env_help() -> String {
 /// The command line with the help that depends on the build (which environments it has).
 pub fn command() -> clap::Command {
     let env = |c: clap::Command| c.mut_arg("env", |a| a.help(env_help()));
-    env(Cli::command()).mut_subcommand("train", env).mut_subcommand("bench", env).mut_subcommand("rollout", env)
+    env(Cli::command())
+        .mut_subcommand("train", env)
+        .mut_subcommand("bench", env)
+        .mut_subcommand("rollout", env)
+        .mut_subcommand("grid", env)
 }
 
 /// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.
@@ -188,7 +279,13 @@ where
     T: Into<OsString> + Clone,
 {
     let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
-    let cli = Cli::from_arg_matches(&command().try_get_matches_from(&args)?)?;
+    let matches = command().try_get_matches_from(&args)?;
+    let cli = Cli::from_arg_matches(&matches)?;
+    if let Some(grid) = matches.subcommand_matches("grid") {
+        if let Err(e) = check_grid_flags(grid) {
+            return Ok(Err(e));
+        }
+    }
     let train = match &cli.command {
         Some(Command::Train(t)) => Some(t),
         None => Some(&cli.train),

@@ -59,6 +59,23 @@ value_enum!(GpuProduct {
     Small => "small": "The 16×16 kernel (one output per thread) for every product",
 });
 
+/// The settings (as config.toml names them) that each run of a grid may have of its own: what
+/// a schedule or the run's own bookkeeping reads. Every other setting shapes the networks, the
+/// environment or the updates, which runs side by side share.
+pub const PER_RUN: &[&str] = &[
+    "method",
+    "seed",
+    "rules",
+    "skills",
+    "start_skills",
+    "skill_increment",
+    "min_rounds",
+    "min_rounds_mult",
+    "interval",
+    "window",
+    "threshold",
+];
+
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -198,6 +215,7 @@ impl TrainConfig {
             auto_alpha: self.auto_alpha,
             runs: self.runs,
             seed: self.seed,
+            run_seeds: None,
         }
     }
 
@@ -230,6 +248,28 @@ impl TrainConfig {
     /// The diverse methods' threshold in force.
     pub fn threshold(&self) -> f64 {
         self.threshold.unwrap_or(if self.method == Method::Diverse2 { 0.05 } else { 0.7 })
+    }
+
+    /// These settings without those a run of a grid may have of its own ([`PER_RUN`]): what
+    /// runs side by side must share.
+    pub fn shared_part(&self) -> TrainConfig {
+        let d = TrainConfig::default();
+        TrainConfig {
+            seed: d.seed,
+            method: d.method,
+            rules: d.rules,
+            skills: d.skills,
+            start_skills: d.start_skills,
+            skill_increment: d.skill_increment,
+            min_rounds: d.min_rounds,
+            min_rounds_mult: d.min_rounds_mult,
+            interval: d.interval,
+            window: d.window,
+            threshold: d.threshold,
+            runs: 1,
+            out: None,
+            ..self.clone()
+        }
     }
 
     /// The settings of run p of the runs trained side by side: its own seed, one run, as

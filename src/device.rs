@@ -19,6 +19,25 @@ pub enum Device {
     Gpu(Arc<GpuContext>),
 }
 
+/// Evaluate `$body` with `$be` bound to a fresh backend of `$device` (a `&Device`): the one
+/// place a command turns the device it resolved into the backend type it trains with.
+#[macro_export]
+macro_rules! on_device {
+    ($device:expr, $be:ident => $body:expr) => {
+        match $device {
+            $crate::device::Device::Cpu => {
+                let $be = $crate::backend::CpuBackend::<f32>::new();
+                $body
+            }
+            #[cfg(feature = "gpu")]
+            $crate::device::Device::Gpu(ctx) => {
+                let $be = $crate::backend::gpu::GpuBackend::new(ctx.clone());
+                $body
+            }
+        }
+    };
+}
+
 /// Resolve `--device`: `auto` takes a hardware GPU when there is one, else the CPU (a software
 /// adapter is never chosen by `auto`); `gpu` takes the best adapter there is, software ones
 /// included, and is an error when there is none. Returns the device and a sentence for the log.

@@ -6,6 +6,7 @@ pub mod backend;
 pub mod collect;
 pub mod config;
 pub mod error;
+pub mod grid;
 pub mod replay;
 pub mod rng;
 pub mod run;

@@ -20,6 +20,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(args)) => commands::bench::run(&args),
         Some(Command::Table(args)) => commands::table(&args),
         Some(Command::Devices) => commands::devices(),
+        Some(Command::Grid(args)) => commands::grid::grid(&args),
         Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {

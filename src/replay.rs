@@ -6,7 +6,7 @@
 use crate::algo::Batch;
 use crate::backend::Backend;
 use crate::error::{Error, Result};
-use crate::rng::{RngKey, Stream};
+use crate::rng::{AxisKey, Seeds, Stream};
 
 /// Column layout of a transition row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +50,7 @@ pub struct Replay<B: Backend> {
     capacity: usize,
     len: usize,
     head: usize,
-    seed: u64,
+    seeds: Seeds,
     sampled: u64,
     added: u64,
 }
@@ -67,9 +67,9 @@ pub struct ReplayPosition {
 
 impl<B: Backend> Replay<B> {
     /// An empty buffer of `capacity` transitions for each of `runs` runs; run p's batches are
-    /// drawn from the replay stream of `seed + p`. An error when one column block would not fit
-    /// in a device buffer.
-    pub fn new(be: &B, layout: Layout, capacity: usize, runs: usize, seed: u64) -> Result<Self> {
+    /// drawn from the replay stream of its seed, `seeds.run(p)`. An error when one column block
+    /// would not fit in a device buffer.
+    pub fn new(be: &B, layout: Layout, capacity: usize, runs: usize, seeds: Seeds) -> Result<Self> {
         let widths = layout.block_widths();
         let widest = widths.iter().max().copied().unwrap_or(1);
         if capacity.saturating_mul(widest).saturating_mul(runs) > be.max_elements() {
@@ -83,7 +83,7 @@ impl<B: Backend> Replay<B> {
             )));
         }
         let blocks = widths.iter().map(|&w| be.zeros([runs, capacity, w])).collect();
-        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seed, sampled: 0, added: 0 })
+        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seeds, sampled: 0, added: 0 })
     }
 
     /// Transitions each run's ring holds.
@@ -160,10 +160,10 @@ impl<B: Backend> Replay<B> {
     /// positions of the run's replay stream that no other batch uses.
     pub fn sample(&mut self, be: &B, batch: usize) -> Batch<B::Tensor> {
         assert!(self.len > 0, "sampling from an empty replay buffer");
-        let key = RngKey::new(self.seed, Stream::Replay);
+        let key = AxisKey::new(self.seeds.clone(), Stream::Replay);
         let blocks: Vec<&B::Tensor> = self.blocks.iter().collect();
         let [obs, action, next_obs, skill, done]: [B::Tensor; 5] = be
-            .sample_rows(&blocks, key, self.sampled, self.len, batch)
+            .sample_rows(&blocks, &key, self.sampled, self.len, batch)
             .try_into()
             .unwrap_or_else(|_| unreachable!("five blocks"));
         self.sampled += batch as u64;
@@ -180,7 +180,7 @@ mod tests {
     fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
         let be = CpuBackend::<f32>::new();
         let layout = Layout { obs_dim: 2, act_dim: 1 };
-        let mut replay = Replay::new(&be, layout, 5, 1, 0).unwrap();
+        let mut replay = Replay::new(&be, layout, 5, 1, Seeds::From(0)).unwrap();
         let mut rows = Vec::new();
         for t in 0..7 {
             let x = t as f32;
@@ -217,13 +217,13 @@ mod tests {
         }
         let w = layout.width();
         // 11 transitions in a ring of 4: it wrapped twice and holds 7..=10.
-        let mut going = Replay::new(&be, layout, 4, 1, 3).unwrap();
+        let mut going = Replay::new(&be, layout, 4, 1, Seeds::From(3)).unwrap();
         going.extend(&be, &rows[..6 * w]);
         going.sample(&be, 5);
         going.extend(&be, &rows[6 * w..]);
         let at = going.position();
         assert_eq!(at, ReplayPosition { added: 11, sampled: 5 });
-        let mut restored = Replay::new(&be, layout, 4, 1, 3).unwrap();
+        let mut restored = Replay::new(&be, layout, 4, 1, Seeds::From(3)).unwrap();
         assert!(restored.restore(&be, at, &rows[6 * w..]).is_err(), "five rows for a ring of four");
         restored.restore(&be, at, &rows[7 * w..]).unwrap();
         assert_eq!(restored.len(), 4);
@@ -240,12 +240,19 @@ mod tests {
 
     #[test]
     fn each_run_keeps_its_own_ring_and_draws_as_a_one_run_buffer_of_its_seed() {
+        // Consecutive seeds (--runs) and a grid's, which repeat and skip.
+        for seeds in [vec![9, 10, 11], vec![9, 2, 9]] {
+            each_run_draws_as_alone(&seeds);
+        }
+    }
+
+    fn each_run_draws_as_alone(seeds: &[u64]) {
         let be = CpuBackend::<f32>::new();
         let layout = Layout { obs_dim: 1, act_dim: 1 };
-        let (runs, capacity, seed) = (3, 4, 9);
-        let mut together = Replay::new(&be, layout, capacity, runs, seed).unwrap();
+        let (runs, capacity) = (seeds.len(), 4);
+        let mut together = Replay::new(&be, layout, capacity, runs, Seeds::of(seeds)).unwrap();
         let mut apart: Vec<_> =
-            (0..runs).map(|p| Replay::new(&be, layout, capacity, 1, seed + p as u64).unwrap()).collect();
+            seeds.iter().map(|&s| Replay::new(&be, layout, capacity, 1, Seeds::From(s)).unwrap()).collect();
         // Three steps of two copies each; run p's transitions carry 100·p.
         for step in 0..3 {
             let mut rows = Vec::new();

@@ -38,10 +38,65 @@ impl RngKey {
         Self { seed, stream }
     }
 
-    /// The same stream for run p of a run axis: seed + p, so that run draws what a one-run
-    /// agent of that seed would.
-    pub fn run(self, p: usize) -> Self {
-        Self { seed: self.seed.wrapping_add(p as u64), ..self }
+    /// The same stream for every run of the runs of `--runs`, seeds `self.seed + p`.
+    pub fn axis(self) -> AxisKey {
+        AxisKey { seeds: Seeds::From(self.seed), stream: self.stream }
+    }
+}
+
+/// The seed of each run on a run axis.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Seeds {
+    /// Run p's seed is `first + p` (the runs of `--runs`).
+    From(u64),
+    /// Run p's seed is the p-th (the runs of a grid, which may share seeds and skip some).
+    Each(std::sync::Arc<[u64]>),
+}
+
+impl Seeds {
+    /// The seeds of `seeds`' runs, in run order: `From` when they count up from the first.
+    pub fn of(seeds: &[u64]) -> Self {
+        let first = seeds.first().copied().unwrap_or(0);
+        if seeds.iter().enumerate().all(|(p, &s)| s == first.wrapping_add(p as u64)) {
+            Self::From(first)
+        } else {
+            Self::Each(seeds.into())
+        }
+    }
+
+    /// Run p's seed.
+    pub fn run(&self, p: usize) -> u64 {
+        match self {
+            Self::From(first) => first.wrapping_add(p as u64),
+            Self::Each(seeds) => seeds[p],
+        }
+    }
+
+    /// The seeds of the first `runs` runs.
+    pub fn first_n(&self, runs: usize) -> Vec<u64> {
+        (0..runs).map(|p| self.run(p)).collect()
+    }
+}
+
+/// The key of one stream for every run of a run axis: run p draws what a one-run agent of its
+/// own seed would.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AxisKey {
+    /// Each run's seed.
+    pub seeds: Seeds,
+    /// Which use of randomness.
+    pub stream: Stream,
+}
+
+impl AxisKey {
+    /// The key of `stream` for runs of `seeds`.
+    pub fn new(seeds: Seeds, stream: Stream) -> Self {
+        Self { seeds, stream }
+    }
+
+    /// Run p's key.
+    pub fn run(&self, p: usize) -> RngKey {
+        RngKey::new(self.seeds.run(p), self.stream)
     }
 }
 
@@ -122,6 +177,14 @@ mod tests {
         assert_eq!(word(a, 17), word(a, 17));
         assert_ne!(word(a, 17), word(b, 17));
         assert_ne!(word(a, 17), word(c, 17));
+    }
+
+    #[test]
+    fn a_seed_list_that_counts_up_is_the_runs_of_one_seed() {
+        assert_eq!(Seeds::of(&[4, 5, 6]), Seeds::From(4));
+        let grid = Seeds::of(&[0, 1, 0, 1]);
+        assert_eq!(grid.first_n(4), vec![0, 1, 0, 1]);
+        assert_eq!(Seeds::From(u64::MAX).run(1), 0);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Multi-layer perceptrons and their Adam state, written against the backend trait.
 
 use crate::backend::{Activation, AdamStep, Backend, LinearGrads, Shape};
-use crate::rng::{self, RngKey, Stream};
+use crate::rng::{self, RngKey, Seeds, Stream};
 
 /// The sizes of an MLP: `[in, hidden…, out]`, ReLU between layers, none after the last.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -19,10 +19,10 @@ impl MlpConfig {
     }
 
     /// Weights drawn as PyTorch's `nn.Linear` does, U(±1/√in) for weights and biases, from
-    /// the init stream of `seed + p` for independent run p (of `independent`), at positions
+    /// the init stream of `seeds.run(p)` for independent run p (of `independent`), at positions
     /// `offset..`. Run index `c·independent + p` is copy c (a twin critic) of run p, so each run
-    /// gets exactly the weights a one-run network with seed `seed + p` gets.
-    pub fn init<B: Backend>(&self, be: &B, seed: u64, independent: usize, offset: u64) -> Mlp<B> {
+    /// gets exactly the weights a one-run network of its seed gets.
+    pub fn init<B: Backend>(&self, be: &B, seeds: &Seeds, independent: usize, offset: u64) -> Mlp<B> {
         let copies = self.runs / independent;
         let mut pos = offset;
         let mut draw = |rows: usize, cols: usize, fan_in: usize| {
@@ -31,7 +31,7 @@ impl MlpConfig {
             let mut data = Vec::with_capacity(self.runs * n);
             for i in 0..self.runs {
                 let (copy, run) = (i / independent, i % independent);
-                let key = RngKey::new(seed.wrapping_add(run as u64), Stream::Init);
+                let key = RngKey::new(seeds.run(run), Stream::Init);
                 let start = pos + (copy * n) as u64;
                 data.extend((0..n as u64).map(|j| (2.0 * rng::uniform(key, start + j) - 1.0) * bound));
             }

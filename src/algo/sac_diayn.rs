@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
 use crate::backend::Backend;
-use crate::rng::{RngKey, Stream};
+use crate::rng::{AxisKey, Seeds, Stream};
 
 // ---- settings ----------------------------------------------------------------------------------
 
@@ -44,8 +44,26 @@ pub struct AgentConfig {
     /// Independent runs trained side by side (the run axis P).
     pub runs: usize,
     /// The seed of the weights and of every random number the updates draw (run p of the run
-    /// axis uses `seed + p`).
+    /// axis uses `seed + p`, unless `run_seeds` names each run's).
     pub seed: u64,
+    /// Each run's seed, for runs whose seeds do not count up from `seed` (a grid's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_seeds: Option<Vec<u64>>,
+}
+
+impl AgentConfig {
+    /// Each run's seed.
+    pub fn seeds(&self) -> Seeds {
+        match &self.run_seeds {
+            Some(seeds) => Seeds::of(seeds),
+            None => Seeds::From(self.seed),
+        }
+    }
+
+    /// Run p's settings alone, as a one-run agent of its seed has them.
+    pub fn for_run(&self, p: usize) -> Self {
+        Self { runs: 1, seed: self.seeds().run(p), run_seeds: None, ..self.clone() }
+    }
 }
 
 /// One sampled batch, every tensor `[P, B, ·]`.
@@ -151,13 +169,14 @@ impl<B: Backend> Agent<B> {
     /// Fresh networks for `cfg`, weights drawn from `cfg.seed`.
     pub fn new(be: &B, cfg: AgentConfig) -> Self {
         let (o, a, k, h, p) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.hidden, cfg.runs);
-        // Run p of P draws from seed + p, so P runs side by side are P one-run agents.
+        // Run p of P draws from its own seed, so P runs side by side are P one-run agents.
         let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p);
         let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
         let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
-        let actor = actor_cfg.init(be, cfg.seed, p, 0);
-        let critic = critic_cfg.init(be, cfg.seed, p, actor_cfg.param_count(p));
-        let disc = disc_cfg.init(be, cfg.seed, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
+        let seeds = cfg.seeds();
+        let actor = actor_cfg.init(be, &seeds, p, 0);
+        let critic = critic_cfg.init(be, &seeds, p, actor_cfg.param_count(p));
+        let disc = disc_cfg.init(be, &seeds, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
         let log_alpha = be.upload(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
         Self {
             actor_opt: Adam::new(be, &actor.params, cfg.lr),
@@ -183,7 +202,7 @@ impl<B: Backend> Agent<B> {
     pub fn act(&self, be: &B, obs: &B::Tensor, skill: &B::Tensor, stream: Stream, noise_offset: u64) -> B::Tensor {
         let head = self.actor.forward(be, &self.actor_input(be, obs, skill));
         let [p, rows, _] = be.shape(&head);
-        let eps = be.normal(RngKey::new(self.cfg.seed, stream), noise_offset, [p, rows, self.cfg.act_dim]);
+        let eps = be.normal(&AxisKey::new(self.cfg.seeds(), stream), noise_offset, [p, rows, self.cfg.act_dim]);
         be.tanh_gaussian(&head, &eps).0
     }
 
@@ -249,8 +268,8 @@ impl<B: Backend> Agent<B> {
         let [p, rows, _] = be.shape(&batch.obs);
         // Positions per run: each run's stream is its own (see Backend::normal).
         let per_draw = (rows * self.cfg.act_dim) as u64;
-        let key = RngKey::new(self.cfg.seed, Stream::UpdateNoise);
-        be.normal_pair(key, self.updates * 2 * per_draw, [p, rows, self.cfg.act_dim])
+        let key = AxisKey::new(self.cfg.seeds(), Stream::UpdateNoise);
+        be.normal_pair(&key, self.updates * 2 * per_draw, [p, rows, self.cfg.act_dim])
     }
 
     /// The networks' inputs `s' ‖ one-hot(z)` and `s ‖ one-hot(z)`, stacked and apart.

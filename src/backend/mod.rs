@@ -11,7 +11,7 @@ pub mod gpu;
 
 pub use cpu::CpuBackend;
 
-use crate::rng::RngKey;
+use crate::rng::{AxisKey, RngKey};
 
 /// log σ is clamped to [-20, 2] (as in the SAC reference implementation) so σ stays usable.
 pub const LOG_STD_MIN: f64 = -20.0;
@@ -196,23 +196,23 @@ pub trait Backend: Sync {
 
     // ---- random numbers -----------------------------------------------------------------------
     /// Standard normal numbers: run p of the `[P, rows, cols]` result holds positions
-    /// `offset..offset + rows·cols` of the stream of seed `key.seed + p` (so independent runs
-    /// draw what one-run agents with those seeds would).
-    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
+    /// `offset..offset + rows·cols` of run p's stream `key.run(p)` (so independent runs draw
+    /// what one-run agents with their seeds would).
+    fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// Two draws of [`Backend::normal`] for `shape = [P, rows, cols]`, the second at the
     /// positions that follow the first's, stacked along the run axis into `[2P, rows, cols]`
     /// (an update's noise).
-    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> Self::Tensor;
+    fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
     /// A replay batch from `blocks` of `[P, capacity, ·]`: run p's `count` rows of each block at
     /// the indices `random_indices(key.run(p), offset, upper, count)` among its own first
-    /// `upper` rows, as `[P, count, ·]` (so each run draws what a one-run buffer of seed + p
+    /// `upper` rows, as `[P, count, ·]` (so each run draws what a one-run buffer of its seed
     /// would).
     fn sample_rows(
         &self,
         blocks: &[&Self::Tensor],
-        key: RngKey,
+        key: &AxisKey,
         offset: u64,
         upper: usize,
         count: usize,

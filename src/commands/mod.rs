@@ -3,6 +3,7 @@
 
 pub mod bench;
 mod devices;
+pub mod grid;
 pub mod rollout;
 mod table;
 mod train;

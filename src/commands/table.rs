@@ -10,7 +10,12 @@ pub fn table(args: &TableArgs) -> Result<()> {
         return Err(Error::Config("--eval-episodes must be at least 1".into()));
     }
     let mut runs = Vec::new();
-    for dir in &args.runs {
+    // A grid folder stands for each of its runs.
+    let mut dirs = Vec::new();
+    for path in &args.runs {
+        dirs.extend(crate::grid::run_folders(path)?);
+    }
+    for dir in &dirs {
         let mut r = crate::report::read_run(dir)?;
         if args.eval {
             // A run that cannot be evaluated (no checkpoint yet) still has its training figures.

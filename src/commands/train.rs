@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use crate::backend::CpuBackend;
 use crate::cli::TrainArgs;
 use crate::config::TrainConfig;
 use crate::device::{self, Device};
@@ -55,11 +54,7 @@ fn start(cfg: &TrainConfig, device: Device, why: &str, paths: &[std::path::PathB
         dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
     }
     signals::install();
-    match device {
-        Device::Cpu => drop(crate::train::train(cfg, CpuBackend::<f32>::new(), &mut dirs)?),
-        #[cfg(feature = "gpu")]
-        Device::Gpu(ctx) => drop(crate::train::train(cfg, crate::backend::gpu::GpuBackend::new(ctx), &mut dirs)?),
-    }
+    crate::on_device!(&device, be => drop(crate::train::train(cfg, be, &mut dirs)?));
     Ok(())
 }
 
@@ -83,7 +78,7 @@ fn memory_needed(cfg: &TrainConfig) -> Result<[(&'static str, f64); 3]> {
 }
 
 /// Refuse a run that cannot fit in this machine's available memory, before anything is made.
-fn check_memory(cfg: &TrainConfig) -> Result<()> {
+pub(crate) fn check_memory(cfg: &TrainConfig) -> Result<()> {
     let Some(available) = available_memory() else { return Ok(()) };
     let parts = memory_needed(cfg)?;
     let total: f64 = parts.iter().map(|(_, b)| b).sum();
@@ -139,11 +134,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
     let (device, why) = device::resolve(cfg.device)?;
     eprintln!("device: {why}");
     signals::install();
-    match device {
-        Device::Cpu => drop(crate::train::resume(cfg, CpuBackend::<f32>::new(), dir)?),
-        #[cfg(feature = "gpu")]
-        Device::Gpu(ctx) => drop(crate::train::resume(cfg, crate::backend::gpu::GpuBackend::new(ctx), dir)?),
-    }
+    crate::on_device!(&device, be => drop(crate::train::resume(cfg, be, dir)?));
     eprintln!("done: {}", dir.display());
     Ok(())
 }

@@ -4,7 +4,7 @@
 
 mod session;
 
-pub use session::{resume, train};
+pub use session::{resume, train, train_runs};
 
 use iterdiayn_envs::{CopyState, VecEnv};
 use serde_json::json;
@@ -17,7 +17,7 @@ use crate::collect::{action_spread, RunState, Seen};
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
-use crate::rng::Stream;
+use crate::rng::{Seeds, Stream};
 use crate::run::checkpoint::{self, CheckpointState, Extra, FORMAT};
 use crate::run::resume::{ReplayFile, ResumeState};
 use crate::run::RunDir;
@@ -69,17 +69,41 @@ pub struct Iteration {
 }
 
 impl<B: Backend> Trainer<B> {
-    /// A fresh run: copies reset, networks initialised, replay empty, first skills drawn.
+    /// Fresh runs (`cfg.runs` of them, seeds `cfg.seed + p`): copies reset, networks
+    /// initialised, replay empty, first skills drawn.
     pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
+        Self::of_runs(cfg, (0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be)
+    }
+
+    /// Fresh runs of their own settings side by side (a grid's): each of `runs` has its own
+    /// seed, method and schedule settings, and shares with `shared` everything else (see
+    /// [`TrainConfig::shared_part`]).
+    pub fn of_runs(shared: &TrainConfig, runs: Vec<TrainConfig>, be: B) -> Result<Self> {
+        let cfg = &TrainConfig { runs: runs.len(), ..shared.clone() };
         cfg.validate()?;
-        let runs: Vec<RunState> = (0..cfg.runs).map(|p| RunState::new(cfg.for_run(p))).collect();
+        for run in &runs {
+            run.validate()?;
+            if run.runs != 1 || run.shared_part() != cfg.shared_part() {
+                return Err(Error::Config(format!(
+                    "a run of seed {} differs from the others in settings that runs side by side share",
+                    run.seed
+                )));
+            }
+        }
+        let runs: Vec<RunState> = runs.into_iter().map(RunState::new).collect();
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
         let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
         let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.max_episode_steps, threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
-        let agent = Agent::new(&be, cfg.agent_config(layout.obs_dim, layout.act_dim));
-        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, cfg.seed)?;
+        let seeds = Seeds::of(&seeds);
+        let agent_cfg = AgentConfig {
+            seed: seeds.run(0),
+            run_seeds: matches!(seeds, Seeds::Each(_)).then(|| seeds.first_n(cfg.runs)),
+            ..cfg.agent_config(layout.obs_dim, layout.act_dim)
+        };
+        let agent = Agent::new(&be, agent_cfg);
+        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?;
         let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());
         Ok(Self {
             cfg: cfg.clone(),
@@ -139,7 +163,7 @@ impl<B: Backend> Trainer<B> {
             })
             .collect();
         venv.restore(&states).map_err(|e| bad(e.to_string()))?;
-        let mut replay = Replay::new(&be, layout, cfg.buffer_size, 1, cfg.seed)?;
+        let mut replay = Replay::new(&be, layout, cfg.buffer_size, 1, Seeds::From(cfg.seed))?;
         let added = resume.replay.added;
         let held = added.min(cfg.buffer_size as u64);
         let rows = ReplayFile::new(dir, layout.width()).read(added - held, added)?;
@@ -178,12 +202,12 @@ impl<B: Backend> Trainer<B> {
         self.be.upload(&z, [p, copies, 1])
     }
 
-    /// The Diverse2 metric at each run's copies' current states: for each copy, the distance of
-    /// the newest skill's action to every other active skill's, from one actor pass over runs ×
-    /// skills × copies (each run's skills padded to the most any run has). Paper rules: mean
-    /// actions, averaged over the other n − 1 skills; reference rules: sampled actions, summed
-    /// over all n skills.
-    fn diverse2_step(&self, obs: &[f32]) -> Vec<Vec<f64>> {
+    /// The Diverse2 metric at the copies' current states of each run that follows Diverse2
+    /// (`None` for the others): for each copy, the distance of the newest skill's action to
+    /// every other active skill's, from one actor pass over runs × skills × copies (each run's
+    /// skills padded to the most any run has). Paper rules: mean actions, averaged over the
+    /// other n − 1 skills; reference rules: sampled actions, summed over all n skills.
+    fn diverse2_step(&self, obs: &[f32]) -> Vec<Option<Vec<f64>>> {
         let (copies, od, ad) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
         let widest = self.runs.iter().map(|r| r.schedule.n()).max().unwrap_or(1);
         let mut rep = Vec::with_capacity(self.runs.len() * widest * copies * od);
@@ -194,25 +218,32 @@ impl<B: Backend> Trainer<B> {
         }
         let obs_t = self.be.upload(&rep, [self.runs.len(), widest * copies, od]);
         let z = self.skill_tensor(widest * copies, |_, i| i / copies);
-        let actions = match self.cfg.rules {
-            Rules::Paper => self.agent.act_mean(&self.be, &obs_t, &z),
-            Rules::Reference => {
-                // Positions for every skill the run could have, so they depend on nothing else.
-                let offset = self.env_steps * (self.cfg.max_skills * ad) as u64;
-                self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset)
-            }
-        };
-        let a = self.be.download(&actions);
+        // Each kind of action that some run's rules ask for, for every run.
+        let follows = |rules: Rules| self.runs.iter().any(|r| r.cfg.method == Method::Diverse2 && r.cfg.rules == rules);
+        let mean = follows(Rules::Paper).then(|| self.be.download(&self.agent.act_mean(&self.be, &obs_t, &z)));
+        let sampled = follows(Rules::Reference).then(|| {
+            // Positions for every skill the run could have, so they depend on nothing else.
+            let offset = self.env_steps * (self.cfg.max_skills * ad) as u64;
+            self.be.download(&self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset))
+        });
         self.runs
             .iter()
             .enumerate()
             .map(|(p, run)| {
+                if run.cfg.method != Method::Diverse2 {
+                    return None;
+                }
+                let a = match run.cfg.rules {
+                    Rules::Paper => mean.as_deref(),
+                    Rules::Reference => sampled.as_deref(),
+                }
+                .unwrap_or_else(|| unreachable!("drawn above for the runs that follow these rules"));
                 let n = run.schedule.n();
                 let row = |k: usize, c: usize| {
                     let at = ((p * widest + k) * copies + c) * ad;
                     &a[at..at + ad]
                 };
-                (0..copies).map(|c| action_spread(self.cfg.rules, n, |k| row(k, c))).collect()
+                Some((0..copies).map(|c| action_spread(run.cfg.rules, n, |k| row(k, c))).collect())
             })
             .collect()
     }
@@ -237,10 +268,10 @@ impl<B: Backend> Trainer<B> {
         if let Some(x) = actions.iter().find(|x| !x.is_finite()) {
             return Err(Error::Diverged(format!("an action of the policy is {x}")));
         }
-        if self.cfg.method == Method::Diverse2 {
+        if self.runs.iter().any(|r| r.cfg.method == Method::Diverse2) {
             let spread = self.diverse2_step(&obs);
             for (run, spread) in self.runs.iter_mut().zip(spread) {
-                for (ep, d) in run.episodes.iter_mut().zip(spread) {
+                for (ep, d) in run.episodes.iter_mut().zip(spread.into_iter().flatten()) {
                     ep.diverse2 += d;
                 }
             }
@@ -265,7 +296,9 @@ impl<B: Backend> Trainer<B> {
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
         // The reference rules' Diverse1 sums every update's mean pseudo-reward.
-        let sums_rewards = self.cfg.method == Method::Diverse1 && self.cfg.rules == Rules::Reference;
+        let sums: Vec<bool> =
+            self.runs.iter().map(|r| r.cfg.method == Method::Diverse1 && r.cfg.rules == Rules::Reference).collect();
+        let sums_rewards = sums.contains(&true);
         let mut scored = Vec::new();
         while self.update_budget >= 1.0 {
             self.update_budget -= 1.0;
@@ -286,7 +319,10 @@ impl<B: Backend> Trainer<B> {
             // Read back once, after all of them.
             let losses = self.be.download_all(&scored.iter().map(|(loss, _)| loss).collect::<Vec<_>>());
             for ((_, log_n), loss) in scored.iter().zip(&losses) {
-                for (run, r) in self.runs.iter_mut().zip(mean_pseudo_reward(log_n, loss)) {
+                let summing = self.runs.iter_mut().zip(&sums).filter(|(_, &s)| s).map(|(run, _)| run);
+                let rewards =
+                    mean_pseudo_reward(log_n, loss).into_iter().zip(&sums).filter(|(_, &s)| s).map(|(r, _)| r);
+                for (run, r) in summing.zip(rewards) {
                     for ep in &mut run.episodes {
                         ep.update_reward += r;
                     }
@@ -344,7 +380,7 @@ impl<B: Backend> Trainer<B> {
         CheckpointState {
             format: FORMAT,
             config: run.cfg.clone(),
-            agent: AgentConfig { runs: 1, seed: run.cfg.seed, ..self.agent.cfg.clone() },
+            agent: self.agent.cfg.for_run(p),
             n_skills: run.schedule.n(),
             // The rounds in metrics.csv: copies ending together may pass --episodes.
             rounds: run.rounds.min(run.cfg.episodes),

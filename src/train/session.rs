@@ -16,10 +16,21 @@ use crate::run::{signals, RunDir};
 /// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
 /// runs still going carry on in the same dispatches.
 pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
-    let t = Trainer::new(cfg, be)?;
-    assert_eq!(dirs.len(), cfg.runs, "one run directory per run");
-    for dir in dirs.iter_mut() {
-        let start = json!({ "event": "start", "device": t.be.name(), "env": cfg.env, "envs": cfg.envs, "method": cfg.method, "runs_side_by_side": cfg.runs });
+    train_runs(cfg, (0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be, dirs)
+}
+
+/// Train runs of their own settings side by side (see [`Trainer::of_runs`]), run p's outputs
+/// into `dirs[p]`, as [`train`] does.
+pub fn train_runs<B: Backend>(
+    shared: &TrainConfig,
+    runs: Vec<TrainConfig>,
+    be: B,
+    dirs: &mut [RunDir],
+) -> Result<Trainer<B>> {
+    assert_eq!(dirs.len(), runs.len(), "one run directory per run");
+    let t = Trainer::of_runs(shared, runs, be)?;
+    for (dir, run) in dirs.iter_mut().zip(&t.runs) {
+        let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env, "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len() });
         dir.log(&start)?;
     }
     run_loop(t, dirs)
@@ -92,19 +103,23 @@ fn run_loop<B: Backend>(mut t: Trainer<B>, dirs: &mut [RunDir]) -> Result<Traine
     let mut progress = Progress::new(cfg.episodes * cfg.runs, cfg.runs);
     let place = match &*dirs {
         [one] => format!("run directory {}", one.path.display()),
-        [first, .., last] => format!(
-            "{} runs side by side, seeds {}..={}, run directories {} … {}",
-            cfg.runs,
-            t.runs[0].cfg.seed,
-            t.runs[cfg.runs - 1].cfg.seed,
-            first.path.display(),
-            last.path.display()
-        ),
+        [first, .., last] => {
+            format!(
+                "{} runs side by side, run directories {} … {}",
+                cfg.runs,
+                first.path.display(),
+                last.path.display()
+            )
+        }
         [] => unreachable!("--runs is at least 1"),
     };
     progress.println(&format!("training on {} with {} copies; {place}", t.be.name(), cfg.envs));
-    let label = |p: usize| if cfg.runs > 1 { format!("seed {}: ", t.runs[p].cfg.seed) } else { String::new() };
-    let labels: Vec<String> = (0..cfg.runs).map(label).collect();
+    // Runs side by side are told apart by their folders' names (seed-S, or a grid run's).
+    let label = |dir: &RunDir| match dir.path.file_name() {
+        Some(name) if cfg.runs > 1 => format!("{}: ", name.to_string_lossy()),
+        _ => String::new(),
+    };
+    let labels: Vec<String> = dirs.iter().map(label).collect();
     let start = Instant::now();
     let (mut last_log_steps, mut last_log_time, mut last_flush) = (t.env_steps, Instant::now(), Instant::now());
     let mut recent: Vec<Vec<f64>> = vec![Vec::new(); cfg.runs];

@@ -14,7 +14,7 @@ use iterdiayn_gpu::backend::gpu::{
 };
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
-use iterdiayn_gpu::rng::{self, RngKey, Stream};
+use iterdiayn_gpu::rng::{self, AxisKey, RngKey, Seeds, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
 use iterdiayn_gpu::train::Trainer;
 
@@ -264,13 +264,14 @@ fn random_kernels_match_the_cpu() {
         .enumerate()
         .map(|(i, &w)| t.up(&random(runs * rows * w, 20 + i as u64, 1.0), [runs, rows, w]))
         .unzip();
-    let key = RngKey::new(77, Stream::Replay);
+    // A grid's seeds: run 2 shares run 0's, run 1 has one below both.
+    let key = AxisKey::new(Seeds::of(&[77, 5, 77]), Stream::Replay);
     let offset = (1 << 32) - 20;
-    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), key, offset, rows - 3, 50);
-    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), key, offset, rows - 3, 50);
+    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50);
+    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50);
     for (i, (g, c)) in drawn_g.iter().zip(&drawn_c).enumerate() {
         close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
-        // Run r is run r's rows at the indices of seed + r, as a one-run buffer draws them.
+        // Run r is run r's rows at the indices of its seed, as a one-run buffer draws them.
         for r in 0..runs {
             let idx = t.cpu.random_indices(key.run(r), offset, rows - 3, 50);
             let expected = t.cpu.gather_rows(&t.cpu.runs(&blocks_c[i], r, 1), &idx);
@@ -282,20 +283,35 @@ fn random_kernels_match_the_cpu() {
     let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);
     t.same(
         "normal",
-        &t.gpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
-        &t.cpu.normal(key, (1u64 << 32) - 3, [1, 100, 3]),
+        &t.gpu.normal(&key.axis(), (1u64 << 32) - 3, [1, 100, 3]),
+        &t.cpu.normal(&key.axis(), (1u64 << 32) - 3, [1, 100, 3]),
     );
+    // Seeds counting up from one past 2^32 − 1 carry into the high word.
+    let carry = RngKey::new((1u64 << 32) - 2, Stream::UpdateNoise).axis();
+    t.same("normal, seeds across 2^32", &t.gpu.normal(&carry, 9, [4, 10, 3]), &t.cpu.normal(&carry, 9, [4, 10, 3]));
     // Both draws of a pair in one dispatch, for three runs, stacked; the second is a single
     // draw at the positions after the first's.
-    let (pair_g, pair_c) = (t.gpu.normal_pair(key, 50, [3, 40, 3]), t.cpu.normal_pair(key, 50, [3, 40, 3]));
-    t.same("normal_pair", &pair_g, &pair_c);
-    let second = t.cpu.normal(key, 50 + 120, [3, 40, 3]);
-    close(
-        "the second draw follows the first",
-        &t.cpu.download(&t.cpu.runs(&pair_c, 3, 3)),
-        &t.cpu.download(&second),
-        0.0,
-    );
+    let grid = AxisKey::new(Seeds::of(&[9, 2, 9]), Stream::UpdateNoise);
+    for key in [key.axis(), grid] {
+        let (pair_g, pair_c) = (t.gpu.normal_pair(&key, 50, [3, 40, 3]), t.cpu.normal_pair(&key, 50, [3, 40, 3]));
+        t.same("normal_pair", &pair_g, &pair_c);
+        let second = t.cpu.normal(&key, 50 + 120, [3, 40, 3]);
+        close(
+            "the second draw follows the first",
+            &t.cpu.download(&t.cpu.runs(&pair_c, 3, 3)),
+            &t.cpu.download(&second),
+            0.0,
+        );
+        for r in 0..3 {
+            let alone = t.cpu.normal(&key.run(r).axis(), 50, [1, 40, 3]);
+            close(
+                "run r draws its own seed's numbers",
+                &t.cpu.download(&t.cpu.runs(&pair_c, r, 1)),
+                &t.cpu.download(&alone),
+                0.0,
+            );
+        }
+    }
     let gi = t.gpu.download(&t.gpu.random_indices(key, 77, 1000, 300));
     let ci: Vec<f32> = t.cpu.random_indices(key, 77, 1000, 300).iter().map(|&i| i as f32).collect();
     assert_eq!(gi, ci, "replay indices");
@@ -836,8 +852,10 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
         seed,
         ..agent_config(obs, act, skills, hidden, runs)
     };
-    let mut on_gpu = Agent::new(&gpu, cfg(runs, seed));
-    let mut on_cpu: Vec<_> = (0..runs).map(|p| Agent::new(&cpu, cfg(1, seed + p as u64))).collect();
+    // A grid's seeds (not counting up): weights, action and update noise all per run.
+    let seeds = [seed, 7, seed + 1];
+    let mut on_gpu = Agent::new(&gpu, AgentConfig { run_seeds: Some(seeds.to_vec()), ..cfg(runs, seed) });
+    let mut on_cpu: Vec<_> = seeds.iter().map(|&s| Agent::new(&cpu, cfg(1, s))).collect();
     // Each run its own skill count (the runs' schedules move apart): a softmax over 2 of 2, 4
     // of 3 (reference rules) and 3 of 3 outputs.
     let counts = [(2, 2), (3, 4), (3, 3)].map(|(active, softmax)| SkillCount { active, softmax });

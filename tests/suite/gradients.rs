@@ -182,6 +182,7 @@ fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
         auto_alpha,
         runs: 2,
         seed: 17,
+        run_seeds: None,
     };
     let mut agent = Agent::new(&be, cfg);
     // Targets differ from the critics, as they do after a few updates.

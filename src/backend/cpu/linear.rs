@@ -146,10 +146,10 @@ mod tests {
         // splits.
         for &(rows, inp, out) in &[(64, 80, 70), (8, 5, 6)] {
             for runs in 1..=3 {
-                let x = be.normal(key, 0, [runs, rows, inp]);
-                let w = be.normal(key, 100_000, [runs, inp, out]);
-                let b = be.normal(key, 200_000, [runs, 1, out]);
-                let dy = be.normal(key, 300_000, [runs, rows, out]);
+                let x = be.normal(&key.axis(), 0, [runs, rows, inp]);
+                let w = be.normal(&key.axis(), 100_000, [runs, inp, out]);
+                let b = be.normal(&key.axis(), 200_000, [runs, 1, out]);
+                let dy = be.normal(&key.axis(), 300_000, [runs, rows, out]);
                 let y = be.linear(&x, &w, &b, Activation::Relu);
                 let (dx, grads) = crate::backend::linear_backward_alone(&be, &x, &w, &y, &dy, Activation::Relu, true);
                 let got = [&y, &dx.expect("asked for dx"), &grads.weight, &grads.bias];

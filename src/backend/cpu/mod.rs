@@ -21,7 +21,7 @@ pub use real::Real;
 pub use tensor::CpuTensor;
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
-use crate::rng::RngKey;
+use crate::rng::{AxisKey, RngKey};
 
 /// The CPU device, computing in `F`.
 #[derive(Debug, Clone, Copy, Default)]
@@ -129,11 +129,11 @@ impl<F: Real> Backend for CpuBackend<F> {
         layout::mean(t)
     }
 
-    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+    fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
         random::normal(key, offset, shape)
     }
 
-    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+    fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
         random::normal_pair(key, offset, shape)
     }
 
@@ -144,7 +144,7 @@ impl<F: Real> Backend for CpuBackend<F> {
     fn sample_rows(
         &self,
         blocks: &[&CpuTensor<F>],
-        key: RngKey,
+        key: &AxisKey,
         offset: u64,
         upper: usize,
         count: usize,

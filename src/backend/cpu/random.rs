@@ -2,9 +2,9 @@
 
 use super::{check, CpuTensor, Real};
 use crate::backend::Shape;
-use crate::rng::{self, RngKey};
+use crate::rng::{self, AxisKey, RngKey};
 
-pub(super) fn normal<F: Real>(key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+pub(super) fn normal<F: Real>(key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
     let per_run = (shape[1] * shape[2]) as u64;
     let data = (0..shape[0] as u64)
         .flat_map(|p| {
@@ -15,7 +15,7 @@ pub(super) fn normal<F: Real>(key: RngKey, offset: u64, shape: Shape) -> CpuTens
     CpuTensor { data, shape }
 }
 
-pub(super) fn normal_pair<F: Real>(key: RngKey, offset: u64, shape: Shape) -> CpuTensor<F> {
+pub(super) fn normal_pair<F: Real>(key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
     let per_run = (shape[1] * shape[2]) as u64;
     CpuTensor::stacked(&[normal(key, offset, shape), normal(key, offset + per_run, shape)])
 }
@@ -26,7 +26,7 @@ pub(super) fn random_indices(key: RngKey, offset: u64, upper: usize, count: usiz
 
 pub(super) fn sample_rows<F: Real>(
     blocks: &[&CpuTensor<F>],
-    key: RngKey,
+    key: &AxisKey,
     offset: u64,
     upper: usize,
     count: usize,

@@ -29,7 +29,7 @@ pub use shaders::{entry_bindings, param_layouts, shader_source, ParamLayout, COM
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::backend::GpuProduct;
-use crate::rng::RngKey;
+use crate::rng::{AxisKey, RngKey};
 
 /// f32 numbers in a device buffer, with their shape: the whole buffer, or one member of a group
 /// stored together (see [`Backend::upload_group`]).
@@ -97,6 +97,9 @@ pub struct GpuBackend {
     waits: AtomicUsize,
     /// Which kernel computes the matrix products.
     product: GpuProduct,
+    /// The seed of each run of the run axes drawn from so far, as the random kernels read them
+    /// (see [`random`]).
+    seed_tables: Mutex<HashMap<Vec<u64>, GpuTensor>>,
 }
 
 /// Parameter slots per submission; a longer run of dispatches submits early.
@@ -145,6 +148,7 @@ impl GpuBackend {
             submissions: AtomicUsize::new(0),
             waits: AtomicUsize::new(0),
             product: GpuProduct::Auto,
+            seed_tables: Mutex::new(HashMap::new()),
             ctx,
         }
     }
@@ -152,6 +156,20 @@ impl GpuBackend {
     /// This backend with `product` computing every matrix product (for tuning and tests).
     pub fn with_product(self, product: GpuProduct) -> Self {
         Self { product, ..self }
+    }
+
+    /// `seeds` on the device as the random kernels read them: each a pair of 32-bit words (low,
+    /// high), uploaded once per list.
+    pub(crate) fn seed_table(&self, seeds: Vec<u64>) -> GpuTensor {
+        let mut tables = self.seed_tables.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = tables.get(&seeds) {
+            return t.clone();
+        }
+        let words: Vec<f32> =
+            seeds.iter().flat_map(|&s| [f32::from_bits(s as u32), f32::from_bits((s >> 32) as u32)]).collect();
+        let t = self.upload(&words, [1, seeds.len(), 2]);
+        tables.insert(seeds, t.clone());
+        t
     }
 
     /// The adapter's description.
@@ -318,11 +336,11 @@ impl Backend for GpuBackend {
         loss::mean(self, t)
     }
 
-    fn normal(&self, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+    fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
         random::normal(self, key, offset, shape)
     }
 
-    fn normal_pair(&self, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+    fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
         random::normal_pair(self, key, offset, shape)
     }
 
@@ -333,7 +351,7 @@ impl Backend for GpuBackend {
     fn sample_rows(
         &self,
         blocks: &[&GpuTensor],
-        key: RngKey,
+        key: &AxisKey,
         offset: u64,
         upper: usize,
         count: usize,

@@ -20,6 +20,7 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         auto_alpha: false,
         runs,
         seed: 0,
+        run_seeds: None,
     }
 }
 
@@ -38,7 +39,8 @@ pub fn update_fixture<B: Backend>(
     let layout = Layout { obs_dim, act_dim };
     let agent = Agent::new(be, agent_config(obs_dim, act_dim, skills, hidden, runs));
     let size = 4 * batch;
-    let mut replay = Replay::new(be, layout, size, runs, 0).expect("a small replay buffer fits any device");
+    let mut replay = Replay::new(be, layout, size, runs, iterdiayn_gpu::rng::Seeds::From(0))
+        .expect("a small replay buffer fits any device");
     let mut rows = Vec::new();
     for p in 0..runs as u64 {
         // Run p's transitions from seed 1 + p.

@@ -3,7 +3,7 @@
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::Shape;
-use crate::rng::RngKey;
+use crate::rng::{AxisKey, RngKey};
 
 const FILE: &str = "random";
 
@@ -13,12 +13,10 @@ param_block!(
     DrawParams {
         /// Numbers (normal, below) or rows per run (sample_rows).
         count: u32,
-        /// Numbers per run (normal; run r from the stream of seed + r).
+        /// Numbers per run (normal; run r from the stream of seeds[r]).
         per_run: u32,
         /// Indices are drawn in [0, upper).
         upper: u32,
-        seed_lo: u32,
-        seed_hi: u32,
         stream: u32,
         offset_lo: u32,
         offset_hi: u32,
@@ -36,47 +34,54 @@ param_block!(
 /// The parameter blocks of `random.wgsl`.
 pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<DrawParams>(FILE)];
 
-/// `count` numbers of `key`'s streams from position `offset` on.
-fn draw(key: RngKey, offset: u64, count: usize) -> DrawParams {
+/// `count` numbers of `stream` from position `offset` on.
+fn draw(stream: crate::rng::Stream, offset: u64, count: usize) -> DrawParams {
     DrawParams {
         count: count as u32,
-        seed_lo: key.seed as u32,
-        seed_hi: (key.seed >> 32) as u32,
-        stream: key.stream as u32,
+        stream: stream as u32,
         offset_lo: offset as u32,
         offset_hi: (offset >> 32) as u32,
         ..DrawParams::default()
     }
 }
 
-pub(crate) fn normal(be: &GpuBackend, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+/// The inputs of a draw: up to three blocks at bindings 1–3 (the first standing in for those
+/// missing, which a draw reads none of) and the seed table at binding 4.
+fn inputs<'a>(blocks: &[&'a GpuTensor], seeds: &'a GpuTensor) -> [&'a GpuTensor; 4] {
+    let block = |i: usize| blocks.get(i).or(blocks.first()).copied().unwrap_or(seeds);
+    [block(0), block(1), block(2), seeds]
+}
+
+pub(crate) fn normal(be: &GpuBackend, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
     let out = be.tensor(shape);
-    // Run p's seed is key.seed + p.
-    let params = DrawParams { per_run: (shape[1] * shape[2]) as u32, ..draw(key, offset, out.len()) };
-    be.elementwise(FILE, "normal", out.len(), params, &[], &[&out]);
+    let seeds = be.seed_table(key.seeds.first_n(shape[0]));
+    let params = DrawParams { per_run: (shape[1] * shape[2]) as u32, ..draw(key.stream, offset, out.len()) };
+    be.elementwise(FILE, "normal", out.len(), params, &inputs(&[], &seeds), &[&out]);
     out
 }
 
-pub(crate) fn normal_pair(be: &GpuBackend, key: RngKey, offset: u64, shape: Shape) -> GpuTensor {
+pub(crate) fn normal_pair(be: &GpuBackend, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
     let [p, r, c] = shape;
     let out = be.tensor([2 * p, r, c]);
     let n = p * r * c;
-    let params = DrawParams { per_run: (r * c) as u32, pair: 1, ..draw(key, offset, n) };
-    be.elementwise(FILE, "normal", 2 * n, params, &[], &[&out]);
+    let seeds = be.seed_table(key.seeds.first_n(p));
+    let params = DrawParams { per_run: (r * c) as u32, pair: 1, ..draw(key.stream, offset, n) };
+    be.elementwise(FILE, "normal", 2 * n, params, &inputs(&[], &seeds), &[&out]);
     out
 }
 
 pub(crate) fn random_indices(be: &GpuBackend, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
     let out = be.tensor([1, count, 1]);
-    let params = DrawParams { upper: upper as u32, ..draw(key, offset, count) };
-    be.elementwise(FILE, "below", count, params, &[], &[&out]);
+    let seeds = be.seed_table(vec![key.seed]);
+    let params = DrawParams { upper: upper as u32, ..draw(key.stream, offset, count) };
+    be.elementwise(FILE, "below", count, params, &inputs(&[], &seeds), &[&out]);
     out
 }
 
 pub(crate) fn sample_rows(
     be: &GpuBackend,
     blocks: &[&GpuTensor],
-    key: RngKey,
+    key: &AxisKey,
     offset: u64,
     upper: usize,
     count: usize,
@@ -84,6 +89,7 @@ pub(crate) fn sample_rows(
     let [p, capacity, _] = blocks[0].shape;
     GpuBackend::check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
     let outs: Vec<GpuTensor> = blocks.iter().map(|b| be.tensor([p, count, b.shape[2]])).collect();
+    let seeds = be.seed_table(key.seeds.first_n(p));
     // Three blocks per dispatch, one per output binding; each draws the same indices.
     for (ins, outs) in blocks.chunks(3).zip(outs.chunks(3)) {
         let width = |i: usize| ins.get(i).map_or(0, |t| t.shape[2] as u32);
@@ -94,10 +100,10 @@ pub(crate) fn sample_rows(
             width0: width(0),
             width1: width(1),
             width2: width(2),
-            ..draw(key, offset, count)
+            ..draw(key.stream, offset, count)
         };
         let n = p * count * (0..3).map(width).sum::<u32>() as usize;
-        be.elementwise(FILE, "sample_rows", n, params, ins, &outs.iter().collect::<Vec<_>>());
+        be.elementwise(FILE, "sample_rows", n, params, &inputs(ins, &seeds), &outs.iter().collect::<Vec<_>>());
     }
     outs
 }

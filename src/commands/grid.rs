@@ -1,0 +1,213 @@
+//! `iterdiayn-gpu grid`: plan a grid and train it here in passes that share the run axis, go on
+//! with one that stopped, train one Slurm array task's runs, or write the Slurm job array.
+
+use std::path::{Path, PathBuf};
+
+use crate::cli::GridArgs;
+use crate::config::TrainConfig;
+use crate::device::{self, Device};
+use crate::error::{Error, Result};
+use crate::grid::{self, Grid, GridRequest, RunStatus};
+use crate::run::{self, signals, RunDir};
+
+/// Runs side by side in one pass on the CPU unless `--runs-per-pass` says otherwise: there,
+/// each run's products already keep both cores busy, and runs side by side share the cache
+/// (see docs/performance.md for the measurement).
+pub const CPU_RUNS_PER_PASS: usize = 1;
+
+/// The script a grid's Slurm job array runs, in the grid folder.
+const SBATCH_FILE: &str = "grid.sbatch";
+
+/// `iterdiayn-gpu grid`.
+pub fn grid(args: &GridArgs) -> Result<()> {
+    let (folder, grid) = match &args.folder {
+        Some(folder) => (folder.clone(), Grid::load(folder)?),
+        None => {
+            let Some(out) = args.cfg.out.clone() else {
+                return Err(Error::Config(
+                    "grid needs --out FOLDER, the folder that holds grid.toml and one folder per run".into(),
+                ));
+            };
+            // A bad environment name is caught before anything is written.
+            iterdiayn_envs::spec(&args.cfg.env)?;
+            let request = GridRequest {
+                base: &args.cfg,
+                methods: &args.methods,
+                seeds: &args.seeds,
+                sweeps: &args.sweep,
+                runs_per_task: args.runs_per_task,
+            };
+            let grid = Grid::plan(&request)?;
+            grid.write_or_match(&out)?;
+            (out, grid)
+        }
+    };
+    if args.runs_per_pass == Some(0) {
+        return Err(Error::Config("--runs-per-pass must be at least 1".into()));
+    }
+    if args.slurm {
+        return write_sbatch(&folder, &grid, args);
+    }
+    let range = match args.task {
+        Some(task) => grid.task_runs(task)?,
+        None => 0..grid.runs.len(),
+    };
+    let again = match args.task {
+        Some(task) => format!("iterdiayn-gpu grid --task {task} {}", folder.display()),
+        None => format!("iterdiayn-gpu grid {}", folder.display()),
+    };
+    train_runs(&folder, &grid, range, args.runs_per_pass).map_err(|e| match e {
+        Error::Stopped { signal, message } => {
+            Error::Stopped { signal, message: format!("{message}\nthe grid goes on where it stopped with: {again}") }
+        }
+        e => e,
+    })
+}
+
+/// Train runs `range` of `grid`: finished runs are left alone, stopped ones resumed one by
+/// one, and the rest trained side by side, `per_pass` at a time.
+fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pass: Option<usize>) -> Result<()> {
+    let (mut fresh, mut stopped, mut finished) = (Vec::new(), Vec::new(), 0);
+    for i in range.clone() {
+        let run = &grid.runs[i];
+        let dir = folder.join(&run.dir);
+        match grid::status(&dir, run.config.episodes) {
+            RunStatus::Finished => finished += 1,
+            RunStatus::Stopped(_) => stopped.push(i),
+            RunStatus::Fresh => {
+                set_aside_unresumable(&dir)?;
+                fresh.push(i);
+            }
+        }
+    }
+    let shared = grid.shared();
+    let (device, why) = device::resolve(shared.device)?;
+    let per_pass = per_pass
+        .unwrap_or(match device {
+            Device::Cpu => CPU_RUNS_PER_PASS,
+            #[cfg(feature = "gpu")]
+            Device::Gpu(_) => fresh.len(),
+        })
+        .clamp(1, fresh.len().max(1));
+    crate::commands::train::check_memory(&TrainConfig { runs: per_pass, ..shared.clone() })?;
+    eprintln!("device: {why}");
+    eprintln!(
+        "grid {}: runs {}..{} of {}: {finished} finished, {} to resume, {} to train, {per_pass} side by side",
+        folder.display(),
+        range.start,
+        range.end,
+        grid.runs.len(),
+        stopped.len(),
+        fresh.len()
+    );
+    signals::install();
+    for &i in &stopped {
+        let run = &grid.runs[i];
+        let dir = folder.join(&run.dir);
+        eprintln!("resuming {}", dir.display());
+        crate::on_device!(&device, be => drop(crate::train::resume(&run.config, be, &dir)?));
+    }
+    for pass in fresh.chunks(per_pass) {
+        let cfgs: Vec<TrainConfig> = pass.iter().map(|&i| grid.runs[i].config.clone()).collect();
+        let paths: Vec<PathBuf> = pass.iter().map(|&i| folder.join(&grid.runs[i].dir)).collect();
+        let mut dirs = Vec::with_capacity(paths.len());
+        for (path, cfg) in paths.iter().zip(&cfgs) {
+            dirs.push(RunDir::create(path, cfg)?);
+        }
+        for dir in &mut dirs {
+            dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
+        }
+        let shared = TrainConfig { runs: cfgs.len(), ..shared.clone() };
+        let trained =
+            crate::on_device!(&device, be => crate::train::train_runs(&shared, cfgs, be, &mut dirs).map(drop));
+        if trained.is_err() {
+            drop(dirs);
+            // A run that fails before its first round leaves nothing behind.
+            for path in &paths {
+                run::discard_if_unstarted(path);
+            }
+        }
+        trained?;
+        for path in &paths {
+            eprintln!("done: {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// A run folder that holds rounds but no checkpoint (a run killed before its first) cannot be
+/// resumed: it is moved aside, kept, so the run can start afresh in its place.
+fn set_aside_unresumable(dir: &Path) -> Result<()> {
+    if !dir.exists() || run::discard_if_unstarted(dir) {
+        return Ok(());
+    }
+    let aside = (1..)
+        .map(|k| {
+            dir.with_file_name(format!("{}.unresumable-{k}", dir.file_name().unwrap_or_default().to_string_lossy()))
+        })
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| unreachable!("some name is free"));
+    std::fs::rename(dir, &aside).map_err(Error::io("move aside", dir))?;
+    eprintln!(
+        "{} had rounds but no checkpoint to resume from; kept as {}, and the run starts afresh",
+        dir.display(),
+        aside.display()
+    );
+    Ok(())
+}
+
+/// A Slurm setting passed through to `#SBATCH`: one word of safe characters.
+fn sbatch_value(flag: &str, value: &str) -> Result<String> {
+    if value.is_empty() || !value.chars().all(|c| c.is_ascii_alphanumeric() || ":-_,.=".contains(c)) {
+        return Err(Error::Config(format!(
+            "{flag} {value:?} is not a Slurm value this command passes on (letters, digits and : - _ , . = only)"
+        )));
+    }
+    Ok(value.to_string())
+}
+
+/// `path` quoted for a POSIX shell.
+fn shell_quote(path: &Path) -> String {
+    format!("'{}'", path.display().to_string().replace('\'', r"'\''"))
+}
+
+/// Write the job array script that trains `grid`, one array task per `runs_per_task` runs, and
+/// print how to submit it.
+fn write_sbatch(folder: &Path, grid: &Grid, args: &GridArgs) -> Result<()> {
+    let folder = std::path::absolute(folder).map_err(Error::io("find the absolute path of", folder))?;
+    let exe = std::env::current_exe().map_err(Error::io("find the path of", "this program"))?;
+    let mut lines = vec![
+        "#!/bin/bash".to_string(),
+        format!("# The Slurm job array of the grid in {} ({} runs).", folder.display(), grid.runs.len()),
+        "#SBATCH --job-name=iterdiayn-grid".into(),
+        format!("#SBATCH --array=0-{}", grid.tasks() - 1),
+        format!("#SBATCH --output={}/slurm-%A_%a.out", folder.display()),
+    ];
+    let mut pass = |flag: &str, value: Option<String>| -> Result<()> {
+        if let Some(v) = value {
+            lines.push(format!("#SBATCH {flag}={}", sbatch_value(flag, &v)?));
+        }
+        Ok(())
+    };
+    pass("--partition", args.partition.clone())?;
+    pass("--time", args.time.clone())?;
+    pass("--gpus-per-task", args.gpus_per_task.map(|g| g.to_string()))?;
+    pass("--cpus-per-task", args.cpus_per_task.map(|c| c.to_string()))?;
+    let per_pass = args.runs_per_pass.map(|k| format!(" --runs-per-pass {k}")).unwrap_or_default();
+    lines.push("set -eu".into());
+    lines.push(format!(
+        "exec {} grid --task \"$SLURM_ARRAY_TASK_ID\"{per_pass} {}",
+        shell_quote(&exe),
+        shell_quote(&folder)
+    ));
+    let path = folder.join(SBATCH_FILE);
+    run::write_atomic(&path, format!("{}\n", lines.join("\n")).as_bytes())?;
+    eprintln!(
+        "wrote {} ({} array tasks of up to {} runs); submit it with:",
+        path.display(),
+        grid.tasks(),
+        grid.runs_per_task
+    );
+    println!("sbatch {}", shell_quote(&path));
+    Ok(())
+}

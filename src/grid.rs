@@ -1,0 +1,396 @@
+//! A grid of runs: methods × swept settings × seeds on one environment, planned from the
+//! command line, written down in `grid.toml`, trained in passes that share the run axis, and
+//! sliced into tasks for a Slurm job array.
+//!
+//! The plan is the one place a grid's runs are made: the local command, a Slurm array task and a
+//! restarted grid all read the same `grid.toml`, so they agree on every run's settings and
+//! folder.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Method, TrainConfig, PER_RUN};
+use crate::error::{Error, Result};
+
+/// The file in a grid folder that names its runs.
+pub const GRID_FILE: &str = "grid.toml";
+
+/// The version of `grid.toml`'s layout.
+const FORMAT: u32 = 1;
+
+/// One swept setting and its values, as given (`--sweep threshold=0.5,0.7`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    /// The setting, as config.toml names it (`min_rounds`).
+    pub setting: String,
+    /// Its values, as written on the command line.
+    pub values: Vec<String>,
+}
+
+/// One run of a grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridRun {
+    /// Its folder inside the grid folder.
+    pub dir: String,
+    /// Its method.
+    pub method: Method,
+    /// Its seed.
+    pub seed: u64,
+    /// The value of each swept setting, as given.
+    #[serde(default)]
+    pub swept: BTreeMap<String, String>,
+    /// Every setting of the run, as its own config.toml holds them.
+    pub config: TrainConfig,
+}
+
+/// `grid.toml`: how the grid was asked for and every run it holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    /// The layout's version.
+    pub format: u32,
+    /// The methods, in the order given.
+    pub methods: Vec<Method>,
+    /// The seeds, in the order given.
+    pub seeds: Vec<u64>,
+    /// The swept settings, in the order given.
+    #[serde(default)]
+    pub sweeps: Vec<Sweep>,
+    /// Runs per Slurm array task (`--runs-per-task`): task t trains runs `t·K .. (t+1)·K`.
+    pub runs_per_task: usize,
+    /// Every run, methods outermost, then each sweep in order, seeds innermost.
+    pub runs: Vec<GridRun>,
+}
+
+/// What a grid asks for, before it is planned.
+#[derive(Debug, Clone)]
+pub struct GridRequest<'a> {
+    /// The settings every run starts from (the train flags given).
+    pub base: &'a TrainConfig,
+    /// `--methods`.
+    pub methods: &'a [Method],
+    /// `--seeds`.
+    pub seeds: &'a [u64],
+    /// `--sweep`, each `setting=v1,v2,…`.
+    pub sweeps: &'a [String],
+    /// `--runs-per-task`.
+    pub runs_per_task: usize,
+}
+
+/// Where a run of a grid stands, from its folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Nothing trained yet.
+    Fresh,
+    /// Started and stopped; its checkpoint holds this many rounds.
+    Stopped(usize),
+    /// Trained all its rounds.
+    Finished,
+}
+
+/// `setting` written as a flag.
+fn flag(setting: &str) -> String {
+    format!("--{}", setting.replace('_', "-"))
+}
+
+/// `config` as a TOML table.
+fn table(config: &TrainConfig) -> toml::Table {
+    match toml::Value::try_from(config) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => unreachable!("a TrainConfig is a table"),
+    }
+}
+
+/// One value of a swept setting as TOML would hold it: an integer, a number, or text.
+fn toml_value(text: &str) -> toml::Value {
+    if let Ok(i) = text.parse::<i64>() {
+        toml::Value::Integer(i)
+    } else if let Ok(x) = text.parse::<f64>() {
+        toml::Value::Float(x)
+    } else {
+        toml::Value::String(text.to_string())
+    }
+}
+
+/// Parse one `--sweep` argument, checking that the setting is one a run may have of its own.
+fn parse_sweep(arg: &str) -> Result<Sweep> {
+    let bad = |why: String| Err(Error::Config(format!("--sweep {arg}: {why}")));
+    let Some((name, values)) = arg.split_once('=') else {
+        return bad("give a setting and its values, as in --sweep threshold=0.5,0.7".into());
+    };
+    let setting = name.trim().trim_start_matches("--").replace('-', "_");
+    let sweepable: Vec<&str> = PER_RUN.iter().copied().filter(|s| !["method", "seed"].contains(s)).collect();
+    if setting == "method" || setting == "seed" {
+        return bad(format!("{} has its own list, {}s", flag(&setting), flag(&setting)));
+    }
+    if !sweepable.contains(&setting.as_str()) {
+        let known = table(&TrainConfig::default()).contains_key(&setting) || setting == "out" || setting == "runs";
+        let list = sweepable.iter().map(|s| flag(s)).collect::<Vec<_>>().join(", ");
+        return match known {
+            true => bad(format!(
+                "{} shapes the networks, the environment, the updates or the session, which every run of a grid shares; give it once as {} (a grid may sweep {list})",
+                flag(&setting),
+                flag(&setting)
+            )),
+            false => bad(format!("there is no setting {}; a grid may sweep {list}", flag(&setting))),
+        };
+    }
+    let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+    if values.iter().any(String::is_empty) {
+        return bad("a value is empty".into());
+    }
+    if let Some(v) = values.iter().find(|v| !v.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c))) {
+        return bad(format!("the value {v:?} cannot be part of a folder name (letters, digits and . _ - + only)"));
+    }
+    if let Some(v) = values.iter().enumerate().find_map(|(i, v)| values[..i].contains(v).then_some(v)) {
+        return bad(format!("{v} is given twice"));
+    }
+    Ok(Sweep { setting, values })
+}
+
+impl Grid {
+    /// The grid `req` asks for: every combination, each run's settings checked.
+    pub fn plan(req: &GridRequest) -> Result<Self> {
+        let list_error = |what: &str| Err(Error::Config(format!("{what} is empty; give at least one")));
+        if req.methods.is_empty() {
+            return list_error("--methods");
+        }
+        if req.seeds.is_empty() {
+            return list_error("--seeds");
+        }
+        if req.runs_per_task == 0 {
+            return Err(Error::Config("--runs-per-task must be at least 1".into()));
+        }
+        if let Some(m) = req.methods.iter().enumerate().find_map(|(i, m)| req.methods[..i].contains(m).then_some(m)) {
+            return Err(Error::Config(format!("--methods names {} twice", format!("{m:?}").to_lowercase())));
+        }
+        if let Some(s) = req.seeds.iter().enumerate().find_map(|(i, s)| req.seeds[..i].contains(s).then_some(s)) {
+            return Err(Error::Config(format!("--seeds names {s} twice")));
+        }
+        let sweeps: Vec<Sweep> = req.sweeps.iter().map(|s| parse_sweep(s)).collect::<Result<_>>()?;
+        if let Some(s) =
+            sweeps.iter().enumerate().find_map(|(i, s)| sweeps[..i].iter().any(|t| t.setting == s.setting).then_some(s))
+        {
+            return Err(Error::Config(format!("--sweep names {} twice", flag(&s.setting))));
+        }
+        // Every combination of the swept values, the first sweep outermost.
+        let mut combos: Vec<Vec<(String, String)>> = vec![Vec::new()];
+        for sweep in &sweeps {
+            combos = combos
+                .iter()
+                .flat_map(|c| {
+                    sweep.values.iter().map(move |v| [c.clone(), vec![(sweep.setting.clone(), v.clone())]].concat())
+                })
+                .collect();
+        }
+        let base = TrainConfig { runs: 1, out: None, ..req.base.clone() };
+        let mut runs = Vec::new();
+        for &method in req.methods {
+            for combo in &combos {
+                for &seed in req.seeds {
+                    runs.push(Self::run(&base, method, seed, combo)?);
+                }
+            }
+        }
+        let grid = Self {
+            format: FORMAT,
+            methods: req.methods.to_vec(),
+            seeds: req.seeds.to_vec(),
+            sweeps,
+            runs_per_task: req.runs_per_task,
+            runs,
+        };
+        Ok(grid)
+    }
+
+    /// One run of the grid: `base` with its method, seed and swept values.
+    fn run(base: &TrainConfig, method: Method, seed: u64, combo: &[(String, String)]) -> Result<GridRun> {
+        let mut t = table(&TrainConfig { method, seed, ..base.clone() });
+        for (setting, value) in combo {
+            t.insert(setting.clone(), toml_value(value));
+        }
+        let config: TrainConfig = toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| {
+            let (setting, value) = combo.iter().find(|(s, v)| !fits(s, v)).cloned().unwrap_or_default();
+            Error::Config(format!("--sweep {setting}={value}: {}", e.message().trim()))
+        })?;
+        let name = format!("{method:?}").to_lowercase();
+        let swept: String = combo.iter().map(|(s, v)| format!("__{}-{v}", s.replace('_', "-"))).collect();
+        let dir = format!("{name}{swept}__seed-{seed}");
+        config.validate().map_err(|e| Error::Config(format!("run {dir}: {e}")))?;
+        Ok(GridRun { dir, method, seed, swept: combo.iter().cloned().collect(), config })
+    }
+
+    /// Read the grid in `folder`.
+    pub fn load(folder: &Path) -> Result<Self> {
+        let path = folder.join(GRID_FILE);
+        if !path.exists() {
+            return Err(Error::Config(format!(
+                "{} is not a grid folder: it has no {GRID_FILE} (`iterdiayn-gpu grid --out {}` makes one)",
+                folder.display(),
+                folder.display()
+            )));
+        }
+        let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+        let grid: Self = toml::from_str(&text).map_err(|e| {
+            Error::Config(format!("{} is not a grid file this version reads: {}", path.display(), e.message().trim()))
+        })?;
+        if grid.format != FORMAT || grid.runs.is_empty() || grid.runs_per_task == 0 {
+            return Err(Error::Config(format!(
+                "{} is not a grid file this version reads (format {}, {} runs)",
+                path.display(),
+                grid.format,
+                grid.runs.len()
+            )));
+        }
+        Ok(grid)
+    }
+
+    /// Write `grid.toml` into `folder`, or check that the one there is this grid.
+    pub fn write_or_match(&self, folder: &Path) -> Result<()> {
+        let path = folder.join(GRID_FILE);
+        if path.exists() {
+            let held = Self::load(folder)?;
+            if held.runs != self.runs {
+                return Err(Error::Config(format!(
+                    "{} holds another grid (its {GRID_FILE} has other runs or settings); pass another --out, or `iterdiayn-gpu grid {}` to go on with that one",
+                    folder.display(),
+                    folder.display()
+                )));
+            }
+            // The same runs: keep the file as it is, its runs-per-task included unless asked.
+            if held == *self {
+                return Ok(());
+            }
+        } else if folder.join("config.toml").exists() {
+            return Err(Error::Config(format!(
+                "{} holds a training run, not a grid; pass another --out",
+                folder.display()
+            )));
+        }
+        std::fs::create_dir_all(folder).map_err(Error::io("create the grid folder", folder))?;
+        let text = toml::to_string(self).map_err(|e| Error::Config(format!("cannot write {GRID_FILE}: {e}")))?;
+        let header = "# A grid of iterdiayn-gpu runs: `iterdiayn-gpu grid FOLDER` trains what is not yet trained,\n\
+                      # `iterdiayn-gpu table FOLDER` prints its results. Each run's settings are in [runs.config].\n";
+        crate::run::write_atomic(&path, format!("{header}{text}").as_bytes())
+    }
+
+    /// The Slurm array tasks the grid is split into.
+    pub fn tasks(&self) -> usize {
+        self.runs.len().div_ceil(self.runs_per_task)
+    }
+
+    /// The runs of array task `task`.
+    pub fn task_runs(&self, task: usize) -> Result<std::ops::Range<usize>> {
+        if task >= self.tasks() {
+            return Err(Error::Config(format!(
+                "--task {task} is out of range: this grid has {} tasks (0 to {}) of {} runs each",
+                self.tasks(),
+                self.tasks() - 1,
+                self.runs_per_task
+            )));
+        }
+        let start = task * self.runs_per_task;
+        Ok(start..(start + self.runs_per_task).min(self.runs.len()))
+    }
+
+    /// The settings every run of the grid shares.
+    pub fn shared(&self) -> TrainConfig {
+        self.runs[0].config.shared_part()
+    }
+}
+
+/// Whether `value` reads as the type `setting` takes (for the error of a bad sweep).
+fn fits(setting: &str, value: &str) -> bool {
+    let mut t = table(&TrainConfig::default());
+    t.insert(setting.to_string(), toml_value(value));
+    toml::Value::Table(t).try_into::<TrainConfig>().is_ok()
+}
+
+/// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`.
+pub fn status(dir: &Path, episodes: usize) -> RunStatus {
+    let Ok(text) = std::fs::read_to_string(dir.join("checkpoint.json")) else { return RunStatus::Fresh };
+    let rounds = serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["rounds"].as_u64());
+    match rounds {
+        Some(r) if r as usize >= episodes => RunStatus::Finished,
+        Some(r) => RunStatus::Stopped(r as usize),
+        None => RunStatus::Fresh,
+    }
+}
+
+/// The run folders of `path`: the runs of a grid folder (those that exist), or `path` itself.
+pub fn run_folders(path: &Path) -> Result<Vec<PathBuf>> {
+    if !path.join(GRID_FILE).exists() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let grid = Grid::load(path)?;
+    let dirs: Vec<PathBuf> =
+        grid.runs.iter().map(|r| path.join(&r.dir)).filter(|d| d.join("config.toml").exists()).collect();
+    if dirs.is_empty() {
+        return Err(Error::Config(format!("the grid in {} has no run trained yet", path.display())));
+    }
+    Ok(dirs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request<'a>(base: &'a TrainConfig, methods: &'a [Method], sweeps: &'a [String]) -> GridRequest<'a> {
+        GridRequest { base, methods, seeds: &[0, 1], sweeps, runs_per_task: 3 }
+    }
+
+    #[test]
+    fn a_grid_is_every_combination_with_seeds_innermost() {
+        let base = TrainConfig { env: "mountain-car".into(), ..TrainConfig::default() };
+        let sweeps = ["threshold=0.5,0.7".to_string()];
+        let grid = Grid::plan(&request(&base, &[Method::Diverse1, Method::Naive], &sweeps)).unwrap();
+        let dirs: Vec<&str> = grid.runs.iter().map(|r| r.dir.as_str()).collect();
+        assert_eq!(
+            dirs,
+            [
+                "diverse1__threshold-0.5__seed-0",
+                "diverse1__threshold-0.5__seed-1",
+                "diverse1__threshold-0.7__seed-0",
+                "diverse1__threshold-0.7__seed-1",
+                "naive__threshold-0.5__seed-0",
+                "naive__threshold-0.5__seed-1",
+                "naive__threshold-0.7__seed-0",
+                "naive__threshold-0.7__seed-1",
+            ]
+        );
+        let run = &grid.runs[6];
+        assert_eq!((run.config.method, run.config.seed, run.config.threshold), (Method::Naive, 0, Some(0.7)));
+        assert_eq!(run.config.env, "mountain-car");
+        assert!(grid.runs.iter().all(|r| r.config.shared_part() == grid.shared()));
+        // Three runs per task: 8 runs make tasks of 3, 3 and 2.
+        assert_eq!(grid.tasks(), 3);
+        assert_eq!(grid.task_runs(2).unwrap(), 6..8);
+        assert!(grid.task_runs(3).unwrap_err().to_string().contains("out of range"));
+        // grid.toml reads back to the same grid.
+        let text = toml::to_string(&grid).unwrap();
+        assert_eq!(toml::from_str::<Grid>(&text).unwrap(), grid);
+    }
+
+    #[test]
+    fn bad_grids_get_one_sentence_naming_what_is_wrong() {
+        let base = TrainConfig::default();
+        let err = |methods: &[Method], sweeps: &[&str]| {
+            let sweeps: Vec<String> = sweeps.iter().map(|s| s.to_string()).collect();
+            Grid::plan(&request(&base, methods, &sweeps)).unwrap_err().to_string()
+        };
+        let one = &[Method::Naive];
+        assert!(err(&[], &[]).contains("--methods is empty"));
+        assert!(err(one, &["hidden=64,128"]).contains("--hidden shapes the networks"));
+        assert!(err(one, &["max-skills=5,10"]).contains("every run of a grid shares"));
+        assert!(err(one, &["nonsense=1"]).contains("there is no setting --nonsense"));
+        assert!(err(one, &["threshold"]).contains("give a setting and its values"));
+        assert!(err(one, &["threshold=0.5,"]).contains("a value is empty"));
+        assert!(err(one, &["threshold=a/b"]).contains("folder name"));
+        assert!(err(one, &["interval=ten"]).contains("--sweep interval=ten"));
+        assert!(err(one, &["interval=0"]).contains("--interval must be at least 1"));
+        assert!(err(one, &["seed=1,2"]).contains("--seeds"));
+        assert!(err(&[Method::Naive, Method::Naive], &[]).contains("twice"));
+    }
+}
