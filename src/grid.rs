@@ -247,8 +247,10 @@ impl Grid {
         Ok(grid)
     }
 
-    /// Write `grid.toml` into `folder`, or check that the one there is this grid.
-    pub fn write_or_match(&self, folder: &Path) -> Result<()> {
+    /// Write `grid.toml` into `folder`, or check that the one there holds this grid's runs:
+    /// the grid in force is returned. Its split into array tasks stays as the file has it (an
+    /// array may be running on it) unless `retask`, when a new job array is being written.
+    pub fn write_or_match(mut self, folder: &Path, retask: bool) -> Result<Self> {
         let path = folder.join(GRID_FILE);
         if path.exists() {
             let held = Self::load(folder)?;
@@ -259,9 +261,11 @@ impl Grid {
                     folder.display()
                 )));
             }
-            // The same runs: keep the file as it is, its runs-per-task included unless asked.
-            if held == *self {
-                return Ok(());
+            if !retask {
+                self.runs_per_task = held.runs_per_task;
+            }
+            if held == self {
+                return Ok(self);
             }
         } else if folder.join("config.toml").exists() {
             return Err(Error::Config(format!(
@@ -270,10 +274,11 @@ impl Grid {
             )));
         }
         std::fs::create_dir_all(folder).map_err(Error::io("create the grid folder", folder))?;
-        let text = toml::to_string(self).map_err(|e| Error::Config(format!("cannot write {GRID_FILE}: {e}")))?;
+        let text = toml::to_string(&self).map_err(|e| Error::Config(format!("cannot write {GRID_FILE}: {e}")))?;
         let header = "# A grid of iterdiayn-gpu runs: `iterdiayn-gpu grid FOLDER` trains what is not yet trained,\n\
                       # `iterdiayn-gpu table FOLDER` prints its results. Each run's settings are in [runs.config].\n";
-        crate::run::write_atomic(&path, format!("{header}{text}").as_bytes())
+        crate::run::write_atomic(&path, format!("{header}{text}").as_bytes())?;
+        Ok(self)
     }
 
     /// The Slurm array tasks the grid is split into.
@@ -295,9 +300,10 @@ impl Grid {
         Ok(start..(start + self.runs_per_task).min(self.runs.len()))
     }
 
-    /// The settings every run of the grid shares.
-    pub fn shared(&self) -> TrainConfig {
-        self.runs[0].config.shared_part()
+    /// The first run's settings: what they share with every run of the grid (see
+    /// [`TrainConfig::shared_part`]) is the grid's device, environment and networks.
+    pub fn first(&self) -> &TrainConfig {
+        &self.runs[0].config
     }
 }
 
@@ -363,7 +369,7 @@ mod tests {
         let run = &grid.runs[6];
         assert_eq!((run.config.method, run.config.seed, run.config.threshold), (Method::Naive, 0, Some(0.7)));
         assert_eq!(run.config.env, "mountain-car");
-        assert!(grid.runs.iter().all(|r| r.config.shared_part() == grid.shared()));
+        assert!(grid.runs.iter().all(|r| r.config.shared_part() == grid.first().shared_part()));
         // Three runs per task: 8 runs make tasks of 3, 3 and 2.
         assert_eq!(grid.tasks(), 3);
         assert_eq!(grid.task_runs(2).unwrap(), 6..8);

@@ -37,8 +37,10 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                 sweeps: &args.sweep,
                 runs_per_task: args.runs_per_task,
             };
-            let grid = Grid::plan(&request)?;
-            grid.write_or_match(&out)?;
+            if args.slurm {
+                slurm_settings(args)?;
+            }
+            let grid = Grid::plan(&request)?.write_or_match(&out, args.slurm)?;
             (out, grid)
         }
     };
@@ -80,7 +82,7 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
             }
         }
     }
-    let shared = grid.shared();
+    let shared = grid.first();
     let (device, why) = device::resolve(shared.device)?;
     let per_pass = per_pass
         .unwrap_or(match device {
@@ -117,9 +119,7 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
         for dir in &mut dirs {
             dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
         }
-        let shared = TrainConfig { runs: cfgs.len(), ..shared.clone() };
-        let trained =
-            crate::on_device!(&device, be => crate::train::train_runs(&shared, cfgs, be, &mut dirs).map(drop));
+        let trained = crate::on_device!(&device, be => crate::train::train_runs(cfgs, be, &mut dirs).map(drop));
         if trained.is_err() {
             drop(dirs);
             // A run that fails before its first round leaves nothing behind.
@@ -166,6 +166,20 @@ fn sbatch_value(flag: &str, value: &str) -> Result<String> {
     Ok(value.to_string())
 }
 
+/// The `#SBATCH` lines of the Slurm settings given, each checked.
+fn slurm_settings(args: &GridArgs) -> Result<Vec<String>> {
+    let given = [
+        ("--partition", args.partition.clone()),
+        ("--time", args.time.clone()),
+        ("--gpus-per-task", args.gpus_per_task.map(|g| g.to_string())),
+        ("--cpus-per-task", args.cpus_per_task.map(|c| c.to_string())),
+    ];
+    given
+        .into_iter()
+        .filter_map(|(flag, value)| value.map(|v| sbatch_value(flag, &v).map(|v| format!("#SBATCH {flag}={v}"))))
+        .collect()
+}
+
 /// `path` quoted for a POSIX shell.
 fn shell_quote(path: &Path) -> String {
     format!("'{}'", path.display().to_string().replace('\'', r"'\''"))
@@ -183,16 +197,7 @@ fn write_sbatch(folder: &Path, grid: &Grid, args: &GridArgs) -> Result<()> {
         format!("#SBATCH --array=0-{}", grid.tasks() - 1),
         format!("#SBATCH --output={}/slurm-%A_%a.out", folder.display()),
     ];
-    let mut pass = |flag: &str, value: Option<String>| -> Result<()> {
-        if let Some(v) = value {
-            lines.push(format!("#SBATCH {flag}={}", sbatch_value(flag, &v)?));
-        }
-        Ok(())
-    };
-    pass("--partition", args.partition.clone())?;
-    pass("--time", args.time.clone())?;
-    pass("--gpus-per-task", args.gpus_per_task.map(|g| g.to_string()))?;
-    pass("--cpus-per-task", args.cpus_per_task.map(|c| c.to_string()))?;
+    lines.extend(slurm_settings(args)?);
     let per_pass = args.runs_per_pass.map(|k| format!(" --runs-per-pass {k}")).unwrap_or_default();
     lines.push("set -eu".into());
     lines.push(format!(

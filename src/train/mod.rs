@@ -72,18 +72,19 @@ impl<B: Backend> Trainer<B> {
     /// Fresh runs (`cfg.runs` of them, seeds `cfg.seed + p`): copies reset, networks
     /// initialised, replay empty, first skills drawn.
     pub fn new(cfg: &TrainConfig, be: B) -> Result<Self> {
-        Self::of_runs(cfg, (0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be)
+        cfg.validate()?;
+        Self::of_runs((0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be)
     }
 
-    /// Fresh runs of their own settings side by side (a grid's): each of `runs` has its own
-    /// seed, method and schedule settings, and shares with `shared` everything else (see
-    /// [`TrainConfig::shared_part`]).
-    pub fn of_runs(shared: &TrainConfig, runs: Vec<TrainConfig>, be: B) -> Result<Self> {
-        let cfg = &TrainConfig { runs: runs.len(), ..shared.clone() };
-        cfg.validate()?;
+    /// Fresh runs of their own settings side by side (a grid's): each of `runs` (one at least)
+    /// has its own seed, method and schedule settings and shares everything else (see
+    /// [`TrainConfig::shared_part`]). The trainer's settings are the first run's, for all.
+    pub fn of_runs(runs: Vec<TrainConfig>, be: B) -> Result<Self> {
+        let first = runs.first().ok_or_else(|| Error::Config("no run to train".into()))?;
+        let cfg = &TrainConfig { runs: runs.len(), ..first.clone() };
         for run in &runs {
             run.validate()?;
-            if run.runs != 1 || run.shared_part() != cfg.shared_part() {
+            if run.runs != 1 || run.shared_part() != first.shared_part() {
                 return Err(Error::Config(format!(
                     "a run of seed {} differs from the others in settings that runs side by side share",
                     run.seed

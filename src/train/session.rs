@@ -16,19 +16,15 @@ use crate::run::{signals, RunDir};
 /// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
 /// runs still going carry on in the same dispatches.
 pub fn train<B: Backend>(cfg: &TrainConfig, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
-    train_runs(cfg, (0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be, dirs)
+    cfg.validate()?;
+    train_runs((0..cfg.runs).map(|p| cfg.for_run(p)).collect(), be, dirs)
 }
 
 /// Train runs of their own settings side by side (see [`Trainer::of_runs`]), run p's outputs
 /// into `dirs[p]`, as [`train`] does.
-pub fn train_runs<B: Backend>(
-    shared: &TrainConfig,
-    runs: Vec<TrainConfig>,
-    be: B,
-    dirs: &mut [RunDir],
-) -> Result<Trainer<B>> {
+pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]) -> Result<Trainer<B>> {
     assert_eq!(dirs.len(), runs.len(), "one run directory per run");
-    let t = Trainer::of_runs(shared, runs, be)?;
+    let t = Trainer::of_runs(runs, be)?;
     for (dir, run) in dirs.iter_mut().zip(&t.runs) {
         let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env, "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len() });
         dir.log(&start)?;

@@ -113,7 +113,7 @@ fn each_kernels_parameter_block_is_the_hosts() {
 /// The GPU. A machine without an adapter fails these tests rather than passing them unrun: on one
 /// without a GPU, Mesa's software adapter (Debian's `mesa-vulkan-drivers`, which
 /// `scripts/test.sh` installs) runs them.
-fn gpu() -> GpuBackend {
+pub(crate) fn gpu() -> GpuBackend {
     match GpuContext::new(false) {
         Ok(ctx) => {
             eprintln!("GPU tests on {:?}", ctx.info.name);

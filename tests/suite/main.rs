@@ -7,6 +7,7 @@ mod common;
 mod cli;
 mod gpu;
 mod gradients;
+mod grid;
 mod learning;
 mod methods;
 mod results;

@@ -3,13 +3,12 @@
 //! with the quantity named and keeps its last good checkpoint.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::run::checkpoint;
 
-use crate::common::{ok, read, run, with_overrides, BIN};
+use crate::common::{assert_same_files, events, ok, read, run, signal, spawn, wait_for, with_overrides};
 
 /// A run long enough to be stopped on the way: 3 copies of `env`, 200-step episodes, a
 /// checkpoint every 3 rounds, `episodes` rounds.
@@ -54,39 +53,9 @@ fn args(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> Vec<String> {
 /// The files a resumed run must write as the run never stopped writes them.
 const SAME: &[&str] = &["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "config.toml"];
 
-/// The events of `dir`'s log.jsonl called `name`.
-fn events(dir: &Path, name: &str) -> usize {
-    let needle = format!("\"event\":\"{name}\"");
-    std::fs::read_to_string(dir.join("log.jsonl")).map_or(0, |l| l.lines().filter(|l| l.contains(&needle)).count())
-}
-
-/// Wait until `dir` has logged `count` events `name` (or the child has exited).
-fn wait_for(child: &mut Child, dir: &Path, name: &str, count: usize) {
-    let started = Instant::now();
-    while events(dir, name) < count {
-        if child.try_wait().unwrap().is_some() {
-            return;
-        }
-        assert!(started.elapsed() < Duration::from_secs(300), "no {name} event {count} in five minutes");
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
-fn spawn(args: &[String]) -> Child {
-    Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("the binary runs")
-}
-
-fn signal(child: &Child, sig: i32) {
-    // SAFETY: kill(2) on our own child's pid.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
-}
-
 /// Compare the files of two runs byte for byte.
 fn assert_same(reference: &Path, resumed: &Path, what: &str) {
-    for name in SAME {
-        let (a, b) = (std::fs::read(reference.join(name)).unwrap(), std::fs::read(resumed.join(name)).unwrap());
-        assert!(a == b, "{what}: {name} differs from the run never stopped ({} and {} bytes)", a.len(), b.len());
-    }
+    assert_same_files(reference, resumed, SAME, &format!("{what}, against the run never stopped"));
 }
 
 /// The run `env` trains for `episodes` rounds without a stop, moved to `<out>.reference`; the

@@ -4,7 +4,8 @@
 pub mod fixture;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// The CLI binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
@@ -77,4 +78,45 @@ pub fn tiny_args(out: &Path, extra: &[&str]) -> Vec<String> {
 /// The tiny run of [`tiny_args`], trained.
 pub fn tiny(out: &Path, extra: &[&str]) -> Output {
     run(&tiny_args(out, extra))
+}
+
+/// The events of `dir`'s log.jsonl called `name`.
+pub fn events(dir: &Path, name: &str) -> usize {
+    let needle = format!("\"event\":\"{name}\"");
+    std::fs::read_to_string(dir.join("log.jsonl")).map_or(0, |l| l.lines().filter(|l| l.contains(&needle)).count())
+}
+
+/// Wait until `dir` has logged `count` events `name` (or the child has exited).
+pub fn wait_for(child: &mut Child, dir: &Path, name: &str, count: usize) {
+    let started = Instant::now();
+    while events(dir, name) < count {
+        if child.try_wait().unwrap().is_some() {
+            return;
+        }
+        assert!(started.elapsed() < Duration::from_secs(300), "no {name} event {count} in five minutes");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The CLI started with `args`, its stderr collected.
+pub fn spawn(args: &[String]) -> Child {
+    Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("the binary runs")
+}
+
+/// Send `sig` to `child`.
+pub fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+/// The run folders `a` and `b` hold the same `files`, byte for byte.
+pub fn assert_same_files(a: &Path, b: &Path, files: &[&str], what: &str) {
+    for name in files {
+        let (x, y) = (std::fs::read(a.join(name)), std::fs::read(b.join(name)));
+        let (x, y) = (
+            x.unwrap_or_else(|e| panic!("{}: {e}", a.join(name).display())),
+            y.unwrap_or_else(|e| panic!("{}: {e}", b.join(name).display())),
+        );
+        assert!(x == y, "{what}: {name} differs ({} and {} bytes)", x.len(), y.len());
+    }
 }

@@ -1,0 +1,162 @@
+//! Grids: each run of a grid, side by side with runs of other methods, seeds and settings, is
+//! the run its settings give alone, byte for byte, on the CPU and on the GPU; a grid that
+//! stopped part way trains only what is left; array tasks slice it; bad grids are refused.
+
+use std::path::{Path, PathBuf};
+
+use iterdiayn_gpu::grid::Grid;
+
+use crate::common::{assert_same_files, ok, read, run, signal, spawn, tiny_args, wait_for, with_overrides};
+
+/// Every file two runs computed alike hold (the log holds times).
+const SAME: &[&str] =
+    &["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "config.toml", "replay.bin"];
+
+/// `grid` of 2 methods × 2 thresholds × 2 seeds of the tiny mountain-car run into `out`;
+/// `extra` overrides or adds flags.
+pub fn grid_args(out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut args = tiny_args(out, &[]);
+    args[0] = "grid".into();
+    let grid = ["--methods", "naive,diverse1", "--seeds", "0,1", "--sweep", "threshold=0.5,0.7"];
+    let schedules = ["--interval", "2", "--min-rounds", "1", "--window", "2"];
+    let all: Vec<&str> = args.iter().map(String::as_str).chain(grid).chain(schedules).collect();
+    with_overrides(all, extra).into_iter().map(String::from).collect()
+}
+
+/// The run folders `grid.toml` names in `folder`.
+fn run_dirs(folder: &Path) -> Vec<PathBuf> {
+    Grid::load(folder).unwrap().runs.iter().map(|r| folder.join(&r.dir)).collect()
+}
+
+/// Train each run of the grid in `folder` alone from its own config.toml into `alone/`, and
+/// compare.
+fn each_run_is_the_run_alone(folder: &Path, alone: &Path, what: &str) {
+    for dir in run_dirs(folder) {
+        let out = alone.join(dir.file_name().unwrap());
+        let config = dir.join("config.toml");
+        ok(&run(&["train", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]));
+        assert_same_files(&dir, &out, SAME, &format!("{what}: {} against the run alone", dir.display()));
+    }
+}
+
+fn grid_on(device: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    // Every run in one pass: two methods, two thresholds and two seeds on one run axis.
+    ok(&run(&grid_args(&folder, &["--device", device, "--runs-per-pass", "8"])));
+    let dirs = run_dirs(&folder);
+    assert_eq!(dirs.len(), 8);
+    for dir in &dirs {
+        let name = dir.file_name().unwrap().to_string_lossy().to_string();
+        let config = read(dir.join("config.toml"));
+        let threshold = if name.contains("threshold-0.5") { "0.5" } else { "0.7" };
+        assert!(config.contains(&format!("threshold = {threshold}")), "{name}: {config}");
+        assert!(config.contains(&format!("seed = {}", &name[name.len() - 1..])), "{name}: {config}");
+        // The naive schedule fires every 2 rounds, so its runs' skill counts move.
+        if name.starts_with("naive") {
+            assert!(read(dir.join("schedule.csv")).lines().count() > 1, "{name} never added a skill");
+        }
+    }
+    each_run_is_the_run_alone(&folder, &tmp.path().join("alone"), &format!("{device} grid"));
+    // The table reads the grid folder and keeps the thresholds apart.
+    let table = run(&["table", folder.to_str().unwrap()]);
+    ok(&table);
+    let text = String::from_utf8_lossy(&table.stdout);
+    for row in
+        ["naive [threshold=0.5]", "naive [threshold=0.7]", "diverse1 [threshold=0.5]", "diverse1 [threshold=0.7]"]
+    {
+        assert!(text.contains(row), "no row {row}: {text}");
+    }
+}
+
+#[test]
+fn each_run_of_a_grid_on_the_cpu_is_the_run_its_settings_give_alone() {
+    grid_on("cpu");
+}
+
+#[test]
+fn each_run_of_a_grid_on_the_gpu_is_the_run_its_settings_give_alone() {
+    crate::gpu::gpu();
+    grid_on("gpu");
+}
+
+#[test]
+fn a_grid_started_again_trains_only_the_runs_not_yet_trained() {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    let f = folder.to_str().unwrap();
+    // The plan alone (a Slurm array of 4 tasks of 2 runs), then task 1's runs.
+    ok(&run(&grid_args(&folder, &["--runs-per-task", "2", "--slurm"])));
+    assert!(read(folder.join("grid.sbatch")).contains("#SBATCH --array=0-3"));
+    ok(&run(&["grid", "--task", "1", f]));
+    let dirs = run_dirs(&folder);
+    let trained: Vec<bool> = dirs.iter().map(|d| d.join("checkpoint.safetensors").exists()).collect();
+    assert_eq!(trained, [false, false, true, true, false, false, false, false]);
+    let logs: Vec<String> = dirs[2..4].iter().map(|d| read(d.join("log.jsonl"))).collect();
+    // The whole grid: task 1's runs are left as they are.
+    let again = run(&["grid", f]);
+    ok(&again);
+    let said = String::from_utf8_lossy(&again.stderr);
+    assert!(said.contains("2 finished, 0 to resume, 6 to train"), "{said}");
+    assert_eq!(dirs[2..4].iter().map(|d| read(d.join("log.jsonl"))).collect::<Vec<_>>(), logs);
+    let finished = run(&["grid", f]);
+    ok(&finished);
+    assert!(String::from_utf8_lossy(&finished.stderr).contains("8 finished, 0 to resume, 0 to train"));
+    each_run_is_the_run_alone(&folder, &tmp.path().join("alone"), "a grid trained in three goes");
+}
+
+#[test]
+fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    // Longer runs, two side by side, a checkpoint every round.
+    let long = ["--episodes", "150", "--max-episode-steps", "60", "--checkpoint-every", "1", "--runs-per-pass", "2"];
+    let mut child = spawn(&grid_args(&folder, &long));
+    let first = folder.join("naive__threshold-0.5__seed-0");
+    wait_for(&mut child, &first, "checkpoint", 2);
+    signal(&child, libc::SIGINT);
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains(&format!("the grid goes on where it stopped with: iterdiayn-gpu grid {}", folder.display())),
+        "{stderr}"
+    );
+    let again = run(&["grid", folder.to_str().unwrap()]);
+    ok(&again);
+    assert!(
+        String::from_utf8_lossy(&again.stderr).contains("0 finished, 2 to resume, 6 to train"),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    each_run_is_the_run_alone(&folder, &tmp.path().join("alone"), "a grid stopped and started again");
+}
+
+#[test]
+fn bad_grids_get_one_sentence_and_a_failing_exit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    let f = folder.to_str().unwrap();
+    let refused = |args: Vec<String>, needle: &str| {
+        let o = run(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} was accepted");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    };
+    let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    refused(grid_args(&folder, &["--methods", "naive,bogus"]), "invalid value 'bogus'");
+    refused(grid_args(&folder, &["--sweep", "threshold="]), "a value is empty");
+    refused(grid_args(&folder, &["--sweep", "hidden=16,32"]), "--hidden shapes the networks");
+    refused(grid_args(&folder, &["--method", "naive"]), "grid takes --methods, not --method");
+    refused(grid_args(&folder, &["--seed", "3"]), "grid takes --seeds");
+    refused(words(&["grid", "--env", "mountain-car"]), "grid needs --out FOLDER");
+    refused(grid_args(&folder, &["--env", "no-such-env"]), "no-such-env");
+    assert!(!folder.exists(), "a refused grid made its folder");
+    refused(words(&["grid", tmp.path().to_str().unwrap()]), "is not a grid folder");
+    ok(&run(&grid_args(&folder, &["--slurm", "--runs-per-task", "3"])));
+    refused(words(&["grid", "--task", "3", f]), "--task 3 is out of range: this grid has 3 tasks");
+    refused(words(&["grid", "--episodes", "9", f]), "--episodes cannot be given with a grid folder");
+    refused(grid_args(&folder, &["--seeds", "0,1,2"]), "holds another grid");
+    refused(grid_args(&folder, &["--slurm", "--time", "1:00\nrm"]), "not a Slurm value");
+}
