@@ -42,6 +42,11 @@ stage cargo clippy --release --workspace --all-targets --features mujoco -- -D w
 stage cargo test --release --workspace --all-targets --features mujoco --no-run
 stage cargo test --release --workspace --all-targets --features mujoco
 stage cargo test --release --workspace --doc --features mujoco
+# A grid's Slurm job array on a real one-node Slurm (Debian's packages, installed and started by
+# the script, stopped after), against the same grid trained here.
+sudo=""
+[ "$(id -u)" = 0 ] || sudo="sudo"
+stage $sudo bash scripts/slurm-grid-check.sh target/release/iterdiayn-gpu
 # The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper. As a
 # test build, so that the dev-dependencies' features match the full build's and no dependency is
 # compiled again.

@@ -299,6 +299,12 @@ impl TrainConfig {
 
     /// Check every value; the error is one sentence naming the flag.
     pub fn validate(&self) -> Result<()> {
+        self.validate_beside(self.runs)
+    }
+
+    /// [`TrainConfig::validate`] for one of `side_by_side` runs that step their copies on one
+    /// pool of `--env-threads` (a grid's run, whose own `runs` is 1).
+    pub fn validate_beside(&self, side_by_side: usize) -> Result<()> {
         let bad = |msg: String| Err(Error::Config(msg));
         // config.toml stores integers as TOML's, which stop at 2^63 − 1.
         let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
@@ -399,11 +405,11 @@ impl TrainConfig {
         if n0 > self.max_skills {
             return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
         }
-        if self.env_threads > self.envs.saturating_mul(self.runs) {
+        let copies = self.envs.saturating_mul(side_by_side.max(self.runs));
+        if self.env_threads > copies {
             return bad(format!(
-                "--env-threads {} is more than the {} environment copies there are to step; give at most that (0: one per core)",
-                self.env_threads,
-                self.envs.saturating_mul(self.runs)
+                "--env-threads {} is more than the {copies} environment copies there are to step; give at most that (0: one per core)",
+                self.env_threads
             ));
         }
         Ok(())

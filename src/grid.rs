@@ -194,6 +194,9 @@ impl Grid {
                 }
             }
         }
+        for run in &runs {
+            run.config.validate().map_err(|e| Error::Config(format!("run {}: {e}", run.dir)))?;
+        }
         let grid = Self {
             format: FORMAT,
             methods: req.methods.to_vec(),
@@ -218,7 +221,6 @@ impl Grid {
         let name = format!("{method:?}").to_lowercase();
         let swept: String = combo.iter().map(|(s, v)| format!("__{}-{v}", s.replace('_', "-"))).collect();
         let dir = format!("{name}{swept}__seed-{seed}");
-        config.validate().map_err(|e| Error::Config(format!("run {dir}: {e}")))?;
         Ok(GridRun { dir, method, seed, swept: combo.iter().cloned().collect(), config })
     }
 

@@ -208,6 +208,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ),
         "env_steps_per_sec": env_rate,
         "updates_per_sec": update_rate,
+        // Each update trains every run: a grid's figure of merit against one run alone.
+        "run_updates_per_sec": update_rate * args.runs as f64,
         "loop_steps_per_sec": loop_rate,
     });
     if let Some(kernels) = &kernels {
@@ -230,6 +232,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "warmup_steps",
             "env_steps_per_sec",
             "updates_per_sec",
+            "run_updates_per_sec",
             "loop_steps_per_sec",
         ] {
             let v = &report[key];

@@ -83,7 +83,7 @@ impl<B: Backend> Trainer<B> {
         let first = runs.first().ok_or_else(|| Error::Config("no run to train".into()))?;
         let cfg = &TrainConfig { runs: runs.len(), ..first.clone() };
         for run in &runs {
-            run.validate()?;
+            run.validate_beside(runs.len())?;
             if run.runs != 1 || run.shared_part() != first.shared_part() {
                 return Err(Error::Config(format!(
                     "a run of seed {} differs from the others in settings that runs side by side share",
@@ -92,7 +92,8 @@ impl<B: Backend> Trainer<B> {
             }
         }
         let runs: Vec<RunState> = runs.into_iter().map(RunState::new).collect();
-        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
+        // A grid's pass may hold fewer copies than --env-threads, which counts the whole grid's.
+        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs * runs.len()) };
         let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
         let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.max_episode_steps, threads)?;
         let spec = venv.spec().clone();
@@ -128,7 +129,8 @@ impl<B: Backend> Trainer<B> {
     /// run's own, `--episodes` perhaps raised). Its copies replay their episodes in flight, its
     /// replay buffer is read back from `replay.bin`.
     pub fn resume(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<(Self, ResumeState)> {
-        cfg.validate()?;
+        // A grid's run may count --env-threads for the copies of its whole pass.
+        cfg.validate_beside(usize::MAX)?;
         let loaded = checkpoint::load_with(&be, dir, &["envs.actions"])?;
         let bad =
             |why: String| Error::Checkpoint(format!("the checkpoint in {} cannot be resumed: {why}", dir.display()));
@@ -138,7 +140,7 @@ impl<B: Backend> Trainer<B> {
             .clone()
             .ok_or_else(|| bad("it was written by an earlier version, which saved no resume state".into()))?;
         let run = RunState::restored(cfg.clone(), resume.run.clone()).map_err(bad)?;
-        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads };
+        let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs) };
         let mut venv =
             VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.max_episode_steps, threads)?;
         let spec = venv.spec().clone();

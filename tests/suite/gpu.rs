@@ -566,8 +566,8 @@ const RECORDED_PER_UPDATE: usize = 50;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
 /// each, 350 in all, when every dispatch bound them all). The two softmax kernels read each
-/// run's skill count from a table.
-const BOUND_PER_UPDATE: usize = 270;
+/// run's skill count from a table, and the noise kernel each run's seed.
+const BOUND_PER_UPDATE: usize = 271;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
