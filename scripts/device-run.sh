@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU check for a lent machine, on the executables of scripts/device-prepare.sh: the adapter,
-# the GPU tests, a short training run on the GPU and two runs side by side against one alone,
+# the GPU tests, a short training run on the GPU, two runs side by side against one alone and a
+# grid of two methods in one pass against its runs alone,
 # each kernel's device time in one update at P = 1 and P = 15, the whole training loop of one
 # run and of fifteen, and the update benchmarks (ours at P = 1 and P = 15, the host's recording
 # time, burn's wgpu path, the CPU beside them), then the verdict on the three speed targets
@@ -45,6 +46,18 @@ side_by_side() {
         done
 }
 step train-gpu-side-by-side 90 bash -c "$(declare -p bin out tiny); $(declare -f side_by_side); side_by_side"
+# A grid of two methods × two seeds in one pass against two of its runs alone.
+grid_check() {
+    "$bin/iterdiayn-gpu" grid "${tiny[@]:1}" --methods naive,diverse1 --seeds 0,1 --interval 2 \
+        --min-rounds 1 --window 2 --out "$out/grid" &&
+        for run in naive__seed-1 diverse1__seed-0; do
+            "$bin/iterdiayn-gpu" train --config "$out/grid/$run/config.toml" --out "$out/alone-$run" &&
+                for f in metrics.csv schedule.csv checkpoint.safetensors; do
+                    cmp "$out/grid/$run/$f" "$out/alone-$run/$f" && echo "$run/$f: the same"
+                done
+        done
+}
+step grid-gpu 90 bash -c "$(declare -p bin out tiny); $(declare -f grid_check); grid_check"
 # BipedalWalker's sizes (observation 24, action 4) with the paper's hidden 300 and batch 256.
 # Each product kernel alone as well, to choose between them on this GPU.
 for runs in 1 15; do

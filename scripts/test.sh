@@ -8,12 +8,13 @@ cd "$(dirname "$0")/.."
 # MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper).
 bash scripts/setup-mujoco.sh
 
-# Mesa's software Vulkan adapter (lavapipe) for the GPU tests on machines without a GPU.
-if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+# Mesa's software Vulkan adapter (lavapipe) for the GPU tests on machines without a GPU, and a
+# TrueType font for the figures' text.
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
     sudo=""
     [ "$(id -u)" = 0 ] || sudo="sudo"
     $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mesa-vulkan-drivers
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mesa-vulkan-drivers fonts-dejavu-core
 fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 

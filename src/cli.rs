@@ -38,6 +38,23 @@ pub enum Command {
     /// Train a grid of methods × swept settings × seeds, side by side on one device, or write it
     /// as a Slurm job array.
     Grid(GridArgs),
+    /// Draw the paper's figures (skills, best return, pseudo-reward, Diverse metrics) from runs.
+    Plot(PlotArgs),
+}
+
+/// `plot`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// Run directories or grid folders.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Folder for the figures (PNG, SVG, and the numbers behind each as CSV).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rounds of the trailing mean that smooths the pseudo-reward and the Diverse metrics of
+    /// each run before runs are averaged (1: none).
+    #[arg(long, default_value_t = 10)]
+    pub smooth: usize,
 }
 
 /// `grid`'s arguments.

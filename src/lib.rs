@@ -7,6 +7,7 @@ pub mod collect;
 pub mod config;
 pub mod error;
 pub mod grid;
+pub mod plot;
 pub mod replay;
 pub mod rng;
 pub mod run;

@@ -21,6 +21,7 @@ fn main() -> ExitCode {
         Some(Command::Table(args)) => commands::table(&args),
         Some(Command::Devices) => commands::devices(),
         Some(Command::Grid(args)) => commands::grid::grid(&args),
+        Some(Command::Plot(args)) => commands::plot(&args),
         Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {

@@ -221,21 +221,22 @@ pub struct Row {
     pub eval: Option<(Spreads, usize)>,
 }
 
-/// Group runs by environment, method and rules, and within those by every setting in which
-/// runs of that method differ; rows in the paper's order of methods.
-pub fn rows(runs: &[RunResult]) -> Vec<Row> {
+/// Runs grouped as the table's rows and the figures' curves are: by environment, method and
+/// rules, and within those by every setting in which runs of that method differ (seeds and
+/// bookkeeping aside); methods in the paper's order. Each group: its environment, its label
+/// (`diverse1 (reference) [threshold=0.5]`) and the indices of its runs in `cfgs`.
+pub fn groups(cfgs: &[&TrainConfig]) -> Vec<(String, String, Vec<usize>)> {
     let table = |c: &TrainConfig| match toml::Value::try_from(c) {
         Ok(toml::Value::Table(t)) => t,
         _ => unreachable!("a TrainConfig is a table"),
     };
-    let method_key = |r: &RunResult| (r.cfg.env.clone(), r.cfg.method, r.cfg.rules);
-    let mut by_method: BTreeMap<_, Vec<&RunResult>> = BTreeMap::new();
-    for r in runs {
-        by_method.entry(method_key(r)).or_default().push(r);
+    let mut by_method: BTreeMap<_, Vec<usize>> = BTreeMap::new();
+    for (i, c) in cfgs.iter().enumerate() {
+        by_method.entry((c.env.clone(), c.method, c.rules)).or_default().push(i);
     }
     let mut out = Vec::new();
     for ((env, method, rules), group) in by_method {
-        let tables: Vec<toml::Table> = group.iter().map(|r| table(&r.cfg)).collect();
+        let tables: Vec<toml::Table> = group.iter().map(|&i| table(cfgs[i])).collect();
         let mut keys: Vec<&String> = tables.iter().flat_map(|t| t.keys()).collect();
         keys.sort();
         keys.dedup();
@@ -244,8 +245,8 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
             .filter(|k| !NOT_COMPARED.contains(&k.as_str()))
             .filter(|k| tables.iter().any(|t| t.get(*k) != tables[0].get(*k)))
             .collect();
-        let mut by_setting: BTreeMap<String, Vec<&RunResult>> = BTreeMap::new();
-        for (r, t) in group.iter().zip(&tables) {
+        let mut by_setting: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        for (&i, t) in group.iter().zip(&tables) {
             let setting: Vec<String> = differing
                 .iter()
                 .map(|k| {
@@ -255,9 +256,9 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
                     )
                 })
                 .collect();
-            by_setting.entry(setting.join(", ")).or_default().push(r);
+            by_setting.entry(setting.join(", ")).or_default().push(i);
         }
-        for (setting, g) in by_setting {
+        for (setting, members) in by_setting {
             let mut label = format!("{method:?}").to_lowercase();
             if rules == Rules::Reference {
                 label.push_str(" (reference)");
@@ -265,20 +266,32 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
             if !setting.is_empty() {
                 label.push_str(&format!(" [{setting}]"));
             }
+            out.push((env.clone(), label, members));
+        }
+    }
+    out
+}
+
+/// The table's rows: one per group of [`groups`].
+pub fn rows(runs: &[RunResult]) -> Vec<Row> {
+    let cfgs: Vec<&TrainConfig> = runs.iter().map(|r| &r.cfg).collect();
+    groups(&cfgs)
+        .into_iter()
+        .map(|(env, label, members)| {
+            let g: Vec<&RunResult> = members.iter().map(|&i| &runs[i]).collect();
             let train: Vec<Summary> = g.iter().map(|r| r.train).collect();
             let eval: Vec<Summary> = g.iter().filter_map(|r| r.eval).collect();
-            out.push(Row {
-                env: env.clone(),
+            Row {
+                env,
                 label,
                 runs: g.len(),
                 stopped_early: g.iter().filter(|r| r.stopped_early()).count(),
                 skills: Spread::of(g.iter().map(|r| r.n_skills as f64)),
                 train: Spreads::of(&train),
                 eval: (!eval.is_empty()).then(|| (Spreads::of(&eval), eval.len())),
-            });
-        }
-    }
-    out
+            }
+        })
+        .collect()
 }
 
 /// The table as Markdown: each figure as mean ± std over the row's runs.

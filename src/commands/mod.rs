@@ -9,5 +9,20 @@ mod table;
 mod train;
 
 pub use devices::devices;
+
+/// `iterdiayn-gpu plot`.
+pub fn plot(args: &crate::cli::PlotArgs) -> crate::error::Result<()> {
+    if args.smooth == 0 {
+        return Err(crate::error::Error::Config("--smooth must be at least 1 (1: no smoothing)".into()));
+    }
+    let mut dirs = Vec::new();
+    for path in &args.runs {
+        dirs.extend(crate::grid::run_folders(path)?);
+    }
+    for name in crate::plot::plot(&dirs, &args.out, args.smooth)? {
+        println!("{}", args.out.join(format!("{name}.png")).display());
+    }
+    Ok(())
+}
 pub use table::table;
 pub use train::train;

@@ -1,12 +1,14 @@
 //! What a researcher looks at: TensorBoard's own reader sees every scalar of a run under
-//! CleanRL's tags, each round's return at its step, and a resumed run's steps once.
+//! CleanRL's tags, each round's return at its step, and a resumed run's steps once; the figures
+//! plot exactly the numbers of the runs they are drawn from.
 
 use std::path::Path;
 use std::process::Command;
 
+use iterdiayn_gpu::config::{Method, TrainConfig};
 use serde_json::Value;
 
-use crate::common::{csv_rows, ok, tiny};
+use crate::common::{csv_rows, ok, read, run, tiny};
 
 /// The scalars of `dir` as TensorBoard reads them: tag → [(step, value)].
 fn tensorboard(dir: &Path) -> serde_json::Map<String, Value> {
@@ -67,4 +69,100 @@ fn a_resumed_run_shows_each_step_once_in_tensorboard() {
     assert_eq!(rows.len(), 12);
     let want: Vec<u64> = rows.iter().map(|r| r[10].parse().unwrap()).collect();
     assert_eq!(steps, want);
+}
+
+/// A run folder of `method` on mountain-car with up to 3 skills and these metrics rows (n,
+/// log q, Diverse1, Diverse2, each skill's best return so far, "" for none yet).
+fn hand_made_run(dir: &Path, method: Method, seed: u64, rows: &[(usize, f64, f64, f64, [&str; 3])]) {
+    std::fs::create_dir_all(dir).unwrap();
+    let cfg = TrainConfig {
+        env: "mountain-car".into(),
+        method,
+        seed,
+        max_skills: 3,
+        skills: 3,
+        episodes: 3,
+        ..TrainConfig::default()
+    }
+    .to_toml();
+    std::fs::write(dir.join("config.toml"), cfg).unwrap();
+    let mut csv = String::from(
+        "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,env_steps,max_return_0,max_return_1,max_return_2\n",
+    );
+    for (i, (n, log_q, d1, d2, best)) in rows.iter().enumerate() {
+        csv += &format!("{},0,0,{n},1.0,10,{log_q},0.5,{d1},{d2},{},{}\n", i + 1, 10 * (i + 1), best.join(","));
+    }
+    std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+}
+
+/// A figure's CSV: group → [(episode, mean, lo, hi)].
+fn figure(dir: &Path, name: &str) -> Vec<(String, usize, f64, f64, f64)> {
+    csv_rows(dir.join(format!("{name}.csv")))
+        .iter()
+        .map(|r| {
+            (
+                r[0].trim_matches('"').to_string(),
+                r[2].parse().unwrap(),
+                r[3].parse().unwrap(),
+                r[4].parse().unwrap(),
+                r[5].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_figures_plot_the_runs_numbers_with_their_spread() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    hand_made_run(
+        &a,
+        Method::Naive,
+        0,
+        &[
+            (2, -1.0, 0.5, 0.0, ["10", "", ""]),
+            (2, -0.5, 1.0, 0.0, ["10", "20", ""]),
+            (3, -0.2, 2.0, 0.0, ["10", "20", "5"]),
+        ],
+    );
+    // Its third skill has no return yet when it becomes active.
+    hand_made_run(&b, Method::Naive, 1, &[(2, -2.0, 1.5, 0.0, ["4", "", ""]), (3, -1.0, 0.0, 0.0, ["4", "30", ""])]);
+    hand_made_run(
+        &c,
+        Method::Diverse2,
+        0,
+        &[(2, -1.0, 0.0, 0.25, ["1", "", ""]), (2, -1.0, 0.0, 0.75, ["1", "2", ""])],
+    );
+    let out = tmp.path().join("figs");
+    let paths: Vec<&str> = [&a, &b, &c].iter().map(|p| p.to_str().unwrap()).collect();
+    ok(&run(&[&["plot"], &paths[..], &["--out", out.to_str().unwrap(), "--smooth", "2"]].concat()));
+    // Over the episodes both naive runs reached: the mean, the least and the greatest.
+    let naive = |name: &str| {
+        figure(&out, name).into_iter().filter(|r| r.0 == "naive").map(|r| (r.1, r.2, r.3, r.4)).collect::<Vec<_>>()
+    };
+    assert_eq!(naive("skills"), [(1, 2.0, 2.0, 2.0), (2, 2.5, 2.0, 3.0)]);
+    assert_eq!(naive("best_return"), [(1, 7.0, 4.0, 10.0), (2, 25.0, 20.0, 30.0)]);
+    // Smoothed by a trailing mean of two rounds in each run: a [0.5, 0.75], b [1.5, 0.75].
+    assert_eq!(naive("diverse1"), [(1, 1.0, 0.5, 1.5), (2, 0.75, 0.75, 0.75)]);
+    let ln2 = 2f64.ln();
+    let pr = naive("pseudo_reward");
+    assert!((pr[0].1 - (-1.5 + ln2)).abs() < 1e-12 && (pr[0].2 - (-2.0 + ln2)).abs() < 1e-12, "{pr:?}");
+    // Diverse2 only for the run that computes it.
+    let d2 = figure(&out, "diverse2");
+    assert_eq!(
+        d2.iter().map(|r| (r.0.as_str(), r.1, r.2)).collect::<Vec<_>>(),
+        [("diverse2", 1, 0.25), ("diverse2", 2, 0.5)]
+    );
+    for name in ["skills", "best_return", "pseudo_reward", "diverse1", "diverse2"] {
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out.join(format!("{name}.png"))).unwrap()));
+        let info = decoder.read_info().unwrap().info().clone();
+        assert_eq!((info.width, info.height), iterdiayn_gpu::plot::SIZE, "{name}.png");
+        let svg = read(out.join(format!("{name}.svg")));
+        let legend = if name == "diverse2" { "diverse2 (mean of 1 run)" } else { "naive (mean of 2 runs, min–max)" };
+        assert!(svg.starts_with("<svg") && svg.contains(legend), "{name}.svg has no legend {legend}");
+    }
+    // A run folder that is not one is named.
+    let bad = run(&["plot", tmp.path().to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("config.toml"));
 }

@@ -1,0 +1,362 @@
+//! `iterdiayn-gpu plot`: the paper's figures from run directories (and grid folders), each
+//! method's mean over seeds with its min–max band, as PNG and SVG, and the numbers behind each
+//! figure as CSV.
+//!
+//! Figures, x = episode (round):
+//! - `skills`: the number of active skills (the paper's Figure 3);
+//! - `best_return`: the best active skill's maximum environment return so far (Figure 4);
+//! - `pseudo_reward`: the episode's mean DIAYN pseudo-reward log q(z|s') + ln n (Figures 5, 6);
+//! - `diverse1`, `diverse2`: the Diverse metrics each round (Figure 1; diverse2 for the runs that
+//!   follow Diverse2).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::config::{Method, TrainConfig};
+use crate::error::{Error, Result};
+
+/// Pixel size of every figure.
+pub const SIZE: (u32, u32) = (1000, 620);
+
+/// One run's curves, one value per round in `metrics.csv` order.
+#[derive(Debug, Clone)]
+pub struct RunCurves {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The run's settings.
+    pub cfg: TrainConfig,
+    /// Active skills when each round's skill was drawn.
+    pub skills: Vec<f64>,
+    /// The best maximum return so far over the skills active in that round.
+    pub best_return: Vec<f64>,
+    /// The round's mean log q(z|s') + ln n.
+    pub pseudo_reward: Vec<f64>,
+    /// The Diverse1 metric.
+    pub diverse1: Vec<f64>,
+    /// The Diverse2 metric, for runs that compute it.
+    pub diverse2: Option<Vec<f64>>,
+}
+
+/// Read one run's curves from its `config.toml` and `metrics.csv`.
+pub fn read_curves(dir: &Path) -> Result<RunCurves> {
+    let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let path = dir.join("metrics.csv");
+    let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+    let bad = |why: String| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty".into()))?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no {name} column")));
+    let (n_col, q_col, d1_col, d2_col) = (col("n_skills")?, col("log_q")?, col("diverse1")?, col("diverse2")?);
+    let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&format!("max_return_{k}"))).collect::<Result<_>>()?;
+    let mut c = RunCurves {
+        dir: dir.to_path_buf(),
+        skills: Vec::new(),
+        best_return: Vec::new(),
+        pseudo_reward: Vec::new(),
+        diverse1: Vec::new(),
+        diverse2: (cfg.method == Method::Diverse2).then(Vec::new),
+        cfg,
+    };
+    for (i, line) in lines.enumerate() {
+        let row: Vec<&str> = line.split(',').collect();
+        if row.len() != header.len() {
+            return Err(bad(format!("row {} is cut short", i + 1)));
+        }
+        let num = |j: usize| -> Result<f64> {
+            row[j]
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(format!("row {}'s {} is {:?}, not a finite number", i + 1, header[j], row[j])))
+        };
+        let n = num(n_col)?;
+        let best = max_cols[..(n as usize).min(max_cols.len())]
+            .iter()
+            .filter(|&&j| !row[j].is_empty())
+            .map(|&j| num(j))
+            .collect::<Result<Vec<f64>>>()?
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max);
+        c.skills.push(n);
+        c.best_return.push(best);
+        c.pseudo_reward.push(num(q_col)? + n.ln());
+        c.diverse1.push(num(d1_col)?);
+        if let Some(d2) = &mut c.diverse2 {
+            d2.push(num(d2_col)?);
+        }
+    }
+    if c.skills.is_empty() {
+        return Err(bad("it has no rounds".into()));
+    }
+    Ok(c)
+}
+
+/// The mean of the trailing `window` values at each point (fewer at the start).
+pub fn trailing_mean(values: &[f64], window: usize) -> Vec<f64> {
+    let window = window.max(1);
+    (0..values.len())
+        .map(|i| {
+            let part = &values[(i + 1).saturating_sub(window)..=i];
+            part.iter().sum::<f64>() / part.len() as f64
+        })
+        .collect()
+}
+
+/// A group's curve: at each episode the mean over its runs and the band from the least to the
+/// greatest, over the episodes every run of the group reached.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    /// The group's label (method, rules and differing settings).
+    pub label: String,
+    /// Runs (seeds) in the group.
+    pub runs: usize,
+    /// The mean at episodes 1, 2, ….
+    pub mean: Vec<f64>,
+    /// The least.
+    pub lo: Vec<f64>,
+    /// The greatest.
+    pub hi: Vec<f64>,
+}
+
+impl Band {
+    /// The band of `series`, one per run.
+    pub fn of(label: String, series: &[&[f64]]) -> Self {
+        let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
+        let at = |i: usize| series.iter().map(move |s| s[i]);
+        Self {
+            label,
+            runs: series.len(),
+            mean: (0..len).map(|i| at(i).sum::<f64>() / series.len() as f64).collect(),
+            lo: (0..len).map(|i| at(i).fold(f64::INFINITY, f64::min)).collect(),
+            hi: (0..len).map(|i| at(i).fold(f64::NEG_INFINITY, f64::max)).collect(),
+        }
+    }
+}
+
+/// One figure: a title, an axis label and one band per group.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File name without extension.
+    pub name: &'static str,
+    /// Title.
+    pub title: String,
+    /// The y axis' label.
+    pub y_label: &'static str,
+    /// The curves.
+    pub bands: Vec<Band>,
+}
+
+/// The figures of `runs`, grouped as the results table groups them; the pseudo-reward and the
+/// Diverse metrics smoothed by a trailing mean of `smooth` rounds in each run first.
+pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
+    let cfgs: Vec<&TrainConfig> = runs.iter().map(|r| &r.cfg).collect();
+    let groups = crate::report::groups(&cfgs);
+    let envs: std::collections::BTreeSet<&str> = groups.iter().map(|(env, _, _)| env.as_str()).collect();
+    let label = |env: &str, label: &str| if envs.len() > 1 { format!("{env}: {label}") } else { label.to_string() };
+    let on = envs.iter().copied().collect::<Vec<_>>().join(", ");
+    let band = |pick: &dyn Fn(&RunCurves) -> Option<Vec<f64>>| -> Vec<Band> {
+        groups
+            .iter()
+            .filter_map(|(env, name, members)| {
+                let series: Vec<Vec<f64>> = members.iter().filter_map(|&i| pick(&runs[i])).collect();
+                let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
+                (!refs.is_empty()).then(|| Band::of(label(env, name), &refs))
+            })
+            .collect()
+    };
+    let smoothed = |v: &[f64]| trailing_mean(v, smooth);
+    let every = if smooth > 1 { format!(", trailing mean of {smooth} rounds") } else { String::new() };
+    let mut figs = vec![
+        Figure {
+            name: "skills",
+            title: format!("Number of skills ({on})"),
+            y_label: "active skills",
+            bands: band(&|r| Some(r.skills.clone())),
+        },
+        Figure {
+            name: "best_return",
+            title: format!("Best active skill's maximum return so far ({on})"),
+            y_label: "maximum environment return",
+            bands: band(&|r| Some(r.best_return.clone())),
+        },
+        Figure {
+            name: "pseudo_reward",
+            title: format!("DIAYN pseudo-reward ({on}{every})"),
+            y_label: "mean log q(z|s') + ln n",
+            bands: band(&|r| Some(smoothed(&r.pseudo_reward))),
+        },
+        Figure {
+            name: "diverse1",
+            title: format!("Diverse1 metric ({on}{every})"),
+            y_label: "Diverse1",
+            bands: band(&|r| Some(smoothed(&r.diverse1))),
+        },
+    ];
+    let diverse2 = band(&|r| r.diverse2.as_deref().map(smoothed));
+    if !diverse2.is_empty() {
+        figs.push(Figure {
+            name: "diverse2",
+            title: format!("Diverse2 metric ({on}{every})"),
+            y_label: "Diverse2",
+            bands: diverse2,
+        });
+    }
+    figs
+}
+
+/// A colour per curve: the methods' own, in the paper's order, then a palette.
+fn colour(i: usize) -> RGBColor {
+    const COLOURS: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(23, 190, 207),
+    ];
+    COLOURS[i % COLOURS.len()]
+}
+
+/// Draw `fig` on `area`.
+fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    area.fill(&WHITE).map_err(e)?;
+    let episodes = fig.bands.iter().map(|b| b.mean.len()).max().unwrap_or(1).max(2);
+    let values = || fig.bands.iter().flat_map(|b| b.lo.iter().chain(&b.hi)).copied().filter(|x| x.is_finite());
+    let (mut lo, mut hi) = (values().fold(f64::INFINITY, f64::min), values().fold(f64::NEG_INFINITY, f64::max));
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&fig.title, ("sans-serif", 26))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(1f64..episodes as f64, (lo - pad)..(hi + pad))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("episode")
+        .y_desc(fig.y_label)
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .draw()
+        .map_err(e)?;
+    for (i, b) in fig.bands.iter().enumerate() {
+        let c = colour(i);
+        let x = |j: usize| (j + 1) as f64;
+        let outline: Vec<(f64, f64)> =
+            (0..b.hi.len()).map(|j| (x(j), b.hi[j])).chain((0..b.lo.len()).rev().map(|j| (x(j), b.lo[j]))).collect();
+        if b.runs > 1 {
+            chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled()))).map_err(e)?;
+        }
+        let seeds = if b.runs == 1 { "1 run".to_string() } else { format!("{} runs, min–max", b.runs) };
+        chart
+            .draw_series(LineSeries::new((0..b.mean.len()).map(|j| (x(j), b.mean[j])), c.stroke_width(2)))
+            .map_err(e)?
+            .label(format!("{} (mean of {seeds})", b.label))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(e)?;
+    area.present().map_err(e)
+}
+
+/// Make `fig`'s PNG and SVG and its CSV (group, runs, episode, mean, lo, hi) in `dir`.
+pub fn write(fig: &Figure, dir: &Path) -> Result<()> {
+    let failed = |what: &str, why: String| Error::Config(format!("could not draw {}.{what}: {why}", fig.name));
+    let (w, h) = SIZE;
+    let mut pixels = vec![0u8; (w * h * 3) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        draw(fig, &area).map_err(|why| failed("png", why))?;
+    }
+    let png_path = dir.join(format!("{}.png", fig.name));
+    let mut encoded = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut encoded, w, h);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(|e| failed("png", e.to_string()))?;
+        writer.write_image_data(&pixels).map_err(|e| failed("png", e.to_string()))?;
+    }
+    crate::run::write_atomic(&png_path, &encoded)?;
+    let mut svg = String::new();
+    {
+        let area = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        draw(fig, &area).map_err(|why| failed("svg", why))?;
+    }
+    crate::run::write_atomic(&dir.join(format!("{}.svg", fig.name)), svg.as_bytes())?;
+    let mut csv = String::from("group,runs,episode,mean,lo,hi\n");
+    for b in &fig.bands {
+        for j in 0..b.mean.len() {
+            let _ = writeln!(csv, "\"{}\",{},{},{},{},{}", b.label, b.runs, j + 1, b.mean[j], b.lo[j], b.hi[j]);
+        }
+    }
+    crate::run::write_atomic(&dir.join(format!("{}.csv", fig.name)), csv.as_bytes())
+}
+
+/// Where a TrueType font for the figures' text is looked for.
+const FONTS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/Library/Fonts/Arial.ttf",
+    "/System/Library/Fonts/Supplemental/Arial.ttf",
+    "C:\\Windows\\Fonts\\arial.ttf",
+];
+
+/// Load the figures' font once: `$ITERDIAYN_FONT`, else the first of [`FONTS`] that exists.
+pub fn load_font() -> Result<()> {
+    static LOADED: std::sync::OnceLock<std::result::Result<(), String>> = std::sync::OnceLock::new();
+    LOADED
+        .get_or_init(|| {
+            let chosen = std::env::var_os("ITERDIAYN_FONT").map(PathBuf::from);
+            let path = chosen.clone().or_else(|| FONTS.iter().map(PathBuf::from).find(|p| p.exists())).ok_or_else(|| {
+                "no TrueType font for the figures' text was found; install one (Debian: apt-get install fonts-dejavu-core) or point ITERDIAYN_FONT at a .ttf file".to_string()
+            })?;
+            let bytes = std::fs::read(&path).map_err(|e| format!("could not read the font {}: {e}", path.display()))?;
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| format!("{} is not a TrueType or OpenType font", path.display()))
+        })
+        .clone()
+        .map_err(Error::Config)
+}
+
+/// Draw every figure of the runs in `dirs` into `out`; the figures' names.
+pub fn plot(dirs: &[PathBuf], out: &Path, smooth: usize) -> Result<Vec<&'static str>> {
+    load_font()?;
+    let runs: Vec<RunCurves> = dirs.iter().map(|d| read_curves(d)).collect::<Result<_>>()?;
+    std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
+    let figs = figures(&runs, smooth);
+    for fig in &figs {
+        write(fig, out)?;
+    }
+    Ok(figs.iter().map(|f| f.name).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_band_is_the_mean_and_range_over_the_episodes_every_run_reached() {
+        let b = Band::of("x".into(), &[&[1.0, 2.0, 3.0], &[3.0, 6.0]]);
+        assert_eq!((b.mean, b.lo, b.hi, b.runs), (vec![2.0, 4.0], vec![1.0, 2.0], vec![3.0, 6.0], 2));
+        assert_eq!(trailing_mean(&[1.0, 3.0, 5.0, 7.0], 2), vec![1.0, 2.0, 4.0, 6.0]);
+    }
+}
