@@ -40,6 +40,30 @@ pub enum Command {
     Grid(GridArgs),
     /// Draw the paper's figures (skills, best return, pseudo-reward, Diverse metrics) from runs.
     Plot(PlotArgs),
+    /// Play skills of a run's checkpoint with mean actions and write a GIF of each.
+    Render(RenderArgs),
+}
+
+/// `render`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct RenderArgs {
+    /// The run directory (its latest checkpoint is played).
+    pub run: PathBuf,
+    /// The skill to play.
+    #[arg(long, conflicts_with = "all_skills")]
+    pub skill: Option<usize>,
+    /// Play every skill the run ended with, and write a contact sheet of them all.
+    #[arg(long)]
+    pub all_skills: bool,
+    /// Folder for the videos (skill-K.gif, contact-sheet.png).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed of the episodes' start.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Episode step limit (default: the run's own).
+    #[arg(long)]
+    pub max_episode_steps: Option<usize>,
 }
 
 /// `plot`'s arguments.
@@ -183,6 +207,9 @@ pub struct RolloutArgs {
     /// One JSON object per episode instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Write a GIF of each episode into this folder (episode-E.gif).
+    #[arg(long, value_name = "DIR")]
+    pub render: Option<PathBuf>,
 }
 
 /// `table`'s arguments.

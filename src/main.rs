@@ -22,6 +22,7 @@ fn main() -> ExitCode {
         Some(Command::Devices) => commands::devices(),
         Some(Command::Grid(args)) => commands::grid::grid(&args),
         Some(Command::Plot(args)) => commands::plot(&args),
+        Some(Command::Render(args)) => commands::render::render(&args),
         Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {

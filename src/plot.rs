@@ -277,22 +277,12 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
 /// Make `fig`'s PNG and SVG and its CSV (group, runs, episode, mean, lo, hi) in `dir`.
 pub fn write(fig: &Figure, dir: &Path) -> Result<()> {
     let failed = |what: &str, why: String| Error::Config(format!("could not draw {}.{what}: {why}", fig.name));
-    let (w, h) = SIZE;
-    let mut pixels = vec![0u8; (w * h * 3) as usize];
+    let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let area = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
         draw(fig, &area).map_err(|why| failed("png", why))?;
     }
-    let png_path = dir.join(format!("{}.png", fig.name));
-    let mut encoded = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut encoded, w, h);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(|e| failed("png", e.to_string()))?;
-        writer.write_image_data(&pixels).map_err(|e| failed("png", e.to_string()))?;
-    }
-    crate::run::write_atomic(&png_path, &encoded)?;
+    write_png(&dir.join(format!("{}.png", fig.name)), &pixels, SIZE)?;
     let mut svg = String::new();
     {
         let area = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
@@ -306,6 +296,19 @@ pub fn write(fig: &Figure, dir: &Path) -> Result<()> {
         }
     }
     crate::run::write_atomic(&dir.join(format!("{}.csv", fig.name)), csv.as_bytes())
+}
+
+/// Write RGB pixels of `size` as a PNG file.
+pub fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<()> {
+    let failed = |e: png::EncodingError| Error::Config(format!("could not write {}: {e}", path.display()));
+    let mut encoded = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut encoded, size.0, size.1);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.write_header().map_err(failed)?.write_image_data(rgb).map_err(failed)?;
+    }
+    crate::run::write_atomic(path, &encoded)
 }
 
 /// Where a TrueType font for the figures' text is looked for.

@@ -4,7 +4,7 @@
 
 use rapier2d::prelude::*;
 
-use crate::{Env, EnvSpec, SplitMix64, Step};
+use crate::{Env, EnvSpec, Part, Scene, Shape, SplitMix64, Step};
 
 // ---- Gymnasium's constants ------------------------------------------------------------------
 
@@ -473,6 +473,44 @@ impl Env for BipedalWalker {
 
     fn forward_position(&self) -> f64 {
         self.hull_position().x as f64
+    }
+
+    /// The terrain, the lidar rays to what they hit, the far leg, the hull and the near leg,
+    /// each body's polygon placed where the simulation has it; the view scrolls with the hull as
+    /// Gymnasium's does (the hull a fifth of the way in).
+    fn scene(&self) -> Scene {
+        let w = self.walker.as_ref().expect("reset before use");
+        let bodies = &w.world.bodies;
+        let placed = |body: RigidBodyHandle, local: &[(f32, f32)]| -> Shape {
+            let b = &bodies[body];
+            let (p, (s, c)) = (b.translation(), b.rotation().angle().sin_cos());
+            Shape::Polygon(
+                local.iter().map(|&(x, y)| [(p.x + c * x - s * y) as f64, (p.y + s * x + c * y) as f64]).collect(),
+            )
+        };
+        let rect = |half_w: f32| {
+            [(-half_w, -LEG_H / 2.0), (half_w, -LEG_H / 2.0), (half_w, LEG_H / 2.0), (-half_w, LEG_H / 2.0)]
+        };
+        let leg =
+            |k: usize| [placed(w.legs[2 * k], &rect(LEG_W / 2.0)), placed(w.legs[2 * k + 1], &rect(0.8 * LEG_W / 2.0))];
+        let hull: Vec<(f32, f32)> = HULL_POLY.iter().map(|&(x, y)| (x / SCALE, y / SCALE)).collect();
+        let ground: Vec<[f64; 2]> =
+            self.terrain.x.iter().zip(&self.terrain.y).map(|(&x, &y)| [x as f64, y as f64]).collect();
+        let mut shapes = vec![(Part::Ground, Shape::Ground(ground))];
+        for q in &self.terrain.obstacles {
+            shapes.push((Part::Obstacle, Shape::Polygon(q.iter().map(|v| [v.x as f64, v.y as f64]).collect())));
+        }
+        let pos = bodies[w.hull].translation();
+        for (i, f) in self.lidar.iter().enumerate() {
+            let a = 1.5 * i as f32 / 10.0;
+            let end = pos + Vector::new(a.sin(), -a.cos()) * (LIDAR_RANGE * f);
+            shapes.push((Part::Ray, Shape::Line { a: [pos.x as f64, pos.y as f64], b: [end.x as f64, end.y as f64] }));
+        }
+        shapes.extend(leg(1).map(|s| (Part::FarLimb, s)));
+        shapes.push((Part::Body, placed(w.hull, &hull)));
+        shapes.extend(leg(0).map(|s| (Part::Limb, s)));
+        let (width, height) = ((VIEWPORT_W / SCALE) as f64, (VIEWPORT_H / SCALE) as f64);
+        Scene { shapes, view: [pos.x as f64 - width / 5.0, 0.0, width, height], step_seconds: 1.0 / FPS as f64 }
     }
 }
 

@@ -5,7 +5,7 @@ use std::sync::{Arc, OnceLock};
 
 use mujoco_rs::prelude::*;
 
-use crate::{Env, EnvSpec, SplitMix64, Step};
+use crate::{Env, EnvSpec, Part, Scene, Shape, SplitMix64, Step};
 
 /// The model, written here from the published Hopper model's values.
 pub const HOPPER_XML: &str = include_str!("../assets/hopper.xml");
@@ -137,5 +137,29 @@ impl Env for Hopper {
 
     fn forward_position(&self) -> f64 {
         self.data.qpos()[0]
+    }
+
+    /// The floor and the four capsules (torso, thigh, leg, foot) where MuJoCo's geom poses have
+    /// them, projected on the plane of motion (x, z); the view follows the torso.
+    fn scene(&self) -> Scene {
+        let model = self.data.model();
+        let (pos, mat, size) = (self.data.geom_xpos(), self.data.geom_xmat(), model.geom_size());
+        let parts = [Part::Body, Part::FarLimb, Part::Limb, Part::Limb];
+        let mut shapes = vec![(Part::Ground, Shape::Ground(vec![[-100.0, 0.0], [100.0, 0.0]]))];
+        // Geom 0 is the floor; 1..=4 the capsules, each along its local z axis.
+        for (g, part) in (1..pos.len()).zip(parts) {
+            let (c, axis, half) = (pos[g], [mat[g][2], mat[g][5], mat[g][8]], size[g][1]);
+            let a = [c[0] - half * axis[0], c[2] - half * axis[2]];
+            let b = [c[0] + half * axis[0], c[2] + half * axis[2]];
+            shapes.push((part, Shape::Capsule { a, b, radius: size[g][0] }));
+        }
+        let x = self.data.qpos()[0];
+        // Marks on the floor every half metre, so that moving forward shows.
+        let first = ((x - 2.0) * 2.0).floor() as i64;
+        for k in first..first + 12 {
+            let m = k as f64 / 2.0;
+            shapes.insert(1, (Part::Obstacle, Shape::Line { a: [m, 0.0], b: [m, -0.15] }));
+        }
+        Scene { shapes, view: [x - 1.5, -0.2, 4.0, 2.0], step_seconds: self.dt }
     }
 }

@@ -89,6 +89,61 @@ pub struct Step {
     pub truncated: bool,
 }
 
+/// A shape of a [`Scene`], in world coordinates (metres, y up).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// A filled polygon.
+    Polygon(Vec<[f64; 2]>),
+    /// A rod from `a` to `b` of `radius`, with round ends (a capsule seen from the side).
+    Capsule {
+        /// One end's centre.
+        a: [f64; 2],
+        /// The other end's centre.
+        b: [f64; 2],
+        /// Half the rod's thickness.
+        radius: f64,
+    },
+    /// A line one pixel wide.
+    Line {
+        /// Start.
+        a: [f64; 2],
+        /// End.
+        b: [f64; 2],
+    },
+    /// The ground's surface as a polyline, filled below down to the view's bottom.
+    Ground(Vec<[f64; 2]>),
+}
+
+/// What a shape of a [`Scene`] shows, which a drawing colours it by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Part {
+    /// The ground.
+    Ground,
+    /// Obstacles on the ground (stumps, steps).
+    Obstacle,
+    /// The main body: the walker's hull, Hopper's torso, the car.
+    Body,
+    /// A limb on the near side (the walker's first leg, Hopper's leg).
+    Limb,
+    /// A limb on the far side (the walker's second leg).
+    FarLimb,
+    /// A sensor ray (the walker's lidar).
+    Ray,
+    /// A marker (the car's goal flag).
+    Flag,
+}
+
+/// What a frame of an environment shows, drawn from the simulator's own state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The shapes, back to front.
+    pub shapes: Vec<(Part, Shape)>,
+    /// The part of the world in view: left x, bottom y, width and height, in metres.
+    pub view: [f64; 4],
+    /// Simulated seconds per environment step.
+    pub step_seconds: f64,
+}
+
 /// One copy of an environment.
 pub trait Env: Send {
     /// The environment's sizes and bounds.
@@ -100,6 +155,8 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
     /// How far forward the agent is (the car's position, the walker's hull x).
     fn forward_position(&self) -> f64;
+    /// What the current state looks like, for a video of the episode.
+    fn scene(&self) -> Scene;
 }
 
 /// A hand-written controller of an environment.
@@ -148,6 +205,10 @@ impl Env for TimeLimit {
     }
     fn forward_position(&self) -> f64 {
         self.inner.forward_position()
+    }
+
+    fn scene(&self) -> Scene {
+        self.inner.scene()
     }
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let mut step = self.inner.step(action, obs);

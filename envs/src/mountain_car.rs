@@ -1,6 +1,6 @@
 //! MountainCarContinuous-v0 as Gymnasium defines it (`continuous_mountain_car.py`).
 
-use crate::{Env, EnvSpec, SplitMix64, Step};
+use crate::{Env, EnvSpec, Part, Scene, Shape, SplitMix64, Step};
 
 const MIN_POSITION: f64 = -1.2;
 const MAX_POSITION: f64 = 0.6;
@@ -96,6 +96,39 @@ impl Env for MountainCarContinuous {
 
     fn forward_position(&self) -> f64 {
         self.position as f64
+    }
+
+    /// The hill `0.45·sin(3x) + 0.55`, the car on it tilted to its slope, and the goal flag
+    /// (Gymnasium's drawing, in world units: a car of 0.12 × 0.06 on wheels).
+    fn scene(&self) -> Scene {
+        let height = |x: f64| 0.45 * (3.0 * x).sin() + 0.55;
+        let (lo, hi) = (MIN_POSITION, MAX_POSITION);
+        let hill: Vec<[f64; 2]> =
+            (0..=100).map(|i| lo + (hi - lo) * i as f64 / 100.0).map(|x| [x, height(x)]).collect();
+        let x = self.position as f64;
+        let angle = (1.35 * (3.0 * x).cos()).atan();
+        let (c, s) = (angle.cos(), angle.sin());
+        let (w, h, clearance) = (0.12, 0.06, 0.03);
+        let at = |u: f64, v: f64| [x + u * c - (v + clearance) * s, height(x) + u * s + (v + clearance) * c];
+        let car = vec![at(-w / 2.0, 0.0), at(w / 2.0, 0.0), at(w / 2.0, h), at(-w / 2.0, h)];
+        let wheel = |u: f64| {
+            let p = at(u, 0.0);
+            Shape::Capsule { a: p, b: p, radius: clearance * 0.8 }
+        };
+        let (gx, gy) = (GOAL_POSITION, height(GOAL_POSITION));
+        let flag = vec![[gx, gy + 0.1], [gx, gy + 0.14], [gx + 0.05, gy + 0.12]];
+        Scene {
+            shapes: vec![
+                (Part::Ground, Shape::Ground(hill)),
+                (Part::Flag, Shape::Line { a: [gx, gy], b: [gx, gy + 0.14] }),
+                (Part::Flag, Shape::Polygon(flag)),
+                (Part::Body, Shape::Polygon(car)),
+                (Part::Limb, wheel(-w / 4.0)),
+                (Part::Limb, wheel(w / 4.0)),
+            ],
+            view: [lo, 0.0, hi - lo, 1.2],
+            step_seconds: 1.0 / 30.0,
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod bench;
 mod devices;
 pub mod grid;
+pub mod render;
 pub mod rollout;
 mod table;
 mod train;

@@ -5,6 +5,8 @@ use std::io::Write;
 use std::path::Path;
 
 use iterdiayn_envs::{Env, SplitMix64, TimeLimit};
+
+use crate::render::Recorder;
 use serde_json::json;
 
 use crate::cli::{RolloutArgs, RolloutPolicy};
@@ -99,8 +101,15 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let mut draws = 0u64;
     let mut out = Vec::new();
     let (mut obs, mut a) = (vec![0.0f32; od], vec![0.0f32; ad]);
+    if let Some(dir) = &args.render {
+        std::fs::create_dir_all(dir).map_err(Error::io("create", dir))?;
+    }
     for episode in 0..args.episodes {
         env.reset(SplitMix64::mix(&[args.seed, 0, episode as u64]), &mut obs);
+        let mut video = match &args.render {
+            Some(dir) => Some(Recorder::create(&dir.join(format!("episode-{episode}.gif")), env.scene().step_seconds)?),
+            None => None,
+        };
         if args.policy == RolloutPolicy::Heuristic && actions.is_none() {
             controller = iterdiayn_envs::heuristic(&args.env);
         }
@@ -120,6 +129,9 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
                     }
                 }
             }
+            if let Some(rec) = &mut video {
+                rec.capture(&env.scene())?;
+            }
             let s = env.step(&a, &mut obs);
             ret += s.reward;
             if let Some((w, p)) = &mut csv {
@@ -133,6 +145,9 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             if s.terminated || s.truncated {
                 break;
             }
+        }
+        if let Some(rec) = video {
+            rec.finish(&env.scene())?;
         }
         let e = EpisodeSummary { episode, ret, length, terminated, x: env.forward_position() };
         if args.json {

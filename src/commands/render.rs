@@ -1,0 +1,99 @@
+//! `iterdiayn-gpu render`: play skills of a run's checkpoint with mean actions and write a GIF
+//! of each episode, and with `--all-skills` a contact sheet of them all.
+
+use std::path::Path;
+
+use iterdiayn_envs::{Env, TimeLimit};
+
+use crate::backend::{Backend, CpuBackend};
+use crate::cli::RenderArgs;
+use crate::config::TrainConfig;
+use crate::error::{Error, Result};
+use crate::render::{self, Recorded, Recorder};
+use crate::run::checkpoint;
+
+/// One played episode.
+#[derive(Debug, Clone)]
+pub struct Played {
+    /// The video.
+    pub video: Recorded,
+    /// The environment's return.
+    pub ret: f64,
+    /// Steps.
+    pub length: usize,
+    /// How far forward the agent ended.
+    pub x: f64,
+}
+
+/// Play one episode of `env` from `seed`, each action from `act` (observation in, action in the
+/// environment's bounds out), into a new GIF at `path`.
+pub fn play(env: &mut dyn Env, seed: u64, path: &Path, mut act: impl FnMut(&[f32], &mut [f32])) -> Result<Played> {
+    let (od, ad) = (env.spec().obs_dim(), env.spec().act_dim());
+    let (mut obs, mut a) = (vec![0.0f32; od], vec![0.0f32; ad]);
+    env.reset(seed, &mut obs);
+    let mut rec = Recorder::create(path, env.scene().step_seconds)?;
+    let (mut ret, mut length) = (0.0, 0);
+    loop {
+        rec.capture(&env.scene())?;
+        act(&obs, &mut a);
+        let s = env.step(&a, &mut obs);
+        ret += s.reward;
+        length += 1;
+        if s.terminated || s.truncated {
+            return Ok(Played { video: rec.finish(&env.scene())?, ret, length, x: env.forward_position() });
+        }
+    }
+}
+
+/// `iterdiayn-gpu render`.
+pub fn render(args: &RenderArgs) -> Result<()> {
+    let dir = &args.run;
+    if !dir.join("config.toml").exists() {
+        return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));
+    }
+    let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let be = CpuBackend::<f32>::new();
+    let (agent, state) = checkpoint::load(&be, dir)?;
+    let n = state.n_skills;
+    let skills: Vec<usize> = match args.skill {
+        None if !args.all_skills => return Err(Error::Config("give --skill K or --all-skills".into())),
+        Some(k) if k >= n => {
+            return Err(Error::Config(format!(
+                "--skill {k} is not a skill of this run, which ended with {n} (0 to {})",
+                n - 1
+            )))
+        }
+        Some(k) => vec![k],
+        None => (0..n).collect(),
+    };
+    std::fs::create_dir_all(&args.out).map_err(Error::io("create", &args.out))?;
+    let inner = iterdiayn_envs::make_with(&cfg.env, cfg.env_options())?;
+    let mut env = TimeLimit::new(inner, args.max_episode_steps.or(cfg.max_episode_steps));
+    let spec = env.spec().clone();
+    let od = spec.obs_dim();
+    let mut rows = Vec::new();
+    for &k in &skills {
+        let z = be.upload(&[k as f32], [1, 1, 1]);
+        let path = args.out.join(format!("skill-{k}.gif"));
+        let played = play(&mut env, args.seed, &path, |obs, a| {
+            let mean = be.download(&agent.act_mean(&be, &be.upload(obs, [1, 1, od]), &z));
+            a.copy_from_slice(&spec.scale_actions(&mean));
+        })?;
+        println!(
+            "skill {k}: return {:.2}, length {}, x {:.2}: {} ({} frames)",
+            played.ret,
+            played.length,
+            played.x,
+            path.display(),
+            played.video.frames
+        );
+        rows.push((format!("skill {k}\nreturn {:.1}\nx {:.2}", played.ret, played.x), played.video));
+    }
+    if args.all_skills {
+        let sheet = args.out.join("contact-sheet.png");
+        let refs: Vec<(String, &Recorded)> = rows.iter().map(|(l, v)| (l.clone(), v)).collect();
+        render::contact_sheet(&refs, 8, &sheet)?;
+        println!("contact sheet: {}", sheet.display());
+    }
+    Ok(())
+}
