@@ -214,7 +214,7 @@ impl Recorder {
     /// then one per step): every `stride`-th becomes a frame.
     pub fn capture(&mut self, scene: &Scene) -> Result<()> {
         self.steps += 1;
-        if (self.steps - 1) % self.stride != 0 {
+        if !(self.steps - 1).is_multiple_of(self.stride) {
             return Ok(());
         }
         self.frame(scene)

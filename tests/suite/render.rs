@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use iterdiayn_envs::bipedal_walker::BipedalWalker;
-use iterdiayn_envs::{Controller, Env, Part, Shape, TimeLimit};
+use iterdiayn_envs::{Env, Part, Shape, TimeLimit};
 use iterdiayn_gpu::commands::render::play;
 use iterdiayn_gpu::render::{self, FRAME};
 
