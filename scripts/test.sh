@@ -18,12 +18,14 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || [ ! -f /usr/sha
 fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 
-# TensorBoard's own reader, for the tests of the event files (into .pytools, git-ignored).
-if ! python3 -c "import tensorboard" >/dev/null 2>&1; then
-    if ! PYTHONPATH="$PWD/.pytools" python3 -c "import tensorboard" >/dev/null 2>&1; then
-        # Only what its event-file reader imports (the server's own dependencies are left out).
+# TensorBoard's own reader, for the tests of the event files, and safetensors with NumPy, for the
+# test of the Python reader of checkpoints (into .pytools, git-ignored).
+need="import tensorboard, safetensors.numpy"
+if ! python3 -c "$need" >/dev/null 2>&1; then
+    if ! PYTHONPATH="$PWD/.pytools" python3 -c "$need" >/dev/null 2>&1; then
+        # Only what TensorBoard's event-file reader imports (the server's dependencies are left out).
         python3 -m pip install --quiet --disable-pip-version-check --no-deps --target .pytools \
-            "tensorboard==2.18.0" "protobuf==5.29.3" "numpy==2.2.1" "absl-py==2.1.0"
+            "tensorboard==2.18.0" "protobuf==5.29.3" "numpy==2.2.1" "absl-py==2.1.0" "safetensors==0.4.5"
     fi
     export PYTHONPATH="$PWD/.pytools${PYTHONPATH:+:$PYTHONPATH}"
 fi

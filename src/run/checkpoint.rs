@@ -3,12 +3,13 @@
 //! metadata (under `state`, so one rename moves weights and state together) and, for people and
 //! tools, in `checkpoint.json`.
 //!
-//! Tensor names are `<net>.<i>` for the i-th parameter of `actor`, `critic`, `critic_target` and
-//! `disc` (weights `[1, in, out]`, biases `[1, 1, out]`, alternating; `[2, ·, ·]` for the twin
-//! critics), `<net>.adam_m.<i>` and `<net>.adam_v.<i>` for Adam's moments, `log_alpha`
-//! (`[1, 1, 1]`) with its moments `log_alpha.adam_m.0` and `log_alpha.adam_v.0`, and the extra
-//! tensors the trainer adds (`envs.actions`, see [`super::resume`]). A checkpoint holds one run,
-//! also of runs trained side by side.
+//! Tensor names say what they are: `<net>.layers.<l>.weight` (`[1, in, out]`: y = x · W + b, the
+//! transpose of PyTorch's `nn.Linear.weight`) and `<net>.layers.<l>.bias` (`[1, 1, out]`) for
+//! layer l of `actor`, `critic`, `critic_target` and `disc` (`[2, ·, ·]` for the twin critics),
+//! each with Adam's moments `….adam_m` and `….adam_v`; `log_alpha` (`[1, 1, 1]`) with its
+//! moments; and the extra tensors the trainer adds (`envs.actions`, see [`super::resume`]). The
+//! layout ([`LAYOUT`]) is in the state, in the file's metadata. A checkpoint holds one run, also
+//! of runs trained side by side. Formats 1 and 2 named the i-th parameter `<net>.<i>`.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -23,9 +24,32 @@ use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 
-/// The checkpoint format this build writes. It also reads format 1 (no resume state, no moments
-/// of log α) for evaluation.
-pub const FORMAT: u32 = 2;
+/// The checkpoint format this build writes. It also reads format 2 (parameters named by their
+/// index) and format 1 (besides, no resume state and no moments of log α) for evaluation.
+pub const FORMAT: u32 = 3;
+
+/// How to use the networks of a checkpoint, in its state (`layout`) for a reader in any
+/// language.
+pub const LAYOUT: &str = "Every network is an MLP: layers.0 and layers.1 with ReLU after them, layers.2 linear. A layer computes y = x @ weight[p] + bias[p], weight [runs, in, out] (the transpose of torch.nn.Linear.weight), bias [runs, 1, out]; runs is 1 (2 for the twin critics, critic 1 then 2). actor input: observation then one-hot skill (max_skills wide); actor output: mean (act_dim) then log std (act_dim, clamped to [-20, 2]); action = tanh(mean + exp(log std) * noise), the mean action tanh(mean), in [-1, 1], scaled to the environment's bounds as low + (a + 1) / 2 * (high - low). critic input: observation, one-hot skill, action in [-1, 1]; output Q. disc input: observation; output logits over max_skills skills. alpha = exp(log_alpha).";
+
+/// A tensor's name in checkpoints of `format`: parameter `i` of `net` (weights and biases
+/// alternating), or one of its Adam moments (`moment` = `adam_m`, `adam_v`).
+fn tensor_name(format: u32, net: &str, i: usize, moment: Option<&str>) -> String {
+    match (format, moment) {
+        (1 | 2, None) => format!("{net}.{i}"),
+        (1 | 2, Some(m)) => format!("{net}.{m}.{i}"),
+        (_, None) => format!("{net}.layers.{}.{}", i / 2, ["weight", "bias"][i % 2]),
+        (_, Some(m)) => format!("{net}.layers.{}.{}.{m}", i / 2, ["weight", "bias"][i % 2]),
+    }
+}
+
+/// The name of log α's moment `moment` in checkpoints of `format`.
+fn alpha_moment_name(format: u32, moment: &str) -> String {
+    match format {
+        1 | 2 => format!("log_alpha.{moment}.0"),
+        _ => format!("log_alpha.{moment}"),
+    }
+}
 
 /// The JSON half of a checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -49,6 +73,9 @@ pub struct CheckpointState {
     /// What `train --resume` needs besides the tensors (absent in format 1).
     #[serde(default)]
     pub resume: Option<ResumeState>,
+    /// How to use the networks ([`LAYOUT`]; absent before format 3).
+    #[serde(default)]
+    pub layout: String,
 }
 
 /// A tensor saved beside the agent's: name, shape and values.
@@ -71,11 +98,11 @@ pub struct Loaded<B: Backend> {
     pub extras: HashMap<String, (Vec<usize>, Vec<f32>)>,
 }
 
-/// Visit every tensor of an agent with its checkpoint name, in one fixed order; one list makes
-/// both the shared and the mutable visitor.
+/// Visit every tensor of an agent with its name in checkpoints of `format`, in one fixed order;
+/// one list makes both the shared and the mutable visitor.
 macro_rules! visit_tensors {
     ($name:ident, $iter:ident, $($mut:ident)?) => {
-        fn $name<B: Backend>(agent: &$($mut)? Agent<B>, mut f: impl FnMut(String, &$($mut)? B::Tensor) -> Result<()>) -> Result<()> {
+        fn $name<B: Backend>(agent: &$($mut)? Agent<B>, format: u32, mut f: impl FnMut(String, &$($mut)? B::Tensor) -> Result<()>) -> Result<()> {
             let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, alpha_opt, .. } = agent;
             for (name, net, opt) in [
                 ("actor", actor, Some(actor_opt)),
@@ -84,19 +111,19 @@ macro_rules! visit_tensors {
                 ("disc", disc, Some(disc_opt)),
             ] {
                 for (i, p) in net.params.$iter().enumerate() {
-                    f(format!("{name}.{i}"), p)?;
+                    f(tensor_name(format, name, i, None), p)?;
                 }
                 if let Some(opt) = opt {
                     for (i, (m, v)) in opt.m.$iter().zip(opt.v.$iter()).enumerate() {
-                        f(format!("{name}.adam_m.{i}"), m)?;
-                        f(format!("{name}.adam_v.{i}"), v)?;
+                        f(tensor_name(format, name, i, Some("adam_m")), m)?;
+                        f(tensor_name(format, name, i, Some("adam_v")), v)?;
                     }
                 }
             }
             f("log_alpha".into(), log_alpha)?;
             for (m, v) in alpha_opt.m.$iter().zip(alpha_opt.v.$iter()) {
-                f("log_alpha.adam_m.0".into(), m)?;
-                f("log_alpha.adam_v.0".into(), v)?;
+                f(alpha_moment_name(format, "adam_m"), m)?;
+                f(alpha_moment_name(format, "adam_v"), v)?;
             }
             Ok(())
         }
@@ -120,7 +147,7 @@ pub fn save<B: Backend>(
     let runs = agent.cfg.runs;
     assert!(p < runs && state.agent.runs == 1, "a checkpoint holds one of the agent's runs");
     let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-    visit(agent, |name, t| {
+    visit(agent, FORMAT, |name, t| {
         let [copies, rows, cols] = be.shape(t);
         let data = be.download(t);
         // Copy c of run p (twin critics have two) sits at run index c·P + p.
@@ -145,6 +172,7 @@ pub fn save<B: Backend>(
         })
         .collect::<Result<Vec<_>>>()?;
     let json = serde_json::to_string(state).expect("checkpoint state serialises");
+    // One entry: safetensors writes a map's entries in no fixed order.
     let metadata = HashMap::from([("state".to_string(), json)]);
     let bytes = safetensors::serialize(views, &Some(metadata))
         .map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
@@ -187,8 +215,8 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
         None => json,
     };
     let state: CheckpointState = serde_json::from_value(state_value).map_err(|e| bad(&json_path, e.to_string()))?;
-    if state.format != FORMAT && state.format != 1 {
-        return Err(bad(&json_path, format!("format {} (this build reads formats 1 and {FORMAT})", state.format)));
+    if !(1..=FORMAT).contains(&state.format) {
+        return Err(bad(&json_path, format!("format {} (this build reads formats 1 to {FORMAT})", state.format)));
     }
     check_fits(&state).map_err(|why| bad(&json_path, why))?;
     let read = |name: &str| -> Result<(Vec<usize>, Vec<f32>)> {
@@ -216,7 +244,7 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
         be.overwrite(t, &data);
         Ok(())
     };
-    visit_mut(&mut agent, fill)?;
+    visit_mut(&mut agent, state.format, fill)?;
     agent.actor_opt.t = state.adam_steps[0];
     agent.critic_opt.t = state.adam_steps[1];
     agent.disc_opt.t = state.adam_steps[2];

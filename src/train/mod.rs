@@ -396,6 +396,7 @@ impl<B: Backend> Trainer<B> {
                 self.agent.alpha_opt.t,
             ],
             resume: Some(resume),
+            layout: checkpoint::LAYOUT.into(),
         }
     }
 

@@ -166,3 +166,47 @@ fn the_figures_plot_the_runs_numbers_with_their_spread() {
     let bad = run(&["plot", tmp.path().to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("config.toml"));
 }
+
+#[test]
+fn a_python_reader_of_the_checkpoint_computes_our_mean_action() {
+    use iterdiayn_gpu::backend::{Backend, CpuBackend};
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    ok(&tiny(&dir, &[]));
+    let be = CpuBackend::<f32>::new();
+    let (agent, _) = iterdiayn_gpu::run::checkpoint::load(&be, &dir).unwrap();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/load_actor.py");
+    for (skill, obs) in [(0usize, [-0.5f32, 0.01]), (2, [0.3, -0.04])] {
+        let z = be.upload(&[skill as f32], [1, 1, 1]);
+        let ours = be.download(&agent.act_mean(&be, &be.upload(&obs, [1, 1, 2]), &z));
+        let o = Command::new("python3")
+            .args([
+                script,
+                dir.to_str().unwrap(),
+                "--skill",
+                &skill.to_string(),
+                &format!("--obs={},{}", obs[0], obs[1]),
+            ])
+            .output()
+            .expect("python3 runs");
+        assert!(
+            o.status.success(),
+            "the reader failed (scripts/test.sh installs safetensors): {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let theirs: Vec<f64> = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(theirs.len(), ours.len());
+        for (a, b) in theirs.iter().zip(&ours) {
+            assert!((a - *b as f64).abs() <= 1e-5, "skill {skill}: python {a} against ours {b}");
+        }
+    }
+    // The layout is in the file, for readers that never saw this repository.
+    let bytes = std::fs::read(dir.join("checkpoint.safetensors")).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let state: serde_json::Value = serde_json::from_str(&meta.metadata().as_ref().unwrap()["state"]).unwrap();
+    assert_eq!(state["layout"], iterdiayn_gpu::run::checkpoint::LAYOUT);
+    assert!(
+        meta.tensors().contains_key("actor.layers.2.bias")
+            && meta.tensors().contains_key("critic.layers.0.weight.adam_v")
+    );
+}
