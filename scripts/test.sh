@@ -50,6 +50,8 @@ stage cargo test --release --workspace --doc --features mujoco
 sudo=""
 [ "$(id -u)" = 0 ] || sudo="sudo"
 stage $sudo bash scripts/slurm-grid-check.sh target/release/iterdiayn-gpu
+# The report page opened from disk by headless Chromium (Debian's, installed by the script).
+stage bash scripts/report-check.sh target/release/iterdiayn-gpu
 # The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper. As a
 # test build, so that the dev-dependencies' features match the full build's and no dependency is
 # compiled again.

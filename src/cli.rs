@@ -42,6 +42,32 @@ pub enum Command {
     Plot(PlotArgs),
     /// Play skills of a run's checkpoint with mean actions and write a GIF of each.
     Render(RenderArgs),
+    /// Write one self-contained page: the results table, the figures, every skill's video and
+    /// each run's settings.
+    Report(ReportArgs),
+}
+
+/// `report`'s arguments.
+#[derive(Debug, Clone, Args)]
+pub struct ReportArgs {
+    /// Run directories or grid folders.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Folder for the page (index.html, figures/, videos/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rounds of the figures' trailing mean (as `plot --smooth`).
+    #[arg(long, default_value_t = 10)]
+    pub smooth: usize,
+    /// Leave out the videos of skills (they take a while for many runs).
+    #[arg(long)]
+    pub no_videos: bool,
+    /// Seed of the videos' episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Step limit of the videos' episodes (default: each run's own).
+    #[arg(long)]
+    pub max_episode_steps: Option<usize>,
 }
 
 /// `render`'s arguments.

@@ -23,6 +23,7 @@ fn main() -> ExitCode {
         Some(Command::Grid(args)) => commands::grid::grid(&args),
         Some(Command::Plot(args)) => commands::plot(&args),
         Some(Command::Render(args)) => commands::render::render(&args),
+        Some(Command::Report(args)) => commands::report(&args),
         Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {

@@ -113,6 +113,8 @@ pub struct Band {
     pub label: String,
     /// Runs (seeds) in the group.
     pub runs: usize,
+    /// The group's place among all groups drawn, which picks its colour in every figure.
+    pub slot: usize,
     /// The mean at episodes 1, 2, ….
     pub mean: Vec<f64>,
     /// The least.
@@ -123,11 +125,12 @@ pub struct Band {
 
 impl Band {
     /// The band of `series`, one per run.
-    pub fn of(label: String, series: &[&[f64]]) -> Self {
+    pub fn of(label: String, slot: usize, series: &[&[f64]]) -> Self {
         let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
         let at = |i: usize| series.iter().map(move |s| s[i]);
         Self {
             label,
+            slot,
             runs: series.len(),
             mean: (0..len).map(|i| at(i).sum::<f64>() / series.len() as f64).collect(),
             lo: (0..len).map(|i| at(i).fold(f64::INFINITY, f64::min)).collect(),
@@ -160,10 +163,11 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
     let band = |pick: &dyn Fn(&RunCurves) -> Option<Vec<f64>>| -> Vec<Band> {
         groups
             .iter()
-            .filter_map(|(env, name, members)| {
+            .enumerate()
+            .filter_map(|(slot, (env, name, members))| {
                 let series: Vec<Vec<f64>> = members.iter().filter_map(|&i| pick(&runs[i])).collect();
                 let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
-                (!refs.is_empty()).then(|| Band::of(label(env, name), &refs))
+                (!refs.is_empty()).then(|| Band::of(label(env, name), slot, &refs))
             })
             .collect()
     };
@@ -248,8 +252,8 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
         .axis_desc_style(("sans-serif", 18))
         .draw()
         .map_err(e)?;
-    for (i, b) in fig.bands.iter().enumerate() {
-        let c = colour(i);
+    for b in &fig.bands {
+        let c = colour(b.slot);
         let x = |j: usize| (j + 1) as f64;
         let outline: Vec<(f64, f64)> =
             (0..b.hi.len()).map(|j| (x(j), b.hi[j])).chain((0..b.lo.len()).rev().map(|j| (x(j), b.lo[j]))).collect();
@@ -358,7 +362,7 @@ mod tests {
 
     #[test]
     fn a_band_is_the_mean_and_range_over_the_episodes_every_run_reached() {
-        let b = Band::of("x".into(), &[&[1.0, 2.0, 3.0], &[3.0, 6.0]]);
+        let b = Band::of("x".into(), 0, &[&[1.0, 2.0, 3.0], &[3.0, 6.0]]);
         assert_eq!((b.mean, b.lo, b.hi, b.runs), (vec![2.0, 4.0], vec![1.0, 2.0], vec![3.0, 6.0], 2));
         assert_eq!(trailing_mean(&[1.0, 3.0, 5.0, 7.0], 2), vec![1.0, 2.0, 4.0, 6.0]);
     }

@@ -294,34 +294,46 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
         .collect()
 }
 
-/// The table as Markdown: each figure as mean ± std over the row's runs.
-pub fn markdown(rows: &[Row]) -> String {
+/// The table's header and cells as text: each figure as mean ± std over the row's runs.
+pub fn cells(rows: &[Row]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     let eval = rows.iter().any(|r| r.eval.is_some());
     let mut h = vec!["env", "method", "runs", "skills", "top1", "top3", "average"];
     if eval {
         h.extend(["evaluated", "eval_top1", "eval_top3", "eval_average"]);
     }
-    let mut s = format!("| {} |\n|{}\n", h.join(" | "), "---|".repeat(h.len()));
     let f = |x: Spread| format!("{:.2} ± {:.2}", x.mean, x.std);
-    for r in rows {
-        let runs = match r.stopped_early {
-            0 => r.runs.to_string(),
-            k => format!("{} ({k} stopped early)", r.runs),
-        };
-        let mut c = vec![
-            r.env.clone(),
-            r.label.clone(),
-            runs,
-            f(r.skills),
-            f(r.train.top1),
-            f(r.train.top3),
-            f(r.train.average),
-        ];
-        match (eval, r.eval) {
-            (true, Some((e, n))) => c.extend([n.to_string(), f(e.top1), f(e.top3), f(e.average)]),
-            (true, None) => c.extend(["0".into(), "—".into(), "—".into(), "—".into()]),
-            (false, _) => {}
-        }
+    let body = rows
+        .iter()
+        .map(|r| {
+            let runs = match r.stopped_early {
+                0 => r.runs.to_string(),
+                k => format!("{} ({k} stopped early)", r.runs),
+            };
+            let mut c = vec![
+                r.env.clone(),
+                r.label.clone(),
+                runs,
+                f(r.skills),
+                f(r.train.top1),
+                f(r.train.top3),
+                f(r.train.average),
+            ];
+            match (eval, r.eval) {
+                (true, Some((e, n))) => c.extend([n.to_string(), f(e.top1), f(e.top3), f(e.average)]),
+                (true, None) => c.extend(["0".into(), "—".into(), "—".into(), "—".into()]),
+                (false, _) => {}
+            }
+            c
+        })
+        .collect();
+    (h, body)
+}
+
+/// The table as Markdown: each figure as mean ± std over the row's runs.
+pub fn markdown(rows: &[Row]) -> String {
+    let (h, body) = cells(rows);
+    let mut s = format!("| {} |\n|{}\n", h.join(" | "), "---|".repeat(h.len()));
+    for c in body {
         s.push_str(&format!("| {} |\n", c.join(" | ")));
     }
     s

@@ -5,11 +5,13 @@ pub mod bench;
 mod devices;
 pub mod grid;
 pub mod render;
+mod report;
 pub mod rollout;
 mod table;
 mod train;
 
 pub use devices::devices;
+pub use report::report;
 
 /// `iterdiayn-gpu plot`.
 pub fn plot(args: &crate::cli::PlotArgs) -> crate::error::Result<()> {

@@ -24,7 +24,7 @@ pub fn grid_args(out: &Path, extra: &[&str]) -> Vec<String> {
 }
 
 /// The run folders `grid.toml` names in `folder`.
-fn run_dirs(folder: &Path) -> Vec<PathBuf> {
+pub fn run_dirs(folder: &Path) -> Vec<PathBuf> {
     Grid::load(folder).unwrap().runs.iter().map(|r| folder.join(&r.dir)).collect()
 }
 

@@ -210,3 +210,34 @@ fn a_python_reader_of_the_checkpoint_computes_our_mean_action() {
             && meta.tensors().contains_key("critic.layers.0.weight.adam_v")
     );
 }
+
+#[test]
+fn the_report_page_holds_the_table_the_figures_every_skills_video_and_the_settings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid");
+    ok(&run(&crate::grid::grid_args(
+        &grid,
+        &["--methods", "naive", "--sweep", "threshold=0.5", "--runs-per-pass", "2"],
+    )));
+    let out = tmp.path().join("report");
+    ok(&run(&["report", grid.to_str().unwrap(), "--out", out.to_str().unwrap(), "--max-episode-steps", "30"]));
+    let page = read(out.join("index.html"));
+    assert!(page.contains("<td>naive</td>") && page.contains("<th>top1</th>"), "no results table");
+    // Every image the page names is there, and there is one per figure and per skill.
+    let images: Vec<&str> = page.split("src=\"").skip(1).map(|s| &s[..s.find('"').unwrap()]).collect();
+    for image in &images {
+        assert!(out.join(image).is_file(), "the page names {image}, which is not there");
+    }
+    let figures = images.iter().filter(|i| i.starts_with("figures/")).count();
+    let gifs = images.iter().filter(|i| i.ends_with(".gif")).count();
+    let sheets = images.iter().filter(|i| i.ends_with("contact-sheet.png")).count();
+    assert_eq!((figures, sheets), (4, 2), "{images:?}");
+    // Two naive runs that each ended with some skills: a video of each.
+    let skills: usize =
+        crate::grid::run_dirs(&grid).iter().map(|d| iterdiayn_gpu::report::read_run(d).unwrap().n_skills).sum();
+    assert_eq!(gifs, skills);
+    assert!(page.contains("env = &quot;mountain-car&quot;"), "no settings");
+    // A second report into the same folder is refused.
+    let again = run(&["report", grid.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("already holds a report"));
+}
