@@ -236,6 +236,16 @@ pub struct RolloutArgs {
     /// Write a GIF of each episode into this folder (episode-E.gif).
     #[arg(long, value_name = "DIR")]
     pub render: Option<PathBuf>,
+    /// Play a trained skill of this run's latest checkpoint (on the run's environment) instead
+    /// of a fixed policy.
+    #[arg(long, value_name = "RUN", requires = "skill", conflicts_with = "actions")]
+    pub checkpoint: Option<PathBuf>,
+    /// The skill to play with --checkpoint.
+    #[arg(long, requires = "checkpoint")]
+    pub skill: Option<usize>,
+    /// With --checkpoint, sample actions as training does instead of the skill's mean action.
+    #[arg(long, requires = "checkpoint")]
+    pub sampled: bool,
 }
 
 /// `table`'s arguments.
@@ -256,6 +266,9 @@ pub struct TableArgs {
     /// Seed of the evaluation episodes.
     #[arg(long, default_value_t = 12345)]
     pub eval_seed: u64,
+    /// With --eval, also print each skill's mean evaluation return, a row per run.
+    #[arg(long, requires = "eval")]
+    pub per_skill: bool,
 }
 
 /// `train`'s arguments.

@@ -58,6 +58,8 @@ pub struct RunResult {
     pub train: Summary,
     /// Per-skill mean evaluation returns, when evaluated.
     pub eval: Option<Summary>,
+    /// Each skill's mean evaluation return, when evaluated.
+    pub eval_skills: Vec<f64>,
 }
 
 impl RunResult {
@@ -104,6 +106,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
         n_skills,
         train: Summary::of(&returns)?,
         eval: None,
+        eval_skills: Vec::new(),
         cfg,
     })
 }
@@ -144,7 +147,25 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
     )?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
+    run.eval_skills = means;
     Ok(())
+}
+
+/// Each evaluated run's per-skill mean returns as Markdown: a row per run, a column per skill.
+pub fn per_skill_markdown(runs: &[RunResult]) -> String {
+    let evaluated: Vec<&RunResult> = runs.iter().filter(|r| !r.eval_skills.is_empty()).collect();
+    let widest = evaluated.iter().map(|r| r.eval_skills.len()).max().unwrap_or(0);
+    let mut s = format!(
+        "| run |{}\n|---|{}\n",
+        (0..widest).map(|k| format!(" skill {k} |")).collect::<String>(),
+        "---|".repeat(widest)
+    );
+    for r in evaluated {
+        let cells: String =
+            (0..widest).map(|k| r.eval_skills.get(k).map_or(" |".into(), |x| format!(" {x:.2} |"))).collect();
+        s.push_str(&format!("| {} |{cells}\n", r.dir.display()));
+    }
+    s
 }
 
 /// A mean over runs with its spread (the standard deviation over the runs, numpy's default).

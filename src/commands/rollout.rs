@@ -9,9 +9,12 @@ use iterdiayn_envs::{Env, SplitMix64, TimeLimit};
 use crate::render::Recorder;
 use serde_json::json;
 
+use crate::algo::Agent;
+use crate::backend::{Backend, CpuBackend};
 use crate::cli::{RolloutArgs, RolloutPolicy};
 use crate::error::{Error, Result};
 use crate::rng::{self, RngKey, Stream};
+use crate::run::checkpoint;
 
 /// One finished episode.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +29,43 @@ pub struct EpisodeSummary {
     pub terminated: bool,
     /// Final forward position.
     pub x: f64,
+}
+
+/// A trained skill of a checkpoint, and the environment its run trained on.
+struct Trained {
+    be: CpuBackend<f32>,
+    agent: Agent<CpuBackend<f32>>,
+    skill: <CpuBackend<f32> as Backend>::Tensor,
+    env: String,
+}
+
+impl Trained {
+    /// Skill `skill` of the latest checkpoint in `dir`.
+    fn load(dir: &Path, skill: usize) -> Result<Self> {
+        let be = CpuBackend::<f32>::new();
+        let (agent, state) = checkpoint::load(&be, dir)?;
+        if skill >= state.n_skills {
+            return Err(Error::Config(format!(
+                "--skill {skill} is not a skill of the run in {}, which has {} (0 to {})",
+                dir.display(),
+                state.n_skills,
+                state.n_skills - 1
+            )));
+        }
+        let skill = be.upload(&[skill as f32], [1, 1, 1]);
+        Ok(Self { be, agent, skill, env: state.config.env.clone() })
+    }
+
+    /// The action in [-1, 1] at `obs`: the mean, or sampled with the noise at position `at` of
+    /// the run's rollout stream.
+    fn act(&self, obs: &[f32], sampled_at: Option<u64>) -> Vec<f32> {
+        let obs_t = self.be.upload(obs, [1, 1, obs.len()]);
+        let a = match sampled_at {
+            None => self.agent.act_mean(&self.be, &obs_t, &self.skill),
+            Some(at) => self.agent.act(&self.be, &obs_t, &self.skill, Stream::RolloutNoise, at),
+        };
+        self.be.download(&a)
+    }
 }
 
 /// Read a CSV of actions: one row per step, one column per action value, an optional header.
@@ -68,12 +108,16 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     if args.reset_noise.is_some_and(|n| !(n.is_finite() && n >= 0.0)) {
         return Err(Error::Config("--reset-noise must be zero or positive".into()));
     }
+    let trained = args.checkpoint.as_deref().map(|dir| Trained::load(dir, args.skill.unwrap_or(0))).transpose()?;
+    // A trained skill plays on its run's environment.
+    let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
     let options = iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise };
-    let mut env = TimeLimit::new(iterdiayn_envs::make_with(&args.env, options)?, args.max_episode_steps);
+    let mut env = TimeLimit::new(iterdiayn_envs::make_with(env_name, options)?, args.max_episode_steps);
     let spec = env.spec().clone();
     let (od, ad) = (spec.obs_dim(), spec.act_dim());
     let actions = args.actions.as_deref().map(|p| read_actions(p, ad)).transpose()?;
     let mut controller = match (&actions, args.policy) {
+        _ if trained.is_some() => None,
         (None, RolloutPolicy::Heuristic) => Some(iterdiayn_envs::heuristic(&args.env).ok_or_else(|| {
             Error::Config(format!("{} has no heuristic controller; use --policy random or zero", args.env))
         })?),
@@ -110,19 +154,24 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             Some(dir) => Some(Recorder::create(&dir.join(format!("episode-{episode}.gif")), env.scene().step_seconds)?),
             None => None,
         };
-        if args.policy == RolloutPolicy::Heuristic && actions.is_none() {
+        if args.policy == RolloutPolicy::Heuristic && actions.is_none() && trained.is_none() {
             controller = iterdiayn_envs::heuristic(&args.env);
         }
         let (mut ret, mut length, mut terminated) = (0.0, 0usize, false);
         loop {
-            match (&actions, &mut controller, args.policy) {
-                (Some(rows), _, _) => match rows.get(length) {
+            match (&trained, &actions, &mut controller, args.policy) {
+                (Some(t), _, _, _) => {
+                    let unit = t.act(&obs, args.sampled.then_some(draws));
+                    draws += ad as u64;
+                    a.copy_from_slice(&spec.scale_actions(&unit));
+                }
+                (None, Some(rows), _, _) => match rows.get(length) {
                     Some(row) => a.copy_from_slice(row),
                     None => break,
                 },
-                (None, Some(c), _) => c.act(&obs, &mut a),
-                (None, None, RolloutPolicy::Zero) => a.fill(0.0),
-                (None, None, _) => {
+                (None, None, Some(c), _) => c.act(&obs, &mut a),
+                (None, None, None, RolloutPolicy::Zero) => a.fill(0.0),
+                (None, None, None, _) => {
                     for (i, v) in a.iter_mut().enumerate() {
                         *v = spec.act_low[i] + rng::uniform(key, draws) * (spec.act_high[i] - spec.act_low[i]);
                         draws += 1;

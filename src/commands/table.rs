@@ -27,6 +27,13 @@ pub fn table(args: &TableArgs) -> Result<()> {
     }
     let rows = crate::report::rows(&runs);
     print!("{}", crate::report::markdown(&rows));
+    if args.per_skill {
+        print!(
+            "\nEach skill's mean return over {} evaluation episodes:\n\n{}",
+            args.eval_episodes,
+            crate::report::per_skill_markdown(&runs)
+        );
+    }
     if let Some(path) = &args.csv {
         run::write_atomic(path, crate::report::csv(&rows).as_bytes())?;
     }

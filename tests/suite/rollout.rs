@@ -1,6 +1,6 @@
 //! `iterdiayn-gpu rollout`: per-episode JSON, the per-step trajectory CSV, replayed actions.
 
-use crate::common::run;
+use crate::common::{ok, run};
 
 #[test]
 fn json_lines_and_the_trajectory_csv_agree() {
@@ -113,4 +113,25 @@ fn bad_rollout_input_is_refused_clearly() {
     let o = run(&["rollout", "--env", "walker", "--policy", "zero"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("unknown environment 'walker'") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_trained_skill_plays_from_its_checkpoint_on_its_runs_environment() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("r");
+    ok(&crate::common::tiny(&out, &[]));
+    let r = out.to_str().unwrap();
+    let episodes = |extra: &[&str]| -> Vec<serde_json::Value> {
+        let o = run(&[&["rollout", "--checkpoint", r, "--episodes", "2", "--json"], extra].concat());
+        ok(&o);
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    // Mean actions repeat; the run's environment is mountain-car (the default --env is not).
+    let mean = episodes(&["--skill", "1"]);
+    assert_eq!(mean, episodes(&["--skill", "1"]));
+    assert!(mean.iter().all(|e| (-1.2..=0.6).contains(&e["x"].as_f64().unwrap())), "{mean:?}");
+    assert_ne!(mean, episodes(&["--skill", "1", "--sampled"]));
+    assert_ne!(mean, episodes(&["--skill", "0"]));
+    let bad = run(&["rollout", "--checkpoint", r, "--skill", "3"]);
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--skill 3 is not a skill of the run"), "{bad:?}");
 }

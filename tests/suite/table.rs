@@ -132,6 +132,15 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
     let (top1, top3, avg) = (mean(row[8]), mean(row[9]), mean(row[10]));
     // Mountain car with 15 steps never reaches the goal: returns are −0.1·Σa², in [−1.5, 0].
     assert!(top1 >= top3 && top3 >= avg - 1e-9 && avg >= -1.5 && top1 <= 0.0, "{md}");
+    // Each skill's return: its best is Top-1, its mean the average.
+    let o = run(&["table", "--eval", "--eval-episodes", "2", "--per-skill", out.to_str().unwrap()]);
+    ok(&o);
+    let md = String::from_utf8(o.stdout).unwrap();
+    let line = md.lines().find(|l| l.starts_with(&format!("| {} |", out.display()))).unwrap_or_else(|| panic!("{md}"));
+    let skills: Vec<f64> = line.trim_matches('|').split('|').skip(1).map(|c| c.trim().parse().unwrap()).collect();
+    assert_eq!(skills.len(), 3, "{md}");
+    let best = skills.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!((best - top1).abs() < 0.006 && (skills.iter().sum::<f64>() / 3.0 - avg).abs() < 0.006, "{md}");
 }
 
 #[test]
