@@ -12,7 +12,7 @@ if ! command -v chromium >/dev/null; then
     sudo=""
     [ "$(id -u)" = 0 ] || sudo="sudo"
     $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends chromium >/dev/null
 fi
 "$bin" train --env mountain-car --envs 2 --episodes 8 --max-episode-steps 40 --hidden 16 --batch 16 \
     --skills 3 --max-skills 5 --device cpu --env-threads 1 --out "$tmp/run" 2>/dev/null

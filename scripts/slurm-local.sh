@@ -15,7 +15,7 @@ start() {
         # The packages' own service start-up is not wanted: the daemons are started below.
         printf '#!/bin/sh\nexit 101\n' > /usr/sbin/policy-rc.d
         chmod +x /usr/sbin/policy-rc.d
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurmctld slurmd slurm-client munge >/dev/null
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurmctld slurmd slurm-client munge >/dev/null
         rm -f /usr/sbin/policy-rc.d
     fi
     local host cpus
