@@ -124,8 +124,8 @@ pub struct TrainConfig {
     /// not given).
     #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
-    /// Training rounds (completed episodes over all copies) to run.
-    #[arg(long, default_value_t = 1000)]
+    /// Training rounds (completed episodes over all copies) to run (the paper ran 300).
+    #[arg(long, default_value_t = 300)]
     pub episodes: usize,
     /// Seed of every random number in the run.
     #[arg(long, default_value_t = 0)]
