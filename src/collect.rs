@@ -182,10 +182,21 @@ impl RunState {
                 &seen.actions[i * ad..(i + 1) * ad],
                 &step.next_obs[i * od..(i + 1) * od],
             );
-            // Bootstrapping stops at termination only; truncation keeps the target's tail.
-            layout.push(rows, s, a, s2, ep.skill, step.terminated[i]);
+            // Bootstrapping stops at termination, and at the step limit when it counts as done.
+            let done = step.terminated[i] || (step.truncated[i] && self.cfg.time_limit() == TimeLimits::Done);
+            layout.push(rows, s, a, s2, ep.skill, done);
         }
     }
+}
+
+/// What a transition cut by the step limit stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeLimits {
+    /// Not done: the critics' target bootstraps past the cut (the state is not terminal).
+    Bootstrap,
+    /// Done, as a termination (the paper's published code).
+    Done,
 }
 
 /// What one iteration finished in one run.

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
+pub use crate::algo::sac_diayn::{DiscInput, Init};
 pub use crate::backend::GpuProduct;
+pub use crate::collect::TimeLimits;
 use crate::error::{Error, Result};
 use crate::schedule::ScheduleConfig;
 pub use crate::schedule::{Method, Rules};
@@ -51,6 +53,21 @@ value_enum!(Method {
 value_enum!(Rules {
     Paper => "paper": "The paper's text",
     Reference => "reference": "The published code that produced the paper's tables",
+});
+
+value_enum!(Init {
+    Uniform => "uniform": "U(±1/√in) weights and biases, PyTorch's nn.Linear default",
+    HeXavier => "he-xavier": "He-normal hidden and Xavier-uniform output weights, zero biases (the published code)",
+});
+
+value_enum!(DiscInput {
+    Next => "next": "Train the discriminator on s', the state the reward scores (the paper's text)",
+    Current => "current": "Train the discriminator on s (the published code)",
+});
+
+value_enum!(TimeLimits {
+    Bootstrap => "bootstrap": "A transition cut by the step limit is not done: the target bootstraps past it",
+    Done => "done": "A transition cut by the step limit is stored as done (the published code)",
 });
 
 value_enum!(GpuProduct {
@@ -169,6 +186,18 @@ pub struct TrainConfig {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
+    /// How the networks' first weights are drawn (default: uniform under paper rules,
+    /// he-xavier under reference rules).
+    #[arg(long, value_enum)]
+    pub init: Option<Init>,
+    /// The state the discriminator is trained on (default: next under paper rules, current
+    /// under reference rules).
+    #[arg(long, value_enum)]
+    pub disc_input: Option<DiscInput>,
+    /// What a transition cut by the step limit stores (default: bootstrap under paper rules,
+    /// done under reference rules).
+    #[arg(long, value_enum)]
+    pub time_limit: Option<TimeLimits>,
     /// Scale of the uniform noise on the start state (hopper; default 5e-3).
     #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
@@ -216,6 +245,8 @@ impl TrainConfig {
             runs: self.runs,
             seed: self.seed,
             run_seeds: None,
+            init: self.init(),
+            disc_input: self.disc_input(),
         }
     }
 
@@ -238,6 +269,30 @@ impl TrainConfig {
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
         iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise }
+    }
+
+    /// The weights' initialisation in force.
+    pub fn init(&self) -> Init {
+        self.init.unwrap_or(match self.rules {
+            Rules::Paper => Init::Uniform,
+            Rules::Reference => Init::HeXavier,
+        })
+    }
+
+    /// The discriminator's input in force.
+    pub fn disc_input(&self) -> DiscInput {
+        self.disc_input.unwrap_or(match self.rules {
+            Rules::Paper => DiscInput::Next,
+            Rules::Reference => DiscInput::Current,
+        })
+    }
+
+    /// What a transition cut by the step limit stores, in force.
+    pub fn time_limit(&self) -> TimeLimits {
+        self.time_limit.unwrap_or(match self.rules {
+            Rules::Paper => TimeLimits::Bootstrap,
+            Rules::Reference => TimeLimits::Done,
+        })
     }
 
     /// The diverse methods' window w in force.

@@ -40,7 +40,7 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let pass = agent.actor_pass(&be, &inputs, &noise);
     let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &agent.log_alpha);
     let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &agent.log_alpha);
-    let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored, &table);
+    let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &table);
 
     #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the backend the issue names
     let burn_agent = BurnAgent::from_agent(&be, &agent, &Device::ndarray());

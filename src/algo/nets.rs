@@ -3,6 +3,18 @@
 use crate::backend::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::rng::{self, RngKey, Seeds, Stream};
 
+/// How an MLP's first weights are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// PyTorch's `nn.Linear` default: U(±1/√in) for weights and biases.
+    #[default]
+    Uniform,
+    /// He (Kaiming) normal hidden weights, N(0, 2/in), Xavier-uniform output weights,
+    /// U(±√(6/(in + out))), zero biases (the paper's published code).
+    HeXavier,
+}
+
 /// The sizes of an MLP: `[in, hidden…, out]`, ReLU between layers, none after the last.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MlpConfig {
@@ -18,28 +30,46 @@ impl MlpConfig {
         Self { sizes: vec![input, hidden, hidden, output], runs }
     }
 
-    /// Weights drawn as PyTorch's `nn.Linear` does, U(±1/√in) for weights and biases, from
-    /// the init stream of `seeds.run(p)` for independent run p (of `independent`), at positions
-    /// `offset..`. Run index `c·independent + p` is copy c (a twin critic) of run p, so each run
-    /// gets exactly the weights a one-run network of its seed gets.
-    pub fn init<B: Backend>(&self, be: &B, seeds: &Seeds, independent: usize, offset: u64) -> Mlp<B> {
+    /// Weights drawn by `init` from the init stream of `seeds.run(p)` for independent run p (of
+    /// `independent`), at positions `offset..`. Run index `c·independent + p` is copy c (a twin
+    /// critic) of run p, so each run gets exactly the weights a one-run network of its seed
+    /// gets.
+    pub fn init<B: Backend>(&self, be: &B, init: Init, seeds: &Seeds, independent: usize, offset: u64) -> Mlp<B> {
         let copies = self.runs / independent;
+        let layers = self.sizes.len() - 1;
         let mut pos = offset;
-        let mut draw = |rows: usize, cols: usize, fan_in: usize| {
-            let bound = 1.0 / (fan_in as f32).sqrt();
+        // Layer `layer`'s weights (rows = fan in) or, with rows 1, its biases.
+        let mut draw = |layer: usize, rows: usize, cols: usize, bias: bool| {
+            let fan_in = self.sizes[layer];
+            let value = |key: RngKey, at: u64| -> f32 {
+                match (init, bias) {
+                    (Init::Uniform, _) => (2.0 * rng::uniform(key, at) - 1.0) * (1.0 / (fan_in as f32).sqrt()),
+                    (Init::HeXavier, true) => 0.0,
+                    (Init::HeXavier, false) if layer + 1 < layers => {
+                        rng::normal(key, at) * (2.0 / fan_in as f32).sqrt()
+                    }
+                    (Init::HeXavier, false) => {
+                        (2.0 * rng::uniform(key, at) - 1.0) * (6.0 / (fan_in + cols) as f32).sqrt()
+                    }
+                }
+            };
             let n = rows * cols;
             let mut data = Vec::with_capacity(self.runs * n);
             for i in 0..self.runs {
                 let (copy, run) = (i / independent, i % independent);
                 let key = RngKey::new(seeds.run(run), Stream::Init);
                 let start = pos + (copy * n) as u64;
-                data.extend((0..n as u64).map(|j| (2.0 * rng::uniform(key, start + j) - 1.0) * bound));
+                data.extend((0..n as u64).map(|j| value(key, start + j)));
             }
             pos += (copies * n) as u64;
             (data, [self.runs, rows, cols])
         };
-        let drawn: Vec<_> =
-            self.sizes.windows(2).flat_map(|io| [draw(io[0], io[1], io[0]), draw(1, io[1], io[0])]).collect();
+        let drawn: Vec<_> = (0..layers)
+            .flat_map(|l| {
+                let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+                [draw(l, i, o, false), draw(l, 1, o, true)]
+            })
+            .collect();
         let parts: Vec<_> = drawn.iter().map(|(data, shape)| (&data[..], *shape)).collect();
         Mlp { params: be.upload_group(&parts) }
     }
@@ -208,5 +238,46 @@ impl<B: Backend> Adam<B> {
         self.t += 1;
         let step = AdamStep { lr: self.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: self.t };
         be.adam(params, grads, &mut self.m, &mut self.v, step);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::CpuBackend;
+
+    /// The mean and variance of `x`.
+    fn moments(x: &[f32]) -> (f64, f64) {
+        let n = x.len() as f64;
+        let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n;
+        (mean, x.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n)
+    }
+
+    #[test]
+    fn weights_follow_the_initialisation_asked_for() {
+        let be = CpuBackend::<f32>::new();
+        let cfg = MlpConfig::two_hidden(200, 300, 40, 1);
+        let seeds = Seeds::From(5);
+        let he = cfg.init(&be, Init::HeXavier, &seeds, 1, 0);
+        let p: Vec<Vec<f32>> = he.params.iter().map(|t| be.download(t)).collect();
+        // Hidden layers: N(0, 2/in); the output layer: U(±√(6/(in + out))), variance bound²/3.
+        for (layer, fan_in) in [(0, 200.0), (1, 300.0)] {
+            let (mean, var) = moments(&p[2 * layer]);
+            assert!(mean.abs() < 0.002 && (var / (2.0 / fan_in) - 1.0).abs() < 0.03, "layer {layer}: {mean} {var}");
+        }
+        let bound = (6.0f64 / 340.0).sqrt();
+        let (mean, var) = moments(&p[4]);
+        assert!(p[4].iter().all(|&w| (w as f64).abs() <= bound) && mean.abs() < 0.003);
+        assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.05, "{var}");
+        assert!([1, 3, 5].iter().all(|&b| p[b].iter().all(|&v| v == 0.0)), "biases start at zero");
+        // PyTorch's default: U(±1/√in) for weights and biases alike.
+        let uniform = cfg.init(&be, Init::Uniform, &seeds, 1, 0);
+        let u: Vec<Vec<f32>> = uniform.params.iter().map(|t| be.download(t)).collect();
+        for (i, fan_in) in [(0, 200.0f64), (1, 200.0), (2, 300.0), (3, 300.0), (4, 300.0), (5, 300.0)] {
+            let bound = 1.0 / fan_in.sqrt();
+            assert!(u[i].iter().all(|&w| (w as f64).abs() <= bound), "parameter {i}");
+        }
+        let (_, var) = moments(&u[2]);
+        assert!((var / (1.0 / 300.0 / 3.0) - 1.0).abs() < 0.03, "{var}");
     }
 }

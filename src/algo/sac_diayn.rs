@@ -14,6 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use super::nets::Init;
 use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
 use crate::backend::Backend;
 use crate::rng::{AxisKey, Seeds, Stream};
@@ -49,6 +50,24 @@ pub struct AgentConfig {
     /// Each run's seed, for runs whose seeds do not count up from `seed` (a grid's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run_seeds: Option<Vec<u64>>,
+    /// How the networks' first weights are drawn.
+    #[serde(default)]
+    pub init: Init,
+    /// Which state of a transition the discriminator is trained on.
+    #[serde(default)]
+    pub disc_input: DiscInput,
+}
+
+/// The state of a transition (s, a, s') the discriminator learns q(z|·) from. The pseudo-reward
+/// is always scored at s'.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiscInput {
+    /// s', the state the reward scores (the paper's text).
+    #[default]
+    Next,
+    /// s (the paper's published code).
+    Current,
 }
 
 impl AgentConfig {
@@ -174,9 +193,10 @@ impl<B: Backend> Agent<B> {
         let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
         let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
         let seeds = cfg.seeds();
-        let actor = actor_cfg.init(be, &seeds, p, 0);
-        let critic = critic_cfg.init(be, &seeds, p, actor_cfg.param_count(p));
-        let disc = disc_cfg.init(be, &seeds, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
+        let init = cfg.init;
+        let actor = actor_cfg.init(be, init, &seeds, p, 0);
+        let critic = critic_cfg.init(be, init, &seeds, p, actor_cfg.param_count(p));
+        let disc = disc_cfg.init(be, init, &seeds, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
         let log_alpha = be.upload(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
         Self {
             actor_opt: Adam::new(be, &actor.params, cfg.lr),
@@ -251,7 +271,14 @@ impl<B: Backend> Agent<B> {
             self.alpha_opt.step(be, std::slice::from_mut(&mut self.log_alpha), &[grad]);
         }
 
-        let (disc_loss, grads) = self.disc_grads(be, batch, &scored, skills);
+        // The discriminator learns from s' (whose forward pass scored the reward) or from s.
+        let (disc_loss, grads) = match self.cfg.disc_input {
+            DiscInput::Next => self.disc_grads(be, batch, &scored.logits, &scored.cache, skills),
+            DiscInput::Current => {
+                let (logits, cache) = self.disc.forward_cached(be, &batch.obs);
+                self.disc_grads(be, batch, &logits, &cache, skills)
+            }
+        };
         self.disc_opt.step(be, &mut self.disc.params, &grads);
 
         // Target critics follow slowly.
@@ -344,17 +371,19 @@ impl<B: Backend> Agent<B> {
         (loss, self.actor.param_grads(be, &pass.cache, &d_head))
     }
 
-    /// The discriminator's cross-entropy of q(·|s') against z over the softmax's skills, and its
-    /// gradient, from the forward pass of [`Agent::pseudo_reward`].
+    /// The discriminator's cross-entropy of q(·|x) against z over the softmax's skills, and its
+    /// gradient, from its forward pass at x (`logits`, `cache`: s' from
+    /// [`Agent::pseudo_reward`], or s).
     pub fn disc_grads(
         &self,
         be: &B,
         batch: &Batch<B::Tensor>,
-        scored: &Scored<B>,
+        logits: &B::Tensor,
+        cache: &MlpCache<B::Tensor>,
         skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, Vec<B::Tensor>) {
-        let (loss, d_logits) = be.softmax_cross_entropy(&scored.logits, &batch.skill, &skills.table);
-        (loss, self.disc.param_grads(be, &scored.cache, &d_logits))
+        let (loss, d_logits) = be.softmax_cross_entropy(logits, &batch.skill, &skills.table);
+        (loss, self.disc.param_grads(be, cache, &d_logits))
     }
 }
 

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::cli::GridArgs;
-use crate::config::TrainConfig;
+use crate::config::{DiscInput, Init, TrainConfig};
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
 use crate::grid::{self, Grid, GridRequest, RunStatus};
@@ -109,7 +109,16 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
         eprintln!("resuming {}", dir.display());
         crate::on_device!(&device, be => drop(crate::train::resume(&run.config, be, &dir)?));
     }
-    for pass in fresh.chunks(per_pass) {
+    // Runs side by side share one agent, so a pass holds runs whose networks are made alike.
+    let mut alike: Vec<((Init, DiscInput), Vec<usize>)> = Vec::new();
+    for &i in &fresh {
+        let key = (grid.runs[i].config.init(), grid.runs[i].config.disc_input());
+        match alike.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, group)) => group.push(i),
+            None => alike.push((key, vec![i])),
+        }
+    }
+    for pass in alike.iter().flat_map(|(_, group)| group.chunks(per_pass)) {
         let cfgs: Vec<TrainConfig> = pass.iter().map(|&i| grid.runs[i].config.clone()).collect();
         let paths: Vec<PathBuf> = pass.iter().map(|&i| folder.join(&grid.runs[i].dir)).collect();
         let mut dirs = Vec::with_capacity(paths.len());

@@ -104,6 +104,15 @@ impl<B: Backend> Trainer<B> {
             run_seeds: matches!(seeds, Seeds::Each(_)).then(|| seeds.first_n(cfg.runs)),
             ..cfg.agent_config(layout.obs_dim, layout.act_dim)
         };
+        // Runs side by side share one agent: each run's own networks' settings must be its.
+        for (p, run) in runs.iter().enumerate() {
+            if agent_cfg.for_run(p) != run.cfg.agent_config(layout.obs_dim, layout.act_dim) {
+                return Err(Error::Config(format!(
+                    "the run of seed {} needs networks made otherwise (--init, --disc-input or --rules) than the runs beside it",
+                    run.cfg.seed
+                )));
+            }
+        }
         let agent = Agent::new(&be, agent_cfg);
         let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?;
         let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());

@@ -183,6 +183,8 @@ fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
         runs: 2,
         seed: 17,
         run_seeds: None,
+        init: Default::default(),
+        disc_input: Default::default(),
     };
     let mut agent = Agent::new(&be, cfg);
     // Targets differ from the critics, as they do after a few updates.
@@ -258,7 +260,7 @@ fn the_mean_pseudo_reward_is_ln_n_less_the_discriminator_loss() {
         let counts = counts.map(|(active, softmax)| SkillCount { active, softmax }).to_vec();
         let skills = Skills::new(&be, counts.clone());
         let scored = agent.pseudo_reward(&be, &batch, &skills);
-        let (loss, _) = agent.disc_grads(&be, &batch, &scored, &skills);
+        let (loss, _) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &skills);
         let log_n: Vec<f64> = counts.iter().map(|c| (c.active as f64).ln()).collect();
         let loss: Vec<f32> = loss.data.iter().map(|&x| x as f32).collect();
         let derived = mean_pseudo_reward(&log_n, &loss);
@@ -277,13 +279,13 @@ fn discriminator_loss_gradient_matches_finite_differences() {
     let (mut agent, batch) = small_agent(false);
     let skills = skills(&be);
     let scored = agent.pseudo_reward(&be, &batch, &skills);
-    let (_, grads) = agent.disc_grads(&be, &batch, &scored, &skills);
+    let (_, grads) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &skills);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.disc.params[i].clone();
         check_grad(&format!("discriminator loss param {i}"), &mut param, g, |v| {
             agent.disc.params[i] = v.clone();
             let scored = agent.pseudo_reward(&be, &batch, &skills);
-            total(&agent.disc_grads(&be, &batch, &scored, &skills).0)
+            total(&agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &skills).0)
         });
     }
 }
@@ -323,6 +325,32 @@ fn an_update_moves_every_network_and_auto_alpha() {
         for i in 0..t.data.len() {
             let tau = 0.05f32 as f64;
             assert!((t.data[i] - ((1.0 - tau) * t0.data[i] + tau * c.data[i])).abs() < 1e-12);
+        }
+    }
+}
+
+/// The discriminator learns from the state its settings name: its update's loss is the
+/// cross-entropy of q(·|s') (the paper's text) or of q(·|s) (the published code), before its step.
+#[test]
+fn the_discriminator_learns_from_the_state_its_settings_name() {
+    use iterdiayn_gpu::algo::sac_diayn::DiscInput;
+    let be = Be::new();
+    for (input, at_next) in [(DiscInput::Next, true), (DiscInput::Current, false)] {
+        let (mut agent, batch) = small_agent(false);
+        agent.cfg.disc_input = input;
+        let x = if at_next { &batch.next_obs } else { &batch.obs };
+        let (logits, cache) = agent.disc.forward_cached(&be, x);
+        let (want, want_grads) = agent.disc_grads(&be, &batch, &logits, &cache, &skills(&be));
+        let before = agent.disc.params.clone();
+        let stats = agent.update(&be, &batch, &skills(&be));
+        assert_eq!(stats.disc_loss.data, want.data, "{input:?}");
+        // Adam's first step moves each weight against its gradient's sign, by the learning rate.
+        for ((b, a), g) in before.iter().zip(&agent.disc.params).zip(&want_grads) {
+            for ((b, a), g) in b.data.iter().zip(&a.data).zip(&g.data) {
+                if g.abs() > 1e-4 {
+                    assert!(((b - a) - 3e-4 * g.signum()).abs() < 1e-6, "{input:?}: {b} -> {a} with gradient {g}");
+                }
+            }
         }
     }
 }

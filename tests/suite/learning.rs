@@ -45,3 +45,30 @@ fn four_skills_on_mountain_car_become_distinguishable() {
     );
     assert!(spread > MIN_POSITION_SPREAD, "skills' mean positions {positions:?} spread only {spread:.3}");
 }
+
+/// A transition cut by the step limit is stored as done under `--time-limit done` (the published
+/// code's rule, and the reference rules' default) and as not done under `bootstrap`.
+#[test]
+fn the_step_limit_is_stored_as_done_only_when_asked() {
+    use iterdiayn_gpu::replay::Layout;
+    use iterdiayn_gpu::run::resume::ReplayFile;
+    let tmp = tempfile::tempdir().unwrap();
+    // Mountain-car never reaches its goal in 5 steps: every episode ends at the limit.
+    for (rule, extra, done_every) in
+        [("done", &[][..], Some(5)), ("bootstrap", &[][..], None), ("", &["--rules", "reference"][..], Some(5))]
+    {
+        let dir = tmp.path().join(format!("run-{rule}-{}", extra.len()));
+        let mut args = vec!["--max-episode-steps", "5", "--episodes", "6", "--envs", "1"];
+        if !rule.is_empty() {
+            args.extend(["--time-limit", rule]);
+        }
+        args.extend(extra);
+        crate::common::ok(&crate::common::tiny(&dir, &args));
+        let layout = Layout { obs_dim: 2, act_dim: 1 };
+        let rows = ReplayFile::new(&dir, layout.width()).read(0, 30).unwrap();
+        let done: Vec<bool> = rows.chunks(layout.width()).map(|r| r[layout.width() - 1] == 1.0).collect();
+        assert_eq!(done.len(), 30, "{rule}");
+        let want: Vec<bool> = (0..30).map(|i| done_every.is_some_and(|k| (i + 1) % k == 0)).collect();
+        assert_eq!(done, want, "--time-limit {rule} {extra:?}");
+    }
+}

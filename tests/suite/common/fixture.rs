@@ -21,6 +21,8 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         runs,
         seed: 0,
         run_seeds: None,
+        init: Default::default(),
+        disc_input: Default::default(),
     }
 }
 
