@@ -74,6 +74,7 @@ fn each_run_of_a_grid_on_the_cpu_is_the_run_its_settings_give_alone() {
     grid_on("cpu");
 }
 
+#[cfg(feature = "gpu")]
 #[test]
 fn each_run_of_a_grid_on_the_gpu_is_the_run_its_settings_give_alone() {
     crate::gpu::gpu();
