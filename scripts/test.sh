@@ -8,14 +8,42 @@ cd "$(dirname "$0")/.."
 # MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper).
 bash scripts/setup-mujoco.sh
 
-# Mesa's software Vulkan adapter (lavapipe) for the GPU tests on machines without a GPU, and a
-# TrueType font for the figures' text.
-if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
-    sudo=""
-    [ "$(id -u)" = 0 ] || sudo="sudo"
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers fonts-dejavu-core
+# Debian's packages the tests need, installed in the background while the code compiles (the
+# stages that need them wait for it): Mesa's software Vulkan adapter (lavapipe) for the GPU tests
+# on machines without a GPU, a TrueType font for the figures' text, Slurm with munge for the grid's
+# job array, and Chromium for the report page.
+sudo=""
+[ "$(id -u)" = 0 ] || sudo="sudo"
+packages=()
+ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || packages+=(mesa-vulkan-drivers)
+[ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || packages+=(fonts-dejavu-core)
+command -v slurmctld >/dev/null && command -v slurmd >/dev/null && command -v sbatch >/dev/null ||
+    packages+=(slurmctld slurmd slurm-client munge)
+command -v chromium >/dev/null || packages+=(chromium)
+apt_log=$(mktemp)
+apt_pid=""
+if [ "${#packages[@]}" -gt 0 ]; then
+    (
+        $sudo apt-get update -qq
+        # The packages' own services are not started: the Slurm check starts its daemons.
+        printf '#!/bin/sh\nexit 101\n' | $sudo tee /usr/sbin/policy-rc.d >/dev/null
+        $sudo chmod +x /usr/sbin/policy-rc.d
+        DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${packages[@]}"
+        $sudo rm -f /usr/sbin/policy-rc.d
+    ) >"$apt_log" 2>&1 &
+    apt_pid=$!
 fi
+# Wait for the packages (once); a failed install stops the run with its log.
+packages_ready() {
+    if [ -n "$apt_pid" ]; then
+        if ! wait "$apt_pid"; then
+            cat "$apt_log" >&2
+            echo "installing ${packages[*]} failed" >&2
+            exit 1
+        fi
+        apt_pid=""
+    fi
+}
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 
 # TensorBoard's own reader, for the tests of the event files, and safetensors with NumPy, for the
@@ -43,14 +71,13 @@ stage python3 scripts/test_device_verdict.py
 stage cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
 # Tests build with optimisation; benches compile and run once as tests.
 stage cargo test --release --workspace --all-targets --features mujoco --no-run
+packages_ready
 stage cargo test --release --workspace --all-targets --features mujoco
 stage cargo test --release --workspace --doc --features mujoco
-# A grid's Slurm job array on a real one-node Slurm (Debian's packages, installed and started by
-# the script, stopped after), against the same grid trained here.
-sudo=""
-[ "$(id -u)" = 0 ] || sudo="sudo"
+# A grid's Slurm job array on a real one-node Slurm (its daemons started by the script and stopped
+# after), against the same grid trained here.
 stage $sudo bash scripts/slurm-grid-check.sh target/release/iterdiayn-gpu
-# The report page opened from disk by headless Chromium (Debian's, installed by the script).
+# The report page opened from disk by headless Chromium.
 stage bash scripts/report-check.sh target/release/iterdiayn-gpu
 # The CPU-only build (no GPU backend, no MuJoCo) builds, trains, and says how to get Hopper. As a
 # test build, so that the dev-dependencies' features match the full build's and no dependency is
