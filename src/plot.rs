@@ -240,6 +240,7 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
     let mut chart = ChartBuilder::on(area)
         .caption(&fig.title, ("sans-serif", 26))
         .margin(16)
+        .margin_right(36)
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(1f64..episodes as f64, (lo - pad)..(hi + pad))
