@@ -71,8 +71,8 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     for (i, dir) in dirs.iter().enumerate() {
         let name = dir.file_name().map_or_else(|| format!("run-{i}"), |n| n.to_string_lossy().to_string());
         let _ = writeln!(page, "<h3>{}</h3>\n<p>{}</p>", escape(&name), escape(&dir.display().to_string()));
-        if args.no_videos {
-        } else if dir.join("checkpoint.safetensors").exists() {
+        let has_checkpoint = dir.join("checkpoint.safetensors").exists();
+        if !args.no_videos && has_checkpoint {
             let rel = PathBuf::from("videos").join(format!("{i}-{name}"));
             let render = RenderArgs {
                 run: dir.clone(),
@@ -96,7 +96,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
                 }
             }
             page.push_str("</div>\n");
-        } else {
+        } else if !has_checkpoint {
             page.push_str("<p>No checkpoint yet, so no videos.</p>\n");
         }
         let config =
