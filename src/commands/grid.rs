@@ -8,7 +8,7 @@ use crate::config::{DiscInput, Init, TrainConfig};
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
 use crate::grid::{self, Grid, GridRequest, RunStatus};
-use crate::run::{self, signals, RunDir};
+use crate::run::{self, signals};
 
 /// Runs side by side in one pass on the CPU unless `--runs-per-pass` says otherwise: there,
 /// each run's products already keep both cores busy, and runs side by side share the cache
@@ -121,25 +121,7 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
     for pass in alike.iter().flat_map(|(_, group)| group.chunks(per_pass)) {
         let cfgs: Vec<TrainConfig> = pass.iter().map(|&i| grid.runs[i].config.clone()).collect();
         let paths: Vec<PathBuf> = pass.iter().map(|&i| folder.join(&grid.runs[i].dir)).collect();
-        let mut dirs = Vec::with_capacity(paths.len());
-        for (path, cfg) in paths.iter().zip(&cfgs) {
-            dirs.push(RunDir::create(path, cfg)?);
-        }
-        for dir in &mut dirs {
-            dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
-        }
-        let trained = crate::on_device!(&device, be => crate::train::train_runs(cfgs, be, &mut dirs).map(drop));
-        if trained.is_err() {
-            drop(dirs);
-            // A run that fails before its first round leaves nothing behind.
-            for path in &paths {
-                run::discard_if_unstarted(path);
-            }
-        }
-        trained?;
-        for path in &paths {
-            eprintln!("done: {}", path.display());
-        }
+        crate::commands::train::train_fresh(cfgs, &device, &why, &paths)?;
     }
     Ok(())
 }

@@ -29,32 +29,38 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     for path in &paths {
         RunDir::check_free(path)?;
     }
-    let started = start(cfg, device, &why, &paths);
+    eprintln!("device: {why}");
+    signals::install();
+    train_fresh((0..cfg.runs).map(|p| cfg.for_run(p)).collect(), &device, &why, &paths)
+}
+
+/// Make the run folders `paths` of `runs` and train them side by side on `device`; runs that
+/// fail before their first round leave nothing behind. Each folder is named when done.
+pub(crate) fn train_fresh(
+    runs: Vec<TrainConfig>,
+    device: &Device,
+    why: &str,
+    paths: &[std::path::PathBuf],
+) -> Result<()> {
+    let started = (|| {
+        let mut dirs = Vec::with_capacity(paths.len());
+        for (path, cfg) in paths.iter().zip(&runs) {
+            dirs.push(RunDir::create(path, cfg)?);
+        }
+        for dir in &mut dirs {
+            dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
+        }
+        crate::on_device!(device, be => crate::train::train_runs(runs, be, &mut dirs).map(drop))
+    })();
     if started.is_err() {
-        // A run that fails before its first round leaves nothing behind.
-        for path in &paths {
+        for path in paths {
             run::discard_if_unstarted(path);
         }
     }
     started?;
-    for path in &paths {
+    for path in paths {
         eprintln!("done: {}", path.display());
     }
-    Ok(())
-}
-
-/// Make the run folders and train.
-fn start(cfg: &TrainConfig, device: Device, why: &str, paths: &[std::path::PathBuf]) -> Result<()> {
-    let mut dirs = Vec::with_capacity(paths.len());
-    for (p, path) in paths.iter().enumerate() {
-        dirs.push(RunDir::create(path, &cfg.for_run(p))?);
-    }
-    eprintln!("device: {why}");
-    for dir in &mut dirs {
-        dir.log(&serde_json::json!({ "event": "device", "device": why }))?;
-    }
-    signals::install();
-    crate::on_device!(&device, be => drop(crate::train::train(cfg, be, &mut dirs)?));
     Ok(())
 }
 
