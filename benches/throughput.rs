@@ -191,7 +191,7 @@ fn burn_updates(c: &mut Criterion) {
     use burn::tensor::{Device, DeviceKind};
     use iterdiayn_gpu::burn_sac::{BurnAgent, BurnBatch};
     let cpu = CpuBackend::<f32>::new();
-    let skills = SkillCount { active: SKILLS, softmax: SKILLS };
+    let skills = SkillCount::new(SKILLS, SKILLS);
     let mut g = c.benchmark_group("update_burn");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(5));

@@ -5,8 +5,10 @@ struct LossParams {
     runs: u32,
     // Rows per run (the batch).
     rows: u32,
-    // γ, for the soft target.
+    // γ, for the targets.
     gamma: f32,
+    // How many networks' values the squared error reads per run: 2 (twin critics) or 1 (V).
+    critics: u32,
 }
 
 @group(0) @binding(0) var<uniform> shape: LossParams;
@@ -35,18 +37,31 @@ fn soft_target(@builtin(global_invocation_id) g: vec3<u32>) {
     target_q[i] = reward[i] + shape.gamma * (1.0 - done[i]) * (min_q - alpha * logp_next[i]);
 }
 
+@group(0) @binding(3) var<storage, read> v_next: array<f32>;
+
+// The SAC v1 critics' target: r + γ(1 − done) V'(s').
+@compute @workgroup_size(256)
+fn value_target(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= shape.runs * shape.rows) {
+        return;
+    }
+    target_q[i] = reward[i] + shape.gamma * (1.0 - done[i]) * v_next[i];
+}
+
 @group(0) @binding(1) var<storage, read> q: array<f32>;
 @group(0) @binding(2) var<storage, read> y: array<f32>;
 @group(0) @binding(5) var<storage, read_write> critic_loss: array<f32>;
 @group(0) @binding(6) var<storage, read_write> dq: array<f32>;
 
-// Both critics' mean squared error to the target y, per run (one workgroup each), and dL/dq.
+// The critics' (or the state value's) mean squared error to the target y, summed over the
+// networks, per run (one workgroup each), and dL/dq.
 @compute @workgroup_size(256)
-fn mse_twin(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+fn mse(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let run = wg.z;
     let inv = 1.0 / f32(shape.rows);
     var s = 0.0;
-    for (var c = 0u; c < 2u; c++) {
+    for (var c = 0u; c < shape.critics; c++) {
         for (var b = l.x; b < shape.rows; b += 256u) {
             let i = (c * shape.runs + run) * shape.rows + b;
             let diff = q[i] - y[run * shape.rows + b];
@@ -90,6 +105,19 @@ fn actor_loss(@builtin(local_invocation_id) l: vec3<u32>, @builtin(workgroup_id)
     if (l.x == 0u) {
         actor_loss_out[run] = total;
     }
+}
+
+@group(0) @binding(5) var<storage, read_write> soft_v: array<f32>;
+
+// The SAC v1 state value's target: min(Q_1, Q_2) − α log π at a ~ π(·|s).
+@compute @workgroup_size(256)
+fn soft_value(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = flat(g);
+    if (i >= shape.runs * shape.rows) {
+        return;
+    }
+    let alpha = exp(log_alpha[i / shape.rows]);
+    soft_v[i] = min(q_pi[i], q_pi[twin_second(i)]) - alpha * logp[i];
 }
 
 struct MeanParams {

@@ -24,6 +24,9 @@ pub(crate) struct Episode {
     hits: f64,
     pseudo_reward: f64,
     pub(crate) update_reward: f64,
+    /// Σ over the episode's steps of the mean −(discriminator loss) of the step's updates.
+    #[serde(default)]
+    pub(crate) update_log_q: f64,
     pub(crate) diverse2: f64,
 }
 
@@ -39,17 +42,27 @@ pub struct RunState {
     pub rounds: usize,
     skills_drawn: u64,
     max_returns: Vec<Option<f64>>,
+    running_log_q: f64,
+    /// Increments made before the first round closed (reference rules, R ≤ 1), reported with
+    /// the first round.
+    unreported: Vec<Increment>,
 }
+
+/// The weight of the last running log q in the next (the published code's 0.99).
+const RUNNING_LOG_Q_KEEP: f64 = 0.99;
 
 impl RunState {
     pub(crate) fn new(cfg: TrainConfig) -> Self {
-        let schedule = Schedule::new(cfg.schedule_config());
+        let mut schedule = Schedule::new(cfg.schedule_config());
+        let unreported = schedule.before_first_episode().into_iter().collect();
         let mut run = Self {
             schedule,
             episodes: Vec::new(),
             rounds: 0,
             skills_drawn: 0,
             max_returns: vec![None; cfg.max_skills],
+            running_log_q: 0.0,
+            unreported,
             cfg,
         };
         run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
@@ -72,6 +85,8 @@ impl RunState {
             rounds: self.rounds,
             skills_drawn: self.skills_drawn,
             max_returns: self.max_returns.clone(),
+            running_log_q: self.running_log_q,
+            unreported: self.unreported.clone(),
         }
     }
 
@@ -93,8 +108,8 @@ impl RunState {
         if let Some(ep) = snap.episodes.iter().find(|ep| ep.skill >= n || ep.n_skills > n) {
             return Err(format!("an episode in flight plays skill {} of {n}", ep.skill));
         }
-        let RunSnapshot { schedule, episodes, rounds, skills_drawn, max_returns } = snap;
-        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns })
+        let RunSnapshot { schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported } = snap;
+        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported })
     }
 
     /// The skills in play now, and the softmax's width under the run's rules.
@@ -105,6 +120,7 @@ impl RunState {
     /// Close the round copy `copy` just finished, at `env_steps`: record it, let the schedule
     /// see it, and start the copy's next episode.
     pub(crate) fn close_round(&mut self, copy: usize, env_steps: u64, out: &mut RunIteration) {
+        out.increments.append(&mut self.unreported);
         let ep = std::mem::take(&mut self.episodes[copy]);
         self.rounds += 1;
         let best = &mut self.max_returns[ep.skill];
@@ -113,6 +129,14 @@ impl RunState {
         let diverse1 = match self.cfg.rules {
             Rules::Paper => ep.pseudo_reward,
             Rules::Reference => ep.update_reward,
+        };
+        // The published code starts its average at the first round's value (and again whenever
+        // the average is exactly 0).
+        let log_q_now = ep.update_log_q / len;
+        self.running_log_q = if self.running_log_q == 0.0 {
+            log_q_now
+        } else {
+            RUNNING_LOG_Q_KEEP * self.running_log_q + (1.0 - RUNNING_LOG_Q_KEEP) * log_q_now
         };
         let round = Round {
             episode: self.rounds,
@@ -125,6 +149,7 @@ impl RunState {
             disc_accuracy: ep.hits / len,
             diverse1,
             diverse2: (self.cfg.method == Method::Diverse2).then(|| ep.diverse2 / len),
+            running_log_q: (self.cfg.rules == Rules::Reference).then_some(self.running_log_q),
             env_steps,
             max_returns: self.max_returns.clone(),
         };
@@ -151,6 +176,10 @@ pub struct RunSnapshot {
     pub rounds: usize,
     skills_drawn: u64,
     max_returns: Vec<Option<f64>>,
+    #[serde(default)]
+    running_log_q: f64,
+    #[serde(default)]
+    unreported: Vec<Increment>,
 }
 
 /// What the copies of all runs saw in one step: the observations acted on, the actions, the step's
@@ -168,7 +197,7 @@ impl RunState {
     pub(crate) fn record_step(&mut self, p: usize, layout: &Layout, seen: &Seen<'_>, rows: &mut Vec<f32>) {
         let (copies, od, ad) = (self.cfg.envs, layout.obs_dim, layout.act_dim);
         // Diverse1's r_z = log q(z|s') − log p(z), p(z) = 1/n.
-        let log_p = -(self.skill_count().active as f64).ln();
+        let log_p = -self.skill_count().neg_log_p();
         let step = seen.step;
         for c in 0..copies {
             let (ep, i) = (&mut self.episodes[c], p * copies + c);
@@ -210,17 +239,35 @@ pub struct RunIteration {
 
 /// Diverse2 at one state, from the actions `action(k)` of its `n` skills: the distance of the
 /// newest skill's action to the others', averaged over the other n − 1 (paper rules) or summed
-/// over all n, the newest's zero included (reference rules).
-pub(crate) fn action_spread<'a>(rules: Rules, n: usize, action: impl Fn(usize) -> &'a [f32]) -> f64 {
+/// over all n (reference rules), the newest against `newest_again`, a second, independent
+/// sample of its action (as the published code draws a fresh action for every skill).
+pub(crate) fn action_spread<'a>(
+    rules: Rules,
+    n: usize,
+    action: impl Fn(usize) -> &'a [f32],
+    newest_again: Option<&[f32]>,
+) -> f64 {
     let newest = action(n - 1);
-    let others = match rules {
-        Rules::Paper => 0..n - 1,
-        Rules::Reference => 0..n,
-    };
-    let total: f64 =
-        others.map(|k| action(k).iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()).sum();
+    let distance = |a: &[f32]| a.iter().zip(newest).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt();
+    let others: f64 = (0..n - 1).map(|k| distance(action(k))).sum();
     match rules {
-        Rules::Paper => total / (n - 1) as f64,
-        Rules::Reference => total,
+        Rules::Paper => others / (n - 1) as f64,
+        Rules::Reference => others + distance(newest_again.expect("a second sample of the newest skill's action")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three skills' actions at one state, the newest (skill 2) at (0, 0), and a second sample
+    /// of the newest at (0, 1): distances 5 and 1 from the others, 1 from its second sample.
+    #[test]
+    fn the_spread_of_the_skills_actions_is_each_rules() {
+        let actions: [&[f32]; 3] = [&[3.0, 4.0], &[1.0, 0.0], &[0.0, 0.0]];
+        let again: &[f32] = &[0.0, 1.0];
+        assert_eq!(action_spread(Rules::Paper, 3, |k| actions[k], None), (5.0 + 1.0) / 2.0);
+        // The published code sums over all n skills, its newest against a fresh sample of itself.
+        assert_eq!(action_spread(Rules::Reference, 3, |k| actions[k], Some(again)), 5.0 + 1.0 + 1.0);
     }
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
-pub use crate::algo::sac_diayn::{DiscInput, Init};
+pub use crate::algo::sac_diayn::{DiscInput, Init, Learner};
 pub use crate::backend::GpuProduct;
 pub use crate::collect::TimeLimits;
 use crate::error::{Error, Result};
@@ -42,6 +42,9 @@ macro_rules! value_enum {
     };
 }
 
+/// The published code's cap on an episode's steps (its `--max_episode_len`).
+pub const REFERENCE_EPISODE_CAP: usize = 1000;
+
 value_enum!(Method {
     Baseline => "baseline": "A fixed number of skills (`--skills`) from the start",
     Naive => "naive": "Add skills every `--interval` rounds",
@@ -58,6 +61,11 @@ value_enum!(Rules {
 value_enum!(Init {
     Uniform => "uniform": "U(±1/√in) weights and biases, PyTorch's nn.Linear default",
     HeXavier => "he-xavier": "He-normal hidden and Xavier-uniform output weights, zero biases (the published code)",
+});
+
+value_enum!(Learner {
+    SacV2 => "sac-v2": "Twin critics learn towards Polyak-averaged target critics (SAC, Haarnoja et al. 2018b)",
+    SacV1 => "sac-v1": "Twin critics learn towards a state-value network's Polyak-averaged copy (SAC, Haarnoja et al. 2018a; the published code)",
 });
 
 value_enum!(DiscInput {
@@ -183,13 +191,18 @@ pub struct TrainConfig {
     /// Replay capacity in transitions.
     #[arg(long, default_value_t = 1_000_000)]
     pub buffer_size: usize,
-    /// Episode step limit (default: the environment's own).
+    /// Episode step limit (default: the environment's own; under reference rules at most the
+    /// published code's 1000).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
     /// How the networks' first weights are drawn (default: uniform under paper rules,
     /// he-xavier under reference rules).
     #[arg(long, value_enum)]
     pub init: Option<Init>,
+    /// How the critics' target is made (default: sac-v2 under paper rules, sac-v1 under
+    /// reference rules).
+    #[arg(long, value_enum)]
+    pub learner: Option<Learner>,
     /// The state the discriminator is trained on (default: next under paper rules, current
     /// under reference rules).
     #[arg(long, value_enum)]
@@ -247,6 +260,7 @@ impl TrainConfig {
             run_seeds: None,
             init: self.init(),
             disc_input: self.disc_input(),
+            learner: self.learner(),
         }
     }
 
@@ -276,6 +290,14 @@ impl TrainConfig {
         self.init.unwrap_or(match self.rules {
             Rules::Paper => Init::Uniform,
             Rules::Reference => Init::HeXavier,
+        })
+    }
+
+    /// The learner in force.
+    pub fn learner(&self) -> Learner {
+        self.learner.unwrap_or(match self.rules {
+            Rules::Paper => Learner::SacV2,
+            Rules::Reference => Learner::SacV1,
         })
     }
 
@@ -340,7 +362,7 @@ impl TrainConfig {
             Rules::Paper => active,
             Rules::Reference => self.max_skills,
         };
-        crate::algo::sac_diayn::SkillCount { active, softmax }
+        crate::algo::sac_diayn::SkillCount { active, softmax, prior_eps: self.rules == Rules::Reference }
     }
 
     /// The number of skills active at the start.
@@ -501,9 +523,36 @@ impl TrainConfig {
         Ok(cfg)
     }
 
-    /// The config as TOML ([`TrainConfig::validate`] keeps every integer within TOML's range).
+    /// The config as TOML, every setting that `--rules` implies written as it is in force
+    /// ([`TrainConfig::validate`] keeps every integer within TOML's range).
     pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a validated TrainConfig serialises")
+        toml::to_string(&self.in_force()).expect("a validated TrainConfig serialises")
+    }
+
+    /// These settings with each that `--rules` chooses when it is not given (the learner, the
+    /// initialisation, the discriminator's input, time limits, the episode cap) set as in force.
+    pub fn in_force(&self) -> TrainConfig {
+        TrainConfig {
+            learner: Some(self.learner()),
+            init: Some(self.init()),
+            disc_input: Some(self.disc_input()),
+            time_limit: Some(self.time_limit()),
+            max_episode_steps: self.episode_limit(),
+            ..self.clone()
+        }
+    }
+
+    /// The episode step limit in force: `--max-episode-steps`, else under reference rules the
+    /// published code's cap of 1000 steps (or the environment's own limit where that is lower),
+    /// else the environment's own (None).
+    pub fn episode_limit(&self) -> Option<usize> {
+        self.max_episode_steps.or(match self.rules {
+            Rules::Paper => None,
+            Rules::Reference => {
+                let own = iterdiayn_envs::spec(&self.env).map_or(REFERENCE_EPISODE_CAP, |s| s.max_episode_steps);
+                Some(own.min(REFERENCE_EPISODE_CAP))
+            }
+        })
     }
 }
 

@@ -134,17 +134,8 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
     let (agent, state) = checkpoint::load(&be, &run.dir)?;
     let cfg = &state.config;
     let skills = cfg.skill_count(state.n_skills);
-    let evals = evaluate(
-        &be,
-        &agent,
-        &cfg.env,
-        cfg.env_options(),
-        cfg.max_episode_steps,
-        skills,
-        episodes,
-        Policy::Mean,
-        seed,
-    )?;
+    let evals =
+        evaluate(&be, &agent, &cfg.env, cfg.env_options(), cfg.episode_limit(), skills, episodes, Policy::Mean, seed)?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     run.eval_skills = means;

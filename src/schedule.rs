@@ -126,7 +126,13 @@ impl Schedule {
         self.min_rounds
     }
 
-    /// Feed one finished round; returns the increment when skills are added now.
+    /// Feed one finished round; returns the increment when skills are added now, for the
+    /// episodes that start from now on.
+    ///
+    /// Under paper rules the check reads the round's number e. Under reference rules it is the
+    /// published code's check at the start of the next episode, numbered e + 1, from the episodes
+    /// before it: its gate, its naive and envinformed tests and the increment's mark count
+    /// e + 1 (the round numbers in the records and in `schedule.csv` stay e).
     pub fn observe(&mut self, rec: &RoundRecord) -> Option<Increment> {
         let e = rec.episode;
         // Signals are tracked every round, whether or not a check is allowed.
@@ -140,19 +146,38 @@ impl Schedule {
             Method::Diverse2 => self.history.push(rec.diverse2),
             _ => {}
         }
+        let at = match self.cfg.rules {
+            Rules::Paper => e,
+            Rules::Reference => e + 1,
+        };
+        self.check(at, new_best).map(|(from, to)| Increment { episode: e, from, to })
+    }
+
+    /// The published code's check before the first episode (reference rules; with R ≤ 1 it can
+    /// add skills before any episode is played): returns the increment, marked as after round 0.
+    pub fn before_first_episode(&mut self) -> Option<Increment> {
+        if self.cfg.rules != Rules::Reference {
+            return None;
+        }
+        self.check(1, false).map(|(from, to)| Increment { episode: 0, from, to })
+    }
+
+    /// The decaying gate and the method's test, `at` the episode number they read: returns n
+    /// before and after when skills are added.
+    fn check(&mut self, at: usize, new_best: bool) -> Option<(usize, usize)> {
         // The decaying increment: a check only R rounds after the last increment.
         if self.cfg.method == Method::Baseline
             || self.n >= self.cfg.max
-            || ((e - self.last_increment) as f64) < self.min_rounds
+            || ((at - self.last_increment) as f64) < self.min_rounds
         {
             return None;
         }
         let add = match (self.cfg.method, self.cfg.rules) {
             (Method::Baseline, _) => false,
-            (Method::Naive, Rules::Paper) => e.is_multiple_of(self.cfg.interval),
-            (Method::Naive, Rules::Reference) => (e + 1).is_multiple_of(self.cfg.interval),
+            (Method::Naive, Rules::Paper) => at.is_multiple_of(self.cfg.interval),
+            (Method::Naive, Rules::Reference) => (at + 1).is_multiple_of(self.cfg.interval),
             (Method::Envinformed, Rules::Paper) => new_best,
-            (Method::Envinformed, Rules::Reference) => (e - self.last_improvement) as f64 >= self.min_rounds,
+            (Method::Envinformed, Rules::Reference) => (at - self.last_improvement) as f64 >= self.min_rounds,
             (Method::Diverse1 | Method::Diverse2, rules) => self.window_test(rules),
         };
         if !add {
@@ -160,10 +185,10 @@ impl Schedule {
         }
         let from = self.n;
         self.n = (self.n + self.cfg.increment).min(self.cfg.max);
-        self.last_increment = e;
+        self.last_increment = at;
         self.min_rounds *= self.cfg.min_rounds_mult;
         self.history.clear();
-        Some(Increment { episode: e, from, to: self.n })
+        Some((from, self.n))
     }
 
     /// Compare the mean of the last w metrics (m2) with that of the w before them (m1).
@@ -238,8 +263,9 @@ mod tests {
     fn naive_adds_every_interval_behind_the_decaying_gate() {
         // Paper: e % 20 = 0 once e − last ≥ R; R = 20, 26, 33.8, 43.94.
         assert_eq!(run(cfg(Method::Naive, Rules::Paper), 200, |_| 0.0), vec![(20, 3), (60, 4), (100, 5), (160, 6)]);
-        // Reference: (e + 1) % 20 = 0; 19 is too early for R = 20.
-        assert_eq!(run(cfg(Method::Naive, Rules::Reference), 200, |_| 0.0), vec![(39, 3), (79, 4), (119, 5), (179, 6)]);
+        // Reference: before episode e when (e + 1) % 20 = 0 and e − last ≥ R, so after round
+        // e − 1: 19 is too early for R = 20; 39 (R → 26), 79 (R → 33.8), 119 (R → 43.94), 179.
+        assert_eq!(run(cfg(Method::Naive, Rules::Reference), 200, |_| 0.0), vec![(38, 3), (78, 4), (118, 5), (178, 6)]);
     }
 
     #[test]
@@ -266,14 +292,16 @@ mod tests {
 
     #[test]
     fn envinformed_reference_adds_when_the_best_return_stalls_for_r_rounds() {
-        // Best set at e = 5; stalled 20 rounds at e = 25 → add (R → 26); gate and stall both hold
-        // at e = 51 → add (R → 33.8). A new best at e = 60 restarts the stall: 60 + 33.8 → e = 94.
+        // Checked before episode e: best set at episode 5; stalled 20 episodes before episode 25
+        // → add after round 24 (R → 26); gate and stall both hold before episode 51 → add after
+        // round 50 (R → 33.8). A new best at episode 60 restarts the stall: 60 + 33.8 → before
+        // episode 94, after round 93.
         let ret = |e: usize| match e {
             1..=5 => e as f64,
             60 => 100.0,
             _ => 0.0,
         };
-        assert_eq!(run(cfg(Method::Envinformed, Rules::Reference), 100, ret), vec![(25, 3), (51, 4), (94, 5)]);
+        assert_eq!(run(cfg(Method::Envinformed, Rules::Reference), 100, ret), vec![(24, 3), (50, 4), (93, 5)]);
     }
 
     #[test]
@@ -328,11 +356,27 @@ mod tests {
     fn diverse2_paper_adds_when_the_fall_slows_and_reference_when_it_is_steep() {
         // Halving every round until e = 24, then flat at c = 100·2^-24; w = 3, threshold 5 %.
         // Paper: the first window pair with a fall under 5 % is m1 = e24..26, m2 = e27..29.
-        // Reference: the steep fall qualifies as soon as the gate opens at e = 20.
+        // Reference: the steep fall qualifies as soon as the gate opens before episode 20 (after
+        // round 19).
         let m = |e: usize| 100.0 * 0.5f64.powi(e.min(24) as i32);
         let c = ScheduleConfig { window: 3, threshold: 0.05, ..cfg(Method::Diverse2, Rules::Paper) };
         assert_eq!(run(c.clone(), 29, m), vec![(29, 3)]);
         let c = ScheduleConfig { rules: Rules::Reference, ..c };
-        assert_eq!(run(c, 20, m), vec![(20, 3)]);
+        assert_eq!(run(c, 20, m), vec![(19, 3)]);
+    }
+
+    #[test]
+    fn reference_rules_check_before_the_first_episode_too() {
+        // With R = 1 the published code's first check, before episode 1, passes for naive with
+        // j = 2 ((1 + 1) mod 2 = 0) and for envinformed (no best yet: 1 − 0 ≥ 1).
+        for method in [Method::Naive, Method::Envinformed] {
+            let c = ScheduleConfig { min_rounds: 1.0, interval: 2, ..cfg(method, Rules::Reference) };
+            let mut s = Schedule::new(c.clone());
+            assert_eq!(s.before_first_episode(), Some(Increment { episode: 0, from: 2, to: 3 }), "{method:?}");
+            let mut paper = Schedule::new(ScheduleConfig { rules: Rules::Paper, ..c });
+            assert_eq!(paper.before_first_episode(), None);
+        }
+        let mut s = Schedule::new(cfg(Method::Naive, Rules::Reference));
+        assert_eq!(s.before_first_episode(), None, "R = 20 keeps the gate closed");
     }
 }

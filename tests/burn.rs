@@ -29,7 +29,7 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let be = CpuBackend::<f32>::new();
     let (obs, act, k, hidden, rows) = SIZES;
     let (agent, mut replay) = update_fixture(&be, obs, act, k, hidden, rows, 1);
-    let skills = SkillCount { active: 3, softmax: k };
+    let skills = SkillCount::new(3, k);
     let table = skills.for_runs(&be, 1);
     let batch = replay.sample(&be, rows);
 
@@ -38,8 +38,9 @@ fn gradients_match_ours_on_the_same_weights_and_batch() {
     let inputs = agent.inputs(&be, &batch);
     let scored = agent.pseudo_reward(&be, &batch, &table);
     let pass = agent.actor_pass(&be, &inputs, &noise);
-    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward, &agent.log_alpha);
-    let (actor_loss, actor_grads) = agent.actor_grads(&be, &inputs, &pass, &agent.log_alpha);
+    let (critic_loss, critic_grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &scored.reward);
+    let actor = agent.actor_grads(&be, &inputs, &pass);
+    let (actor_loss, actor_grads) = (actor.loss, actor.grads);
     let (disc_loss, disc_grads) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &table);
 
     #[allow(deprecated)] // burn 0.22 marks ndarray deprecated; it is the backend the issue names
@@ -83,7 +84,7 @@ fn three_updates_match_ours() {
     let be = CpuBackend::<f32>::new();
     let (obs, act, k, hidden, rows) = SIZES;
     let (mut agent, mut replay) = update_fixture(&be, obs, act, k, hidden, rows, 1);
-    let skills = SkillCount { active: k, softmax: k };
+    let skills = SkillCount::new(k, k);
     let table = skills.for_runs(&be, 1);
     #[allow(deprecated)]
     let mut burn_agent = BurnAgent::from_agent(&be, &agent, &Device::ndarray());
@@ -98,7 +99,7 @@ fn three_updates_match_ours() {
         ("actor", weights_of(&be, &agent.actor, 0, 1), &burn_agent.actor),
         ("critic 1", weights_of(&be, &agent.critic, 0, 2), &burn_agent.critic.q1),
         ("critic 2", weights_of(&be, &agent.critic, 1, 2), &burn_agent.critic.q2),
-        ("target 1", weights_of(&be, &agent.critic_target, 0, 2), &burn_agent.critic_target.q1),
+        ("target 1", weights_of(&be, agent.critic_target.as_ref().unwrap(), 0, 2), &burn_agent.critic_target.q1),
         ("discriminator", weights_of(&be, &agent.disc, 0, 1), &burn_agent.disc),
     ];
     for (name, ours, theirs) in nets {

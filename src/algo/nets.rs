@@ -11,7 +11,8 @@ pub enum Init {
     #[default]
     Uniform,
     /// He (Kaiming) normal hidden weights, N(0, 2/in), Xavier-uniform output weights,
-    /// U(±√(6/(in + out))), zero biases (the paper's published code).
+    /// U(±√(6/(in + out))) with `out` one head's outputs, zero biases (the paper's published
+    /// code).
     HeXavier,
 }
 
@@ -22,12 +23,20 @@ pub struct MlpConfig {
     pub sizes: Vec<usize>,
     /// Independent copies along the run axis.
     pub runs: usize,
+    /// Output heads the last layer is made of, side by side (the actor's means and log σ): an
+    /// output layer of separate heads of `out / heads` outputs each, for Xavier's fan out.
+    pub heads: usize,
 }
 
 impl MlpConfig {
     /// An MLP with two hidden layers of `hidden`.
     pub fn two_hidden(input: usize, hidden: usize, output: usize, runs: usize) -> Self {
-        Self { sizes: vec![input, hidden, hidden, output], runs }
+        Self { sizes: vec![input, hidden, hidden, output], runs, heads: 1 }
+    }
+
+    /// The same MLP with its output layer counted as `heads` heads side by side.
+    pub fn with_heads(self, heads: usize) -> Self {
+        Self { heads, ..self }
     }
 
     /// Weights drawn by `init` from the init stream of `seeds.run(p)` for independent run p (of
@@ -49,7 +58,7 @@ impl MlpConfig {
                         rng::normal(key, at) * (2.0 / fan_in as f32).sqrt()
                     }
                     (Init::HeXavier, false) => {
-                        (2.0 * rng::uniform(key, at) - 1.0) * (6.0 / (fan_in + cols) as f32).sqrt()
+                        (2.0 * rng::uniform(key, at) - 1.0) * (6.0 / (fan_in + cols / self.heads) as f32).sqrt()
                     }
                 }
             };
@@ -253,25 +262,62 @@ mod tests {
         (mean, x.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n)
     }
 
+    /// Each network's weights at the paper's sizes for Hopper, pooled over 20 seeds, against the
+    /// published scheme (kaiming_normal_ hidden weights, N(0, 2/in); xavier_uniform_ output
+    /// weights, U(±√(6/(in + out))) per head; zero biases): each layer's mean and variance within
+    /// 5 standard errors of the scheme's.
     #[test]
-    fn weights_follow_the_initialisation_asked_for() {
+    fn he_xavier_weights_have_the_published_schemes_statistics() {
+        let be = CpuBackend::<f32>::new();
+        let (obs, act, k, h) = (11, 3, 15, 300);
+        let nets = [
+            ("actor", MlpConfig::two_hidden(obs + k, h, 2 * act, 1).with_heads(2)),
+            ("critic", MlpConfig::two_hidden(obs + k + act, h, 1, 1)),
+            ("value", MlpConfig::two_hidden(obs + k, h, 1, 1)),
+            ("disc", MlpConfig::two_hidden(obs, h, k, 1)),
+        ];
+        for (name, cfg) in nets {
+            let mut pooled = vec![Vec::new(); 6];
+            for seed in 0..20 {
+                let mlp = cfg.init(&be, Init::HeXavier, &Seeds::From(seed), 1, 0);
+                for (all, t) in pooled.iter_mut().zip(&mlp.params) {
+                    all.extend(be.download(t));
+                }
+            }
+            for layer in 0..3 {
+                let w = &pooled[2 * layer];
+                let (fan_in, out) = (cfg.sizes[layer] as f64, cfg.sizes[layer + 1] as f64);
+                let bound_sq = 6.0 / (fan_in + out / cfg.heads as f64);
+                // The scheme's variance and fourth central moment of one weight.
+                let (var, fourth) = if layer < 2 {
+                    let v = 2.0 / fan_in;
+                    (v, 3.0 * v * v)
+                } else {
+                    (bound_sq / 3.0, bound_sq * bound_sq / 5.0)
+                };
+                let n = w.len() as f64;
+                let (mean, sample_var) = moments(w);
+                let (se_mean, se_var) = ((var / n).sqrt(), ((fourth - var * var) / n).sqrt());
+                let at = format!("{name} layer {layer}: mean {mean:e}, variance {sample_var:e} against {var:e}");
+                assert!(mean.abs() < 5.0 * se_mean && (sample_var - var).abs() < 5.0 * se_var, "{at}");
+                if layer == 2 {
+                    // Within the bound of one head's fan out, and reaching past the bound that
+                    // counting both heads' outputs would give.
+                    let largest = w.iter().map(|&x| (x as f64).abs()).fold(0.0, f64::max);
+                    let both_heads = (6.0 / (fan_in + out)).sqrt();
+                    assert!(largest <= bound_sq.sqrt() && (cfg.heads == 1 || largest > both_heads), "{at}");
+                }
+                assert!(pooled[2 * layer + 1].iter().all(|&b| b == 0.0), "{name} layer {layer}: biases start at zero");
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_weights_are_pytorchs_linear_default() {
         let be = CpuBackend::<f32>::new();
         let cfg = MlpConfig::two_hidden(200, 300, 40, 1);
-        let seeds = Seeds::From(5);
-        let he = cfg.init(&be, Init::HeXavier, &seeds, 1, 0);
-        let p: Vec<Vec<f32>> = he.params.iter().map(|t| be.download(t)).collect();
-        // Hidden layers: N(0, 2/in); the output layer: U(±√(6/(in + out))), variance bound²/3.
-        for (layer, fan_in) in [(0, 200.0), (1, 300.0)] {
-            let (mean, var) = moments(&p[2 * layer]);
-            assert!(mean.abs() < 0.002 && (var / (2.0 / fan_in) - 1.0).abs() < 0.03, "layer {layer}: {mean} {var}");
-        }
-        let bound = (6.0f64 / 340.0).sqrt();
-        let (mean, var) = moments(&p[4]);
-        assert!(p[4].iter().all(|&w| (w as f64).abs() <= bound) && mean.abs() < 0.003);
-        assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.05, "{var}");
-        assert!([1, 3, 5].iter().all(|&b| p[b].iter().all(|&v| v == 0.0)), "biases start at zero");
         // PyTorch's default: U(±1/√in) for weights and biases alike.
-        let uniform = cfg.init(&be, Init::Uniform, &seeds, 1, 0);
+        let uniform = cfg.init(&be, Init::Uniform, &Seeds::From(5), 1, 0);
         let u: Vec<Vec<f32>> = uniform.params.iter().map(|t| be.download(t)).collect();
         for (i, fan_in) in [(0, 200.0f64), (1, 200.0), (2, 300.0), (3, 300.0), (4, 300.0), (5, 300.0)] {
             let bound = 1.0 / fan_in.sqrt();

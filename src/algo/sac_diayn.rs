@@ -7,7 +7,15 @@
 //!   transition is scored by the current discriminator and the current `n`;
 //! - critic target `y = r + γ(1 − d)(min_i Q'_i(s', a') − α log π(a'|s'))`, `a' ~ π(·|s')`;
 //! - actor loss `mean(α log π(a|s) − min_i Q_i(s, a))`, `a ~ π(·|s)` reparameterised;
-//! - discriminator loss: cross-entropy of `q(·|s')` against the episode's skill `z`.
+//! - discriminator loss: cross-entropy of `q(·|s')` (or `q(·|s)`) against the episode's skill
+//!   `z`.
+//!
+//! Under the SAC v1 learner (`--learner sac-v1`, Haarnoja et al. 2018a, the paper's published
+//! code) a state-value network V and its Polyak-averaged copy V' replace the target critics:
+//!
+//! - value target `min_i Q_i(s, ã) − α log π(ã|s)`, `ã ~ π(·|s)`, and loss `mean (V(s) − ·)²`;
+//! - critic target `y = r + γ(1 − d) V'(s')`;
+//! - every gradient of the update taken at the networks as they were before its first step.
 //!
 //! Networks take `observation ‖ one-hot(z)` (the actor) and `observation ‖ one-hot(z) ‖ action`
 //! (the critics); the discriminator sees the environment observation only.
@@ -56,6 +64,21 @@ pub struct AgentConfig {
     /// Which state of a transition the discriminator is trained on.
     #[serde(default)]
     pub disc_input: DiscInput,
+    /// Target critics (SAC v2) or a state-value network (SAC v1).
+    #[serde(default)]
+    pub learner: Learner,
+}
+
+/// How the critics' target is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Learner {
+    /// Twin critics with Polyak-averaged target critics (Haarnoja et al. 2018b).
+    #[default]
+    SacV2,
+    /// Twin critics trained towards a state-value network's Polyak-averaged copy (Haarnoja et al.
+    /// 2018a; the paper's published code).
+    SacV1,
 }
 
 /// The state of a transition (s, a, s') the discriminator learns q(z|·) from. The pseudo-reward
@@ -107,9 +130,30 @@ pub struct SkillCount {
     /// How many discriminator outputs the softmax runs over (n under paper rules,
     /// `max_skills` under reference rules).
     pub softmax: usize,
+    /// The pseudo-reward subtracts `log(p(z) + 1e-6)` as the published code does, instead of
+    /// `log p(z)` (reference rules).
+    pub prior_eps: bool,
 }
 
+/// The ε of the published code's `log(p(z) + ε)`.
+pub const PRIOR_EPS: f64 = 1e-6;
+
 impl SkillCount {
+    /// `active` skills with a softmax over `softmax` outputs and the exact log p(z).
+    pub fn new(active: usize, softmax: usize) -> Self {
+        Self { active, softmax, prior_eps: false }
+    }
+
+    /// −log p(z) as the pseudo-reward adds it: ln n, or −ln(1/n + ε) with [`PRIOR_EPS`].
+    pub fn neg_log_p(&self) -> f64 {
+        let n = self.active as f64;
+        if self.prior_eps {
+            -(1.0 / n + PRIOR_EPS).ln()
+        } else {
+            n.ln()
+        }
+    }
+
     /// The same count for each of `runs` runs, on `be`'s device.
     pub fn for_runs<B: Backend>(self, be: &B, runs: usize) -> Skills<B::Tensor> {
         Skills::new(be, vec![self; runs])
@@ -120,7 +164,8 @@ impl SkillCount {
 pub struct Skills<T> {
     /// Run p's count.
     pub counts: Vec<SkillCount>,
-    /// `[P, 1, 2]`: each run's softmax width and ln n, which the backend's softmax reads.
+    /// `[P, 1, 2]`: each run's softmax width and −log p(z) (ln n), which the backend's softmax
+    /// reads.
     pub table: T,
 }
 
@@ -129,7 +174,9 @@ impl<T> Skills<T> {
     /// a softmax narrower than the active skills (the trainer's schedules never make one).
     pub fn new<B: Backend<Tensor = T>>(be: &B, counts: Vec<SkillCount>) -> Self {
         assert!(counts.iter().all(|c| c.active >= 1 && c.softmax >= c.active), "skill counts {counts:?}");
-        let table: Vec<f32> = counts.iter().flat_map(|c| [c.softmax as f32, (c.active as f32).ln()]).collect();
+        // ln n in f32 arithmetic, as it always was; −ln(1/n + ε) from f64.
+        let neg_log_p = |c: &SkillCount| if c.prior_eps { c.neg_log_p() as f32 } else { (c.active as f32).ln() };
+        let table: Vec<f32> = counts.iter().flat_map(|c| [c.softmax as f32, neg_log_p(c)]).collect();
         let table = be.upload(&table, [counts.len(), 1, 2]);
         Self { counts, table }
     }
@@ -144,7 +191,7 @@ pub struct UpdateStats<T> {
     pub actor_loss: T,
     /// The discriminator's cross-entropy.
     pub disc_loss: T,
-    /// Each run's ln n in this update.
+    /// Each run's −log p(z) (ln n) in this update.
     pub log_n: Vec<f64>,
 }
 
@@ -166,8 +213,10 @@ pub struct Agent<B: Backend> {
     pub actor: Mlp<B>,
     /// Q_1 and Q_2 as one network with 2P runs.
     pub critic: Mlp<B>,
-    /// Polyak-averaged copy of the critics.
-    pub critic_target: Mlp<B>,
+    /// Polyak-averaged copy of the critics (SAC v2).
+    pub critic_target: Option<Mlp<B>>,
+    /// The state value V, its Polyak-averaged copy and its optimiser (SAC v1).
+    pub value: Option<StateValue<B>>,
     /// q(z | s) logits over `max_skills` outputs.
     pub disc: Mlp<B>,
     /// Optimiser state of the actor.
@@ -189,21 +238,31 @@ impl<B: Backend> Agent<B> {
     pub fn new(be: &B, cfg: AgentConfig) -> Self {
         let (o, a, k, h, p) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.hidden, cfg.runs);
         // Run p of P draws from its own seed, so P runs side by side are P one-run agents.
-        let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p);
+        // The means and log σ, each a head of its own (two layers in the published code).
+        let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p).with_heads(2);
         let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
         let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
         let seeds = cfg.seeds();
         let init = cfg.init;
         let actor = actor_cfg.init(be, init, &seeds, p, 0);
         let critic = critic_cfg.init(be, init, &seeds, p, actor_cfg.param_count(p));
-        let disc = disc_cfg.init(be, init, &seeds, p, actor_cfg.param_count(p) + critic_cfg.param_count(p));
+        let drawn = actor_cfg.param_count(p) + critic_cfg.param_count(p);
+        let disc = disc_cfg.init(be, init, &seeds, p, drawn);
+        // V's weights follow the discriminator's in the init stream (its copy starts equal).
+        let value = (cfg.learner == Learner::SacV1).then(|| {
+            let value_cfg = MlpConfig::two_hidden(o + k, h, 1, p);
+            let net = value_cfg.init(be, init, &seeds, p, drawn + disc_cfg.param_count(p));
+            StateValue { opt: Adam::new(be, &net.params, cfg.lr), target: net.duplicate(be), net }
+        });
+        let critic_target = (cfg.learner == Learner::SacV2).then(|| critic.duplicate(be));
         let log_alpha = be.upload(&vec![cfg.alpha.ln(); p], [p, 1, 1]);
         Self {
             actor_opt: Adam::new(be, &actor.params, cfg.lr),
             critic_opt: Adam::new(be, &critic.params, cfg.lr),
             disc_opt: Adam::new(be, &disc.params, cfg.lr),
             alpha_opt: Adam::new(be, std::slice::from_ref(&log_alpha), cfg.lr),
-            critic_target: critic.duplicate(be),
+            critic_target,
+            value,
             actor,
             critic,
             disc,
@@ -247,23 +306,48 @@ impl<B: Backend> Agent<B> {
     /// One gradient update of the critics, the actor, α (if tuned) and the discriminator, then
     /// the target critics.
     pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
-        be.scope(|| self.update_now(be, batch, skills))
+        be.scope(|| {
+            let noise = self.update_noise(be, batch);
+            self.update_now(be, batch, skills, &noise)
+        })
     }
 
-    fn update_now(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
-        let noise = self.update_noise(be, batch);
+    /// [`Agent::update`] with the reparameterisation noise given (`[2P, B, |A|]`, as
+    /// [`Agent::update_noise`] draws it), to repeat an update another implementation made.
+    pub fn update_with_noise(
+        &mut self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        skills: &Skills<B::Tensor>,
+        noise: &B::Tensor,
+    ) -> UpdateStats<B::Tensor> {
+        be.scope(|| self.update_now(be, batch, skills, noise))
+    }
+
+    fn update_now(
+        &mut self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        skills: &Skills<B::Tensor>,
+        noise: &B::Tensor,
+    ) -> UpdateStats<B::Tensor> {
         let inputs = self.inputs(be, batch);
 
         // DIAYN pseudo-reward, scored by the current discriminator and the current n.
         let scored = self.pseudo_reward(be, batch, skills);
 
-        let pass = self.actor_pass(be, &inputs, &noise);
+        let pass = self.actor_pass(be, &inputs, noise);
 
-        let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward, &self.log_alpha);
-        self.critic_opt.step(be, &mut self.critic.params, &grads);
-
-        let (actor_loss, grads) = self.actor_grads(be, &inputs, &pass, &self.log_alpha);
-        self.actor_opt.step(be, &mut self.actor.params, &grads);
+        let (critic_loss, actor_loss) = match self.cfg.learner {
+            Learner::SacV2 => {
+                let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward);
+                self.critic_opt.step(be, &mut self.critic.params, &grads);
+                let actor = self.actor_grads(be, &inputs, &pass);
+                self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+                (critic_loss, actor.loss)
+            }
+            Learner::SacV1 => self.value_learner_step(be, batch, &inputs, &pass, &scored.reward),
+        };
 
         // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
         if self.cfg.auto_alpha {
@@ -281,12 +365,43 @@ impl<B: Backend> Agent<B> {
         };
         self.disc_opt.step(be, &mut self.disc.params, &grads);
 
-        // Target critics follow slowly.
-        self.critic_target.polyak_towards(be, &self.critic, self.cfg.tau);
+        // Target networks follow slowly.
+        let tau = self.cfg.tau;
+        if let Some(target) = &mut self.critic_target {
+            target.polyak_towards(be, &self.critic, tau);
+        }
+        if let Some(value) = &mut self.value {
+            value.target.polyak_towards(be, &value.net, tau);
+        }
         self.updates += 1;
 
-        let log_n = skills.counts.iter().map(|c| (c.active as f64).ln()).collect();
+        let log_n = skills.counts.iter().map(SkillCount::neg_log_p).collect();
         UpdateStats { critic_loss, actor_loss, disc_loss, log_n }
+    }
+
+    /// The SAC v1 steps of the actor, V and the critics, each gradient taken before any of them
+    /// steps: the actor's loss and V's target read the critics at ã ~ π(·|s) as they were, and
+    /// the critics learn towards `r + γ(1 − d) V'(s')`. Returns the critics' and the actor's
+    /// losses.
+    fn value_learner_step(
+        &mut self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        inputs: &Inputs<B::Tensor>,
+        pass: &ActorPass<B::Tensor>,
+        reward: &B::Tensor,
+    ) -> (B::Tensor, B::Tensor) {
+        let actor = self.actor_grads(be, inputs, pass);
+        let (_, value_grads) = self.value_grads(be, inputs, pass, &actor.q_pi);
+        let v_next = self.state_value().target.forward(be, &inputs.s_next);
+        let target = be.value_target(reward, &batch.done, &v_next, self.cfg.gamma);
+        let (critic_loss, critic_grads) = self.critic_grads_towards(be, batch, inputs, &target);
+
+        self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+        let value = self.value.as_mut().expect("the SAC v1 learner has a state value");
+        value.opt.step(be, &mut value.net.params, &value_grads);
+        self.critic_opt.step(be, &mut self.critic.params, &critic_grads);
+        (critic_loss, actor.loss)
     }
 
     /// This update's reparameterisation noise, `[2P, B, |A|]`: runs `0..P` for a' at s', runs
@@ -332,7 +447,7 @@ impl<B: Backend> Agent<B> {
     }
 
     /// The critics' loss `Σ_i mean (Q_i(s, a) − y)²` and its gradient, with the soft Bellman
-    /// target y from the target critics at a' ~ π(·|s').
+    /// target y from the target critics at a' ~ π(·|s') (SAC v2).
     pub fn critic_grads(
         &self,
         be: &B,
@@ -340,15 +455,46 @@ impl<B: Backend> Agent<B> {
         inputs: &Inputs<B::Tensor>,
         pass: &ActorPass<B::Tensor>,
         reward: &B::Tensor,
-        log_alpha: &B::Tensor,
     ) -> (B::Tensor, Vec<B::Tensor>) {
-        let q_next = self.critic_target.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &pass.a_next], 2));
-        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, log_alpha, self.cfg.gamma);
+        let target_critics = self.critic_target.as_ref().expect("the SAC v2 learner has target critics");
+        let q_next = target_critics.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &pass.a_next], 2));
+        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, &self.log_alpha, self.cfg.gamma);
+        self.critic_grads_towards(be, batch, inputs, &target)
+    }
 
+    /// The critics' loss `Σ_i mean (Q_i(s, a) − y)²` towards `target` y, and its gradient.
+    pub fn critic_grads_towards(
+        &self,
+        be: &B,
+        batch: &Batch<B::Tensor>,
+        inputs: &Inputs<B::Tensor>,
+        target: &B::Tensor,
+    ) -> (B::Tensor, Vec<B::Tensor>) {
         let x = be.concat_cols_repeated(&[&inputs.s, &batch.action], 2);
         let (q, cache) = self.critic.forward_cached(be, &x);
-        let (loss, dq) = be.mse_twin(&q, &target);
+        let (loss, dq) = be.mse(&q, target);
         (loss, self.critic.param_grads(be, &cache, &dq))
+    }
+
+    /// The SAC v1 state value's loss `mean (V(s) − y_V)²` with `y_V = min_i Q_i(s, ã) − α log π(ã|s)`
+    /// from the critics' values `q_pi` at the actor's actions ã of `pass`, and its gradient.
+    pub fn value_grads(
+        &self,
+        be: &B,
+        inputs: &Inputs<B::Tensor>,
+        pass: &ActorPass<B::Tensor>,
+        q_pi: &B::Tensor,
+    ) -> (B::Tensor, Vec<B::Tensor>) {
+        let value = self.state_value();
+        let target = be.soft_value(q_pi, &pass.logp, &self.log_alpha);
+        let (v, cache) = value.net.forward_cached(be, &inputs.s);
+        let (loss, dv) = be.mse(&v, &target);
+        (loss, value.net.param_grads(be, &cache, &dv))
+    }
+
+    /// The state value (SAC v1).
+    fn state_value(&self) -> &StateValue<B> {
+        self.value.as_ref().expect("the SAC v1 learner has a state value")
     }
 
     /// The actor's loss `mean(α log π(a|s) − min_i Q_i(s, a))` at a = tanh(μ + σ·eps) from
@@ -359,16 +505,15 @@ impl<B: Backend> Agent<B> {
         be: &B,
         inputs: &Inputs<B::Tensor>,
         pass: &ActorPass<B::Tensor>,
-        log_alpha: &B::Tensor,
-    ) -> (B::Tensor, Vec<B::Tensor>) {
+    ) -> ActorGrads<B::Tensor> {
         let (q_pi, critic_cache) = self.critic.forward_cached(be, &be.concat_cols_repeated(&[&inputs.s, &pass.a], 2));
-        let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, log_alpha);
+        let (loss, d_logp, dq) = be.actor_loss(&pass.logp, &q_pi, &self.log_alpha);
         // dL/da: both critics' input gradients summed, at the action's columns.
         let dx = self.critic.input_grad(be, &critic_cache, &dq);
         let action_cols = self.cfg.obs_dim + self.cfg.max_skills;
         let d_action = be.sum_runs_cols(&dx, 2, action_cols, self.cfg.act_dim);
         let d_head = be.tanh_gaussian_backward(pass.cache.output(), &pass.eps, &d_action, &d_logp);
-        (loss, self.actor.param_grads(be, &pass.cache, &d_head))
+        ActorGrads { loss, grads: self.actor.param_grads(be, &pass.cache, &d_head), q_pi }
     }
 
     /// The discriminator's cross-entropy of q(·|x) against z over the softmax's skills, and its
@@ -385,6 +530,17 @@ impl<B: Backend> Agent<B> {
         let (loss, d_logits) = be.softmax_cross_entropy(logits, &batch.skill, &skills.table);
         (loss, self.disc.param_grads(be, cache, &d_logits))
     }
+}
+
+/// The SAC v1 learner's state value `V(s ‖ one-hot(z))`, its Polyak-averaged copy V' (the
+/// critics' target reads V'(s')) and its optimiser.
+pub struct StateValue<B: Backend> {
+    /// V.
+    pub net: Mlp<B>,
+    /// V'.
+    pub target: Mlp<B>,
+    /// V's optimiser state.
+    pub opt: Adam<B>,
 }
 
 /// The actor's and critics' inputs for a batch.
@@ -411,6 +567,16 @@ pub struct ActorPass<T> {
     pub eps: T,
     /// The actor's forward pass at s, its output the policy head.
     pub cache: MlpCache<T>,
+}
+
+/// The actor's loss and gradient.
+pub struct ActorGrads<T> {
+    /// The loss, `[P, 1, 1]`.
+    pub loss: T,
+    /// Its gradient, one tensor per parameter.
+    pub grads: Vec<T>,
+    /// Both critics' values at the actor's actions, `Q_i(s, a)`, `[2P, B, 1]`.
+    pub q_pi: T,
 }
 
 /// A batch scored by the discriminator.

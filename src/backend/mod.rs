@@ -268,9 +268,23 @@ pub trait Backend: Sync {
         log_alpha: &Self::Tensor,
         gamma: f32,
     ) -> Self::Tensor;
-    /// Both critics' mean-squared errors to `target`, summed: returns the loss `[P, 1, 1]` and
-    /// dL/dq `[2P, B, 1]`.
-    fn mse_twin(&self, q: &Self::Tensor, target: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
+    /// The state value's target under the SAC v1 learner, `min_i Q_i(s, a) − α log π(a|s)`, from
+    /// both critics' values `q: [2P, B, 1]` at actions a ~ π(·|s) and their log-probabilities
+    /// `logp: [P, B, 1]`, with α = exp(`log_alpha`, `[P, 1, 1]`).
+    fn soft_value(&self, q: &Self::Tensor, logp: &Self::Tensor, log_alpha: &Self::Tensor) -> Self::Tensor;
+    /// The critics' target under the SAC v1 learner, `r + γ(1 − done) V'(s')`, from the target
+    /// state value `v_next` of s'; all three `[P, B, 1]`.
+    fn value_target(
+        &self,
+        reward: &Self::Tensor,
+        done: &Self::Tensor,
+        v_next: &Self::Tensor,
+        gamma: f32,
+    ) -> Self::Tensor;
+    /// The mean-squared errors to `target` (`[P, B, 1]`) of one network's values or of both twin
+    /// critics', `q: [c·P, B, 1]` with c = 1 or 2, summed over the c: returns the loss `[P, 1, 1]`
+    /// and dL/dq, shaped as q.
+    fn mse(&self, q: &Self::Tensor, target: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
     /// The actor's loss `mean(α log π − min_i Q_i)` from both critics' values `q: [2P, B, 1]` and
     /// α = exp(`log_alpha`), `[P, 1, 1]`:
     /// returns the loss `[P, 1, 1]`, dL/dlogp and dL/dq (`[2P, B, 1]`: each row's gradient goes

@@ -161,6 +161,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         buffer_size: 100_000.max(args.batch),
         updates_per_step: args.updates_per_step,
         runs: args.runs,
+        learner: Some(args.learner),
         ..TrainConfig::default()
     };
     cfg.validate()?;
@@ -201,6 +202,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "updates_per_step": args.updates_per_step,
         "runs": args.runs,
         "gpu_product": args.gpu_product,
+        "learner": args.learner,
         "warmup_steps": args.warmup_steps,
         "timed_state": format!(
             "networks, Adam moments and replay after {} environment steps of baseline training with {} skills",
@@ -229,6 +231,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "batch",
             "hidden",
             "runs",
+            "learner",
             "warmup_steps",
             "env_steps_per_sec",
             "updates_per_sec",

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::cli::GridArgs;
-use crate::config::{DiscInput, Init, TrainConfig};
+use crate::config::TrainConfig;
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
 use crate::grid::{self, Grid, GridRequest, RunStatus};
@@ -109,10 +109,11 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
         eprintln!("resuming {}", dir.display());
         crate::on_device!(&device, be => drop(crate::train::resume(&run.config, be, &dir)?));
     }
-    // Runs side by side share one agent, so a pass holds runs whose networks are made alike.
-    let mut alike: Vec<((Init, DiscInput), Vec<usize>)> = Vec::new();
+    // Runs side by side share one agent and one set of copies, so a pass holds runs whose shared
+    // settings, as their rules make them, are alike.
+    let mut alike: Vec<(TrainConfig, Vec<usize>)> = Vec::new();
     for &i in &fresh {
-        let key = (grid.runs[i].config.init(), grid.runs[i].config.disc_input());
+        let key = grid.runs[i].config.in_force().shared_part();
         match alike.iter_mut().find(|(k, _)| *k == key) {
             Some((_, group)) => group.push(i),
             None => alike.push((key, vec![i])),

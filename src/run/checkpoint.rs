@@ -5,7 +5,8 @@
 //!
 //! Tensor names say what they are: `<net>.layers.<l>.weight` (`[1, in, out]`: y = x · W + b, the
 //! transpose of PyTorch's `nn.Linear.weight`) and `<net>.layers.<l>.bias` (`[1, 1, out]`) for
-//! layer l of `actor`, `critic`, `critic_target` and `disc` (`[2, ·, ·]` for the twin critics),
+//! layer l of `actor`, `critic`, `critic_target` (SAC v2), `disc`, and `value` and `value_target`
+//! (SAC v1) (`[2, ·, ·]` for the twin critics),
 //! each with Adam's moments `….adam_m` and `….adam_v`; `log_alpha` (`[1, 1, 1]`) with its
 //! moments; and the extra tensors the trainer adds (`envs.actions`, see [`super::resume`]). The
 //! layout ([`LAYOUT`]) is in the state, in the file's metadata. A checkpoint holds one run, also
@@ -19,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::resume::ResumeState;
 use super::write_atomic;
+use crate::algo::sac_diayn::StateValue;
 use crate::algo::{Agent, AgentConfig};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
@@ -30,7 +32,7 @@ pub const FORMAT: u32 = 3;
 
 /// How to use the networks of a checkpoint, in its state (`layout`) for a reader in any
 /// language.
-pub const LAYOUT: &str = "Every network is an MLP: layers.0 and layers.1 with ReLU after them, layers.2 linear. A layer computes y = x @ weight[p] + bias[p], weight [runs, in, out] (the transpose of torch.nn.Linear.weight), bias [runs, 1, out]; runs is 1 (2 for the twin critics, critic 1 then 2). actor input: observation then one-hot skill (max_skills wide); actor output: mean (act_dim) then log std (act_dim, clamped to [-20, 2]); action = tanh(mean + exp(log std) * noise), the mean action tanh(mean), in [-1, 1], scaled to the environment's bounds as low + (a + 1) / 2 * (high - low). critic input: observation, one-hot skill, action in [-1, 1]; output Q. disc input: observation; output logits over max_skills skills. alpha = exp(log_alpha).";
+pub const LAYOUT: &str = "Every network is an MLP: layers.0 and layers.1 with ReLU after them, layers.2 linear. A layer computes y = x @ weight[p] + bias[p], weight [runs, in, out] (the transpose of torch.nn.Linear.weight), bias [runs, 1, out]; runs is 1 (2 for the twin critics, critic 1 then 2). actor input: observation then one-hot skill (max_skills wide); actor output: mean (act_dim) then log std (act_dim, clamped to [-20, 2]); action = tanh(mean + exp(log std) * noise), the mean action tanh(mean), in [-1, 1], scaled to the environment's bounds as low + (a + 1) / 2 * (high - low). critic input: observation, one-hot skill, action in [-1, 1]; output Q. value (the sac-v1 learner's state value V; value_target its Polyak-averaged copy) input: observation, one-hot skill; output V. disc input: observation; output logits over max_skills skills. alpha = exp(log_alpha).";
 
 /// A tensor's name in checkpoints of `format`: parameter `i` of `net` (weights and biases
 /// alternating), or one of its Adam moments (`moment` = `adam_m`, `adam_v`).
@@ -103,13 +105,17 @@ pub struct Loaded<B: Backend> {
 macro_rules! visit_tensors {
     ($name:ident, $iter:ident, $($mut:ident)?) => {
         fn $name<B: Backend>(agent: &$($mut)? Agent<B>, format: u32, mut f: impl FnMut(String, &$($mut)? B::Tensor) -> Result<()>) -> Result<()> {
-            let Agent { actor, critic, critic_target, disc, actor_opt, critic_opt, disc_opt, log_alpha, alpha_opt, .. } = agent;
-            for (name, net, opt) in [
-                ("actor", actor, Some(actor_opt)),
-                ("critic", critic, Some(critic_opt)),
-                ("critic_target", critic_target, None),
-                ("disc", disc, Some(disc_opt)),
-            ] {
+            let Agent { actor, critic, critic_target, value, disc, actor_opt, critic_opt, disc_opt, log_alpha, alpha_opt, .. } = agent;
+            let mut nets = vec![("actor", actor, Some(actor_opt)), ("critic", critic, Some(critic_opt))];
+            if let Some(target) = critic_target {
+                nets.push(("critic_target", target, None));
+            }
+            nets.push(("disc", disc, Some(disc_opt)));
+            if let Some(StateValue { net, target, opt }) = value {
+                nets.push(("value", net, Some(opt)));
+                nets.push(("value_target", target, None));
+            }
+            for (name, net, opt) in nets {
                 for (i, p) in net.params.$iter().enumerate() {
                     f(tensor_name(format, name, i, None), p)?;
                 }
@@ -247,6 +253,10 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
     visit_mut(&mut agent, state.format, fill)?;
     agent.actor_opt.t = state.adam_steps[0];
     agent.critic_opt.t = state.adam_steps[1];
+    // V steps whenever the critics do.
+    if let Some(value) = &mut agent.value {
+        value.opt.t = state.adam_steps[1];
+    }
     agent.disc_opt.t = state.adam_steps[2];
     agent.alpha_opt.t = state.adam_steps[3];
     agent.updates = state.updates;

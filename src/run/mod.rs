@@ -41,6 +41,10 @@ pub struct Round {
     pub diverse1: f64,
     /// The Diverse2 metric (computed only by the diverse2 method).
     pub diverse2: Option<f64>,
+    /// The published code's "Running logq(z|s)" after this round (reference rules): an
+    /// exponential average (0.99) over rounds of each round's mean, over its steps, of
+    /// −(discriminator loss) of the step's updates (0 for a step without one).
+    pub running_log_q: Option<f64>,
     /// Environment steps over all copies when the round ended.
     pub env_steps: u64,
     /// The best return of each skill so far (this round included), `None` before its first.
@@ -153,7 +157,7 @@ impl RunDir {
         let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
-            "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,env_steps{skills}\n"
+            "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,running_log_q,env_steps{skills}\n"
         );
         run.write(Stream::Metrics, &header)?;
         run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
@@ -226,11 +230,11 @@ impl RunDir {
 
     /// Append a round to `metrics.csv`.
     pub fn round(&mut self, r: &Round) -> Result<()> {
-        let d2 = r.diverse2.map(|v| v.to_string()).unwrap_or_default();
+        let optional = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         let maxes: String =
             r.max_returns.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
         let line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{}{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{}{}\n",
             r.episode,
             r.copy,
             r.skill,
@@ -240,7 +244,8 @@ impl RunDir {
             r.log_q,
             r.disc_accuracy,
             r.diverse1,
-            d2,
+            optional(r.diverse2),
+            optional(r.running_log_q),
             r.env_steps,
             maxes
         );
@@ -257,6 +262,9 @@ impl RunDir {
             ];
             if let Some(d2) = r.diverse2 {
                 values.push(("rounds/diverse2", d2));
+            }
+            if let Some(q) = r.running_log_q {
+                values.push(("rounds/running_log_q", q));
             }
             events.scalars(r.env_steps, &values)?;
         }

@@ -80,6 +80,7 @@ impl<B: Backend> Trainer<B> {
     /// has its own seed, method and schedule settings and shares everything else (see
     /// [`TrainConfig::shared_part`]). The trainer's settings are the first run's, for all.
     pub fn of_runs(runs: Vec<TrainConfig>, be: B) -> Result<Self> {
+        let runs: Vec<TrainConfig> = runs.iter().map(TrainConfig::in_force).collect();
         let first = runs.first().ok_or_else(|| Error::Config("no run to train".into()))?;
         let cfg = &TrainConfig { runs: runs.len(), ..first.clone() };
         for run in &runs {
@@ -95,7 +96,7 @@ impl<B: Backend> Trainer<B> {
         // A grid's pass may hold fewer copies than --env-threads, which counts the whole grid's.
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs * runs.len()) };
         let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
-        let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.max_episode_steps, threads)?;
+        let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
         let seeds = Seeds::of(&seeds);
@@ -108,7 +109,7 @@ impl<B: Backend> Trainer<B> {
         for (p, run) in runs.iter().enumerate() {
             if agent_cfg.for_run(p) != run.cfg.agent_config(layout.obs_dim, layout.act_dim) {
                 return Err(Error::Config(format!(
-                    "the run of seed {} needs networks made otherwise (--init, --disc-input or --rules) than the runs beside it",
+                    "the run of seed {} needs networks made otherwise (--learner, --init, --disc-input or --rules) than the runs beside it",
                     run.cfg.seed
                 )));
             }
@@ -138,6 +139,7 @@ impl<B: Backend> Trainer<B> {
     /// run's own, `--episodes` perhaps raised). Its copies replay their episodes in flight, its
     /// replay buffer is read back from `replay.bin`.
     pub fn resume(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<(Self, ResumeState)> {
+        let cfg = &cfg.in_force();
         // A grid's run may count --env-threads for the copies of its whole pass.
         cfg.validate_beside(usize::MAX)?;
         let loaded = checkpoint::load_with(&be, dir, &["envs.actions"])?;
@@ -151,7 +153,7 @@ impl<B: Backend> Trainer<B> {
         let run = RunState::restored(cfg.clone(), resume.run.clone()).map_err(bad)?;
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs) };
         let mut venv =
-            VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.max_episode_steps, threads)?;
+            VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
         if loaded.agent.cfg != cfg.agent_config(layout.obs_dim, layout.act_dim) {
@@ -218,25 +220,39 @@ impl<B: Backend> Trainer<B> {
     /// (`None` for the others): for each copy, the distance of the newest skill's action to
     /// every other active skill's, from one actor pass over runs × skills × copies (each run's
     /// skills padded to the most any run has). Paper rules: mean actions, averaged over the
-    /// other n − 1 skills; reference rules: sampled actions, summed over all n skills.
+    /// other n − 1 skills; reference rules: sampled actions, summed over all n skills, the
+    /// newest against a second sample of its own (a second pass, one row per copy).
     fn diverse2_step(&self, obs: &[f32]) -> Vec<Option<Vec<f64>>> {
         let (copies, od, ad) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim);
         let widest = self.runs.iter().map(|r| r.schedule.n()).max().unwrap_or(1);
-        let mut rep = Vec::with_capacity(self.runs.len() * widest * copies * od);
-        for run_obs in obs.chunks(copies * od) {
-            for _ in 0..widest {
-                rep.extend_from_slice(run_obs);
+        // Each run's observations once per slot, and slot k's skill.
+        let inputs = |slots: usize, skill: &dyn Fn(usize, usize) -> usize| {
+            let mut rep = Vec::with_capacity(self.runs.len() * slots * copies * od);
+            for run_obs in obs.chunks(copies * od) {
+                for _ in 0..slots {
+                    rep.extend_from_slice(run_obs);
+                }
             }
-        }
-        let obs_t = self.be.upload(&rep, [self.runs.len(), widest * copies, od]);
-        let z = self.skill_tensor(widest * copies, |_, i| i / copies);
+            let obs_t = self.be.upload(&rep, [self.runs.len(), slots * copies, od]);
+            (obs_t, self.skill_tensor(slots * copies, |p, i| skill(p, i / copies)))
+        };
         // Each kind of action that some run's rules ask for, for every run.
         let follows = |rules: Rules| self.runs.iter().any(|r| r.cfg.method == Method::Diverse2 && r.cfg.rules == rules);
-        let mean = follows(Rules::Paper).then(|| self.be.download(&self.agent.act_mean(&self.be, &obs_t, &z)));
+        let mean = follows(Rules::Paper).then(|| {
+            let (obs_t, z) = inputs(widest, &|_, k| k);
+            self.be.download(&self.agent.act_mean(&self.be, &obs_t, &z))
+        });
         let sampled = follows(Rules::Reference).then(|| {
-            // Positions for every skill the run could have, so they depend on nothing else.
-            let offset = self.env_steps * (self.cfg.max_skills * ad) as u64;
-            self.be.download(&self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset))
+            // Positions for every skill the run could have, then for the second sample, so they
+            // depend on nothing else (not on the other runs' skill counts).
+            let offset = self.env_steps * ((self.cfg.max_skills + 1) * ad) as u64;
+            let (obs_t, z) = inputs(widest, &|_, k| k);
+            let all = self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, offset);
+            let (obs_t, z) = inputs(1, &|p, _| self.runs[p].schedule.n() - 1);
+            let again_at = offset + (self.cfg.max_skills * copies * ad) as u64;
+            let again = self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, again_at);
+            let [all, again] = &self.be.download_all(&[&all, &again])[..] else { unreachable!("two read") };
+            (all.clone(), again.clone())
         });
         self.runs
             .iter()
@@ -245,17 +261,18 @@ impl<B: Backend> Trainer<B> {
                 if run.cfg.method != Method::Diverse2 {
                     return None;
                 }
-                let a = match run.cfg.rules {
-                    Rules::Paper => mean.as_deref(),
-                    Rules::Reference => sampled.as_deref(),
-                }
-                .unwrap_or_else(|| unreachable!("drawn above for the runs that follow these rules"));
+                let (a, again) = match run.cfg.rules {
+                    Rules::Paper => (mean.as_deref(), None),
+                    Rules::Reference => (sampled.as_ref().map(|s| &s.0[..]), sampled.as_ref().map(|s| &s.1[..])),
+                };
+                let a = a.unwrap_or_else(|| unreachable!("drawn above for the runs that follow these rules"));
                 let n = run.schedule.n();
                 let row = |k: usize, c: usize| {
                     let at = ((p * widest + k) * copies + c) * ad;
                     &a[at..at + ad]
                 };
-                Some((0..copies).map(|c| action_spread(run.cfg.rules, n, |k| row(k, c))).collect())
+                let again = |c: usize| again.map(|s| &s[(p * copies + c) * ad..(p * copies + c + 1) * ad]);
+                Some((0..copies).map(|c| action_spread(run.cfg.rules, n, |k| row(k, c), again(c))).collect())
             })
             .collect()
     }
@@ -307,10 +324,12 @@ impl<B: Backend> Trainer<B> {
         // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
-        // The reference rules' Diverse1 sums every update's mean pseudo-reward.
+        // The reference rules' Diverse1 sums every update's mean pseudo-reward, and their running
+        // log q averages the updates' −(discriminator loss).
         let sums: Vec<bool> =
             self.runs.iter().map(|r| r.cfg.method == Method::Diverse1 && r.cfg.rules == Rules::Reference).collect();
-        let sums_rewards = sums.contains(&true);
+        let reference: Vec<bool> = self.runs.iter().map(|r| r.cfg.rules == Rules::Reference).collect();
+        let reads_losses = reference.contains(&true);
         let mut scored = Vec::new();
         while self.update_budget >= 1.0 {
             self.update_budget -= 1.0;
@@ -319,7 +338,7 @@ impl<B: Backend> Trainer<B> {
             }
             let batch = self.replay.sample(&self.be, self.cfg.batch);
             let stats = self.agent.update(&self.be, &batch, &self.skills);
-            if sums_rewards {
+            if reads_losses {
                 scored.push((stats.disc_loss.clone(), stats.log_n.clone()));
             }
             self.last_stats = Some(stats);
@@ -327,7 +346,7 @@ impl<B: Backend> Trainer<B> {
         }
         // One submission for the iteration's updates.
         self.be.submit();
-        if sums_rewards {
+        if reads_losses {
             // Read back once, after all of them.
             let losses = self.be.download_all(&scored.iter().map(|(loss, _)| loss).collect::<Vec<_>>());
             for ((_, log_n), loss) in scored.iter().zip(&losses) {
@@ -338,6 +357,14 @@ impl<B: Backend> Trainer<B> {
                     for ep in &mut run.episodes {
                         ep.update_reward += r;
                     }
+                }
+            }
+            // This step's mean −(discriminator loss) over its updates, 0 without one.
+            for (p, run) in self.runs.iter_mut().enumerate().filter(|(p, _)| reference[*p]) {
+                let sum: f64 = losses.iter().map(|loss| -(loss[p] as f64)).sum();
+                let mean = if losses.is_empty() { 0.0 } else { sum / losses.len() as f64 };
+                for ep in &mut run.episodes {
+                    ep.update_log_q += mean;
                 }
             }
         }

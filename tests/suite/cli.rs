@@ -26,6 +26,7 @@ fn train_writes_every_run_output() {
         "disc_accuracy",
         "diverse1",
         "diverse2",
+        "running_log_q",
         "max_return_0",
     ] {
         assert!(header.split(',').any(|c| c == col), "metrics.csv lacks {col}: {header}");

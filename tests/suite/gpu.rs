@@ -6,9 +6,9 @@
 
 use std::sync::Arc;
 
-use crate::common::fixture::{agent_config, update_fixture};
-use iterdiayn_gpu::algo::sac_diayn::{SkillCount, Skills};
-use iterdiayn_gpu::algo::Agent;
+use crate::common::fixture::{agent_config, update_fixture, update_fixture_of};
+use iterdiayn_gpu::algo::sac_diayn::{Learner, SkillCount, Skills};
+use iterdiayn_gpu::algo::{Agent, AgentConfig};
 use iterdiayn_gpu::backend::gpu::{
     entry_bindings, param_layouts, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_BYTES, SHADERS,
 };
@@ -158,9 +158,9 @@ impl Pair {
     /// The critics' and the actor's losses and their gradients from log π `logp`, both critics'
     /// values `q` and `log_alpha`, each uploaded to both devices (a pair of [`Pair::up`]).
     fn same_losses(&self, logp: &Both, q: &Both, log_alpha: &Both) {
-        let ((mlg, mdg), (mlc, mdc)) = (self.gpu.mse_twin(&q.0, &logp.0), self.cpu.mse_twin(&q.1, &logp.1));
-        self.same("mse_twin loss", &mlg, &mlc);
-        self.same("mse_twin dq", &mdg, &mdc);
+        let ((mlg, mdg), (mlc, mdc)) = (self.gpu.mse(&q.0, &logp.0), self.cpu.mse(&q.1, &logp.1));
+        self.same("mse loss", &mlg, &mlc);
+        self.same("mse dq", &mdg, &mdc);
         let (g3, c3) =
             (self.gpu.actor_loss(&logp.0, &q.0, &log_alpha.0), self.cpu.actor_loss(&logp.1, &q.1, &log_alpha.1));
         self.same("actor_loss", &g3.0, &c3.0);
@@ -371,6 +371,13 @@ fn loss_kernels_match_the_cpu() {
         &t.gpu.soft_target(&dlg, &dng, &qg, &dlg, &alg, 0.97),
         &t.cpu.soft_target(&dlc, &dnc, &qc, &dlc, &alc, 0.97),
     );
+    // SAC v1's targets, and the squared error of one network's values.
+    t.same("soft_value", &t.gpu.soft_value(&qg, &lg, &alg), &t.cpu.soft_value(&qc, &lc, &alc));
+    t.same("value_target", &t.gpu.value_target(&dlg, &dng, &lg, 0.97), &t.cpu.value_target(&dlc, &dnc, &lc, 0.97));
+    let (vg, vc) = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
+    let ((vlg, vdg), (vlc, vdc)) = (t.gpu.mse(&vg, &lg), t.cpu.mse(&vc, &lc));
+    t.same("mse loss of one network", &vlg, &vlc);
+    t.same("mse dv of one network", &vdg, &vdc);
     t.same_losses(&(lg.clone(), lc.clone()), &(qg.clone(), qc.clone()), &(alg.clone(), alc.clone()));
     t.same("alpha_grad", &t.gpu.alpha_grad(&lg, -3.0), &t.cpu.alpha_grad(&lc, -3.0));
 }
@@ -504,27 +511,39 @@ fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu(
 
 #[test]
 fn ten_updates_match_the_cpu() {
+    ten_updates_of(Learner::SacV2);
+}
+
+#[test]
+fn ten_updates_of_the_value_learner_match_the_cpu() {
+    ten_updates_of(Learner::SacV1);
+}
+
+fn ten_updates_of(learner: Learner) {
     let gpu = gpu();
     let cpu = CpuBackend::<f32>::new();
     let (obs, act, skills, hidden, batch) = (11, 3, 15, 64, 64);
-    let (mut ga, mut gr) = update_fixture(&gpu, obs, act, skills, hidden, batch, 1);
-    let (mut ca, mut cr) = update_fixture(&cpu, obs, act, skills, hidden, batch, 1);
-    let counts = SkillCount { active: skills, softmax: skills };
+    let cfg = AgentConfig { learner, ..agent_config(obs, act, skills, hidden, 1) };
+    let (mut ga, mut gr) = update_fixture_of(&gpu, cfg.clone(), batch);
+    let (mut ca, mut cr) = update_fixture_of(&cpu, cfg, batch);
+    let counts = SkillCount::new(skills, skills);
     let (g_counts, c_counts) = (counts.for_runs(&gpu, 1), counts.for_runs(&cpu, 1));
     for _ in 0..10 {
         let (gb, cb) = (gr.sample(&gpu, batch), cr.sample(&cpu, batch));
         ga.update(&gpu, &gb, &g_counts);
         ca.update(&cpu, &cb, &c_counts);
     }
-    let params = |a: &Agent<GpuBackend>| {
-        a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).map(|t| gpu.download(t)).collect::<Vec<_>>()
-    };
-    let cparams = |a: &Agent<CpuBackend>| {
-        a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).map(|t| cpu.download(t)).collect::<Vec<_>>()
-    };
+    // Every network the learner has, targets included.
+    fn nets<B: Backend>(a: &Agent<B>) -> Vec<&B::Tensor> {
+        let value = a.value.iter().flat_map(|v| v.net.params.iter().chain(&v.target.params));
+        let targets = a.critic_target.iter().flat_map(|t| &t.params);
+        a.actor.params.iter().chain(&a.critic.params).chain(&a.disc.params).chain(targets).chain(value).collect()
+    }
+    let (g, c) = (nets(&ga), nets(&ca));
+    assert_eq!(g.len(), if learner == Learner::SacV1 { 6 * 5 } else { 6 * 4 });
     // Ten Adam steps of 3e-4 move each weight by at most ~3e-3; agreement well inside that.
-    for (i, (g, c)) in params(&ga).iter().zip(cparams(&ca)).enumerate() {
-        close(&format!("parameter tensor {i}"), g, &c, 2e-4);
+    for (i, (g, c)) in g.iter().zip(c).enumerate() {
+        close(&format!("parameter tensor {i}"), &gpu.download(g), &cpu.download(c), 2e-4);
     }
 }
 
@@ -532,7 +551,7 @@ fn ten_updates_match_the_cpu() {
 fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     let gpu = gpu();
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 32, 2);
-    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
+    let counts = SkillCount::new(15, 15).for_runs(&gpu, 2);
     let mut step = 0;
     // A rollout step (observations and skills uploaded, actions read back), then an update.
     let mut update = || {
@@ -575,7 +594,7 @@ fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {
     for (runs, auto_alpha) in [(1, false), (3, false), (1, true)] {
         let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 32, 64, runs);
         agent.cfg.auto_alpha = auto_alpha;
-        let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, runs);
+        let counts = SkillCount::new(15, 15).for_runs(&gpu, runs);
         // A tuned α adds its gradient (one reduction: log π in, one number out) and its Adam
         // step (log α, its gradient and both moments).
         let (dispatches, bound) = if auto_alpha { (2, 2 + 4) } else { (0, 0) };
@@ -596,7 +615,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     let gpu = gpu();
     // BipedalWalker's sizes, so that the checkpoint's settings fit its networks.
     let (mut agent, mut replay) = update_fixture(&gpu, 24, 4, 15, 32, 64, 1);
-    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 1);
+    let counts = SkillCount::new(15, 15).for_runs(&gpu, 1);
     agent.update(&gpu, &replay.sample(&gpu, 64), &counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
@@ -624,7 +643,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
             .params
             .iter()
             .chain(&a.critic.params)
-            .chain(&a.critic_target.params)
+            .chain(&a.critic_target.as_ref().unwrap().params)
             .chain(&a.disc.params)
             .map(|t| gpu.download(t))
             .collect::<Vec<_>>()
@@ -636,7 +655,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
 fn kernel_times_account_for_every_dispatch_of_the_updates_timed() {
     let gpu = gpu();
     let (mut agent, mut replay) = update_fixture(&gpu, 11, 3, 15, 64, 64, 2);
-    let counts = SkillCount { active: 15, softmax: 15 }.for_runs(&gpu, 2);
+    let counts = SkillCount::new(15, 15).for_runs(&gpu, 2);
     let batches: Vec<_> = (0..2).map(|_| replay.sample(&gpu, 64)).collect();
     gpu.time_kernels().expect("lavapipe and hardware GPUs write timestamps");
     let before = gpu.recorded();
@@ -842,7 +861,6 @@ fn to_batch<B: Backend>(
 
 #[test]
 fn three_runs_in_one_dispatch_match_three_cpu_runs() {
-    use iterdiayn_gpu::algo::AgentConfig;
     let gpu = gpu();
     let cpu = CpuBackend::<f32>::new();
     let (obs, act, skills, hidden, batch, runs, seed) = (5, 2, 4, 32, 48, 3, 40);
@@ -859,7 +877,7 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
     let mut on_cpu: Vec<_> = seeds.iter().map(|&s| Agent::new(&cpu, cfg(1, s))).collect();
     // Each run its own skill count (the runs' schedules move apart): a softmax over 2 of 2, 4
     // of 3 (reference rules) and 3 of 3 outputs.
-    let counts = [(2, 2), (3, 4), (3, 3)].map(|(active, softmax)| SkillCount { active, softmax });
+    let counts = [(2, 2), (3, 4), (3, 3)].map(|(active, softmax)| SkillCount::new(active, softmax));
     let on_gpu_counts = Skills::new(&gpu, counts.to_vec());
     for step in 0..6u64 {
         // Each run its own batch; the GPU gets them stacked along the run axis.

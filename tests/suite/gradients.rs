@@ -1,7 +1,7 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::sac_diayn::{mean_pseudo_reward, SkillCount, Skills};
+use iterdiayn_gpu::algo::sac_diayn::{mean_pseudo_reward, Learner, SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
@@ -115,8 +115,12 @@ fn losses_backward_match_finite_differences() {
     // The twin critics' MSE.
     let mut q = random([2 * p, rows, 1], 9, 1.0);
     let y = random([p, rows, 1], 10, 1.0);
-    let (_, dq) = be.mse_twin(&q, &y);
-    check_grad("mse_twin dq", &mut q, &dq, |q| total(&be.mse_twin(q, &y).0));
+    let (_, dq) = be.mse(&q, &y);
+    check_grad("mse dq of twin critics", &mut q, &dq, |q| total(&be.mse(q, &y).0));
+    // One network's (V's) MSE.
+    let mut v = random([p, rows, 1], 11, 1.0);
+    let (_, dv) = be.mse(&v, &y);
+    check_grad("mse dv of one network", &mut v, &dv, |v| total(&be.mse(v, &y).0));
     // Softmax cross-entropy over the first 3 of 5 outputs in run 0 and 4 in run 1, labels below 3.
     let mut logits = random([p, rows, k], 12, 1.5);
     let z = T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] };
@@ -159,6 +163,17 @@ fn losses_backward_match_finite_differences() {
         let want = r.data[i] + gamma as f64 * (1.0 - done.data[i]) * (q_min - alpha * lp.data[i]);
         assert!((y.data[i] - want).abs() < 1e-12, "soft_target[{i}]");
     }
+    // SAC v1: V's target min_i Q_i − α log π, and the critics' r + γ(1 − done) V'(s').
+    let v_target = be.soft_value(&q, &lp, &log_alpha);
+    let v_next = random([p, rows, 1], 17, 1.0);
+    let y = be.value_target(&r, &done, &v_next, gamma);
+    for i in 0..p * rows {
+        let (run, q_min) = (i / rows, q.data[i].min(q.data[p * rows + i]));
+        let alpha = [0.1, 0.3][run];
+        assert!((v_target.data[i] - (q_min - alpha * lp.data[i])).abs() < 1e-12, "soft_value[{i}]");
+        let want = r.data[i] + gamma as f64 * (1.0 - done.data[i]) * v_next.data[i];
+        assert!((y.data[i] - want).abs() < 1e-12, "value_target[{i}]");
+    }
     // Temperature loss −log α · mean(log π + target).
     let mut log_alpha = T { data: vec![0.2f64.ln(), 0.05f64.ln()], shape: [p, 1, 1] };
     let g = be.alpha_grad(&logp, -3.0);
@@ -169,6 +184,12 @@ fn losses_backward_match_finite_differences() {
 }
 
 fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
+    small_agent_of(auto_alpha, Learner::SacV2)
+}
+
+/// A small agent of `learner` whose target networks differ from the networks they follow, and a
+/// batch for it.
+fn small_agent_of(auto_alpha: bool, learner: Learner) -> (Agent<Be>, Batch<T>) {
     let be = Be::new();
     let cfg = AgentConfig {
         obs_dim: 3,
@@ -185,10 +206,12 @@ fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
         run_seeds: None,
         init: Default::default(),
         disc_input: Default::default(),
+        learner,
     };
     let mut agent = Agent::new(&be, cfg);
-    // Targets differ from the critics, as they do after a few updates.
-    for t in &mut agent.critic_target.params {
+    // Targets differ from the networks they follow, as they do after a few updates.
+    let targets = agent.critic_target.iter_mut().chain(agent.value.iter_mut().map(|v| &mut v.target));
+    for t in targets.flat_map(|t| &mut t.params) {
         for (i, v) in t.data.iter_mut().enumerate() {
             *v += 0.05 * ((i % 7) as f64 - 3.0);
         }
@@ -207,7 +230,7 @@ fn small_agent(auto_alpha: bool) -> (Agent<Be>, Batch<T>) {
 
 /// Three skills in play, in each of the agent's runs.
 fn skills(be: &Be) -> Skills<T> {
-    SkillCount { active: 3, softmax: 3 }.for_runs(be, 2)
+    SkillCount::new(3, 3).for_runs(be, 2)
 }
 
 #[test]
@@ -215,17 +238,16 @@ fn critic_loss_gradient_matches_finite_differences() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(false);
     let noise = agent.update_noise(&be, &batch);
-    let log_alpha = agent.log_alpha.clone();
     let inputs = agent.inputs(&be, &batch);
     let reward = agent.pseudo_reward(&be, &batch, &skills(&be)).reward;
     // The actor's pass does not depend on the critics.
     let pass = agent.actor_pass(&be, &inputs, &noise);
-    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &log_alpha);
+    let (_, grads) = agent.critic_grads(&be, &batch, &inputs, &pass, &reward);
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.critic.params[i].clone();
         check_grad(&format!("critic loss param {i}"), &mut param, g, |v| {
             agent.critic.params[i] = v.clone();
-            total(&agent.critic_grads(&be, &batch, &inputs, &pass, &reward, &log_alpha).0)
+            total(&agent.critic_grads(&be, &batch, &inputs, &pass, &reward).0)
         });
     }
 }
@@ -235,15 +257,14 @@ fn actor_loss_gradient_matches_finite_differences() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(false);
     let noise = agent.update_noise(&be, &batch);
-    let log_alpha = agent.log_alpha.clone();
     let inputs = agent.inputs(&be, &batch);
-    let (_, grads) = agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &log_alpha);
+    let grads = agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise)).grads;
     for (i, g) in grads.iter().enumerate() {
         let mut param = agent.actor.params[i].clone();
         check_grad(&format!("actor loss param {i}"), &mut param, g, |v| {
             agent.actor.params[i] = v.clone();
             // The pass again, through the perturbed actor.
-            total(&agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise), &log_alpha).0)
+            total(&agent.actor_grads(&be, &inputs, &agent.actor_pass(&be, &inputs, &noise)).loss)
         });
     }
 }
@@ -257,7 +278,7 @@ fn the_mean_pseudo_reward_is_ln_n_less_the_discriminator_loss() {
     // Paper rules (softmax over the n active skills) and reference rules (over all outputs), a
     // different n in each run.
     for counts in [[(3, 3), (4, 4)], [(3, 4), (4, 4)]] {
-        let counts = counts.map(|(active, softmax)| SkillCount { active, softmax }).to_vec();
+        let counts = counts.map(|(active, softmax)| SkillCount::new(active, softmax)).to_vec();
         let skills = Skills::new(&be, counts.clone());
         let scored = agent.pseudo_reward(&be, &batch, &skills);
         let (loss, _) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &skills);
@@ -295,7 +316,7 @@ fn pseudo_reward_is_log_q_minus_log_p() {
     let be = Be::new();
     let (agent, batch) = small_agent(false);
     // Run 0 under reference rules (a softmax over all 4 outputs, 3 in play), run 1 with 4 in play.
-    let counts = vec![SkillCount { active: 3, softmax: 4 }, SkillCount { active: 4, softmax: 4 }];
+    let counts = vec![SkillCount::new(3, 4), SkillCount::new(4, 4)];
     let scored = agent.pseudo_reward(&be, &batch, &Skills::new(&be, counts.clone()));
     let (k, rows) = (4, be.shape(&batch.skill)[1]);
     for (i, r) in scored.reward.data.iter().enumerate() {
@@ -313,7 +334,7 @@ fn an_update_moves_every_network_and_auto_alpha() {
     let be = Be::new();
     let (mut agent, batch) = small_agent(true);
     let before = (agent.actor.params.clone(), agent.critic.params.clone(), agent.disc.params.clone());
-    let target_before = agent.critic_target.params.clone();
+    let target_before = agent.critic_target.as_ref().unwrap().params.clone();
     let la = agent.log_alpha.clone();
     agent.update(&be, &batch, &skills(&be));
     assert!(agent.actor.params.iter().zip(&before.0).all(|(a, b)| a != b));
@@ -321,7 +342,9 @@ fn an_update_moves_every_network_and_auto_alpha() {
     assert!(agent.disc.params.iter().zip(&before.2).all(|(a, b)| a != b));
     assert_ne!(agent.log_alpha, la);
     // Polyak: target ← (1 − τ)·target + τ·critic (critic after its step).
-    for ((t, t0), c) in agent.critic_target.params.iter().zip(&target_before).zip(&agent.critic.params) {
+    for ((t, t0), c) in
+        agent.critic_target.as_ref().unwrap().params.iter().zip(&target_before).zip(&agent.critic.params)
+    {
         for i in 0..t.data.len() {
             let tau = 0.05f32 as f64;
             assert!((t.data[i] - ((1.0 - tau) * t0.data[i] + tau * c.data[i])).abs() < 1e-12);
@@ -351,6 +374,71 @@ fn the_discriminator_learns_from_the_state_its_settings_name() {
                     assert!(((b - a) - 3e-4 * g.signum()).abs() < 1e-6, "{input:?}: {b} -> {a} with gradient {g}");
                 }
             }
+        }
+    }
+}
+
+#[test]
+fn state_value_loss_gradient_matches_finite_differences() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent_of(false, Learner::SacV1);
+    let noise = agent.update_noise(&be, &batch);
+    let inputs = agent.inputs(&be, &batch);
+    let pass = agent.actor_pass(&be, &inputs, &noise);
+    let q_pi = agent.actor_grads(&be, &inputs, &pass).q_pi;
+    let grads = agent.value_grads(&be, &inputs, &pass, &q_pi).1;
+    for (i, g) in grads.iter().enumerate() {
+        let mut param = agent.value.as_ref().unwrap().net.params[i].clone();
+        check_grad(&format!("value loss param {i}"), &mut param, g, |v| {
+            agent.value.as_mut().unwrap().net.params[i] = v.clone();
+            total(&agent.value_grads(&be, &inputs, &pass, &q_pi).0)
+        });
+    }
+}
+
+/// Under SAC v1 each network's gradient is taken before any network steps (as the published
+/// code's losses are all built before its first optimiser step): Adam's first step moves each
+/// weight by lr·g/(|g| + ε), so the weights after one update show which gradient moved them.
+#[test]
+fn the_value_learner_steps_every_network_from_gradients_taken_before_any_step() {
+    let be = Be::new();
+    let (mut agent, batch) = small_agent_of(false, Learner::SacV1);
+    assert!(agent.critic_target.is_none(), "SAC v1 has no target critics");
+    let skills = skills(&be);
+    let noise = agent.update_noise(&be, &batch);
+    let inputs = agent.inputs(&be, &batch);
+    let reward = agent.pseudo_reward(&be, &batch, &skills).reward;
+    let pass = agent.actor_pass(&be, &inputs, &noise);
+    let actor = agent.actor_grads(&be, &inputs, &pass);
+    let value_grads = agent.value_grads(&be, &inputs, &pass, &actor.q_pi).1;
+    let value = agent.value.as_ref().unwrap();
+    let v_next = value.target.forward(&be, &inputs.s_next);
+    let target = be.value_target(&reward, &batch.done, &v_next, agent.cfg.gamma);
+    let critic_grads = agent.critic_grads_towards(&be, &batch, &inputs, &target).1;
+    let before = (agent.actor.params.clone(), value.net.params.clone(), agent.critic.params.clone());
+    let target_before = value.target.params.clone();
+
+    agent.update(&be, &batch, &skills);
+    let lr = agent.cfg.lr as f64;
+    let value = agent.value.as_ref().unwrap();
+    for (name, after, before, grads) in [
+        ("actor", &agent.actor.params, &before.0, &actor.grads),
+        ("value", &value.net.params, &before.1, &value_grads),
+        ("critic", &agent.critic.params, &before.2, &critic_grads),
+    ] {
+        for (i, ((a, b), g)) in after.iter().zip(before).zip(grads).enumerate() {
+            for j in 0..a.data.len() {
+                let g = g.data[j];
+                let want = b.data[j] - lr * g / (g.abs() + 1e-8f32 as f64);
+                assert!((a.data[j] - want).abs() < 1e-12, "{name} param {i}[{j}]: {} against {want}", a.data[j]);
+            }
+        }
+    }
+    // V' ← (1 − τ)·V' + τ·V, with V after its step.
+    let tau = agent.cfg.tau as f64;
+    for ((t, t0), v) in value.target.params.iter().zip(&target_before).zip(&value.net.params) {
+        for i in 0..t.data.len() {
+            assert!((t.data[i] - ((1.0 - tau) * t0.data[i] + tau * v.data[i])).abs() < 1e-12);
         }
     }
 }

@@ -72,3 +72,42 @@ fn the_step_limit_is_stored_as_done_only_when_asked() {
         assert_eq!(done, want, "--time-limit {rule} {extra:?}");
     }
 }
+
+/// Under reference rules `metrics.csv`'s `running_log_q` is the published code's "Running
+/// logq(z|s)": each round's mean over its steps of −(the step's update's discriminator loss), 0
+/// for the steps before the first update, averaged over rounds by x ← 0.99·x + 0.01·round
+/// (starting at the first round's). Recomputed here from every step's loss in `log.jsonl`.
+#[test]
+fn the_running_log_q_is_the_published_codes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let args = ["--rules", "reference", "--envs", "1", "--episodes", "5", "--log-every", "1", "--batch", "20"];
+    crate::common::ok(&crate::common::tiny(&dir, &args));
+    // The discriminator's loss of each step's update, by environment step.
+    let mut loss_at = std::collections::HashMap::new();
+    let mut last_updates = 0;
+    for line in crate::common::read(dir.join("log.jsonl")).lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let (Some(steps), Some(updates)) = (v["env_steps"].as_u64(), v["updates"].as_u64()) else { continue };
+        if updates > last_updates {
+            assert_eq!(updates, last_updates + 1, "one update per step");
+            loss_at.insert(steps, v["losses/discriminator"].as_f64().unwrap());
+            last_updates = updates;
+        }
+    }
+    assert!(loss_at.len() > 60, "updates in most steps");
+    let (mut running, mut step) = (0.0f64, 0u64);
+    for row in crate::common::csv_rows(dir.join("metrics.csv")) {
+        let length: u64 = row[5].parse().unwrap();
+        let mean = (step + 1..=step + length).map(|s| loss_at.get(&s).map_or(0.0, |l| -l)).sum::<f64>() / length as f64;
+        step += length;
+        running = if running == 0.0 { mean } else { 0.99 * running + 0.01 * mean };
+        let ours: f64 = row[10].parse().unwrap();
+        assert!((ours - running).abs() < 1e-9 * running.abs().max(1.0), "round {}: {ours} against {running}", row[0]);
+    }
+    assert_eq!(step, 5 * 25, "five rounds of 25 steps");
+    // Paper rules leave the column empty.
+    let paper = tmp.path().join("paper");
+    crate::common::ok(&crate::common::tiny(&paper, &["--episodes", "2"]));
+    assert!(crate::common::csv_rows(paper.join("metrics.csv")).iter().all(|r| r[10].is_empty()));
+}

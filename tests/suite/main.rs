@@ -10,6 +10,7 @@ mod gradients;
 mod grid;
 mod learning;
 mod methods;
+mod parity;
 mod render;
 mod results;
 mod resume;

@@ -84,12 +84,69 @@ fn baseline_holds_n() {
 
 #[test]
 fn naive_adds_at_the_interval() {
-    // R = 3 constant, j = 4, cap 6: paper adds at rounds 4, 8, 12, 16; reference, where
-    // (e + 1) % 4 = 0, at 3, 7, 11, 15.
+    // R = 3 constant, j = 4, cap 6: paper adds at rounds 4, 8, 12, 16; reference checks before
+    // episode e and adds where (e + 1) % 4 = 0, before episodes 3, 7, 11, 15: after rounds 2,
+    // 6, 10, 14.
     let e: Vec<usize> = check("naive", "paper", &[]).iter().map(|i| i.0).collect();
     assert_eq!(e, vec![4, 8, 12, 16]);
     let e: Vec<usize> = check("naive", "reference", &[]).iter().map(|i| i.0).collect();
-    assert_eq!(e, vec![3, 7, 11, 15]);
+    assert_eq!(e, vec![2, 6, 10, 14]);
+}
+
+/// The n each episode plays under the published code's loop: before episode e (from 1) it adds k
+/// when `e − last ≥ R` and the method's test holds (naive: `(e + 1) mod j = 0`; envinformed:
+/// `e − (the episode of the best return so far) ≥ R`), then `last = e`, `R ← R·R_mult`; then it
+/// plays episode e and records its return.
+fn published_loop(method: &str, returns: &[f64], (r0, mult, j, cap): (f64, f64, usize, usize)) -> Vec<usize> {
+    let (mut n, mut r, mut last, mut best, mut best_at) = (2, r0, 0, f64::NEG_INFINITY, 0);
+    let mut played = Vec::new();
+    for e in 1..=returns.len() {
+        if (e - last) as f64 >= r {
+            let add = match method {
+                "naive" => (e + 1) % j == 0,
+                "envinformed" => (e - best_at) as f64 >= r,
+                _ => unreachable!(),
+            };
+            if add {
+                last = e;
+                r *= mult;
+                n = (n + 1).min(cap);
+            }
+        }
+        played.push(n);
+        if returns[e - 1] > best {
+            best = returns[e - 1];
+            best_at = e;
+        }
+    }
+    played
+}
+
+/// With one copy, a reference run's schedule decisions fall on the episodes the published code's
+/// do: naive by hand (R = 3, R_mult = 1.5, j = 4: before episode 3, R → 4.5; 7 too early; 11,
+/// R → 6.75; 15 too early; 19), and envinformed from the run's own returns.
+#[test]
+fn reference_schedules_act_on_the_published_codes_episodes() {
+    let rules = ["--min-rounds-mult", "1.5", "--episodes", "30", "--max-skills", "6"];
+    let ns = |method: &str| -> (Vec<usize>, Vec<f64>) {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        let mut args = vec!["--envs", "1", "--method", method, "--rules", "reference", "--min-rounds", "3"];
+        args.extend(["--interval", "4", "--max-episode-steps", "12"]);
+        args.extend(rules);
+        crate::common::ok(&crate::common::tiny(&out, &args));
+        let rows = csv(out.join("metrics.csv"));
+        (rows.iter().map(|r| r[3].parse().unwrap()).collect(), rows.iter().map(|r| r[4].parse().unwrap()).collect())
+    };
+    let (naive, returns) = ns("naive");
+    let by_hand: Vec<usize> =
+        (1..=30).map(|e| 2 + (e >= 3) as usize + (e >= 11) as usize + (e >= 19) as usize).collect();
+    assert_eq!(naive, by_hand);
+    assert_eq!(naive, published_loop("naive", &returns, (3.0, 1.5, 4, 6)));
+    let (envinformed, returns) = ns("envinformed");
+    let want = published_loop("envinformed", &returns, (3.0, 1.5, 4, 6));
+    assert_eq!(envinformed, want, "returns {returns:?}");
+    assert!(want.last() >= Some(&4), "the run's returns make the rule act at least twice: {want:?}");
 }
 
 #[test]

@@ -42,7 +42,7 @@ fn tensorboard_reads_every_round_and_the_losses_under_cleanrls_tags() {
     // Each round's return at its environment step, as metrics.csv has them (in f32).
     let rows = csv_rows(out.join("metrics.csv"));
     let want: Vec<(u64, f64)> =
-        rows.iter().map(|r| (r[10].parse().unwrap(), r[4].parse::<f64>().unwrap() as f32 as f64)).collect();
+        rows.iter().map(|r| (r[11].parse().unwrap(), r[4].parse::<f64>().unwrap() as f32 as f64)).collect();
     assert_eq!(points(&tags, "charts/episodic_return"), want);
     assert_eq!(points(&tags, "rounds/log_q").len(), rows.len());
     // Off when asked.
@@ -67,7 +67,7 @@ fn a_resumed_run_shows_each_step_once_in_tensorboard() {
     let steps: Vec<u64> = returns.iter().map(|p| p.0).collect();
     let rows = csv_rows(out.join("metrics.csv"));
     assert_eq!(rows.len(), 12);
-    let want: Vec<u64> = rows.iter().map(|r| r[10].parse().unwrap()).collect();
+    let want: Vec<u64> = rows.iter().map(|r| r[11].parse().unwrap()).collect();
     assert_eq!(steps, want);
 }
 

@@ -1,5 +1,5 @@
-//! The losses: the soft Bellman target, the twin critics' squared error, the actor's loss, the
-//! temperature's gradient, and the discriminator's softmax.
+//! The losses: the soft Bellman target, the state value's targets, the critics' squared error,
+//! the actor's loss, the temperature's gradient, and the discriminator's softmax.
 
 use super::layout::mean;
 use super::{check, CpuTensor, Real};
@@ -33,14 +33,43 @@ pub(super) fn soft_target<F: Real>(
     y
 }
 
-pub(super) fn mse_twin<F: Real>(q: &CpuTensor<F>, target: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
-    let [pp, rows, _] = q.shape;
-    let p = pp / 2;
-    check(target.shape == [p, rows, 1], "mse_twin target");
+pub(super) fn soft_value<F: Real>(q: &CpuTensor<F>, logp: &CpuTensor<F>, log_alpha: &CpuTensor<F>) -> CpuTensor<F> {
+    let [p, rows, _] = logp.shape;
+    check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "soft_value operands");
+    let mut v = CpuTensor::zeros(logp.shape);
+    for r in 0..p {
+        let alpha = log_alpha.data[r].exp();
+        for b in 0..rows {
+            let i = r * rows + b;
+            v.data[i] = twin_min(q, i).0 - alpha * logp.data[i];
+        }
+    }
+    v
+}
+
+pub(super) fn value_target<F: Real>(
+    reward: &CpuTensor<F>,
+    done: &CpuTensor<F>,
+    v_next: &CpuTensor<F>,
+    gamma: f32,
+) -> CpuTensor<F> {
+    check(done.shape == reward.shape && v_next.shape == reward.shape, "value_target operands");
+    let g = F::of(gamma as f64);
+    let mut y = CpuTensor::zeros(reward.shape);
+    for (i, y) in y.data.iter_mut().enumerate() {
+        *y = reward.data[i] + g * (F::ONE - done.data[i]) * v_next.data[i];
+    }
+    y
+}
+
+pub(super) fn mse<F: Real>(q: &CpuTensor<F>, target: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
+    let [p, rows, _] = target.shape;
+    let critics = q.shape[0] / p.max(1);
+    check(q.shape == [critics * p, rows, 1] && (1..=2).contains(&critics), "mse operands");
     let inv = F::ONE / F::of(rows as f64);
     let mut loss = CpuTensor::zeros([p, 1, 1]);
     let mut dq = CpuTensor::zeros(q.shape);
-    for c in 0..2 {
+    for c in 0..critics {
         for r in 0..p {
             for b in 0..rows {
                 let i = (c * p + r) * rows + b;

@@ -199,8 +199,22 @@ impl<F: Real> Backend for CpuBackend<F> {
         loss::soft_target(reward, done, q_next, logp_next, log_alpha, gamma)
     }
 
-    fn mse_twin(&self, q: &CpuTensor<F>, target: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
-        loss::mse_twin(q, target)
+    fn soft_value(&self, q: &CpuTensor<F>, logp: &CpuTensor<F>, log_alpha: &CpuTensor<F>) -> CpuTensor<F> {
+        loss::soft_value(q, logp, log_alpha)
+    }
+
+    fn value_target(
+        &self,
+        reward: &CpuTensor<F>,
+        done: &CpuTensor<F>,
+        v_next: &CpuTensor<F>,
+        gamma: f32,
+    ) -> CpuTensor<F> {
+        loss::value_target(reward, done, v_next, gamma)
+    }
+
+    fn mse(&self, q: &CpuTensor<F>, target: &CpuTensor<F>) -> (CpuTensor<F>, CpuTensor<F>) {
+        loss::mse(q, target)
     }
 
     fn actor_loss(

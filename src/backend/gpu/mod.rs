@@ -406,8 +406,16 @@ impl Backend for GpuBackend {
         loss::soft_target(self, reward, done, q_next, logp_next, log_alpha, gamma)
     }
 
-    fn mse_twin(&self, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
-        loss::mse_twin(self, q, target)
+    fn soft_value(&self, q: &GpuTensor, logp: &GpuTensor, log_alpha: &GpuTensor) -> GpuTensor {
+        loss::soft_value(self, q, logp, log_alpha)
+    }
+
+    fn value_target(&self, reward: &GpuTensor, done: &GpuTensor, v_next: &GpuTensor, gamma: f32) -> GpuTensor {
+        loss::value_target(self, reward, done, v_next, gamma)
+    }
+
+    fn mse(&self, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
+        loss::mse(self, q, target)
     }
 
     fn actor_loss(&self, logp: &GpuTensor, q: &GpuTensor, log_alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {

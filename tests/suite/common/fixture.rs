@@ -23,6 +23,7 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         run_seeds: None,
         init: Default::default(),
         disc_input: Default::default(),
+        learner: Default::default(),
     }
 }
 
@@ -38,8 +39,14 @@ pub fn update_fixture<B: Backend>(
     batch: usize,
     runs: usize,
 ) -> (Agent<B>, Replay<B>) {
+    update_fixture_of(be, agent_config(obs_dim, act_dim, skills, hidden, runs), batch)
+}
+
+/// [`update_fixture`] for an agent of `cfg`.
+pub fn update_fixture_of<B: Backend>(be: &B, cfg: AgentConfig, batch: usize) -> (Agent<B>, Replay<B>) {
+    let (obs_dim, act_dim, skills, runs) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.runs);
     let layout = Layout { obs_dim, act_dim };
-    let agent = Agent::new(be, agent_config(obs_dim, act_dim, skills, hidden, runs));
+    let agent = Agent::new(be, cfg);
     let size = 4 * batch;
     let mut replay = Replay::new(be, layout, size, runs, iterdiayn_gpu::rng::Seeds::From(0))
         .expect("a small replay buffer fits any device");

@@ -1,5 +1,5 @@
-//! The SAC losses (`loss.wgsl`): the soft Bellman target, the twin critics' squared error,
-//! the actor's loss, per-run means and the temperature's gradient.
+//! The SAC losses (`loss.wgsl`): the soft Bellman target, the state value's targets, the
+//! critics' squared error, the actor's loss, per-run means and the temperature's gradient.
 
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
@@ -7,13 +7,15 @@ use super::super::{GpuBackend, GpuTensor};
 const FILE: &str = "loss";
 
 param_block!(
-    /// `loss.wgsl`'s `soft_target`, `mse_twin` and `actor_loss`.
+    /// `loss.wgsl`'s `soft_target`, `value_target`, `mse`, `actor_loss` and `soft_value`.
     LossParams {
         runs: u32,
         /// Rows per run (the batch).
         rows: u32,
-        /// γ (the soft target only).
+        /// γ (the targets only).
         gamma: f32,
+        /// Networks whose values `mse` reads per run: 2 (the twin critics) or 1 (V).
+        critics: u32,
     }
 );
 
@@ -55,20 +57,44 @@ pub(crate) fn soft_target(
         "soft_target operands",
     );
     let out = be.tensor(reward.shape);
-    let params = LossParams { runs: p as u32, rows: rows as u32, gamma };
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma, critics: 2 };
     // log α rides in the second output slot, which the kernel only reads.
     let ins = [reward, done, q_next, logp_next];
     be.elementwise(FILE, "soft_target", p * rows, params, &ins, &[&out, log_alpha]);
     out
 }
 
-pub(crate) fn mse_twin(be: &GpuBackend, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
-    let [pp, rows, _] = q.shape;
-    let p = pp / 2;
-    GpuBackend::check(target.shape == [p, rows, 1], "mse_twin target");
+pub(crate) fn value_target(
+    be: &GpuBackend,
+    reward: &GpuTensor,
+    done: &GpuTensor,
+    v_next: &GpuTensor,
+    gamma: f32,
+) -> GpuTensor {
+    let [p, rows, _] = reward.shape;
+    GpuBackend::check(done.shape == reward.shape && v_next.shape == reward.shape, "value_target operands");
+    let out = be.tensor(reward.shape);
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma, critics: 1 };
+    be.elementwise(FILE, "value_target", p * rows, params, &[reward, done, v_next], &[&out]);
+    out
+}
+
+pub(crate) fn soft_value(be: &GpuBackend, q: &GpuTensor, logp: &GpuTensor, log_alpha: &GpuTensor) -> GpuTensor {
+    let [p, rows, _] = logp.shape;
+    GpuBackend::check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "soft_value operands");
+    let out = be.tensor(logp.shape);
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0, critics: 2 };
+    be.elementwise(FILE, "soft_value", p * rows, params, &[logp, q, log_alpha], &[&out]);
+    out
+}
+
+pub(crate) fn mse(be: &GpuBackend, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
+    let [p, rows, _] = target.shape;
+    let critics = q.shape[0] / p.max(1);
+    GpuBackend::check(q.shape == [critics * p, rows, 1] && (1..=2).contains(&critics), "mse operands");
     let (loss, dq) = (be.tensor([p, 1, 1]), be.tensor(q.shape));
-    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0 };
-    be.run(FILE, "mse_twin", params, &[q, target], &[&loss, &dq], [1, 1, p as u32]);
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0, critics: critics as u32 };
+    be.run(FILE, "mse", params, &[q, target], &[&loss, &dq], [1, 1, p as u32]);
     (loss, dq)
 }
 
@@ -81,7 +107,7 @@ pub(crate) fn actor_loss(
     let [p, rows, _] = logp.shape;
     GpuBackend::check(q.shape == [2 * p, rows, 1] && log_alpha.shape == [p, 1, 1], "actor_loss operands");
     let (loss, d_logp, d_q) = (be.tensor([p, 1, 1]), be.tensor(logp.shape), be.tensor(q.shape));
-    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0 };
+    let params = LossParams { runs: p as u32, rows: rows as u32, gamma: 0.0, critics: 2 };
     be.run(FILE, "actor_loss", params, &[logp, q, log_alpha], &[&loss, &d_logp, &d_q], [1, 1, p as u32]);
     (loss, d_logp, d_q)
 }
