@@ -422,15 +422,21 @@ impl<B: Backend> Agent<B> {
     }
 
     /// The actor at s' and at s in one forward pass over the stacked inputs (its parameters are
-    /// the same for both until its own step), with `noise` from [`Agent::update_noise`].
+    /// the same for both until its own step), with `noise` from [`Agent::update_noise`]; at s
+    /// alone under SAC v1, whose target reads no action at s'.
     pub fn actor_pass(&self, be: &B, inputs: &Inputs<B::Tensor>, noise: &B::Tensor) -> ActorPass<B::Tensor> {
-        let (head, cache) = self.actor.forward_cached(be, &inputs.stacked);
-        let (a, logp) = be.tanh_gaussian(&head, noise);
         let p = be.shape(&inputs.s)[0];
         let (at_next, at_s) = (|t: &B::Tensor| be.runs(t, 0, p), |t: &B::Tensor| be.runs(t, p, p));
+        if self.cfg.learner == Learner::SacV1 {
+            let (head, cache) = self.actor.forward_cached(be, &inputs.s);
+            let eps = at_s(noise);
+            let (a, logp) = be.tanh_gaussian(&head, &eps);
+            return ActorPass { next: None, a, logp, eps, cache };
+        }
+        let (head, cache) = self.actor.forward_cached(be, &inputs.stacked);
+        let (a, logp) = be.tanh_gaussian(&head, noise);
         ActorPass {
-            a_next: at_next(&a),
-            logp_next: at_next(&logp),
+            next: Some(NextAction { a: at_next(&a), logp: at_next(&logp) }),
             a: at_s(&a),
             logp: at_s(&logp),
             eps: at_s(noise),
@@ -457,8 +463,9 @@ impl<B: Backend> Agent<B> {
         reward: &B::Tensor,
     ) -> (B::Tensor, Vec<B::Tensor>) {
         let target_critics = self.critic_target.as_ref().expect("the SAC v2 learner has target critics");
-        let q_next = target_critics.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &pass.a_next], 2));
-        let target = be.soft_target(reward, &batch.done, &q_next, &pass.logp_next, &self.log_alpha, self.cfg.gamma);
+        let next = pass.next.as_ref().expect("the SAC v2 learner's pass draws a' at s'");
+        let q_next = target_critics.forward(be, &be.concat_cols_repeated(&[&inputs.s_next, &next.a], 2));
+        let target = be.soft_target(reward, &batch.done, &q_next, &next.logp, &self.log_alpha, self.cfg.gamma);
         self.critic_grads_towards(be, batch, inputs, &target)
     }
 
@@ -555,10 +562,8 @@ pub struct Inputs<T> {
 
 /// The actor's pass over an update's stacked inputs, split by state.
 pub struct ActorPass<T> {
-    /// a' ~ π(·|s'), for the critics' target.
-    pub a_next: T,
-    /// log π(a'|s').
-    pub logp_next: T,
+    /// a' ~ π(·|s') for the critics' target (SAC v2).
+    pub next: Option<NextAction<T>>,
     /// a ~ π(·|s), for the actor's loss.
     pub a: T,
     /// log π(a|s).
@@ -567,6 +572,14 @@ pub struct ActorPass<T> {
     pub eps: T,
     /// The actor's forward pass at s, its output the policy head.
     pub cache: MlpCache<T>,
+}
+
+/// The actor's action at s' and its log-probability.
+pub struct NextAction<T> {
+    /// a' ~ π(·|s').
+    pub a: T,
+    /// log π(a'|s').
+    pub logp: T,
 }
 
 /// The actor's loss and gradient.
