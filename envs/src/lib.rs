@@ -10,6 +10,7 @@ pub mod bipedal_walker;
 #[cfg(feature = "mujoco")]
 pub mod hopper;
 mod mountain_car;
+pub mod numpy_rng;
 mod rng;
 mod vec_env;
 
