@@ -7,7 +7,9 @@
 //! - `best_return`: the best active skill's maximum environment return so far (Figure 4);
 //! - `pseudo_reward`: the episode's mean DIAYN pseudo-reward log q(z|s') + ln n (Figures 5, 6);
 //! - `diverse1`, `diverse2`: the Diverse metrics each round (Figure 1; diverse2 for the runs that
-//!   follow Diverse2).
+//!   follow Diverse2);
+//! - `running_log_q`: the published code's "Running logq(z|s)", for runs under reference rules
+//!   (the curve of the paper's pseudo-reward figures).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,7 +17,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::config::{Method, TrainConfig};
+use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 
 /// Pixel size of every figure.
@@ -38,6 +40,8 @@ pub struct RunCurves {
     pub diverse1: Vec<f64>,
     /// The Diverse2 metric, for runs that compute it.
     pub diverse2: Option<Vec<f64>>,
+    /// The running log q(z|s), for runs under reference rules that record it.
+    pub running_log_q: Option<Vec<f64>>,
 }
 
 /// Read one run's curves from its `config.toml` and `metrics.csv`.
@@ -51,6 +55,8 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no {name} column")));
     let (n_col, q_col, d1_col, d2_col) = (col("n_skills")?, col("log_q")?, col("diverse1")?, col("diverse2")?);
     let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&format!("max_return_{k}"))).collect::<Result<_>>()?;
+    // Runs made before the column existed have none.
+    let running_col = header.iter().position(|h| *h == "running_log_q").filter(|_| cfg.rules == Rules::Reference);
     let mut c = RunCurves {
         dir: dir.to_path_buf(),
         skills: Vec::new(),
@@ -58,6 +64,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         pseudo_reward: Vec::new(),
         diverse1: Vec::new(),
         diverse2: (cfg.method == Method::Diverse2).then(Vec::new),
+        running_log_q: running_col.map(|_| Vec::new()),
         cfg,
     };
     for (i, line) in lines.enumerate() {
@@ -86,6 +93,9 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         c.diverse1.push(num(d1_col)?);
         if let Some(d2) = &mut c.diverse2 {
             d2.push(num(d2_col)?);
+        }
+        if let (Some(q), Some(j)) = (&mut c.running_log_q, running_col) {
+            q.push(num(j)?);
         }
     }
     if c.skills.is_empty() {
@@ -206,6 +216,16 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
             title: format!("Diverse2 metric ({on}{every})"),
             y_label: "Diverse2",
             bands: diverse2,
+        });
+    }
+    // Already an exponential average: not smoothed again.
+    let running = band(&|r| r.running_log_q.clone());
+    if !running.is_empty() {
+        figs.push(Figure {
+            name: "running_log_q",
+            title: format!("Running log q(z|s), as the published code logs it ({on})"),
+            y_label: "running log q(z|s)",
+            bands: running,
         });
     }
     figs

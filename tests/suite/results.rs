@@ -167,6 +167,28 @@ fn the_figures_plot_the_runs_numbers_with_their_spread() {
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("config.toml"));
 }
 
+/// A reference run's `plot` draws its running log q as `metrics.csv` has it, round by round; a
+/// paper run has no such figure.
+#[test]
+fn the_running_log_q_of_a_reference_run_is_plotted_as_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (reference, paper) = (tmp.path().join("reference"), tmp.path().join("paper"));
+    ok(&tiny(&reference, &["--rules", "reference", "--method", "naive"]));
+    ok(&tiny(&paper, &["--method", "naive"]));
+    let recorded: Vec<f64> = csv_rows(reference.join("metrics.csv")).iter().map(|r| r[10].parse().unwrap()).collect();
+    assert_eq!(recorded.len(), 6);
+    for (dirs, figures) in [(vec![&reference], true), (vec![&paper], false)] {
+        let out = tmp.path().join(format!("figs-{figures}"));
+        let paths: Vec<&str> = dirs.iter().map(|p| p.to_str().unwrap()).collect();
+        ok(&run(&[&["plot"], &paths[..], &["--out", out.to_str().unwrap()]].concat()));
+        assert_eq!(out.join("running_log_q.png").exists(), figures);
+        if figures {
+            let plotted: Vec<f64> = figure(&out, "running_log_q").iter().map(|r| r.2).collect();
+            assert_eq!(plotted, recorded);
+        }
+    }
+}
+
 #[test]
 fn a_python_reader_of_the_checkpoint_computes_our_mean_action() {
     use iterdiayn_gpu::backend::{Backend, CpuBackend};
