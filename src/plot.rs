@@ -209,24 +209,26 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
             bands: band(&|r| Some(smoothed(&r.diverse1))),
         },
     ];
-    let diverse2 = band(&|r| r.diverse2.as_deref().map(smoothed));
-    if !diverse2.is_empty() {
-        figs.push(Figure {
-            name: "diverse2",
-            title: format!("Diverse2 metric ({on}{every})"),
-            y_label: "Diverse2",
-            bands: diverse2,
-        });
-    }
-    // Already an exponential average: not smoothed again.
-    let running = band(&|r| r.running_log_q.clone());
-    if !running.is_empty() {
-        figs.push(Figure {
-            name: "running_log_q",
-            title: format!("Running log q(z|s), as the published code logs it ({on})"),
-            y_label: "running log q(z|s)",
-            bands: running,
-        });
+    // Figures only some runs have, drawn when one of them does. The running log q is already an
+    // exponential average: not smoothed again.
+    let optional = [
+        (
+            "diverse2",
+            format!("Diverse2 metric ({on}{every})"),
+            "Diverse2",
+            band(&|r| r.diverse2.as_deref().map(smoothed)),
+        ),
+        (
+            "running_log_q",
+            format!("Running log q(z|s), as the published code logs it ({on})"),
+            "running log q(z|s)",
+            band(&|r| r.running_log_q.clone()),
+        ),
+    ];
+    for (name, title, y_label, bands) in optional {
+        if !bands.is_empty() {
+            figs.push(Figure { name, title, y_label, bands });
+        }
     }
     figs
 }
