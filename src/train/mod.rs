@@ -251,8 +251,8 @@ impl<B: Backend> Trainer<B> {
             let (obs_t, z) = inputs(1, &|p, _| self.runs[p].schedule.n() - 1);
             let again_at = offset + (self.cfg.max_skills * copies * ad) as u64;
             let again = self.agent.act(&self.be, &obs_t, &z, Stream::Diverse2Noise, again_at);
-            let [all, again] = &self.be.download_all(&[&all, &again])[..] else { unreachable!("two read") };
-            (all.clone(), again.clone())
+            let [all, again]: [Vec<f32>; 2] = self.be.download_all(&[&all, &again]).try_into().expect("two read");
+            (all, again)
         });
         self.runs
             .iter()
