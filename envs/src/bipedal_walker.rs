@@ -6,33 +6,94 @@ use rapier2d::prelude::*;
 
 use crate::{Env, EnvSpec, Part, Scene, Shape, SplitMix64, Step};
 
-// ---- Gymnasium's constants ------------------------------------------------------------------
+/// Gymnasium's constants of the walker, in the double precision its Python computes them in
+/// (each engine rounds them to its own floats where they enter it).
+pub mod definition {
+    /// Simulation steps per second.
+    pub const FPS: f64 = 50.0;
+    /// Pixels per metre.
+    pub const SCALE: f64 = 30.0;
+    /// Largest torque of each joint motor.
+    pub const MOTORS_TORQUE: f64 = 80.0;
+    /// Motor speed of the hips at a nonzero action.
+    pub const SPEED_HIP: f64 = 4.0;
+    /// Motor speed of the knees at a nonzero action.
+    pub const SPEED_KNEE: f64 = 6.0;
+    /// Length of each lidar ray.
+    pub const LIDAR_RANGE: f64 = 160.0 / SCALE;
+    /// Bound of the hull's horizontal push at reset.
+    pub const INITIAL_RANDOM: f64 = 5.0;
+    /// The hull's polygon, in pixels.
+    pub const HULL_POLY: [(f64, f64); 5] = [(-30.0, 9.0), (6.0, 9.0), (34.0, 1.0), (34.0, -8.0), (-30.0, -8.0)];
+    /// The hips' height below the hull's origin (negative).
+    pub const LEG_DOWN: f64 = -8.0 / SCALE;
+    /// Width of the upper leg.
+    pub const LEG_W: f64 = 8.0 / SCALE;
+    /// Length of each leg segment.
+    pub const LEG_H: f64 = 34.0 / SCALE;
+    /// The view's width in pixels.
+    pub const VIEWPORT_W: f64 = 600.0;
+    /// The view's height in pixels.
+    pub const VIEWPORT_H: f64 = 400.0;
+    /// Distance between ground vertices.
+    pub const TERRAIN_STEP: f64 = 14.0 / SCALE;
+    /// Ground vertices of a course.
+    pub const TERRAIN_LENGTH: usize = 200;
+    /// The start pad's height.
+    pub const TERRAIN_HEIGHT: f64 = VIEWPORT_H / SCALE / 4.0;
+    /// Longest stretch of grass between obstacles, in vertices.
+    pub const TERRAIN_GRASS: usize = 10;
+    /// Vertices of the flat start pad.
+    pub const TERRAIN_STARTPAD: usize = 20;
+    /// Friction of the ground and the obstacles.
+    pub const FRICTION: f64 = 2.5;
+    /// Density of the hull.
+    pub const HULL_DENSITY: f64 = 5.0;
+    /// Friction of the hull.
+    pub const HULL_FRICTION: f64 = 0.1;
+    /// Density of each leg segment.
+    pub const LEG_DENSITY: f64 = 1.0;
+    /// Box2D's default fixture friction, which the legs keep.
+    pub const LEG_FRICTION: f64 = 0.2;
+    /// Gravity along y.
+    pub const GRAVITY: f64 = -10.0;
+    /// The forward position beyond which the course is finished.
+    pub const FINISH_X: f64 = (TERRAIN_LENGTH - TERRAIN_GRASS) as f64 * TERRAIN_STEP;
+}
 
-const FPS: f32 = 50.0;
-const SCALE: f32 = 30.0;
-const MOTORS_TORQUE: f32 = 80.0;
-const SPEED_HIP: f32 = 4.0;
-const SPEED_KNEE: f32 = 6.0;
-const LIDAR_RANGE: f32 = 160.0 / SCALE;
-const INITIAL_RANDOM: f64 = 5.0;
-const HULL_POLY: [(f32, f32); 5] = [(-30.0, 9.0), (6.0, 9.0), (34.0, 1.0), (34.0, -8.0), (-30.0, -8.0)];
-const LEG_DOWN: f32 = -8.0 / SCALE;
-const LEG_W: f32 = 8.0 / SCALE;
-const LEG_H: f32 = 34.0 / SCALE;
-const VIEWPORT_W: f32 = 600.0;
-const VIEWPORT_H: f32 = 400.0;
-const TERRAIN_STEP: f32 = 14.0 / SCALE;
-const TERRAIN_LENGTH: usize = 200;
-const TERRAIN_HEIGHT: f32 = VIEWPORT_H / SCALE / 4.0;
-const TERRAIN_GRASS: usize = 10;
-const TERRAIN_STARTPAD: usize = 20;
-const FRICTION: f32 = 2.5;
-const HULL_DENSITY: f32 = 5.0;
-const HULL_FRICTION: f32 = 0.1;
-const LEG_DENSITY: f32 = 1.0;
-/// Box2D's default fixture friction, which the legs keep.
-const LEG_FRICTION: f32 = 0.2;
-const GRAVITY: f32 = -10.0;
+use definition as gym;
+
+// ---- The same constants in rapier's single precision ------------------------------------------
+
+const FPS: f32 = gym::FPS as f32;
+const SCALE: f32 = gym::SCALE as f32;
+const MOTORS_TORQUE: f32 = gym::MOTORS_TORQUE as f32;
+const SPEED_HIP: f32 = gym::SPEED_HIP as f32;
+const SPEED_KNEE: f32 = gym::SPEED_KNEE as f32;
+const LIDAR_RANGE: f32 = gym::LIDAR_RANGE as f32;
+const HULL_POLY: [(f32, f32); 5] = {
+    let p = gym::HULL_POLY;
+    [
+        (p[0].0 as f32, p[0].1 as f32),
+        (p[1].0 as f32, p[1].1 as f32),
+        (p[2].0 as f32, p[2].1 as f32),
+        (p[3].0 as f32, p[3].1 as f32),
+        (p[4].0 as f32, p[4].1 as f32),
+    ]
+};
+const LEG_DOWN: f32 = gym::LEG_DOWN as f32;
+const LEG_W: f32 = gym::LEG_W as f32;
+const LEG_H: f32 = gym::LEG_H as f32;
+const TERRAIN_STEP: f32 = gym::TERRAIN_STEP as f32;
+const TERRAIN_LENGTH: usize = gym::TERRAIN_LENGTH;
+const TERRAIN_GRASS: usize = gym::TERRAIN_GRASS;
+const TERRAIN_STARTPAD: usize = gym::TERRAIN_STARTPAD;
+const FRICTION: f32 = gym::FRICTION as f32;
+const HULL_DENSITY: f32 = gym::HULL_DENSITY as f32;
+const HULL_FRICTION: f32 = gym::HULL_FRICTION as f32;
+const LEG_DENSITY: f32 = gym::LEG_DENSITY as f32;
+const LEG_FRICTION: f32 = gym::LEG_FRICTION as f32;
+const GRAVITY: f32 = gym::GRAVITY as f32;
 
 /// rapier solver substeps per step.
 const SOLVER_ITERATIONS: usize = 16;
@@ -52,9 +113,154 @@ pub const OBS_DIM: usize = 24;
 /// Action: hip and knee torques of leg 1, then of leg 2, each in [-1, 1].
 pub const ACT_DIM: usize = 4;
 /// The forward position beyond which the course is finished.
-pub const FINISH_X: f32 = (TERRAIN_LENGTH - TERRAIN_GRASS) as f32 * TERRAIN_STEP;
+pub const FINISH_X: f32 = gym::FINISH_X as f32;
 
-/// The terrain of one episode: the ground polyline and, in hardcore mode, obstacle polygons.
+/// The random draws Gymnasium's walker makes at reset, from whichever generator a build uses:
+/// NumPy's `Generator` (the Box2D walker, so that a seed gives Gymnasium's episode) or
+/// [`SplitMix64`] (the rapier walker).
+pub trait CourseRandom {
+    /// A uniform number in `[low, high)`, as NumPy's `uniform(low, high)`.
+    fn uniform(&mut self, low: f64, high: f64) -> f64;
+    /// A uniform integer in `[low, high)`, as NumPy's `integers(low, high)`.
+    fn integers(&mut self, low: i64, high: i64) -> i64;
+    /// A uniform number in `[0, 1)`, as NumPy's `random()`.
+    fn random(&mut self) -> f64;
+}
+
+impl CourseRandom for SplitMix64 {
+    fn uniform(&mut self, low: f64, high: f64) -> f64 {
+        SplitMix64::uniform(self, low, high)
+    }
+    fn integers(&mut self, low: i64, high: i64) -> i64 {
+        low + (self.next_u64() % (high - low) as u64) as i64
+    }
+    fn random(&mut self) -> f64 {
+        SplitMix64::uniform(self, 0.0, 1.0)
+    }
+}
+
+impl CourseRandom for crate::numpy_rng::Pcg64 {
+    fn uniform(&mut self, low: f64, high: f64) -> f64 {
+        crate::numpy_rng::Pcg64::uniform(self, low, high)
+    }
+    fn integers(&mut self, low: i64, high: i64) -> i64 {
+        crate::numpy_rng::Pcg64::integers(self, low, high)
+    }
+    fn random(&mut self) -> f64 {
+        crate::numpy_rng::Pcg64::random(self)
+    }
+}
+
+/// The course of one episode as Gymnasium's generator computes it, in double precision: the
+/// ground polyline and, in hardcore mode, obstacle polygons (each engine rounds it to its own
+/// floats).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Course {
+    /// x of each ground vertex.
+    pub x: Vec<f64>,
+    /// y of each ground vertex.
+    pub y: Vec<f64>,
+    /// Stumps, stair steps and pit walls as quadrilaterals, in the order Gymnasium creates them.
+    pub obstacles: Vec<[[f64; 2]; 4]>,
+}
+
+impl Course {
+    /// Gymnasium's terrain generator: grass with a random walk of the height after the start pad,
+    /// and with `hardcore`, stumps, stairs and pits between grass stretches. Draws from `rng`
+    /// exactly what Gymnasium's `_generate_terrain` draws, in its order.
+    pub fn generate(rng: &mut impl CourseRandom, hardcore: bool) -> Self {
+        #[derive(Clone, Copy, PartialEq)]
+        enum State {
+            Grass,
+            Stump,
+            Stairs,
+            Pit,
+        }
+        let (step, height) = (gym::TERRAIN_STEP, gym::TERRAIN_HEIGHT);
+        let mut t = Course::default();
+        let (mut state, mut velocity, mut y) = (State::Grass, 0.0f64, height);
+        let (mut counter, mut oneshot) = (TERRAIN_STARTPAD as i64, false);
+        let (mut stair_steps, mut stair_width, mut stair_height, mut original_y) = (0i64, 0i64, 0i64, 0.0f64);
+        for i in 0..TERRAIN_LENGTH {
+            let x = i as f64 * step;
+            t.x.push(x);
+            match (state, oneshot) {
+                (State::Grass, false) => {
+                    velocity = 0.8 * velocity + 0.01 * sign(height - y);
+                    if i > TERRAIN_STARTPAD {
+                        velocity += rng.uniform(-1.0, 1.0) / gym::SCALE;
+                    }
+                    y += velocity;
+                }
+                (State::Pit, true) => {
+                    counter = rng.integers(3, 5);
+                    let wall = [[x, y], [x + step, y], [x + step, y - 4.0 * step], [x, y - 4.0 * step]];
+                    t.obstacles.push(wall);
+                    t.obstacles.push(wall.map(|[a, b]| [a + step * counter as f64, b]));
+                    counter += 2;
+                    original_y = y;
+                }
+                (State::Pit, false) => {
+                    y = original_y;
+                    if counter > 1 {
+                        y -= 4.0 * step;
+                    }
+                }
+                (State::Stump, true) => {
+                    counter = rng.integers(1, 3);
+                    let w = counter as f64 * step;
+                    t.obstacles.push([[x, y], [x + w, y], [x + w, y + w], [x, y + w]]);
+                }
+                (State::Stairs, true) => {
+                    stair_height = if rng.random() > 0.5 { 1 } else { -1 };
+                    stair_width = rng.integers(4, 5);
+                    stair_steps = rng.integers(3, 5);
+                    original_y = y;
+                    for k in 0..stair_steps {
+                        let (x0, x1) = (x + (k * stair_width) as f64 * step, x + ((1 + k) * stair_width) as f64 * step);
+                        let (y0, y1) =
+                            (y + (k * stair_height) as f64 * step, y + (-1 + k * stair_height) as f64 * step);
+                        t.obstacles.push([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
+                    }
+                    counter = stair_steps * stair_width;
+                }
+                (State::Stairs, false) => {
+                    let s = stair_steps * stair_width - counter - stair_height;
+                    let n = s as f64 / stair_width as f64;
+                    y = original_y + n * stair_height as f64 * step;
+                }
+                (State::Grass, true) | (State::Stump, false) => {}
+            }
+            oneshot = false;
+            t.y.push(y);
+            counter -= 1;
+            if counter == 0 {
+                counter = rng.integers(TERRAIN_GRASS as i64 / 2, TERRAIN_GRASS as i64);
+                state = if state == State::Grass && hardcore {
+                    [State::Stump, State::Stairs, State::Pit][(rng.integers(1, 4) - 1) as usize]
+                } else {
+                    State::Grass
+                };
+                oneshot = true;
+            }
+        }
+        t
+    }
+
+    /// Take the draws of Gymnasium's `_generate_clouds` (ten clouds of eleven uniform draws each),
+    /// which come between the terrain and the hull's push; the clouds themselves are scenery.
+    pub fn skip_clouds(rng: &mut impl CourseRandom) {
+        for _ in 0..TERRAIN_LENGTH / 20 {
+            rng.uniform(0.0, TERRAIN_LENGTH as f64);
+            for _ in 0..10 {
+                rng.uniform(0.0, 5.0 * gym::TERRAIN_STEP);
+            }
+        }
+    }
+}
+
+/// The terrain of one episode for rapier: the ground polyline and, in hardcore mode, obstacle
+/// polygons.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Terrain {
     /// x of each ground vertex.
@@ -66,90 +272,14 @@ pub struct Terrain {
 }
 
 impl Terrain {
-    /// Gymnasium's terrain generator: grass with a random walk of the height after the start pad,
-    /// and with `hardcore`, stumps, stairs and pits between grass stretches.
+    /// Gymnasium's course (see [`Course::generate`]) in rapier's single precision.
     pub fn generate(rng: &mut SplitMix64, hardcore: bool) -> Self {
-        #[derive(Clone, Copy, PartialEq)]
-        enum State {
-            Grass,
-            Stump,
-            Stairs,
-            Pit,
+        let c = Course::generate(rng, hardcore);
+        Terrain {
+            x: c.x.iter().map(|&v| v as f32).collect(),
+            y: c.y.iter().map(|&v| v as f32).collect(),
+            obstacles: c.obstacles.iter().map(|q| q.map(|[a, b]| Vector::new(a as f32, b as f32))).collect(),
         }
-        // numpy's integers(lo, hi): uniform in [lo, hi).
-        fn ints(rng: &mut SplitMix64, lo: u64, hi: u64) -> u64 {
-            lo + rng.next_u64() % (hi - lo)
-        }
-        let mut t = Terrain::default();
-        let (mut state, mut velocity, mut y) = (State::Grass, 0.0f32, TERRAIN_HEIGHT);
-        let (mut counter, mut oneshot) = (TERRAIN_STARTPAD as i64, false);
-        let (mut stair_steps, mut stair_width, mut stair_height, mut original_y) = (0i64, 0i64, 0i64, 0.0f32);
-        let quad = |pts: [(f32, f32); 4]| pts.map(|(a, b)| Vector::new(a, b));
-        for i in 0..TERRAIN_LENGTH {
-            let x = i as f32 * TERRAIN_STEP;
-            t.x.push(x);
-            match (state, oneshot) {
-                (State::Grass, false) => {
-                    velocity = 0.8 * velocity + 0.01 * sign(TERRAIN_HEIGHT - y);
-                    if i > TERRAIN_STARTPAD {
-                        velocity += rng.uniform(-1.0, 1.0) as f32 / SCALE;
-                    }
-                    y += velocity;
-                }
-                (State::Pit, true) => {
-                    counter = ints(rng, 3, 5) as i64;
-                    let s = TERRAIN_STEP;
-                    let wall = [(x, y), (x + s, y), (x + s, y - 4.0 * s), (x, y - 4.0 * s)];
-                    t.obstacles.push(quad(wall));
-                    t.obstacles.push(quad(wall.map(|(a, b)| (a + s * counter as f32, b))));
-                    counter += 2;
-                    original_y = y;
-                }
-                (State::Pit, false) => {
-                    y = original_y;
-                    if counter > 1 {
-                        y -= 4.0 * TERRAIN_STEP;
-                    }
-                }
-                (State::Stump, true) => {
-                    counter = ints(rng, 1, 3) as i64;
-                    let w = counter as f32 * TERRAIN_STEP;
-                    t.obstacles.push(quad([(x, y), (x + w, y), (x + w, y + w), (x, y + w)]));
-                }
-                (State::Stairs, true) => {
-                    stair_height = if rng.uniform(0.0, 1.0) > 0.5 { 1 } else { -1 };
-                    stair_width = ints(rng, 4, 5) as i64;
-                    stair_steps = ints(rng, 3, 5) as i64;
-                    original_y = y;
-                    let s = TERRAIN_STEP;
-                    for k in 0..stair_steps {
-                        let (x0, x1) = (x + (k * stair_width) as f32 * s, x + ((1 + k) * stair_width) as f32 * s);
-                        let (y0, y1) = (y + (k * stair_height) as f32 * s, y + (-1 + k * stair_height) as f32 * s);
-                        t.obstacles.push(quad([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]));
-                    }
-                    counter = stair_steps * stair_width;
-                }
-                (State::Stairs, false) => {
-                    let s = stair_steps * stair_width - counter - stair_height;
-                    let n = s as f32 / stair_width as f32;
-                    y = original_y + n * stair_height as f32 * TERRAIN_STEP;
-                }
-                (State::Grass, true) | (State::Stump, false) => {}
-            }
-            oneshot = false;
-            t.y.push(y);
-            counter -= 1;
-            if counter == 0 {
-                counter = ints(rng, TERRAIN_GRASS as u64 / 2, TERRAIN_GRASS as u64) as i64;
-                state = if state == State::Grass && hardcore {
-                    [State::Stump, State::Stairs, State::Pit][ints(rng, 0, 3) as usize]
-                } else {
-                    State::Grass
-                };
-                oneshot = true;
-            }
-        }
-        t
     }
 
     /// The fraction along `p1 → p2` of the first hit on the ground or an obstacle (1 if none).
@@ -179,7 +309,8 @@ impl Terrain {
 }
 
 /// numpy's sign: −1, 0 or 1.
-fn sign(x: f32) -> f32 {
+fn sign<T: Into<f64> + Copy>(x: T) -> f64 {
+    let x = x.into();
     if x > 0.0 {
         1.0
     } else if x < 0.0 {
@@ -328,7 +459,7 @@ impl BipedalWalker {
         let (hull, hull_collider) =
             world.insert(body(Vector::new(init_x, hull_y), 0.0), part(hull_shape, HULL_DENSITY, HULL_FRICTION));
         // The hull's push at the start: a force for the first step only, as Box2D clears it.
-        let push = rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM) as f32;
+        let push = rng.uniform(-gym::INITIAL_RANDOM, gym::INITIAL_RANDOM) as f32;
         world.bodies[hull].add_force(Vector::new(push, 0.0), true);
         let mut legs = Vec::new();
         let mut joints = Vec::new();
@@ -405,7 +536,7 @@ impl Env for BipedalWalker {
         // Torque control: the motor drives towards ±its top speed with torque 80·|a|.
         for (j, (&a, speed)) in w.joints.iter().zip(action.iter().zip([SPEED_HIP, SPEED_KNEE, SPEED_HIP, SPEED_KNEE])) {
             let joint = &mut w.world.impulse_joints.get_mut(*j, true).expect("joint exists").data;
-            joint.set_motor_velocity(JointAxis::AngX, speed * sign(a), MOTOR_DAMPING);
+            joint.set_motor_velocity(JointAxis::AngX, speed * sign(a) as f32, MOTOR_DAMPING);
             joint.set_motor_max_force(JointAxis::AngX, MOTORS_TORQUE * a.abs().clamp(0.0, 1.0));
         }
         w.world.step();
@@ -431,44 +562,16 @@ impl Env for BipedalWalker {
             let angle = (*b.rotation() * a.rotation().inverse()).angle();
             (angle, b.angvel() - a.angvel())
         };
-        let (hip1, knee1, hip2, knee2) = (joint(0), joint(1), joint(2), joint(3));
-        let contact = |k: usize| if self.ground_contact[k] { 1.0 } else { 0.0 };
-        let state = [
-            hull.rotation().angle(),
-            2.0 * hull.angvel() / FPS,
-            0.3 * vel.x * (VIEWPORT_W / SCALE) / FPS,
-            0.3 * vel.y * (VIEWPORT_H / SCALE) / FPS,
-            hip1.0,
-            hip1.1 / SPEED_HIP,
-            knee1.0 + 1.0,
-            knee1.1 / SPEED_KNEE,
-            contact(0),
-            hip2.0,
-            hip2.1 / SPEED_HIP,
-            knee2.0 + 1.0,
-            knee2.1 / SPEED_KNEE,
-            contact(1),
-        ];
-        obs[..14].copy_from_slice(&state);
-        obs[14..].copy_from_slice(&self.lidar);
-
-        // Reward: forward progress (300 over the course) and a straight hull, less torque.
-        let mut shaping = 130.0 * pos.x as f64 / SCALE as f64;
-        shaping -= 5.0 * (state[0] as f64).abs();
-        let mut reward = self.prev_shaping.map_or(0.0, |p| shaping - p);
-        self.prev_shaping = Some(shaping);
-        for &a in action {
-            reward -= 0.00035 * MOTORS_TORQUE as f64 * (a.abs() as f64).clamp(0.0, 1.0);
-        }
-        let mut terminated = false;
-        if self.game_over || pos.x < 0.0 {
-            reward = -100.0;
-            terminated = true;
-        }
-        if pos.x > FINISH_X {
-            terminated = true;
-        }
-        Step { reward, terminated, truncated: false }
+        let reading = Reading {
+            hull_angle: hull.rotation().angle(),
+            hull_angvel: hull.angvel(),
+            hull_vel: [vel.x, vel.y],
+            hull_x: pos.x,
+            joints: [joint(0), joint(1), joint(2), joint(3)],
+            contact: self.ground_contact,
+            lidar: self.lidar,
+        };
+        reading.observe(action, &mut self.prev_shaping, self.game_over, obs)
     }
 
     fn forward_position(&self) -> f64 {
@@ -480,38 +583,120 @@ impl Env for BipedalWalker {
     /// Gymnasium's does (the hull a fifth of the way in).
     fn scene(&self) -> Scene {
         let w = self.walker.as_ref().expect("reset before use");
-        let bodies = &w.world.bodies;
-        let placed = |body: RigidBodyHandle, local: &[(f32, f32)]| -> Shape {
-            let b = &bodies[body];
-            let (p, (s, c)) = (b.translation(), b.rotation().angle().sin_cos());
-            Shape::Polygon(
-                local.iter().map(|&(x, y)| [(p.x + c * x - s * y) as f64, (p.y + s * x + c * y) as f64]).collect(),
-            )
+        let pose = |h: RigidBodyHandle| {
+            let b = &w.world.bodies[h];
+            [b.translation().x as f64, b.translation().y as f64, b.rotation().angle() as f64]
         };
-        let rect = |half_w: f32| {
-            [(-half_w, -LEG_H / 2.0), (half_w, -LEG_H / 2.0), (half_w, LEG_H / 2.0), (-half_w, LEG_H / 2.0)]
-        };
-        let leg =
-            |k: usize| [placed(w.legs[2 * k], &rect(LEG_W / 2.0)), placed(w.legs[2 * k + 1], &rect(0.8 * LEG_W / 2.0))];
-        let hull: Vec<(f32, f32)> = HULL_POLY.iter().map(|&(x, y)| (x / SCALE, y / SCALE)).collect();
-        let ground: Vec<[f64; 2]> =
-            self.terrain.x.iter().zip(&self.terrain.y).map(|(&x, &y)| [x as f64, y as f64]).collect();
-        let mut shapes = vec![(Part::Ground, Shape::Ground(ground))];
-        for q in &self.terrain.obstacles {
-            shapes.push((Part::Obstacle, Shape::Polygon(q.iter().map(|v| [v.x as f64, v.y as f64]).collect())));
-        }
-        let pos = bodies[w.hull].translation();
-        for (i, f) in self.lidar.iter().enumerate() {
-            let a = 1.5 * i as f32 / 10.0;
-            let end = pos + Vector::new(a.sin(), -a.cos()) * (LIDAR_RANGE * f);
-            shapes.push((Part::Ray, Shape::Line { a: [pos.x as f64, pos.y as f64], b: [end.x as f64, end.y as f64] }));
-        }
-        shapes.extend(leg(1).map(|s| (Part::FarLimb, s)));
-        shapes.push((Part::Body, placed(w.hull, &hull)));
-        shapes.extend(leg(0).map(|s| (Part::Limb, s)));
-        let (width, height) = ((VIEWPORT_W / SCALE) as f64, (VIEWPORT_H / SCALE) as f64);
-        Scene { shapes, view: [pos.x as f64 - width / 5.0, 0.0, width, height], step_seconds: 1.0 / FPS as f64 }
+        let t = &self.terrain;
+        draw(
+            t.x.iter().zip(&t.y).map(|(&x, &y)| [x as f64, y as f64]).collect(),
+            t.obstacles.iter().map(|q| q.iter().map(|v| [v.x as f64, v.y as f64]).collect()).collect(),
+            [pose(w.hull), pose(w.legs[0]), pose(w.legs[1]), pose(w.legs[2]), pose(w.legs[3])],
+            &self.lidar,
+        )
     }
+}
+
+/// What an engine reads off its walker after a step, in the engine's single precision.
+pub(crate) struct Reading {
+    pub hull_angle: f32,
+    pub hull_angvel: f32,
+    pub hull_vel: [f32; 2],
+    pub hull_x: f32,
+    /// Angle and speed of hip 1, knee 1, hip 2 and knee 2 (body B relative to body A).
+    pub joints: [(f32, f32); 4],
+    /// Whether each lower leg touches the ground.
+    pub contact: [bool; 2],
+    /// The lidar's fractions.
+    pub lidar: [f32; 10],
+}
+
+impl Reading {
+    /// Gymnasium's observation (into `obs`) and reward after `action`, in the precisions its
+    /// Python computes them in: the observation in double precision and then rounded to float32;
+    /// the shaping in double precision; the torque cost in float32, which under NumPy 2 also
+    /// makes the reward a float32 (a Python float times a float32 action is a float32).
+    pub fn observe(&self, action: &[f32], prev_shaping: &mut Option<f64>, game_over: bool, obs: &mut [f32]) -> Step {
+        let f = |v: f32| v as f64;
+        let contact = |k: usize| if self.contact[k] { 1.0 } else { 0.0 };
+        let [(hip1, hip1_speed), (knee1, knee1_speed), (hip2, hip2_speed), (knee2, knee2_speed)] = self.joints;
+        let state: [f64; 14] = [
+            f(self.hull_angle),
+            2.0 * f(self.hull_angvel) / gym::FPS,
+            0.3 * f(self.hull_vel[0]) * (gym::VIEWPORT_W / gym::SCALE) / gym::FPS,
+            0.3 * f(self.hull_vel[1]) * (gym::VIEWPORT_H / gym::SCALE) / gym::FPS,
+            f(hip1),
+            f(hip1_speed) / gym::SPEED_HIP,
+            f(knee1) + 1.0,
+            f(knee1_speed) / gym::SPEED_KNEE,
+            contact(0),
+            f(hip2),
+            f(hip2_speed) / gym::SPEED_HIP,
+            f(knee2) + 1.0,
+            f(knee2_speed) / gym::SPEED_KNEE,
+            contact(1),
+        ];
+        for (o, v) in obs.iter_mut().zip(state) {
+            *o = v as f32;
+        }
+        obs[14..].copy_from_slice(&self.lidar);
+
+        // Reward: forward progress (300 over the course) and a straight hull, less torque.
+        let x = f(self.hull_x);
+        let shaping = 130.0 * x / gym::SCALE - 5.0 * state[0].abs();
+        let progress = prev_shaping.map_or(0.0, |p| shaping - p);
+        *prev_shaping = Some(shaping);
+        let cost = (0.00035 * gym::MOTORS_TORQUE) as f32;
+        let mut reward = progress as f32;
+        for &a in action {
+            reward -= cost * a.abs().clamp(0.0, 1.0);
+        }
+        let mut reward = reward as f64;
+        let mut terminated = false;
+        if game_over || x < 0.0 {
+            reward = -100.0;
+            terminated = true;
+        }
+        if x > gym::FINISH_X {
+            terminated = true;
+        }
+        Step { reward, terminated, truncated: false }
+    }
+}
+
+/// A frame of the walker: the terrain, the lidar rays to what they hit, the far leg, the hull and
+/// the near leg, each body's polygon placed at its pose (x, y, angle; hull, then upper and lower
+/// leg 1, upper and lower leg 2); the view scrolls with the hull as Gymnasium's does (the hull a
+/// fifth of the way in).
+pub(crate) fn draw(
+    ground: Vec<[f64; 2]>,
+    obstacles: Vec<Vec<[f64; 2]>>,
+    poses: [[f64; 3]; 5],
+    lidar: &[f32; 10],
+) -> Scene {
+    let placed = |[px, py, angle]: [f64; 3], local: &[(f64, f64)]| -> Shape {
+        let (s, c) = angle.sin_cos();
+        Shape::Polygon(local.iter().map(|&(x, y)| [px + c * x - s * y, py + s * x + c * y]).collect())
+    };
+    let half_h = gym::LEG_H / 2.0;
+    let rect = |half_w: f64| [(-half_w, -half_h), (half_w, -half_h), (half_w, half_h), (-half_w, half_h)];
+    let leg = |k: usize| {
+        [placed(poses[1 + 2 * k], &rect(gym::LEG_W / 2.0)), placed(poses[2 + 2 * k], &rect(0.8 * gym::LEG_W / 2.0))]
+    };
+    let hull: Vec<(f64, f64)> = gym::HULL_POLY.iter().map(|&(x, y)| (x / gym::SCALE, y / gym::SCALE)).collect();
+    let mut shapes = vec![(Part::Ground, Shape::Ground(ground))];
+    shapes.extend(obstacles.into_iter().map(|q| (Part::Obstacle, Shape::Polygon(q))));
+    let [x, y, _] = poses[0];
+    for (i, f) in lidar.iter().enumerate() {
+        let a = 1.5 * i as f64 / 10.0;
+        let r = gym::LIDAR_RANGE * *f as f64;
+        shapes.push((Part::Ray, Shape::Line { a: [x, y], b: [x + a.sin() * r, y - a.cos() * r] }));
+    }
+    shapes.extend(leg(1).map(|s| (Part::FarLimb, s)));
+    shapes.push((Part::Body, placed(poses[0], &hull)));
+    shapes.extend(leg(0).map(|s| (Part::Limb, s)));
+    let (width, height) = (gym::VIEWPORT_W / gym::SCALE, gym::VIEWPORT_H / gym::SCALE);
+    Scene { shapes, view: [x - width / 5.0, 0.0, width, height], step_seconds: 1.0 / gym::FPS }
 }
 
 impl crate::Controller for Heuristic {
@@ -774,9 +959,9 @@ mod tests {
         assert_eq!(t.x.len(), TERRAIN_LENGTH);
         assert!(t.obstacles.is_empty());
         // The start pad is flat at TERRAIN_HEIGHT; grass beyond it wanders but stays near it.
-        assert!(t.y[..=TERRAIN_STARTPAD].iter().all(|&y| y == TERRAIN_HEIGHT));
-        assert!(t.y.iter().any(|&y| y != TERRAIN_HEIGHT));
-        assert!(t.y.iter().all(|&y| (y - TERRAIN_HEIGHT).abs() < 3.0));
+        assert!(t.y[..=TERRAIN_STARTPAD].iter().all(|&y| y == gym::TERRAIN_HEIGHT as f32));
+        assert!(t.y.iter().any(|&y| y != gym::TERRAIN_HEIGHT as f32));
+        assert!(t.y.iter().all(|&y| (y - gym::TERRAIN_HEIGHT as f32).abs() < 3.0));
         for w in t.x.windows(2) {
             assert!((w[1] - w[0] - TERRAIN_STEP).abs() < 1e-5);
         }
