@@ -309,7 +309,7 @@ impl Terrain {
 }
 
 /// numpy's sign: −1, 0 or 1.
-fn sign<T: Into<f64> + Copy>(x: T) -> f64 {
+pub(crate) fn sign<T: Into<f64> + Copy>(x: T) -> f64 {
     let x = x.into();
     if x > 0.0 {
         1.0
@@ -369,26 +369,8 @@ fn terrain_groups() -> InteractionGroups {
 impl BipedalWalker {
     /// The normal (`hardcore = false`) or hardcore course; reset before stepping.
     pub fn new(hardcore: bool) -> Self {
-        let (name, id) = if hardcore {
-            ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3")
-        } else {
-            ("bipedal-walker", "BipedalWalker-v3")
-        };
-        let pi = std::f32::consts::PI;
-        let mut obs_low = vec![-pi, -5.0, -5.0, -5.0, -pi, -5.0, -pi, -5.0, -0.0, -pi, -5.0, -pi, -5.0, -0.0];
-        let mut obs_high = vec![pi, 5.0, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0];
-        obs_low.extend([-1.0; 10]);
-        obs_high.extend([1.0; 10]);
         Self {
-            spec: EnvSpec {
-                name,
-                id,
-                obs_low,
-                obs_high,
-                act_low: vec![-1.0; ACT_DIM],
-                act_high: vec![1.0; ACT_DIM],
-                max_episode_steps: if hardcore { 2000 } else { 1600 },
-            },
+            spec: spec(hardcore),
             hardcore,
             terrain: Terrain::default(),
             walker: None,
@@ -594,6 +576,30 @@ impl Env for BipedalWalker {
             [pose(w.hull), pose(w.legs[0]), pose(w.legs[1]), pose(w.legs[2]), pose(w.legs[3])],
             &self.lidar,
         )
+    }
+}
+
+/// BipedalWalker-v3's (or with `hardcore`, BipedalWalkerHardcore-v3's) spec, whichever engine
+/// runs it.
+pub(crate) fn spec(hardcore: bool) -> EnvSpec {
+    let (name, id) = if hardcore {
+        ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3")
+    } else {
+        ("bipedal-walker", "BipedalWalker-v3")
+    };
+    let pi = std::f32::consts::PI;
+    let mut obs_low = vec![-pi, -5.0, -5.0, -5.0, -pi, -5.0, -pi, -5.0, -0.0, -pi, -5.0, -pi, -5.0, -0.0];
+    let mut obs_high = vec![pi, 5.0, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0];
+    obs_low.extend([-1.0; 10]);
+    obs_high.extend([1.0; 10]);
+    EnvSpec {
+        name,
+        id,
+        obs_low,
+        obs_high,
+        act_low: vec![-1.0; ACT_DIM],
+        act_high: vec![1.0; ACT_DIM],
+        max_episode_steps: if hardcore { 2000 } else { 1600 },
     }
 }
 

@@ -7,6 +7,8 @@
 #![warn(missing_docs)]
 
 pub mod bipedal_walker;
+#[cfg(feature = "box2d")]
+pub mod bipedal_walker_box2d;
 #[cfg(feature = "mujoco")]
 pub mod hopper;
 mod mountain_car;
@@ -237,12 +239,16 @@ pub fn built() -> Vec<(&'static str, &'static str)> {
             let engine = match name {
                 "hopper" => "MuJoCo 3.17",
                 "mountain-car" => "plain Rust",
-                _ => "rapier2d",
+                _ => WALKER_ENGINE,
             };
             (name, engine)
         })
         .collect()
 }
+
+/// The engine BipedalWalker runs on in this build: Box2D 2.3 where the `box2d` feature is built
+/// (Gymnasium's engine), rapier2d otherwise.
+pub const WALKER_ENGINE: &str = if cfg!(feature = "box2d") { "Box2D 2.3.1" } else { "rapier2d" };
 
 /// Settings of an environment beyond its name.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -269,15 +275,21 @@ pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvErr
             "hopper runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco".into(),
         )),
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
-        "bipedal-walker" | "BipedalWalker-v3" => Ok(Box::new(bipedal_walker::BipedalWalker::new(false))),
-        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => {
-            Ok(Box::new(bipedal_walker::BipedalWalker::new(true)))
-        }
+        "bipedal-walker" | "BipedalWalker-v3" => Ok(walker(false)),
+        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => Ok(walker(true)),
         _ => Err(EnvError::Unknown {
             name: name.to_string(),
             known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
         }),
     }
+}
+
+/// The walker on this build's engine (see [`WALKER_ENGINE`]).
+fn walker(hardcore: bool) -> Box<dyn Env> {
+    #[cfg(feature = "box2d")]
+    return Box::new(bipedal_walker_box2d::BipedalWalker::new(hardcore));
+    #[cfg(not(feature = "box2d"))]
+    return Box::new(bipedal_walker::BipedalWalker::new(hardcore));
 }
 
 /// The spec of the environment called `name`, without keeping a copy of it.
