@@ -226,15 +226,29 @@ fn burn_updates(c: &mut Criterion) {
 }
 
 /// Random actions (uniform in the bounds), resets included, as EnvPool's benchmark runs them.
+/// BipedalWalker runs on each engine this build has, 64 copies on 2 threads beside EnvPool's
+/// (`scripts/bench-walker-engines.sh` runs both in the same minutes).
 fn env_steps(c: &mut Criterion) {
+    use iterdiayn_envs::{EnvOptions, WalkerEngine};
     let mut g = c.benchmark_group("env_step");
-    for (env, copies, threads) in [("bipedal-walker", 1, 1), ("bipedal-walker", 64, 2), ("mountain-car", 64, 2)] {
-        let mut venv = VecEnv::new(env, copies, None, threads, 0).unwrap();
+    let on = |engine| EnvOptions { walker_engine: Some(engine), ..Default::default() };
+    let mut cases = vec![
+        ("bipedal-walker", on(WalkerEngine::Rapier), "rapier", 1, 1),
+        ("bipedal-walker", on(WalkerEngine::Rapier), "rapier", 64, 2),
+        ("mountain-car", EnvOptions::default(), "", 64, 2),
+    ];
+    if cfg!(feature = "box2d") {
+        cases.push(("bipedal-walker", on(WalkerEngine::Box2d), "box2d", 1, 1));
+        cases.push(("bipedal-walker", on(WalkerEngine::Box2d), "box2d", 64, 2));
+    }
+    for (env, options, engine, copies, threads) in cases {
+        let mut venv = VecEnv::with_options(env, options, copies, None, threads, 0).unwrap();
         let ad = venv.spec().act_dim();
         let key = RngKey::new(0, Stream::RolloutNoise);
         let mut pos = 0u64;
         g.throughput(Throughput::Elements(copies as u64));
-        g.bench_with_input(BenchmarkId::new(env, format!("{copies}x{threads}t")), &copies, |b, &n| {
+        let name = if engine.is_empty() { env.to_string() } else { format!("{env}_{engine}") };
+        g.bench_with_input(BenchmarkId::new(name, format!("{copies}x{threads}t")), &copies, |b, &n| {
             b.iter(|| {
                 let actions: Vec<f32> = (0..n * ad).map(|i| 2.0 * rng::uniform(key, pos + i as u64) - 1.0).collect();
                 pos += actions.len() as u64;

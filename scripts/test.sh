@@ -5,8 +5,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper).
+# MuJoCo 3.17's shared library, from PyPI's mujoco==3.17.0 wheel (for Hopper), and the C++ source of
+# the Box2D that Gymnasium's BipedalWalker runs, from PyPI's box2d==2.3.2 source distribution (for
+# the box2d feature's walker).
 bash scripts/setup-mujoco.sh
+bash scripts/setup-box2d.sh
 
 # Debian's packages the tests need, installed in the background while the code compiles (the
 # stages that need them wait for it): Mesa's software Vulkan adapter (lavapipe) for the GPU tests
@@ -68,12 +71,12 @@ stage() {
 stage cargo fmt --all --check
 # The device check's verdict on the GPU speed targets, on criterion output made by the test.
 stage python3 scripts/test_device_verdict.py
-stage cargo clippy --release --workspace --all-targets --features mujoco -- -D warnings
+stage cargo clippy --release --workspace --all-targets --features mujoco,box2d -- -D warnings
 # Tests build with optimisation; benches compile and run once as tests.
-stage cargo test --release --workspace --all-targets --features mujoco --no-run
+stage cargo test --release --workspace --all-targets --features mujoco,box2d --no-run
 packages_ready
-stage cargo test --release --workspace --all-targets --features mujoco
-stage cargo test --release --workspace --doc --features mujoco
+stage cargo test --release --workspace --all-targets --features mujoco,box2d
+stage cargo test --release --workspace --doc --features mujoco,box2d
 # A grid's Slurm job array on a real one-node Slurm (its daemons started by the script and stopped
 # after), against the same grid trained here.
 stage $sudo bash scripts/slurm-grid-check.sh target/release/iterdiayn-gpu

@@ -218,7 +218,8 @@ pub struct RolloutArgs {
     /// Episodes.
     #[arg(long, default_value_t = 1)]
     pub episodes: usize,
-    /// Seed of the resets and the random policy.
+    /// Seed of the resets and the random policy: episode e starts from seed S + e (on the Box2D
+    /// walker, Gymnasium's `reset(seed=S+e)`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Episode step limit (default: the environment's own).

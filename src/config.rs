@@ -152,7 +152,8 @@ pub struct TrainConfig {
     /// Training rounds (completed episodes over all copies) to run (the paper ran 300).
     #[arg(long, default_value_t = 300)]
     pub episodes: usize,
-    /// Seed of every random number in the run.
+    /// Seed of every random number in the run. Copy i's first episode starts from seed S + i (on
+    /// the Box2D walker, Gymnasium's `reset(seed=S+i)`), later episodes from seeds mixed from it.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Independent runs trained side by side in the same dispatches, with seeds --seed,
@@ -282,7 +283,7 @@ impl TrainConfig {
 
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
-        iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise }
+        iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise, ..Default::default() }
     }
 
     /// The weights' initialisation in force.

@@ -978,12 +978,13 @@ mod tests {
 
     #[test]
     fn copies_in_parallel_match_copies_one_by_one() {
-        let mut venv = crate::VecEnv::new("bipedal-walker", 4, Some(100), 2, 8).unwrap();
+        let rapier = crate::EnvOptions { walker_engine: Some(crate::WalkerEngine::Rapier), ..Default::default() };
+        let mut venv = crate::VecEnv::with_options("bipedal-walker", rapier, 4, Some(100), 2, 8).unwrap();
         let mut singles: Vec<_> = (0..4u64)
             .map(|i| {
                 let mut env = TimeLimit::new(Box::new(BipedalWalker::new(false)), Some(100));
                 let mut obs = vec![0.0; OBS_DIM];
-                env.reset(SplitMix64::mix(&[8, i, 0]), &mut obs);
+                env.reset(crate::vec_env::episode_seed(8, i, 0), &mut obs);
                 (env, obs)
             })
             .collect();

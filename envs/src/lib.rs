@@ -18,7 +18,7 @@ mod vec_env;
 
 pub use mountain_car::MountainCarContinuous;
 pub use rng::SplitMix64;
-pub use vec_env::{CopyState, VecEnv, VecStep};
+pub use vec_env::{episode_seed, CopyState, VecEnv, VecStep};
 
 /// Errors raised by this crate.
 #[derive(Debug, thiserror::Error)]
@@ -246,15 +246,26 @@ pub fn built() -> Vec<(&'static str, &'static str)> {
         .collect()
 }
 
-/// The engine BipedalWalker runs on in this build: Box2D 2.3 where the `box2d` feature is built
-/// (Gymnasium's engine), rapier2d otherwise.
-pub const WALKER_ENGINE: &str = if cfg!(feature = "box2d") { "Box2D 2.3.1" } else { "rapier2d" };
+/// The engine BipedalWalker runs on in this build: where the `box2d` feature is built, the Box2D 2.3
+/// that PyPI's `box2d` 2.3.10 (and so Gymnasium) runs; rapier2d otherwise.
+pub const WALKER_ENGINE: &str = if cfg!(feature = "box2d") { "Box2D 2.3, as PyPI's box2d 2.3.10" } else { "rapier2d" };
+
+/// The physics engines BipedalWalker can run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WalkerEngine {
+    /// rapier2d, pure Rust (every build).
+    Rapier,
+    /// The Box2D that Gymnasium runs (builds with the `box2d` feature).
+    Box2d,
+}
 
 /// Settings of an environment beyond its name.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnvOptions {
     /// Scale of the uniform noise added to the start state (Hopper; default 5e-3).
     pub reset_noise: Option<f64>,
+    /// The walker's engine (default: Box2D where it is built, rapier otherwise).
+    pub walker_engine: Option<WalkerEngine>,
 }
 
 /// Make one copy of the environment called `name` (its short name or its published id).
@@ -263,7 +274,6 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
 }
 
 /// Make one copy of `name` with `options`.
-#[cfg_attr(not(feature = "mujoco"), allow(unused_variables))]
 pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     match name {
         #[cfg(feature = "mujoco")]
@@ -275,8 +285,8 @@ pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvErr
             "hopper runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco".into(),
         )),
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
-        "bipedal-walker" | "BipedalWalker-v3" => Ok(walker(false)),
-        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => Ok(walker(true)),
+        "bipedal-walker" | "BipedalWalker-v3" => walker(false, options.walker_engine),
+        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => walker(true, options.walker_engine),
         _ => Err(EnvError::Unknown {
             name: name.to_string(),
             known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
@@ -284,12 +294,20 @@ pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvErr
     }
 }
 
-/// The walker on this build's engine (see [`WALKER_ENGINE`]).
-fn walker(hardcore: bool) -> Box<dyn Env> {
-    #[cfg(feature = "box2d")]
-    return Box::new(bipedal_walker_box2d::BipedalWalker::new(hardcore));
-    #[cfg(not(feature = "box2d"))]
-    return Box::new(bipedal_walker::BipedalWalker::new(hardcore));
+/// The walker on `engine`, or on this build's default engine (see [`WALKER_ENGINE`]).
+fn walker(hardcore: bool, engine: Option<WalkerEngine>) -> Result<Box<dyn Env>, EnvError> {
+    match engine {
+        Some(WalkerEngine::Rapier) => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
+        #[cfg(feature = "box2d")]
+        Some(WalkerEngine::Box2d) | None => Ok(Box::new(bipedal_walker_box2d::BipedalWalker::new(hardcore))),
+        #[cfg(not(feature = "box2d"))]
+        None => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
+        #[cfg(not(feature = "box2d"))]
+        Some(WalkerEngine::Box2d) => Err(EnvError::NotBuilt(
+            "the Box2D walker is not in this build: run scripts/setup-box2d.sh, then build with --features box2d"
+                .into(),
+        )),
+    }
 }
 
 /// The spec of the environment called `name`, without keeping a copy of it.
@@ -303,5 +321,25 @@ mod tests {
     fn hopper_without_the_feature_says_how_to_get_it() {
         let err = super::make("hopper").err().expect("hopper is not built").to_string();
         assert!(err.contains("scripts/setup-mujoco.sh") && err.contains("--features mujoco"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod engine_tests {
+    use super::*;
+
+    #[test]
+    fn the_walker_runs_on_the_engine_asked_for() {
+        let rapier = EnvOptions { walker_engine: Some(WalkerEngine::Rapier), ..Default::default() };
+        let (mut asked, mut default) = ([0.0f32; 24], [0.0f32; 24]);
+        make_with("bipedal-walker", rapier).unwrap().reset(3, &mut asked);
+        make("bipedal-walker").unwrap().reset(3, &mut default);
+        // The two engines start from different poses; without Box2D the default is rapier.
+        assert_eq!(asked == default, !cfg!(feature = "box2d"), "{asked:?} against {default:?}");
+        let box2d = EnvOptions { walker_engine: Some(WalkerEngine::Box2d), ..Default::default() };
+        match make_with("bipedal-walker-hardcore", box2d) {
+            Ok(env) => assert!(cfg!(feature = "box2d") && env.spec().max_episode_steps == 2000),
+            Err(e) => assert!(!cfg!(feature = "box2d") && e.to_string().contains("scripts/setup-box2d.sh"), "{e}"),
+        }
     }
 }

@@ -37,7 +37,7 @@ impl Copy {
     /// Start the copy's current episode.
     fn reset(&mut self, obs: &mut [f32]) {
         self.actions.clear();
-        self.env.reset(SplitMix64::mix(&[self.seed, self.index, self.episode]), obs);
+        self.env.reset(episode_seed(self.seed, self.index, self.episode), obs);
     }
 
     /// Step the episode in flight with `action`, writing the observation it leads to.
@@ -59,12 +59,24 @@ pub struct CopyState {
     pub actions: Vec<f32>,
 }
 
+/// The seed copy `copy` of a run seeded `seed` resets its `episode`-th episode (from 0) with: the
+/// first episode of copy i starts from seed + i, as Gymnasium's vector environments seed their
+/// copies (so on the Box2D walker, copy i's first episode is Gymnasium's `reset(seed=seed + i)`);
+/// later episodes from a seed mixed from all three (Gymnasium would draw them on from the first
+/// episode's generator instead).
+pub fn episode_seed(seed: u64, copy: u64, episode: u64) -> u64 {
+    match episode {
+        0 => seed.wrapping_add(copy),
+        _ => SplitMix64::mix(&[seed, copy, episode]),
+    }
+}
+
 /// `n` copies of one environment, stepped on a thread pool of their own; or `n` copies for each
 /// of several runs (seeds), all on that one pool.
 ///
-/// Copies whose episode ends are reset at once. Copy `i`'s `e`-th episode starts from a seed mixed
-/// from `(seed, i, e)`, so trajectories depend neither on the number of threads nor on the other
-/// runs stepped beside.
+/// Copies whose episode ends are reset at once. Copy `i`'s `e`-th episode starts from
+/// [`episode_seed`]`(seed, i, e)`, so trajectories depend neither on the number of threads nor on
+/// the other runs stepped beside.
 pub struct VecEnv {
     copies: Vec<Copy>,
     spec: EnvSpec,
@@ -304,7 +316,7 @@ mod tests {
             .map(|i| {
                 let mut env = TimeLimit::new(make("mountain-car").unwrap(), None);
                 let mut obs = vec![0.0; 2];
-                env.reset(SplitMix64::mix(&[4, i, 0]), &mut obs);
+                env.reset(episode_seed(4, i, 0), &mut obs);
                 (env, obs)
             })
             .collect();

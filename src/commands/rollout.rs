@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use iterdiayn_envs::{Env, SplitMix64, TimeLimit};
+use iterdiayn_envs::{Env, TimeLimit};
 
 use crate::render::Recorder;
 use serde_json::json;
@@ -111,7 +111,7 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let trained = args.checkpoint.as_deref().map(|dir| Trained::load(dir, args.skill.unwrap_or(0))).transpose()?;
     // A trained skill plays on its run's environment.
     let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
-    let options = iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise };
+    let options = iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise, ..Default::default() };
     let mut env = TimeLimit::new(iterdiayn_envs::make_with(env_name, options)?, args.max_episode_steps);
     let spec = env.spec().clone();
     let (od, ad) = (spec.obs_dim(), spec.act_dim());
@@ -149,7 +149,8 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
         std::fs::create_dir_all(dir).map_err(Error::io("create", dir))?;
     }
     for episode in 0..args.episodes {
-        env.reset(SplitMix64::mix(&[args.seed, 0, episode as u64]), &mut obs);
+        // Episode e is Gymnasium's reset(seed=S+e) (on environments that draw as Gymnasium's do).
+        env.reset(args.seed.wrapping_add(episode as u64), &mut obs);
         let mut video = match &args.render {
             Some(dir) => Some(Recorder::create(&dir.join(format!("episode-{episode}.gif")), env.scene().step_seconds)?),
             None => None,

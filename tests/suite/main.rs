@@ -16,3 +16,4 @@ mod results;
 mod resume;
 mod rollout;
 mod table;
+mod walker;
