@@ -7,6 +7,9 @@
 use iterdiayn_envs::bipedal_walker::{self, Heuristic, OBS_DIM};
 use iterdiayn_envs::{Env, TimeLimit};
 
+/// A maker of one copy of the walker on one engine.
+type Make = fn() -> Box<dyn Env>;
+
 fn episode(env: Box<dyn Env>, seed: u64) -> (f64, usize, f64) {
     let mut env = TimeLimit::new(env, None);
     let mut obs = [0.0f32; OBS_DIM];
@@ -24,8 +27,7 @@ fn episode(env: Box<dyn Env>, seed: u64) -> (f64, usize, f64) {
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("seeds: FIRST COUNT")).collect();
     let (first, count) = (args.first().copied().unwrap_or(0), args.get(1).copied().unwrap_or(20));
-    let mut engines: Vec<(&str, fn() -> Box<dyn Env>)> =
-        vec![("rapier2d", || Box::new(bipedal_walker::BipedalWalker::new(false)))];
+    let mut engines: Vec<(&str, Make)> = vec![("rapier2d", || Box::new(bipedal_walker::BipedalWalker::new(false)))];
     #[cfg(feature = "box2d")]
     engines.push(("Box2D", || Box::new(iterdiayn_envs::bipedal_walker_box2d::BipedalWalker::new(false))));
     for (name, make) in engines {
