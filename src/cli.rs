@@ -346,7 +346,9 @@ fn env_help() -> String {
     let names: Vec<String> =
         iterdiayn_envs::built().iter().map(|(name, engine)| format!("{name} ({engine})")).collect();
     let hopper = if cfg!(feature = "mujoco") { "" } else { "; hopper needs a build with --features mujoco" };
-    format!("Environment: {}{hopper}", names.join(", "))
+    let box2d =
+        if cfg!(feature = "box2d") { "" } else { "; the walkers on Box2D, Gymnasium's engine, need --features box2d" };
+    format!("Environment: {}{hopper}{box2d}", names.join(", "))
 }
 
 /// The command line with the help that depends on the build (which environments it has).

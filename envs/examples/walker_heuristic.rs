@@ -27,6 +27,7 @@ fn episode(env: Box<dyn Env>, seed: u64) -> (f64, usize, f64) {
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("seeds: FIRST COUNT")).collect();
     let (first, count) = (args.first().copied().unwrap_or(0), args.get(1).copied().unwrap_or(20));
+    #[cfg_attr(not(feature = "box2d"), allow(unused_mut))]
     let mut engines: Vec<(&str, Make)> = vec![("rapier2d", || Box::new(bipedal_walker::BipedalWalker::new(false)))];
     #[cfg(feature = "box2d")]
     engines.push(("Box2D", || Box::new(iterdiayn_envs::bipedal_walker_box2d::BipedalWalker::new(false))));

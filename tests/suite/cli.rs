@@ -382,9 +382,13 @@ fn help_lists_the_environments_this_build_has() {
         let o = run(args);
         ok(&o);
         let help = String::from_utf8_lossy(&o.stdout);
-        for env in ["bipedal-walker (rapier2d)", "bipedal-walker-hardcore (rapier2d)", "mountain-car (plain Rust)"] {
-            assert!(help.contains(env), "{args:?} lacks {env}: {help}");
+        let walker = if cfg!(feature = "box2d") { "Box2D 2.3, as PyPI's box2d 2.3.10" } else { "rapier2d" };
+        assert_eq!(iterdiayn_envs::WALKER_ENGINE, walker);
+        for env in ["bipedal-walker", "bipedal-walker-hardcore"].map(|e| format!("{e} ({walker})")) {
+            assert!(help.contains(&env), "{args:?} lacks {env}: {help}");
         }
+        assert!(help.contains("mountain-car (plain Rust)"), "{help}");
+        assert_eq!(help.contains("need --features box2d"), !cfg!(feature = "box2d"), "{help}");
         if cfg!(feature = "mujoco") {
             assert!(help.contains("hopper (MuJoCo 3.17)"), "{help}");
         } else {
