@@ -112,6 +112,7 @@ def main():
     sequences = [
         record(False, 0, "heuristic"),
         record(False, 6, "heuristic"),
+        record(False, 9, "heuristic"),
         record(False, 7, "random"),
         record(False, 2, "sit"),
         record(True, 3, "heuristic"),

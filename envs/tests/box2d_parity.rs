@@ -69,7 +69,7 @@ fn a_seed_and_its_actions_give_gymnasiums_episode() {
         full += usize::from(actions.len() == 300);
     }
     assert!(
-        full >= 2 && falls >= 3 && hits > 0,
+        full >= 3 && falls >= 3 && hits > 0,
         "the data covers whole sequences ({full}), falls ({falls}) and lidar hits ({hits})"
     );
     eprintln!("worst difference {:.3e} at {}", worst.0, worst.1);

@@ -6,6 +6,7 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
+use crate::backend::cpu::{ProductClock, ProductTime};
 use crate::backend::{Backend, CpuBackend};
 use crate::cli::BenchArgs;
 use crate::config::{GpuProduct, Method, TrainConfig};
@@ -120,10 +121,13 @@ pub fn trainer_updates_per_sec<B: Backend>(trainer: &mut Trainer<B>, seconds: f6
 }
 
 /// Updates per second and whole-loop steps per second on one backend, both timed on a trainer
-/// warmed by `--warmup-steps` of real training.
-fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Trainer<B>, f64, f64)> {
+/// warmed by `--warmup-steps` of real training; and the CPU threads' time in products during the
+/// timed updates (none on a GPU).
+fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Trainer<B>, f64, f64, ProductTime)> {
     let mut trainer = warmed_trainer(cfg, be, args.warmup_steps)?;
+    let clock = ProductClock::start();
     let ups = trainer_updates_per_sec(&mut trainer, args.seconds);
+    let products = clock.stop();
     let mut failed = None;
     let loop_rate = rate(args.seconds, 3, || {
         if let Err(e) = trainer.iterate() {
@@ -133,8 +137,24 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
     });
     match failed {
         Some(e) => Err(e),
-        None => Ok((trainer, ups, loop_rate)),
+        None => Ok((trainer, ups, loop_rate, products)),
     }
+}
+
+/// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
+/// the update rate were everything else free (the update's products at this machine's speed of
+/// the moment: the ceiling of the CPU update as it is written).
+fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Value {
+    let threads = crate::backend::cpu::gemm_threads();
+    let updates = updates_per_sec * time.wall.as_secs_f64();
+    let share = time.share(threads);
+    json!({
+        "threads": threads,
+        "share": share,
+        "products_per_update": time.calls as f64 / updates.max(1.0),
+        "thread_ms_per_update": 1e3 * time.busy.as_secs_f64() / updates.max(1.0),
+        "updates_per_sec_products_alone": updates_per_sec / share.max(f64::MIN_POSITIVE),
+    })
 }
 
 /// `iterdiayn-gpu bench`.
@@ -167,7 +187,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     cfg.validate()?;
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
-    let ((name, update_rate, loop_rate), kernels): (_, Option<Vec<serde_json::Value>>) = match device {
+    type Measured = ((String, f64, f64), Option<Vec<serde_json::Value>>, Option<serde_json::Value>);
+    let ((name, update_rate, loop_rate), kernels, products): Measured = match device {
         Device::Cpu if args.kernels => {
             return Err(Error::Config(format!("--kernels times GPU kernels, but the device is the {why}")));
         }
@@ -175,17 +196,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             return Err(Error::Config(format!("--gpu-product chooses a GPU kernel, but the device is the {why}")));
         }
         Device::Cpu => {
-            let (trainer, ups, loop_rate) = measure(CpuBackend::<f32>::new(), &cfg, args)?;
-            ((trainer.be.name(), ups, loop_rate), None)
+            let (trainer, ups, loop_rate, time) = measure(CpuBackend::<f32>::new(), &cfg, args)?;
+            ((trainer.be.name(), ups, loop_rate), None, Some(products_report(&time, ups)))
         }
         #[cfg(feature = "gpu")]
         Device::Gpu(ctx) => {
             use crate::backend::gpu::GpuBackend;
-            let (mut trainer, ups, loop_rate) =
+            let (mut trainer, ups, loop_rate, _) =
                 measure(GpuBackend::new(ctx).with_product(args.gpu_product), &cfg, args)?;
             // Timed after the throughput figures, which are untimed, on the same trained agent.
             let kernels = if args.kernels { Some(kernel_profile(&mut trainer, args)?) } else { None };
-            ((trainer.be.name(), ups, loop_rate), kernels)
+            ((trainer.be.name(), ups, loop_rate), kernels, None)
         }
     };
     let mut report = json!({
@@ -214,6 +235,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "run_updates_per_sec": update_rate * args.runs as f64,
         "loop_steps_per_sec": loop_rate,
     });
+    if let Some(products) = &products {
+        report["cpu_products"] = products.clone();
+    }
     if let Some(kernels) = &kernels {
         let total: f64 = kernels.iter().filter_map(|k| k["us_per_update"].as_f64()).sum();
         report["kernel_us_per_update"] = json!(total);
@@ -245,6 +269,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .map(|x| format!("{x:.1}"))
                 .unwrap_or_else(|| v.to_string().trim_matches('"').to_string());
             println!("| {key} | {text} |");
+        }
+        if let Some(p) = &products {
+            let f = |k: &str| p[k].as_f64().unwrap_or(0.0);
+            println!("| products' share of the {} GEMM threads' time | {:.1} % |", p["threads"], 100.0 * f("share"));
+            println!("| updates/s were the products all there is | {:.1} |", f("updates_per_sec_products_alone"));
         }
         if let Some(kernels) = &kernels {
             let total = report["kernel_us_per_update"].as_f64().unwrap_or(0.0);

@@ -300,6 +300,15 @@ fn bench_prints_one_json_object() {
     assert_eq!(v["warmup_steps"], 5000);
     assert!(v["timed_state"].as_str().unwrap().contains("after 5000 environment steps"), "{v}");
     let short = ["--envs", "2", "--hidden", "8", "--batch", "8", "--seconds", "0.1", "--warmup-steps", "300"];
+    // On the CPU: the products' share of the GEMM threads' time, and the rate were they all.
+    let cpu = run(&[&["bench", "--env", "mountain-car", "--device", "cpu", "--json"][..], &short[..]].concat());
+    ok(&cpu);
+    let c: serde_json::Value = serde_json::from_slice(&cpu.stdout).expect("one JSON object");
+    let share = c["cpu_products"]["share"].as_f64().expect("cpu_products.share");
+    assert!(share > 0.0 && share <= 1.0, "{c}");
+    assert!(c["cpu_products"]["products_per_update"].as_f64().unwrap() >= 1.0, "{c}");
+    let alone = c["cpu_products"]["updates_per_sec_products_alone"].as_f64().unwrap();
+    assert!(alone >= c["updates_per_sec"].as_f64().unwrap(), "{c}");
     let table = run(&[&["bench"][..], &short[..]].concat());
     ok(&table);
     assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));

@@ -4,6 +4,7 @@
 //! spinning helper thread. The element type is generic so that gradient checks can run the same
 //! code in `f64`. One file per family of operations, as the trait groups them.
 
+mod clock;
 mod layout;
 mod linear;
 mod loss;
@@ -17,6 +18,7 @@ mod tensor;
 
 use std::marker::PhantomData;
 
+pub use clock::{ProductClock, ProductTime};
 pub use real::Real;
 pub use tensor::CpuTensor;
 
