@@ -153,6 +153,8 @@ fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Valu
         "share": share,
         "products_per_update": time.calls as f64 / updates.max(1.0),
         "thread_ms_per_update": 1e3 * time.busy.as_secs_f64() / updates.max(1.0),
+        "gflop_per_update": 2e-9 * time.multiply_adds as f64 / updates.max(1.0),
+        "gflops_per_thread": 1e-9 * time.flops_per_thread_second(),
         "updates_per_sec_products_alone": updates_per_sec / share.max(f64::MIN_POSITIVE),
     })
 }

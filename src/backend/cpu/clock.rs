@@ -9,10 +9,11 @@ use std::time::{Duration, Instant};
 static ON: AtomicBool = AtomicBool::new(false);
 static NANOS: AtomicU64 = AtomicU64::new(0);
 static CALLS: AtomicU64 = AtomicU64::new(0);
+static MULTIPLY_ADDS: AtomicU64 = AtomicU64::new(0);
 
-/// Time `product` when a clock is running (on whichever thread computes it).
+/// Time `product` of `multiply_adds` when a clock is running (on whichever thread computes it).
 #[inline]
-pub(super) fn timed(product: impl FnOnce()) {
+pub(super) fn timed(multiply_adds: usize, product: impl FnOnce()) {
     if !ON.load(Ordering::Relaxed) {
         return product();
     }
@@ -20,6 +21,7 @@ pub(super) fn timed(product: impl FnOnce()) {
     product();
     NANOS.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
     CALLS.fetch_add(1, Ordering::Relaxed);
+    MULTIPLY_ADDS.fetch_add(multiply_adds as u64, Ordering::Relaxed);
 }
 
 /// Counts the products computed, and the thread time they take, from its start to its stop. One
@@ -36,6 +38,8 @@ pub struct ProductTime {
     pub busy: Duration,
     /// Products computed (halves of a split product count one each).
     pub calls: u64,
+    /// Their multiply-adds (m·k·n each).
+    pub multiply_adds: u64,
     /// Wall time from start to stop.
     pub wall: Duration,
 }
@@ -45,6 +49,7 @@ impl ProductClock {
     pub fn start() -> Self {
         NANOS.store(0, Ordering::Relaxed);
         CALLS.store(0, Ordering::Relaxed);
+        MULTIPLY_ADDS.store(0, Ordering::Relaxed);
         ON.store(true, Ordering::Relaxed);
         Self { wall: Instant::now() }
     }
@@ -55,6 +60,7 @@ impl ProductClock {
         ProductTime {
             busy: Duration::from_nanos(NANOS.load(Ordering::Relaxed)),
             calls: CALLS.load(Ordering::Relaxed),
+            multiply_adds: MULTIPLY_ADDS.load(Ordering::Relaxed),
             wall: self.wall.elapsed(),
         }
     }
@@ -64,6 +70,11 @@ impl ProductTime {
     /// The share of `threads` threads' time spent in products.
     pub fn share(&self, threads: usize) -> f64 {
         self.busy.as_secs_f64() / (threads as f64 * self.wall.as_secs_f64()).max(f64::MIN_POSITIVE)
+    }
+
+    /// Floating-point operations per second of thread time inside products (two per multiply-add).
+    pub fn flops_per_thread_second(&self) -> f64 {
+        2.0 * self.multiply_adds as f64 / self.busy.as_secs_f64().max(f64::MIN_POSITIVE)
     }
 }
 
@@ -83,7 +94,8 @@ mod tests {
         }
         let t = clock.stop();
         // Other tests compute products beside this one, so these are lower bounds.
-        assert!(t.calls >= 4, "{t:?}");
+        assert!(t.calls >= 4 && t.multiply_adds >= 4 * 256 * 300 * 300, "{t:?}");
+        assert!(t.flops_per_thread_second() > 0.0);
         assert!(t.busy > Duration::ZERO && t.wall > Duration::ZERO, "{t:?}");
         assert!(t.share(2) > 0.0);
     }

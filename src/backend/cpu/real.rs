@@ -108,7 +108,7 @@ macro_rules! real {
                 // `c` is a contiguous row-major m×n block of at least m·n elements. With β = 0,
                 // matrixmultiply writes C without reading it ("C does not need to be
                 // initialized").
-                super::clock::timed(|| unsafe {
+                super::clock::timed(m * k * n, || unsafe {
                     $gemm(
                         m,
                         k,
