@@ -221,14 +221,15 @@ impl Env for BipedalWalker {
         let w = self.world.as_mut().expect("reset before step");
         let joints = w.joints;
         // SAFETY: the joints and the world are this episode's (see `World`).
-        let (joints, contacts) = unsafe {
+        let (joints, contacts, hull) = unsafe {
             // Torque control: the motor drives towards ±its top speed with torque 80·|a|.
             for (k, &a) in action.iter().enumerate() {
                 let top = if k % 2 == 0 { gym::SPEED_HIP } else { gym::SPEED_KNEE };
                 ffi::bw_motor(joints[k], (top * sign(a)) as f32, gym::MOTORS_TORQUE as f32 * a.abs().clamp(0.0, 1.0));
             }
             ffi::bw_step(w.world, (1.0 / gym::FPS) as f32, 6 * 30, 2 * 30);
-            let [x, y, ..] = w.state(0);
+            let hull = w.state(0);
+            let [x, y, ..] = hull;
             for (i, fraction) in self.lidar.iter_mut().enumerate() {
                 let a = 1.5 * i as f64 / 10.0;
                 let (x2, y2) = (x as f64 + a.sin() * gym::LIDAR_RANGE, y as f64 - a.cos() * gym::LIDAR_RANGE);
@@ -241,9 +242,9 @@ impl Env for BipedalWalker {
             };
             let mut contacts = [0u8; 3];
             ffi::bw_contacts(w.world, contacts.as_mut_ptr());
-            ([joint(0), joint(1), joint(2), joint(3)], contacts)
+            ([joint(0), joint(1), joint(2), joint(3)], contacts, hull)
         };
-        let [x, _, angle, vx, vy, angvel] = w.state(0);
+        let [x, _, angle, vx, vy, angvel] = hull;
         let reading = Reading {
             hull_angle: angle,
             hull_angvel: angvel,
