@@ -13,6 +13,8 @@ mod pair;
 mod policy;
 mod random;
 mod real;
+#[cfg(target_arch = "x86_64")]
+mod sgemm;
 mod split;
 mod tensor;
 

@@ -1,5 +1,6 @@
-//! The element type and its GEMM: `f32` for training, `f64` for gradient checks, each on
-//! `matrixmultiply`'s packed kernels.
+//! The element type and its GEMM: `f32` for training, on the AVX-512 tile of [`super::sgemm`]
+//! where the machine has AVX-512 and on `matrixmultiply` elsewhere, and `f64` for gradient checks,
+//! on `matrixmultiply`.
 
 use std::mem::MaybeUninit;
 
@@ -102,33 +103,77 @@ macro_rules! real {
                 csb: isize,
                 c: &mut [MaybeUninit<Self>],
             ) {
-                assert!(c.len() >= m * n);
-                // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their
-                // slices (checked by the debug assertions of each call site's shape checks), and
-                // `c` is a contiguous row-major m×n block of at least m·n elements. With β = 0,
-                // matrixmultiply writes C without reading it ("C does not need to be
-                // initialized").
-                super::clock::timed(m * k * n, || unsafe {
-                    $gemm(
-                        m,
-                        k,
-                        n,
-                        1.0,
-                        a.as_ptr(),
-                        rsa,
-                        csa,
-                        b.as_ptr(),
-                        rsb,
-                        csb,
-                        0.0,
-                        c.as_mut_ptr().cast(),
-                        n as isize,
-                        1,
-                    );
-                })
+                super::clock::timed(m * k * n, || $gemm(m, k, n, a, rsa, csa, b, rsb, csb, c))
             }
         }
     };
 }
-real!(f32, matrixmultiply::sgemm);
-real!(f64, matrixmultiply::dgemm);
+
+/// matrixmultiply's product with β = 0, which writes C without reading it ("C does not need to
+/// be initialized").
+macro_rules! matrixmultiply_product {
+    ($name:ident, $t:ty, $gemm:path) => {
+        #[allow(clippy::too_many_arguments)]
+        fn $name(
+            m: usize,
+            k: usize,
+            n: usize,
+            a: &[$t],
+            rsa: isize,
+            csa: isize,
+            b: &[$t],
+            rsb: isize,
+            csb: isize,
+            c: &mut [MaybeUninit<$t>],
+        ) {
+            assert!(c.len() >= m * n);
+            // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their slices
+            // (checked by the debug assertions of each call site's shape checks), and `c` is a
+            // contiguous row-major m×n block of at least m·n elements.
+            unsafe {
+                $gemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    rsa,
+                    csa,
+                    b.as_ptr(),
+                    rsb,
+                    csb,
+                    0.0,
+                    c.as_mut_ptr().cast(),
+                    n as isize,
+                    1,
+                )
+            }
+        }
+    };
+}
+matrixmultiply_product!(matrixmultiply_f32, f32, matrixmultiply::sgemm);
+matrixmultiply_product!(matrixmultiply_f64, f64, matrixmultiply::dgemm);
+
+/// The `f32` product: the AVX-512 tile where the machine has it, else matrixmultiply.
+#[allow(clippy::too_many_arguments)]
+fn product_f32(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: isize,
+    csa: isize,
+    b: &[f32],
+    rsb: isize,
+    csb: isize,
+    c: &mut [MaybeUninit<f32>],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if super::sgemm::available() {
+        return super::sgemm::product(m, k, n, a, rsa, csa, b, rsb, csb, c);
+    }
+    matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c)
+}
+
+real!(f32, product_f32);
+real!(f64, matrixmultiply_f64);

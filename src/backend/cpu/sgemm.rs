@@ -1,0 +1,334 @@
+//! The `f32` product on AVX-512 machines: a 12×32 register tile, so that each step of the inner
+//! loop does 24 fused multiply-adds for two loads of B and twelve broadcasts of A.
+//!
+//! matrixmultiply's AVX-512 tile is 16×16: sixteen multiply-adds for one load of B and sixteen
+//! broadcasts, so its loop waits on loads as much as on arithmetic, and its k-blocks of 256 cut
+//! the network's 300-wide layers in two. This tile does the update's 256×300×300 products about
+//! 1.4× as fast on the development machine (docs/performance.md).
+//!
+//! Each number of C is one chain of fused multiply-adds over k in order, from zero, whatever the
+//! shape, tile or thread: a product split by rows gives the same numbers as the whole, and the
+//! result does not depend on where C's block falls in the tiles. Machines without AVX-512 use
+//! matrixmultiply.
+
+use std::arch::x86_64::*;
+use std::cell::RefCell;
+use std::mem::MaybeUninit;
+use std::sync::OnceLock;
+
+/// Rows of C in a tile.
+const MR: usize = 12;
+/// Columns of C in a tile: two 16-lane vectors.
+const NR: usize = 32;
+/// Depth of one pass over packed B: a panel of B (KC×NR, 32 KiB) then fits the first-level cache
+/// (48 KiB here) beside the rows of A streaming past it. A deeper product takes several passes,
+/// each continuing the chains where the last stopped.
+const KC: usize = 256;
+/// Rows of A packed at a time, where A must be packed (its columns not contiguous): all the rows
+/// of the network's products (at most 300), 300 KiB in the second-level cache.
+const MC: usize = 312;
+
+/// Whether this machine runs the AVX-512 tile (decided once).
+pub(super) fn available() -> bool {
+    static AVX512: OnceLock<bool> = OnceLock::new();
+    *AVX512.get_or_init(|| is_x86_feature_detected!("avx512f"))
+}
+
+thread_local! {
+    /// Each thread's packed panels of B and of A, kept between products.
+    static PACKED: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// `C ← A·B` for an m×k A and k×n B read through their strides (non-negative) and a row-major
+/// m×n C, every number of which is written. Call only where [`available`].
+#[allow(clippy::too_many_arguments)]
+pub(super) fn product(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: isize,
+    csa: isize,
+    b: &[f32],
+    rsb: isize,
+    csb: isize,
+    c: &mut [MaybeUninit<f32>],
+) {
+    assert!(available(), "the AVX-512 product runs only where AVX-512 is");
+    assert!(c.len() >= m * n, "C holds m·n numbers");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        c[..m * n].fill(MaybeUninit::new(0.0));
+        return;
+    }
+    let reach = |rows: usize, cols: usize, rs: isize, cs: isize| {
+        assert!(rs >= 0 && cs >= 0, "strides are non-negative");
+        (rows - 1) * rs as usize + (cols - 1) * cs as usize
+    };
+    assert!(reach(m, k, rsa, csa) < a.len(), "A's strides stay within A");
+    assert!(reach(k, n, rsb, csb) < b.len(), "B's strides stay within B");
+    let (rsa, csa, rsb, csb) = (rsa as usize, csa as usize, rsb as usize, csb as usize);
+    let c = c.as_mut_ptr().cast::<f32>();
+    PACKED.with_borrow_mut(|(packed_b, packed_a)| {
+        let panels = n.div_ceil(NR);
+        for k0 in (0..k).step_by(KC) {
+            let kc = KC.min(k - k0);
+            let continues = k0 > 0;
+            pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+            let mut i0 = 0;
+            while i0 < m {
+                // Rows of A with contiguous columns are read in place; others are packed first.
+                // Either way tile r0's numbers start `r0 · tile_offset` in, rows `a_row` apart,
+                // steps `a_step` apart.
+                let (rows, a_block, tile_offset, a_row, a_step) = if csa == 1 {
+                    (m - i0, a[i0 * rsa + k0..].as_ptr(), rsa, rsa, 1)
+                } else {
+                    let rows = MC.min(m - i0);
+                    pack_a(&a[i0 * rsa + k0 * csa..], rows, kc, rsa, csa, packed_a);
+                    (rows, packed_a.as_ptr(), kc, 1, MR)
+                };
+                // Each panel of B stays in the first-level cache while every tile of rows
+                // passes over it.
+                for p in 0..panels {
+                    let j0 = p * NR;
+                    let width = NR.min(n - j0);
+                    for r0 in (0..rows).step_by(MR) {
+                        let height = MR.min(rows - r0);
+                        // SAFETY: the tile reads `kc` steps of A's rows i0 + r0 … (in A, or in
+                        // its packing), `kc`·NR numbers of the panel, and writes `height` rows of
+                        // `width` numbers of C from row i0 + r0, column j0, all within the m×n
+                        // block.
+                        unsafe {
+                            tile(
+                                kc,
+                                a_block.add(r0 * tile_offset),
+                                a_row,
+                                a_step,
+                                packed_b[p * kc * NR..].as_ptr(),
+                                c.add((i0 + r0) * n + j0),
+                                n,
+                                height,
+                                width,
+                                continues,
+                            )
+                        };
+                    }
+                }
+                i0 += rows;
+            }
+        }
+    });
+}
+
+/// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
+/// padded with zeros. `packed` keeps its length from the last product where that is enough: every
+/// number a panel holds is written here.
+fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) {
+    let panels = n.div_ceil(NR);
+    packed.resize(panels * kc * NR, 0.0);
+    for (p, panel) in packed.chunks_exact_mut(kc * NR).enumerate() {
+        let j0 = p * NR;
+        let width = NR.min(n - j0);
+        if csb == 1 {
+            for (kk, row) in panel.chunks_exact_mut(NR).enumerate() {
+                let from = &b[kk * rsb + j0..][..width];
+                // SAFETY: `from` holds `width` ≤ NR numbers and `row` NR; AVX-512F is present
+                // wherever this module's product runs.
+                unsafe { copy_padded(from.as_ptr(), width, row.as_mut_ptr(), NR) };
+            }
+        } else {
+            // Read down each column of B (contiguous when B is a transpose).
+            if width < NR {
+                panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
+            }
+            for j in 0..width {
+                let column = &b[(j0 + j) * csb..];
+                for kk in 0..kc {
+                    panel[kk * NR + j] = column[kk * rsb];
+                }
+            }
+        }
+    }
+}
+
+/// Pack `rows` rows of A (from `a`, `kc` columns) into tiles of MR rows, each kc×MR with the MR
+/// numbers of one column together, the last tile padded with zeros.
+fn pack_a(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usize, packed: &mut Vec<f32>) {
+    let tiles = rows.div_ceil(MR);
+    packed.resize(tiles * kc * MR, 0.0);
+    for (t, tile) in packed.chunks_exact_mut(kc * MR).enumerate() {
+        let r0 = t * MR;
+        let height = MR.min(rows - r0);
+        for (kk, column) in tile.chunks_exact_mut(MR).enumerate() {
+            if rsa == 1 {
+                let from = &a[r0 + kk * csa..][..height];
+                // SAFETY: `from` holds `height` ≤ MR numbers and `column` MR; AVX-512F is
+                // present wherever this module's product runs.
+                unsafe { copy_padded(from.as_ptr(), height, column.as_mut_ptr(), MR) };
+            } else {
+                for (i, v) in column.iter_mut().enumerate() {
+                    *v = if i < height { a[(r0 + i) * rsa + kk * csa] } else { 0.0 };
+                }
+            }
+        }
+    }
+}
+
+/// Bits for the first `count` of a vector's 16 lanes.
+fn lanes(count: usize) -> u16 {
+    if count >= 16 {
+        u16::MAX
+    } else {
+        ((1u32 << count) - 1) as u16
+    }
+}
+
+/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ 32, in masked vector
+/// moves (a call to `memcpy` for a few dozen bytes costs more than the copy).
+///
+/// SAFETY: `from` has `count` numbers to read and `to` `len` to write; AVX-512F is present.
+#[target_feature(enable = "avx512f")]
+unsafe fn copy_padded(from: *const f32, count: usize, to: *mut f32, len: usize) {
+    for half in 0..len.div_ceil(16) {
+        let at = 16 * half;
+        let values = _mm512_maskz_loadu_ps(lanes(count.saturating_sub(at)), from.add(at));
+        _mm512_mask_storeu_ps(to.add(at), lanes(len - at), values);
+    }
+}
+
+/// One `height`×`width` tile of C (at most MR×NR): `kc` steps, step s multiplying A's numbers
+/// `a + i·a_row + s·a_step` (i < MR) with the panel's row s. The tile continues the chains in C
+/// when `continues`, else starts them from zero. Rows of A past `height` repeat the last row, so
+/// every read stays where A's rows are.
+///
+/// SAFETY: the caller guarantees those reads and the writes of `height` rows of `width` numbers,
+/// `ldc` apart, from `c`, and that AVX-512F is present.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn tile(
+    kc: usize,
+    a: *const f32,
+    a_row: usize,
+    a_step: usize,
+    b: *const f32,
+    c: *mut f32,
+    ldc: usize,
+    height: usize,
+    width: usize,
+    continues: bool,
+) {
+    let row: [usize; MR] = std::array::from_fn(|i| i.min(height - 1) * a_row);
+    let masks = [lanes(width), lanes(width.saturating_sub(16))];
+    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
+    if continues {
+        for (i, acc) in acc.iter_mut().enumerate().take(height) {
+            for (half, (sum, &mask)) in acc.iter_mut().zip(&masks).enumerate() {
+                *sum = _mm512_maskz_loadu_ps(mask, c.add(i * ldc + 16 * half));
+            }
+        }
+    }
+    let (mut a, mut b) = (a, b);
+    for _ in 0..kc {
+        let (b0, b1) = (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)));
+        // Unrolled by the compiler: MR is a constant, and the accumulators stay in registers.
+        for (i, acc) in acc.iter_mut().enumerate() {
+            let ai = _mm512_set1_ps(*a.add(row[i]));
+            acc[0] = _mm512_fmadd_ps(ai, b0, acc[0]);
+            acc[1] = _mm512_fmadd_ps(ai, b1, acc[1]);
+        }
+        a = a.add(a_step);
+        b = b.add(NR);
+    }
+    for (i, acc) in acc.iter().enumerate().take(height) {
+        for (half, (&sum, &mask)) in acc.iter().zip(&masks).enumerate() {
+            _mm512_mask_storeu_ps(c.add(i * ldc + 16 * half), mask, sum);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A·B by the definition, in f64, for A and B read through their strides.
+    #[allow(clippy::too_many_arguments)]
+    fn reference(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        rsa: usize,
+        csa: usize,
+        b: &[f32],
+        rsb: usize,
+        csb: usize,
+    ) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                c[i * n + j] = (0..k).map(|p| a[i * rsa + p * csa] as f64 * b[p * rsb + j * csb] as f64).sum();
+            }
+        }
+        c
+    }
+
+    fn numbers(len: usize, seed: u64) -> Vec<f32> {
+        let mut state = seed;
+        (0..len)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn ours(m: usize, k: usize, n: usize, a: &[f32], s: [usize; 4], b: &[f32]) -> Vec<f32> {
+        let mut c = vec![MaybeUninit::new(f32::NAN); m * n];
+        let s = s.map(|v| v as isize);
+        product(m, k, n, a, s[0], s[1], b, s[2], s[3], &mut c);
+        c.into_iter().map(|v| unsafe { v.assume_init() }).collect()
+    }
+
+    #[test]
+    fn the_tile_computes_a_b_for_every_layout_edge_and_depth() {
+        assert!(
+            available(),
+            "this machine has no AVX-512: the backend uses matrixmultiply here, and this test of the AVX-512 product cannot run"
+        );
+        // Shapes off the tile's edges on every side, depths past one pass (KC), and the
+        // network's own; each with A and B row-major or transposed.
+        for &(m, k, n) in &[(1, 1, 1), (13, 7, 33), (256, 300, 300), (100, 700, 17), (30, 0, 5), (97, 321, 64)] {
+            for (at, bt) in [(false, false), (true, false), (false, true), (true, true)] {
+                let a = numbers(m * k, 1 + m as u64);
+                let b = numbers(k * n, 2 + n as u64);
+                let sa = if at { [1, m] } else { [k, 1] };
+                let sb = if bt { [1, k] } else { [n, 1] };
+                let got = ours(m, k, n, &a, [sa[0], sa[1], sb[0], sb[1]], &b);
+                let want = reference(m, k, n, &a, sa[0], sa[1], &b, sb[0], sb[1]);
+                for (i, (&g, &w)) in got.iter().zip(&want).enumerate() {
+                    assert!(
+                        (g as f64 - w).abs() <= 1e-5 * (1.0 + k as f64).sqrt() * (1.0 + w.abs()),
+                        "{m}×{k}×{n} (A transposed {at}, B transposed {bt}): C[{i}] = {g}, want {w}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rows_computed_apart_equal_the_whole_product_bit_for_bit() {
+        assert!(available(), "this machine has no AVX-512: the AVX-512 product cannot be tested here");
+        let (m, k, n) = (61, 300, 45);
+        let (a, b) = (numbers(m * k, 5), numbers(k * n, 6));
+        let whole = ours(m, k, n, &a, [k, 1, n, 1], &b);
+        // Any cut, even one inside a tile, as the two-core split makes.
+        for cut in [1, 12, 30, 47] {
+            let top = ours(cut, k, n, &a, [k, 1, n, 1], &b);
+            let bottom = ours(m - cut, k, n, &a[cut * k..], [k, 1, n, 1], &b);
+            let parts: Vec<f32> = top.into_iter().chain(bottom).collect();
+            assert!(whole.iter().zip(&parts).all(|(x, y)| x.to_bits() == y.to_bits()), "cut at row {cut}");
+        }
+    }
+}
