@@ -303,6 +303,44 @@ const ROUND_STEPS: usize = 1000;
 /// 100 rounds × 1,000 transitions added since the last one appended to `replay.bin` (which
 /// settles at 1–2 × 10^6 rows, compacted now and then, as in a long run). Its size is printed.
 /// Run once as a test, a buffer of 10^4 and 10 rounds of 100 steps.
+/// The update's products, one thread, on the backend's AVX-512 tile beside matrixmultiply (which
+/// it uses where AVX-512 is absent). Each shape is named for where the update computes it. The
+/// operands stay in the core's caches, as an update's mostly are (each product reads what the
+/// one before it wrote).
+fn products(c: &mut Criterion) {
+    use iterdiayn_gpu::backend::cpu::ProductKernel;
+    // (name, m, k, n, A transposed, B transposed)
+    let shapes = [
+        ("forward_256x300x300", BATCH, HIDDEN, HIDDEN, false, false),
+        ("input_grad_256x300x300", BATCH, HIDDEN, HIDDEN, false, true),
+        ("weight_grad_300x256x300", HIDDEN, BATCH, HIDDEN, true, false),
+        ("critic_head_256x300x1", BATCH, HIDDEN, 1, false, false),
+        ("acting_1x300x300", 1, HIDDEN, HIDDEN, false, false),
+    ];
+    let mut g = c.benchmark_group("product");
+    g.measurement_time(Duration::from_secs(3));
+    for (name, m, k, n, at, bt) in shapes {
+        let numbers = |len: usize, seed: u64| -> Vec<f32> {
+            let key = RngKey::new(seed, Stream::Init);
+            (0..len).map(|i| rng::normal(key, i as u64)).collect()
+        };
+        let (a, b, mut out) = (numbers(m * k, 1), numbers(k * n, 2), vec![0.0f32; m * n]);
+        let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
+        let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
+        g.throughput(Throughput::Elements((2 * m * k * n) as u64));
+        for kernel in [ProductKernel::Tile, ProductKernel::Matrixmultiply] {
+            if !kernel.available() {
+                eprintln!("product/{kernel:?}: this machine cannot run it (no AVX-512), not measured");
+                continue;
+            }
+            g.bench_function(BenchmarkId::new(format!("{kernel:?}").to_lowercase(), name), |bench| {
+                bench.iter(|| kernel.product(m, k, n, &a, rsa, csa, &b, rsb, csb, &mut out))
+            });
+        }
+    }
+    g.finish();
+}
+
 fn checkpoint_cost(c: &mut Criterion) {
     let (full, added) = if benching() { (1_000_000, CHECKPOINT_ROUNDS * ROUND_STEPS) } else { (10_000, 1_000) };
     let mut t = None;
@@ -357,7 +395,7 @@ fn transitions<B: Backend>(t: &Trainer<B>, n: usize) -> Vec<f32> {
 }
 
 #[cfg(feature = "mujoco")]
-criterion_group!(benches, updates, env_steps, hopper_steps, checkpoint_cost);
+criterion_group!(benches, updates, products, env_steps, hopper_steps, checkpoint_cost);
 #[cfg(not(feature = "mujoco"))]
-criterion_group!(benches, updates, env_steps, checkpoint_cost);
+criterion_group!(benches, updates, products, env_steps, checkpoint_cost);
 criterion_main!(benches);

@@ -1,6 +1,7 @@
 //! The CPU backend: the reference implementation of every operation, and the fallback device.
 //!
-//! Matrix products run on `matrixmultiply`'s packed GEMM kernels, split over two cores by a
+//! Matrix products run on an AVX-512 register tile written here (`sgemm.rs`) where the machine
+//! has AVX-512, else on `matrixmultiply`'s packed GEMM kernels, split over two cores by a
 //! spinning helper thread. The element type is generic so that gradient checks can run the same
 //! code in `f64`. One file per family of operations, as the trait groups them.
 
@@ -21,7 +22,7 @@ mod tensor;
 use std::marker::PhantomData;
 
 pub use clock::{ProductClock, ProductTime};
-pub use real::Real;
+pub use real::{ProductKernel, Real};
 pub use tensor::CpuTensor;
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
@@ -32,8 +33,8 @@ use crate::rng::{AxisKey, RngKey};
 pub struct CpuBackend<F = f32>(PhantomData<F>);
 
 impl<F: Real> CpuBackend<F> {
-    /// The CPU backend. Matrix products use `MATMUL_NUM_THREADS` threads (default: every
-    /// physical core).
+    /// The CPU backend. Large matrix products use two cores where the machine has them (this
+    /// thread and one spinning helper), one elsewhere.
     pub fn new() -> Self {
         keep_freed_memory();
         Self(PhantomData)

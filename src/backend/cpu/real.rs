@@ -177,3 +177,53 @@ fn product_f32(
 
 real!(f32, product_f32);
 real!(f64, matrixmultiply_f64);
+
+/// A kernel for `f32` products, named for the benchmark that compares them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProductKernel {
+    /// The AVX-512 tile of [`super::sgemm`], the backend's choice where AVX-512 is.
+    Tile,
+    /// matrixmultiply, the backend's choice elsewhere.
+    Matrixmultiply,
+}
+
+impl ProductKernel {
+    /// Whether this machine can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            ProductKernel::Tile => super::sgemm::available(),
+            #[cfg(not(target_arch = "x86_64"))]
+            ProductKernel::Tile => false,
+            ProductKernel::Matrixmultiply => true,
+        }
+    }
+
+    /// `C ← A·B` on this kernel, as [`Real::product`] computes it (C row-major m×n, A and B read
+    /// through their strides). Panics where the kernel is not [`available`](Self::available).
+    #[allow(clippy::too_many_arguments)]
+    pub fn product(
+        self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        rsa: isize,
+        csa: isize,
+        b: &[f32],
+        rsb: isize,
+        csb: isize,
+        c: &mut [f32],
+    ) {
+        assert!(self.available(), "{self:?} products do not run on this machine");
+        // SAFETY: initialised numbers are valid uninitialised ones; both kernels only write them.
+        let c = unsafe { &mut *(c as *mut [f32] as *mut [MaybeUninit<f32>]) };
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            ProductKernel::Tile => super::sgemm::product(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            #[cfg(not(target_arch = "x86_64"))]
+            ProductKernel::Tile => unreachable!("checked above"),
+            ProductKernel::Matrixmultiply => matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c),
+        }
+    }
+}

@@ -76,7 +76,14 @@ pub(super) fn product(
         for k0 in (0..k).step_by(KC) {
             let kc = KC.min(k - k0);
             let continues = k0 > 0;
-            pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+            // Rows of B with contiguous columns are read in place, others packed first; either
+            // way panel p starts `p · panel_offset` in, its rows `b_row` apart.
+            let (b_block, panel_offset, b_row) = if csb == 1 {
+                (b[k0 * rsb..].as_ptr(), NR, rsb)
+            } else {
+                pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+                (packed_b.as_ptr(), kc * NR, NR)
+            };
             let mut i0 = 0;
             while i0 < m {
                 // Rows of A with contiguous columns are read in place; others are packed first.
@@ -96,17 +103,30 @@ pub(super) fn product(
                     let width = NR.min(n - j0);
                     for r0 in (0..rows).step_by(MR) {
                         let height = MR.min(rows - r0);
+                        let tile = match (height, width == NR) {
+                            (1, false) => tile::<1, false>,
+                            (1, true) => tile::<1, true>,
+                            (2, false) => tile::<2, false>,
+                            (2, true) => tile::<2, true>,
+                            (3 | 4, false) => tile::<4, false>,
+                            (3 | 4, true) => tile::<4, true>,
+                            (5..=8, false) => tile::<8, false>,
+                            (5..=8, true) => tile::<8, true>,
+                            (_, false) => tile::<MR, false>,
+                            (_, true) => tile::<MR, true>,
+                        };
                         // SAFETY: the tile reads `kc` steps of A's rows i0 + r0 … (in A, or in
-                        // its packing), `kc`·NR numbers of the panel, and writes `height` rows of
-                        // `width` numbers of C from row i0 + r0, column j0, all within the m×n
-                        // block.
+                        // its packing) and of the panel's `width` columns (in B, or in its
+                        // packing), and writes `height` rows of `width` numbers of C from row
+                        // i0 + r0, column j0, all within the m×n block.
                         unsafe {
                             tile(
                                 kc,
                                 a_block.add(r0 * tile_offset),
                                 a_row,
                                 a_step,
-                                packed_b[p * kc * NR..].as_ptr(),
+                                b_block.add(p * panel_offset),
+                                b_row,
                                 c.add((i0 + r0) * n + j0),
                                 n,
                                 height,
@@ -122,32 +142,23 @@ pub(super) fn product(
     });
 }
 
-/// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
-/// padded with zeros. `packed` keeps its length from the last product where that is enough: every
-/// number a panel holds is written here.
+/// Pack `kc` rows of a B whose rows are not contiguous (from `b`) into panels of NR columns, each
+/// kc×NR row-major, the last one padded with zeros. `packed` keeps its length from the last
+/// product where that is enough: every number a panel holds is written here.
 fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) {
     let panels = n.div_ceil(NR);
     packed.resize(panels * kc * NR, 0.0);
     for (p, panel) in packed.chunks_exact_mut(kc * NR).enumerate() {
         let j0 = p * NR;
         let width = NR.min(n - j0);
-        if csb == 1 {
-            for (kk, row) in panel.chunks_exact_mut(NR).enumerate() {
-                let from = &b[kk * rsb + j0..][..width];
-                // SAFETY: `from` holds `width` ≤ NR numbers and `row` NR; AVX-512F is present
-                // wherever this module's product runs.
-                unsafe { copy_padded(from.as_ptr(), width, row.as_mut_ptr(), NR) };
-            }
-        } else {
-            // Read down each column of B (contiguous when B is a transpose).
-            if width < NR {
-                panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
-            }
-            for j in 0..width {
-                let column = &b[(j0 + j) * csb..];
-                for kk in 0..kc {
-                    panel[kk * NR + j] = column[kk * rsb];
-                }
+        if width < NR {
+            panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
+        }
+        // Read down each column of B (contiguous when B is a transpose).
+        for j in 0..width {
+            let column = &b[(j0 + j) * csb..];
+            for kk in 0..kc {
+                panel[kk * NR + j] = column[kk * rsb];
             }
         }
     }
@@ -185,43 +196,42 @@ fn lanes(count: usize) -> u16 {
     }
 }
 
-/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ 32, in masked vector
-/// moves (a call to `memcpy` for a few dozen bytes costs more than the copy).
+/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ 16, in a masked vector
+/// move (a call to `memcpy` for a few dozen bytes costs more than the copy).
 ///
 /// SAFETY: `from` has `count` numbers to read and `to` `len` to write; AVX-512F is present.
 #[target_feature(enable = "avx512f")]
 unsafe fn copy_padded(from: *const f32, count: usize, to: *mut f32, len: usize) {
-    for half in 0..len.div_ceil(16) {
-        let at = 16 * half;
-        let values = _mm512_maskz_loadu_ps(lanes(count.saturating_sub(at)), from.add(at));
-        _mm512_mask_storeu_ps(to.add(at), lanes(len - at), values);
-    }
+    _mm512_mask_storeu_ps(to, lanes(len), _mm512_maskz_loadu_ps(lanes(count), from));
 }
 
-/// One `height`×`width` tile of C (at most MR×NR): `kc` steps, step s multiplying A's numbers
-/// `a + i·a_row + s·a_step` (i < MR) with the panel's row s. The tile continues the chains in C
-/// when `continues`, else starts them from zero. Rows of A past `height` repeat the last row, so
-/// every read stays where A's rows are.
+/// One `height`×`width` tile of C (`height` ≤ R ≤ MR, `width` ≤ NR): `kc` steps, step s
+/// multiplying A's numbers `a + i·a_row + s·a_step` (i < R) with the `width` numbers at
+/// `b + s·b_row`. The tile continues the chains in C when `continues`, else starts them from zero.
+/// Rows of A past `height` repeat the last row, so every read stays where A's rows are; R is a
+/// constant, so a short tile (a product of one row, the last rows of a product) does only its
+/// own rows' work. `FULL` says `width` is NR.
 ///
 /// SAFETY: the caller guarantees those reads and the writes of `height` rows of `width` numbers,
 /// `ldc` apart, from `c`, and that AVX-512F is present.
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn tile(
+unsafe fn tile<const R: usize, const FULL: bool>(
     kc: usize,
     a: *const f32,
     a_row: usize,
     a_step: usize,
     b: *const f32,
+    b_row: usize,
     c: *mut f32,
     ldc: usize,
     height: usize,
     width: usize,
     continues: bool,
 ) {
-    let row: [usize; MR] = std::array::from_fn(|i| i.min(height - 1) * a_row);
+    let row: [usize; R] = std::array::from_fn(|i| i.min(height - 1) * a_row);
     let masks = [lanes(width), lanes(width.saturating_sub(16))];
-    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
+    let mut acc = [[_mm512_setzero_ps(); 2]; R];
     if continues {
         for (i, acc) in acc.iter_mut().enumerate().take(height) {
             for (half, (sum, &mask)) in acc.iter_mut().zip(&masks).enumerate() {
@@ -231,15 +241,21 @@ unsafe fn tile(
     }
     let (mut a, mut b) = (a, b);
     for _ in 0..kc {
-        let (b0, b1) = (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)));
-        // Unrolled by the compiler: MR is a constant, and the accumulators stay in registers.
+        // A full panel's rows are whole vectors; a last, narrower one read in place ends where
+        // B's row does, so its loads are masked (a masked load costs an arithmetic port here).
+        let (b0, b1) = if FULL {
+            (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)))
+        } else {
+            (_mm512_maskz_loadu_ps(masks[0], b), _mm512_maskz_loadu_ps(masks[1], b.add(16)))
+        };
+        // Unrolled by the compiler: R is a constant, and the accumulators stay in registers.
         for (i, acc) in acc.iter_mut().enumerate() {
             let ai = _mm512_set1_ps(*a.add(row[i]));
             acc[0] = _mm512_fmadd_ps(ai, b0, acc[0]);
             acc[1] = _mm512_fmadd_ps(ai, b1, acc[1]);
         }
         a = a.add(a_step);
-        b = b.add(NR);
+        b = b.add(b_row);
     }
     for (i, acc) in acc.iter().enumerate().take(height) {
         for (half, (&sum, &mask)) in acc.iter().zip(&masks).enumerate() {
