@@ -2,9 +2,10 @@
 //! loop does 24 fused multiply-adds for two loads of B and twelve broadcasts of A.
 //!
 //! matrixmultiply's AVX-512 tile is 16×16: sixteen multiply-adds for one load of B and sixteen
-//! broadcasts, so its loop waits on loads as much as on arithmetic, and its k-blocks of 256 cut
-//! the network's 300-wide layers in two. This tile does the update's 256×300×300 products about
-//! 1.4× as fast on the development machine (docs/performance.md).
+//! broadcasts, so its loop waits on loads as much as on arithmetic, and it packs every operand.
+//! This tile reads operands with contiguous columns in place, and does the update's 256×300×300
+//! products 1.5–1.8× as fast on the development machine with operands in cache, its whole update
+//! about 1.4× (docs/performance.md).
 //!
 //! Each number of C is one chain of fused multiply-adds over k in order, from zero, whatever the
 //! shape, tile or thread: a product split by rows gives the same numbers as the whole, and the
