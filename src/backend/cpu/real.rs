@@ -168,11 +168,7 @@ fn product_f32(
     csb: isize,
     c: &mut [MaybeUninit<f32>],
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if super::sgemm::available() {
-        return super::sgemm::product(m, k, n, a, rsa, csa, b, rsb, csb, c);
-    }
-    matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c)
+    ProductKernel::chosen().write(m, k, n, a, rsa, csa, b, rsb, csb, c)
 }
 
 real!(f32, product_f32);
@@ -199,6 +195,15 @@ impl ProductKernel {
         }
     }
 
+    /// The kernel the backend uses on this machine.
+    pub fn chosen() -> Self {
+        if ProductKernel::Tile.available() {
+            ProductKernel::Tile
+        } else {
+            ProductKernel::Matrixmultiply
+        }
+    }
+
     /// `C ← A·B` on this kernel, as [`Real::product`] computes it (C row-major m×n, A and B read
     /// through their strides). Panics where the kernel is not [`available`](Self::available).
     #[allow(clippy::too_many_arguments)]
@@ -218,11 +223,29 @@ impl ProductKernel {
         assert!(self.available(), "{self:?} products do not run on this machine");
         // SAFETY: initialised numbers are valid uninitialised ones; both kernels only write them.
         let c = unsafe { &mut *(c as *mut [f32] as *mut [MaybeUninit<f32>]) };
+        self.write(m, k, n, a, rsa, csa, b, rsb, csb, c)
+    }
+
+    /// [`product`](Self::product) into cells that may be uninitialised.
+    #[allow(clippy::too_many_arguments)]
+    fn write(
+        self,
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        rsa: isize,
+        csa: isize,
+        b: &[f32],
+        rsb: isize,
+        csb: isize,
+        c: &mut [MaybeUninit<f32>],
+    ) {
         match self {
             #[cfg(target_arch = "x86_64")]
             ProductKernel::Tile => super::sgemm::product(m, k, n, a, rsa, csa, b, rsb, csb, c),
             #[cfg(not(target_arch = "x86_64"))]
-            ProductKernel::Tile => unreachable!("checked above"),
+            ProductKernel::Tile => unreachable!("no AVX-512 tile off x86-64"),
             ProductKernel::Matrixmultiply => matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c),
         }
     }
