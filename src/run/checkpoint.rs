@@ -182,10 +182,18 @@ pub fn save<B: Backend>(
     let metadata = HashMap::from([("state".to_string(), json)]);
     let bytes = safetensors::serialize(views, &Some(metadata))
         .map_err(|e| Error::Checkpoint(format!("could not encode the checkpoint: {e}")))?;
-    write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
+    // The JSON is written in full before the weights move into place and renamed after them. A
+    // run stopped between the two renames leaves new weights beside the old JSON, with the new
+    // JSON waiting in `checkpoint.json.tmp`; `load_with` accepts that pair.
     let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
-    write_atomic(&dir.join("checkpoint.json"), &json)
+    let (json_path, pending) = (dir.join("checkpoint.json"), dir.join(PENDING_JSON));
+    std::fs::write(&pending, &json).map_err(Error::io("write", &pending))?;
+    write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
+    std::fs::rename(&pending, &json_path).map_err(Error::io("rename into place", &json_path))
 }
+
+/// Where [`save`] writes `checkpoint.json` before the weights move into place.
+const PENDING_JSON: &str = "checkpoint.json.tmp";
 
 /// Read the checkpoint in `dir` back into a fresh agent on `be`.
 pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState)> {
@@ -210,7 +218,13 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
     let state_value = match recorded {
         Some(s) => {
             let v: serde_json::Value = serde_json::from_str(s).map_err(|e| bad(&weights_path, e.to_string()))?;
-            if v != json {
+            // A JSON waiting to be renamed is the one a save stopped between its two renames
+            // was about to put in place.
+            let pending = || {
+                let text = std::fs::read(dir.join(PENDING_JSON)).ok()?;
+                serde_json::from_slice::<serde_json::Value>(&text).ok()
+            };
+            if v != json && pending().as_ref() != Some(&v) {
                 return Err(bad(
                     &json_path,
                     "it does not match the state recorded in checkpoint.safetensors (edited by hand, or from another run)".into(),

@@ -484,6 +484,26 @@ fn the_final_checkpoint_counts_the_rounds_metrics_csv_holds() {
 }
 
 #[test]
+fn a_checkpoint_stopped_between_its_two_renames_loads_as_the_new_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (old, new) = (dir.path().join("old"), dir.path().join("new"));
+    ok(&tiny(&old, &[]));
+    ok(&tiny(&new, &["--seed", "7"]));
+    let be = CpuBackend::<f32>::new();
+    // What a stop after the weights' rename and before the JSON's leaves: the new weights, the
+    // old JSON, and the new JSON waiting beside it.
+    std::fs::copy(new.join("checkpoint.safetensors"), old.join("checkpoint.safetensors")).unwrap();
+    std::fs::write(old.join("checkpoint.json.tmp"), read(new.join("checkpoint.json"))).unwrap();
+    let (_, got) = checkpoint::load(&be, &old).expect("the interrupted save loads");
+    let (_, want) = checkpoint::load(&be, &new).unwrap();
+    assert_eq!(serde_json::to_value(&got).unwrap(), serde_json::to_value(&want).unwrap());
+    // Without the waiting JSON the pair is refused, as an edited one is.
+    std::fs::remove_file(old.join("checkpoint.json.tmp")).unwrap();
+    let err = checkpoint::load(&be, &old).err().expect("weights beside another run's JSON are refused").to_string();
+    assert!(err.contains("does not match"), "{err}");
+}
+
+#[test]
 fn edited_or_non_finite_checkpoints_are_refused_on_load() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
