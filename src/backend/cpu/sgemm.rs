@@ -7,10 +7,16 @@
 //! products 1.5–1.8× as fast on the development machine with operands in cache, its whole update
 //! about 1.4× (docs/performance.md).
 //!
+//! Narrow products (C with one to sixteen columns: the heads) would fill a few lanes of each
+//! tile. One of a transposed A (a head's weight gradient) is computed as its transpose, so that
+//! C's many rows fill the lanes; one of a row-major A (a head's forward pass) as dot products of
+//! A's rows, read in place. A transposed B is packed in 16×16 blocks moved through registers.
+//!
 //! Each number of C is one chain of fused multiply-adds over k in order, from zero, whatever the
-//! shape, tile or thread: a product split by rows gives the same numbers as the whole, and the
-//! result does not depend on where C's block falls in the tiles. Machines without AVX-512 use
-//! matrixmultiply.
+//! shape, tile or thread; in a head's forward pass, sixteen such chains over every sixteenth step
+//! of k, summed in a fixed order. Either way a product split by rows gives the same numbers as
+//! the whole, and the result does not depend on where C's block falls in the tiles. Machines
+//! without AVX-512 use matrixmultiply.
 
 use std::arch::x86_64::*;
 use std::cell::RefCell;
@@ -35,9 +41,14 @@ pub(super) fn available() -> bool {
     *AVX512.get_or_init(|| is_x86_feature_detected!("avx512f"))
 }
 
+/// Products with at most this many columns and a transposed A are computed as their transpose.
+const NARROW: usize = 16;
+
 thread_local! {
     /// Each thread's packed panels of B and of A, kept between products.
     static PACKED: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    /// Each thread's transposed C of a narrow product.
+    static TRANSPOSED: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
 /// `C ← A·B` for an m×k A and k×n B read through their strides (non-negative) and a row-major
@@ -71,7 +82,89 @@ pub(super) fn product(
     assert!(reach(m, k, rsa, csa) < a.len(), "A's strides stay within A");
     assert!(reach(k, n, rsb, csb) < b.len(), "B's strides stay within B");
     let (rsa, csa, rsb, csb) = (rsa as usize, csa as usize, rsb as usize, csb as usize);
-    let c = c.as_mut_ptr().cast::<f32>();
+    if n <= NARROW && csa == 1 && rsa != 1 {
+        // A narrow C of a row-major A (a head's forward x·W): each number a dot product of a
+        // row of A, read in place, with a column of B, copied together first (B is small).
+        // Chosen by the layout alone, not by m, so rows computed apart take the same path.
+        return TRANSPOSED.with_borrow_mut(|columns| {
+            columns.clear();
+            columns.extend((0..n).flat_map(|j| (0..k).map(move |kk| b[kk * rsb + j * csb])));
+            // SAFETY: A's m rows of k numbers are `rsa` apart within `a` (checked above),
+            // `columns` holds n·k numbers, C m·n; AVX-512F is present.
+            unsafe { dots(m, k, n, a.as_ptr(), rsa, columns.as_ptr(), c.as_mut_ptr().cast()) }
+        });
+    }
+    if n <= NARROW && m >= NR && rsa == 1 {
+        // A narrow C of a transposed A (a head's weight gradient xᵀ·dz): C's columns would fill
+        // a few lanes of each tile, so compute Cᵀ = Bᵀ·Aᵀ, whose rows are C's few columns and
+        // whose B, A's contiguous columns, is read in place. Each number is the same chain as
+        // in C.
+        return TRANSPOSED.with_borrow_mut(|t| {
+            t.clear();
+            t.reserve(n * m);
+            // SAFETY: Cᵀ's n·m numbers are all written by `blocked` before they are read.
+            blocked(n, k, m, b, csb, rsb, a, csa, rsa, t.spare_capacity_mut().as_mut_ptr().cast());
+            unsafe { t.set_len(n * m) };
+            for (i, row) in c[..m * n].chunks_exact_mut(n).enumerate() {
+                for (j, cell) in row.iter_mut().enumerate() {
+                    cell.write(t[j * m + i]);
+                }
+            }
+        });
+    }
+    blocked(m, k, n, a, rsa, csa, b, rsb, csb, c.as_mut_ptr().cast());
+}
+
+/// C (m×n, row-major at `c`) ← the dot products of A's rows (`rsa` apart at `a`, k numbers each)
+/// with B's columns (k numbers each, one after another at `columns`): for each number, sixteen
+/// chains of fused multiply-adds over every sixteenth step of k, in order, then summed in a fixed
+/// order, so a row's numbers do not depend on the rows beside it.
+///
+/// SAFETY: the caller guarantees those reads and writes, and that AVX-512F is present.
+#[target_feature(enable = "avx512f")]
+unsafe fn dots(m: usize, k: usize, n: usize, a: *const f32, rsa: usize, columns: *const f32, c: *mut f32) {
+    const ROWS: usize = 4;
+    let (whole, tail) = (k / 16, lanes(k % 16));
+    for i in (0..m).step_by(ROWS) {
+        let height = ROWS.min(m - i);
+        // Rows past the last repeat it, so every read stays in A.
+        let row: [*const f32; ROWS] = std::array::from_fn(|r| a.add((i + r.min(height - 1)) * rsa));
+        for j in 0..n {
+            let column = columns.add(j * k);
+            let mut acc = [_mm512_setzero_ps(); ROWS];
+            for s in 0..whole {
+                let w = _mm512_loadu_ps(column.add(16 * s));
+                for (sum, &x) in acc.iter_mut().zip(&row) {
+                    *sum = _mm512_fmadd_ps(_mm512_loadu_ps(x.add(16 * s)), w, *sum);
+                }
+            }
+            if tail != 0 {
+                let w = _mm512_maskz_loadu_ps(tail, column.add(16 * whole));
+                for (sum, &x) in acc.iter_mut().zip(&row) {
+                    *sum = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(tail, x.add(16 * whole)), w, *sum);
+                }
+            }
+            for (r, sum) in acc.iter().enumerate().take(height) {
+                *c.add((i + r) * n + j) = _mm512_reduce_add_ps(*sum);
+            }
+        }
+    }
+}
+
+/// [`product`]'s blocked loops, for operands checked there, into the m×n block at `c`.
+#[allow(clippy::too_many_arguments)]
+fn blocked(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: usize,
+    csa: usize,
+    b: &[f32],
+    rsb: usize,
+    csb: usize,
+    c: *mut f32,
+) {
     PACKED.with_borrow_mut(|(packed_b, packed_a)| {
         let panels = n.div_ceil(NR);
         for k0 in (0..k).step_by(KC) {
@@ -155,13 +248,82 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
         if width < NR {
             panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
         }
-        // Read down each column of B (contiguous when B is a transpose).
+        if rsb == 1 {
+            // B is a transpose: its columns are contiguous, so move 16×16 blocks through
+            // registers.
+            for half in 0..2 {
+                let first = j0 + 16 * half;
+                let columns = (n.max(first) - first).min(16);
+                for kk0 in (0..kc).step_by(16) {
+                    let depth = 16.min(kc - kk0);
+                    // SAFETY: the numbers read are B's (kk, j) for kk < kc, j < n, at kk + j·csb,
+                    // within `b` by the product's checks; the 16-number rows written from
+                    // `(kk0 + s)·NR + 16·half` lie in the panel; AVX-512F is present.
+                    unsafe {
+                        let from = b.as_ptr().add(first * csb + kk0);
+                        transpose_block(from, csb, columns, depth, panel.as_mut_ptr().add(kk0 * NR + 16 * half), NR)
+                    };
+                }
+            }
+            continue;
+        }
+        // Read down each column of B.
         for j in 0..width {
             let column = &b[(j0 + j) * csb..];
             for kk in 0..kc {
                 panel[kk * NR + j] = column[kk * rsb];
             }
         }
+    }
+}
+
+/// `to`'s first `depth` rows of 16 numbers, `to_row` apart, ← the transpose of the `columns` ×
+/// `depth` block at `from` (rows `from_row` apart), zeros in place of columns past `columns`.
+///
+/// SAFETY: `from` has `depth` numbers in each of `columns` rows to read, `to` 16 in each of
+/// `depth` rows to write; `columns`, `depth` ≤ 16; AVX-512F is present.
+#[target_feature(enable = "avx512f")]
+unsafe fn transpose_block(
+    from: *const f32,
+    from_row: usize,
+    columns: usize,
+    depth: usize,
+    to: *mut f32,
+    to_row: usize,
+) {
+    let mask = lanes(depth);
+    let mut r: [__m512; 16] = std::array::from_fn(|i| {
+        if i < columns {
+            _mm512_maskz_loadu_ps(mask, from.add(i * from_row))
+        } else {
+            _mm512_setzero_ps()
+        }
+    });
+    // Pairs, then fours, then 128-bit lanes, then their halves: the usual 16×16 transpose.
+    let mut t = [_mm512_setzero_ps(); 16];
+    for i in 0..8 {
+        t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+        t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+    }
+    for i in 0..4 {
+        let (a, b, c, d) = (t[4 * i], t[4 * i + 1], t[4 * i + 2], t[4 * i + 3]);
+        r[4 * i] = _mm512_shuffle_ps::<0x44>(a, c);
+        r[4 * i + 1] = _mm512_shuffle_ps::<0xEE>(a, c);
+        r[4 * i + 2] = _mm512_shuffle_ps::<0x44>(b, d);
+        r[4 * i + 3] = _mm512_shuffle_ps::<0xEE>(b, d);
+    }
+    for g in 0..2 {
+        for i in 0..4 {
+            t[8 * g + i] = _mm512_shuffle_f32x4::<0x88>(r[8 * g + i], r[8 * g + 4 + i]);
+            t[8 * g + 4 + i] = _mm512_shuffle_f32x4::<0xDD>(r[8 * g + i], r[8 * g + 4 + i]);
+        }
+    }
+    for i in 0..8 {
+        r[i] = _mm512_shuffle_f32x4::<0x88>(t[i], t[8 + i]);
+        r[8 + i] = _mm512_shuffle_f32x4::<0xDD>(t[i], t[8 + i]);
+    }
+    for (s, row) in r.iter().enumerate().take(depth) {
+        _mm512_storeu_ps(to.add(s * to_row), *row);
     }
 }
 
@@ -316,7 +478,18 @@ mod tests {
         );
         // Shapes off the tile's edges on every side, depths past one pass (KC), and the
         // network's own; each with A and B row-major or transposed.
-        for &(m, k, n) in &[(1, 1, 1), (13, 7, 33), (256, 300, 300), (100, 700, 17), (30, 0, 5), (97, 321, 64)] {
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (13, 7, 33),
+            (256, 300, 300),
+            (100, 700, 17),
+            (30, 0, 5),
+            (97, 321, 64),
+            (97, 321, 1),
+            (256, 300, 6),
+            (40, 37, 16),
+            (33, 20, 15),
+        ] {
             for (at, bt) in [(false, false), (true, false), (false, true), (true, true)] {
                 let a = numbers(m * k, 1 + m as u64);
                 let b = numbers(k * n, 2 + n as u64);
@@ -335,17 +508,56 @@ mod tests {
     }
 
     #[test]
+    fn narrow_products_computed_as_their_transpose_equal_the_direct_tiles_bit_for_bit() {
+        assert!(available(), "this machine has no AVX-512: the AVX-512 product cannot be tested here");
+        // Heads' weight gradients xᵀ·dz (one, six and fifteen columns), and a depth past one pass.
+        for &(m, k, n) in &[(300, 256, 1), (300, 256, 6), (128, 300, 15), (45, 600, 16)] {
+            let (a, b) = (numbers(m * k, 7 + n as u64), numbers(k * n, 8));
+            let swapped = ours(m, k, n, &a, [1, m, n, 1], &b);
+            let mut direct = vec![f32::NAN; m * n];
+            blocked(m, k, n, &a, 1, m, &b, n, 1, direct.as_mut_ptr());
+            assert!(swapped.iter().zip(&direct).all(|(x, y)| x.to_bits() == y.to_bits()), "{m}×{k}×{n}");
+        }
+    }
+
+    #[test]
+    fn transposed_b_packs_as_read_one_number_at_a_time() {
+        assert!(available(), "this machine has no AVX-512: the AVX-512 packing cannot be tested here");
+        // Panels full and partial, depths off the 16-number blocks.
+        for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (5, 3)] {
+            let csb = kc + 3;
+            let b = numbers(n * csb, 9);
+            let mut packed = Vec::new();
+            pack_b(&b, kc, n, 1, csb, &mut packed);
+            for (p, panel) in packed.chunks_exact(kc * NR).enumerate() {
+                for kk in 0..kc {
+                    for jj in 0..NR {
+                        let j = p * NR + jj;
+                        let want = if j < n { b[j * csb + kk] } else { 0.0 };
+                        assert_eq!(panel[kk * NR + jj], want, "kc {kc}, n {n}: B[{kk}][{j}]");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn rows_computed_apart_equal_the_whole_product_bit_for_bit() {
         assert!(available(), "this machine has no AVX-512: the AVX-512 product cannot be tested here");
-        let (m, k, n) = (61, 300, 45);
-        let (a, b) = (numbers(m * k, 5), numbers(k * n, 6));
-        let whole = ours(m, k, n, &a, [k, 1, n, 1], &b);
-        // Any cut, even one inside a tile, as the two-core split makes.
-        for cut in [1, 12, 30, 47] {
-            let top = ours(cut, k, n, &a, [k, 1, n, 1], &b);
-            let bottom = ours(m - cut, k, n, &a[cut * k..], [k, 1, n, 1], &b);
-            let parts: Vec<f32> = top.into_iter().chain(bottom).collect();
-            assert!(whole.iter().zip(&parts).all(|(x, y)| x.to_bits() == y.to_bits()), "cut at row {cut}");
+        // Tiles, and a head's dot products (one column).
+        for (m, k, n) in [(61, 300, 45), (70, 300, 1)] {
+            let (a, b) = (numbers(m * k, 5), numbers(k * n, 6));
+            let whole = ours(m, k, n, &a, [k, 1, n, 1], &b);
+            // Any cut, even one inside a tile, as the two-core split makes.
+            for cut in [1, 12, 30, 47] {
+                let top = ours(cut, k, n, &a, [k, 1, n, 1], &b);
+                let bottom = ours(m - cut, k, n, &a[cut * k..], [k, 1, n, 1], &b);
+                let parts: Vec<f32> = top.into_iter().chain(bottom).collect();
+                assert!(
+                    whole.iter().zip(&parts).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{m}×{k}×{n}: cut at row {cut}"
+                );
+            }
         }
     }
 }
