@@ -315,6 +315,9 @@ fn products(c: &mut Criterion) {
         ("input_grad_256x300x300", BATCH, HIDDEN, HIDDEN, false, true),
         ("weight_grad_300x256x300", HIDDEN, BATCH, HIDDEN, true, false),
         ("critic_head_256x300x1", BATCH, HIDDEN, 1, false, false),
+        ("critic_head_weight_grad_300x256x1", HIDDEN, BATCH, 1, true, false),
+        ("actor_head_256x300x6", BATCH, HIDDEN, 6, false, false),
+        ("actor_head_weight_grad_300x256x6", HIDDEN, BATCH, 6, true, false),
         ("acting_1x300x300", 1, HIDDEN, HIDDEN, false, false),
     ];
     let mut g = c.benchmark_group("product");
