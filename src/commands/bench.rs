@@ -6,7 +6,7 @@ use std::time::Instant;
 use iterdiayn_envs::VecEnv;
 use serde_json::json;
 
-use crate::backend::cpu::{ProductClock, ProductTime};
+use crate::backend::cpu::{ProductClock, ProductShape, ProductTime};
 use crate::backend::{Backend, CpuBackend};
 use crate::cli::BenchArgs;
 use crate::config::{GpuProduct, Method, TrainConfig};
@@ -156,6 +156,19 @@ fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Valu
         "gflop_per_update": 2e-9 * time.multiply_adds as f64 / updates.max(1.0),
         "gflops_per_thread": 1e-9 * time.flops_per_thread_second(),
         "updates_per_sec_products_alone": updates_per_sec / share.max(f64::MIN_POSITIVE),
+        "by_shape": time.by_shape.iter().map(|s| {
+            let ProductShape { m, k, n, a_transposed, b_transposed } = s.shape;
+            let seconds = s.busy.as_secs_f64().max(f64::MIN_POSITIVE);
+            json!({
+                "shape": format!("{m}×{k}×{n}"),
+                "a_transposed": a_transposed,
+                "b_transposed": b_transposed,
+                "calls_per_update": s.calls as f64 / updates.max(1.0),
+                "us_per_call": 1e6 * seconds / s.calls.max(1) as f64,
+                "gflops": 2e-9 * (m * k * n) as f64 * s.calls as f64 / seconds,
+                "share": s.busy.as_secs_f64() / time.busy.as_secs_f64().max(f64::MIN_POSITIVE),
+            })
+        }).collect::<Vec<_>>(),
     })
 }
 
@@ -276,6 +289,22 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let f = |k: &str| p[k].as_f64().unwrap_or(0.0);
             println!("| products' share of the {} GEMM threads' time | {:.1} % |", p["threads"], 100.0 * f("share"));
             println!("| updates/s were the products all there is | {:.1} |", f("updates_per_sec_products_alone"));
+            println!("\nThe products by shape (C = A·B, m×k×n; ᵀ: read as a transpose), the longest first:\n");
+            println!("| product | calls per update | µs per call | GFLOPS per thread | share of the products' time |");
+            println!("|---|---|---|---|---|");
+            for s in p["by_shape"].as_array().into_iter().flatten() {
+                let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
+                let t = |k: &str| if s[k].as_bool() == Some(true) { "ᵀ" } else { "" };
+                let (a, b) = (t("a_transposed"), t("b_transposed"));
+                println!(
+                    "| {} (A{a}·B{b}) | {:.1} | {:.1} | {:.1} | {:.1} % |",
+                    s["shape"].as_str().unwrap_or(""),
+                    f("calls_per_update"),
+                    f("us_per_call"),
+                    f("gflops"),
+                    100.0 * f("share")
+                );
+            }
         }
         if let Some(kernels) = &kernels {
             let total = report["kernel_us_per_update"].as_f64().unwrap_or(0.0);

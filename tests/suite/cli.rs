@@ -309,9 +309,23 @@ fn bench_prints_one_json_object() {
     assert!(c["cpu_products"]["products_per_update"].as_f64().unwrap() >= 1.0, "{c}");
     let alone = c["cpu_products"]["updates_per_sec_products_alone"].as_f64().unwrap();
     assert!(alone >= c["updates_per_sec"].as_f64().unwrap(), "{c}");
+    // Each shape's share of the products' time, together all of it; and the first layer's
+    // product among them (the discriminator's, 8 rows of mountain car's 2 observations: 8×2×8).
+    let shapes = c["cpu_products"]["by_shape"].as_array().expect("cpu_products.by_shape");
+    let total: f64 = shapes.iter().map(|s| s["share"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-6, "{c}");
+    assert!(
+        shapes.iter().any(|s| s["shape"] == "8×2×8"
+            && !s["b_transposed"].as_bool().unwrap()
+            && (s["calls_per_update"].as_f64().unwrap() - 1.0).abs() < 0.05),
+        "{c}"
+    );
     let table = run(&[&["bench"][..], &short[..]].concat());
     ok(&table);
-    assert!(String::from_utf8_lossy(&table.stdout).contains("| updates_per_sec |"));
+    let table = String::from_utf8_lossy(&table.stdout);
+    // The default environment's (BipedalWalker's 24 observations) discriminator layer among the
+    // products by shape.
+    assert!(table.contains("| updates_per_sec |") && table.contains("| 8×24×8 (A·B) |"), "{table}");
     // Updates of three runs side by side; kernel times only where there is a GPU.
     let three = run(&[&["bench"][..], &short[..], &["--runs", "3", "--json"][..]].concat());
     ok(&three);

@@ -21,7 +21,7 @@ mod tensor;
 
 use std::marker::PhantomData;
 
-pub use clock::{ProductClock, ProductTime};
+pub use clock::{ProductClock, ProductShape, ProductTime, ShapeTime};
 pub use real::{ProductKernel, Real};
 pub use tensor::CpuTensor;
 

@@ -103,7 +103,9 @@ macro_rules! real {
                 csb: isize,
                 c: &mut [MaybeUninit<Self>],
             ) {
-                super::clock::timed(m * k * n, || $gemm(m, k, n, a, rsa, csa, b, rsb, csb, c))
+                super::clock::timed(super::clock::ProductShape::of(m, k, n, csa, csb), || {
+                    $gemm(m, k, n, a, rsa, csa, b, rsb, csb, c)
+                })
             }
         }
     };
