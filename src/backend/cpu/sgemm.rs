@@ -41,13 +41,14 @@ pub(super) fn available() -> bool {
     *AVX512.get_or_init(|| is_x86_feature_detected!("avx512f"))
 }
 
-/// Products with at most this many columns and a transposed A are computed as their transpose.
+/// Products with at most this many columns take the narrow paths: as their transpose where A is
+/// a transpose, as dot products where A is row-major.
 const NARROW: usize = 16;
 
 thread_local! {
     /// Each thread's packed panels of B and of A, kept between products.
     static PACKED: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
-    /// Each thread's transposed C of a narrow product.
+    /// Each thread's scratch for a narrow product: its transposed C, or B's columns together.
     static TRANSPOSED: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
@@ -245,12 +246,9 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
     for (p, panel) in packed.chunks_exact_mut(kc * NR).enumerate() {
         let j0 = p * NR;
         let width = NR.min(n - j0);
-        if width < NR {
-            panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
-        }
         if rsb == 1 {
             // B is a transpose: its columns are contiguous, so move 16×16 blocks through
-            // registers.
+            // registers (which also write the zeros past B's last column).
             for half in 0..2 {
                 let first = j0 + 16 * half;
                 let columns = (n.max(first) - first).min(16);
@@ -266,6 +264,9 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
                 }
             }
             continue;
+        }
+        if width < NR {
+            panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
         }
         // Read down each column of B.
         for j in 0..width {
@@ -527,7 +528,9 @@ mod tests {
         for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (5, 3)] {
             let csb = kc + 3;
             let b = numbers(n * csb, 9);
-            let mut packed = Vec::new();
+            // Left over from a larger product, as the thread's buffer is: every number must be
+            // written, the padding's zeros included.
+            let mut packed = vec![f32::NAN; 16 * 300 * NR];
             pack_b(&b, kc, n, 1, csb, &mut packed);
             for (p, panel) in packed.chunks_exact(kc * NR).enumerate() {
                 for kk in 0..kc {
