@@ -27,10 +27,12 @@ use std::sync::OnceLock;
 const MR: usize = 12;
 /// Columns of C in a tile: two 16-lane vectors.
 const NR: usize = 32;
-/// Depth of one pass over packed B: a panel of B (KC×NR, 32 KiB) then fits the first-level cache
-/// (48 KiB here) beside the rows of A streaming past it. A deeper product takes several passes,
-/// each continuing the chains where the last stopped.
-const KC: usize = 256;
+/// Greatest depth of one pass over B. A deeper product takes several passes of equal depth, each
+/// continuing the chains where the last stopped: the network's depths of 300 and 256 take two of
+/// 150 and 128. A panel of B (at most KC×NR, 20 KiB, more where B is read in place and its rows
+/// straddle cache lines) then stays in the first-level cache (48 KiB here) beside the rows of A
+/// streaming past it; one pass of 256 did the weight gradient 0.9× as fast (docs/performance.md).
+const KC: usize = 160;
 /// Rows of A packed at a time, where A must be packed (its columns not contiguous): all the rows
 /// of the network's products (at most 300), 300 KiB in the second-level cache.
 const MC: usize = 312;
@@ -168,8 +170,9 @@ fn blocked(
 ) {
     PACKED.with_borrow_mut(|(packed_b, packed_a)| {
         let panels = n.div_ceil(NR);
-        for k0 in (0..k).step_by(KC) {
-            let kc = KC.min(k - k0);
+        let depth = k.div_ceil(k.div_ceil(KC));
+        for k0 in (0..k).step_by(depth) {
+            let kc = depth.min(k - k0);
             let continues = k0 > 0;
             // Rows of B with contiguous columns are read in place, others packed first; either
             // way panel p starts `p · panel_offset` in, its rows `b_row` apart.
@@ -395,6 +398,15 @@ unsafe fn tile<const R: usize, const FULL: bool>(
 ) {
     let row: [usize; R] = std::array::from_fn(|i| i.min(height - 1) * a_row);
     let masks = [lanes(width), lanes(width.saturating_sub(16))];
+    // Ask for C's lines now, so that the stores after the loop find them in cache: a C that was
+    // not written lately (an output buffer, a gradient) would otherwise stall the tile's end on
+    // its misses, one after the other.
+    for i in 0..height {
+        let row = c.add(i * ldc);
+        for column in [0, 16, width - 1] {
+            _mm_prefetch::<_MM_HINT_T0>(row.add(column).cast());
+        }
+    }
     let mut acc = [[_mm512_setzero_ps(); 2]; R];
     if continues {
         for (i, acc) in acc.iter_mut().enumerate().take(height) {
