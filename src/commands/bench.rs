@@ -157,15 +157,16 @@ fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Valu
         "gflops_per_thread": 1e-9 * time.flops_per_thread_second(),
         "updates_per_sec_products_alone": updates_per_sec / share.max(f64::MIN_POSITIVE),
         "by_shape": time.by_shape.iter().map(|s| {
-            let ProductShape { m, k, n, a_transposed, b_transposed } = s.shape;
+            let ProductShape { m, k, n, a_transposed, b_transposed, zero_rows_skipped } = s.shape;
             let seconds = s.busy.as_secs_f64().max(f64::MIN_POSITIVE);
             json!({
                 "shape": format!("{m}×{k}×{n}"),
                 "a_transposed": a_transposed,
                 "b_transposed": b_transposed,
+                "zero_rows_skipped": zero_rows_skipped,
                 "calls_per_update": s.calls as f64 / updates.max(1.0),
                 "us_per_call": 1e6 * seconds / s.calls.max(1) as f64,
-                "gflops": 2e-9 * (m * k * n) as f64 * s.calls as f64 / seconds,
+                "gflops": 2e-9 * s.multiply_adds as f64 / seconds,
                 "share": s.busy.as_secs_f64() / time.busy.as_secs_f64().max(f64::MIN_POSITIVE),
             })
         }).collect::<Vec<_>>(),
@@ -296,8 +297,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
                 let t = |k: &str| if s[k].as_bool() == Some(true) { "ᵀ" } else { "" };
                 let (a, b) = (t("a_transposed"), t("b_transposed"));
+                let skipped =
+                    if s["zero_rows_skipped"].as_bool() == Some(true) { ", A's zero rows skipped" } else { "" };
                 println!(
-                    "| {} (A{a}·B{b}) | {:.1} | {:.1} | {:.1} | {:.1} % |",
+                    "| {} (A{a}·B{b}{skipped}) | {:.1} | {:.1} | {:.1} | {:.1} % |",
                     s["shape"].as_str().unwrap_or(""),
                     f("calls_per_update"),
                     f("us_per_call"),

@@ -3,6 +3,7 @@
 //!
 //! Off unless a [`ProductClock`] is running; when off, a product pays one relaxed load.
 
+use std::cell::Cell;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -12,7 +13,14 @@ static ON: AtomicBool = AtomicBool::new(false);
 static NANOS: AtomicU64 = AtomicU64::new(0);
 static CALLS: AtomicU64 = AtomicU64::new(0);
 static MULTIPLY_ADDS: AtomicU64 = AtomicU64::new(0);
-static BY_SHAPE: Mutex<Option<HashMap<ProductShape, (u64, u64)>>> = Mutex::new(None);
+/// Per shape: calls, nanoseconds, multiply-adds.
+static BY_SHAPE: Mutex<Option<HashMap<ProductShape, [u64; 3]>>> = Mutex::new(None);
+
+thread_local! {
+    /// The rows of the product that the one now computed on this thread stands for, where that
+    /// is a product of its rows other than zero ([`rows_skipped`]).
+    static ASKED_ROWS: Cell<Option<usize>> = const { Cell::new(None) };
+}
 
 /// A product as the backend computes it: C (m×n) ← A (m×k) · B (k×n), each operand row-major or
 /// read as a transpose.
@@ -28,13 +36,25 @@ pub struct ProductShape {
     pub a_transposed: bool,
     /// B is read as a transpose.
     pub b_transposed: bool,
+    /// Only A's rows other than zero were multiplied (m counts them all).
+    pub zero_rows_skipped: bool,
 }
 
 impl ProductShape {
     /// The shape of a product whose A and B have these column strides (1: row-major).
     pub(super) fn of(m: usize, k: usize, n: usize, csa: isize, csb: isize) -> Self {
-        Self { m, k, n, a_transposed: csa != 1 && k > 1, b_transposed: csb != 1 && n > 1 }
+        Self { m, k, n, a_transposed: csa != 1 && k > 1, b_transposed: csb != 1 && n > 1, zero_rows_skipped: false }
     }
+}
+
+/// Run `product`, a product of the rows other than zero of one of `m` rows, counted as that
+/// product with its zero rows skipped (so that `bench` lists one shape, not one per count of
+/// zero rows), its multiply-adds those computed.
+pub(super) fn rows_skipped<R>(m: usize, product: impl FnOnce() -> R) -> R {
+    ASKED_ROWS.set(Some(m));
+    let result = product();
+    ASKED_ROWS.set(None);
+    result
 }
 
 /// Time `product` of `shape` when a clock is running (on whichever thread computes it).
@@ -46,13 +66,19 @@ pub(super) fn timed(shape: ProductShape, product: impl FnOnce()) {
     let start = Instant::now();
     product();
     let nanos = start.elapsed().as_nanos() as u64;
+    let multiply_adds = (shape.m * shape.k * shape.n) as u64;
     NANOS.fetch_add(nanos, Ordering::Relaxed);
     CALLS.fetch_add(1, Ordering::Relaxed);
-    MULTIPLY_ADDS.fetch_add((shape.m * shape.k * shape.n) as u64, Ordering::Relaxed);
+    MULTIPLY_ADDS.fetch_add(multiply_adds, Ordering::Relaxed);
+    let shape = match ASKED_ROWS.get() {
+        Some(m) => ProductShape { m, zero_rows_skipped: true, ..shape },
+        None => shape,
+    };
     let mut by_shape = BY_SHAPE.lock().unwrap_or_else(|e| e.into_inner());
-    let (calls, busy) = by_shape.get_or_insert_with(HashMap::new).entry(shape).or_default();
-    *calls += 1;
-    *busy += nanos;
+    let counts = by_shape.get_or_insert_with(HashMap::new).entry(shape).or_default();
+    for (count, add) in counts.iter_mut().zip([1, nanos, multiply_adds]) {
+        *count += add;
+    }
 }
 
 /// Counts the products computed, and the thread time they take, from its start to its stop. One
@@ -86,6 +112,8 @@ pub struct ShapeTime {
     pub calls: u64,
     /// Their thread time.
     pub busy: Duration,
+    /// Their multiply-adds (fewer than m·k·n each where zero rows were skipped).
+    pub multiply_adds: u64,
 }
 
 impl ProductClock {
@@ -106,7 +134,12 @@ impl ProductClock {
         let counted = BY_SHAPE.lock().unwrap_or_else(|e| e.into_inner()).take().unwrap_or_default();
         let mut by_shape: Vec<ShapeTime> = counted
             .into_iter()
-            .map(|(shape, (calls, busy))| ShapeTime { shape, calls, busy: Duration::from_nanos(busy) })
+            .map(|(shape, [calls, busy, multiply_adds])| ShapeTime {
+                shape,
+                calls,
+                busy: Duration::from_nanos(busy),
+                multiply_adds,
+            })
             .collect();
         by_shape.sort_by_key(|s| (std::cmp::Reverse(s.busy), s.shape.m, s.shape.k, s.shape.n));
         ProductTime {
@@ -139,20 +172,34 @@ mod tests {
 
     #[test]
     fn the_clock_counts_the_products_computed_while_it_runs() {
-        let x = CpuTensor::<f32>::zeros([1, 256, 300]);
+        let x = CpuTensor::<f32> { data: vec![1.0; 256 * 300], shape: [1, 256, 300] };
+        // Three rows in four zero: the product of the others stands for the whole.
+        let mut sparse = x.clone();
+        sparse.data.chunks_mut(300).enumerate().filter(|(i, _)| i % 4 != 0).for_each(|(_, row)| row.fill(0.0));
         let (w, b) = (CpuTensor::<f32>::zeros([1, 300, 300]), CpuTensor::<f32>::zeros([1, 1, 300]));
         let clock = ProductClock::start();
         for _ in 0..4 {
             linear(&x, &w, &b, Activation::Relu);
         }
+        linear(&sparse, &w, &b, Activation::Relu);
         let t = clock.stop();
+        let skipped: Vec<_> = t.by_shape.iter().filter(|s| s.shape.zero_rows_skipped).collect();
+        assert!(!skipped.is_empty(), "{:?}", t.by_shape);
+        for s in skipped {
+            let ProductShape { m, k, n, .. } = s.shape;
+            assert_eq!((k, n), (300, 300));
+            assert_eq!(s.multiply_adds, s.calls * (m / 4 * k * n) as u64, "a quarter of the rows computed");
+        }
         // Other tests compute products beside this one, so these are lower bounds.
         assert!(t.calls >= 4 && t.multiply_adds >= 4 * 256 * 300 * 300, "{t:?}");
         assert!(t.flops_per_thread_second() > 0.0);
         assert!(t.busy > Duration::ZERO && t.wall > Duration::ZERO, "{t:?}");
         assert!(t.share(2) > 0.0);
         // The layer's product, by its shape (split in halves of rows where two cores are).
-        let layer = t.by_shape.iter().filter(|s| s.shape.k == 300 && s.shape.n == 300 && !s.shape.a_transposed);
+        let layer = t.by_shape.iter().filter(|s| {
+            let ProductShape { k, n, a_transposed, zero_rows_skipped, .. } = s.shape;
+            (k, n, a_transposed, zero_rows_skipped) == (300, 300, false, false)
+        });
         let rows: u64 = layer.map(|s| s.calls * s.shape.m as u64).sum();
         assert!(rows >= 4 * 256, "{:?}", t.by_shape);
         assert!(t.by_shape.windows(2).all(|w| w[0].busy >= w[1].busy), "the longest first");

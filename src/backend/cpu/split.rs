@@ -86,6 +86,12 @@ impl<'a, F: Real> Parts<'a, F> {
     }
 
     /// `A·B` (see [`Real::product`]) in these `m·n` cells.
+    ///
+    /// Where an eighth or more of a row-major A's rows are zero (the input gradient of the critic
+    /// whose value was not the smaller of the two, in the actor's loss: half the batch), only the
+    /// other rows are multiplied, and C's rows of zero rows are zeros, as the product gives them
+    /// (each number's chain of zero multiply-adds ends at +0 for finite B). A row's numbers do not
+    /// depend on the rows beside it, so the result is the same to the bit.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn product(
         self,
@@ -100,7 +106,31 @@ impl<'a, F: Real> Parts<'a, F> {
         csb: isize,
     ) -> &'a mut [F] {
         assert_eq!(self.cells.len(), m * n, "the product fills its cells");
-        F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
+        // A row with a number other than zero is found at its first number, as a rule.
+        let row = |i: usize| &a[i * rsa as usize..][..k];
+        let live: Vec<usize> = if csa == 1 && k > 0 && n > 0 {
+            (0..m).filter(|&i| row(i).iter().any(|&x| x != F::ZERO)).collect()
+        } else {
+            Vec::new()
+        };
+        if csa != 1 || k == 0 || n == 0 || live.len() * 8 > m * 7 {
+            F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
+            return self.initialised();
+        }
+        let rows: Vec<F> = live.iter().flat_map(|&i| row(i).iter().copied()).collect();
+        let mut product = Vec::with_capacity(live.len() * n);
+        super::clock::rows_skipped(m, || {
+            F::product(live.len(), k, n, &rows, k as isize, 1, b, rsb, csb, product.spare_capacity_mut())
+        });
+        // SAFETY: the product wrote all of its live.len()·n numbers.
+        unsafe { product.set_len(live.len() * n) };
+        let mut computed = live.iter().zip(product.chunks_exact(n)).peekable();
+        for (i, out) in self.cells.chunks_exact_mut(n).enumerate() {
+            match computed.next_if(|(&r, _)| r == i) {
+                Some((_, values)) => out.iter_mut().zip(values).for_each(|(c, &v)| _ = c.write(v)),
+                None => out.fill(MaybeUninit::new(F::ZERO)),
+            }
+        }
         self.initialised()
     }
 
@@ -155,4 +185,34 @@ pub(super) fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usiz
         || each(0, first),
         || each(half, second.lock().expect("one user").take().expect("the helper runs once")),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{self, RngKey};
+
+    /// The actor's loss reaches each action through one critic only, so half the rows of that
+    /// critic's input gradient are zero: the product of the other rows alone must give every
+    /// number the whole product gives, to the bit, the zero rows' included.
+    #[test]
+    fn a_product_skipping_zero_rows_equals_the_whole_product_bit_for_bit() {
+        let (m, k, n) = (256, 300, 300);
+        let key = RngKey::new(7, rng::Stream::Init);
+        let mut a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        // Rows zero in runs and alone, one of negative zeros; the last row zero too.
+        for i in (0..m).filter(|i| i % 3 == 0 || (40..90).contains(i) || *i == m - 1) {
+            let zero = if i == 42 { -0.0 } else { 0.0 };
+            a[i * k..(i + 1) * k].fill(zero);
+        }
+        let mut whole = vec![MaybeUninit::new(f32::NAN); m * n];
+        f32::product(m, k, n, &a, k as isize, 1, &b, n as isize, 1, &mut whole);
+        let whole: Vec<u32> = whole.iter().map(|v| unsafe { v.assume_init() }.to_bits()).collect();
+        let skipped = made_in_parts([1, m, n], |c| _ = c.product(m, k, n, &a, k as isize, 1, &b, n as isize, 1));
+        let skipped: Vec<u32> = skipped.data.iter().map(|v| v.to_bits()).collect();
+        assert!(whole.iter().take(n).all(|&v| v == 0), "a zero row's product is +0 throughout");
+        let differ = whole.iter().zip(&skipped).filter(|(w, s)| w != s).count();
+        assert_eq!(differ, 0, "{differ} numbers differ from the whole product");
+    }
 }
