@@ -3,9 +3,9 @@
 //!
 //! matrixmultiply's AVX-512 tile is 16×16: sixteen multiply-adds for one load of B and sixteen
 //! broadcasts, so its loop waits on loads as much as on arithmetic, and it packs every operand.
-//! This tile reads operands with contiguous columns in place, and does the update's 256×300×300
-//! products 1.5–1.8× as fast on the development machine with operands in cache, its whole update
-//! about 1.4× (docs/performance.md).
+//! This tile reads A in place where its columns are contiguous, packs B into panels that start on
+//! cache lines, and does the update's 256×300×300 products 1.5–1.8× as fast on the development
+//! machine with operands in cache, its whole update about 1.4× (docs/performance.md).
 //!
 //! Narrow products (C with one to sixteen columns: the heads) would fill a few lanes of each
 //! tile. One of a transposed A (a head's weight gradient) is computed as its transpose, so that
@@ -29,9 +29,9 @@ const MR: usize = 12;
 const NR: usize = 32;
 /// Greatest depth of one pass over B. A deeper product takes several passes of equal depth, each
 /// continuing the chains where the last stopped: the network's depths of 300 and 256 take two of
-/// 150 and 128. A panel of B (at most KC×NR, 20 KiB, more where B is read in place and its rows
-/// straddle cache lines) then stays in the first-level cache (48 KiB here) beside the rows of A
-/// streaming past it; one pass of 256 did the weight gradient 0.9× as fast (docs/performance.md).
+/// 150 and 128. A packed panel of B (at most KC×NR, 20 KiB) then stays in the first-level cache
+/// (48 KiB here) beside the rows of A streaming past it; one pass of 256 did the weight gradient
+/// 0.9× as fast (docs/performance.md).
 const KC: usize = 160;
 /// Rows of A packed at a time, where A must be packed (its columns not contiguous): all the rows
 /// of the network's products (at most 300), 300 KiB in the second-level cache.
@@ -100,8 +100,7 @@ pub(super) fn product(
     if n <= NARROW && m >= NR && rsa == 1 {
         // A narrow C of a transposed A (a head's weight gradient xᵀ·dz): C's columns would fill
         // a few lanes of each tile, so compute Cᵀ = Bᵀ·Aᵀ, whose rows are C's few columns and
-        // whose B, A's contiguous columns, is read in place. Each number is the same chain as
-        // in C.
+        // whose B is A's contiguous columns. Each number is the same chain as in C.
         return TRANSPOSED.with_borrow_mut(|t| {
             t.clear();
             t.reserve(n * m);
@@ -174,14 +173,11 @@ fn blocked(
         for k0 in (0..k).step_by(depth) {
             let kc = depth.min(k - k0);
             let continues = k0 > 0;
-            // Rows of B with contiguous columns are read in place, others packed first; either
-            // way panel p starts `p · panel_offset` in, its rows `b_row` apart.
-            let (b_block, panel_offset, b_row) = if csb == 1 {
-                (b[k0 * rsb..].as_ptr(), NR, rsb)
-            } else {
-                pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
-                (packed_b.as_ptr(), kc * NR, NR)
-            };
+            // B is packed, panel p `p · kc · NR` numbers in, even where its rows are contiguous:
+            // read in place, rows 300 numbers apart straddle cache lines, so that most loads of
+            // a vector touch two, and the packed panels gave the products 1.07–1.13× the speed.
+            let start = pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+            let b_block = packed_b[start..].as_ptr();
             let mut i0 = 0;
             while i0 < m {
                 // Rows of A with contiguous columns are read in place; others are packed first.
@@ -201,30 +197,24 @@ fn blocked(
                     let width = NR.min(n - j0);
                     for r0 in (0..rows).step_by(MR) {
                         let height = MR.min(rows - r0);
-                        let tile = match (height, width == NR) {
-                            (1, false) => tile::<1, false>,
-                            (1, true) => tile::<1, true>,
-                            (2, false) => tile::<2, false>,
-                            (2, true) => tile::<2, true>,
-                            (3 | 4, false) => tile::<4, false>,
-                            (3 | 4, true) => tile::<4, true>,
-                            (5..=8, false) => tile::<8, false>,
-                            (5..=8, true) => tile::<8, true>,
-                            (_, false) => tile::<MR, false>,
-                            (_, true) => tile::<MR, true>,
+                        let tile = match height {
+                            1 => tile::<1>,
+                            2 => tile::<2>,
+                            3 | 4 => tile::<4>,
+                            5..=8 => tile::<8>,
+                            _ => tile::<MR>,
                         };
                         // SAFETY: the tile reads `kc` steps of A's rows i0 + r0 … (in A, or in
-                        // its packing) and of the panel's `width` columns (in B, or in its
-                        // packing), and writes `height` rows of `width` numbers of C from row
-                        // i0 + r0, column j0, all within the m×n block.
+                        // its packing) and of the packed panel's NR columns, and writes `height`
+                        // rows of `width` numbers of C from row i0 + r0, column j0, all within
+                        // the m×n block.
                         unsafe {
                             tile(
                                 kc,
                                 a_block.add(r0 * tile_offset),
                                 a_row,
                                 a_step,
-                                b_block.add(p * panel_offset),
-                                b_row,
+                                b_block.add(p * kc * NR),
                                 c.add((i0 + r0) * n + j0),
                                 n,
                                 height,
@@ -240,13 +230,19 @@ fn blocked(
     });
 }
 
-/// Pack `kc` rows of a B whose rows are not contiguous (from `b`) into panels of NR columns, each
-/// kc×NR row-major, the last one padded with zeros. `packed` keeps its length from the last
-/// product where that is enough: every number a panel holds is written here.
-fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) {
-    let panels = n.div_ceil(NR);
-    packed.resize(panels * kc * NR, 0.0);
-    for (p, panel) in packed.chunks_exact_mut(kc * NR).enumerate() {
+/// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
+/// padded with zeros, from the returned position of `packed`, which starts a cache line. `packed`
+/// keeps its length from the last product where that is enough: every number a panel holds is
+/// written here.
+fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) -> usize {
+    let len = n.div_ceil(NR) * kc * NR;
+    // Sixteen numbers to a 64-byte line: at most fifteen before the first whole line.
+    packed.resize(len + 15, 0.0);
+    let start = match packed.as_ptr().align_offset(64) {
+        start @ 0..=15 => start,
+        _ => 0, // (allowed to be unknown: then the panels are merely slower to read)
+    };
+    for (p, panel) in packed[start..start + len].chunks_exact_mut(kc * NR).enumerate() {
         let j0 = p * NR;
         let width = NR.min(n - j0);
         if rsb == 1 {
@@ -271,6 +267,12 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
         if width < NR {
             panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
         }
+        if csb == 1 {
+            for (kk, row) in panel.chunks_exact_mut(NR).enumerate() {
+                row[..width].copy_from_slice(&b[kk * rsb + j0..][..width]);
+            }
+            continue;
+        }
         // Read down each column of B.
         for j in 0..width {
             let column = &b[(j0 + j) * csb..];
@@ -279,6 +281,7 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
             }
         }
     }
+    start
 }
 
 /// `to`'s first `depth` rows of 16 numbers, `to_row` apart, ← the transpose of the `columns` ×
@@ -373,23 +376,22 @@ unsafe fn copy_padded(from: *const f32, count: usize, to: *mut f32, len: usize) 
 }
 
 /// One `height`×`width` tile of C (`height` ≤ R ≤ MR, `width` ≤ NR): `kc` steps, step s
-/// multiplying A's numbers `a + i·a_row + s·a_step` (i < R) with the `width` numbers at
-/// `b + s·b_row`. The tile continues the chains in C when `continues`, else starts them from zero.
-/// Rows of A past `height` repeat the last row, so every read stays where A's rows are; R is a
-/// constant, so a short tile (a product of one row, the last rows of a product) does only its
-/// own rows' work. `FULL` says `width` is NR.
+/// multiplying A's numbers `a + i·a_row + s·a_step` (i < R) with the NR numbers at `b + s·NR` (a
+/// packed panel's row, zeros past `width`). The tile continues the chains in C when `continues`,
+/// else starts them from zero. Rows of A past `height` repeat the last row, so every read stays
+/// where A's rows are; R is a constant, so a short tile (a product of one row, the last rows of a
+/// product) does only its own rows' work.
 ///
 /// SAFETY: the caller guarantees those reads and the writes of `height` rows of `width` numbers,
 /// `ldc` apart, from `c`, and that AVX-512F is present.
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn tile<const R: usize, const FULL: bool>(
+unsafe fn tile<const R: usize>(
     kc: usize,
     a: *const f32,
     a_row: usize,
     a_step: usize,
     b: *const f32,
-    b_row: usize,
     c: *mut f32,
     ldc: usize,
     height: usize,
@@ -417,13 +419,8 @@ unsafe fn tile<const R: usize, const FULL: bool>(
     }
     let (mut a, mut b) = (a, b);
     for _ in 0..kc {
-        // A full panel's rows are whole vectors; a last, narrower one read in place ends where
-        // B's row does, so its loads are masked (a masked load costs an arithmetic port here).
-        let (b0, b1) = if FULL {
-            (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)))
-        } else {
-            (_mm512_maskz_loadu_ps(masks[0], b), _mm512_maskz_loadu_ps(masks[1], b.add(16)))
-        };
+        // A panel's rows are whole vectors, a last, narrower one's padded with zeros.
+        let (b0, b1) = (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)));
         // Unrolled by the compiler: R is a constant, and the accumulators stay in registers.
         for (i, acc) in acc.iter_mut().enumerate() {
             let ai = _mm512_set1_ps(*a.add(row[i]));
@@ -431,7 +428,7 @@ unsafe fn tile<const R: usize, const FULL: bool>(
             acc[1] = _mm512_fmadd_ps(ai, b1, acc[1]);
         }
         a = a.add(a_step);
-        b = b.add(b_row);
+        b = b.add(NR);
     }
     for (i, acc) in acc.iter().enumerate().take(height) {
         for (half, (&sum, &mask)) in acc.iter().zip(&masks).enumerate() {
@@ -534,22 +531,31 @@ mod tests {
     }
 
     #[test]
-    fn transposed_b_packs_as_read_one_number_at_a_time() {
+    fn b_packs_as_read_one_number_at_a_time_into_panels_on_cache_lines() {
         assert!(available(), "this machine has no AVX-512: the AVX-512 packing cannot be tested here");
-        // Panels full and partial, depths off the 16-number blocks.
+        // Panels full and partial, depths off the 16-number blocks; B transposed (packed through
+        // registers) and row-major (copied by rows), its rows or columns apart by more than kc
+        // or n.
         for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (5, 3)] {
-            let csb = kc + 3;
-            let b = numbers(n * csb, 9);
-            // Left over from a larger product, as the thread's buffer is: every number must be
-            // written, the padding's zeros included.
-            let mut packed = vec![f32::NAN; 16 * 300 * NR];
-            pack_b(&b, kc, n, 1, csb, &mut packed);
-            for (p, panel) in packed.chunks_exact(kc * NR).enumerate() {
-                for kk in 0..kc {
-                    for jj in 0..NR {
-                        let j = p * NR + jj;
-                        let want = if j < n { b[j * csb + kk] } else { 0.0 };
-                        assert_eq!(panel[kk * NR + jj], want, "kc {kc}, n {n}: B[{kk}][{j}]");
+            for transposed in [true, false] {
+                let (rsb, csb) = if transposed { (1, kc + 3) } else { (n + 3, 1) };
+                let b = numbers(kc * n * 2 + 3 * kc.max(n), 9);
+                // Left over from a larger product, as the thread's buffer is: every number must
+                // be written, the padding's zeros included.
+                let mut packed = vec![f32::NAN; 16 * 300 * NR];
+                let start = pack_b(&b, kc, n, rsb, csb, &mut packed);
+                assert_eq!(packed[start..].as_ptr() as usize % 64, 0, "the panels start a cache line");
+                for (p, panel) in packed[start..].chunks_exact(kc * NR).take(n.div_ceil(NR)).enumerate() {
+                    for kk in 0..kc {
+                        for jj in 0..NR {
+                            let j = p * NR + jj;
+                            let want = if j < n { b[kk * rsb + j * csb] } else { 0.0 };
+                            assert_eq!(
+                                panel[kk * NR + jj],
+                                want,
+                                "kc {kc}, n {n}, transposed {transposed}: B[{kk}][{j}]"
+                            );
+                        }
                     }
                 }
             }
