@@ -264,14 +264,24 @@ fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut V
             }
             continue;
         }
-        if width < NR {
-            panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
-        }
         if csb == 1 {
+            // B's rows are contiguous: each row of the panel is two masked vector moves (a call
+            // to `memcpy` for 128 bytes costs more than the copy), zeros past B's last column.
+            let halves = [width.min(16), width.saturating_sub(16)];
             for (kk, row) in panel.chunks_exact_mut(NR).enumerate() {
-                row[..width].copy_from_slice(&b[kk * rsb + j0..][..width]);
+                let from = &b[kk * rsb + j0..][..width];
+                for (half, &count) in halves.iter().enumerate() {
+                    // SAFETY: `from` holds `count` numbers from 16·half, `row` 16 from there;
+                    // AVX-512F is present wherever this module's product runs.
+                    unsafe {
+                        copy_padded(from.as_ptr().wrapping_add(16 * half), count, row.as_mut_ptr().add(16 * half), 16)
+                    };
+                }
             }
             continue;
+        }
+        if width < NR {
+            panel.chunks_exact_mut(NR).for_each(|row| row[width..].fill(0.0));
         }
         // Read down each column of B.
         for j in 0..width {
