@@ -60,13 +60,15 @@ pub(super) fn linear_backward<F: Real>(
             })
         })
     };
-    let grads_of = |split: bool| {
-        let dw = made_in_parts([p, inp, out], |dw| {
+    let dw_of = |split: bool| {
+        made_in_parts([p, inp, out], |dw| {
             per_run(dw, inp * out, |r, dwr, one_run| {
                 let (a, b) = (x.run(r), dz.run(r));
                 gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, dwr);
             })
-        });
+        })
+    };
+    let db_of = || {
         let mut db = CpuTensor::zeros([p, 1, out]);
         for r in 0..p {
             let dbr = &mut db.data[r * out..(r + 1) * out];
@@ -76,16 +78,22 @@ pub(super) fn linear_backward<F: Real>(
                 }
             }
         }
-        LinearGrads { weight: dw, bias: db }
+        db
     };
     let (dx, grads) = if p == 1 && want_dx && want_grads && rows * inp * out >= SPLIT_MIN_WORK {
-        // One run needing both: the two products side by side, one per core, each whole.
-        let dx = std::sync::Mutex::new(None);
-        let mut grads = None;
-        super::pair::join(|| grads = Some(grads_of(false)), || *dx.lock().expect("one user") = Some(dx_of(false)));
-        (dx.into_inner().expect("one user"), grads)
+        // One run needing both: the two products side by side, one per core, each whole; the
+        // bias's sums beside the input gradient, whose product is the quicker (a transposed A
+        // is packed one column at a time).
+        let dx_db = std::sync::Mutex::new(None);
+        let mut dw = None;
+        super::pair::join(
+            || dw = Some(dw_of(false)),
+            || *dx_db.lock().expect("one user") = Some((dx_of(false), db_of())),
+        );
+        let (dx, db) = dx_db.into_inner().expect("one user").expect("the helper ran");
+        (Some(dx), dw.map(|weight| LinearGrads { weight, bias: db }))
     } else {
-        (want_dx.then(|| dx_of(true)), want_grads.then(|| grads_of(true)))
+        (want_dx.then(|| dx_of(true)), want_grads.then(|| LinearGrads { weight: dw_of(true), bias: db_of() }))
     };
     if let (Some(into), Some(grads)) = (into, grads) {
         check(into.weight.shape == w.shape && into.bias.shape == [p, 1, out], "linear_backward gradients");

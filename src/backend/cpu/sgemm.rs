@@ -232,12 +232,12 @@ fn blocked(
 
 /// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
 /// padded with zeros, from the returned position of `packed`, which starts a cache line. `packed`
-/// keeps its length from the last product where that is enough: every number a panel holds is
-/// written here.
+/// is never shrunk: every number a panel holds is written here.
 fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) -> usize {
     let len = n.div_ceil(NR) * kc * NR;
-    // Sixteen numbers to a 64-byte line: at most fifteen before the first whole line.
-    packed.resize(len + 15, 0.0);
+    // Sixteen numbers to a 64-byte line: at most fifteen before the first whole line. Never
+    // shrunk, so that products of other sizes between two of this one do not fill it again.
+    packed.resize(packed.len().max(len + 15), 0.0);
     let start = match packed.as_ptr().align_offset(64) {
         start @ 0..=15 => start,
         _ => 0, // (allowed to be unknown: then the panels are merely slower to read)
@@ -348,8 +348,8 @@ unsafe fn transpose_block(
 /// numbers of one column together, the last tile padded with zeros.
 fn pack_a(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usize, packed: &mut Vec<f32>) {
     let tiles = rows.div_ceil(MR);
-    packed.resize(tiles * kc * MR, 0.0);
-    for (t, tile) in packed.chunks_exact_mut(kc * MR).enumerate() {
+    packed.resize(packed.len().max(tiles * kc * MR), 0.0);
+    for (t, tile) in packed[..tiles * kc * MR].chunks_exact_mut(kc * MR).enumerate() {
         let r0 = t * MR;
         let height = MR.min(rows - r0);
         for (kk, column) in tile.chunks_exact_mut(MR).enumerate() {
