@@ -176,8 +176,16 @@ fn blocked(
             // B is packed, panel p `p · kc · NR` numbers in, even where its rows are contiguous:
             // read in place, rows 300 numbers apart straddle cache lines, so that most loads of
             // a vector touch two, and the packed panels gave the products 1.07–1.13× the speed.
-            let start = pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
-            let b_block = packed_b[start..].as_ptr();
+            // Not for a few rows of A (acting, a head's weight gradient as its transpose): each
+            // number of B then serves at most sixteen, and its packing would cost more than the
+            // loads it speeds up; such a B's contiguous rows are read in place, `b_row` apart.
+            let in_place = csb == 1 && m <= NARROW;
+            let (b_block, panel_offset, b_row) = if in_place {
+                (b[k0 * rsb..].as_ptr(), NR, rsb)
+            } else {
+                let start = pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+                (packed_b[start..].as_ptr(), kc * NR, NR)
+            };
             let mut i0 = 0;
             while i0 < m {
                 // Rows of A with contiguous columns are read in place; others are packed first.
@@ -197,24 +205,31 @@ fn blocked(
                     let width = NR.min(n - j0);
                     for r0 in (0..rows).step_by(MR) {
                         let height = MR.min(rows - r0);
-                        let tile = match height {
-                            1 => tile::<1>,
-                            2 => tile::<2>,
-                            3 | 4 => tile::<4>,
-                            5..=8 => tile::<8>,
-                            _ => tile::<MR>,
+                        // A last panel narrower than NR read in place ends where B's rows do.
+                        let tile = match (height, in_place && width < NR) {
+                            (1, false) => tile::<1, false>,
+                            (1, true) => tile::<1, true>,
+                            (2, false) => tile::<2, false>,
+                            (2, true) => tile::<2, true>,
+                            (3 | 4, false) => tile::<4, false>,
+                            (3 | 4, true) => tile::<4, true>,
+                            (5..=8, false) => tile::<8, false>,
+                            (5..=8, true) => tile::<8, true>,
+                            (_, false) => tile::<MR, false>,
+                            (_, true) => tile::<MR, true>,
                         };
                         // SAFETY: the tile reads `kc` steps of A's rows i0 + r0 … (in A, or in
-                        // its packing) and of the packed panel's NR columns, and writes `height`
-                        // rows of `width` numbers of C from row i0 + r0, column j0, all within
-                        // the m×n block.
+                        // its packing) and of the panel's NR columns (in its packing) or `width`
+                        // (in B), and writes `height` rows of `width` numbers of C from row
+                        // i0 + r0, column j0, all within the m×n block.
                         unsafe {
                             tile(
                                 kc,
                                 a_block.add(r0 * tile_offset),
                                 a_row,
                                 a_step,
-                                b_block.add(p * kc * NR),
+                                b_block.add(p * panel_offset),
+                                b_row,
                                 c.add((i0 + r0) * n + j0),
                                 n,
                                 height,
@@ -386,22 +401,24 @@ unsafe fn copy_padded(from: *const f32, count: usize, to: *mut f32, len: usize) 
 }
 
 /// One `height`×`width` tile of C (`height` ≤ R ≤ MR, `width` ≤ NR): `kc` steps, step s
-/// multiplying A's numbers `a + i·a_row + s·a_step` (i < R) with the NR numbers at `b + s·NR` (a
-/// packed panel's row, zeros past `width`). The tile continues the chains in C when `continues`,
-/// else starts them from zero. Rows of A past `height` repeat the last row, so every read stays
-/// where A's rows are; R is a constant, so a short tile (a product of one row, the last rows of a
-/// product) does only its own rows' work.
+/// multiplying A's numbers `a + i·a_row + s·a_step` (i < R) with the NR numbers at `b + s·b_row`
+/// (a packed panel's row, zeros past `width`; where `MASKED`, only the `width` numbers there are
+/// read, B's own). The tile continues the chains in C when `continues`, else starts them from
+/// zero. Rows of A past `height` repeat the last row, so every read stays where A's rows are; R
+/// is a constant, so a short tile (a product of one row, the last rows of a product) does only
+/// its own rows' work.
 ///
 /// SAFETY: the caller guarantees those reads and the writes of `height` rows of `width` numbers,
 /// `ldc` apart, from `c`, and that AVX-512F is present.
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn tile<const R: usize>(
+unsafe fn tile<const R: usize, const MASKED: bool>(
     kc: usize,
     a: *const f32,
     a_row: usize,
     a_step: usize,
     b: *const f32,
+    b_row: usize,
     c: *mut f32,
     ldc: usize,
     height: usize,
@@ -429,8 +446,14 @@ unsafe fn tile<const R: usize>(
     }
     let (mut a, mut b) = (a, b);
     for _ in 0..kc {
-        // A panel's rows are whole vectors, a last, narrower one's padded with zeros.
-        let (b0, b1) = (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)));
+        // A packed panel's rows are whole vectors (a last, narrower one's padded with zeros); a
+        // narrower one read in place ends where B's row does (a masked load costs an
+        // arithmetic port here).
+        let (b0, b1) = if MASKED {
+            (_mm512_maskz_loadu_ps(masks[0], b), _mm512_maskz_loadu_ps(masks[1], b.add(16)))
+        } else {
+            (_mm512_loadu_ps(b), _mm512_loadu_ps(b.add(16)))
+        };
         // Unrolled by the compiler: R is a constant, and the accumulators stay in registers.
         for (i, acc) in acc.iter_mut().enumerate() {
             let ai = _mm512_set1_ps(*a.add(row[i]));
@@ -438,7 +461,7 @@ unsafe fn tile<const R: usize>(
             acc[1] = _mm512_fmadd_ps(ai, b1, acc[1]);
         }
         a = a.add(a_step);
-        b = b.add(NR);
+        b = b.add(b_row);
     }
     for (i, acc) in acc.iter().enumerate().take(height) {
         for (half, (&sum, &mask)) in acc.iter().zip(&masks).enumerate() {
