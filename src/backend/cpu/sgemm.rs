@@ -429,11 +429,12 @@ unsafe fn tile<const R: usize, const MASKED: bool>(
     let masks = [lanes(width), lanes(width.saturating_sub(16))];
     // Ask for C's lines now, so that the stores after the loop find them in cache: a C that was
     // not written lately (an output buffer, a gradient) would otherwise stall the tile's end on
-    // its misses, one after the other.
+    // its misses, one after the other. (A prefetch never faults; the second address may lie past
+    // a narrow tile's row, so it is only computed, not dereferenced.)
     for i in 0..height {
         let row = c.add(i * ldc);
         for column in [0, 16, width - 1] {
-            _mm_prefetch::<_MM_HINT_T0>(row.add(column).cast());
+            _mm_prefetch::<_MM_HINT_T0>(row.wrapping_add(column).cast());
         }
     }
     let mut acc = [[_mm512_setzero_ps(); 2]; R];
