@@ -106,17 +106,15 @@ impl<'a, F: Real> Parts<'a, F> {
         csb: isize,
     ) -> &'a mut [F] {
         assert_eq!(self.cells.len(), m * n, "the product fills its cells");
-        // A row with a number other than zero is found at its first number, as a rule.
+        // A row with a number other than zero is found at its first number, as a rule, so the
+        // count costs a few loads per row, and nothing is gathered unless rows are skipped.
         let row = |i: usize| &a[i * rsa as usize..][..k];
-        let live: Vec<usize> = if csa == 1 && k > 0 && n > 0 {
-            (0..m).filter(|&i| row(i).iter().any(|&x| x != F::ZERO)).collect()
-        } else {
-            Vec::new()
-        };
-        if csa != 1 || k == 0 || n == 0 || live.len() * 8 > m * 7 {
+        let zero = |i: &usize| row(*i).iter().all(|&x| x == F::ZERO);
+        if csa != 1 || k == 0 || n == 0 || (0..m).filter(zero).count() * 8 < m {
             F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
             return self.initialised();
         }
+        let live: Vec<usize> = (0..m).filter(|i| !zero(i)).collect();
         let rows: Vec<F> = live.iter().flat_map(|&i| row(i).iter().copied()).collect();
         let mut product = Vec::with_capacity(live.len() * n);
         super::clock::rows_skipped(m, || {
