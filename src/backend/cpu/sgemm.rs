@@ -183,7 +183,8 @@ fn blocked(
             let (b_block, panel_offset, b_row) = if in_place {
                 (b[k0 * rsb..].as_ptr(), NR, rsb)
             } else {
-                let start = pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b);
+                // SAFETY: AVX-512F is present wherever this module's product runs.
+                let start = unsafe { pack_b(&b[k0 * rsb..], kc, n, rsb, csb, packed_b) };
                 (packed_b[start..].as_ptr(), kc * NR, NR)
             };
             let mut i0 = 0;
@@ -195,7 +196,8 @@ fn blocked(
                     (m - i0, a[i0 * rsa + k0..].as_ptr(), rsa, rsa, 1)
                 } else {
                     let rows = MC.min(m - i0);
-                    pack_a(&a[i0 * rsa + k0 * csa..], rows, kc, rsa, csa, packed_a);
+                    // SAFETY: as for `pack_b`.
+                    unsafe { pack_a(&a[i0 * rsa + k0 * csa..], rows, kc, rsa, csa, packed_a) };
                     (rows, packed_a.as_ptr(), kc, 1, MR)
                 };
                 // Each panel of B stays in the first-level cache while every tile of rows
@@ -247,7 +249,9 @@ fn blocked(
 
 /// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
 /// padded with zeros, from the returned position of `packed`, which starts a cache line. `packed`
-/// is never shrunk: every number a panel holds is written here.
+/// is never shrunk: every number a panel holds is written here. Compiled for AVX-512F, so that the
+/// vector moves of each row inline (called one by one they cost the update 9 % of its time).
+#[target_feature(enable = "avx512f")]
 fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) -> usize {
     let len = n.div_ceil(NR) * kc * NR;
     // Sixteen numbers to a 64-byte line: at most fifteen before the first whole line. Never
@@ -360,7 +364,9 @@ unsafe fn transpose_block(
 }
 
 /// Pack `rows` rows of A (from `a`, `kc` columns) into tiles of MR rows, each kc×MR with the MR
-/// numbers of one column together, the last tile padded with zeros.
+/// numbers of one column together, the last tile padded with zeros. Compiled for AVX-512F, so that
+/// each column's vector move inlines.
+#[target_feature(enable = "avx512f")]
 fn pack_a(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usize, packed: &mut Vec<f32>) {
     let tiles = rows.div_ceil(MR);
     packed.resize(packed.len().max(tiles * kc * MR), 0.0);
@@ -577,7 +583,8 @@ mod tests {
                 // Left over from a larger product, as the thread's buffer is: every number must
                 // be written, the padding's zeros included.
                 let mut packed = vec![f32::NAN; 16 * 300 * NR];
-                let start = pack_b(&b, kc, n, rsb, csb, &mut packed);
+                // SAFETY: AVX-512F is present (asserted above).
+                let start = unsafe { pack_b(&b, kc, n, rsb, csb, &mut packed) };
                 assert_eq!(packed[start..].as_ptr() as usize % 64, 0, "the panels start a cache line");
                 for (p, panel) in packed[start..].chunks_exact(kc * NR).take(n.div_ceil(NR)).enumerate() {
                     for kk in 0..kc {
