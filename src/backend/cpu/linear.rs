@@ -1,7 +1,7 @@
 //! Linear layers: `act(x·W + b)` and its backward, on the two-core GEMM split.
 
 use super::split::{gemm_split, made_in_parts, per_run, split_rows, SPLIT_ELEMENTWISE, SPLIT_MIN_WORK};
-use super::{check, CpuTensor, Real};
+use super::{check, wide, CpuTensor, Real};
 use crate::backend::{Activation, LinearGrads};
 
 pub(super) fn linear<F: Real>(x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {
@@ -16,11 +16,13 @@ pub(super) fn linear<F: Real>(x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<
                 let m = part.len() / out;
                 let yh = part.product(m, inp, out, &x.run(r)[first * inp..], inp as isize, 1, w, out as isize, 1);
                 let relu = act == Activation::Relu;
-                for row in yh.chunks_mut(out) {
-                    for (v, &bias) in row.iter_mut().zip(b) {
-                        *v = if relu { (*v + bias).max(F::ZERO) } else { *v + bias };
+                wide(|| {
+                    for row in yh.chunks_mut(out) {
+                        for (v, &bias) in row.iter_mut().zip(b) {
+                            *v = if relu { (*v + bias).max(F::ZERO) } else { *v + bias };
+                        }
                     }
-                }
+                });
             });
         })
     })
@@ -46,7 +48,7 @@ pub(super) fn linear_backward<F: Real>(
             split_rows(true, p * rows, out, p * rows * out * SPLIT_ELEMENTWISE, dz, |first, part| {
                 let at = first * out;
                 let mask = dy.data[at..].iter().zip(&y.data[at..]);
-                part.init_from(mask.map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO }));
+                wide(|| part.init_from(mask.map(|(&g, &v)| if v > F::ZERO { g } else { F::ZERO })));
             })
         })),
     };
@@ -72,11 +74,13 @@ pub(super) fn linear_backward<F: Real>(
         let mut db = CpuTensor::zeros([p, 1, out]);
         for r in 0..p {
             let dbr = &mut db.data[r * out..(r + 1) * out];
-            for row in dz.run(r).chunks(out) {
-                for (d, &g) in dbr.iter_mut().zip(row) {
-                    *d += g;
+            wide(|| {
+                for row in dz.run(r).chunks(out) {
+                    for (d, &g) in dbr.iter_mut().zip(row) {
+                        *d += g;
+                    }
                 }
-            }
+            });
         }
         db
     };

@@ -56,6 +56,24 @@ fn keep_freed_memory() {
     });
 }
 
+/// `f()`, compiled for AVX-512F where the machine has it, so that an elementwise loop inlined into
+/// it takes sixteen lanes a step rather than the baseline's four. Its operations are the same IEEE
+/// ones either way (nothing is fused into a multiply-add unasked), so the numbers are the same to
+/// the bit.
+#[inline(always)]
+fn wide<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if sgemm::available() {
+        #[target_feature(enable = "avx512f")]
+        fn avx512<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: the machine has AVX-512F.
+        return unsafe { avx512(f) };
+    }
+    f()
+}
+
 fn check(cond: bool, what: &str) {
     assert!(cond, "shape mismatch: {what}");
 }

@@ -1,7 +1,7 @@
 //! Optimiser steps in place: Adam and Polyak averaging.
 
 use super::split::SPLIT_MIN_ELEMENTS;
-use super::{check, CpuTensor, Real};
+use super::{check, wide, CpuTensor, Real};
 use crate::backend::AdamStep;
 
 pub(super) fn adam<F: Real>(
@@ -37,14 +37,16 @@ fn adam_one<F: Real>(
     let (c1, c2) = (F::of(c1), F::of(c2));
     let (b1, b2, lr, eps) = (F::of(s.beta1 as f64), F::of(s.beta2 as f64), F::of(s.lr as f64), F::of(s.eps as f64));
     let step = |p: &mut [F], g: &[F], m: &mut [F], v: &mut [F]| {
-        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-            // Both moments decay geometrically where the gradient is zero; flushed to zero
-            // before they turn subnormal (a step of lr·m̂/(√v̂ + ε) that small changes no
-            // weight anyway), as the GPU kernel does.
-            *m = (b1 * *m + (F::ONE - b1) * g).flush_subnormal();
-            *v = (b2 * *v + (F::ONE - b2) * g * g).flush_subnormal();
-            *p = *p - lr * (*m / c1) / ((*v / c2).sqrt() + eps);
-        }
+        wide(|| {
+            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                // Both moments decay geometrically where the gradient is zero; flushed to zero
+                // before they turn subnormal (a step of lr·m̂/(√v̂ + ε) that small changes no
+                // weight anyway), as the GPU kernel does.
+                *m = (b1 * *m + (F::ONE - b1) * g).flush_subnormal();
+                *v = (b2 * *v + (F::ONE - b2) * g * g).flush_subnormal();
+                *p = *p - lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+            }
+        })
     };
     let n = param.data.len();
     if n < SPLIT_MIN_ELEMENTS {
@@ -71,9 +73,11 @@ fn polyak_one<F: Real>(target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f3
     check(target.shape == source.shape, "polyak operands");
     let tau = F::of(tau as f64);
     let step = |t: &mut [F], s: &[F]| {
-        for (t, &s) in t.iter_mut().zip(s) {
-            *t = (F::ONE - tau) * *t + tau * s;
-        }
+        wide(|| {
+            for (t, &s) in t.iter_mut().zip(s) {
+                *t = (F::ONE - tau) * *t + tau * s;
+            }
+        })
     };
     let n = target.data.len();
     if n < SPLIT_MIN_ELEMENTS {
