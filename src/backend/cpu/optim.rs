@@ -98,6 +98,56 @@ mod tests {
         xs.iter().filter(|x| x.is_subnormal()).count()
     }
 
+    /// Adam and Polyak run in AVX-512's sixteen lanes where the machine has it (`wide`): each
+    /// number must be what the same operations give one at a time, to the bit, on both cores'
+    /// halves and on a tensor too small to split, with moments at the edge of the flush.
+    #[test]
+    fn adam_and_polyak_give_the_numbers_of_one_number_at_a_time_bit_for_bit() {
+        let be = CpuBackend::<f32>::new();
+        let key = crate::rng::RngKey::new(11, crate::rng::Stream::Init);
+        let s = AdamStep { lr: 3e-4, beta1: 0.9, beta2: 0.999, eps: 1e-8, t: 7 };
+        let (c1, c2) = s.bias_corrections();
+        let (c1, c2) = (c1 as f32, c2 as f32);
+        let flush = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
+        let same = |what: &str, got: &[f32], want: &[f32]| {
+            let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i].to_bits() != want[i].to_bits()).collect();
+            if let Some(&i) = differ.first() {
+                panic!("{what}: {} numbers differ, the first at {i}: {} against {}", differ.len(), got[i], want[i]);
+            }
+        };
+        for n in [1000, (1 << 16) + 5] {
+            let draw = |at: usize, scale: f32| -> Vec<f32> {
+                (0..n).map(|i| scale * (crate::rng::uniform(key, (at * n + i) as u64) - 0.5)).collect()
+            };
+            let (p, mut g, mut m) = (draw(0, 2.0), draw(1, 1e-2), draw(2, 1e-3));
+            let mut v: Vec<f32> = draw(3, 1e-6).iter().map(|x| x.abs()).collect();
+            // Gradients of zero and of -0, and moments that decay below the normal range.
+            for i in (0..n).step_by(7) {
+                g[i] = if i % 2 == 0 { 0.0 } else { -0.0 };
+                m[i] = f32::MIN_POSITIVE * 1.05;
+                v[i] = f32::MIN_POSITIVE * 1.0005;
+            }
+            let shape = [1, 1, n];
+            let mut params = vec![be.upload(&p, shape)];
+            let (mut mt, mut vt) = (vec![be.upload(&m, shape)], vec![be.upload(&v, shape)]);
+            be.adam(&mut params, &[be.upload(&g, shape)], &mut mt, &mut vt, s);
+            let (mut want_p, mut want_m, mut want_v) = (p.clone(), m.clone(), v.clone());
+            for i in 0..n {
+                want_m[i] = flush(s.beta1 * m[i] + (1.0 - s.beta1) * g[i]);
+                want_v[i] = flush(s.beta2 * v[i] + (1.0 - s.beta2) * g[i] * g[i]);
+                want_p[i] = p[i] - s.lr * (want_m[i] / c1) / ((want_v[i] / c2).sqrt() + s.eps);
+            }
+            same(&format!("Adam's parameters, {n} numbers"), &be.download(&params[0]), &want_p);
+            same(&format!("Adam's m, {n} numbers"), &be.download(&mt[0]), &want_m);
+            same(&format!("Adam's v, {n} numbers"), &be.download(&vt[0]), &want_v);
+            let tau = 0.005f32;
+            let mut targets = vec![be.upload(&m, shape)];
+            be.polyak(&mut targets, &[be.upload(&p, shape)], tau);
+            let want: Vec<f32> = m.iter().zip(&p).map(|(&t, &x)| (1.0 - tau) * t + tau * x).collect();
+            same(&format!("Polyak, {n} numbers"), &be.download(&targets[0]), &want);
+        }
+    }
+
     /// Adam's moments after one real gradient and then `steps` of vanishing ones: without the
     /// flush, m = 0.1·0.9^t turns subnormal after about 800 steps and v after about 85,000, and a
     /// gradient of 1e-20 squares to a subnormal at once.
