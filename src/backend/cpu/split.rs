@@ -107,15 +107,23 @@ impl<'a, F: Real> Parts<'a, F> {
     ) -> &'a mut [F] {
         assert_eq!(self.cells.len(), m * n, "the product fills its cells");
         // A row with a number other than zero is found at its first number, as a rule, so the
-        // count costs a few loads per row, and nothing is gathered unless rows are skipped.
+        // count costs a few loads per row, and nothing is gathered unless rows are skipped. A
+        // row that starts with zero is read whole, by an OR over its numbers in vectors (a
+        // search that stops at the first number other than zero runs one number at a time).
         let row = |i: usize| &a[i * rsa as usize..][..k];
-        let zero = |i: &usize| row(*i).iter().all(|&x| x == F::ZERO);
-        if csa != 1 || k == 0 || n == 0 || (0..m).filter(zero).count() * 8 < m {
+        let zero = |i: &usize| {
+            let r = row(*i);
+            r[0] == F::ZERO && !r.iter().fold(false, |any, &x| any | (x != F::ZERO))
+        };
+        if csa != 1 || k == 0 || n == 0 || super::wide(|| (0..m).filter(zero).count()) * 8 < m {
             F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
             return self.initialised();
         }
-        let live: Vec<usize> = (0..m).filter(|i| !zero(i)).collect();
-        let rows: Vec<F> = live.iter().flat_map(|&i| row(i).iter().copied()).collect();
+        let live: Vec<usize> = super::wide(|| (0..m).filter(|i| !zero(i)).collect());
+        let mut rows = Vec::with_capacity(live.len() * k);
+        for &i in &live {
+            rows.extend_from_slice(row(i));
+        }
         let mut product = Vec::with_capacity(live.len() * n);
         super::clock::rows_skipped(m, || {
             F::product(live.len(), k, n, &rows, k as isize, 1, b, rsb, csb, product.spare_capacity_mut())
@@ -204,6 +212,10 @@ mod tests {
             let zero = if i == 42 { -0.0 } else { 0.0 };
             a[i * k..(i + 1) * k].fill(zero);
         }
+        // Rows that start with zeros and are not zero: one number at the end, one in the middle.
+        a[k..2 * k - 1].fill(0.0);
+        a[2 * k..2 * k + k / 2].fill(0.0);
+        a[2 * k + k / 2 + 1..3 * k].fill(0.0);
         let mut whole = vec![MaybeUninit::new(f32::NAN); m * n];
         f32::product(m, k, n, &a, k as isize, 1, &b, n as isize, 1, &mut whole);
         let whole: Vec<u32> = whole.iter().map(|v| unsafe { v.assume_init() }.to_bits()).collect();
