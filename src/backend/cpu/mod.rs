@@ -2,8 +2,10 @@
 //!
 //! Matrix products run on an AVX-512 register tile written here (`sgemm.rs`) where the machine
 //! has AVX-512, else on `matrixmultiply`'s packed GEMM kernels, split over two cores by a
-//! spinning helper thread. The element type is generic so that gradient checks can run the same
-//! code in `f64`. One file per family of operations, as the trait groups them.
+//! spinning helper thread. The elementwise loops of the update (bias and ReLU, masks, Adam,
+//! Polyak) run in AVX-512's sixteen lanes there too, through `wide`. The element type is generic
+//! so that gradient checks can run the same code in `f64`. One file per family of operations, as
+//! the trait groups them.
 
 mod clock;
 mod layout;
