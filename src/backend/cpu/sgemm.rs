@@ -250,7 +250,7 @@ fn blocked(
 /// Pack `kc` rows of B (from `b`) into panels of NR columns, each kc×NR row-major, the last one
 /// padded with zeros, from the returned position of `packed`, which starts a cache line. `packed`
 /// is never shrunk: every number a panel holds is written here. Compiled for AVX-512F, so that the
-/// vector moves of each row inline (called one by one they cost the update 9 % of its time).
+/// vector moves of each row inline (called one by one, they took 9 % of a real run's samples).
 #[target_feature(enable = "avx512f")]
 fn pack_b(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) -> usize {
     let len = n.div_ceil(NR) * kc * NR;
