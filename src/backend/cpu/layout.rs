@@ -11,12 +11,18 @@ pub(super) fn write_rows<F: Real>(dst: &mut CpuTensor<F>, row: usize, data: &[f3
     }
 }
 
-pub(super) fn gather_rows<F: Real>(src: &CpuTensor<F>, idx: &Vec<usize>) -> CpuTensor<F> {
+pub(super) fn gather_rows<F: Real>(src: &CpuTensor<F>, idx: &[usize]) -> CpuTensor<F> {
     let cols = src.shape[2];
-    let mut out = CpuTensor::zeros([1, idx.len(), cols]);
-    for (o, &i) in out.data.chunks_mut(cols).zip(idx) {
-        check(i < src.shape[1], "gather_rows index");
-        o.copy_from_slice(&src.data[i * cols..(i + 1) * cols]);
+    check(idx.iter().all(|&i| i < src.shape[1]), "gather_rows index");
+    CpuTensor { data: rows_of(&src.data, cols, cols, idx), shape: [1, idx.len(), cols] }
+}
+
+/// Rows `rows` of `data` (each `width` numbers, `stride` apart) one after another, copied as
+/// slices (a number at a time, the replay's gather took 1.6 % of a real run's main thread).
+pub(super) fn rows_of<F: Copy>(data: &[F], stride: usize, width: usize, rows: &[usize]) -> Vec<F> {
+    let mut out = Vec::with_capacity(rows.len() * width);
+    for &i in rows {
+        out.extend_from_slice(&data[i * stride..][..width]);
     }
     out
 }

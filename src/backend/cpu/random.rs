@@ -41,13 +41,7 @@ pub(super) fn sample_rows<F: Real>(
         .iter()
         .map(|b| {
             let cols = b.shape[2];
-            // Row by row as slices (a number at a time through `flat_map`, the gather took 1.6 %
-            // of a real run's main thread).
-            let mut data = Vec::with_capacity(rows.len() * cols);
-            for &i in &rows {
-                data.extend_from_slice(&b.data[i * cols..(i + 1) * cols]);
-            }
-            CpuTensor { data, shape: [p, count, cols] }
+            CpuTensor { data: super::layout::rows_of(&b.data, cols, cols, &rows), shape: [p, count, cols] }
         })
         .collect()
 }

@@ -120,10 +120,7 @@ impl<'a, F: Real> Parts<'a, F> {
             return self.initialised();
         }
         let live: Vec<usize> = super::wide(|| (0..m).filter(|i| !zero(i)).collect());
-        let mut rows = Vec::with_capacity(live.len() * k);
-        for &i in &live {
-            rows.extend_from_slice(row(i));
-        }
+        let rows = super::layout::rows_of(a, rsa as usize, k, &live);
         let mut product = Vec::with_capacity(live.len() * n);
         super::clock::rows_skipped(m, || {
             F::product(live.len(), k, n, &rows, k as isize, 1, b, rsb, csb, product.spare_capacity_mut())
