@@ -3,7 +3,7 @@
 //! with the quantity named and keeps its last good checkpoint.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::run::checkpoint;
@@ -67,11 +67,16 @@ fn reference(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> PathBuf {
     moved
 }
 
-/// Kill the run with SIGKILL once it has written `checkpoints` checkpoints and `delay` more,
-/// resume it with `--episodes episodes`, and compare with the reference.
-fn killed_and_resumed(env: &str, out: &Path, reference: &Path, episodes: &str, extra: &[&str], delay: Duration) {
+/// Kill the run with SIGKILL `later` checkpoint intervals after its second checkpoint (0.0: at
+/// once), resume it with `--episodes episodes`, and compare with the reference. The interval is the
+/// run's own, timed between its first two checkpoints, so the kill lands as many rounds on however
+/// fast the machine is; returns the delay it waited.
+fn killed_and_resumed(env: &str, out: &Path, reference: &Path, episodes: &str, extra: &[&str], later: f64) -> Duration {
     let mut child = spawn(&args(env, out, "1000000", extra));
+    wait_for(&mut child, out, "checkpoint", 1);
+    let first = Instant::now();
     wait_for(&mut child, out, "checkpoint", 2);
+    let delay = first.elapsed().mul_f64(later);
     std::thread::sleep(delay);
     child.kill().unwrap();
     child.wait().unwrap();
@@ -79,13 +84,14 @@ fn killed_and_resumed(env: &str, out: &Path, reference: &Path, episodes: &str, e
     ok(&resumed);
     assert!(events(out, "resume") >= 1);
     assert_same(reference, out, &format!("{env} killed {delay:?} after its second checkpoint"));
+    delay
 }
 
 fn resume_equals_the_run_never_stopped(env: &str) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let reference = reference(env, &out, "18", &[]);
-    killed_and_resumed(env, &out, &reference, "18", &[], Duration::ZERO);
+    killed_and_resumed(env, &out, &reference, "18", &[], 0.0);
 }
 
 #[test]
@@ -112,7 +118,7 @@ fn a_gpu_run_resumed_after_a_kill_is_the_run_never_stopped() {
     let out = dir.path().join("run");
     let gpu = ["--device", "gpu", "--hidden", "16", "--batch", "16", "--max-episode-steps", "60"];
     let reference = reference("mountain-car", &out, "12", &gpu);
-    killed_and_resumed("mountain-car", &out, &reference, "12", &gpu, Duration::ZERO);
+    killed_and_resumed("mountain-car", &out, &reference, "12", &gpu, 0.0);
 }
 
 #[test]
@@ -122,16 +128,17 @@ fn runs_killed_at_random_moments_resume_to_the_run_never_stopped() {
     // Shorter episodes and a checkpoint every 2 rounds: kills land in steps, updates and writes.
     let extra = ["--max-episode-steps", "80", "--checkpoint-every", "2"];
     let reference = reference("mountain-car", &out, "30", &extra);
-    // Moments from a fixed stream, so a failure repeats.
+    // Moments from a fixed stream, so a failure repeats: up to three checkpoint intervals (six
+    // rounds) after the second checkpoint, well short of the reference's 30 rounds on any machine.
     let mut state = 0x2545_f491_4f6c_dd1du64;
     for trial in 0..5 {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
-        let delay = Duration::from_millis(state % 400);
+        let later = (state % 1000) as f64 / 1000.0 * 3.0;
         std::fs::remove_dir_all(&out).ok();
-        killed_and_resumed("mountain-car", &out, &reference, "30", &extra, delay);
-        eprintln!("trial {trial}: killed {delay:?} after the second checkpoint, resumed the same");
+        let delay = killed_and_resumed("mountain-car", &out, &reference, "30", &extra, later);
+        eprintln!("trial {trial}: killed {delay:?} ({later:.2} checkpoint intervals) after the second checkpoint, resumed the same");
     }
 }
 
