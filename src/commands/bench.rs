@@ -151,6 +151,7 @@ fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Valu
     json!({
         "threads": threads,
         "share": share,
+        "calling_thread_rows": crate::backend::cpu::main_share(),
         "products_per_update": time.calls as f64 / updates.max(1.0),
         "thread_ms_per_update": 1e3 * time.busy.as_secs_f64() / updates.max(1.0),
         "gflop_per_update": 2e-9 * time.multiply_adds as f64 / updates.max(1.0),

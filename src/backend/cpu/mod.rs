@@ -25,6 +25,7 @@ use std::marker::PhantomData;
 
 pub use clock::{ProductClock, ProductShape, ProductTime, ShapeTime};
 pub use real::{ProductKernel, Real};
+pub use split::main_share;
 pub use tensor::CpuTensor;
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};

@@ -89,19 +89,20 @@ fn polite(spins: u32) {
     }
 }
 
-/// Run `a` here and `b` on the helper thread at the same time; returns when both are done.
-pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) {
+/// Run `a` here and `b` on the helper thread at the same time; returns when both are done, with
+/// whether `b` ran on the helper (false: both ran here, one after the other).
+pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) -> bool {
     if crate::cores() < 2 {
         // One core: a helper would only take turns with the caller.
         a();
         b();
-        return;
+        return false;
     }
     let h = helper();
     let Ok(_guard) = h.owner.try_lock() else {
         a();
         b();
-        return;
+        return false;
     };
     let job: &(dyn Fn() + Sync) = &b;
     // SAFETY: the pointer's lifetime is erased; it is only used before DONE is observed below,
@@ -126,6 +127,7 @@ pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) {
         panic::resume_unwind(p);
     }
     assert!(!helper_panicked, "the helper thread's half of a product panicked");
+    true
 }
 
 #[cfg(test)]

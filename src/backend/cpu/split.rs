@@ -4,6 +4,7 @@
 
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use super::{CpuTensor, Real};
 use crate::backend::Shape;
@@ -145,9 +146,10 @@ impl<'a, F: Real> Parts<'a, F> {
     }
 }
 
-/// Run `f(first_row, part)` on the `m` rows of `n` columns in `c` (all of them): in two halves
-/// on two cores when `split` is set and `work` (multiply-adds) is large enough, else on all rows
-/// here. Each half's result must not depend on where the rows were cut.
+/// Run `f(first_row, part)` on the `m` rows of `n` columns in `c` (all of them): in two parts on
+/// two cores when `split` is set and `work` (multiply-adds) is large enough, else on all rows
+/// here. Each part's result must not depend on where the rows were cut: the cut follows the
+/// cores' speeds ([`main_share`]).
 pub(super) fn split_rows<F: Real>(
     split: bool,
     m: usize,
@@ -160,10 +162,73 @@ pub(super) fn split_rows<F: Real>(
     if !split || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
         return f(0, c);
     }
-    let h = m / 2;
+    let h = cut(m, MAIN_SHARE.load(Ordering::Relaxed));
+    if let Some((here, there)) = split_at_row(h, m, n, c, &f) {
+        let now = MAIN_SHARE.load(Ordering::Relaxed);
+        MAIN_SHARE.store(next_share(now, h, m - h, here, there), Ordering::Relaxed);
+    }
+}
+
+/// The calling thread's rows of `m` at a share of `share` `SHARE_ONE`ths: to a multiple of four
+/// (the tile's heights), at least four on each side.
+fn cut(m: usize, share: usize) -> usize {
+    ((m * share + 2 * SHARE_ONE) / (4 * SHARE_ONE) * 4).clamp(4, m - 4)
+}
+
+/// [`split_rows`]'s two parts, rows `..h` here and `h..` on the helper, each timed from the moment
+/// the work is handed out (so the helper's wake-up counts as its own); the times where the two
+/// ran at once.
+fn split_at_row<F: Real>(
+    h: usize,
+    m: usize,
+    n: usize,
+    c: Parts<'_, F>,
+    f: &(impl Fn(usize, Parts<'_, F>) + Sync),
+) -> Option<(Duration, Duration)> {
+    assert!(h <= m, "the cut lies within the rows");
     let (top, bottom) = c.split_at(h * n);
     let bottom = std::sync::Mutex::new(Some(bottom));
-    super::pair::join(|| f(0, top), || f(h, bottom.lock().expect("one user").take().expect("the helper runs once")));
+    let start = Instant::now();
+    let (mut here, there) = (Duration::ZERO, std::sync::Mutex::new(Duration::ZERO));
+    let parallel = super::pair::join(
+        || {
+            f(0, top);
+            here = start.elapsed();
+        },
+        || {
+            f(h, bottom.lock().expect("one user").take().expect("the helper runs once"));
+            *there.lock().expect("one user") = start.elapsed();
+        },
+    );
+    let there = there.into_inner().expect("one user");
+    (parallel && !here.is_zero() && !there.is_zero()).then_some((here, there))
+}
+
+/// Rows a split product gives the calling thread, in `SHARE_ONE`ths of its rows; the helper
+/// takes the rest.
+static MAIN_SHARE: AtomicUsize = AtomicUsize::new(SHARE_ONE / 2);
+const SHARE_ONE: usize = 1 << 10;
+
+/// The share of a split's rows that the calling thread now takes (a half at first).
+///
+/// The two halves of a product do not take the same time on a virtual machine's two cores: a
+/// profile of a real run had the helper's halves take 16 % longer than the caller's, its core
+/// slower or its data further, so that the caller waited at every join. Each split therefore
+/// times both parts, from the moment the work is handed out (the helper's wake-up included), and
+/// moves the cut an eighth of the way towards where both would have finished together. The
+/// numbers are the same wherever the cut falls; only who computes which rows changes.
+pub fn main_share() -> f64 {
+    MAIN_SHARE.load(Ordering::Relaxed) as f64 / SHARE_ONE as f64
+}
+
+/// The share after parts of `rows_here` and `rows_there` rows took `here` and `there` at a share
+/// of `now`: an eighth of the way towards the cut at which both would have finished together,
+/// within a quarter and three quarters.
+fn next_share(now: usize, rows_here: usize, rows_there: usize, here: Duration, there: Duration) -> usize {
+    let (speed_here, speed_there) = (rows_here as f64 / here.as_secs_f64(), rows_there as f64 / there.as_secs_f64());
+    let even = speed_here / (speed_here + speed_there) * SHARE_ONE as f64;
+    let next = now as f64 + (even - now as f64) / 8.0;
+    (next.round() as usize).clamp(SHARE_ONE / 4, SHARE_ONE * 3 / 4)
 }
 
 /// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`. Several runs are
@@ -194,6 +259,53 @@ pub(super) fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usiz
 mod tests {
     use super::*;
     use crate::rng::{self, RngKey};
+
+    #[test]
+    fn the_cut_moves_towards_the_quicker_core_and_stays_within_bounds() {
+        let ms = Duration::from_millis;
+        // Equal rows, the helper twice as slow: both finish together at two thirds here.
+        assert_eq!(next_share(512, 128, 128, ms(1), ms(2)), 533, "an eighth of the way from 512 to 682.7");
+        assert_eq!(next_share(512, 128, 128, ms(2), ms(2)), 512, "even speeds leave the cut");
+        // Followed, the cut settles where both parts take the same time.
+        let mut share = 512;
+        for _ in 0..200 {
+            let h = cut(256, share);
+            let (here, there) = (ms(h as u64), ms(2 * (256 - h) as u64));
+            share = next_share(share, h, 256 - h, here, there);
+        }
+        assert!((cut(256, share) as i64 - 171).abs() <= 4, "settles near 2/3 of 256 rows: {}", cut(256, share));
+        // A core a hundred times slower still keeps a quarter of the rows.
+        let mut share = 512;
+        for _ in 0..200 {
+            share = next_share(share, 128, 128, ms(100), ms(1));
+        }
+        assert_eq!(share, SHARE_ONE / 4);
+        for (m, share) in [(16, 0), (16, SHARE_ONE), (256, 512), (256, 700), (300, 256)] {
+            let h = cut(m, share);
+            assert!(h.is_multiple_of(4) && (4..=m - 4).contains(&h), "cut {h} of {m} rows at {share}");
+        }
+        assert_eq!(cut(256, 512), 128);
+    }
+
+    /// Wherever the cut falls, a split product is the whole product, to the bit: the rows are
+    /// only computed by another thread.
+    #[test]
+    fn a_product_split_at_any_cut_equals_the_whole_product_bit_for_bit() {
+        let (m, k, n) = (256, 300, 300);
+        let key = RngKey::new(11, rng::Stream::Init);
+        let a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        let product = |first: usize, part: Parts<'_, f32>| {
+            let rows = part.len() / n;
+            _ = part.product(rows, k, n, &a[first * k..], k as isize, 1, &b, n as isize, 1);
+        };
+        let whole = made_in_parts([1, m, n], |c| product(0, c));
+        for h in [4, 64, 100, 128, 172, 252] {
+            let split = made_in_parts([1, m, n], |c| _ = split_at_row(h, m, n, c, &product));
+            let differ = whole.data.iter().zip(&split.data).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+            assert_eq!(differ, 0, "cut at row {h}: {differ} numbers differ");
+        }
+    }
 
     /// The actor's loss reaches each action through one critic only, so half the rows of that
     /// critic's input gradient are zero: the product of the other rows alone must give every
