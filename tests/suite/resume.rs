@@ -170,6 +170,28 @@ fn sigint_checkpoints_and_exits_130() {
     stopped_by(libc::SIGINT, 130, "SIGINT");
 }
 
+/// `timeout -s INT` sends its one SIGINT twice, to the process and then to its group: the run
+/// takes it for one Ctrl-C, not two, and stops with its checkpoint.
+#[test]
+fn one_sigint_delivered_twice_stops_once_with_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Wider networks, so that the run is still stopping when the second copy arrives.
+    let wide = ["--hidden", "256", "--batch", "256"];
+    let mut child = spawn(&args("mountain-car", &out, "1000000", &wide));
+    wait_for(&mut child, &out, "checkpoint", 1);
+    signal(&child, libc::SIGINT);
+    std::thread::sleep(Duration::from_millis(1));
+    signal(&child, libc::SIGINT);
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert_eq!(events(&out, "stopped"), 1, "the run stopped as asked, not at once: {stderr}");
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    assert_eq!(read(out.join("metrics.csv")).lines().count() - 1, state.rounds);
+    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", &(state.rounds + 1).to_string()]));
+}
+
 #[test]
 fn sigterm_checkpoints_and_exits_143() {
     stopped_by(libc::SIGTERM, 143, "SIGTERM");
