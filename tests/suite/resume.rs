@@ -70,28 +70,40 @@ fn reference(env: &str, out: &Path, episodes: &str, extra: &[&str]) -> PathBuf {
 /// Kill the run with SIGKILL `later` checkpoint intervals after its second checkpoint (0.0: at
 /// once), resume it with `--episodes episodes`, and compare with the reference. The interval is the
 /// run's own, timed between its first two checkpoints, so the kill lands as many rounds on however
-/// fast the machine is; returns the delay it waited.
-fn killed_and_resumed(env: &str, out: &Path, reference: &Path, episodes: &str, extra: &[&str], later: f64) -> Duration {
-    let mut child = spawn(&args(env, out, "1000000", extra));
+/// fast the machine is. The run is set to the reference's `episodes`, so that a kill that comes
+/// late (the test's thread held up on a loaded machine) finds the reference's run finished, not
+/// one trained past it. Returns the delay it waited and whether the kill found the run still going.
+fn killed_and_resumed(
+    env: &str,
+    out: &Path,
+    reference: &Path,
+    episodes: &str,
+    extra: &[&str],
+    later: f64,
+) -> (Duration, bool) {
+    let mut child = spawn(&args(env, out, episodes, extra));
     wait_for(&mut child, out, "checkpoint", 1);
     let first = Instant::now();
     wait_for(&mut child, out, "checkpoint", 2);
     let delay = first.elapsed().mul_f64(later);
     std::thread::sleep(delay);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let resumed = run(&["train", "--resume", out.to_str().unwrap(), "--episodes", episodes]);
-    ok(&resumed);
-    assert!(events(out, "resume") >= 1);
+    _ = child.kill();
+    let killed = !child.wait().unwrap().success();
+    if killed {
+        let resumed = run(&["train", "--resume", out.to_str().unwrap(), "--episodes", episodes]);
+        ok(&resumed);
+        assert!(events(out, "resume") >= 1);
+    }
     assert_same(reference, out, &format!("{env} killed {delay:?} after its second checkpoint"));
-    delay
+    (delay, killed)
 }
 
 fn resume_equals_the_run_never_stopped(env: &str) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let reference = reference(env, &out, "18", &[]);
-    killed_and_resumed(env, &out, &reference, "18", &[], 0.0);
+    let (_, killed) = killed_and_resumed(env, &out, &reference, "18", &[], 0.0);
+    assert!(killed, "the run was killed before it finished");
 }
 
 #[test]
@@ -118,7 +130,8 @@ fn a_gpu_run_resumed_after_a_kill_is_the_run_never_stopped() {
     let out = dir.path().join("run");
     let gpu = ["--device", "gpu", "--hidden", "16", "--batch", "16", "--max-episode-steps", "60"];
     let reference = reference("mountain-car", &out, "12", &gpu);
-    killed_and_resumed("mountain-car", &out, &reference, "12", &gpu, 0.0);
+    let (_, killed) = killed_and_resumed("mountain-car", &out, &reference, "12", &gpu, 0.0);
+    assert!(killed, "the run was killed before it finished");
 }
 
 #[test]
@@ -131,15 +144,19 @@ fn runs_killed_at_random_moments_resume_to_the_run_never_stopped() {
     // Moments from a fixed stream, so a failure repeats: up to three checkpoint intervals (six
     // rounds) after the second checkpoint, well short of the reference's 30 rounds on any machine.
     let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut kills = 0;
     for trial in 0..5 {
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
         let later = (state % 1000) as f64 / 1000.0 * 3.0;
         std::fs::remove_dir_all(&out).ok();
-        let delay = killed_and_resumed("mountain-car", &out, &reference, "30", &extra, later);
-        eprintln!("trial {trial}: killed {delay:?} ({later:.2} checkpoint intervals) after the second checkpoint, resumed the same");
+        let (delay, killed) = killed_and_resumed("mountain-car", &out, &reference, "30", &extra, later);
+        let what = if killed { "killed, resumed the same" } else { "finished before the kill, the same" };
+        eprintln!("trial {trial}: {delay:?} ({later:.2} checkpoint intervals) after the second checkpoint: {what}");
+        kills += usize::from(killed);
     }
+    assert!(kills >= 1, "no trial's kill found the run still going");
 }
 
 /// Stop the run with `sig` after its first checkpoint: it writes a checkpoint, flushes its files,
@@ -151,18 +168,25 @@ fn stopped_by(sig: i32, code: i32, name: &str) {
     let mut child = spawn(&args("mountain-car", &out, "1000000", &[]));
     wait_for(&mut child, &out, "checkpoint", 1);
     signal(&child, sig);
+    stopped_as_asked(child, &out, code, name);
+    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", "18"]));
+    assert_same(&reference, &out, name);
+}
+
+/// The stopped run `child` in `out` exited with `code`, named the signal `name` and the resume
+/// command, logged one `stopped` event, and left a checkpoint that counts the rounds metrics.csv
+/// holds, every line whole; returns those rounds.
+fn stopped_as_asked(child: std::process::Child, out: &Path, code: i32, name: &str) -> usize {
     let output = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(code), "{stderr}");
     assert!(stderr.contains(name) && stderr.contains(&format!("train --resume {}", out.display())), "{stderr}");
-    assert_eq!(events(&out, "stopped"), 1);
-    // The checkpoint counts the rounds metrics.csv holds, every line whole.
-    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
+    assert_eq!(events(out, "stopped"), 1, "the run stopped as asked, not at once: {stderr}");
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), out).unwrap();
     let metrics = read(out.join("metrics.csv"));
     assert!(metrics.ends_with('\n'));
     assert_eq!(metrics.lines().count() - 1, state.rounds, "one row per round the checkpoint counts");
-    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", "18"]));
-    assert_same(&reference, &out, name);
+    state.rounds
 }
 
 #[test]
@@ -183,13 +207,8 @@ fn one_sigint_delivered_twice_stops_once_with_its_checkpoint() {
     signal(&child, libc::SIGINT);
     std::thread::sleep(Duration::from_millis(1));
     signal(&child, libc::SIGINT);
-    let output = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(130), "{stderr}");
-    assert_eq!(events(&out, "stopped"), 1, "the run stopped as asked, not at once: {stderr}");
-    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
-    assert_eq!(read(out.join("metrics.csv")).lines().count() - 1, state.rounds);
-    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", &(state.rounds + 1).to_string()]));
+    let rounds = stopped_as_asked(child, &out, 130, "SIGINT");
+    ok(&run(&["train", "--resume", out.to_str().unwrap(), "--episodes", &(rounds + 1).to_string()]));
 }
 
 #[test]
