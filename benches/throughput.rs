@@ -303,8 +303,8 @@ const ROUND_STEPS: usize = 1000;
 /// 100 rounds × 1,000 transitions added since the last one appended to `replay.bin` (which
 /// settles at 1–2 × 10^6 rows, compacted now and then, as in a long run). Its size is printed.
 /// Run once as a test, a buffer of 10^4 and 10 rounds of 100 steps.
-/// The update's products, one thread, on the backend's AVX-512 tile beside matrixmultiply (which
-/// it uses where AVX-512 is absent). Each shape is named for where the update computes it. The
+/// The update's products, one thread, on each of the backend's tiles this machine can run (AVX-512,
+/// AVX2) beside matrixmultiply (which it uses where neither is). Each shape is named for where the update computes it. The
 /// operands stay in the core's caches, as an update's mostly are (each product reads what the
 /// one before it wrote).
 fn products(c: &mut Criterion) {
@@ -331,9 +331,9 @@ fn products(c: &mut Criterion) {
         let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
         let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
         g.throughput(Throughput::Elements((2 * m * k * n) as u64));
-        for kernel in [ProductKernel::Tile, ProductKernel::Matrixmultiply] {
+        for kernel in ProductKernel::ALL {
             if !kernel.available() {
-                eprintln!("product/{kernel:?}: this machine cannot run it (no AVX-512), not measured");
+                eprintln!("product/{kernel:?}: this machine cannot run it (its instructions are absent), not measured");
                 continue;
             }
             g.bench_function(BenchmarkId::new(format!("{kernel:?}").to_lowercase(), name), |bench| {

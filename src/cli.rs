@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
-use crate::config::{DeviceChoice, GpuProduct, Learner, TrainConfig};
+use crate::config::{DeviceChoice, GpuProduct, Learner, ProductKernel, TrainConfig};
 use crate::error::{Error, Result};
 
 /// DIAYN skill discovery on Soft Actor-Critic that learns how many skills an environment supports.
@@ -333,6 +333,9 @@ pub struct BenchArgs {
     /// Which GPU kernel computes the matrix products.
     #[arg(long, value_enum, default_value_t = GpuProduct::Auto)]
     pub gpu_product: GpuProduct,
+    /// Which CPU kernel computes the matrix products (default: the widest this processor runs).
+    #[arg(long, value_enum)]
+    pub cpu_product: Option<ProductKernel>,
     /// The learner whose updates are timed (sac-v1: the reference rules' state-value learner).
     #[arg(long, value_enum, default_value_t = Learner::SacV2)]
     pub learner: Learner,

@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
 pub use crate::algo::sac_diayn::{DiscInput, Init, Learner};
+pub use crate::backend::cpu::ProductKernel;
 pub use crate::backend::GpuProduct;
 pub use crate::collect::TimeLimits;
 use crate::error::{Error, Result};
@@ -76,6 +77,12 @@ value_enum!(DiscInput {
 value_enum!(TimeLimits {
     Bootstrap => "bootstrap": "A transition cut by the step limit is not done: the target bootstraps past it",
     Done => "done": "A transition cut by the step limit is stored as done (the published code)",
+});
+
+value_enum!(ProductKernel {
+    Avx512Tile => "avx512": "The register tile in AVX-512 (where the processor has AVX-512F)",
+    Avx2Tile => "avx2": "The register tile in AVX2 with FMA (where the processor has both)",
+    Matrixmultiply => "matrixmultiply": "The matrixmultiply crate's kernels",
 });
 
 value_enum!(GpuProduct {

@@ -213,8 +213,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             return Err(Error::Config(format!("--gpu-product chooses a GPU kernel, but the device is the {why}")));
         }
         Device::Cpu => {
+            if let Some(kernel) = args.cpu_product {
+                kernel.choose().map_err(|why| Error::Config(format!("--cpu-product {}: {why}", kernel.name())))?;
+            }
             let (trainer, ups, loop_rate, time) = measure(CpuBackend::<f32>::new(), &cfg, args)?;
             ((trainer.be.name(), ups, loop_rate), None, Some(products_report(&time, ups)))
+        }
+        #[cfg(feature = "gpu")]
+        Device::Gpu(_) if args.cpu_product.is_some() => {
+            return Err(Error::Config(format!("--cpu-product chooses a CPU kernel, but the device is the {why}")));
         }
         #[cfg(feature = "gpu")]
         Device::Gpu(ctx) => {
@@ -240,6 +247,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "updates_per_step": args.updates_per_step,
         "runs": args.runs,
         "gpu_product": args.gpu_product,
+        "cpu_product": name.starts_with("cpu").then(|| crate::backend::cpu::ProductKernel::chosen().name()),
         "learner": args.learner,
         "warmup_steps": args.warmup_steps,
         "timed_state": format!(

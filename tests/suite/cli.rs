@@ -307,6 +307,24 @@ fn bench_prints_one_json_object() {
     let share = c["cpu_products"]["share"].as_f64().expect("cpu_products.share");
     assert!(share > 0.0 && share <= 1.0, "{c}");
     assert!(c["cpu_products"]["products_per_update"].as_f64().unwrap() >= 1.0, "{c}");
+    // On the widest tile this processor runs, unless asked for another kernel.
+    use iterdiayn_gpu::backend::cpu::ProductKernel;
+    assert_eq!(c["cpu_product"], ProductKernel::chosen().name(), "{c}");
+    let asked = run(&[
+        &["bench", "--env", "mountain-car", "--device", "cpu", "--json", "--cpu-product", "matrixmultiply"][..],
+        &short[..],
+    ]
+    .concat());
+    ok(&asked);
+    let m: serde_json::Value = serde_json::from_slice(&asked.stdout).expect("one JSON object");
+    assert_eq!(m["cpu_product"], "matrixmultiply", "{m}");
+    assert!(m["device"].as_str().unwrap().contains("matrixmultiply products"), "{m}");
+    for kernel in ProductKernel::ALL.into_iter().filter(|kernel| !kernel.available()) {
+        refused(
+            &run(&["bench", "--device", "cpu", "--cpu-product", kernel.name()]),
+            &format!("--cpu-product {}: this machine cannot run the {} products", kernel.name(), kernel.name()),
+        );
+    }
     let alone = c["cpu_products"]["updates_per_sec_products_alone"].as_f64().unwrap();
     assert!(alone >= c["updates_per_sec"].as_f64().unwrap(), "{c}");
     // Each shape's share of the products' time, together all of it; and the first layer's

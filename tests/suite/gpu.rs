@@ -697,6 +697,14 @@ fn bench_times_kernels_on_the_gpu() {
     assert!(!products.is_empty() && products.iter().all(|&k| k == "matmul_tiled"), "{products:?}");
     let total: f64 = kernels.iter().map(|k| k["us_per_update"].as_f64().unwrap()).sum();
     assert!((v["kernel_us_per_update"].as_f64().unwrap() - total).abs() <= 1e-6 * total && total > 0.0);
+    // No CPU kernel in a GPU run, and none to choose.
+    assert!(v["cpu_product"].is_null(), "{v}");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_iterdiayn-gpu"))
+        .args(["bench", "--device", "gpu", "--cpu-product", "matrixmultiply"])
+        .output()
+        .expect("the binary runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--cpu-product chooses a CPU kernel, but the device is the"), "{err}");
 }
 
 #[test]

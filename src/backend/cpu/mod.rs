@@ -1,9 +1,9 @@
 //! The CPU backend: the reference implementation of every operation, and the fallback device.
 //!
-//! Matrix products run on an AVX-512 register tile written here (`sgemm.rs`) where the machine
-//! has AVX-512, else on `matrixmultiply`'s packed GEMM kernels, split over two cores by a
-//! spinning helper thread. The elementwise loops of the update (bias and ReLU, masks, Adam,
-//! Polyak) run in AVX-512's sixteen lanes there too, through `wide`. The element type is generic
+//! Matrix products run on a register tile written here (`sgemm/`) in AVX-512 or AVX2, whichever
+//! is the widest the machine has, else on `matrixmultiply`'s packed GEMM kernels, split over two
+//! cores by a spinning helper thread. The elementwise loops of the update (bias and ReLU, masks,
+//! Adam, Polyak) run in the same vectors' lanes, through `wide`. The element type is generic
 //! so that gradient checks can run the same code in `f64`. One file per family of operations, as
 //! the trait groups them.
 
@@ -59,20 +59,31 @@ fn keep_freed_memory() {
     });
 }
 
-/// `f()`, compiled for AVX-512F where the machine has it, so that an elementwise loop inlined into
-/// it takes sixteen lanes a step rather than the baseline's four. Its operations are the same IEEE
-/// ones either way (nothing is fused into a multiply-add unasked), so the numbers are the same to
-/// the bit.
+/// `f()`, compiled for AVX-512F or AVX2 where the machine has it, so that an elementwise loop
+/// inlined into it takes sixteen or eight lanes a step rather than the baseline's four. Its
+/// operations are the same IEEE ones either way (nothing is fused into a multiply-add unasked), so
+/// the numbers are the same to the bit.
 #[inline(always)]
 fn wide<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    if sgemm::available() {
-        #[target_feature(enable = "avx512f")]
-        fn avx512<R>(f: impl FnOnce() -> R) -> R {
-            f()
+    match ProductKernel::chosen() {
+        ProductKernel::Avx512Tile => {
+            #[target_feature(enable = "avx512f")]
+            fn avx512<R>(f: impl FnOnce() -> R) -> R {
+                f()
+            }
+            // SAFETY: the machine has AVX-512F.
+            return unsafe { avx512(f) };
         }
-        // SAFETY: the machine has AVX-512F.
-        return unsafe { avx512(f) };
+        ProductKernel::Avx2Tile => {
+            #[target_feature(enable = "avx2")]
+            fn avx2<R>(f: impl FnOnce() -> R) -> R {
+                f()
+            }
+            // SAFETY: the machine has AVX2.
+            return unsafe { avx2(f) };
+        }
+        ProductKernel::Matrixmultiply => {}
     }
     f()
 }
@@ -85,7 +96,7 @@ impl<F: Real> Backend for CpuBackend<F> {
     type Index = Vec<usize>;
 
     fn name(&self) -> String {
-        format!("cpu ({} GEMM threads)", gemm_threads())
+        format!("cpu ({} GEMM threads, {} products)", gemm_threads(), ProductKernel::chosen().name())
     }
 
     fn zeros(&self, shape: Shape) -> CpuTensor<F> {

@@ -1,8 +1,9 @@
-//! The element type and its GEMM: `f32` for training, on the AVX-512 tile of [`super::sgemm`]
-//! where the machine has AVX-512 and on `matrixmultiply` elsewhere, and `f64` for gradient checks,
-//! on `matrixmultiply`.
+//! The element type and its GEMM: `f32` for training, on the register tile of [`super::sgemm`] in
+//! AVX-512 or AVX2 where the machine has either and on `matrixmultiply` elsewhere, and `f64` for
+//! gradient checks, on `matrixmultiply`.
 
 use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Numbers the CPU backend computes with: `f32` for training, `f64` for gradient checks.
 pub trait Real:
@@ -156,7 +157,7 @@ macro_rules! matrixmultiply_product {
 matrixmultiply_product!(matrixmultiply_f32, f32, matrixmultiply::sgemm);
 matrixmultiply_product!(matrixmultiply_f64, f64, matrixmultiply::dgemm);
 
-/// The `f32` product: the AVX-512 tile where the machine has it, else matrixmultiply.
+/// The `f32` product: the widest tile the machine has, else matrixmultiply.
 #[allow(clippy::too_many_arguments)]
 fn product_f32(
     m: usize,
@@ -176,11 +177,17 @@ fn product_f32(
 real!(f32, product_f32);
 real!(f64, matrixmultiply_f64);
 
-/// A kernel for `f32` products, named for the benchmark that compares them.
+/// The kernel `bench --cpu-product` asked for in place of the machine's best: its place in
+/// [`ProductKernel::ALL`] plus one, or 0 for none.
+static ASKED: AtomicUsize = AtomicUsize::new(0);
+
+/// A kernel for `f32` products, named for the benchmarks that compare them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProductKernel {
-    /// The AVX-512 tile of [`super::sgemm`], the backend's choice where AVX-512 is.
-    Tile,
+    /// The tile of [`super::sgemm`] in AVX-512, the backend's choice where AVX-512 is.
+    Avx512Tile,
+    /// The same tile in AVX2 with FMA, the backend's choice where AVX2 is and AVX-512 is not.
+    Avx2Tile,
     /// matrixmultiply, the backend's choice elsewhere.
     Matrixmultiply,
 }
@@ -188,21 +195,58 @@ pub enum ProductKernel {
 impl ProductKernel {
     /// Whether this machine can run the kernel.
     pub fn available(self) -> bool {
+        use std::sync::OnceLock;
+        // Decided once: the kernel is chosen at every product.
+        static PRESENT: OnceLock<[bool; 2]> = OnceLock::new();
+        #[cfg(target_arch = "x86_64")]
+        let present = || {
+            use super::sgemm::{Avx2, Avx512, Isa};
+            [Avx512::present(), Avx2::present()]
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let present = || [false; 2];
+        let [avx512, avx2] = *PRESENT.get_or_init(present);
         match self {
-            #[cfg(target_arch = "x86_64")]
-            ProductKernel::Tile => super::sgemm::available(),
-            #[cfg(not(target_arch = "x86_64"))]
-            ProductKernel::Tile => false,
+            ProductKernel::Avx512Tile => avx512,
+            ProductKernel::Avx2Tile => avx2,
             ProductKernel::Matrixmultiply => true,
         }
     }
 
-    /// The kernel the backend uses on this machine.
+    /// Every kernel, the backend's first choice first.
+    pub const ALL: [ProductKernel; 3] =
+        [ProductKernel::Avx512Tile, ProductKernel::Avx2Tile, ProductKernel::Matrixmultiply];
+
+    /// The kernel the backend uses: the one [`choose`](Self::choose) was given, else the first of
+    /// [`ProductKernel::ALL`] this machine can run.
     pub fn chosen() -> Self {
-        if ProductKernel::Tile.available() {
-            ProductKernel::Tile
-        } else {
-            ProductKernel::Matrixmultiply
+        match ASKED.load(Ordering::Relaxed) {
+            0 => Self::ALL.into_iter().find(|kernel| kernel.available()).unwrap_or(ProductKernel::Matrixmultiply),
+            asked => Self::ALL[asked - 1],
+        }
+    }
+
+    /// Makes this kernel the backend's for every product from now on, in every thread (with the
+    /// elementwise loops in its vectors' lanes), where the machine can run it; for benchmarks that
+    /// compare kernels in the whole update.
+    pub fn choose(self) -> Result<(), String> {
+        if !self.available() {
+            return Err(format!(
+                "this machine cannot run the {} products: its processor lacks the instructions",
+                self.name()
+            ));
+        }
+        let place = Self::ALL.iter().position(|&kernel| kernel == self).expect("every kernel is in ALL");
+        ASKED.store(place + 1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// The kernel's name, as `bench --cpu-product` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProductKernel::Avx512Tile => "avx512",
+            ProductKernel::Avx2Tile => "avx2",
+            ProductKernel::Matrixmultiply => "matrixmultiply",
         }
     }
 
@@ -243,11 +287,14 @@ impl ProductKernel {
         csb: isize,
         c: &mut [MaybeUninit<f32>],
     ) {
+        use super::sgemm;
         match self {
             #[cfg(target_arch = "x86_64")]
-            ProductKernel::Tile => super::sgemm::product(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            ProductKernel::Avx512Tile => sgemm::product::<sgemm::Avx512>(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            #[cfg(target_arch = "x86_64")]
+            ProductKernel::Avx2Tile => sgemm::product::<sgemm::Avx2>(m, k, n, a, rsa, csa, b, rsb, csb, c),
             #[cfg(not(target_arch = "x86_64"))]
-            ProductKernel::Tile => unreachable!("no AVX-512 tile off x86-64"),
+            ProductKernel::Avx512Tile | ProductKernel::Avx2Tile => unreachable!("no x86 tile off x86-64"),
             ProductKernel::Matrixmultiply => matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c),
         }
     }

@@ -1,0 +1,652 @@
+//! The `f32` product on x86-64's vector units: a tile of MR rows by two vectors of C, so that
+//! each step of the inner loop does 2·MR fused multiply-adds for two loads of B and MR broadcasts
+//! of A: 12×32 in AVX-512's sixteen lanes, 5×16 in AVX2's eight ([`isa`]).
+//!
+//! matrixmultiply's AVX-512 tile is 16×16: sixteen multiply-adds for one load of B and sixteen
+//! broadcasts, so its loop waits on loads as much as on arithmetic, and it packs every operand.
+//! This tile reads A in place where its columns are contiguous, packs B into panels that start on
+//! cache lines, and does the update's 256×300×300 products 1.5–1.8× as fast on the development
+//! machine with operands in cache, its whole update about 1.4× (docs/performance.md). In AVX2, on
+//! a machine without AVX-512, the same products ran 0.9–1.0× as fast as matrixmultiply's AVX2
+//! kernels, the heads' and acting's 1.2–8× (docs/performance.md).
+//!
+//! Narrow products (C with one to sixteen columns: the heads) would fill a few lanes of each
+//! tile. One of a transposed A (a head's weight gradient) is computed as its transpose, so that
+//! C's many rows fill the lanes; one of a row-major A (a head's forward pass) as dot products of
+//! A's rows, read in place. A transposed B is packed in square blocks moved through registers.
+//!
+//! Each number of C is one chain of fused multiply-adds over k in order, from zero, whatever the
+//! shape, tile or thread; in a head's forward pass, LANES such chains over every LANES-th step of
+//! k, summed in a fixed order. Either way a product split by rows gives the same numbers as the
+//! whole, and the result does not depend on where C's block falls in the tiles. The two sets of
+//! instructions agree to the bit everywhere but in a head's forward pass, whose sums they split
+//! into sixteen and eight chains. Machines with neither use matrixmultiply.
+
+mod isa;
+
+use std::arch::x86_64::*;
+use std::cell::RefCell;
+use std::mem::MaybeUninit;
+
+pub(crate) use isa::{Avx2, Avx512, Isa};
+
+/// Rows of A packed at a time, where A must be packed (its columns not contiguous): all the rows
+/// of the network's products (at most 300), 300 KiB in the second-level cache.
+const MC: usize = 312;
+
+/// Products with at most this many columns take the narrow paths: as their transpose where A is
+/// a transpose, as dot products where A is row-major.
+const NARROW: usize = 16;
+
+thread_local! {
+    /// Each thread's packed panels of B and of A, kept between products.
+    static PACKED: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    /// Each thread's scratch for a narrow product: its transposed C, or B's columns together.
+    static TRANSPOSED: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// A product's operands as [`product`] has checked them: A (m×k) and B (k×n) read through their
+/// strides, all within their slices.
+#[derive(Clone, Copy)]
+pub(crate) struct Operands<'a> {
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &'a [f32],
+    rsa: usize,
+    csa: usize,
+    b: &'a [f32],
+    rsb: usize,
+    csb: usize,
+}
+
+/// `C ← A·B` on `I`'s tile, for an m×k A and k×n B read through their strides (non-negative) and
+/// a row-major m×n C, every number of which is written. Panics where the machine lacks `I`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn product<I: Isa>(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: isize,
+    csa: isize,
+    b: &[f32],
+    rsb: isize,
+    csb: isize,
+    c: &mut [MaybeUninit<f32>],
+) {
+    assert!(I::present(), "the {} product runs only where {} is", I::NAME, I::NAME);
+    assert!(c.len() >= m * n, "C holds m·n numbers");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        c[..m * n].fill(MaybeUninit::new(0.0));
+        return;
+    }
+    let reach = |rows: usize, cols: usize, rs: isize, cs: isize| {
+        assert!(rs >= 0 && cs >= 0, "strides are non-negative");
+        (rows - 1) * rs as usize + (cols - 1) * cs as usize
+    };
+    assert!(reach(m, k, rsa, csa) < a.len(), "A's strides stay within A");
+    assert!(reach(k, n, rsb, csb) < b.len(), "B's strides stay within B");
+    let (rsa, csa, rsb, csb) = (rsa as usize, csa as usize, rsb as usize, csb as usize);
+    let operands = Operands { m, k, n, a, rsa, csa, b, rsb, csb };
+    // SAFETY: the strides were checked above, C holds m·n numbers, and the machine has `I`.
+    unsafe { I::product(&operands, c.as_mut_ptr().cast()) }
+}
+
+/// [`product`] past its checks, inlined into [`Isa::product`] (compiled for `I`).
+///
+/// SAFETY: as for [`Isa::product`].
+#[inline(always)]
+unsafe fn checked<I: Isa>(operands: &Operands, c: *mut f32) {
+    let Operands { m, k, n, a, rsa, csa, b, rsb, csb } = *operands;
+    if n <= NARROW && csa == 1 && rsa != 1 {
+        // A narrow C of a row-major A (a head's forward x·W): each number a dot product of a
+        // row of A, read in place, with a column of B, copied together first (B is small).
+        // Chosen by the layout alone, not by m, so rows computed apart take the same path.
+        // (The scratch is taken out of its cell, not borrowed in a closure, so that the loops
+        // stay inlined where they are compiled for `I`.)
+        let mut columns = TRANSPOSED.take();
+        columns.clear();
+        columns.extend((0..n).flat_map(|j| (0..k).map(move |kk| b[kk * rsb + j * csb])));
+        // SAFETY: A's m rows of k numbers are `rsa` apart within `a` (checked), `columns` holds
+        // n·k numbers, C m·n.
+        unsafe { dots::<I>(m, k, n, a.as_ptr(), rsa, columns.as_ptr(), c) };
+        TRANSPOSED.set(columns);
+        return;
+    }
+    if n <= NARROW && m >= 2 * I::LANES && rsa == 1 {
+        // A narrow C of a transposed A (a head's weight gradient xᵀ·dz): C's columns would fill
+        // a few lanes of each tile, so compute Cᵀ = Bᵀ·Aᵀ, whose rows are C's few columns and
+        // whose B is A's contiguous columns. Each number is the same chain as in C.
+        let mut t = TRANSPOSED.take();
+        t.clear();
+        t.reserve(n * m);
+        let swapped = Operands { m: n, k, n: m, a: b, rsa: csb, csa: rsb, b: a, rsb: csa, csb: rsa };
+        // SAFETY: Cᵀ's n·m numbers are all written by `blocked` before they are read.
+        unsafe {
+            blocked::<I>(&swapped, t.spare_capacity_mut().as_mut_ptr().cast());
+            t.set_len(n * m);
+        }
+        for i in 0..m {
+            for j in 0..n {
+                *c.add(i * n + j) = t[j * m + i];
+            }
+        }
+        TRANSPOSED.set(t);
+        return;
+    }
+    blocked::<I>(operands, c)
+}
+
+/// C (m×n, row-major at `c`) ← the dot products of A's rows (`rsa` apart at `a`, k numbers each)
+/// with B's columns (k numbers each, one after another at `columns`): for each number, LANES
+/// chains of fused multiply-adds over every LANES-th step of k, in order, then summed in a fixed
+/// order, so a row's numbers do not depend on the rows beside it.
+///
+/// SAFETY: the caller guarantees those reads and writes, and that the machine has `I`.
+#[inline(always)]
+unsafe fn dots<I: Isa>(m: usize, k: usize, n: usize, a: *const f32, rsa: usize, columns: *const f32, c: *mut f32) {
+    const ROWS: usize = 4;
+    let (whole, tail) = (k / I::LANES, k % I::LANES);
+    let tail_mask = I::mask(tail);
+    for i in (0..m).step_by(ROWS) {
+        let height = ROWS.min(m - i);
+        // Rows past the last repeat it, so every read stays in A.
+        let mut row = [a; ROWS];
+        for (r, start) in row.iter_mut().enumerate() {
+            *start = a.add((i + r.min(height - 1)) * rsa);
+        }
+        for j in 0..n {
+            let column = columns.add(j * k);
+            let mut acc = [I::zero(); ROWS];
+            for s in 0..whole {
+                let w = I::load(column.add(I::LANES * s));
+                for (sum, &x) in acc.iter_mut().zip(&row) {
+                    *sum = I::fmadd(I::load(x.add(I::LANES * s)), w, *sum);
+                }
+            }
+            if tail != 0 {
+                let w = I::load_masked(tail_mask, column.add(I::LANES * whole));
+                for (sum, &x) in acc.iter_mut().zip(&row) {
+                    *sum = I::fmadd(I::load_masked(tail_mask, x.add(I::LANES * whole)), w, *sum);
+                }
+            }
+            for (r, sum) in acc.iter().enumerate().take(height) {
+                *c.add((i + r) * n + j) = I::sum(*sum);
+            }
+        }
+    }
+}
+
+/// [`product`]'s blocked loops, for operands checked there, into the m×n block at `c`.
+///
+/// SAFETY: C has m·n numbers to write at `c`, and the machine has `I`.
+#[inline(always)]
+unsafe fn blocked<I: Isa>(operands: &Operands, c: *mut f32) {
+    let Operands { m, k, n, a, rsa, csa, b, rsb, csb } = *operands;
+    let nr = 2 * I::LANES;
+    // Taken out of their cell, not borrowed in a closure, as in `checked`.
+    let (mut packed_b, mut packed_a) = PACKED.take();
+    let panels = n.div_ceil(nr);
+    let depth = k.div_ceil(k.div_ceil(I::KC));
+    for k0 in (0..k).step_by(depth) {
+        let kc = depth.min(k - k0);
+        let continues = k0 > 0;
+        // B is packed, panel p `p · kc · NR` numbers in, even where its rows are contiguous:
+        // read in place, rows 300 numbers apart straddle cache lines, so that most loads of a
+        // vector touch two, and the packed panels gave the products 1.07–1.13× the speed. Not for
+        // a few rows of A (acting, a head's weight gradient as its transpose): each number of B
+        // then serves at most sixteen, and its packing would cost more than the loads it speeds
+        // up; such a B's contiguous rows are read in place, `b_row` apart.
+        let in_place = csb == 1 && m <= NARROW;
+        let (b_block, panel_offset, b_row) = if in_place {
+            (b[k0 * rsb..].as_ptr(), nr, rsb)
+        } else {
+            let start = pack_b::<I>(&b[k0 * rsb..], kc, n, rsb, csb, &mut packed_b);
+            (packed_b[start..].as_ptr(), kc * nr, nr)
+        };
+        let mut i0 = 0;
+        while i0 < m {
+            // Rows of A with contiguous columns are read in place; others are packed first.
+            // Either way tile r0's numbers start `r0 · tile_offset` in, rows `a_row` apart, steps
+            // `a_step` apart.
+            let (rows, a_block, tile_offset, a_row, a_step) = if csa == 1 {
+                (m - i0, a[i0 * rsa + k0..].as_ptr(), rsa, rsa, 1)
+            } else {
+                let rows = MC.min(m - i0);
+                pack_a::<I>(&a[i0 * rsa + k0 * csa..], rows, kc, rsa, csa, &mut packed_a);
+                (rows, packed_a.as_ptr(), kc, 1, I::MR)
+            };
+            // Each panel of B stays in the first-level cache while every tile of rows passes
+            // over it.
+            for p in 0..panels {
+                let j0 = p * nr;
+                let width = nr.min(n - j0);
+                // A last panel narrower than NR read in place ends where B's rows do.
+                let masked = in_place && width < nr;
+                for r0 in (0..rows).step_by(I::MR) {
+                    let height = I::MR.min(rows - r0);
+                    // SAFETY: the tile reads `kc` steps of A's rows i0 + r0 … (in A, or in its
+                    // packing) and of the panel's NR columns (in its packing) or `width` (in B),
+                    // and writes `height` rows of `width` numbers of C from row i0 + r0, column
+                    // j0, all within the m×n block.
+                    let tile = Tile {
+                        kc,
+                        a: a_block.add(r0 * tile_offset),
+                        a_row,
+                        a_step,
+                        b: b_block.add(p * panel_offset),
+                        b_row,
+                        c: c.add((i0 + r0) * n + j0),
+                        ldc: n,
+                        height,
+                        width,
+                        continues,
+                    };
+                    if masked {
+                        tile.run::<I, true>()
+                    } else {
+                        tile.run::<I, false>()
+                    }
+                }
+            }
+            i0 += rows;
+        }
+    }
+    PACKED.set((packed_b, packed_a));
+}
+
+/// Pack `kc` rows of B (from `b`) into panels of NR = 2·LANES columns, each kc×NR row-major, the
+/// last one padded with zeros, from the returned position of `packed`, which starts a cache line.
+/// `packed` is never shrunk: every number a panel holds is written here. Inlined where the
+/// product is compiled for `I`, so that the vector moves of each row inline (called one by one,
+/// they took 9 % of a real run's samples).
+///
+/// SAFETY: the machine has `I`.
+#[inline(always)]
+unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize, packed: &mut Vec<f32>) -> usize {
+    let (lanes, nr) = (I::LANES, 2 * I::LANES);
+    let len = n.div_ceil(nr) * kc * nr;
+    // At most fifteen numbers before the first whole 64-byte line. Never shrunk, so that
+    // products of other sizes between two of this one do not fill it again.
+    packed.resize(packed.len().max(len + 15), 0.0);
+    let start = match packed.as_ptr().align_offset(64) {
+        start @ 0..=15 => start,
+        _ => 0, // (allowed to be unknown: then the panels are merely slower to read)
+    };
+    for (p, panel) in packed[start..start + len].chunks_exact_mut(kc * nr).enumerate() {
+        let j0 = p * nr;
+        let width = nr.min(n - j0);
+        if rsb == 1 {
+            // B is a transpose: its columns are contiguous, so move square blocks through
+            // registers (which also write the zeros past B's last column).
+            for half in 0..2 {
+                let first = j0 + lanes * half;
+                let columns = (n.max(first) - first).min(lanes);
+                for kk0 in (0..kc).step_by(lanes) {
+                    // SAFETY: the numbers read are B's (kk, j) for kk < kc, j < n, at kk + j·csb,
+                    // within `b` by the product's checks; the LANES-number rows written from
+                    // `(kk0 + s)·NR + LANES·half` lie in the panel.
+                    let from = b.as_ptr().add(first * csb + kk0);
+                    let to = panel.as_mut_ptr().add(kk0 * nr + lanes * half);
+                    I::transpose_block(from, csb, columns, lanes.min(kc - kk0), to, nr)
+                }
+            }
+            continue;
+        }
+        if csb == 1 {
+            // B's rows are contiguous: each row of the panel is two masked vector moves (a call
+            // to `memcpy` for 128 bytes costs more than the copy), zeros past B's last column.
+            let halves = [width.min(lanes), width.saturating_sub(lanes)];
+            for (kk, row) in panel.chunks_exact_mut(nr).enumerate() {
+                let from = &b[kk * rsb + j0..][..width];
+                for (half, &count) in halves.iter().enumerate() {
+                    // SAFETY: `from` holds `count` numbers from LANES·half, `row` LANES from there.
+                    copy_padded::<I>(
+                        from.as_ptr().wrapping_add(lanes * half),
+                        count,
+                        row.as_mut_ptr().add(lanes * half),
+                        lanes,
+                    )
+                }
+            }
+            continue;
+        }
+        if width < nr {
+            panel.chunks_exact_mut(nr).for_each(|row| row[width..].fill(0.0));
+        }
+        // Read down each column of B.
+        for j in 0..width {
+            let column = &b[(j0 + j) * csb..];
+            for kk in 0..kc {
+                panel[kk * nr + j] = column[kk * rsb];
+            }
+        }
+    }
+    start
+}
+
+/// Pack `rows` rows of A (from `a`, `kc` columns) into tiles of MR rows, each kc×MR with the MR
+/// numbers of one column together, the last tile padded with zeros. Inlined where the product is
+/// compiled for `I`, so that each column's vector move inlines.
+///
+/// SAFETY: the machine has `I`.
+#[inline(always)]
+unsafe fn pack_a<I: Isa>(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usize, packed: &mut Vec<f32>) {
+    let mr = I::MR;
+    let tiles = rows.div_ceil(mr);
+    packed.resize(packed.len().max(tiles * kc * mr), 0.0);
+    for (t, tile) in packed[..tiles * kc * mr].chunks_exact_mut(kc * mr).enumerate() {
+        let r0 = t * mr;
+        let height = mr.min(rows - r0);
+        for (kk, column) in tile.chunks_exact_mut(mr).enumerate() {
+            if rsa == 1 {
+                let from = &a[r0 + kk * csa..][..height];
+                // SAFETY: `from` holds `height` ≤ MR numbers and `column` MR (MR ≤ LANES).
+                copy_padded::<I>(from.as_ptr(), height, column.as_mut_ptr(), mr);
+            } else {
+                for (i, v) in column.iter_mut().enumerate() {
+                    *v = if i < height { a[(r0 + i) * rsa + kk * csa] } else { 0.0 };
+                }
+            }
+        }
+    }
+}
+
+/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ LANES, in a masked vector
+/// move (a call to `memcpy` for a few dozen bytes costs more than the copy).
+///
+/// SAFETY: `from` has `count` numbers to read and `to` `len` to write; the machine has `I`.
+#[inline(always)]
+unsafe fn copy_padded<I: Isa>(from: *const f32, count: usize, to: *mut f32, len: usize) {
+    I::store_masked(to, I::mask(len), I::load_masked(I::mask(count), from));
+}
+
+/// One `height`×`width` tile of C (`height` ≤ MR, `width` ≤ NR = 2·LANES): `kc` steps, step s
+/// multiplying A's numbers `a + i·a_row + s·a_step` (i < height) with the NR numbers at
+/// `b + s·b_row` (a packed panel's row, zeros past `width`; or, read in place, only the `width`
+/// numbers there, B's own). The tile continues the chains in C when `continues`, else starts them
+/// from zero.
+#[derive(Clone, Copy)]
+struct Tile {
+    kc: usize,
+    a: *const f32,
+    a_row: usize,
+    a_step: usize,
+    b: *const f32,
+    b_row: usize,
+    c: *mut f32,
+    ldc: usize,
+    height: usize,
+    width: usize,
+    continues: bool,
+}
+
+impl Tile {
+    /// The tile, on the loop for its height (so a short tile, a product of one row or the last
+    /// rows of a product, does only its own rows' work); `MASKED` where B is read in place and
+    /// ends inside the panel.
+    ///
+    /// SAFETY: the caller guarantees the tile's reads and its writes of `height` rows of `width`
+    /// numbers, `ldc` apart, from `c`, and that the machine has `I`.
+    #[inline(always)]
+    unsafe fn run<I: Isa, const MASKED: bool>(&self) {
+        // Heights past MR never come; their arms are left out where MR is smaller.
+        match self.height {
+            1 => self.rows::<I, 1, MASKED>(),
+            2 => self.rows::<I, 2, MASKED>(),
+            3 | 4 => self.rows::<I, 4, MASKED>(),
+            5 if I::MR == 5 => self.rows::<I, 5, MASKED>(),
+            5 | 6 if I::MR >= 6 => self.rows::<I, 6, MASKED>(),
+            7 | 8 if I::MR >= 8 => self.rows::<I, 8, MASKED>(),
+            _ if I::MR >= 12 => self.rows::<I, 12, MASKED>(),
+            _ => unreachable!("a tile of {} rows, past {}'s {}", self.height, I::NAME, I::MR),
+        }
+    }
+
+    /// The tile's loop for R ≥ `height` rows: rows of A past `height` repeat the last row, so
+    /// every read stays where A's rows are; R is a constant, so that the accumulators stay in
+    /// registers and the loop over rows unrolls.
+    ///
+    /// SAFETY: as for [`Tile::run`].
+    #[inline(always)]
+    unsafe fn rows<I: Isa, const R: usize, const MASKED: bool>(&self) {
+        let Tile { kc, a, a_row, a_step, b, b_row, c, ldc, height, width, continues } = *self;
+        let lanes = I::LANES;
+        let mut row = [0; R];
+        for (i, offset) in row.iter_mut().enumerate() {
+            *offset = i.min(height - 1) * a_row;
+        }
+        let counts = [width.min(lanes), width.saturating_sub(lanes)];
+        let masks = [I::mask(counts[0]), I::mask(counts[1])];
+        // Ask for C's lines now, so that the stores after the loop find them in cache: a C that
+        // was not written lately (an output buffer, a gradient) would otherwise stall the tile's
+        // end on its misses, one after the other. (A prefetch never faults; the last address may
+        // lie past a narrow tile's row, so it is only computed, not dereferenced.)
+        for i in 0..height {
+            let row = c.add(i * ldc);
+            for column in [0, lanes, width - 1] {
+                _mm_prefetch::<_MM_HINT_T0>(row.wrapping_add(column).cast());
+            }
+        }
+        let mut acc = [[I::zero(); 2]; R];
+        if continues {
+            for (i, acc) in acc.iter_mut().enumerate().take(height) {
+                for (half, (sum, &count)) in acc.iter_mut().zip(&counts).enumerate() {
+                    let at = c.add(i * ldc + lanes * half);
+                    *sum = if count == lanes { I::load(at) } else { I::load_masked(masks[half], at) };
+                }
+            }
+        }
+        let (mut a, mut b) = (a, b);
+        for _ in 0..kc {
+            // A packed panel's rows are whole vectors (a last, narrower one's padded with zeros);
+            // a narrower one read in place ends where B's row does (a masked load costs an
+            // arithmetic port on some machines).
+            let (b0, b1) = if MASKED {
+                (I::load_masked(masks[0], b), I::load_masked(masks[1], b.add(lanes)))
+            } else {
+                (I::load(b), I::load(b.add(lanes)))
+            };
+            // Unrolled by the compiler: R is a constant, and the accumulators stay in registers.
+            for (i, acc) in acc.iter_mut().enumerate() {
+                let ai = I::splat(*a.add(row[i]));
+                acc[0] = I::fmadd(ai, b0, acc[0]);
+                acc[1] = I::fmadd(ai, b1, acc[1]);
+            }
+            a = a.add(a_step);
+            b = b.add(b_row);
+        }
+        // Whole vectors are stored plainly: a masked store is slow on some machines (AMD's).
+        for (i, acc) in acc.iter().enumerate().take(height) {
+            for (half, (&sum, &count)) in acc.iter().zip(&counts).enumerate() {
+                let at = c.add(i * ldc + lanes * half);
+                if count == lanes {
+                    I::store(at, sum)
+                } else {
+                    I::store_masked(at, masks[half], sum)
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A·B by the definition, in f64, for A and B read through their strides.
+    #[allow(clippy::too_many_arguments)]
+    fn reference(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        rsa: usize,
+        csa: usize,
+        b: &[f32],
+        rsb: usize,
+        csb: usize,
+    ) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                c[i * n + j] = (0..k).map(|p| a[i * rsa + p * csa] as f64 * b[p * rsb + j * csb] as f64).sum();
+            }
+        }
+        c
+    }
+
+    fn numbers(len: usize, seed: u64) -> Vec<f32> {
+        let mut state = seed;
+        (0..len)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn ours<I: Isa>(m: usize, k: usize, n: usize, a: &[f32], s: [usize; 4], b: &[f32]) -> Vec<f32> {
+        let mut c = vec![MaybeUninit::new(f32::NAN); m * n];
+        let s = s.map(|v| v as isize);
+        product::<I>(m, k, n, a, s[0], s[1], b, s[2], s[3], &mut c);
+        c.into_iter().map(|v| unsafe { v.assume_init() }).collect()
+    }
+
+    /// Runs a check on the tile of each set of instructions this machine has (`avx512`, then
+    /// `avx2`), saying which it lacks; fails where it has neither, as no tile can be tested there.
+    fn on_each_tile(avx512: fn(), avx2: fn()) {
+        let mut ran = 0;
+        for (present, name, check) in [(Avx512::present(), Avx512::NAME, avx512), (Avx2::present(), Avx2::NAME, avx2)] {
+            if present {
+                check();
+                ran += 1;
+            } else {
+                eprintln!("the {name} tile is not tested here: this machine lacks {name}");
+            }
+        }
+        assert!(ran > 0, "this machine has neither AVX-512 nor AVX2 with FMA: the backend uses matrixmultiply here");
+    }
+
+    #[test]
+    fn the_tile_computes_a_b_for_every_layout_edge_and_depth() {
+        on_each_tile(layouts::<Avx512>, layouts::<Avx2>);
+    }
+
+    fn layouts<I: Isa>() {
+        // Shapes off the tile's edges on every side, depths past one pass (KC), and the
+        // network's own; each with A and B row-major or transposed.
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (13, 7, 33),
+            (256, 300, 300),
+            (100, 700, 17),
+            (30, 0, 5),
+            (97, 321, 64),
+            (97, 321, 1),
+            (256, 300, 6),
+            (40, 37, 16),
+            (33, 20, 15),
+        ] {
+            for (at, bt) in [(false, false), (true, false), (false, true), (true, true)] {
+                let a = numbers(m * k, 1 + m as u64);
+                let b = numbers(k * n, 2 + n as u64);
+                let sa = if at { [1, m] } else { [k, 1] };
+                let sb = if bt { [1, k] } else { [n, 1] };
+                let got = ours::<I>(m, k, n, &a, [sa[0], sa[1], sb[0], sb[1]], &b);
+                let want = reference(m, k, n, &a, sa[0], sa[1], &b, sb[0], sb[1]);
+                for (i, (&g, &w)) in got.iter().zip(&want).enumerate() {
+                    assert!(
+                        (g as f64 - w).abs() <= 1e-5 * (1.0 + k as f64).sqrt() * (1.0 + w.abs()),
+                        "{}, {m}×{k}×{n} (A transposed {at}, B transposed {bt}): C[{i}] = {g}, want {w}",
+                        I::NAME
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn narrow_products_computed_as_their_transpose_equal_the_direct_tiles_bit_for_bit() {
+        on_each_tile(narrow_as_transpose::<Avx512>, narrow_as_transpose::<Avx2>);
+    }
+
+    fn narrow_as_transpose<I: Isa>() {
+        // Heads' weight gradients xᵀ·dz (one, six and fifteen columns), and a depth past one pass.
+        for &(m, k, n) in &[(300, 256, 1), (300, 256, 6), (128, 300, 15), (45, 600, 16)] {
+            let (a, b) = (numbers(m * k, 7 + n as u64), numbers(k * n, 8));
+            let swapped = ours::<I>(m, k, n, &a, [1, m, n, 1], &b);
+            let mut direct = vec![f32::NAN; m * n];
+            let operands = Operands { m, k, n, a: &a, rsa: 1, csa: m, b: &b, rsb: n, csb: 1 };
+            // SAFETY: the operands are A and B whole; C holds m·n numbers; the machine has `I`.
+            unsafe { blocked::<I>(&operands, direct.as_mut_ptr()) };
+            assert!(swapped.iter().zip(&direct).all(|(x, y)| x.to_bits() == y.to_bits()), "{}, {m}×{k}×{n}", I::NAME);
+        }
+    }
+
+    #[test]
+    fn b_packs_as_read_one_number_at_a_time_into_panels_on_cache_lines() {
+        on_each_tile(packing::<Avx512>, packing::<Avx2>);
+    }
+
+    fn packing<I: Isa>() {
+        let nr = 2 * I::LANES;
+        // Panels full and partial, depths off the 16-number blocks; B transposed (packed through
+        // registers) and row-major (copied by rows), its rows or columns apart by more than kc
+        // or n.
+        for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (5, 3)] {
+            for transposed in [true, false] {
+                let (rsb, csb) = if transposed { (1, kc + 3) } else { (n + 3, 1) };
+                let b = numbers(kc * n * 2 + 3 * kc.max(n), 9);
+                // Left over from a larger product, as the thread's buffer is: every number must
+                // be written, the padding's zeros included.
+                let mut packed = vec![f32::NAN; 16 * 300 * nr];
+                // SAFETY: the machine has `I`.
+                let start = unsafe { pack_b::<I>(&b, kc, n, rsb, csb, &mut packed) };
+                assert_eq!(packed[start..].as_ptr() as usize % 64, 0, "the panels start a cache line");
+                for (p, panel) in packed[start..].chunks_exact(kc * nr).take(n.div_ceil(nr)).enumerate() {
+                    for kk in 0..kc {
+                        for jj in 0..nr {
+                            let j = p * nr + jj;
+                            let want = if j < n { b[kk * rsb + j * csb] } else { 0.0 };
+                            assert_eq!(
+                                panel[kk * nr + jj],
+                                want,
+                                "{}, kc {kc}, n {n}, transposed {transposed}: B[{kk}][{j}]",
+                                I::NAME
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rows_computed_apart_equal_the_whole_product_bit_for_bit() {
+        on_each_tile(rows_apart::<Avx512>, rows_apart::<Avx2>);
+    }
+
+    fn rows_apart<I: Isa>() {
+        // Tiles, and a head's dot products (one column).
+        for (m, k, n) in [(61, 300, 45), (70, 300, 1)] {
+            let (a, b) = (numbers(m * k, 5), numbers(k * n, 6));
+            let whole = ours::<I>(m, k, n, &a, [k, 1, n, 1], &b);
+            // Any cut, even one inside a tile, as the two-core split makes.
+            for cut in [1, 12, 30, 47] {
+                let top = ours::<I>(cut, k, n, &a, [k, 1, n, 1], &b);
+                let bottom = ours::<I>(m - cut, k, n, &a[cut * k..], [k, 1, n, 1], &b);
+                let parts: Vec<f32> = top.into_iter().chain(bottom).collect();
+                assert!(
+                    whole.iter().zip(&parts).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{}, {m}×{k}×{n}: cut at row {cut}",
+                    I::NAME
+                );
+            }
+        }
+    }
+}
