@@ -298,8 +298,8 @@ unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize,
             continue;
         }
         if csb == 1 {
-            // B's rows are contiguous: each row of the panel is two masked vector moves (a call
-            // to `memcpy` for 128 bytes costs more than the copy), zeros past B's last column.
+            // B's rows are contiguous: each row of the panel is two vector moves, zeros past B's
+            // last column.
             let halves = [width.min(lanes), width.saturating_sub(lanes)];
             for (kk, row) in panel.chunks_exact_mut(nr).enumerate() {
                 let from = &b[kk * rsb + j0..][..width];
@@ -309,6 +309,7 @@ unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize,
                         from.as_ptr().wrapping_add(lanes * half),
                         count,
                         row.as_mut_ptr().add(lanes * half),
+                        lanes,
                         lanes,
                     )
                 }
@@ -338,31 +339,53 @@ unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize,
 unsafe fn pack_a<I: Isa>(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usize, packed: &mut Vec<f32>) {
     let mr = I::MR;
     let tiles = rows.div_ceil(mr);
-    packed.resize(packed.len().max(tiles * kc * mr), 0.0);
-    for (t, tile) in packed[..tiles * kc * mr].chunks_exact_mut(kc * mr).enumerate() {
+    let len = tiles * kc * mr;
+    packed.resize(packed.len().max(len), 0.0);
+    if rsa == 1 {
+        // A is a transpose: each tile's column is MR contiguous numbers of A, one vector move. A
+        // whole vector is stored where the packing has room for it, its numbers past MR written
+        // over by the next column.
+        let to = packed.as_mut_ptr();
+        for t in 0..tiles {
+            let r0 = t * mr;
+            let height = mr.min(rows - r0);
+            for kk in 0..kc {
+                let at = (t * kc + kk) * mr;
+                let from = a[r0 + kk * csa..][..height].as_ptr();
+                // SAFETY: `from` holds `height` ≤ MR numbers; the packing holds `len − at` ≥ MR
+                // (MR ≤ LANES) from `at`.
+                copy_padded::<I>(from, height, to.add(at), mr, len - at);
+            }
+        }
+        return;
+    }
+    for (t, tile) in packed[..len].chunks_exact_mut(kc * mr).enumerate() {
         let r0 = t * mr;
         let height = mr.min(rows - r0);
         for (kk, column) in tile.chunks_exact_mut(mr).enumerate() {
-            if rsa == 1 {
-                let from = &a[r0 + kk * csa..][..height];
-                // SAFETY: `from` holds `height` ≤ MR numbers and `column` MR (MR ≤ LANES).
-                copy_padded::<I>(from.as_ptr(), height, column.as_mut_ptr(), mr);
-            } else {
-                for (i, v) in column.iter_mut().enumerate() {
-                    *v = if i < height { a[(r0 + i) * rsa + kk * csa] } else { 0.0 };
-                }
+            for (i, v) in column.iter_mut().enumerate() {
+                *v = if i < height { a[(r0 + i) * rsa + kk * csa] } else { 0.0 };
             }
         }
     }
 }
 
-/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ LANES, in a masked vector
-/// move (a call to `memcpy` for a few dozen bytes costs more than the copy).
+/// `to[..len] ← from[..count]` followed by zeros, for `count` ≤ `len` ≤ LANES, in one vector move
+/// (a call to `memcpy` for a few dozen bytes costs more than the copy). Where `room` ≥ LANES
+/// numbers may be written at `to`, a whole vector is (those past `len` zeros, to be written over
+/// or left as padding): a masked store costs tens of cycles on AMD's processors, a masked load
+/// does not.
 ///
-/// SAFETY: `from` has `count` numbers to read and `to` `len` to write; the machine has `I`.
+/// SAFETY: `from` has `count` numbers to read and `to` `room` ≥ `len` to write; the machine has
+/// `I`.
 #[inline(always)]
-unsafe fn copy_padded<I: Isa>(from: *const f32, count: usize, to: *mut f32, len: usize) {
-    I::store_masked(to, I::mask(len), I::load_masked(I::mask(count), from));
+unsafe fn copy_padded<I: Isa>(from: *const f32, count: usize, to: *mut f32, len: usize, room: usize) {
+    let v = I::load_masked(I::mask(count), from);
+    if room >= I::LANES {
+        I::store(to, v)
+    } else {
+        I::store_masked(to, I::mask(len), v)
+    }
 }
 
 /// One `height`×`width` tile of C (`height` ≤ MR, `width` ≤ NR = 2·LANES): `kc` steps, step s
