@@ -298,15 +298,10 @@ fn hopper_steps(c: &mut Criterion) {
 const CHECKPOINT_ROUNDS: usize = 100;
 const ROUND_STEPS: usize = 1000;
 
-/// One checkpoint of a run at the paper's sizes whose replay buffer is full (10^6 transitions,
-/// the default), as training writes it every 100 rounds: weights, moments and state, and the
-/// 100 rounds × 1,000 transitions added since the last one appended to `replay.bin` (which
-/// settles at 1–2 × 10^6 rows, compacted now and then, as in a long run). Its size is printed.
-/// Run once as a test, a buffer of 10^4 and 10 rounds of 100 steps.
-/// The update's products, one thread, on each of the backend's tiles this machine can run (AVX-512,
-/// AVX2) beside matrixmultiply (which it uses where neither is). Each shape is named for where the update computes it. The
-/// operands stay in the core's caches, as an update's mostly are (each product reads what the
-/// one before it wrote).
+/// The update's products, one thread, on each of the backend's tiles this machine can run
+/// (AVX-512, AVX2) beside matrixmultiply (which it uses where neither is). Each shape is named for
+/// where the update computes it. The operands stay in the core's caches, as an update's mostly
+/// are (each product reads what the one before it wrote).
 fn products(c: &mut Criterion) {
     use iterdiayn_gpu::backend::cpu::ProductKernel;
     // (name, m, k, n, A transposed, B transposed)
@@ -344,6 +339,11 @@ fn products(c: &mut Criterion) {
     g.finish();
 }
 
+/// One checkpoint of a run at the paper's sizes whose replay buffer is full (10^6 transitions,
+/// the default), as training writes it every 100 rounds: weights, moments and state, and the
+/// 100 rounds × 1,000 transitions added since the last one appended to `replay.bin` (which
+/// settles at 1–2 × 10^6 rows, compacted now and then, as in a long run). Its size is printed.
+/// Run once as a test, a buffer of 10^4 and 10 rounds of 100 steps.
 fn checkpoint_cost(c: &mut Criterion) {
     let (full, added) = if benching() { (1_000_000, CHECKPOINT_ROUNDS * ROUND_STEPS) } else { (10_000, 1_000) };
     let mut t = None;

@@ -247,7 +247,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "updates_per_step": args.updates_per_step,
         "runs": args.runs,
         "gpu_product": args.gpu_product,
-        "cpu_product": name.starts_with("cpu").then(|| crate::backend::cpu::ProductKernel::chosen().name()),
+        // The CPU arm alone reports its products.
+        "cpu_product": products.is_some().then(|| crate::backend::cpu::ProductKernel::chosen().name()),
         "learner": args.learner,
         "warmup_steps": args.warmup_steps,
         "timed_state": format!(
