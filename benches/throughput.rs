@@ -62,11 +62,11 @@ fn benching() -> bool {
     std::env::args().any(|a| a == "--bench")
 }
 
-/// A trainer of `runs` runs at the paper's sizes on [`PAPER_ENV`], warmed by `warmup` steps.
-fn paper_trainer<B: Backend>(be: B, runs: usize, warmup: u64) -> Trainer<B> {
+/// `runs` runs at the paper's sizes on [`PAPER_ENV`].
+fn paper_config(runs: usize) -> TrainConfig {
     // 16 copies a run: the same updates per environment step as one copy, and a first batch
     // after 16 iterations rather than 256.
-    let cfg = TrainConfig {
+    TrainConfig {
         env: PAPER_ENV.into(),
         envs: 16,
         method: Method::Baseline,
@@ -77,8 +77,17 @@ fn paper_trainer<B: Backend>(be: B, runs: usize, warmup: u64) -> Trainer<B> {
         buffer_size: 100_000,
         runs,
         ..TrainConfig::default()
-    };
-    warmed_trainer(&cfg, be, warmup).expect("the benchmark's settings are valid")
+    }
+}
+
+/// A trainer of `cfg`, warmed by `warmup` steps.
+fn warmed<B: Backend>(cfg: &TrainConfig, be: B, warmup: u64) -> Trainer<B> {
+    warmed_trainer(cfg, be, warmup).expect("the benchmark's settings are valid")
+}
+
+/// A trainer of `runs` runs at the paper's sizes on [`PAPER_ENV`], warmed by `warmup` steps.
+fn paper_trainer<B: Backend>(be: B, runs: usize, warmup: u64) -> Trainer<B> {
+    warmed(&paper_config(runs), be, warmup)
 }
 
 /// One update of `t`'s agent on a batch from its own replay.
@@ -133,7 +142,8 @@ fn gpu_updates(c: &mut Criterion) {
             let software = gpu.info().device_type == wgpu::DeviceType::Cpu;
             let streamed = if software { STREAMED_SOFTWARE } else { STREAMED };
             // A software adapter checks that the GPU path runs, not how fast: its trainers are
-            // timed from their first batch.
+            // timed from their first batch, and the iteration that stores that batch makes one
+            // update rather than one for each of the 16 copies (seconds each there).
             let warmup = if software { 0 } else { warmup_steps() };
             // Run once as a test on a software adapter, P = 1 shows the path works; fifteen runs
             // at the paper's sizes there take minutes.
@@ -141,7 +151,11 @@ fn gpu_updates(c: &mut Criterion) {
             let all_runs: &[usize] = if software && testing { &[1] } else { &[1, 15] };
             for &runs in all_runs {
                 let mut t = None;
-                let make = || paper_trainer(GpuBackend::new(ctx.clone()), runs, warmup);
+                let mut cfg = paper_config(runs);
+                if software {
+                    cfg.updates_per_step = 1.0 / cfg.envs as f64;
+                }
+                let make = || warmed(&cfg, GpuBackend::new(ctx.clone()), warmup);
                 let done = |t: &Trainer<GpuBackend>| t.be.download(&t.agent.log_alpha);
                 g.bench_function(format!("gpu_p{runs}"), |b| {
                     let t = made(&mut t, make);
@@ -353,8 +367,8 @@ fn checkpoint_cost(c: &mut Criterion) {
     let mut calls = 0;
     group.bench_function(BenchmarkId::new("paper_sizes_full_replay", PAPER_ENV), |b| {
         let t = made(&mut t, || {
-            let cfg = TrainConfig { buffer_size: full, ..paper_trainer(CpuBackend::<f32>::new(), 1, 0).cfg };
-            let mut t = warmed_trainer(&cfg, CpuBackend::<f32>::new(), 0).expect("valid settings");
+            let cfg = TrainConfig { buffer_size: full, ..paper_config(1) };
+            let mut t = warmed(&cfg, CpuBackend::<f32>::new(), 0);
             let rows = transitions(&t, full);
             t.add_transitions(&rows);
             t

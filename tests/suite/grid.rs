@@ -110,8 +110,20 @@ fn a_grid_started_again_trains_only_the_runs_not_yet_trained() {
 fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
     let tmp = tempfile::tempdir().unwrap();
     let folder = tmp.path().join("grid");
-    // Longer runs, two side by side, a checkpoint every round.
-    let long = ["--episodes", "150", "--max-episode-steps", "60", "--checkpoint-every", "1", "--runs-per-pass", "2"];
+    // Longer runs, two side by side, a checkpoint every round; one seed, so four runs: two to stop
+    // part way and two not yet started.
+    let long = [
+        "--episodes",
+        "150",
+        "--max-episode-steps",
+        "60",
+        "--checkpoint-every",
+        "1",
+        "--runs-per-pass",
+        "2",
+        "--seeds",
+        "0",
+    ];
     let mut child = spawn(&grid_args(&folder, &long));
     let first = folder.join("naive__threshold-0.5__seed-0");
     wait_for(&mut child, &first, "checkpoint", 2);
@@ -126,7 +138,7 @@ fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
     let again = run(&["grid", folder.to_str().unwrap()]);
     ok(&again);
     assert!(
-        String::from_utf8_lossy(&again.stderr).contains("0 finished, 2 to resume, 6 to train"),
+        String::from_utf8_lossy(&again.stderr).contains("0 finished, 2 to resume, 2 to train"),
         "{}",
         String::from_utf8_lossy(&again.stderr)
     );

@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 pub struct AdapterSummary {
     /// The adapter's name.
     pub name: String,
-    /// Vulkan, Metal, DX12, GL…
+    /// Vulkan or Metal (the backends this build compiles in).
     pub backend: String,
     /// Discrete, integrated, CPU (software), virtual.
     pub device_type: String,
@@ -28,9 +28,10 @@ pub fn quiet_vulkan_layers() {
 
 pub(crate) fn instance() -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-    // Vulkan, Metal and DX12 unless WGPU_BACKEND asks otherwise: wgpu's GL backend adds nothing
-    // for compute (every GL adapter here is also a Vulkan one), and on a machine without a display
-    // its EGL start prints errors about XDG_RUNTIME_DIR before training begins.
+    // Vulkan and Metal unless WGPU_BACKEND asks otherwise. The build leaves out wgpu's GL and DX12
+    // backends (Cargo.toml): GL adds nothing for compute (every GL adapter here is also a Vulkan
+    // one, and on a machine without a display its EGL start prints errors about XDG_RUNTIME_DIR),
+    // and Windows has Vulkan.
     if std::env::var_os("WGPU_BACKEND").is_none() {
         desc.backends = wgpu::Backends::PRIMARY;
     }
