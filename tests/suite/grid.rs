@@ -110,11 +110,12 @@ fn a_grid_started_again_trains_only_the_runs_not_yet_trained() {
 fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
     let tmp = tempfile::tempdir().unwrap();
     let folder = tmp.path().join("grid");
-    // Longer runs, two side by side, a checkpoint every round; one seed, so four runs: two to stop
-    // part way and two not yet started.
+    // Longer runs (30 rounds, so the signal after the second checkpoint lands part way), two side
+    // by side, a checkpoint every round; one seed, so four runs: two to stop part way and two not
+    // yet started.
     let long = [
         "--episodes",
-        "150",
+        "90",
         "--max-episode-steps",
         "60",
         "--checkpoint-every",

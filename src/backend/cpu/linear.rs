@@ -9,7 +9,7 @@ pub(super) fn linear<F: Real>(x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<
     let [pw, _, out] = w.shape;
     check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
     made_in_parts([p, rows, out], |y| {
-        per_run(y, rows * out, |r, yr, split| {
+        per_run(y, rows * out, p * rows * inp * out, |r, yr, split| {
             let (w, b) = (w.run(r % pw), b.run(r % pw));
             // Product, bias and activation on each half of the rows where the product splits.
             split_rows(split, rows, out, rows * inp * out, yr, |first, part| {
@@ -56,7 +56,7 @@ pub(super) fn linear_backward<F: Real>(
     // run's product use both cores.
     let dx_of = |split: bool| {
         made_in_parts([p, rows, inp], |dx| {
-            per_run(dx, rows * inp, |r, dxr, one_run| {
+            per_run(dx, rows * inp, p * rows * out * inp, |r, dxr, one_run| {
                 let (a, b) = (dz.run(r), w.run(r));
                 gemm_split(split && one_run, rows, out, inp, a, out as isize, 1, b, 1, out as isize, dxr);
             })
@@ -64,7 +64,7 @@ pub(super) fn linear_backward<F: Real>(
     };
     let dw_of = |split: bool| {
         made_in_parts([p, inp, out], |dw| {
-            per_run(dw, inp * out, |r, dwr, one_run| {
+            per_run(dw, inp * out, p * inp * rows * out, |r, dwr, one_run| {
                 let (a, b) = (x.run(r), dz.run(r));
                 gemm_split(split && one_run, inp, rows, out, a, 1, inp as isize, b, out as isize, 1, dwr);
             })
@@ -154,8 +154,8 @@ mod tests {
         let be = CpuBackend::<f32>::new();
         let key = RngKey::new(3, rng::Stream::Init);
         // 64·80·70 multiply-adds is above SPLIT_MIN_WORK, so one run splits its rows across the
-        // two cores, two runs go one per core and three go to the thread pool; 8·5·6 never
-        // splits.
+        // two cores, two runs go one per core and three two on one core and one on the other;
+        // 8·5·6 never splits, and its runs go one after another on one core.
         for &(rows, inp, out) in &[(64, 80, 70), (8, 5, 6)] {
             for runs in 1..=3 {
                 let x = be.normal(&key.axis(), 0, [runs, rows, inp]);

@@ -1,7 +1,9 @@
 //! A helper thread that spins for work, so two halves of a product can run on two cores without
 //! the wake-up latency of a sleeping thread pool (tens of microseconds on a virtual machine, per
-//! product). One caller at a time gets the helper; any other caller runs both halves itself, so
-//! results never depend on who computed them.
+//! product). One caller at a time gets the helper; any other caller runs both halves itself, and
+//! a caller done with its half before the helper has taken the other takes it back and runs it
+//! too, so results never depend on who computed them and nobody waits for a helper that has not
+//! started (parked, or off its core while another process runs there).
 
 use std::cell::UnsafeCell;
 use std::panic::{self, AssertUnwindSafe};
@@ -13,6 +15,8 @@ use std::time::{Duration, Instant};
 const IDLE: u8 = 0;
 const READY: u8 = 1;
 const DONE: u8 = 2;
+/// The helper has taken the job (from READY), so the caller waits for DONE.
+const TAKEN: u8 = 3;
 
 /// How long the helper spins for its next job before it parks.
 const SPIN: Duration = Duration::from_micros(200);
@@ -28,8 +32,9 @@ struct Helper {
     thread: OnceLock<Thread>,
 }
 
-// SAFETY: `job` is written only by the caller holding `owner` while the state is IDLE and read
-// only by the helper after it sees READY (acquire/release on `state` order the accesses).
+// SAFETY: `job` is written only by the caller holding `owner`, while the state is IDLE or after it
+// took READY back to IDLE, and read only by the helper after it moved READY to TAKEN
+// (acquire/release on `state` order the accesses; only one of the two can move READY on).
 unsafe impl Sync for Helper {}
 
 static HELPER: OnceLock<&'static Helper> = OnceLock::new();
@@ -58,7 +63,12 @@ impl Helper {
         loop {
             let start = Instant::now();
             let mut spins = 0u32;
-            while self.state.load(Ordering::Acquire) != READY {
+            // Wait for a job and take it, unless its caller takes it back first. The spin only
+            // reads the state (a compare-exchange at every spin would take the line from the
+            // caller's core each time).
+            while self.state.load(Ordering::Relaxed) != READY
+                || self.state.compare_exchange(READY, TAKEN, Ordering::Acquire, Ordering::Relaxed).is_err()
+            {
                 std::hint::spin_loop();
                 spins += 1;
                 polite(spins);
@@ -70,8 +80,8 @@ impl Helper {
                     self.sleeping.store(false, Ordering::SeqCst);
                 }
             }
-            // SAFETY: READY was published after `job` was written, and the caller keeps the
-            // closure alive until it sees DONE.
+            // SAFETY: READY was published after `job` was written; the caller no longer touches
+            // it once the job is TAKEN, and keeps the closure alive until it sees DONE.
             let job = unsafe { (*self.job.get()).take().expect("a job is set when READY") };
             let ok = panic::catch_unwind(AssertUnwindSafe(|| unsafe { (*job)() })).is_ok();
             self.panicked.store(!ok, Ordering::Relaxed);
@@ -90,7 +100,8 @@ fn polite(spins: u32) {
 }
 
 /// Run `a` here and `b` on the helper thread at the same time; returns when both are done, with
-/// whether `b` ran on the helper (false: both ran here, one after the other).
+/// whether `b` ran on the helper (false: both ran here, one after the other, because the helper
+/// was serving another caller or had not taken `b` by the time `a` was done).
 pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) -> bool {
     if crate::cores() < 2 {
         // One core: a helper would only take turns with the caller.
@@ -115,6 +126,17 @@ pub fn join(a: impl FnOnce(), b: impl Fn() + Sync) -> bool {
     }
     // Wait for the helper even if `a` panics, so `b` is never used after it is gone.
     let result = panic::catch_unwind(AssertUnwindSafe(a));
+    if h.state.compare_exchange(READY, IDLE, Ordering::AcqRel, Ordering::Acquire).is_ok() {
+        // Not taken: the job is ours again.
+        // SAFETY: the helper reads `job` only after moving READY to TAKEN, which can no longer
+        // happen for this job.
+        unsafe { *h.job.get() = None };
+        if let Err(p) = result {
+            panic::resume_unwind(p);
+        }
+        b();
+        return false;
+    }
     let mut spins = 0u32;
     while h.state.load(Ordering::Acquire) != DONE {
         std::hint::spin_loop();
@@ -149,5 +171,39 @@ mod tests {
             }
         });
         assert_eq!(count.load(Ordering::Relaxed), 8000);
+    }
+
+    /// `b` runs once a join, on the helper when the join says so and here when it does not: after
+    /// the helper has parked, a caller whose own half is instant takes `b` back before the helper
+    /// wakes; a caller whose half is long finds `b` taken.
+    #[test]
+    fn the_other_half_runs_once_where_the_join_says() {
+        use std::sync::Mutex;
+        use std::time::{Duration, Instant};
+        let busy = |d: Duration| {
+            let start = Instant::now();
+            while start.elapsed() < d {
+                std::hint::spin_loop();
+            }
+        };
+        let (mut here, mut there) = (0, 0);
+        for i in 0..40 {
+            // Long enough for the helper to park (it spins for 200 µs).
+            std::thread::sleep(Duration::from_millis(2));
+            let ran: Mutex<Vec<std::thread::ThreadId>> = Mutex::new(Vec::new());
+            let own = if i % 2 == 0 { Duration::ZERO } else { Duration::from_millis(5) };
+            let on_helper = super::join(|| busy(own), || ran.lock().unwrap().push(std::thread::current().id()));
+            let ran = ran.into_inner().unwrap();
+            assert_eq!(ran.len(), 1, "the other half ran {} times", ran.len());
+            assert_eq!(ran[0] != std::thread::current().id(), on_helper, "join {i} says where b ran");
+            if on_helper {
+                there += 1;
+            } else {
+                here += 1;
+            }
+        }
+        if crate::cores() >= 2 {
+            assert!(here > 0 && there > 0, "taken back {here} times, taken by the helper {there} times");
+        }
     }
 }

@@ -231,11 +231,20 @@ fn next_share(now: usize, rows_here: usize, rows_there: usize, here: Duration, t
     (next.round() as usize).clamp(SHARE_ONE / 4, SHARE_ONE * 3 / 4)
 }
 
-/// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`. Several runs are
-/// independent products and go side by side, half of them on each of two cores (through the
-/// spinning helper of [`super::pair`]: a sleeping pool's wake-up costs more than a small product),
-/// each unsplit (`split = false`); a single run may split its product (`split = true`).
-pub(super) fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usize, Parts<'_, F>, bool) + Sync) {
+/// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`, `work` multiply-adds in
+/// all. Several runs are independent products and go side by side, half of them on each of two
+/// cores (through the spinning helper of [`super::pair`]: a sleeping pool's wake-up costs more
+/// than a small product), each unsplit (`split = false`); a single run may split its product
+/// (`split = true`). Runs whose products are small all together run here one after another, as a
+/// small single product does: a hand-over to the helper costs more than they do, and far more when
+/// another process keeps the helper's core busy (measured: a grid of tiny runs side by side, six
+/// times slower beside another test). Each run's numbers are the same either way.
+pub(super) fn per_run<F: Real>(
+    data: Parts<'_, F>,
+    chunk: usize,
+    work: usize,
+    f: impl Fn(usize, Parts<'_, F>, bool) + Sync,
+) {
     let runs = data.len() / chunk;
     if runs == 1 {
         return f(0, data, true);
@@ -246,6 +255,9 @@ pub(super) fn per_run<F: Real>(data: Parts<'_, F>, chunk: usize, f: impl Fn(usiz
             f(first + i, Parts { cells, written }, false);
         }
     };
+    if work < SPLIT_MIN_WORK || crate::cores() < 2 {
+        return each(0, data);
+    }
     let half = runs.div_ceil(2);
     let (first, second) = data.split_at(half * chunk);
     let second = std::sync::Mutex::new(Some(second));
