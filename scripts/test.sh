@@ -71,18 +71,7 @@ stage() {
 stage cargo fmt --all --check
 # The device check's verdict on the GPU speed targets, on criterion output made by the test.
 stage python3 scripts/test_device_verdict.py
-# Clippy lints the workspace's crates as they compile for the tests. `cargo clippy` is `cargo check`
-# with clippy-driver as the workspace's compiler wrapper and its arguments in CLIPPY_ARGS; the same
-# wrapper on the test build lints the same targets (every target, both feature sets below) and
-# denies the same warnings, without checking every dependency a second time. Every cargo command
-# after this runs under it, or the workspace's crates would compile again.
-clippy_driver="$(rustc --print sysroot)/bin/clippy-driver"
-if [ ! -x "$clippy_driver" ]; then
-    echo "clippy is not installed for this toolchain: rustup component add clippy" >&2
-    exit 1
-fi
-export RUSTC_WORKSPACE_WRAPPER="$clippy_driver"
-export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+stage cargo clippy --release --workspace --all-targets --features mujoco,box2d -- -D warnings
 # Tests build with optimisation; benches compile and run once as tests.
 stage cargo test --release --workspace --all-targets --features mujoco,box2d --no-run
 packages_ready
