@@ -318,11 +318,9 @@ fn fits(setting: &str, value: &str) -> bool {
 
 /// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`.
 pub fn status(dir: &Path, episodes: usize) -> RunStatus {
-    let Ok(text) = std::fs::read_to_string(dir.join("checkpoint.json")) else { return RunStatus::Fresh };
-    let rounds = serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["rounds"].as_u64());
-    match rounds {
-        Some(r) if r as usize >= episodes => RunStatus::Finished,
-        Some(r) => RunStatus::Stopped(r as usize),
+    match crate::run::checkpoint::saved_rounds(dir) {
+        Some(r) if r >= episodes => RunStatus::Finished,
+        Some(r) => RunStatus::Stopped(r),
         None => RunStatus::Fresh,
     }
 }

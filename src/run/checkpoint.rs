@@ -195,6 +195,30 @@ pub fn save<B: Backend>(
 /// Where [`save`] writes `checkpoint.json` before the weights move into place.
 const PENDING_JSON: &str = "checkpoint.json.tmp";
 
+/// The rounds the checkpoint in `dir` holds, as [`load`] would read them, without reading its
+/// weights: the state recorded in the weights file's header, which is the one that counts (a
+/// save stopped between its two renames leaves an older `checkpoint.json` beside it), else
+/// `checkpoint.json`'s. None where there is no checkpoint or neither reads.
+pub fn saved_rounds(dir: &Path) -> Option<usize> {
+    let rounds = |state: &serde_json::Value| state["rounds"].as_u64().map(|r| r as usize);
+    let recorded = || -> Option<serde_json::Value> {
+        use std::io::Read;
+        let mut file = std::fs::File::open(dir.join("checkpoint.safetensors")).ok()?;
+        let mut len = [0u8; 8];
+        file.read_exact(&mut len).ok()?;
+        // safetensors: the header's length in eight little-endian bytes, then the header (JSON).
+        let mut header = vec![0u8; usize::try_from(u64::from_le_bytes(len)).ok().filter(|&n| n < 1 << 26)?];
+        file.read_exact(&mut header).ok()?;
+        let header: serde_json::Value = serde_json::from_slice(&header).ok()?;
+        serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
+    };
+    if let Some(state) = recorded() {
+        return rounds(&state);
+    }
+    let text = std::fs::read(dir.join("checkpoint.json")).ok()?;
+    rounds(&serde_json::from_slice(&text).ok()?)
+}
+
 /// Read the checkpoint in `dir` back into a fresh agent on `be`.
 pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState)> {
     load_with(be, dir, &[]).map(|l| (l.agent, l.state))
@@ -208,7 +232,10 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
     let weights_path = dir.join("checkpoint.safetensors");
     let bad =
         |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
-    let text = std::fs::read(&json_path).map_err(|e| bad(&json_path, e.to_string()))?;
+    // A first save stopped between its two renames left its JSON waiting, none in place.
+    let text = std::fs::read(&json_path)
+        .or_else(|e| std::fs::read(dir.join(PENDING_JSON)).map_err(|_| e))
+        .map_err(|e| bad(&json_path, e.to_string()))?;
     let json: serde_json::Value = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
     let bytes = std::fs::read(&weights_path).map_err(|e| bad(&weights_path, e.to_string()))?;
     let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;

@@ -536,6 +536,29 @@ fn a_checkpoint_stopped_between_its_two_renames_loads_as_the_new_one() {
 }
 
 #[test]
+fn a_grid_counts_the_rounds_of_a_save_stopped_between_its_renames() {
+    use iterdiayn_gpu::grid::{status, RunStatus};
+    let dir = tempfile::tempdir().unwrap();
+    let (old, new) = (dir.path().join("old"), dir.path().join("new"));
+    ok(&tiny(&old, &[]));
+    ok(&tiny(&new, &["--episodes", "9"]));
+    assert_eq!(status(&old, 9), RunStatus::Stopped(6));
+    // The save of round 9 stopped after the weights' rename: the JSON in place says 6.
+    std::fs::copy(new.join("checkpoint.safetensors"), old.join("checkpoint.safetensors")).unwrap();
+    std::fs::write(old.join("checkpoint.json.tmp"), read(new.join("checkpoint.json"))).unwrap();
+    assert_eq!(status(&old, 9), RunStatus::Finished, "the weights hold 9 rounds");
+    assert_eq!(status(&old, 12), RunStatus::Stopped(9));
+    // A first save stopped there has no JSON in place at all: it loads, and counts, as the new one.
+    std::fs::remove_file(old.join("checkpoint.json")).unwrap();
+    let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &old).expect("the interrupted first save loads");
+    assert_eq!(state.rounds, 9);
+    assert_eq!(status(&old, 12), RunStatus::Stopped(9));
+    std::fs::remove_file(old.join("checkpoint.safetensors")).unwrap();
+    std::fs::remove_file(old.join("checkpoint.json.tmp")).unwrap();
+    assert_eq!(status(&old, 12), RunStatus::Fresh, "no checkpoint left");
+}
+
+#[test]
 fn edited_or_non_finite_checkpoints_are_refused_on_load() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
