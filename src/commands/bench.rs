@@ -143,18 +143,25 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
 
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
 /// the update rate were everything else free (the update's products at this machine's speed of
-/// the moment: the ceiling of the CPU update as it is written).
+/// the moment: the ceiling of the CPU update as it is written); and, measured after them, the
+/// processor's own ceiling: its multiply-add peak on one thread, and the update rate were its
+/// products all there is and every GEMM thread at that peak.
 fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Value {
     let threads = crate::backend::cpu::gemm_threads();
     let updates = updates_per_sec * time.wall.as_secs_f64();
     let share = time.share(threads);
+    let flop_per_update = 2.0 * time.multiply_adds as f64 / updates.max(1.0);
+    let peak = crate::backend::cpu::ProductKernel::fma_peak();
     json!({
+        "fma_peak_gflops_per_thread": peak.map(|p| 1e-9 * p),
+        "products_share_of_fma_peak": peak.map(|p| time.flops_per_thread_second() / p),
+        "updates_per_sec_products_at_fma_peak": peak.map(|p| threads as f64 * p / flop_per_update.max(1.0)),
         "threads": threads,
         "share": share,
         "calling_thread_rows": crate::backend::cpu::main_share(),
         "products_per_update": time.calls as f64 / updates.max(1.0),
         "thread_ms_per_update": 1e3 * time.busy.as_secs_f64() / updates.max(1.0),
-        "gflop_per_update": 2e-9 * time.multiply_adds as f64 / updates.max(1.0),
+        "gflop_per_update": 1e-9 * flop_per_update,
         "gflops_per_thread": 1e-9 * time.flops_per_thread_second(),
         "updates_per_sec_products_alone": updates_per_sec / share.max(f64::MIN_POSITIVE),
         "by_shape": time.by_shape.iter().map(|s| {
@@ -300,6 +307,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let f = |k: &str| p[k].as_f64().unwrap_or(0.0);
             println!("| products' share of the {} GEMM threads' time | {:.1} % |", p["threads"], 100.0 * f("share"));
             println!("| updates/s were the products all there is | {:.1} |", f("updates_per_sec_products_alone"));
+            if p["fma_peak_gflops_per_thread"].is_f64() {
+                println!("| multiply-add peak of one thread (GFLOPS) | {:.1} |", f("fma_peak_gflops_per_thread"));
+                println!(
+                    "| the products' speed, as a share of that peak | {:.1} % |",
+                    100.0 * f("products_share_of_fma_peak")
+                );
+                println!(
+                    "| updates/s were the products all there is, at that peak on every thread | {:.1} |",
+                    f("updates_per_sec_products_at_fma_peak")
+                );
+            }
             println!("\nThe products by shape (C = A·B, m×k×n; ᵀ: read as a transpose), the longest first:\n");
             println!("| product | calls per update | µs per call | GFLOPS per thread | share of the products' time |");
             println!("|---|---|---|---|---|");

@@ -327,6 +327,18 @@ fn bench_prints_one_json_object() {
     }
     let alone = c["cpu_products"]["updates_per_sec_products_alone"].as_f64().unwrap();
     assert!(alone >= c["updates_per_sec"].as_f64().unwrap(), "{c}");
+    // The processor's multiply-add peak where it has the tile's vectors: far above these tiny
+    // products' speed (8 columns fill one AVX2 vector of the sixteen a tile holds), and so the
+    // updates its peak would allow above those its products' speed allows.
+    let peak = &c["cpu_products"]["fma_peak_gflops_per_thread"];
+    if ProductKernel::Avx2Tile.available() {
+        assert!(peak.as_f64().unwrap() > c["cpu_products"]["gflops_per_thread"].as_f64().unwrap(), "{c}");
+        let share = c["cpu_products"]["products_share_of_fma_peak"].as_f64().unwrap();
+        assert!(share > 0.0 && share < 1.0, "{c}");
+        assert!(c["cpu_products"]["updates_per_sec_products_at_fma_peak"].as_f64().unwrap() > alone, "{c}");
+    } else {
+        assert!(peak.is_null(), "no peak without AVX2: {c}");
+    }
     // Each shape's share of the products' time, together all of it; and the first layer's
     // product among them (the discriminator's, 8 rows of mountain car's 2 observations: 8×2×8).
     let shapes = c["cpu_products"]["by_shape"].as_array().expect("cpu_products.by_shape");

@@ -241,6 +241,23 @@ impl ProductKernel {
         Ok(())
     }
 
+    /// The calling thread's rate of fused multiply-adds at its best, in FLOP/s, on the widest
+    /// vectors this machine has (measured, for some milliseconds, each call): the ceiling of any
+    /// product on one thread, whichever kernel computes it. None off x86-64 or without AVX2.
+    pub fn fma_peak() -> Option<f64> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use super::sgemm::{fma_peak, Avx2, Avx512};
+            if ProductKernel::Avx512Tile.available() {
+                return Some(fma_peak::<Avx512>());
+            }
+            if ProductKernel::Avx2Tile.available() {
+                return Some(fma_peak::<Avx2>());
+            }
+        }
+        None
+    }
+
     /// The kernel's name, as `bench --cpu-product` takes it.
     pub fn name(self) -> &'static str {
         match self {

@@ -41,6 +41,10 @@ pub(crate) trait Isa {
     /// SAFETY: the operands' strides stay within their slices, `c` has m·n numbers to write, and
     /// the machine has the instructions.
     unsafe fn product(operands: &Operands, c: *mut f32);
+    /// [`super::chains`], compiled for these instructions.
+    ///
+    /// SAFETY: the machine has the instructions.
+    unsafe fn chains(steps: usize, start: f32) -> [f32; super::CHAINS];
 
     /// A vector of zeros.
     unsafe fn zero() -> Self::V;
@@ -109,6 +113,14 @@ impl Isa for Avx512 {
             super::checked::<Avx512>(operands, c)
         }
         compiled(operands, c)
+    }
+
+    unsafe fn chains(steps: usize, start: f32) -> [f32; super::CHAINS] {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn compiled(steps: usize, start: f32) -> [f32; super::CHAINS] {
+            super::chains::<Avx512>(steps, start)
+        }
+        compiled(steps, start)
     }
 
     #[inline(always)]
@@ -218,6 +230,14 @@ impl Isa for Avx2 {
             super::checked::<Avx2>(operands, c)
         }
         compiled(operands, c)
+    }
+
+    unsafe fn chains(steps: usize, start: f32) -> [f32; super::CHAINS] {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn compiled(steps: usize, start: f32) -> [f32; super::CHAINS] {
+            super::chains::<Avx2>(steps, start)
+        }
+        compiled(steps, start)
     }
 
     #[inline(always)]

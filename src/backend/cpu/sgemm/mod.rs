@@ -96,6 +96,50 @@ pub(super) fn product<I: Isa>(
     unsafe { I::product(&operands, c.as_mut_ptr().cast()) }
 }
 
+/// Independent chains of multiply-adds in [`chains`]: more than the multiply-add units hold in
+/// flight (two units of four or five cycles' latency on the processors of docs/performance.md),
+/// and few enough to stay in AVX2's sixteen registers with their two operands.
+pub(crate) const CHAINS: usize = 12;
+
+/// `CHAINS` vectors, chain i starting at `start + i/1024` in every lane, each `steps` times
+/// `x ← x·b + c` (b = 1 − 2⁻²⁰, c = 2⁻²⁴): nothing but multiply-adds, none waiting on another's
+/// result beyond its own chain's. Each chain's sum of lanes (LANES times its value, exactly).
+/// Inlined into [`Isa::chains`] (compiled for `I`).
+///
+/// SAFETY: the machine has `I`.
+#[inline(always)]
+unsafe fn chains<I: Isa>(steps: usize, start: f32) -> [f32; CHAINS] {
+    let (b, c) = (I::splat(1.0 - 1.0 / (1 << 20) as f32), I::splat(1.0 / (1 << 24) as f32));
+    let mut x = [I::zero(); CHAINS];
+    for (i, x) in x.iter_mut().enumerate() {
+        *x = I::splat(start + i as f32 / 1024.0);
+    }
+    for _ in 0..steps {
+        for x in x.iter_mut() {
+            *x = I::fmadd(*x, b, c);
+        }
+    }
+    x.map(|x| I::sum(x))
+}
+
+/// The calling thread's rate of fused multiply-adds at its best on `I`'s vectors, in FLOP/s (two
+/// a lane): the fastest of five timings of [`chains`], each a few milliseconds, after one to warm
+/// up. No product on this thread can go faster. Panics where the machine lacks `I`.
+pub(crate) fn fma_peak<I: Isa>() -> f64 {
+    assert!(I::present(), "the {} chains run only where {} is", I::NAME, I::NAME);
+    let steps = 1 << 20;
+    let flop = (2 * I::LANES * CHAINS * steps) as f64;
+    let time = || {
+        let start = std::time::Instant::now();
+        // SAFETY: the machine has `I` (asserted above).
+        std::hint::black_box(unsafe { I::chains(steps, std::hint::black_box(0.5)) });
+        start.elapsed().as_secs_f64()
+    };
+    time();
+    let best = (0..5).map(|_| time()).fold(f64::INFINITY, f64::min);
+    flop / best.max(f64::MIN_POSITIVE)
+}
+
 /// [`product`] past its checks, inlined into [`Isa::product`] (compiled for `I`).
 ///
 /// SAFETY: as for [`Isa::product`].
@@ -553,6 +597,26 @@ mod tests {
             }
         }
         assert!(ran > 0, "this machine has neither AVX-512 nor AVX2 with FMA: the backend uses matrixmultiply here");
+    }
+
+    #[test]
+    fn the_peak_chains_make_every_multiply_add() {
+        on_each_tile(peak_chains::<Avx512>, peak_chains::<Avx2>);
+    }
+
+    /// What [`chains`] times must be all its multiply-adds, each chain the scalar one's numbers.
+    fn peak_chains<I: Isa>() {
+        let (b, c) = (1.0 - 1.0 / (1 << 20) as f32, 1.0 / (1 << 24) as f32);
+        for steps in [0, 1, 1000, 4097] {
+            // SAFETY: `on_each_tile` runs this only where the machine has `I`.
+            let got = unsafe { I::chains(steps, 0.5) };
+            for (i, &sum) in got.iter().enumerate() {
+                let x = (0..steps).fold(0.5 + i as f32 / 1024.0, |x, _| x.mul_add(b, c));
+                assert_eq!(sum, I::LANES as f32 * x, "{}: chain {i} after {steps} steps", I::NAME);
+            }
+        }
+        let peak = fma_peak::<I>();
+        assert!(peak.is_finite() && peak > 0.0, "{}: a peak of {peak} FLOP/s", I::NAME);
     }
 
     #[test]
