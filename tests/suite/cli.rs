@@ -327,9 +327,9 @@ fn bench_prints_one_json_object() {
     }
     let alone = c["cpu_products"]["updates_per_sec_products_alone"].as_f64().unwrap();
     assert!(alone >= c["updates_per_sec"].as_f64().unwrap(), "{c}");
-    // The processor's multiply-add peak where it has the tile's vectors: far above these tiny
-    // products' speed (8 columns fill one AVX2 vector of the sixteen a tile holds), and so the
-    // updates its peak would allow above those its products' speed allows.
+    // The processor's multiply-add peak where it has the tile's vectors: far above the speed of
+    // these tiny products (8×2×8 and the like: a few hundred multiply-adds, half a tile's row),
+    // and so the updates its peak would allow above those its products' speed allows.
     let peak = &c["cpu_products"]["fma_peak_gflops_per_thread"];
     if ProductKernel::Avx2Tile.available() {
         assert!(peak.as_f64().unwrap() > c["cpu_products"]["gflops_per_thread"].as_f64().unwrap(), "{c}");
