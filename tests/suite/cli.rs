@@ -527,6 +527,13 @@ fn the_final_checkpoint_counts_the_rounds_metrics_csv_holds() {
     assert_eq!(state.resume.unwrap().run.rounds, 6, "the resume state keeps the sixth for a longer run");
 }
 
+/// What a save into `old` stopped after the weights' rename and before the JSON's leaves there, the
+/// save being `new`'s checkpoint: `new`'s weights, `old`'s JSON, and `new`'s JSON waiting beside it.
+fn stop_between_renames(old: &Path, new: &Path) {
+    std::fs::copy(new.join("checkpoint.safetensors"), old.join("checkpoint.safetensors")).unwrap();
+    std::fs::write(old.join("checkpoint.json.tmp"), read(new.join("checkpoint.json"))).unwrap();
+}
+
 #[test]
 fn a_checkpoint_stopped_between_its_two_renames_loads_as_the_new_one() {
     let dir = tempfile::tempdir().unwrap();
@@ -534,10 +541,7 @@ fn a_checkpoint_stopped_between_its_two_renames_loads_as_the_new_one() {
     ok(&tiny(&old, &[]));
     ok(&tiny(&new, &["--seed", "7"]));
     let be = CpuBackend::<f32>::new();
-    // What a stop after the weights' rename and before the JSON's leaves: the new weights, the
-    // old JSON, and the new JSON waiting beside it.
-    std::fs::copy(new.join("checkpoint.safetensors"), old.join("checkpoint.safetensors")).unwrap();
-    std::fs::write(old.join("checkpoint.json.tmp"), read(new.join("checkpoint.json"))).unwrap();
+    stop_between_renames(&old, &new);
     let (_, got) = checkpoint::load(&be, &old).expect("the interrupted save loads");
     let (_, want) = checkpoint::load(&be, &new).unwrap();
     assert_eq!(serde_json::to_value(&got).unwrap(), serde_json::to_value(&want).unwrap());
@@ -556,8 +560,7 @@ fn a_grid_counts_the_rounds_of_a_save_stopped_between_its_renames() {
     ok(&tiny(&new, &["--episodes", "9"]));
     assert_eq!(status(&old, 9), RunStatus::Stopped(6));
     // The save of round 9 stopped after the weights' rename: the JSON in place says 6.
-    std::fs::copy(new.join("checkpoint.safetensors"), old.join("checkpoint.safetensors")).unwrap();
-    std::fs::write(old.join("checkpoint.json.tmp"), read(new.join("checkpoint.json"))).unwrap();
+    stop_between_renames(&old, &new);
     assert_eq!(status(&old, 9), RunStatus::Finished, "the weights hold 9 rounds");
     assert_eq!(status(&old, 12), RunStatus::Stopped(9));
     // A first save stopped there has no JSON in place at all: it loads, and counts, as the new one.
