@@ -21,6 +21,8 @@ struct DrawParams {
     width0: u32,
     width1: u32,
     width2: u32,
+    // sample_rows: 1 draws each batch's rows without replacement.
+    distinct: u32,
 }
 
 @group(0) @binding(0) var<uniform> draw: DrawParams;
@@ -119,6 +121,34 @@ fn below(@builtin(global_invocation_id) g: vec3<u32>) {
     numbers[i] = f32(below_at(i, 0u));
 }
 
+// Row i of a batch of distinct rows in [0, upper) of run `run`'s stream, the batch's first draw
+// at the offset: i's image under an eight-round Feistel permutation of the smallest even number
+// of bits that holds `upper`, keyed by the stream and the offset, walked along its cycle until it
+// lands below `upper` (the CPU's rng::distinct_below).
+fn distinct_below(i: u32, run: u32) -> u32 {
+    let upper = draw.upper;
+    let bits = max(2u, 32u - countLeadingZeros(upper - 1u));
+    let half = (bits + 1u) / 2u;
+    let mask = (1u << half) - 1u;
+    var x = i;
+    loop {
+        var left = x >> half;
+        var right = x & mask;
+        for (var round = 0u; round < 8u; round++) {
+            let ctr = vec4<u32>(right, draw.offset_lo, draw.offset_hi, draw.stream | ((round + 1u) << 16u));
+            let f = philox(ctr, seeds[run]).x & mask;
+            let l = right;
+            right = left ^ f;
+            left = l;
+        }
+        x = (left << half) | right;
+        if (x < upper) {
+            break;
+        }
+    }
+    return x;
+}
+
 // A replay batch: for each run, `count` rows drawn from its own stream (seeds[run]) among the
 // first `upper` of its `capacity` rows, of up to three blocks ([runs, capacity, width0..2])
 // into drawn0–drawn2 ([runs, count, ·]).
@@ -135,7 +165,13 @@ fn sample_rows(@builtin(global_invocation_id) g: vec3<u32>) {
     let row = i / width;
     let j = i % width;
     let run = row / draw.count;
-    let at = run * draw.capacity + below_at(row % draw.count, run);
+    var drawn: u32;
+    if (draw.distinct == 1u) {
+        drawn = distinct_below(row % draw.count, run);
+    } else {
+        drawn = below_at(row % draw.count, run);
+    }
+    let at = run * draw.capacity + drawn;
     if (j < w0) {
         drawn0[row * w0 + j] = block0[at * w0 + j];
     } else if (j < w0 + w1) {

@@ -46,6 +46,8 @@ pub struct RunState {
     /// Increments made before the first round closed (reference rules, R ≤ 1), reported with
     /// the first round.
     unreported: Vec<Increment>,
+    /// Whether a transition cut by the step limit is stored as done ([`TrainConfig::cut_is_done`]).
+    cut_is_done: bool,
 }
 
 /// The weight of the last running log q in the next (the published code's 0.99).
@@ -63,6 +65,7 @@ impl RunState {
             max_returns: vec![None; cfg.max_skills],
             running_log_q: 0.0,
             unreported,
+            cut_is_done: cfg.cut_is_done(),
             cfg,
         };
         run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
@@ -108,8 +111,15 @@ impl RunState {
         if let Some(ep) = snap.episodes.iter().find(|ep| ep.skill >= n || ep.n_skills > n) {
             return Err(format!("an episode in flight plays skill {} of {n}", ep.skill));
         }
-        let RunSnapshot { schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported } = snap;
-        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported })
+        let RunSnapshot { mut schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, mut unreported } =
+            snap;
+        // A run that goes on past the round it stopped at makes the check it kept there; its new
+        // n applies to the episodes started from now on.
+        if cfg.episodes > rounds {
+            unreported.extend(schedule.check_deferred());
+        }
+        let cut_is_done = cfg.cut_is_done();
+        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported, cut_is_done })
     }
 
     /// The skills in play now, and the softmax's width under the run's rules.
@@ -159,7 +169,10 @@ impl RunState {
             diverse1: round.diverse1,
             diverse2: round.diverse2.unwrap_or(0.0),
         };
-        if let Some(inc) = self.schedule.observe(&record) {
+        // The last round's check would set n for an episode that is never played.
+        let last = self.rounds >= self.cfg.episodes;
+        let inc = if last { self.schedule.observe_last(&record) } else { self.schedule.observe(&record) };
+        if let Some(inc) = inc {
             out.increments.push(inc);
         }
         out.rounds.push(round);
@@ -199,6 +212,7 @@ impl RunState {
         // Diverse1's r_z = log q(z|s') − log p(z), p(z) = 1/n.
         let log_p = -self.skill_count().neg_log_p();
         let step = seen.step;
+        let cut_is_done = self.cut_is_done;
         for c in 0..copies {
             let (ep, i) = (&mut self.episodes[c], p * copies + c);
             ep.env_return += step.reward[i];
@@ -212,7 +226,7 @@ impl RunState {
                 &step.next_obs[i * od..(i + 1) * od],
             );
             // Bootstrapping stops at termination, and at the step limit when it counts as done.
-            let done = step.terminated[i] || (step.truncated[i] && self.cfg.time_limit() == TimeLimits::Done);
+            let done = step.terminated[i] || (step.truncated[i] && cut_is_done);
             layout.push(rows, s, a, s2, ep.skill, done);
         }
     }
@@ -224,8 +238,12 @@ impl RunState {
 pub enum TimeLimits {
     /// Not done: the critics' target bootstraps past the cut (the state is not terminal).
     Bootstrap,
-    /// Done, as a termination (the paper's published code).
+    /// Done, as a termination.
     Done,
+    /// Done where the environment's own step limit cuts the episode, as gym's `TimeLimit`
+    /// wrapper reports it; bootstrapped where a shorter `--max-episode-steps` cuts it first (the
+    /// published code, whose loop stops at 1000 steps and stores the environment's `done`).
+    Env,
 }
 
 /// What one iteration finished in one run.

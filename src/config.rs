@@ -11,6 +11,7 @@ pub use crate::backend::cpu::ProductKernel;
 pub use crate::backend::GpuProduct;
 pub use crate::collect::TimeLimits;
 use crate::error::{Error, Result};
+pub use crate::rng::RowDraw;
 use crate::schedule::ScheduleConfig;
 pub use crate::schedule::{Method, Rules};
 
@@ -76,7 +77,13 @@ value_enum!(DiscInput {
 
 value_enum!(TimeLimits {
     Bootstrap => "bootstrap": "A transition cut by the step limit is not done: the target bootstraps past it",
-    Done => "done": "A transition cut by the step limit is stored as done (the published code)",
+    Done => "done": "A transition cut by the step limit is stored as done",
+    Env => "env": "Done where the environment's own step limit cuts it, bootstrapped where a shorter --max-episode-steps does (gym's TimeLimit in the published code's 1000-step loop)",
+});
+
+value_enum!(RowDraw {
+    WithReplacement => "with-replacement": "Each row of a batch drawn independently: a batch may hold a row twice",
+    WithoutReplacement => "without-replacement": "No row twice in a batch, as Python's random.sample draws (the published code)",
 });
 
 value_enum!(ProductKernel {
@@ -216,9 +223,13 @@ pub struct TrainConfig {
     #[arg(long, value_enum)]
     pub disc_input: Option<DiscInput>,
     /// What a transition cut by the step limit stores (default: bootstrap under paper rules,
-    /// done under reference rules).
+    /// env under reference rules).
     #[arg(long, value_enum)]
     pub time_limit: Option<TimeLimits>,
+    /// How a replay batch's rows are drawn (default: with-replacement under paper rules,
+    /// without-replacement under reference rules).
+    #[arg(long, value_enum)]
+    pub replay_draw: Option<RowDraw>,
     /// Scale of the uniform noise on the start state (hopper; default 5e-3).
     #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
@@ -321,7 +332,29 @@ impl TrainConfig {
     pub fn time_limit(&self) -> TimeLimits {
         self.time_limit.unwrap_or(match self.rules {
             Rules::Paper => TimeLimits::Bootstrap,
-            Rules::Reference => TimeLimits::Done,
+            Rules::Reference => TimeLimits::Env,
+        })
+    }
+
+    /// Whether a transition cut by the step limit in force is stored as done: under
+    /// `--time-limit env` when the cut is the environment's own limit (or past it), as gym's
+    /// `TimeLimit` says `done` there and nowhere sooner.
+    pub fn cut_is_done(&self) -> bool {
+        match self.time_limit() {
+            TimeLimits::Bootstrap => false,
+            TimeLimits::Done => true,
+            TimeLimits::Env => {
+                let own = iterdiayn_envs::spec(&self.env).map_or(usize::MAX, |s| s.max_episode_steps);
+                self.episode_limit().is_none_or(|limit| limit >= own)
+            }
+        }
+    }
+
+    /// How replay batches are drawn, in force.
+    pub fn replay_draw(&self) -> RowDraw {
+        self.replay_draw.unwrap_or(match self.rules {
+            Rules::Paper => RowDraw::WithReplacement,
+            Rules::Reference => RowDraw::WithoutReplacement,
         })
     }
 
@@ -537,15 +570,22 @@ impl TrainConfig {
         toml::to_string(&self.in_force()).expect("a validated TrainConfig serialises")
     }
 
-    /// These settings with each that `--rules` chooses when it is not given (the learner, the
-    /// initialisation, the discriminator's input, time limits, the episode cap) set as in force.
+    /// These settings with each that `--rules` or the method chooses when it is not given (the
+    /// learner, the initialisation, the discriminator's input, time limits, replay batches, the
+    /// episode cap, the diverse methods' window and threshold) set as in force, so that a run's
+    /// config.toml names every setting it ran with.
     pub fn in_force(&self) -> TrainConfig {
         TrainConfig {
             learner: Some(self.learner()),
             init: Some(self.init()),
             disc_input: Some(self.disc_input()),
             time_limit: Some(self.time_limit()),
-            max_episode_steps: self.episode_limit(),
+            replay_draw: Some(self.replay_draw()),
+            window: Some(self.window()),
+            threshold: Some(self.threshold()),
+            max_episode_steps: self
+                .episode_limit()
+                .or_else(|| iterdiayn_envs::spec(&self.env).ok().map(|s| s.max_episode_steps)),
             ..self.clone()
         }
     }

@@ -6,7 +6,7 @@
 use crate::algo::Batch;
 use crate::backend::Backend;
 use crate::error::{Error, Result};
-use crate::rng::{AxisKey, Seeds, Stream};
+use crate::rng::{AxisKey, RowDraw, Seeds, Stream};
 
 /// Column layout of a transition row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,6 +51,7 @@ pub struct Replay<B: Backend> {
     len: usize,
     head: usize,
     seeds: Seeds,
+    draw: RowDraw,
     sampled: u64,
     added: u64,
 }
@@ -83,7 +84,23 @@ impl<B: Backend> Replay<B> {
             )));
         }
         let blocks = widths.iter().map(|&w| be.zeros([runs, capacity, w])).collect();
-        Ok(Self { blocks, layout, runs, capacity, len: 0, head: 0, seeds, sampled: 0, added: 0 })
+        Ok(Self {
+            blocks,
+            layout,
+            runs,
+            capacity,
+            len: 0,
+            head: 0,
+            seeds,
+            draw: RowDraw::WithReplacement,
+            sampled: 0,
+            added: 0,
+        })
+    }
+
+    /// The same buffer drawing its batches' rows as `draw` says (with replacement unless told).
+    pub fn drawing(self, draw: RowDraw) -> Self {
+        Self { draw, ..self }
     }
 
     /// Transitions each run's ring holds.
@@ -156,14 +173,15 @@ impl<B: Backend> Replay<B> {
         }
     }
 
-    /// `batch` transitions of each run, `[P, batch, ·]`, drawn uniformly with replacement from
-    /// positions of the run's replay stream that no other batch uses.
+    /// `batch` transitions of each run, `[P, batch, ·]`, drawn uniformly (with or without
+    /// replacement, as [`Replay::drawing`] set) from positions of the run's replay stream that no
+    /// other batch uses. Without replacement the buffer must hold a batch.
     pub fn sample(&mut self, be: &B, batch: usize) -> Batch<B::Tensor> {
         assert!(self.len > 0, "sampling from an empty replay buffer");
         let key = AxisKey::new(self.seeds.clone(), Stream::Replay);
         let blocks: Vec<&B::Tensor> = self.blocks.iter().collect();
         let [obs, action, next_obs, skill, done]: [B::Tensor; 5] = be
-            .sample_rows(&blocks, &key, self.sampled, self.len, batch)
+            .sample_rows(&blocks, &key, self.sampled, self.len, batch, self.draw)
             .try_into()
             .unwrap_or_else(|_| unreachable!("five blocks"));
         self.sampled += batch as u64;

@@ -138,6 +138,49 @@ pub fn below(key: RngKey, position: u64, upper: u32) -> u32 {
     ((word(key, position) as u64 * upper as u64) >> 32) as u32
 }
 
+/// How a replay batch's rows are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RowDraw {
+    /// Each row independently and uniformly: a batch may hold a row twice.
+    WithReplacement,
+    /// No row twice in one batch, as Python's `random.sample` draws (the published code).
+    WithoutReplacement,
+}
+
+/// Row `i` of a batch of distinct rows in `[0, upper)` whose first draw is at `position` of
+/// `key`'s stream: the image of `i` under a pseudo-random permutation of `[0, upper)` keyed by
+/// the stream and the batch's position (an eight-round Feistel network on the smallest even
+/// number of bits that holds `upper`, walked along its cycle until it lands below `upper`), so
+/// the rows of one batch never repeat and every row is a pure function of its index. Needs
+/// `i < upper`.
+pub fn distinct_below(key: RngKey, position: u64, i: u32, upper: u32) -> u32 {
+    debug_assert!(i < upper);
+    let bits = (32 - upper.saturating_sub(1).leading_zeros()).max(2).next_multiple_of(2);
+    let half = bits / 2;
+    let mask = (1u32 << half) - 1;
+    let seed = [key.seed as u32, (key.seed >> 32) as u32];
+    let mut x = i;
+    loop {
+        let (mut left, mut right) = (x >> half, x & mask);
+        for round in 0..FEISTEL_ROUNDS {
+            let counter = [right, position as u32, (position >> 32) as u32, key.stream as u32 | ((round + 1) << 16)];
+            let f = philox4x32(counter, seed)[0] & mask;
+            (left, right) = (right, left ^ f);
+        }
+        x = (left << half) | right;
+        if x < upper {
+            return x;
+        }
+    }
+}
+
+/// Rounds of [`distinct_below`]'s Feistel network. Four make a pseudo-random permutation of a
+/// pseudo-random round function (Luby and Rackoff) on wide halves; on the few bits of a small
+/// buffer more are needed for every row to be drawn as often (four left the first rows of ten
+/// drawn 10 % more often than the last).
+const FEISTEL_ROUNDS: u32 = 8;
+
 /// A standard normal number: Box–Muller on the first two words of block `position / 2`, cosine
 /// branch for even positions and sine branch for odd ones.
 pub fn normal(key: RngKey, position: u64) -> f32 {
@@ -185,6 +228,32 @@ mod tests {
         let grid = Seeds::of(&[0, 1, 0, 1]);
         assert_eq!(grid.first_n(4), vec![0, 1, 0, 1]);
         assert_eq!(Seeds::From(u64::MAX).run(1), 0);
+    }
+
+    #[test]
+    fn distinct_rows_never_repeat_in_a_batch_and_cover_the_rows_evenly() {
+        let key = RngKey::new(3, Stream::Replay);
+        for upper in [1u32, 2, 3, 5, 17, 256, 1000, 65_537] {
+            let count = upper.min(256);
+            let rows: Vec<u32> = (0..count).map(|i| distinct_below(key, 77, i, upper)).collect();
+            let mut sorted = rows.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), count as usize, "upper {upper}: a row twice in {rows:?}");
+            assert!(rows.iter().all(|&r| r < upper));
+        }
+        // Over many batches of 4 rows among 10, every row is drawn about as often.
+        let mut counts = [0usize; 10];
+        for b in 0..20_000u64 {
+            for i in 0..4 {
+                counts[distinct_below(key, b * 4, i, 10) as usize] += 1;
+            }
+        }
+        assert!(counts.iter().all(|&c| (7_600..8_400).contains(&c)), "{counts:?}");
+        // Another batch position is another permutation.
+        let a: Vec<u32> = (0..8).map(|i| distinct_below(key, 0, i, 1000)).collect();
+        let b: Vec<u32> = (0..8).map(|i| distinct_below(key, 8, i, 1000)).collect();
+        assert_ne!(a, b);
     }
 
     #[test]

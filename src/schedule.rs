@@ -94,6 +94,10 @@ pub struct Schedule {
     best_return: Option<f64>,
     last_improvement: usize,
     history: Vec<f64>,
+    /// A check that was due after the run's last round and not made (reference rules: the
+    /// published loop checks only before an episode it plays), kept for a run that goes on.
+    #[serde(default)]
+    deferred: Option<(usize, bool)>,
 }
 
 impl Schedule {
@@ -106,6 +110,7 @@ impl Schedule {
             best_return: None,
             last_improvement: 0,
             history: Vec::new(),
+            deferred: None,
             cfg,
         }
     }
@@ -134,7 +139,36 @@ impl Schedule {
     /// before it: its gate, its naive and envinformed tests and the increment's mark count
     /// e + 1 (the round numbers in the records and in `schedule.csv` stay e).
     pub fn observe(&mut self, rec: &RoundRecord) -> Option<Increment> {
+        let (at, new_best) = self.track(rec);
+        self.check(at, new_best).map(|(from, to)| Increment { episode: rec.episode, from, to })
+    }
+
+    /// Feed the run's last round (or one past it): its signals are tracked as
+    /// [`Schedule::observe`] tracks them, but under reference rules no check is made, since the
+    /// published loop checks before each episode it plays and plays none after its last; the
+    /// check is kept for [`Schedule::check_deferred`]. Under paper rules the round's check reads
+    /// the round itself and is made.
+    pub fn observe_last(&mut self, rec: &RoundRecord) -> Option<Increment> {
+        if self.cfg.rules == Rules::Paper {
+            return self.observe(rec);
+        }
+        let (at, new_best) = self.track(rec);
+        self.deferred = Some((at, new_best));
+        None
+    }
+
+    /// The check [`Schedule::observe_last`] kept, made now that the run goes on past the round
+    /// it followed (marked as after that round).
+    pub fn check_deferred(&mut self) -> Option<Increment> {
+        let (at, new_best) = self.deferred.take()?;
+        self.check(at, new_best).map(|(from, to)| Increment { episode: at - 1, from, to })
+    }
+
+    /// Track one finished round's signals: returns the episode number its check reads and
+    /// whether the round set a new best return.
+    fn track(&mut self, rec: &RoundRecord) -> (usize, bool) {
         let e = rec.episode;
+        self.deferred = None;
         // Signals are tracked every round, whether or not a check is allowed.
         let new_best = rec.env_return > self.best_return.unwrap_or(f64::NEG_INFINITY);
         if new_best {
@@ -150,7 +184,7 @@ impl Schedule {
             Rules::Paper => e,
             Rules::Reference => e + 1,
         };
-        self.check(at, new_best).map(|(from, to)| Increment { episode: e, from, to })
+        (at, new_best)
     }
 
     /// The published code's check before the first episode (reference rules; with R ≤ 1 it can
@@ -251,6 +285,30 @@ mod tests {
                 })
             })
             .collect()
+    }
+
+    #[test]
+    fn reference_rules_make_no_check_after_the_last_round_until_the_run_goes_on() {
+        // Naive under reference rules adds at its check before episode 39, after round 38.
+        let c = cfg(Method::Naive, Rules::Reference);
+        let rec = |e| RoundRecord { episode: e, env_return: 0.0, diverse1: 0.0, diverse2: 0.0 };
+        let mut s = Schedule::new(c.clone());
+        for e in 1..38 {
+            assert_eq!(s.observe(&rec(e)), None);
+        }
+        // Round 38 is the run's last: the increment that the check before episode 39 would make
+        // is not made, and n stays that of the episodes played.
+        assert_eq!(s.observe_last(&rec(38)), None);
+        assert_eq!(s.n(), 2);
+        // The run goes on (--episodes raised on resume): the kept check is made then.
+        assert_eq!(s.check_deferred(), Some(Increment { episode: 38, from: 2, to: 3 }));
+        assert_eq!(s.check_deferred(), None);
+        // Paper rules read the round itself, the last one included: naive adds after round 20.
+        let mut p = Schedule::new(cfg(Method::Naive, Rules::Paper));
+        for e in 1..20 {
+            assert_eq!(p.observe(&rec(e)), None);
+        }
+        assert_eq!(p.observe_last(&rec(20)), Some(Increment { episode: 20, from: 2, to: 3 }));
     }
 
     #[test]

@@ -191,16 +191,9 @@ pub struct UpdateStats<T> {
     pub actor_loss: T,
     /// The discriminator's cross-entropy.
     pub disc_loss: T,
-    /// Each run's −log p(z) (ln n) in this update.
-    pub log_n: Vec<f64>,
-}
-
-/// Each run's mean pseudo-reward of a batch, from the update's ln n and its `disc_loss` as read
-/// back: the discriminator's loss is the mean of −log q(z|s') over the batch, from the same
-/// softmax of the same logits as the pseudo-reward `log q(z|s') + ln n`, so the mean reward is
-/// `ln n − disc_loss` (the reference rules' Diverse1 sums these).
-pub fn mean_pseudo_reward(log_n: &[f64], disc_loss: &[f32]) -> Vec<f64> {
-    log_n.iter().zip(disc_loss).map(|(&log_n, &loss)| log_n - loss as f64).collect()
+    /// Each run's mean over the batch of the pseudo-rewards at s' that the critics' target
+    /// used, `[P, 1, 1]` (the published Diverse1 sums each update's batch of them).
+    pub reward_mean: T,
 }
 
 // ---- networks ----------------------------------------------------------------------------------
@@ -375,8 +368,8 @@ impl<B: Backend> Agent<B> {
         }
         self.updates += 1;
 
-        let log_n = skills.counts.iter().map(SkillCount::neg_log_p).collect();
-        UpdateStats { critic_loss, actor_loss, disc_loss, log_n }
+        let reward_mean = be.mean(&scored.reward);
+        UpdateStats { critic_loss, actor_loss, disc_loss, reward_mean }
     }
 
     /// The SAC v1 steps of the actor, V and the critics, each gradient taken before any of them

@@ -11,7 +11,7 @@ pub mod gpu;
 
 pub use cpu::CpuBackend;
 
-use crate::rng::{AxisKey, RngKey};
+use crate::rng::{AxisKey, RngKey, RowDraw};
 
 /// log σ is clamped to [-20, 2] (as in the SAC reference implementation) so σ stays usable.
 pub const LOG_STD_MIN: f64 = -20.0;
@@ -205,10 +205,12 @@ pub trait Backend: Sync {
     fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> Self::Tensor;
     /// `count` uniform row indices in `[0, upper)` at positions `offset..` of `key`'s stream.
     fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> Self::Index;
-    /// A replay batch from `blocks` of `[P, capacity, ·]`: run p's `count` rows of each block at
-    /// the indices `random_indices(key.run(p), offset, upper, count)` among its own first
-    /// `upper` rows, as `[P, count, ·]` (so each run draws what a one-run buffer of its seed
-    /// would).
+    /// A replay batch from `blocks` of `[P, capacity, ·]`: run p's `count` rows of each block
+    /// among its own first `upper` rows, as `[P, count, ·]` (so each run draws what a one-run
+    /// buffer of its seed would). With replacement, at the indices
+    /// `random_indices(key.run(p), offset, upper, count)`; without, at
+    /// [`rng::distinct_below`](crate::rng::distinct_below)`(key.run(p), offset, i, upper)` for
+    /// row i (`count ≤ upper`).
     fn sample_rows(
         &self,
         blocks: &[&Self::Tensor],
@@ -216,6 +218,7 @@ pub trait Backend: Sync {
         offset: u64,
         upper: usize,
         count: usize,
+        draw: RowDraw,
     ) -> Vec<Self::Tensor>;
 
     // ---- layers -------------------------------------------------------------------------------

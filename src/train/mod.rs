@@ -9,7 +9,7 @@ pub use session::{resume, train, train_runs};
 use iterdiayn_envs::{CopyState, VecEnv};
 use serde_json::json;
 
-use crate::algo::sac_diayn::{mean_pseudo_reward, Skills};
+use crate::algo::sac_diayn::Skills;
 use crate::algo::{Agent, AgentConfig, UpdateStats};
 use crate::backend::Backend;
 pub use crate::collect::RunIteration;
@@ -115,7 +115,7 @@ impl<B: Backend> Trainer<B> {
             }
         }
         let agent = Agent::new(&be, agent_cfg);
-        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?;
+        let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?.drawing(cfg.replay_draw());
         let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());
         Ok(Self {
             cfg: cfg.clone(),
@@ -177,7 +177,8 @@ impl<B: Backend> Trainer<B> {
             })
             .collect();
         venv.restore(&states).map_err(|e| bad(e.to_string()))?;
-        let mut replay = Replay::new(&be, layout, cfg.buffer_size, 1, Seeds::From(cfg.seed))?;
+        let mut replay =
+            Replay::new(&be, layout, cfg.buffer_size, 1, Seeds::From(cfg.seed))?.drawing(cfg.replay_draw());
         let added = resume.replay.added;
         let held = added.min(cfg.buffer_size as u64);
         let rows = ReplayFile::new(dir, layout.width()).read(added - held, added)?;
@@ -324,8 +325,8 @@ impl<B: Backend> Trainer<B> {
         // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
-        // The reference rules' Diverse1 sums every update's mean pseudo-reward, and their running
-        // log q averages the updates' −(discriminator loss).
+        // The reference rules' Diverse1 sums every update's batch of pseudo-rewards at s' (the
+        // critics' target's), and their running log q averages the updates' −(discriminator loss).
         let sums: Vec<bool> =
             self.runs.iter().map(|r| r.cfg.method == Method::Diverse1 && r.cfg.rules == Rules::Reference).collect();
         let reference: Vec<bool> = self.runs.iter().map(|r| r.cfg.rules == Rules::Reference).collect();
@@ -339,7 +340,8 @@ impl<B: Backend> Trainer<B> {
             let batch = self.replay.sample(&self.be, self.cfg.batch);
             let stats = self.agent.update(&self.be, &batch, &self.skills);
             if reads_losses {
-                scored.push((stats.disc_loss.clone(), stats.log_n.clone()));
+                scored.push(stats.disc_loss.clone());
+                scored.push(stats.reward_mean.clone());
             }
             self.last_stats = Some(stats);
             updates += 1;
@@ -347,15 +349,15 @@ impl<B: Backend> Trainer<B> {
         // One submission for the iteration's updates.
         self.be.submit();
         if reads_losses {
-            // Read back once, after all of them.
-            let losses = self.be.download_all(&scored.iter().map(|(loss, _)| loss).collect::<Vec<_>>());
-            for ((_, log_n), loss) in scored.iter().zip(&losses) {
-                let summing = self.runs.iter_mut().zip(&sums).filter(|(_, &s)| s).map(|(run, _)| run);
-                let rewards =
-                    mean_pseudo_reward(log_n, loss).into_iter().zip(&sums).filter(|(_, &s)| s).map(|(r, _)| r);
-                for (run, r) in summing.zip(rewards) {
+            // Read back once, after all of them: each update's loss, then its mean reward.
+            let read = self.be.download_all(&scored.iter().collect::<Vec<_>>());
+            let (losses, means): (Vec<&Vec<f32>>, Vec<&Vec<f32>>) =
+                read.chunks(2).map(|pair| (&pair[0], &pair[1])).unzip();
+            let batch = self.cfg.batch as f64;
+            for mean in &means {
+                for (p, run) in self.runs.iter_mut().enumerate().filter(|(p, _)| sums[*p]) {
                     for ep in &mut run.episodes {
-                        ep.update_reward += r;
+                        ep.update_reward += batch * mean[p] as f64;
                     }
                 }
             }
@@ -468,14 +470,18 @@ impl<B: Backend> Trainer<B> {
     /// α now: `[P]` of each stat, or none before the first update.
     fn read_stats(&self) -> Option<[Vec<f64>; 5]> {
         let s = self.last_stats.as_ref()?;
-        let [critic, actor, disc, log_alpha] =
-            &self.be.download_all(&[&s.critic_loss, &s.actor_loss, &s.disc_loss, &self.agent.log_alpha])[..]
-        else {
-            unreachable!("four read")
+        let [critic, actor, disc, reward, log_alpha] = &self.be.download_all(&[
+            &s.critic_loss,
+            &s.actor_loss,
+            &s.disc_loss,
+            &s.reward_mean,
+            &self.agent.log_alpha,
+        ])[..] else {
+            unreachable!("five read")
         };
         let wide = |v: &[f32]| v.iter().map(|&x| x as f64).collect();
         let alpha = log_alpha.iter().map(|&x| x.exp() as f64).collect();
-        Some([wide(critic), wide(actor), wide(disc), mean_pseudo_reward(&s.log_n, disc), alpha])
+        Some([wide(critic), wide(actor), wide(disc), wide(reward), alpha])
     }
 
     /// Run p's latest losses as a log.jsonl object.

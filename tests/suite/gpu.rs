@@ -14,7 +14,7 @@ use iterdiayn_gpu::backend::gpu::{
 };
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
-use iterdiayn_gpu::rng::{self, AxisKey, RngKey, Seeds, Stream};
+use iterdiayn_gpu::rng::{self, AxisKey, RngKey, RowDraw, Seeds, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
 use iterdiayn_gpu::train::Trainer;
 
@@ -267,8 +267,9 @@ fn random_kernels_match_the_cpu() {
     // A grid's seeds: run 2 shares run 0's, run 1 has one below both.
     let key = AxisKey::new(Seeds::of(&[77, 5, 77]), Stream::Replay);
     let offset = (1 << 32) - 20;
-    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50);
-    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50);
+    let with = RowDraw::WithReplacement;
+    let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50, with);
+    let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50, with);
     for (i, (g, c)) in drawn_g.iter().zip(&drawn_c).enumerate() {
         close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
         // Run r is run r's rows at the indices of its seed, as a one-run buffer draws them.
@@ -278,6 +279,13 @@ fn random_kernels_match_the_cpu() {
             let what = format!("sample_rows block {i} run {r}");
             close(&what, &t.cpu.download(&t.cpu.runs(c, r, 1)), &t.cpu.download(&expected), 0.0);
         }
+    }
+    // Without replacement (the published code's batches): the same distinct rows on both.
+    let without = RowDraw::WithoutReplacement;
+    let distinct_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 30, without);
+    let distinct_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 30, without);
+    for (i, (g, c)) in distinct_g.iter().zip(&distinct_c).enumerate() {
+        close(&format!("sample_rows without replacement, block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
     }
     // Random numbers: the same generator on both devices.
     let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);
@@ -577,16 +585,17 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
 /// Dispatches and copies of one update (α held fixed): 6 for the noise, the stacked inputs with
 /// their one-hot skills and the pseudo-reward, 4 for the actor at s' and s at once, 15 for the
 /// critics' gradient, 15 for the actor's, 6 for the discriminator's, one Adam step per network
-/// and one Polyak step. (α enters the kernels that weigh by it as log α, and the logged mean
-/// pseudo-reward is ln n less the discriminator's loss, so neither takes a dispatch.) At a batch
+/// and one Polyak step, and one mean of the batch's pseudo-rewards (logged, and summed by the
+/// reference rules' Diverse1). (α enters the kernels that weigh by it as log α, so it takes no
+/// dispatch.) At a batch
 /// of 64 every run of a stacked tensor starts 256·k bytes in, so the halves are views (no
 /// copies) on any adapter.
-const RECORDED_PER_UPDATE: usize = 50;
+const RECORDED_PER_UPDATE: usize = 51;
 
 /// The storage buffer ranges those dispatches bind: each binds only those its kernel uses (7
-/// each, 350 in all, when every dispatch bound them all). The two softmax kernels read each
+/// each, 357 in all, when every dispatch bound them all). The two softmax kernels read each
 /// run's skill count from a table, and the noise kernel each run's seed.
-const BOUND_PER_UPDATE: usize = 271;
+const BOUND_PER_UPDATE: usize = 273;
 
 #[test]
 fn an_update_is_the_same_short_sequence_of_dispatches_each_time() {

@@ -1,7 +1,7 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::sac_diayn::{mean_pseudo_reward, Learner, SkillCount, Skills};
+use iterdiayn_gpu::algo::sac_diayn::{DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
@@ -270,26 +270,25 @@ fn actor_loss_gradient_matches_finite_differences() {
 }
 
 #[test]
-fn the_mean_pseudo_reward_is_ln_n_less_the_discriminator_loss() {
-    // The trainer logs (and the reference rules' Diverse1 sums) ln n − disc_loss instead of
-    // averaging the batch's pseudo-rewards: the same softmax of the same logits.
+fn the_updates_mean_reward_is_the_mean_of_the_batchs_pseudo_rewards_at_s_next() {
+    // The reference rules' Diverse1 sums each update's batch of pseudo-rewards at s' (the
+    // critics' target's), whichever state the discriminator learns from.
     let be = Be::new();
-    let (agent, batch) = small_agent(false);
-    // Paper rules (softmax over the n active skills) and reference rules (over all outputs), a
-    // different n in each run.
-    for counts in [[(3, 3), (4, 4)], [(3, 4), (4, 4)]] {
-        let counts = counts.map(|(active, softmax)| SkillCount::new(active, softmax)).to_vec();
-        let skills = Skills::new(&be, counts.clone());
+    for disc_input in [DiscInput::Next, DiscInput::Current] {
+        let (mut agent, batch) = small_agent(false);
+        agent.cfg.disc_input = disc_input;
+        // Paper rules (softmax over the n active skills) and reference rules (over all outputs),
+        // a different n in each run.
+        let counts: Vec<SkillCount> = [(3, 4), (4, 4)].map(|(a, s)| SkillCount::new(a, s)).to_vec();
+        let skills = Skills::new(&be, counts);
         let scored = agent.pseudo_reward(&be, &batch, &skills);
-        let (loss, _) = agent.disc_grads(&be, &batch, &scored.logits, &scored.cache, &skills);
-        let log_n: Vec<f64> = counts.iter().map(|c| (c.active as f64).ln()).collect();
-        let loss: Vec<f32> = loss.data.iter().map(|&x| x as f32).collect();
-        let derived = mean_pseudo_reward(&log_n, &loss);
         let rows = be.shape(&scored.reward)[1];
-        for (p, r) in scored.reward.data.chunks(rows).enumerate() {
-            let mean = r.iter().sum::<f64>() / rows as f64;
-            assert!((mean - derived[p]).abs() < 1e-6, "run {p} of {counts:?}: {mean} against {}", derived[p]);
-            assert!(mean.abs() > 1e-3, "a reward that tells the cases apart");
+        let expected: Vec<f64> = scored.reward.data.chunks(rows).map(|r| r.iter().sum::<f64>() / rows as f64).collect();
+        let stats = agent.update(&be, &batch, &skills);
+        let got = be.download(&stats.reward_mean);
+        for (p, (&g, &e)) in got.iter().zip(&expected).enumerate() {
+            assert!((g as f64 - e).abs() < 1e-6, "{disc_input:?} run {p}: {g} against {e}");
+            assert!(e.abs() > 1e-3, "a reward that tells the cases apart");
         }
     }
 }

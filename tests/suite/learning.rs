@@ -46,17 +46,23 @@ fn four_skills_on_mountain_car_become_distinguishable() {
     assert!(spread > MIN_POSITION_SPREAD, "skills' mean positions {positions:?} spread only {spread:.3}");
 }
 
-/// A transition cut by the step limit is stored as done under `--time-limit done` (the published
-/// code's rule, and the reference rules' default) and as not done under `bootstrap`.
+/// A transition cut by the step limit is stored as done under `--time-limit done` and as not
+/// done under `bootstrap`. Under `env` (the reference rules' default, the published loop's) it is
+/// done only where the environment's own limit cuts the episode, as gym's TimeLimit says `done`
+/// there: a shorter `--max-episode-steps` (the published code's 1000 on the walker's 1600)
+/// bootstraps.
 #[test]
 fn the_step_limit_is_stored_as_done_only_when_asked() {
     use iterdiayn_gpu::replay::Layout;
     use iterdiayn_gpu::run::resume::ReplayFile;
     let tmp = tempfile::tempdir().unwrap();
     // Mountain-car never reaches its goal in 5 steps: every episode ends at the limit.
-    for (rule, extra, done_every) in
-        [("done", &[][..], Some(5)), ("bootstrap", &[][..], None), ("", &["--rules", "reference"][..], Some(5))]
-    {
+    for (rule, extra, done_every) in [
+        ("done", &[][..], Some(5)),
+        ("bootstrap", &[][..], None),
+        ("env", &[][..], None),
+        ("", &["--rules", "reference"][..], None),
+    ] {
         let dir = tmp.path().join(format!("run-{rule}-{}", extra.len()));
         let mut args = vec!["--max-episode-steps", "5", "--episodes", "6", "--envs", "1"];
         if !rule.is_empty() {
@@ -71,6 +77,18 @@ fn the_step_limit_is_stored_as_done_only_when_asked() {
         let want: Vec<bool> = (0..30).map(|i| done_every.is_some_and(|k| (i + 1) % k == 0)).collect();
         assert_eq!(done, want, "--time-limit {rule} {extra:?}");
     }
+    // At the environment's own limit (999 steps, which a random mountain car never beats), the
+    // reference rules store the cut as done.
+    let own = iterdiayn_envs::spec("mountain-car").unwrap().max_episode_steps;
+    let dir = tmp.path().join("run-own-limit");
+    let limit = own.to_string();
+    let args = ["--max-episode-steps", &limit, "--episodes", "1", "--envs", "1", "--rules", "reference"];
+    crate::common::ok(&crate::common::tiny(&dir, &args));
+    let layout = Layout { obs_dim: 2, act_dim: 1 };
+    let rows = ReplayFile::new(&dir, layout.width()).read(0, own as u64).unwrap();
+    let done: Vec<usize> =
+        rows.chunks(layout.width()).enumerate().filter(|(_, r)| r[layout.width() - 1] == 1.0).map(|(i, _)| i).collect();
+    assert_eq!(done, [own - 1], "done only at the environment's own limit");
 }
 
 /// Under reference rules `metrics.csv`'s `running_log_q` is the published code's "Running

@@ -94,9 +94,9 @@ fn table_keeps_environments_and_settings_apart_and_marks_runs_that_stopped_early
     assert_eq!(
         labels,
         [
-            ("bipedal-walker", "diverse1 [episodes=10, threshold=default]", "1 (1 stopped early)"),
+            ("bipedal-walker", "diverse1 [episodes=10, threshold=0.7]", "1 (1 stopped early)"),
             ("bipedal-walker", "diverse1 [episodes=2, threshold=0.3]", "1"),
-            ("bipedal-walker", "diverse1 [episodes=2, threshold=default]", "2"),
+            ("bipedal-walker", "diverse1 [episodes=2, threshold=0.7]", "2"),
             ("hopper", "diverse1", "1"),
         ],
         "{md}"

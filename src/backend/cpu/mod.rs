@@ -29,7 +29,7 @@ pub use split::main_share;
 pub use tensor::CpuTensor;
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
-use crate::rng::{AxisKey, RngKey};
+use crate::rng::{AxisKey, RngKey, RowDraw};
 
 /// The CPU device, computing in `F`.
 #[derive(Debug, Clone, Copy, Default)]
@@ -185,8 +185,9 @@ impl<F: Real> Backend for CpuBackend<F> {
         offset: u64,
         upper: usize,
         count: usize,
+        draw: RowDraw,
     ) -> Vec<CpuTensor<F>> {
-        random::sample_rows(blocks, key, offset, upper, count)
+        random::sample_rows(blocks, key, offset, upper, count, draw)
     }
 
     fn linear(&self, x: &CpuTensor<F>, w: &CpuTensor<F>, b: &CpuTensor<F>, act: Activation) -> CpuTensor<F> {

@@ -2,7 +2,7 @@
 
 use super::{check, CpuTensor, Real};
 use crate::backend::Shape;
-use crate::rng::{self, AxisKey, RngKey};
+use crate::rng::{self, AxisKey, RngKey, RowDraw};
 
 pub(super) fn normal<F: Real>(key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
     let per_run = (shape[1] * shape[2]) as u64;
@@ -30,13 +30,20 @@ pub(super) fn sample_rows<F: Real>(
     offset: u64,
     upper: usize,
     count: usize,
+    draw: RowDraw,
 ) -> Vec<CpuTensor<F>> {
     let [p, capacity, _] = blocks[0].shape;
     check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
+    check(draw == RowDraw::WithReplacement || count <= upper, "sample_rows: more distinct rows than there are");
+    let indices = |k: RngKey| match draw {
+        RowDraw::WithReplacement => random_indices(k, offset, upper, count),
+        RowDraw::WithoutReplacement => {
+            (0..count as u32).map(|i| rng::distinct_below(k, offset, i, upper as u32) as usize).collect()
+        }
+    };
     // Flat row indices: run r's rows come from its own stream, within its own rows.
-    let rows: Vec<usize> = (0..p)
-        .flat_map(|r| random_indices(key.run(r), offset, upper, count).into_iter().map(move |i| r * capacity + i))
-        .collect();
+    let rows: Vec<usize> =
+        (0..p).flat_map(|r| indices(key.run(r)).into_iter().map(move |i| r * capacity + i)).collect();
     blocks
         .iter()
         .map(|b| {

@@ -29,7 +29,7 @@ pub use shaders::{entry_bindings, param_layouts, shader_source, ParamLayout, COM
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::backend::GpuProduct;
-use crate::rng::{AxisKey, RngKey};
+use crate::rng::{AxisKey, RngKey, RowDraw};
 
 /// f32 numbers in a device buffer, with their shape: the whole buffer, or one member of a group
 /// stored together (see [`Backend::upload_group`]).
@@ -355,8 +355,9 @@ impl Backend for GpuBackend {
         offset: u64,
         upper: usize,
         count: usize,
+        draw: RowDraw,
     ) -> Vec<GpuTensor> {
-        random::sample_rows(self, blocks, key, offset, upper, count)
+        random::sample_rows(self, blocks, key, offset, upper, count, draw)
     }
 
     fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {

@@ -3,7 +3,7 @@
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::Shape;
-use crate::rng::{AxisKey, RngKey};
+use crate::rng::{AxisKey, RngKey, RowDraw};
 
 const FILE: &str = "random";
 
@@ -28,6 +28,8 @@ param_block!(
         width0: u32,
         width1: u32,
         width2: u32,
+        /// sample_rows: 1 draws each batch's rows without replacement.
+        distinct: u32,
     }
 );
 
@@ -35,7 +37,7 @@ param_block!(
 pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<DrawParams>(FILE)];
 
 /// `count` numbers of `stream` from position `offset` on.
-fn draw(stream: crate::rng::Stream, offset: u64, count: usize) -> DrawParams {
+fn params_of(stream: crate::rng::Stream, offset: u64, count: usize) -> DrawParams {
     DrawParams {
         count: count as u32,
         stream: stream as u32,
@@ -55,7 +57,7 @@ fn inputs<'a>(blocks: &[&'a GpuTensor], seeds: &'a GpuTensor) -> [&'a GpuTensor;
 pub(crate) fn normal(be: &GpuBackend, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
     let out = be.tensor(shape);
     let seeds = be.seed_table(key.seeds.first_n(shape[0]));
-    let params = DrawParams { per_run: (shape[1] * shape[2]) as u32, ..draw(key.stream, offset, out.len()) };
+    let params = DrawParams { per_run: (shape[1] * shape[2]) as u32, ..params_of(key.stream, offset, out.len()) };
     be.elementwise(FILE, "normal", out.len(), params, &inputs(&[], &seeds), &[&out]);
     out
 }
@@ -65,7 +67,7 @@ pub(crate) fn normal_pair(be: &GpuBackend, key: &AxisKey, offset: u64, shape: Sh
     let out = be.tensor([2 * p, r, c]);
     let n = p * r * c;
     let seeds = be.seed_table(key.seeds.first_n(p));
-    let params = DrawParams { per_run: (r * c) as u32, pair: 1, ..draw(key.stream, offset, n) };
+    let params = DrawParams { per_run: (r * c) as u32, pair: 1, ..params_of(key.stream, offset, n) };
     be.elementwise(FILE, "normal", 2 * n, params, &inputs(&[], &seeds), &[&out]);
     out
 }
@@ -73,7 +75,7 @@ pub(crate) fn normal_pair(be: &GpuBackend, key: &AxisKey, offset: u64, shape: Sh
 pub(crate) fn random_indices(be: &GpuBackend, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
     let out = be.tensor([1, count, 1]);
     let seeds = be.seed_table(vec![key.seed]);
-    let params = DrawParams { upper: upper as u32, ..draw(key.stream, offset, count) };
+    let params = DrawParams { upper: upper as u32, ..params_of(key.stream, offset, count) };
     be.elementwise(FILE, "below", count, params, &inputs(&[], &seeds), &[&out]);
     out
 }
@@ -85,9 +87,14 @@ pub(crate) fn sample_rows(
     offset: u64,
     upper: usize,
     count: usize,
+    draw: RowDraw,
 ) -> Vec<GpuTensor> {
     let [p, capacity, _] = blocks[0].shape;
     GpuBackend::check(blocks.iter().all(|b| b.shape[..2] == [p, capacity]) && upper <= capacity, "sample_rows blocks");
+    GpuBackend::check(
+        draw == RowDraw::WithReplacement || count <= upper,
+        "sample_rows: more distinct rows than there are",
+    );
     let outs: Vec<GpuTensor> = blocks.iter().map(|b| be.tensor([p, count, b.shape[2]])).collect();
     let seeds = be.seed_table(key.seeds.first_n(p));
     // Three blocks per dispatch, one per output binding; each draws the same indices.
@@ -100,7 +107,8 @@ pub(crate) fn sample_rows(
             width0: width(0),
             width1: width(1),
             width2: width(2),
-            ..draw(key.stream, offset, count)
+            distinct: (draw == RowDraw::WithoutReplacement) as u32,
+            ..params_of(key.stream, offset, count)
         };
         let n = p * count * (0..3).map(width).sum::<u32>() as usize;
         be.elementwise(FILE, "sample_rows", n, params, &inputs(ins, &seeds), &outs.iter().collect::<Vec<_>>());
