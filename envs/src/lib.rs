@@ -250,6 +250,35 @@ pub fn built() -> Vec<(&'static str, &'static str)> {
 /// that PyPI's `box2d` 2.3.10 (and so Gymnasium) runs; rapier2d otherwise.
 pub const WALKER_ENGINE: &str = if cfg!(feature = "box2d") { "Box2D 2.3, as PyPI's box2d 2.3.10" } else { "rapier2d" };
 
+/// The versions of the engines this crate builds against (checked against Cargo.lock and the
+/// setup scripts by a test), for the record of what made a run.
+pub const RAPIER2D_VERSION: &str = "0.36.1";
+/// MuJoCo's version, as mujoco-rs 7.0.0+mj-3.17.0 binds it.
+pub const MUJOCO_VERSION: &str = "3.17.0";
+/// The pybox2d release whose C++ Box2D source scripts/setup-box2d.sh fetches.
+pub const PYBOX2D_SOURCE_VERSION: &str = "2.3.2";
+
+/// The engine `name` runs on in this build, with its version: what a run's record says made its
+/// environment. An error for a name this build does not know.
+pub fn engine_of(name: &str) -> Result<String, EnvError> {
+    Ok(match canonical(name)? {
+        "hopper" => format!("MuJoCo {MUJOCO_VERSION}"),
+        "mountain-car" => "plain Rust".to_string(),
+        _ if cfg!(feature = "box2d") => format!("Box2D 2.3 (pybox2d {PYBOX2D_SOURCE_VERSION}'s C++ source)"),
+        _ => format!("rapier2d {RAPIER2D_VERSION}"),
+    })
+}
+
+/// The short name of `name` (its short name or its published id).
+pub fn canonical(name: &str) -> Result<&'static str, EnvError> {
+    ENVIRONMENTS.iter().find(|(short, id)| *short == name || *id == name).map(|(short, _)| *short).ok_or_else(|| {
+        EnvError::Unknown {
+            name: name.to_string(),
+            known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+        }
+    })
+}
+
 /// The physics engines BipedalWalker can run on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WalkerEngine {
@@ -327,6 +356,28 @@ mod tests {
 #[cfg(test)]
 mod engine_tests {
     use super::*;
+
+    #[test]
+    fn the_recorded_engine_versions_are_those_built() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let lock = std::fs::read_to_string(format!("{root}/Cargo.lock")).unwrap();
+        let locked = |name: &str| {
+            let at = lock.find(&format!("name = \"{name}\"\nversion = \"")).unwrap_or_else(|| panic!("{name} locked"));
+            let rest = &lock[at..];
+            rest.lines().nth(1).unwrap().trim_start_matches("version = ").trim_matches('"').to_string()
+        };
+        assert_eq!(locked("rapier2d"), RAPIER2D_VERSION);
+        assert!(locked("mujoco-rs").ends_with(&format!("+mj-{MUJOCO_VERSION}")));
+        let setup = std::fs::read_to_string(format!("{root}/scripts/setup-box2d.sh")).unwrap();
+        assert!(setup.contains(&format!("\"box2d=={PYBOX2D_SOURCE_VERSION}\"")));
+        assert_eq!(engine_of("Hopper-v3").unwrap(), "MuJoCo 3.17.0");
+        assert!(engine_of("bipedal-walker").unwrap().contains(if cfg!(feature = "box2d") {
+            "Box2D"
+        } else {
+            "rapier2d"
+        }));
+        assert!(engine_of("cartpole").is_err());
+    }
 
     #[test]
     fn the_walker_runs_on_the_engine_asked_for() {

@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod progress;
+pub mod provenance;
 pub mod resume;
 pub mod signals;
 pub mod tensorboard;
@@ -80,6 +81,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 /// The files a run writes into its folder.
 const RUN_FILES: &[&str] = &[
     "config.toml",
+    "provenance.toml",
     "metrics.csv",
     "log.jsonl",
     "schedule.csv",

@@ -10,6 +10,7 @@ use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::run::progress::Progress;
+use crate::run::provenance::Provenance;
 use crate::run::{signals, RunDir};
 
 /// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
@@ -26,7 +27,9 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
     assert_eq!(dirs.len(), runs.len(), "one run directory per run");
     let t = Trainer::of_runs(runs, be)?;
     for (dir, run) in dirs.iter_mut().zip(&t.runs) {
-        let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env, "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len() });
+        let made = Provenance::now(&run.cfg.env, &t.be.name());
+        made.write(&dir.path)?;
+        let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env, "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len(), "provenance": made });
         dir.log(&start)?;
     }
     run_loop(t, dirs)
@@ -36,6 +39,11 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
 /// `--episodes` perhaps raised), until it has `cfg.episodes` rounds: what it writes is what the
 /// run would have written had it never stopped.
 pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
+    // Another engine is another simulation: say so before its episodes in flight fail to replay.
+    let made = Provenance::now(&cfg.env, &be.name());
+    Provenance::load(dir)?.resumable_on(&made).map_err(|why| {
+        Error::Checkpoint(format!("the checkpoint in {} cannot be resumed on this build: {why}", dir.display()))
+    })?;
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
     if state.run.rounds >= cfg.episodes {
         return Err(Error::Config(format!(
@@ -56,7 +64,7 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Re
     for inc in &pending.increments {
         run_dir.increment(inc)?;
     }
-    let event = json!({ "event": "resume", "device": t.be.name(), "rounds": state.run.rounds, "env_steps": t.env_steps, "episodes": cfg.episodes });
+    let event = json!({ "event": "resume", "device": t.be.name(), "rounds": state.run.rounds, "env_steps": t.env_steps, "episodes": cfg.episodes, "provenance": made });
     run_dir.log(&event)?;
     run_loop(t, std::slice::from_mut(&mut run_dir))
 }
