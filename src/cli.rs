@@ -114,6 +114,11 @@ pub struct GridArgs {
     /// --task only that array task's runs. Give no other settings with it.
     #[arg(value_name = "GRID")]
     pub folder: Option<PathBuf>,
+    /// A plan file (TOML) listing the grid's runs, each with every setting in which it differs
+    /// from the plan's [settings] and the defaults (paper/hopper.toml, paper/bipedal-walker.toml),
+    /// instead of --methods, --seeds and --sweep.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["methods", "seeds", "sweep"])]
+    pub plan: Option<PathBuf>,
     /// The methods, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "baseline,naive,envinformed,diverse1,diverse2")]
     pub methods: Vec<crate::config::Method>,
@@ -154,6 +159,10 @@ pub struct GridArgs {
     /// The settings every run starts from (--out is the grid folder).
     #[command(flatten)]
     pub cfg: TrainConfig,
+    /// The settings of `cfg` given on the command line, as config.toml names them (a plan may
+    /// not set them again).
+    #[arg(skip)]
+    pub given: Vec<String>,
 }
 
 /// A grid's flags that its plan replaces or that a grid folder already holds: one sentence
@@ -372,10 +381,14 @@ where
 {
     let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
     let matches = command().try_get_matches_from(&args)?;
-    let cli = Cli::from_arg_matches(&matches)?;
+    let mut cli = Cli::from_arg_matches(&matches)?;
     if let Some(grid) = matches.subcommand_matches("grid") {
         if let Err(e) = check_grid_flags(grid) {
             return Ok(Err(e));
+        }
+        if let Some(Command::Grid(g)) = &mut cli.command {
+            let given = |id: &&clap::Id| grid.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine);
+            g.given = grid.ids().filter(given).map(|id| id.to_string()).collect();
         }
     }
     let train = match &cli.command {

@@ -60,6 +60,9 @@ pub struct Grid {
     pub sweeps: Vec<Sweep>,
     /// Runs per Slurm array task (`--runs-per-task`): task t trains runs `t·K .. (t+1)·K`.
     pub runs_per_task: usize,
+    /// The plan file the runs were read from (`--plan`), when they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<String>,
     /// Every run, methods outermost, then each sweep in order, seeds innermost.
     pub runs: Vec<GridRun>,
 }
@@ -203,9 +206,129 @@ impl Grid {
             seeds: req.seeds.to_vec(),
             sweeps,
             runs_per_task: req.runs_per_task,
+            plan: None,
             runs,
         };
         Ok(grid)
+    }
+
+    /// The grid a plan file lists: each `[[runs]]` entry with its `seeds` is one run per seed,
+    /// its settings those of `base` (the flags given, `given` naming them) under the plan's
+    /// `[settings]` under the entry's own. Its folder is `<name>__seed-<seed>`, the name the
+    /// entry's `name` or else its method. A plan may not set again what a flag gave.
+    pub fn from_plan(path: &Path, base: &TrainConfig, given: &[String], runs_per_task: usize) -> Result<Self> {
+        let bad = |why: String| Error::Config(format!("plan {}: {why}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(Error::io("read the plan", path))?;
+        let plan: toml::Table =
+            toml::from_str(&text).map_err(|e| bad(format!("not valid TOML: {}", e.message().trim())))?;
+        if let Some(key) = plan.keys().find(|k| !["settings", "runs", "description"].contains(&k.as_str())) {
+            return Err(bad(format!("{key:?} is not a part of a plan (a plan has [settings] and [[runs]])")));
+        }
+        let settings = match plan.get("settings") {
+            None => toml::Table::new(),
+            Some(toml::Value::Table(t)) => t.clone(),
+            Some(_) => return Err(bad("[settings] must be a table of settings".into())),
+        };
+        let entries = match plan.get("runs") {
+            Some(toml::Value::Array(a)) if !a.is_empty() => a,
+            _ => return Err(bad("it lists no runs: give one [[runs]] table for each".into())),
+        };
+        if runs_per_task == 0 {
+            return Err(Error::Config("--runs-per-task must be at least 1".into()));
+        }
+        // Every setting, those a config may leave out included.
+        let known = table(&TrainConfig {
+            reset_noise: Some(0.0),
+            max_episode_steps: Some(1),
+            ..TrainConfig::default().in_force()
+        });
+        let check_keys = |t: &toml::Table, place: &str, extra: &[&str]| -> Result<()> {
+            for key in t.keys() {
+                if extra.contains(&key.as_str()) {
+                    continue;
+                }
+                if ["seed", "runs", "out"].contains(&key.as_str()) {
+                    return Err(bad(format!("{place} sets {key}, which a plan gives otherwise (seeds in each [[runs]], the grid folder by --out)")));
+                }
+                if !known.contains_key(key) {
+                    return Err(bad(format!(
+                        "{place} sets {key:?}, which is not a setting (`iterdiayn-gpu train --help` lists them)"
+                    )));
+                }
+                if given.iter().any(|g| g == key) {
+                    return Err(bad(format!(
+                        "{place} sets {key}, which --{} on the command line gives too; give it in one place",
+                        key.replace('_', "-")
+                    )));
+                }
+            }
+            Ok(())
+        };
+        check_keys(&settings, "[settings]", &[])?;
+        let base = TrainConfig { runs: 1, out: None, ..base.clone() };
+        let (mut runs, mut methods, mut seeds) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, entry) in entries.iter().enumerate() {
+            let place = format!("run {}", i + 1);
+            let toml::Value::Table(entry) = entry else { return Err(bad(format!("{place} is not a table"))) };
+            check_keys(entry, &place, &["name", "seeds"])?;
+            let run_seeds: Vec<u64> = match entry.get("seeds") {
+                Some(toml::Value::Array(a)) if !a.is_empty() => a
+                    .iter()
+                    .map(|v| v.as_integer().and_then(|s| u64::try_from(s).ok()))
+                    .collect::<Option<_>>()
+                    .ok_or_else(|| bad(format!("{place}: seeds must be whole numbers from 0")))?,
+                _ => return Err(bad(format!("{place} has no seeds: give seeds = [0, 1, 2]"))),
+            };
+            let mut t = table(&base);
+            t.extend(settings.clone());
+            t.extend(
+                entry
+                    .iter()
+                    .filter(|(k, _)| !["name", "seeds"].contains(&k.as_str()))
+                    .map(|(k, v)| (k.clone(), v.clone())),
+            );
+            let name = match entry.get("name") {
+                None => None,
+                Some(toml::Value::String(s))
+                    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c)) =>
+                {
+                    Some(s.clone())
+                }
+                Some(_) => {
+                    return Err(bad(format!(
+                        "{place}: name must be text of letters, digits and . _ - + (it names the run's folder)"
+                    )))
+                }
+            };
+            for &seed in &run_seeds {
+                t.insert("seed".into(), toml::Value::Integer(seed as i64));
+                let config: TrainConfig = toml::Value::Table(t.clone())
+                    .try_into()
+                    .map_err(|e: toml::de::Error| bad(format!("{place}: {}", e.message().trim())))?;
+                let name = name.clone().unwrap_or_else(|| format!("{:?}", config.method).to_lowercase());
+                let dir = format!("{name}__seed-{seed}");
+                config.validate().map_err(|e| bad(format!("{place} ({dir}): {e}")))?;
+                if runs.iter().any(|r: &GridRun| r.dir == dir) {
+                    return Err(bad(format!("two runs would share the folder {dir}: give one of them another name")));
+                }
+                if !methods.contains(&config.method) {
+                    methods.push(config.method);
+                }
+                if !seeds.contains(&seed) {
+                    seeds.push(seed);
+                }
+                runs.push(GridRun { dir, method: config.method, seed, swept: BTreeMap::new(), config });
+            }
+        }
+        Ok(Self {
+            format: FORMAT,
+            methods,
+            seeds,
+            sweeps: Vec::new(),
+            runs_per_task,
+            plan: Some(path.display().to_string()),
+            runs,
+        })
     }
 
     /// One run of the grid: `base` with its method, seed and swept values.
@@ -316,13 +439,34 @@ fn fits(setting: &str, value: &str) -> bool {
     toml::Value::Table(t).try_into::<TrainConfig>().is_ok()
 }
 
-/// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`.
+/// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`, or,
+/// where no checkpoint is left (a clone holding only the small files), when its `log.jsonl`
+/// says it ended with them and its `metrics.csv` holds them.
 pub fn status(dir: &Path, episodes: usize) -> RunStatus {
     match crate::run::checkpoint::saved_rounds(dir) {
         Some(r) if r >= episodes => RunStatus::Finished,
         Some(r) => RunStatus::Stopped(r),
+        None if finished_by_small_files(dir, episodes) => RunStatus::Finished,
         None => RunStatus::Fresh,
     }
+}
+
+/// Whether the small files of the run in `dir` say it finished `episodes` rounds: its log's
+/// last `end` event counts them all, and its metrics.csv has a row for each.
+fn finished_by_small_files(dir: &Path, episodes: usize) -> bool {
+    if !dir.join("config.toml").exists() || !dir.join("schedule.csv").exists() {
+        return false;
+    }
+    let ended = std::fs::read_to_string(dir.join("log.jsonl")).is_ok_and(|log| {
+        log.lines()
+            .rev()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .find(|v| v["event"] == "end")
+            .is_some_and(|end| end["rounds"].as_u64().is_some_and(|r| r as usize >= episodes))
+    });
+    let rows = std::fs::read_to_string(dir.join("metrics.csv"))
+        .map_or(0, |m| m.lines().filter(|l| !l.trim().is_empty()).count().saturating_sub(1));
+    ended && rows >= episodes
 }
 
 /// The run folders of `path`: the runs of a grid folder (those that exist), or `path` itself.

@@ -28,19 +28,27 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                     "grid needs --out FOLDER, the folder that holds grid.toml and one folder per run".into(),
                 ));
             };
-            // A bad environment name is caught before anything is written.
-            iterdiayn_envs::spec(&args.cfg.env)?;
-            let request = GridRequest {
-                base: &args.cfg,
-                methods: &args.methods,
-                seeds: &args.seeds,
-                sweeps: &args.sweep,
-                runs_per_task: args.runs_per_task,
+            let planned = match &args.plan {
+                Some(plan) => Grid::from_plan(plan, &args.cfg, &args.given, args.runs_per_task)?,
+                None => {
+                    let request = GridRequest {
+                        base: &args.cfg,
+                        methods: &args.methods,
+                        seeds: &args.seeds,
+                        sweeps: &args.sweep,
+                        runs_per_task: args.runs_per_task,
+                    };
+                    Grid::plan(&request)?
+                }
             };
+            // A bad environment name is caught before anything is written.
+            for env in planned.runs.iter().map(|r| &r.config.env) {
+                iterdiayn_envs::spec(env)?;
+            }
             if args.slurm {
                 slurm_settings(args)?;
             }
-            let grid = Grid::plan(&request)?.write_or_match(&out, args.slurm)?;
+            let grid = planned.write_or_match(&out, args.slurm)?;
             (out, grid)
         }
     };

@@ -174,3 +174,126 @@ fn bad_grids_get_one_sentence_and_a_failing_exit() {
     refused(grid_args(&folder, &["--seeds", "0,1,2"]), "holds another grid");
     refused(grid_args(&folder, &["--slurm", "--time", "1:00\nrm"]), "not a Slurm value");
 }
+
+/// A plan of two runs with settings of their own (a method, a schedule, a replay size, a skill
+/// cap each), on the tiny mountain-car run's shared settings.
+const PLAN: &str = r#"
+description = "two runs with settings of their own"
+[settings]
+env = "mountain-car"
+envs = 3
+episodes = 6
+max_episode_steps = 25
+hidden = 16
+batch = 16
+env_threads = 1
+rules = "reference"
+
+[[runs]]
+method = "naive"
+interval = 2
+min_rounds = 1
+max_skills = 5
+seeds = [0, 1]
+
+[[runs]]
+name = "d1-small-replay"
+method = "diverse1"
+window = 2
+buffer_size = 60
+max_skills = 4
+seeds = [1]
+"#;
+
+#[test]
+fn a_plans_runs_are_the_runs_their_flags_give_and_the_grid_goes_on_from_small_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("plan.toml");
+    std::fs::write(&plan, PLAN).unwrap();
+    let folder = tmp.path().join("grid");
+    let (p, f) = (plan.to_str().unwrap(), folder.to_str().unwrap());
+    ok(&run(&["grid", "--plan", p, "--out", f, "--device", "cpu"]));
+    let names: Vec<String> =
+        run_dirs(&folder).iter().map(|d| d.file_name().unwrap().to_string_lossy().into()).collect();
+    assert_eq!(names, ["naive__seed-0", "naive__seed-1", "d1-small-replay__seed-1"]);
+    // The same runs given as flags, byte for byte.
+    let flags: [(&str, Vec<&str>); 3] = [
+        ("naive__seed-0", vec!["--method", "naive", "--interval", "2", "--min-rounds", "1", "--seed", "0"]),
+        ("naive__seed-1", vec!["--method", "naive", "--interval", "2", "--min-rounds", "1", "--seed", "1"]),
+        (
+            "d1-small-replay__seed-1",
+            vec!["--method", "diverse1", "--window", "2", "--buffer-size", "60", "--max-skills", "4", "--seed", "1"],
+        ),
+    ];
+    for (name, own) in flags {
+        let out = tmp.path().join("alone").join(name);
+        let extra: Vec<&str> = ["--rules", "reference", "--device", "cpu"].into_iter().chain(own).collect();
+        let mut args = tiny_args(&out, &extra);
+        // The plan leaves --skills at its default.
+        let at = args.iter().position(|a| a == "--skills").unwrap();
+        args.drain(at..at + 2);
+        ok(&run(&args));
+        assert_same_files(&folder.join(name), &out, SAME, &format!("the plan's {name} against its flags"));
+    }
+    let d1 = read(folder.join("d1-small-replay__seed-1/config.toml"));
+    assert!(d1.contains("buffer_size = 60") && d1.contains("max_skills = 4") && d1.contains("window = 2"), "{d1}");
+    // A clone that holds only the small files: the finished runs are recognised from them, and a
+    // run with no checkpoint and no end starts again.
+    for name in &names {
+        for file in ["checkpoint.safetensors", "checkpoint.json", "replay.bin"] {
+            std::fs::remove_file(folder.join(name).join(file)).unwrap();
+        }
+    }
+    let events = std::fs::read_dir(folder.join("naive__seed-1"))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("events.out"));
+    for e in events {
+        std::fs::remove_file(e.path()).unwrap();
+    }
+    let log = folder.join("naive__seed-1/log.jsonl");
+    let kept: Vec<String> = read(&log).lines().filter(|l| !l.contains("\"end\"")).map(String::from).collect();
+    std::fs::write(&log, kept.join("\n") + "\n").unwrap();
+    let again = run(&["grid", f]);
+    ok(&again);
+    let said = String::from_utf8_lossy(&again.stderr);
+    assert!(said.contains("2 finished, 0 to resume, 1 to train"), "{said}");
+    assert_same_files(
+        &folder.join("naive__seed-1"),
+        &tmp.path().join("alone/naive__seed-1"),
+        &["metrics.csv", "schedule.csv"],
+        "the run trained again",
+    );
+}
+
+#[test]
+fn bad_plans_get_one_sentence_naming_what_is_wrong() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("plan.toml");
+    let out = tmp.path().join("grid");
+    let (p, o) = (plan.to_str().unwrap(), out.to_str().unwrap());
+    let refused = |text: &str, extra: &[&str], needle: &str| {
+        std::fs::write(&plan, text).unwrap();
+        let mut args = vec!["grid", "--plan", p, "--out", o];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{text} was accepted");
+        assert!(stderr.contains(needle) && !stderr.contains("panicked"), "{text}: {stderr}");
+    };
+    let run_of =
+        |extra: &str| format!("[settings]\nenv = \"mountain-car\"\n[[runs]]\nmethod = \"naive\"\nseeds = [0]\n{extra}");
+    refused("[settings", &[], "not valid TOML");
+    refused("[settings]\nenv = \"mountain-car\"\n", &[], "lists no runs");
+    refused(&run_of("hiden = 3"), &[], "\"hiden\", which is not a setting");
+    refused(&run_of("seed = 3"), &[], "sets seed, which a plan gives otherwise");
+    refused(&run_of("hidden = 32"), &["--hidden", "64"], "--hidden on the command line gives too");
+    refused(&run_of("interval = 0"), &[], "--interval must be at least 1");
+    refused(&run_of("interval = \"x\""), &[], "run 1");
+    refused("[[runs]]\nmethod = \"naive\"\n", &[], "has no seeds");
+    refused(&run_of("[[runs]]\nmethod = \"naive\"\nseeds = [0]"), &[], "share the folder naive__seed-0");
+    refused(&run_of("name = \"../x\""), &[], "name must be text of letters");
+    refused("[runs]\n", &[], "lists no runs");
+    refused(&run_of(""), &["--methods", "naive"], "cannot be used with");
+    assert!(!out.exists(), "a refused plan made its grid folder");
+}
