@@ -11,6 +11,7 @@ mod grid;
 mod learning;
 mod methods;
 mod parity;
+mod published;
 mod render;
 mod results;
 mod resume;
