@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# The paper's two tables at the published settings (paper/hopper.toml, then
+# paper/bipedal-walker.toml), trained in the background at the lowest priority by a binary built
+# once from a tagged commit, outside the work tree, so that other work goes on beside it:
+#
+#   bash scripts/reproduction-grid.sh [TAG] [ROOT]        # start, or go on where it stopped
+#   bash scripts/reproduction-grid.sh --collect [ROOT]    # copy finished runs' small files
+#
+# ROOT (default /work/repro) holds the checkout of TAG (src/), its build (target/), the binary
+# (bin/iterdiayn-gpu) and the two grid folders (grids/hopper, grids/bipedal-walker). The same
+# command continues a stopped grid: finished runs are left alone, stopped ones resume from their
+# checkpoints. `--collect` copies every finished run's config.toml, provenance.toml,
+# metrics.csv, schedule.csv and log.jsonl into docs/reproduction/runs/<env>/<run>/ of this
+# checkout (never checkpoints or replay), for committing.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+
+if [ "${1:-}" = "--collect" ]; then
+    root="${2:-/work/repro}"
+    for env in hopper bipedal-walker; do
+        grid="$root/grids/$env"
+        [ -f "$grid/grid.toml" ] || continue
+        for run in "$grid"/*/; do
+            run="${run%/}"
+            name="$(basename "$run")"
+            # Finished: the log's end event (a run writes it once its last round is on disk).
+            grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
+            out="$here/docs/reproduction/runs/$env/$name"
+            mkdir -p "$out"
+            for f in config.toml provenance.toml metrics.csv schedule.csv log.jsonl; do
+                [ -f "$run/$f" ] && cp "$run/$f" "$out/$f"
+            done
+            echo "$out"
+        done
+        cp "$grid/grid.toml" "$here/docs/reproduction/runs/$env/grid.toml" 2>/dev/null || true
+    done
+    exit 0
+fi
+
+tag="${1:-repro-1}"
+root="${2:-/work/repro}"
+mkdir -p "$root"
+exe="$root/bin/iterdiayn-gpu"
+if [ ! -x "$exe" ]; then
+    if [ ! -d "$root/src/.git" ]; then
+        git clone --quiet --branch "$tag" "$here" "$root/src"
+    fi
+    (
+        cd "$root/src"
+        # Reuse this checkout's downloads where it has them.
+        [ -d .mujoco ] || { [ -d "$here/.mujoco" ] && cp -r "$here/.mujoco" .; } || true
+        [ -d .box2d ] || { [ -d "$here/.box2d" ] && cp -r "$here/.box2d" .; } || true
+        bash scripts/setup-mujoco.sh
+        bash scripts/setup-box2d.sh
+        MUJOCO_DYNAMIC_LINK_DIR="$root/src/.mujoco/lib" CARGO_TARGET_DIR="$root/target" \
+            nice -n 19 cargo build --release --features mujoco,box2d
+    )
+    mkdir -p "$root/bin"
+    cp "$root/target/release/iterdiayn-gpu" "$exe"
+fi
+mkdir -p "$root/grids"
+cd "$root/src"
+for env in hopper bipedal-walker; do
+    grid="$root/grids/$env"
+    if [ -f "$grid/grid.toml" ]; then
+        nice -n 19 "$exe" grid "$grid"
+    else
+        nice -n 19 "$exe" grid --plan "paper/$env.toml" --out "$grid" --device cpu
+    fi
+done
