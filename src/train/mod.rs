@@ -326,10 +326,10 @@ impl<B: Backend> Trainer<B> {
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
         // The reference rules' Diverse1 sums every update's batch of pseudo-rewards at s' (the
-        // critics' target's), and their running log q averages the updates' −(discriminator loss).
-        let sums: Vec<bool> =
-            self.runs.iter().map(|r| r.cfg.method == Method::Diverse1 && r.cfg.rules == Rules::Reference).collect();
+        // critics' target's; for every method, as the published code logs it for all), and their
+        // running log q averages the updates' −(discriminator loss).
         let reference: Vec<bool> = self.runs.iter().map(|r| r.cfg.rules == Rules::Reference).collect();
+        let sums = &reference;
         let reads_losses = reference.contains(&true);
         let mut scored = Vec::new();
         while self.update_budget >= 1.0 {

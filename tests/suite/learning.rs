@@ -94,15 +94,18 @@ fn the_step_limit_is_stored_as_done_only_when_asked() {
 /// Under reference rules `metrics.csv`'s `running_log_q` is the published code's "Running
 /// logq(z|s)": each round's mean over its steps of −(the step's update's discriminator loss), 0
 /// for the steps before the first update, averaged over rounds by x ← 0.99·x + 0.01·round
-/// (starting at the first round's). Recomputed here from every step's loss in `log.jsonl`.
+/// (starting at the first round's). Recomputed here from every step's loss in `log.jsonl`, and
+/// so is each round's Diverse1, from every step's mean pseudo-reward.
 #[test]
 fn the_running_log_q_is_the_published_codes() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let args = ["--rules", "reference", "--envs", "1", "--episodes", "5", "--log-every", "1", "--batch", "20"];
     crate::common::ok(&crate::common::tiny(&dir, &args));
-    // The discriminator's loss of each step's update, by environment step.
+    // The discriminator's loss of each step's update, and its batch's mean pseudo-reward at s',
+    // by environment step.
     let mut loss_at = std::collections::HashMap::new();
+    let mut reward_at = std::collections::HashMap::new();
     let mut last_updates = 0;
     for line in crate::common::read(dir.join("log.jsonl")).lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
@@ -110,6 +113,7 @@ fn the_running_log_q_is_the_published_codes() {
         if updates > last_updates {
             assert_eq!(updates, last_updates + 1, "one update per step");
             loss_at.insert(steps, v["losses/discriminator"].as_f64().unwrap());
+            reward_at.insert(steps, v["charts/pseudo_reward"].as_f64().unwrap());
             last_updates = updates;
         }
     }
@@ -122,7 +126,17 @@ fn the_running_log_q_is_the_published_codes() {
         running = if running == 0.0 { mean } else { 0.99 * running + 0.01 * mean };
         let ours: f64 = row[10].parse().unwrap();
         assert!((ours - running).abs() < 1e-9 * running.abs().max(1.0), "round {}: {ours} against {running}", row[0]);
+        // Diverse1 (reference rules, every method): the sum over the round's updates of their
+        // batch's 20 pseudo-rewards at s', as the published code's `sum(rewards)`.
+        let diverse1: f64 = (step - length + 1..=step).map(|s| reward_at.get(&s).map_or(0.0, |r| 20.0 * r)).sum();
+        let ours: f64 = row[8].parse().unwrap();
+        assert!(
+            (ours - diverse1).abs() < 1e-6 * diverse1.abs().max(1.0),
+            "round {}: Diverse1 {ours} against {diverse1}",
+            row[0]
+        );
     }
+    assert!(reward_at.values().any(|&r| r != 0.0), "pseudo-rewards that test the sum");
     assert_eq!(step, 5 * 25, "five rounds of 25 steps");
     // Paper rules leave the column empty.
     let paper = tmp.path().join("paper");
