@@ -12,7 +12,8 @@ are read with TensorBoard's own event-file reader (PyPI's `tensorboard`). For ea
   return, the number of skills in force, the running log q(z|s), the Diverse1 and Diverse2
   metrics, the best return so far and the cumulative run time, as logged;
 - `params.json`: every parameter the run's first event file stores as text, as logged, with the
-  folder it was read from, the commit that added it, and whether its Diverse tags were swapped;
+  repository commit read, the folder it was read from, the commit that added that folder, and
+  whether its Diverse tags were swapped;
 
 and `<out>/index.json`: the repository commit read and the list of runs.
 
@@ -169,6 +170,8 @@ def main():
                         for r in rows:
                             w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in COLUMNS])
                     record = {
+                        "repository": index["repository"],
+                        "commit": commit,
                         "source": source,
                         "added_in": added[-1] if added else None,
                         "diverse_tags_swapped": swap,

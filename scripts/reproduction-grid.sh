@@ -37,7 +37,7 @@ if [ "${1:-}" = "--collect" ]; then
     exit 0
 fi
 
-tag="${1:-repro-1}"
+tag="${1:-repro-2}"
 root="${2:-/work/repro}"
 mkdir -p "$root"
 exe="$root/bin/iterdiayn-gpu"

@@ -115,6 +115,20 @@ pub const PER_RUN: &[&str] = &[
     "threshold",
 ];
 
+/// The settings (as config.toml names them) that `method`'s schedule never reads: runs that
+/// differ only in these are the same run, so a sweep trains one of them and a table does not
+/// split on them.
+pub fn ignored_by(method: Method) -> &'static [&'static str] {
+    const SCHEDULE: [&str; 7] =
+        ["start_skills", "skill_increment", "min_rounds", "min_rounds_mult", "interval", "window", "threshold"];
+    match method {
+        Method::Baseline => &SCHEDULE,
+        Method::Naive => &["skills", "window", "threshold"],
+        Method::Envinformed => &["skills", "interval", "window", "threshold"],
+        Method::Diverse1 | Method::Diverse2 => &["skills", "interval"],
+    }
+}
+
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -8,6 +8,7 @@ pub mod config;
 pub mod error;
 pub mod grid;
 pub mod plot;
+pub mod published;
 pub mod render;
 pub mod replay;
 pub mod rng;

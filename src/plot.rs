@@ -5,11 +5,15 @@
 //! Figures, x = episode (round):
 //! - `skills`: the number of active skills (the paper's Figure 3);
 //! - `best_return`: the best active skill's maximum environment return so far (Figure 4);
-//! - `pseudo_reward`: the episode's mean DIAYN pseudo-reward log q(z|s') + ln n (Figures 5, 6);
-//! - `diverse1`, `diverse2`: the Diverse metrics each round (Figure 1; diverse2 for the runs that
-//!   follow Diverse2);
-//! - `running_log_q`: the published code's "Running logq(z|s)", for runs under reference rules
-//!   (the curve of the paper's pseudo-reward figures).
+//! - `pseudo_reward`: the episode's mean DIAYN pseudo-reward log q(z|s') + ln n (ours only: the
+//!   published runs did not log it);
+//! - `diverse1`, `diverse2`: the Diverse metrics each round (Figure 1), for the runs that compute
+//!   them;
+//! - `running_log_q`: the published code's "Running logq(z|s)", without + ln n, for runs under
+//!   reference rules: the curve of the paper's Figures 5 and 6.
+//!
+//! The published runs (docs/reproduction/published) are read beside ours and drawn as groups
+//! of their own, labelled published.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,9 +23,14 @@ use plotters::prelude::*;
 
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
+use crate::published;
+use crate::run::provenance::Provenance;
 
-/// Pixel size of every figure.
+/// Pixel size of every figure's chart; its legend goes below it, a line per curve.
 pub const SIZE: (u32, u32) = (1000, 620);
+
+/// Height of one legend line under a chart.
+pub const LEGEND_LINE: u32 = 24;
 
 /// One run's curves, one value per round in `metrics.csv` order.
 #[derive(Debug, Clone)]
@@ -30,23 +39,53 @@ pub struct RunCurves {
     pub dir: PathBuf,
     /// The run's settings.
     pub cfg: TrainConfig,
+    /// What made the run.
+    pub provenance: Provenance,
     /// Active skills when each round's skill was drawn.
     pub skills: Vec<f64>,
     /// The best maximum return so far over the skills active in that round.
     pub best_return: Vec<f64>,
-    /// The round's mean log q(z|s') + ln n.
-    pub pseudo_reward: Vec<f64>,
-    /// The Diverse1 metric.
-    pub diverse1: Vec<f64>,
+    /// The round's mean log q(z|s') + ln n, for runs that record it.
+    pub pseudo_reward: Option<Vec<f64>>,
+    /// The Diverse1 metric, for runs that compute it.
+    pub diverse1: Option<Vec<f64>>,
     /// The Diverse2 metric, for runs that compute it.
     pub diverse2: Option<Vec<f64>>,
     /// The running log q(z|s), for runs under reference rules that record it.
     pub running_log_q: Option<Vec<f64>>,
 }
 
-/// Read one run's curves from its `config.toml` and `metrics.csv`.
+/// The curves of the published run in `dir`.
+fn published_curves(dir: &Path) -> Result<RunCurves> {
+    let run = published::load(dir)?;
+    let best = run.max_returns();
+    let best_return = run
+        .episodes
+        .iter()
+        .zip(&best)
+        .map(|(e, b)| b.iter().take(e.n_skills).flatten().copied().fold(f64::NEG_INFINITY, f64::max))
+        .collect();
+    let column = |pick: fn(&published::Episode) -> f64| run.episodes.iter().map(pick).collect::<Vec<f64>>();
+    Ok(RunCurves {
+        dir: dir.to_path_buf(),
+        skills: column(|e| e.n_skills as f64),
+        best_return,
+        pseudo_reward: None,
+        diverse1: Some(column(|e| e.diverse1)),
+        diverse2: (run.cfg.method == Method::Diverse2).then(|| column(|e| e.diverse2)),
+        running_log_q: Some(column(|e| e.running_log_q)),
+        cfg: run.cfg,
+        provenance: run.provenance,
+    })
+}
+
+/// Read one run's curves from its `config.toml` and `metrics.csv` (or a published run's).
 pub fn read_curves(dir: &Path) -> Result<RunCurves> {
+    if published::is_published(dir) {
+        return published_curves(dir);
+    }
     let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let provenance = Provenance::load(dir)?;
     let path = dir.join("metrics.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
     let bad = |why: String| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
@@ -61,11 +100,12 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         dir: dir.to_path_buf(),
         skills: Vec::new(),
         best_return: Vec::new(),
-        pseudo_reward: Vec::new(),
-        diverse1: Vec::new(),
+        pseudo_reward: Some(Vec::new()),
+        diverse1: Some(Vec::new()),
         diverse2: (cfg.method == Method::Diverse2).then(Vec::new),
         running_log_q: running_col.map(|_| Vec::new()),
         cfg,
+        provenance,
     };
     for (i, line) in lines.enumerate() {
         let row: Vec<&str> = line.split(',').collect();
@@ -89,8 +129,15 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
             .fold(f64::NEG_INFINITY, f64::max);
         c.skills.push(n);
         c.best_return.push(best);
-        c.pseudo_reward.push(num(q_col)? + n.ln());
-        c.diverse1.push(num(d1_col)?);
+        if let Some(q) = &mut c.pseudo_reward {
+            q.push(num(q_col)? + n.ln());
+        }
+        // A run that does not compute Diverse1 (reference rules before every method summed it)
+        // leaves the column blank, and has no such curve.
+        match (&mut c.diverse1, row[d1_col].is_empty()) {
+            (Some(d1), false) => d1.push(num(d1_col)?),
+            (d1, _) => *d1 = None,
+        }
         if let Some(d2) = &mut c.diverse2 {
             d2.push(num(d2_col)?);
         }
@@ -158,15 +205,24 @@ pub struct Figure {
     pub title: String,
     /// The y axis' label.
     pub y_label: &'static str,
+    /// Whether the values are whole numbers (the y axis' labels are then written as such).
+    pub integer_y: bool,
     /// The curves.
     pub bands: Vec<Band>,
+}
+
+impl Figure {
+    /// The figure's size in pixels: the chart, and a legend line per curve below it.
+    pub fn size(&self) -> (u32, u32) {
+        (SIZE.0, SIZE.1 + LEGEND_LINE * self.bands.len() as u32 + 20)
+    }
 }
 
 /// The figures of `runs`, grouped as the results table groups them; the pseudo-reward and the
 /// Diverse metrics smoothed by a trailing mean of `smooth` rounds in each run first.
 pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
-    let cfgs: Vec<&TrainConfig> = runs.iter().map(|r| &r.cfg).collect();
-    let groups = crate::report::groups(&cfgs);
+    let made: Vec<(&TrainConfig, &Provenance)> = runs.iter().map(|r| (&r.cfg, &r.provenance)).collect();
+    let groups = crate::report::groups(&made);
     let envs: std::collections::BTreeSet<&str> = groups.iter().map(|(env, _, _)| env.as_str()).collect();
     let label = |env: &str, label: &str| if envs.len() > 1 { format!("{env}: {label}") } else { label.to_string() };
     let on = envs.iter().copied().collect::<Vec<_>>().join(", ");
@@ -183,54 +239,51 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
     };
     let smoothed = |v: &[f64]| trailing_mean(v, smooth);
     let every = if smooth > 1 { format!(", trailing mean of {smooth} rounds") } else { String::new() };
-    let mut figs = vec![
-        Figure {
-            name: "skills",
-            title: format!("Number of skills ({on})"),
-            y_label: "active skills",
-            bands: band(&|r| Some(r.skills.clone())),
-        },
-        Figure {
-            name: "best_return",
-            title: format!("Best active skill's maximum return so far ({on})"),
-            y_label: "maximum environment return",
-            bands: band(&|r| Some(r.best_return.clone())),
-        },
-        Figure {
-            name: "pseudo_reward",
-            title: format!("DIAYN pseudo-reward ({on}{every})"),
-            y_label: "mean log q(z|s') + ln n",
-            bands: band(&|r| Some(smoothed(&r.pseudo_reward))),
-        },
-        Figure {
-            name: "diverse1",
-            title: format!("Diverse1 metric ({on}{every})"),
-            y_label: "Diverse1",
-            bands: band(&|r| Some(smoothed(&r.diverse1))),
-        },
-    ];
-    // Figures only some runs have, drawn when one of them does. The running log q is already an
-    // exponential average: not smoothed again.
-    let optional = [
+    // Each figure is drawn when some run has its curve; a run without one (a metric its method
+    // does not compute, a published run's unlogged pseudo-reward) draws none. The running log q
+    // is already an exponential average: not smoothed again.
+    let all = [
+        ("skills", format!("Number of skills ({on})"), "active skills", true, band(&|r| Some(r.skills.clone()))),
+        (
+            "best_return",
+            format!("Best active skill's maximum return so far ({on})"),
+            "maximum environment return",
+            false,
+            band(&|r| Some(r.best_return.clone())),
+        ),
+        (
+            "pseudo_reward",
+            format!("DIAYN pseudo-reward ({on}{every})"),
+            "mean log q(z|s') + ln n",
+            false,
+            band(&|r| r.pseudo_reward.as_deref().map(smoothed)),
+        ),
+        (
+            "diverse1",
+            format!("Diverse1 metric ({on}{every})"),
+            "Diverse1",
+            false,
+            band(&|r| r.diverse1.as_deref().map(smoothed)),
+        ),
         (
             "diverse2",
             format!("Diverse2 metric ({on}{every})"),
             "Diverse2",
+            false,
             band(&|r| r.diverse2.as_deref().map(smoothed)),
         ),
         (
             "running_log_q",
-            format!("Running log q(z|s), as the published code logs it ({on})"),
+            format!("Running log q(z|s), the paper's Figures 5 and 6 ({on})"),
             "running log q(z|s)",
+            false,
             band(&|r| r.running_log_q.clone()),
         ),
     ];
-    for (name, title, y_label, bands) in optional {
-        if !bands.is_empty() {
-            figs.push(Figure { name, title, y_label, bands });
-        }
-    }
-    figs
+    all.into_iter()
+        .filter(|(_, _, _, _, bands)| !bands.is_empty())
+        .map(|(name, title, y_label, integer_y, bands)| Figure { name, title, y_label, integer_y, bands })
+        .collect()
 }
 
 /// A colour per curve: the methods' own, in the paper's order, then a palette.
@@ -248,18 +301,19 @@ fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
 
-/// Draw `fig` on `area`.
+/// Draw `fig` on `area`: the chart, and below it the legend, outside the data.
 fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
     let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
     area.fill(&WHITE).map_err(e)?;
+    let (chart_area, legend_area) = area.split_vertically(SIZE.1);
     let episodes = fig.bands.iter().map(|b| b.mean.len()).max().unwrap_or(1).max(2);
     let values = || fig.bands.iter().flat_map(|b| b.lo.iter().chain(&b.hi)).copied().filter(|x| x.is_finite());
     let (mut lo, mut hi) = (values().fold(f64::INFINITY, f64::min), values().fold(f64::NEG_INFINITY, f64::max));
     if !lo.is_finite() {
         (lo, hi) = (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.05).max(1e-6);
-    let mut chart = ChartBuilder::on(area)
+    let pad = ((hi - lo) * 0.05).max(if fig.integer_y { 0.5 } else { 1e-6 });
+    let mut chart = ChartBuilder::on(&chart_area)
         .caption(&fig.title, ("sans-serif", 26))
         .margin(16)
         .margin_right(36)
@@ -267,10 +321,16 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
         .y_label_area_size(80)
         .build_cartesian_2d(1f64..episodes as f64, (lo - pad)..(hi + pad))
         .map_err(e)?;
+    // Episodes, and skill counts, are whole numbers: their labels are too.
+    let whole = |x: &f64| format!("{x:.0}");
+    let y_labels = if fig.integer_y { ((hi - lo).round() as usize + 1).clamp(2, 12) } else { 10 };
     chart
         .configure_mesh()
         .x_desc("episode")
         .y_desc(fig.y_label)
+        .x_label_formatter(&whole)
+        .y_labels(y_labels)
+        .y_label_formatter(&|y: &f64| if fig.integer_y { whole(y) } else { format!("{y}") })
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .draw()
@@ -283,36 +343,34 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
         if b.runs > 1 {
             chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled()))).map_err(e)?;
         }
-        let seeds = if b.runs == 1 { "1 run".to_string() } else { format!("{} runs, min–max", b.runs) };
         chart
             .draw_series(LineSeries::new((0..b.mean.len()).map(|j| (x(j), b.mean[j])), c.stroke_width(2)))
-            .map_err(e)?
-            .label(format!("{} (mean of {seeds})", b.label))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+            .map_err(e)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(e)?;
+    for (i, b) in fig.bands.iter().enumerate() {
+        let c = colour(b.slot);
+        let y = 4 + (i as u32 * LEGEND_LINE) as i32;
+        let seeds = if b.runs == 1 { "1 run".to_string() } else { format!("{} runs, min–max", b.runs) };
+        legend_area.draw(&PathElement::new(vec![(96, y + 9), (126, y + 9)], c.stroke_width(3))).map_err(e)?;
+        let text = format!("{} (mean of {seeds})", b.label);
+        legend_area.draw(&Text::new(text, (136, y), ("sans-serif", 16).into_font().color(&BLACK))).map_err(e)?;
+    }
     area.present().map_err(e)
 }
 
 /// Make `fig`'s PNG and SVG and its CSV (group, runs, episode, mean, lo, hi) in `dir`.
 pub fn write(fig: &Figure, dir: &Path) -> Result<()> {
     let failed = |what: &str, why: String| Error::Config(format!("could not draw {}.{what}: {why}", fig.name));
-    let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    let size = fig.size();
+    let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
     {
-        let area = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        let area = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
         draw(fig, &area).map_err(|why| failed("png", why))?;
     }
-    write_png(&dir.join(format!("{}.png", fig.name)), &pixels, SIZE)?;
+    write_png(&dir.join(format!("{}.png", fig.name)), &pixels, size)?;
     let mut svg = String::new();
     {
-        let area = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        let area = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         draw(fig, &area).map_err(|why| failed("svg", why))?;
     }
     crate::run::write_atomic(&dir.join(format!("{}.svg", fig.name)), svg.as_bytes())?;

@@ -12,17 +12,21 @@ use crate::backend::CpuBackend;
 use crate::config::{Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, Policy};
+use crate::published;
 use crate::run::checkpoint;
+use crate::run::provenance::Provenance;
 
 /// Top-1, Top-3 and mean of a set of per-skill returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
     /// The best skill's return.
     pub top1: f64,
-    /// The mean of the three best (of all, when fewer).
+    /// The mean of the three best (of all, when fewer: see `skills`).
     pub top3: f64,
     /// The mean over all skills.
     pub average: f64,
+    /// The skills with a return (a Top-3 of fewer than 3 is marked in the table).
+    pub skills: usize,
 }
 
 impl Summary {
@@ -38,6 +42,7 @@ impl Summary {
             top1: r[0],
             top3: top.iter().sum::<f64>() / top.len() as f64,
             average: r.iter().sum::<f64>() / r.len() as f64,
+            skills: r.len(),
         })
     }
 }
@@ -49,6 +54,8 @@ pub struct RunResult {
     pub dir: PathBuf,
     /// The run's settings.
     pub cfg: TrainConfig,
+    /// What made the run.
+    pub provenance: Provenance,
     /// Skills active at the end, by the schedule (`schedule.csv`'s last increment, else the
     /// start).
     pub n_skills: usize,
@@ -70,9 +77,27 @@ impl RunResult {
 }
 
 /// Read one run's config, the skill count its schedule reached, and the last row of its
-/// metrics.csv.
+/// metrics.csv; or a published run's logged parameters and episodes.
 pub fn read_run(dir: &Path) -> Result<RunResult> {
+    if published::is_published(dir) {
+        let run = published::load(dir)?;
+        let best = run.max_returns();
+        let last = best.last().map(Vec::as_slice).unwrap_or_default();
+        let n_skills = run.episodes.last().map_or(0, |e| e.n_skills);
+        let returns: Vec<f64> = last.iter().take(n_skills).flatten().copied().collect();
+        return Ok(RunResult {
+            dir: dir.to_path_buf(),
+            rounds: run.episodes.len(),
+            n_skills,
+            train: Summary::of(&returns)?,
+            eval: None,
+            eval_skills: Vec::new(),
+            cfg: run.cfg,
+            provenance: run.provenance,
+        });
+    }
     let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let provenance = Provenance::load(dir)?;
     let path = dir.join("metrics.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
     let bad = |why: &str| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
@@ -108,6 +133,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
         eval: None,
         eval_skills: Vec::new(),
         cfg,
+        provenance,
     })
 }
 
@@ -159,21 +185,26 @@ pub fn per_skill_markdown(runs: &[RunResult]) -> String {
     s
 }
 
-/// A mean over runs with its spread (the standard deviation over the runs, numpy's default).
+/// A mean over runs with its spread: the sample standard deviation over the runs (n − 1 in the
+/// denominator; not a number for one run, which has no spread to show).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spread {
     /// The mean.
     pub mean: f64,
-    /// The standard deviation.
+    /// The sample standard deviation (NaN for one run).
     pub std: f64,
+    /// The runs.
+    pub n: usize,
 }
 
 impl Spread {
     fn of(values: impl Iterator<Item = f64>) -> Spread {
         let v: Vec<f64> = values.collect();
-        let n = v.len() as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        Spread { mean, std: (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() }
+        let n = v.len();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let std =
+            if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { f64::NAN };
+        Spread { mean, std, n }
     }
 }
 
@@ -186,6 +217,8 @@ pub struct Spreads {
     pub top3: Spread,
     /// Average.
     pub average: Spread,
+    /// Runs whose Top-3 averages fewer than three skills (they had fewer with a return).
+    pub short_top3: usize,
 }
 
 impl Spreads {
@@ -194,6 +227,7 @@ impl Spreads {
             top1: Spread::of(all.iter().map(|s| s.top1)),
             top3: Spread::of(all.iter().map(|s| s.top3)),
             average: Spread::of(all.iter().map(|s| s.average)),
+            short_top3: all.iter().filter(|s| s.skills < 3).count(),
         }
     }
 }
@@ -234,32 +268,38 @@ pub struct Row {
 }
 
 /// Runs grouped as the table's rows and the figures' curves are: by environment, method and
-/// rules, and within those by every setting in which runs of that method differ (seeds and
-/// bookkeeping aside); methods in the paper's order. Each group: its environment, its label
-/// (`diverse1 (reference) [threshold=0.5]`) and the indices of its runs in `cfgs`.
-pub fn groups(cfgs: &[&TrainConfig]) -> Vec<(String, String, Vec<usize>)> {
+/// rules, and within those by every setting in which runs of that method differ (seeds,
+/// bookkeeping and the settings the method never reads aside), and by what made them (the
+/// published runs apart from ours; else the commit, build features, engine and products path
+/// of [`Provenance`]); methods in the paper's order. Each group: its environment, its label
+/// (`diverse1 (reference) [threshold=0.5]`, `naive (reference) [published]`) and the indices of
+/// its runs.
+pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<usize>)> {
     let table = |c: &TrainConfig| match toml::Value::try_from(c) {
         Ok(toml::Value::Table(t)) => t,
         _ => unreachable!("a TrainConfig is a table"),
     };
     let mut by_method: BTreeMap<_, Vec<usize>> = BTreeMap::new();
-    for (i, c) in cfgs.iter().enumerate() {
+    for (i, (c, _)) in runs.iter().enumerate() {
         by_method.entry((c.env.clone(), c.method, c.rules)).or_default().push(i);
     }
     let mut out = Vec::new();
     for ((env, method, rules), group) in by_method {
-        let tables: Vec<toml::Table> = group.iter().map(|&i| table(cfgs[i])).collect();
+        let tables: Vec<toml::Table> = group.iter().map(|&i| table(runs[i].0)).collect();
         let mut keys: Vec<&String> = tables.iter().flat_map(|t| t.keys()).collect();
         keys.sort();
         keys.dedup();
+        let ignored = crate::config::ignored_by(method);
         let differing: Vec<&String> = keys
             .into_iter()
-            .filter(|k| !NOT_COMPARED.contains(&k.as_str()))
+            .filter(|k| !NOT_COMPARED.contains(&k.as_str()) && !ignored.contains(&k.as_str()))
             .filter(|k| tables.iter().any(|t| t.get(*k) != tables[0].get(*k)))
             .collect();
+        let makings: Vec<&Provenance> = group.iter().map(|&i| runs[i].1).collect();
+        let made_by = made_by(&makings);
         let mut by_setting: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-        for (&i, t) in group.iter().zip(&tables) {
-            let setting: Vec<String> = differing
+        for ((&i, t), made) in group.iter().zip(&tables).zip(made_by) {
+            let mut setting: Vec<String> = differing
                 .iter()
                 .map(|k| {
                     format!(
@@ -268,6 +308,7 @@ pub fn groups(cfgs: &[&TrainConfig]) -> Vec<(String, String, Vec<usize>)> {
                     )
                 })
                 .collect();
+            setting.extend(made);
             by_setting.entry(setting.join(", ")).or_default().push(i);
         }
         for (setting, members) in by_setting {
@@ -284,10 +325,50 @@ pub fn groups(cfgs: &[&TrainConfig]) -> Vec<(String, String, Vec<usize>)> {
     out
 }
 
+/// For each of runs that share their settings, what tells its making apart from the others':
+/// `published` for the published runs beside ours, else each field of the record in which the
+/// runs differ (`commit=1a2b3c4d`, `engine=rapier2d 0.36.1`, …); nothing when all agree.
+fn made_by(makings: &[&Provenance]) -> Vec<Vec<String>> {
+    let published = |p: &Provenance| p.program == published::PUBLISHED;
+    let mixed = makings.iter().any(|p| published(p)) && !makings.iter().all(|p| published(p));
+    // Among ours (or among the published), each field in which they differ.
+    let ours: Vec<&Provenance> = makings.iter().copied().filter(|p| !mixed || !published(p)).collect();
+    let fields = ours.iter().flat_map(|p| ours[0].differences(p)).collect::<std::collections::BTreeSet<_>>();
+    makings
+        .iter()
+        .map(|p| {
+            if mixed && published(p) {
+                return vec![published::PUBLISHED.into()];
+            }
+            fields
+                .iter()
+                .map(|&f| {
+                    let value = match f {
+                        "commit" => {
+                            let short: String = p.commit.chars().take(8).collect();
+                            if p.dirty == "true" {
+                                format!("{short}+dirty")
+                            } else {
+                                short
+                            }
+                        }
+                        "features" if p.features.is_empty() => "none".into(),
+                        "features" => p.features.join("+"),
+                        "engine" => p.engine.clone(),
+                        "products" => p.products.clone(),
+                        _ => p.program.clone(),
+                    };
+                    format!("{f}={value}")
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// The table's rows: one per group of [`groups`].
 pub fn rows(runs: &[RunResult]) -> Vec<Row> {
-    let cfgs: Vec<&TrainConfig> = runs.iter().map(|r| &r.cfg).collect();
-    groups(&cfgs)
+    let made: Vec<(&TrainConfig, &Provenance)> = runs.iter().map(|r| (&r.cfg, &r.provenance)).collect();
+    groups(&made)
         .into_iter()
         .map(|(env, label, members)| {
             let g: Vec<&RunResult> = members.iter().map(|&i| &runs[i]).collect();
@@ -306,14 +387,41 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
         .collect()
 }
 
-/// The table's header and cells as text: each figure as mean ± std over the row's runs.
+/// A figure as the table shows it: the mean ± the sample standard deviation over the row's
+/// runs, the mean alone for one run.
+fn shown(x: Spread) -> String {
+    if x.n > 1 {
+        format!("{:.2} ± {:.2}", x.mean, x.std)
+    } else {
+        format!("{:.2}", x.mean)
+    }
+}
+
+/// A Top-3 cell, marked with `*` when some run had fewer than three skills to average.
+fn shown_top3(x: Spread, short: usize) -> String {
+    if short > 0 {
+        format!("{} *", shown(x))
+    } else {
+        shown(x)
+    }
+}
+
+/// The sentence under a table that marks a Top-3 with `*`, when one does.
+pub fn top3_note(rows: &[Row]) -> Option<String> {
+    let short: usize = rows.iter().map(|r| r.train.short_top3 + r.eval.map_or(0, |(e, _)| e.short_top3)).sum();
+    (short > 0).then(|| {
+        "* some of the row's runs had fewer than three skills with a return: their Top-3 averages those they had".into()
+    })
+}
+
+/// The table's header and cells as text: each figure as mean ± sample std over the row's runs.
 pub fn cells(rows: &[Row]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     let eval = rows.iter().any(|r| r.eval.is_some());
     let mut h = vec!["env", "method", "runs", "skills", "top1", "top3", "average"];
     if eval {
         h.extend(["evaluated", "eval_top1", "eval_top3", "eval_average"]);
     }
-    let f = |x: Spread| format!("{:.2} ± {:.2}", x.mean, x.std);
+    let f = shown;
     let body = rows
         .iter()
         .map(|r| {
@@ -327,11 +435,13 @@ pub fn cells(rows: &[Row]) -> (Vec<&'static str>, Vec<Vec<String>>) {
                 runs,
                 f(r.skills),
                 f(r.train.top1),
-                f(r.train.top3),
+                shown_top3(r.train.top3, r.train.short_top3),
                 f(r.train.average),
             ];
             match (eval, r.eval) {
-                (true, Some((e, n))) => c.extend([n.to_string(), f(e.top1), f(e.top3), f(e.average)]),
+                (true, Some((e, n))) => {
+                    c.extend([n.to_string(), f(e.top1), shown_top3(e.top3, e.short_top3), f(e.average)])
+                }
                 (true, None) => c.extend(["0".into(), "—".into(), "—".into(), "—".into()]),
                 (false, _) => {}
             }
@@ -341,12 +451,15 @@ pub fn cells(rows: &[Row]) -> (Vec<&'static str>, Vec<Vec<String>>) {
     (h, body)
 }
 
-/// The table as Markdown: each figure as mean ± std over the row's runs.
+/// The table as Markdown: each figure as mean ± sample std over the row's runs.
 pub fn markdown(rows: &[Row]) -> String {
     let (h, body) = cells(rows);
     let mut s = format!("| {} |\n|{}\n", h.join(" | "), "---|".repeat(h.len()));
     for c in body {
         s.push_str(&format!("| {} |\n", c.join(" | ")));
+    }
+    if let Some(note) = top3_note(rows) {
+        s.push_str(&format!("\n{note}\n"));
     }
     s
 }
@@ -357,26 +470,31 @@ pub fn csv(rows: &[Row]) -> String {
     let figures = ["skills", "top1", "top3", "average"];
     let mut h: Vec<String> = ["env", "method", "runs", "stopped_early"].map(String::from).to_vec();
     h.extend(figures.iter().flat_map(|f| [f.to_string(), format!("{f}_std")]));
+    h.push("top3_short_runs".into());
     if eval {
         h.push("evaluated".into());
         h.extend(figures[1..].iter().flat_map(|f| [format!("eval_{f}"), format!("eval_{f}_std")]));
+        h.push("eval_top3_short_runs".into());
     }
     let mut s = format!("{}\n", h.join(","));
-    let pair = |x: Spread| [x.mean.to_string(), x.std.to_string()];
+    // The sample standard deviation; empty for one run.
+    let pair = |x: Spread| [x.mean.to_string(), if x.n > 1 { x.std.to_string() } else { String::new() }];
     for r in rows {
         let label = if r.label.contains(',') { format!("\"{}\"", r.label) } else { r.label.clone() };
         let mut c = vec![r.env.clone(), label, r.runs.to_string(), r.stopped_early.to_string()];
         for x in [r.skills, r.train.top1, r.train.top3, r.train.average] {
             c.extend(pair(x));
         }
+        c.push(r.train.short_top3.to_string());
         match (eval, r.eval) {
             (true, Some((e, n))) => {
                 c.push(n.to_string());
                 for x in [e.top1, e.top3, e.average] {
                     c.extend(pair(x));
                 }
+                c.push(e.short_top3.to_string());
             }
-            (true, None) => c.extend(std::iter::once("0".to_string()).chain(std::iter::repeat_n(String::new(), 6))),
+            (true, None) => c.extend(std::iter::once("0".to_string()).chain(std::iter::repeat_n(String::new(), 7))),
             (false, _) => {}
         }
         s.push_str(&format!("{}\n", c.join(",")));

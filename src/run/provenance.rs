@@ -30,9 +30,11 @@ pub struct Provenance {
     pub features: Vec<String>,
     /// The environment's engine and its version (rapier2d 0.36.1, Box2D 2.3, MuJoCo 3.17.0, …).
     pub engine: String,
-    /// The device the networks ran on: the CPU's products path (avx512, avx2, matrixmultiply)
-    /// or the GPU adapter.
+    /// The device the networks ran on, as the backend names itself.
     pub device: String,
+    /// What computed the networks' products, which decides their rounding: the CPU's kernel
+    /// (`cpu avx512`, `cpu avx2`, `cpu matrixmultiply`) or the GPU adapter (`gpu <name>`).
+    pub products: String,
     /// The processor's model name.
     pub processor: String,
 }
@@ -46,6 +48,7 @@ impl Default for Provenance {
             features: Vec::new(),
             engine: UNKNOWN.into(),
             device: UNKNOWN.into(),
+            products: UNKNOWN.into(),
             processor: UNKNOWN.into(),
         }
     }
@@ -63,6 +66,21 @@ pub fn features() -> Vec<String> {
     .filter(|(_, on)| *on)
     .map(|(name, _)| name.to_string())
     .collect()
+}
+
+/// The products path in a backend's name: `cpu (2 GEMM threads, avx2 products)` is `cpu avx2`,
+/// `gpu (NVIDIA H100, Vulkan, DiscreteGpu)` is `gpu NVIDIA H100`.
+fn products_of(device: &str) -> String {
+    let inside = device.split_once('(').map_or("", |(_, rest)| rest.trim_end_matches(')'));
+    let parts: Vec<&str> = inside.split(", ").collect();
+    match device.split_whitespace().next() {
+        Some("cpu") => match parts.iter().find_map(|p| p.strip_suffix(" products")) {
+            Some(kernel) => format!("cpu {kernel}"),
+            None => "cpu".into(),
+        },
+        Some("gpu") => format!("gpu {}", parts.first().unwrap_or(&"")),
+        _ => device.to_string(),
+    }
 }
 
 /// The processor's model name, as Linux's /proc/cpuinfo gives it.
@@ -88,6 +106,7 @@ impl Provenance {
             features: features(),
             engine: iterdiayn_envs::engine_of(env).unwrap_or_else(|_| UNKNOWN.into()),
             device: device.into(),
+            products: products_of(device),
             processor: processor(),
         }
     }
@@ -127,16 +146,16 @@ impl Provenance {
         Ok(())
     }
 
-    /// The fields in which two records differ, named, for a table that keeps their runs apart.
+    /// The fields in which two records differ, named, for a table that keeps their runs apart:
+    /// what decides a run's numbers (the processor's model and the device's thread count do not).
     pub fn differences(&self, other: &Provenance) -> Vec<&'static str> {
         let mut out = Vec::new();
-        let fields: [(&'static str, bool); 6] = [
+        let fields: [(&'static str, bool); 5] = [
             ("program", self.program != other.program),
             ("commit", self.commit != other.commit || self.dirty != other.dirty),
             ("features", self.features != other.features),
             ("engine", self.engine != other.engine),
-            ("device", self.device != other.device),
-            ("processor", self.processor != other.processor),
+            ("products", self.products != other.products),
         ];
         for (name, differs) in fields {
             if differs {
@@ -164,7 +183,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         assert_eq!(Provenance::load(dir.path()).unwrap(), Provenance::default());
         let now = Provenance::now("mountain-car", "cpu (2 GEMM threads, avx2 products)");
-        assert_eq!(now.engine, "plain Rust");
+        assert_eq!((now.engine.as_str(), now.products.as_str()), ("plain Rust", "cpu avx2"));
+        assert_eq!(products_of("gpu (NVIDIA H100 80GB HBM3, Vulkan, DiscreteGpu)"), "gpu NVIDIA H100 80GB HBM3");
         assert!(now.program.starts_with("iterdiayn-gpu "));
         assert!(["true", "false", "unknown"].contains(&now.dirty.as_str()));
         now.write(dir.path()).unwrap();

@@ -117,3 +117,68 @@ fn the_published_runs_record_their_source_and_settings() {
     assert_eq!(mem("bipedal-walker/naive__seed-0"), 1_000_000);
     assert_eq!(mem("hopper/diverse1__seed-2"), 1_000_000);
 }
+
+/// A run of ours at a published run's settings, with metrics that make its figures: `engine`
+/// stands for the record of what made it.
+fn ours_beside(published_dir: &Path, dir: &Path, engine: &str) {
+    use iterdiayn_gpu::run::provenance::Provenance;
+    std::fs::create_dir_all(dir).unwrap();
+    let run = iterdiayn_gpu::published::load(published_dir).unwrap();
+    std::fs::write(dir.join("config.toml"), run.cfg.to_toml()).unwrap();
+    std::fs::write(dir.join("schedule.csv"), "episode,n_before,n_after\n1,2,3\n").unwrap();
+    let made =
+        Provenance { engine: engine.into(), ..Provenance::now(&run.cfg.env, "cpu (2 GEMM threads, avx2 products)") };
+    made.write(dir).unwrap();
+    let k = run.cfg.max_skills;
+    let cols: String = (0..k).map(|i| format!(",max_return_{i}")).collect();
+    let best: String = (0..k).map(|i| if i < 3 { format!(",{}", 10 * (i + 1)) } else { ",".into() }).collect();
+    let mut csv = format!("episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,running_log_q,env_steps{cols}\n");
+    for e in 1..=3 {
+        csv += &format!("{e},0,0,3,1.0,10,-1.0,0.5,2.0,,-0.5,{}{best}\n", 10 * e);
+    }
+    std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+}
+
+#[test]
+fn table_and_plot_put_the_published_runs_beside_ours_and_keep_other_makings_apart() {
+    let tmp = tempfile::tempdir().unwrap();
+    let published_dir = published().join("hopper/naive__seed-0");
+    let (ours, other) = (tmp.path().join("ours"), tmp.path().join("other-engine"));
+    ours_beside(&published_dir, &ours, "MuJoCo 3.17.0");
+    ours_beside(&published_dir, &other, "MuJoCo 9.9.9");
+    let dirs = [published_dir.to_str().unwrap(), ours.to_str().unwrap(), other.to_str().unwrap()];
+    let o = crate::common::run(&[&["table"], &dirs[..]].concat());
+    crate::common::ok(&o);
+    let md = String::from_utf8_lossy(&o.stdout);
+    let labels: Vec<&str> =
+        md.lines().skip(2).filter(|l| l.starts_with('|')).map(|l| l.split('|').nth(2).unwrap().trim()).collect();
+    assert_eq!(
+        labels,
+        [
+            "naive (reference) [engine=MuJoCo 3.17.0]",
+            "naive (reference) [engine=MuJoCo 9.9.9]",
+            "naive (reference) [published]"
+        ],
+        "{md}"
+    );
+    // Our two runs differ in what made them: the table says by what.
+    let o = crate::common::run(&["table", dirs[1], dirs[2]]);
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert!(md.contains("naive (reference) [engine=MuJoCo 3.17.0]") && md.contains("[engine=MuJoCo 9.9.9]"), "{md}");
+    // The figures draw the published runs as their own curve, where they have the metric.
+    let out = tmp.path().join("figs");
+    crate::common::ok(&crate::common::run(&[&["plot"], &dirs[..2], &["--out", out.to_str().unwrap()]].concat()));
+    let groups = |name: &str| -> std::collections::BTreeSet<String> {
+        crate::common::csv_rows(out.join(format!("{name}.csv")))
+            .iter()
+            .map(|r| r[0].trim_matches('"').to_string())
+            .collect()
+    };
+    let both: std::collections::BTreeSet<String> =
+        ["naive (reference)", "naive (reference) [published]"].map(String::from).into();
+    // (Drawn with one run of ours, which has nothing to tell apart from another of ours.)
+    assert_eq!(groups("running_log_q"), both);
+    assert_eq!(groups("skills"), both);
+    // The published runs logged no per-episode log q: no pseudo-reward curve of theirs.
+    assert_eq!(groups("pseudo_reward"), ["naive (reference)".to_string()].into());
+}

@@ -157,11 +157,21 @@ fn the_figures_plot_the_runs_numbers_with_their_spread() {
         let decoder =
             png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out.join(format!("{name}.png"))).unwrap()));
         let info = decoder.read_info().unwrap().info().clone();
-        assert_eq!((info.width, info.height), iterdiayn_gpu::plot::SIZE, "{name}.png");
+        // The chart, and under it, outside the data, a legend line per curve.
+        let curves = figure(&out, name).iter().map(|r| r.0.clone()).collect::<std::collections::BTreeSet<_>>().len();
+        let (w, h) = iterdiayn_gpu::plot::SIZE;
+        assert_eq!(
+            (info.width, info.height),
+            (w, h + iterdiayn_gpu::plot::LEGEND_LINE * curves as u32 + 20),
+            "{name}.png"
+        );
         let svg = read(out.join(format!("{name}.svg")));
         let legend = if name == "diverse2" { "diverse2 (mean of 1 run)" } else { "naive (mean of 2 runs, min–max)" };
         assert!(svg.starts_with("<svg") && svg.contains(legend), "{name}.svg has no legend {legend}");
     }
+    // Skill counts are whole numbers, and so are their axis labels; episodes too.
+    let skills_svg = read(out.join("skills.svg"));
+    assert!(!skills_svg.contains(">2.0<") && !skills_svg.contains(">1.0<"), "integer axes as integers");
     // A run folder that is not one is named.
     let bad = run(&["plot", tmp.path().to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("config.toml"));
@@ -185,6 +195,13 @@ fn the_running_log_q_of_a_reference_run_is_plotted_as_recorded() {
         if figures {
             let plotted: Vec<f64> = figure(&out, "running_log_q").iter().map(|r| r.2).collect();
             assert_eq!(plotted, recorded);
+            // The paper's Figures 5 and 6 plot the running log q without + ln n: the figure named
+            // as theirs is this one, not the pseudo-reward's.
+            assert!(
+                read(out.join("running_log_q.svg")).contains("the paper&apos;s Figures 5 and 6")
+                    || read(out.join("running_log_q.svg")).contains("the paper's Figures 5 and 6")
+            );
+            assert!(!read(out.join("pseudo_reward.svg")).contains("Figures 5"));
         }
     }
 }

@@ -61,18 +61,22 @@ fn table_averages_top1_top3_and_mean_over_seeds_with_their_spread() {
     assert!(md.starts_with("| env | method | runs | skills | top1 | top3 | average |"), "{md}");
     // Baseline first (the paper's order), then naive: skills 3 and 2, top-1 5 and 3.
     let lines: Vec<&str> = md.lines().collect();
+    // One run has no spread to show; two have the sample standard deviation (n − 1), and B's
+    // Top-3 of two skills is marked.
+    assert_eq!(lines[2], "| bipedal-walker | baseline | 1 | 4.00 | 10.00 | 4.67 | 1.00 |", "{md}");
     assert_eq!(
-        lines[2], "| bipedal-walker | baseline | 1 | 4.00 ± 0.00 | 10.00 ± 0.00 | 4.67 ± 0.00 | 1.00 ± 0.00 |",
-        "{md}"
-    );
-    assert_eq!(
-        lines[3], "| bipedal-walker | naive | 2 | 2.50 ± 0.50 | 4.00 ± 1.00 | 2.00 ± 0.00 | 2.00 ± 0.00 |",
+        lines[3], "| bipedal-walker | naive | 2 | 2.50 ± 0.71 | 4.00 ± 1.41 | 2.00 ± 0.00 * | 2.00 ± 0.00 |",
         "{md}"
     );
     let csv = std::fs::read_to_string(&csv_path).unwrap();
     assert!(csv.starts_with("env,method,runs,stopped_early,skills,skills_std,top1,top1_std,"), "{csv}");
     let row: Vec<f64> = csv.lines().nth(2).unwrap().split(',').skip(2).map(|v| v.parse().unwrap()).collect();
-    assert_eq!(row, [2.0, 0.0, 2.5, 0.5, 4.0, 1.0, 2.0, 0.0, 2.0, 0.0]);
+    let half = std::f64::consts::FRAC_1_SQRT_2;
+    let want = [2.0, 0.0, 2.5, half, 4.0, 2.0 * half, 2.0, 0.0, 2.0, 0.0, 1.0];
+    assert!(row.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-12) && row.len() == want.len(), "{csv}");
+    // One run: its standard deviation is left empty, not 0.
+    let baseline: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!((baseline[4], baseline[5], baseline[12]), ("4", "", "0"), "{csv}");
 }
 
 #[test]
@@ -88,8 +92,12 @@ fn table_keeps_environments_and_settings_apart_and_marks_runs_that_stopped_early
     fake_run(&runs[4], "diverse1", 2, &maxes, &[("seed", 2.into()), ("episodes", 10.into())]);
     let all: Vec<&Path> = runs.iter().map(|p| p.as_path()).collect();
     let md = table(&all, &[]);
-    let rows: Vec<Vec<&str>> =
-        md.lines().skip(2).map(|l| l.trim_matches('|').split('|').map(str::trim).collect()).collect();
+    let rows: Vec<Vec<&str>> = md
+        .lines()
+        .skip(2)
+        .filter(|l| l.starts_with('|'))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .collect();
     let labels: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[0], r[1], r[2])).collect();
     assert_eq!(
         labels,
@@ -120,9 +128,10 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
     assert!(err.contains(&format!("not evaluated: {}", fake.display())), "{err}");
     let md = String::from_utf8(o.stdout).unwrap();
     assert!(
-        md.lines().nth(3).unwrap().contains(
-            "| mountain-car | naive | 1 | 2.00 ± 0.00 | 2.00 ± 0.00 | 1.50 ± 0.00 | 1.50 ± 0.00 | 0 | — | — | — |"
-        ),
+        md.lines()
+            .nth(3)
+            .unwrap()
+            .contains("| mountain-car | naive | 1 | 2.00 | 2.00 | 1.50 * | 1.50 | 0 | — | — | — |"),
         "{md}"
     );
     let row: Vec<&str> = md.lines().nth(2).unwrap().trim_matches('|').split('|').map(str::trim).collect();
