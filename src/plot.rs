@@ -324,13 +324,23 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
     // Episodes, and skill counts, are whole numbers: their labels are too.
     let whole = |x: &f64| format!("{x:.0}");
     let y_labels = if fig.integer_y { ((hi - lo).round() as usize + 1).clamp(2, 12) } else { 10 };
+    // As many decimals as a tenth of the range needs, and one more.
+    let decimals = (1.0 - ((hi - lo + 2.0 * pad) / 10.0).log10().floor()).clamp(0.0, 8.0) as usize;
     chart
         .configure_mesh()
         .x_desc("episode")
         .y_desc(fig.y_label)
         .x_label_formatter(&whole)
         .y_labels(y_labels)
-        .y_label_formatter(&|y: &f64| if fig.integer_y { whole(y) } else { format!("{y}") })
+        .y_label_formatter(&|y: &f64| {
+            // No "-0.000": a value that rounds to zero is written as zero.
+            let y = if y.abs() < 0.5 * 10f64.powi(-(decimals as i32)) { 0.0 } else { *y };
+            if fig.integer_y {
+                whole(&y)
+            } else {
+                format!("{y:.decimals$}")
+            }
+        })
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .draw()
