@@ -182,3 +182,34 @@ fn table_and_plot_put_the_published_runs_beside_ours_and_keep_other_makings_apar
     // The published runs logged no per-episode log q: no pseudo-reward curve of theirs.
     assert_eq!(groups("pseudo_reward"), ["naive (reference)".to_string()].into());
 }
+
+/// The plan files hold the published runs' logged settings: each plan run's settings, as the
+/// grid makes them, are the published run's of the same environment, method and seed, in every
+/// setting the method reads (the walker's replay sizes and skill caps among them).
+#[test]
+fn the_paper_plans_are_the_published_runs_settings() {
+    use iterdiayn_gpu::config::ignored_by;
+    use iterdiayn_gpu::grid::Grid;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let table = |c: &iterdiayn_gpu::config::TrainConfig| match toml::Value::try_from(c.in_force()) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => unreachable!(),
+    };
+    for env in ["hopper", "bipedal-walker"] {
+        let grid = Grid::from_plan(&root.join(format!("paper/{env}.toml")), &Default::default(), &[], 1).unwrap();
+        assert_eq!(grid.runs.len(), 15, "{env}");
+        for run in &grid.runs {
+            let method = format!("{:?}", run.method).to_lowercase();
+            let dir = published().join(format!("{env}/{method}__seed-{}", run.seed));
+            let theirs = table(&iterdiayn_gpu::published::load(&dir).unwrap().cfg);
+            let ours = table(&run.config);
+            let bookkeeping = ["device", "env_threads", "log_every", "checkpoint_every", "no_tensorboard", "out"];
+            for (key, value) in &theirs {
+                if bookkeeping.contains(&key.as_str()) || ignored_by(run.method).contains(&key.as_str()) {
+                    continue;
+                }
+                assert_eq!(ours.get(key), Some(value), "{env} {}: {key}", run.dir);
+            }
+        }
+    }
+}
