@@ -195,6 +195,32 @@ mod tests {
     use crate::backend::CpuBackend;
 
     #[test]
+    fn batches_drawn_without_replacement_hold_no_transition_twice() {
+        let be = CpuBackend::<f32>::new();
+        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let mut rows = Vec::new();
+        for t in 0..300 {
+            layout.push(&mut rows, &[t as f32], &[0.0], &[0.0], 0, false);
+        }
+        let draws = |draw: RowDraw| {
+            let mut replay = Replay::new(&be, layout, 300, 1, Seeds::From(7)).unwrap().drawing(draw);
+            replay.extend(&be, &rows);
+            (0..20)
+                .map(|_| {
+                    let mut obs: Vec<i64> =
+                        be.download(&replay.sample(&be, 256).obs).iter().map(|&x| x as i64).collect();
+                    obs.sort_unstable();
+                    obs.dedup();
+                    obs.len()
+                })
+                .collect::<Vec<usize>>()
+        };
+        // 256 of 300 rows: with replacement a batch all but surely repeats some; without, never.
+        assert!(draws(RowDraw::WithReplacement).iter().all(|&distinct| distinct < 256));
+        assert!(draws(RowDraw::WithoutReplacement).iter().all(|&distinct| distinct == 256));
+    }
+
+    #[test]
     fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
         let be = CpuBackend::<f32>::new();
         let layout = Layout { obs_dim: 2, act_dim: 1 };

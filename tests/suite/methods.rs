@@ -43,7 +43,7 @@ fn check(method: &str, rules: &str, extra: &[&str]) -> Vec<(usize, usize, usize)
         "--out",
         out.to_str().unwrap(),
     ];
-    args.extend_from_slice(extra);
+    let args = crate::common::with_overrides(args, extra);
     let o = crate::common::run(&args);
     assert!(o.status.success(), "{method}/{rules}: {}", String::from_utf8_lossy(&o.stderr));
     let rows = csv(out.join("metrics.csv"));
@@ -91,6 +91,17 @@ fn naive_adds_at_the_interval() {
     assert_eq!(e, vec![4, 8, 12, 16]);
     let e: Vec<usize> = check("naive", "reference", &[]).iter().map(|i| i.0).collect();
     assert_eq!(e, vec![2, 6, 10, 14]);
+}
+
+/// The published loop checks its schedule before each episode it plays, and plays none after its
+/// last: a reference run makes no increment after its last round (the check before episode 11 of
+/// a 10-episode run would add), while under paper rules the last round's own check is made.
+#[test]
+fn no_reference_increment_follows_the_last_round() {
+    let e: Vec<usize> = check("naive", "reference", &["--episodes", "10"]).iter().map(|i| i.0).collect();
+    assert_eq!(e, vec![2, 6]);
+    let e: Vec<usize> = check("naive", "paper", &["--episodes", "8"]).iter().map(|i| i.0).collect();
+    assert_eq!(e, vec![4, 8]);
 }
 
 /// The n each episode plays under the published code's loop: before episode e (from 1) it adds k
