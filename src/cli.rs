@@ -237,7 +237,10 @@ pub struct RolloutArgs {
     /// Scale of the uniform noise on the start state (hopper; default 5e-3).
     #[arg(long)]
     pub reset_noise: Option<f64>,
-    /// Write every step as CSV: step,obs_0…,act_0…,reward,terminated,truncated.
+    /// Write every step as CSV, one row per step as Gymnasium's step pairs them (Minari's
+    /// convention): episode,step,obs_0…,act_0…,reward,next_obs_0…,terminated,truncated, where
+    /// obs is the observation the action was taken in (the first row of an episode holds its
+    /// reset observation) and next_obs the one the step returned.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// One JSON object per episode instead of text.

@@ -134,9 +134,13 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
                 }
             })?;
             let mut w = std::io::BufWriter::new(f);
+            // One row per step, as Gymnasium's step and Minari's datasets pair them: the
+            // observation the action was taken in (the reset observation first), the action,
+            // the reward, the observation it led to, and how the step ended.
             let obs: String = (0..od).map(|i| format!(",obs_{i}")).collect();
             let act: String = (0..ad).map(|i| format!(",act_{i}")).collect();
-            writeln!(w, "step{obs}{act},reward,terminated,truncated").map_err(Error::io("write", p))?;
+            let next: String = (0..od).map(|i| format!(",next_obs_{i}")).collect();
+            writeln!(w, "episode,step{obs}{act},reward{next},terminated,truncated").map_err(Error::io("write", p))?;
             Some((w, p.clone()))
         }
         None => None,
@@ -182,12 +186,14 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             if let Some(rec) = &mut video {
                 rec.capture(&env.scene())?;
             }
+            let before: String = obs.iter().map(|v| format!(",{v}")).collect();
             let s = env.step(&a, &mut obs);
             ret += s.reward;
             if let Some((w, p)) = &mut csv {
-                let obs_s: String = obs.iter().map(|v| format!(",{v}")).collect();
+                let next: String = obs.iter().map(|v| format!(",{v}")).collect();
                 let act_s: String = a.iter().map(|v| format!(",{v}")).collect();
-                writeln!(w, "{length}{obs_s}{act_s},{},{},{}", s.reward, u8::from(s.terminated), u8::from(s.truncated))
+                let (term, trunc) = (u8::from(s.terminated), u8::from(s.truncated));
+                writeln!(w, "{episode},{length}{before}{act_s},{}{next},{term},{trunc}", s.reward)
                     .map_err(Error::io("write", p.as_path()))?;
             }
             length += 1;

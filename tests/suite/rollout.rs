@@ -35,25 +35,32 @@ fn json_lines_and_the_trajectory_csv_agree() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 1 + 24 + 4 + 3);
+    // episode, step, obs (24), act (4), reward, next_obs (24), terminated, truncated.
+    assert_eq!(header.len(), 2 + 24 + 4 + 1 + 24 + 2);
     assert_eq!(
-        (header[0], header[1], header[24], header[25], header[28]),
-        ("step", "obs_0", "obs_23", "act_0", "act_3")
+        (header[0], header[1], header[2], header[25], header[26], header[29], header[30], header[31], header[54]),
+        ("episode", "step", "obs_0", "obs_23", "act_0", "act_3", "reward", "next_obs_0", "next_obs_23")
     );
-    assert_eq!(&header[29..], ["reward", "terminated", "truncated"]);
+    assert_eq!(&header[55..], ["terminated", "truncated"]);
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let (obs, next) = (|r: &Vec<f64>| r[2..26].to_vec(), |r: &Vec<f64>| r[31..55].to_vec());
     // Episodes follow one another; each restarts the step count at 0.
     let mut start = 0;
-    for e in &eps {
+    for (i, e) in eps.iter().enumerate() {
         let len = e["length"].as_u64().unwrap() as usize;
         let ep = &rows[start..start + len];
-        assert!(ep.iter().enumerate().all(|(t, r)| r[0] == t as f64));
-        let ret: f64 = ep.iter().map(|r| r[29]).sum();
+        assert!(ep.iter().enumerate().all(|(t, r)| r[0] == i as f64 && r[1] == t as f64));
+        // Each row's observation is the one its action was taken in: the last row's next one.
+        assert!(ep.windows(2).all(|w| obs(&w[1]) == next(&w[0])), "(s, a, r, s') rows");
+        // The first row holds the reset observation: the walker starts with its hull level and
+        // still (the hull's angle, angular velocity and velocities are the first four values).
+        assert!(obs(&ep[0])[..4].iter().all(|v| v.abs() < 0.05), "{:?}", obs(&ep[0]));
+        let ret: f64 = ep.iter().map(|r| r[30]).sum();
         assert!((ret - e["return"].as_f64().unwrap()).abs() < 1e-6);
         let last = ep.last().unwrap();
-        assert_eq!(last[30] == 1.0, e["terminated"].as_bool().unwrap());
-        assert!(last[30] == 1.0 || last[31] == 1.0, "the last row ends the episode");
-        assert!(ep[..len - 1].iter().all(|r| r[30] == 0.0 && r[31] == 0.0));
+        assert_eq!(last[55] == 1.0, e["terminated"].as_bool().unwrap());
+        assert!(last[55] == 1.0 || last[56] == 1.0, "the last row ends the episode");
+        assert!(ep[..len - 1].iter().all(|r| r[55] == 0.0 && r[56] == 0.0));
         start += len;
     }
     assert_eq!(start, rows.len());
@@ -81,7 +88,7 @@ fn replayed_actions_reproduce_the_recorded_trajectory() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&first).unwrap();
     let acts: String =
-        text.lines().map(|l| l.split(',').skip(25).take(4).collect::<Vec<_>>().join(",")).map(|l| l + "\n").collect();
+        text.lines().map(|l| l.split(',').skip(26).take(4).collect::<Vec<_>>().join(",")).map(|l| l + "\n").collect();
     std::fs::write(&actions, acts).unwrap();
     let o = run(&[
         "rollout",

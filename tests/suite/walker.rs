@@ -46,15 +46,16 @@ fn rollout_replays_gymnasiums_episodes_from_their_seeds() {
         let steps = csv_rows(&traj);
         assert_eq!(steps.len(), actions.len(), "{env} seed {seed}: one row per recorded step");
         for (t, row) in steps.iter().enumerate() {
-            let obs: Vec<f32> = row[1..25].iter().map(|v| v.parse().unwrap()).collect();
+            // The observation step t returned: its row's next_obs.
+            let obs: Vec<f32> = row[31..55].iter().map(|v| v.parse().unwrap()).collect();
             let want = floats(&seq["obs"][t]);
             for (i, (o, e)) in obs.iter().zip(&want).enumerate() {
                 assert_eq!(*o, *e as f32, "{env} seed {seed}, step {t}, observation {i}");
             }
-            let reward: f64 = row[29].parse().unwrap();
+            let reward: f64 = row[30].parse().unwrap();
             let r = seq["reward"][t].as_f64().unwrap();
             assert!((reward - r).abs() <= 1e-6, "{env} seed {seed}, step {t}: reward {reward} against {r}");
-            assert_eq!(row[30] == "1", seq["terminated"][t].as_bool().unwrap(), "{env} seed {seed}, step {t}");
+            assert_eq!(row[55] == "1", seq["terminated"][t].as_bool().unwrap(), "{env} seed {seed}, step {t}");
         }
     }
 }
