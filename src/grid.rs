@@ -63,6 +63,9 @@ pub struct Grid {
     /// The plan file the runs were read from (`--plan`), when they were.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan: Option<String>,
+    /// What planning says about the runs (a swept setting a method ignores), for the user.
+    #[serde(skip)]
+    pub notes: Vec<String>,
     /// Every run, methods outermost, then each sweep in order, seeds innermost.
     pub runs: Vec<GridRun>,
 }
@@ -189,9 +192,27 @@ impl Grid {
                 .collect();
         }
         let base = TrainConfig { runs: 1, out: None, ..req.base.clone() };
-        let mut runs = Vec::new();
+        let (mut runs, mut notes) = (Vec::new(), Vec::new());
         for &method in req.methods {
+            // A swept setting the method never reads would give the same run once per value: the
+            // method's runs sweep only what it reads.
+            let ignored = crate::config::ignored_by(method);
+            let name = format!("{method:?}").to_lowercase();
+            for sweep in sweeps.iter().filter(|s| ignored.contains(&s.setting.as_str())) {
+                notes.push(format!(
+                    "{name} ignores {}: its runs are trained once, not once per value",
+                    flag(&sweep.setting)
+                ));
+            }
+            let mut own: Vec<Vec<(String, String)>> = Vec::new();
             for combo in &combos {
+                let read: Vec<(String, String)> =
+                    combo.iter().filter(|(s, _)| !ignored.contains(&s.as_str())).cloned().collect();
+                if !own.contains(&read) {
+                    own.push(read);
+                }
+            }
+            for combo in &own {
                 for &seed in req.seeds {
                     runs.push(Self::run(&base, method, seed, combo)?);
                 }
@@ -207,6 +228,7 @@ impl Grid {
             sweeps,
             runs_per_task: req.runs_per_task,
             plan: None,
+            notes,
             runs,
         };
         Ok(grid)
@@ -327,6 +349,7 @@ impl Grid {
             sweeps: Vec::new(),
             runs_per_task,
             plan: Some(path.display().to_string()),
+            notes: Vec::new(),
             runs,
         })
     }
@@ -497,6 +520,7 @@ mod tests {
         let sweeps = ["threshold=0.5,0.7".to_string()];
         let grid = Grid::plan(&request(&base, &[Method::Diverse1, Method::Naive], &sweeps)).unwrap();
         let dirs: Vec<&str> = grid.runs.iter().map(|r| r.dir.as_str()).collect();
+        // Naive never reads the threshold: its runs are trained once, and planning says so.
         assert_eq!(
             dirs,
             [
@@ -504,23 +528,23 @@ mod tests {
                 "diverse1__threshold-0.5__seed-1",
                 "diverse1__threshold-0.7__seed-0",
                 "diverse1__threshold-0.7__seed-1",
-                "naive__threshold-0.5__seed-0",
-                "naive__threshold-0.5__seed-1",
-                "naive__threshold-0.7__seed-0",
-                "naive__threshold-0.7__seed-1",
+                "naive__seed-0",
+                "naive__seed-1",
             ]
         );
-        let run = &grid.runs[6];
-        assert_eq!((run.config.method, run.config.seed, run.config.threshold), (Method::Naive, 0, Some(0.7)));
+        assert_eq!(grid.notes, ["naive ignores --threshold: its runs are trained once, not once per value"]);
+        let run = &grid.runs[3];
+        assert_eq!((run.config.method, run.config.seed, run.config.threshold), (Method::Diverse1, 1, Some(0.7)));
         assert_eq!(run.config.env, "mountain-car");
         assert!(grid.runs.iter().all(|r| r.config.shared_part() == grid.first().shared_part()));
-        // Three runs per task: 8 runs make tasks of 3, 3 and 2.
-        assert_eq!(grid.tasks(), 3);
-        assert_eq!(grid.task_runs(2).unwrap(), 6..8);
-        assert!(grid.task_runs(3).unwrap_err().to_string().contains("out of range"));
-        // grid.toml reads back to the same grid.
+        // Four runs per task: 6 runs make tasks of 4 and 2.
+        let grid = Grid { runs_per_task: 4, ..grid };
+        assert_eq!(grid.tasks(), 2);
+        assert_eq!(grid.task_runs(1).unwrap(), 4..6);
+        assert!(grid.task_runs(2).unwrap_err().to_string().contains("out of range"));
+        // grid.toml reads back to the same grid (its notes are for the planning only).
         let text = toml::to_string(&grid).unwrap();
-        assert_eq!(toml::from_str::<Grid>(&text).unwrap(), grid);
+        assert_eq!(toml::from_str::<Grid>(&text).unwrap(), Grid { notes: Vec::new(), ..grid });
     }
 
     #[test]

@@ -48,6 +48,9 @@ pub fn grid(args: &GridArgs) -> Result<()> {
             if args.slurm {
                 slurm_settings(args)?;
             }
+            for note in &planned.notes {
+                eprintln!("{note}");
+            }
             let grid = planned.write_or_match(&out, args.slurm)?;
             (out, grid)
         }

@@ -12,13 +12,13 @@ use crate::common::{assert_same_files, ok, read, run, signal, spawn, tiny_args, 
 const SAME: &[&str] =
     &["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "config.toml", "replay.bin"];
 
-/// `grid` of 2 methods × 2 thresholds × 2 seeds of the tiny mountain-car run into `out`;
+/// `grid` of 2 methods × 2 values of R × 2 seeds of the tiny mountain-car run into `out`;
 /// `extra` overrides or adds flags.
 pub fn grid_args(out: &Path, extra: &[&str]) -> Vec<String> {
     let mut args = tiny_args(out, &[]);
     args[0] = "grid".into();
-    let grid = ["--methods", "naive,diverse1", "--seeds", "0,1", "--sweep", "threshold=0.5,0.7"];
-    let schedules = ["--interval", "2", "--min-rounds", "1", "--window", "2"];
+    let grid = ["--methods", "naive,diverse1", "--seeds", "0,1", "--sweep", "min-rounds=1,2"];
+    let schedules = ["--interval", "2", "--window", "2"];
     let all: Vec<&str> = args.iter().map(String::as_str).chain(grid).chain(schedules).collect();
     with_overrides(all, extra).into_iter().map(String::from).collect()
 }
@@ -42,15 +42,15 @@ fn each_run_is_the_run_alone(folder: &Path, alone: &Path, what: &str) {
 fn grid_on(device: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let folder = tmp.path().join("grid");
-    // Every run in one pass: two methods, two thresholds and two seeds on one run axis.
+    // Every run in one pass: two methods, two values of R and two seeds on one run axis.
     ok(&run(&grid_args(&folder, &["--device", device, "--runs-per-pass", "8"])));
     let dirs = run_dirs(&folder);
     assert_eq!(dirs.len(), 8);
     for dir in &dirs {
         let name = dir.file_name().unwrap().to_string_lossy().to_string();
         let config = read(dir.join("config.toml"));
-        let threshold = if name.contains("threshold-0.5") { "0.5" } else { "0.7" };
-        assert!(config.contains(&format!("threshold = {threshold}")), "{name}: {config}");
+        let r = if name.contains("min-rounds-1") { "1" } else { "2" };
+        assert!(config.contains(&format!("min_rounds = {r}\n")), "{name}: {config}");
         assert!(config.contains(&format!("seed = {}", &name[name.len() - 1..])), "{name}: {config}");
         // The naive schedule fires every 2 rounds, so its runs' skill counts move.
         if name.starts_with("naive") {
@@ -58,13 +58,11 @@ fn grid_on(device: &str) {
         }
     }
     each_run_is_the_run_alone(&folder, &tmp.path().join("alone"), &format!("{device} grid"));
-    // The table reads the grid folder and keeps the thresholds apart.
+    // The table reads the grid folder and keeps the values of R apart.
     let table = run(&["table", folder.to_str().unwrap()]);
     ok(&table);
     let text = String::from_utf8_lossy(&table.stdout);
-    for row in
-        ["naive [threshold=0.5]", "naive [threshold=0.7]", "diverse1 [threshold=0.5]", "diverse1 [threshold=0.7]"]
-    {
+    for row in ["naive [min_rounds=1]", "naive [min_rounds=2]", "diverse1 [min_rounds=1]", "diverse1 [min_rounds=2]"] {
         assert!(text.contains(row), "no row {row}: {text}");
     }
 }
@@ -126,7 +124,7 @@ fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
         "0",
     ];
     let mut child = spawn(&grid_args(&folder, &long));
-    let first = folder.join("naive__threshold-0.5__seed-0");
+    let first = folder.join("naive__min-rounds-1__seed-0");
     wait_for(&mut child, &first, "checkpoint", 2);
     signal(&child, libc::SIGINT);
     let output = child.wait_with_output().unwrap();
@@ -161,6 +159,15 @@ fn bad_grids_get_one_sentence_and_a_failing_exit() {
     let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     refused(grid_args(&folder, &["--methods", "naive,bogus"]), "invalid value 'bogus'");
     refused(grid_args(&folder, &["--sweep", "threshold="]), "a value is empty");
+    // A sweep only of what a method ignores trains it once, and says so.
+    let once = tmp.path().join("once");
+    let o = run(&with_overrides(
+        grid_args(&once, &["--methods", "naive", "--seeds", "0"]).iter().map(String::as_str).collect(),
+        &["--sweep", "threshold=0.5,0.7", "--slurm"],
+    ));
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("naive ignores --threshold"), "{o:?}");
+    assert_eq!(run_dirs(&once).len(), 1);
     refused(grid_args(&folder, &["--sweep", "hidden=16,32"]), "--hidden shapes the networks");
     refused(grid_args(&folder, &["--method", "naive"]), "grid takes --methods, not --method");
     refused(grid_args(&folder, &["--seed", "3"]), "grid takes --seeds");
