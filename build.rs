@@ -1,8 +1,11 @@
-//! With the `mujoco` feature, put MuJoCo's library folder on the run path of the binary and the
-//! tests, so `iterdiayn-gpu` starts without LD_LIBRARY_PATH. And record the commit the program is
-//! built from, and whether the files that build it differ from that commit, for each run's record
-//! of what made it (`provenance.toml`).
+//! With the `mujoco` feature, give the binary and the tests a run path to MuJoCo's library
+//! (envs/mujoco_run_path.rs), so `iterdiayn-gpu` starts without LD_LIBRARY_PATH wherever it is
+//! copied with the library. And record the commit the program is built from, and whether the
+//! files that build it differ from that commit, for each run's record of what made it
+//! (`provenance.toml`).
 use std::process::Command;
+
+include!("envs/mujoco_run_path.rs");
 
 /// The files whose contents make the program: a change to any of them makes the build dirty.
 const BUILT_FROM: &[&str] = &[
@@ -11,6 +14,7 @@ const BUILT_FROM: &[&str] = &[
     "envs/src",
     "envs/box2d",
     "envs/build.rs",
+    "envs/mujoco_run_path.rs",
     "envs/Cargo.toml",
     "Cargo.toml",
     "Cargo.lock",
@@ -25,12 +29,7 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
-    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_some() {
-        if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
-            println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
-        }
-    }
+    mujoco_run_path();
     let commit = git(&["rev-parse", "HEAD"]).filter(|c| !c.is_empty());
     let dirty = commit.as_ref().and_then(|_| {
         let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];

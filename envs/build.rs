@@ -1,13 +1,10 @@
-//! With the `mujoco` feature, put MuJoCo's library folder on the run path of this crate's test
-//! binaries, so they start without LD_LIBRARY_PATH. With the `box2d` feature, compile pybox2d's
-//! copy of Box2D (fetched by scripts/setup-box2d.sh) and the walker's C shim.
+//! With the `mujoco` feature, give this crate's test binaries a run path to MuJoCo's library
+//! (mujoco_run_path.rs), so they start without LD_LIBRARY_PATH. With the `box2d` feature, compile
+//! pybox2d's copy of Box2D (fetched by scripts/setup-box2d.sh) and the walker's C shim.
+include!("mujoco_run_path.rs");
+
 fn main() {
-    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_some() {
-        if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
-            println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
-        }
-    }
+    mujoco_run_path();
     #[cfg(feature = "box2d")]
     box2d::build();
 }

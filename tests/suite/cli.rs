@@ -402,6 +402,44 @@ fn trains_on_hopper() {
     assert!(ret > 0.3 * len && ret < 3.0 * len, "return {ret} over {len} steps");
 }
 
+/// The MuJoCo build runs wherever it is copied: its run path names no folder of the checkout, only
+/// places relative to the binary. Copied into a fresh `bin/` with the checkout's library out of
+/// reach, it does not start and the loader names the library; with the library in
+/// `../lib/iterdiayn-gpu` (where `setup-mujoco.sh --install PREFIX` puts it), or beside it, it
+/// runs Hopper.
+#[cfg(feature = "mujoco")]
+#[test]
+fn the_mujoco_build_runs_hopper_wherever_it_is_copied_with_its_library() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("prefix/bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let exe = bin.join("iterdiayn-gpu");
+    std::fs::copy(crate::common::BIN, &exe).unwrap();
+    let hopper = |exe: &std::path::Path| {
+        std::process::Command::new(exe)
+            .args(["rollout", "--env", "hopper", "--policy", "random", "--max-episode-steps", "20", "--json"])
+            .env_remove("LD_LIBRARY_PATH")
+            .output()
+            .unwrap()
+    };
+    let missing = hopper(&exe);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("libmujoco.so.3.17.0"), "{missing:?}");
+    let library = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".mujoco/lib/libmujoco.so.3.17.0");
+    let installed = dir.path().join("prefix/lib/iterdiayn-gpu");
+    std::fs::create_dir_all(&installed).unwrap();
+    std::fs::copy(&library, installed.join("libmujoco.so.3.17.0")).unwrap();
+    let o = hopper(&exe);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("\"length\""), "{o:?}");
+    // Beside the binary, in a folder of its own.
+    let alone = dir.path().join("alone");
+    std::fs::create_dir_all(&alone).unwrap();
+    std::fs::copy(crate::common::BIN, alone.join("iterdiayn-gpu")).unwrap();
+    std::fs::copy(&library, alone.join("libmujoco.so.3.17.0")).unwrap();
+    ok(&hopper(&alone.join("iterdiayn-gpu")));
+}
+
 #[cfg(not(feature = "mujoco"))]
 #[test]
 fn hopper_without_mujoco_says_how_to_get_it() {
