@@ -137,6 +137,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             dir.display()
         )));
     }
+    crate::run::provenance::Provenance::check_resume(dir, &cfg.env)?;
     let (device, why) = device::resolve(cfg.device)?;
     eprintln!("device: {why}");
     signals::install();

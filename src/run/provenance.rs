@@ -146,6 +146,19 @@ impl Provenance {
         Ok(())
     }
 
+    /// Whether the run in `dir` (of environment `env`) can be resumed by this build: an error
+    /// naming both engines when its record says another made its environment.
+    pub fn check_resume(dir: &Path, env: &str) -> Result<()> {
+        let now = Provenance {
+            engine: iterdiayn_envs::engine_of(env).unwrap_or_else(|_| UNKNOWN.into()),
+            features: features(),
+            ..Provenance::default()
+        };
+        Self::load(dir)?.resumable_on(&now).map_err(|why| {
+            Error::Checkpoint(format!("the checkpoint in {} cannot be resumed on this build: {why}", dir.display()))
+        })
+    }
+
     /// The fields in which two records differ, named, for a table that keeps their runs apart:
     /// what decides a run's numbers (the processor's model and the device's thread count do not).
     pub fn differences(&self, other: &Provenance) -> Vec<&'static str> {

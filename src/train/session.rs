@@ -40,10 +40,8 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
 /// run would have written had it never stopped.
 pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
     // Another engine is another simulation: say so before its episodes in flight fail to replay.
+    Provenance::check_resume(dir, &cfg.env)?;
     let made = Provenance::now(&cfg.env, &be.name());
-    Provenance::load(dir)?.resumable_on(&made).map_err(|why| {
-        Error::Checkpoint(format!("the checkpoint in {} cannot be resumed on this build: {why}", dir.display()))
-    })?;
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
     if state.run.rounds >= cfg.episodes {
         return Err(Error::Config(format!(

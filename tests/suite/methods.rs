@@ -8,7 +8,7 @@ use crate::common::csv_rows as csv;
 fn check(method: &str, rules: &str, extra: &[&str]) -> Vec<(usize, usize, usize)> {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut args = vec![
+    let args = vec![
         "train",
         "--env",
         "mountain-car",

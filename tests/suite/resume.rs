@@ -247,6 +247,19 @@ fn resume_refuses_what_it_cannot_continue() {
     };
     refused(&["--hidden", "64"], "--hidden (32 → 64)");
     refused(&["--lr", "0.001"], "--lr");
+    // A run made on another engine (as a walker trained on Box2D is resumed by a build of
+    // rapier): the refusal names both engines, and the run's record is left as it was.
+    let record = out.join("provenance.toml");
+    let made = read(&record);
+    let other = made.replace("engine = \"plain Rust\"", "engine = \"Box2D 2.3 (pybox2d 2.3.2's C++ source)\"");
+    assert_ne!(made, other, "{made}");
+    std::fs::write(&record, &other).unwrap();
+    refused(
+        &[],
+        "trained with its environment on Box2D 2.3 (pybox2d 2.3.2's C++ source), and this build runs it on plain Rust",
+    );
+    assert_eq!(read(&record), other);
+    std::fs::write(&record, &made).unwrap();
     let not_a_run = dir.path().join("empty");
     std::fs::create_dir(&not_a_run).unwrap();
     let o = run(&["train", "--resume", not_a_run.to_str().unwrap()]);
