@@ -440,8 +440,13 @@ impl TrainConfig {
         let bad = |msg: String| Err(Error::Config(msg));
         // config.toml stores integers as TOML's, which stop at 2^63 − 1.
         let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
+        if last_seed > crate::bounds::TOML_MAX {
+            let what = if self.runs > 1 { " (with --runs, the last run's seed)" } else { "" };
+            return bad(format!(
+                "--seed{what} {last_seed} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
+            ));
+        }
         let counts = [
-            ("--seed", last_seed),
             ("--envs", self.envs as u64),
             ("--env-threads", self.env_threads as u64),
             ("--hidden", self.hidden as u64),
@@ -457,40 +462,21 @@ impl TrainConfig {
             ("--log-every", self.log_every as u64),
             ("--checkpoint-every", self.checkpoint_every as u64),
             ("--skill-increment", self.skill_increment as u64),
-            ("--window", self.window.unwrap_or(0) as u64),
-            ("--max-episode-steps", self.max_episode_steps.unwrap_or(0) as u64),
         ];
-        if let Some((flag, v)) = counts.iter().find(|(_, v)| *v > i64::MAX as u64) {
-            let what = if *flag == "--seed" && self.runs > 1 { " (with --runs, the last run's seed)" } else { "" };
-            return bad(format!(
-                "{flag}{what} {v} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
-            ));
+        for (flag, v) in counts {
+            crate::bounds::check(flag, v)?;
         }
-        let positive = [
-            ("--envs", self.envs),
-            ("--hidden", self.hidden),
-            ("--batch", self.batch),
-            ("--buffer-size", self.buffer_size),
-            ("--episodes", self.episodes),
-            ("--runs", self.runs),
-            ("--max-skills", self.max_skills),
-            ("--log-every", self.log_every),
-            ("--skill-increment", self.skill_increment),
-            ("--interval", self.interval),
-        ];
-        for (flag, v) in positive {
-            if v == 0 {
-                return bad(format!("{flag} must be at least 1"));
+        for (flag, v) in [("--window", self.window), ("--max-episode-steps", self.max_episode_steps)] {
+            if let Some(v) = v {
+                crate::bounds::check(flag, v as u64)?;
             }
         }
+        crate::bounds::check_number("--updates-per-step", self.updates_per_step)?;
         if self.batch > self.buffer_size {
             return bad(format!(
                 "--batch {} is larger than --buffer-size {}; the replay buffer must hold at least one batch",
                 self.batch, self.buffer_size
             ));
-        }
-        if self.max_episode_steps == Some(0) {
-            return bad("--max-episode-steps must be at least 1".into());
         }
         for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha)] {
             if !(v.is_finite() && v > 0.0) {
@@ -510,9 +496,6 @@ impl TrainConfig {
         if !(self.tau > 0.0 && self.tau <= 1.0) {
             return bad(format!("--tau must lie in (0, 1], not {}", self.tau));
         }
-        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
-            return bad(format!("--updates-per-step must be zero or positive, not {}", self.updates_per_step));
-        }
         if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
             return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
         }
@@ -520,9 +503,6 @@ impl TrainConfig {
             if !(n.is_finite() && n >= 0.0) {
                 return bad(format!("--reset-noise must be zero or positive, not {n}"));
             }
-        }
-        if self.window == Some(0) {
-            return bad("--window must be at least 1".into());
         }
         if let Some(t) = self.threshold {
             if !t.is_finite() {

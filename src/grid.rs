@@ -175,6 +175,12 @@ impl Grid {
         if let Some(s) = req.seeds.iter().enumerate().find_map(|(i, s)| req.seeds[..i].contains(s).then_some(s)) {
             return Err(Error::Config(format!("--seeds names {s} twice")));
         }
+        if let Some(s) = req.seeds.iter().find(|&&s| s > crate::bounds::TOML_MAX) {
+            return Err(Error::Config(format!(
+                "--seeds {s} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
+            )));
+        }
+        crate::bounds::check("--runs-per-task", req.runs_per_task as u64)?;
         let sweeps: Vec<Sweep> = req.sweeps.iter().map(|s| parse_sweep(s)).collect::<Result<_>>()?;
         if let Some(s) =
             sweeps.iter().enumerate().find_map(|(i, s)| sweeps[..i].iter().any(|t| t.setting == s.setting).then_some(s))
@@ -392,6 +398,14 @@ impl Grid {
                 grid.runs.len()
             )));
         }
+        // A run's folder is a name inside the grid folder: nothing a task writes leaves the grid.
+        if let Some(run) = grid.runs.iter().find(|r| !is_folder_name(&r.dir)) {
+            return Err(Error::Config(format!(
+                "{} names the run folder {:?}, which is not a plain name inside the grid folder (letters, digits and . _ - + only, not . or ..)",
+                path.display(),
+                run.dir
+            )));
+        }
         Ok(grid)
     }
 
@@ -460,6 +474,15 @@ fn fits(setting: &str, value: &str) -> bool {
     let mut t = table(&TrainConfig::default());
     t.insert(setting.to_string(), toml_value(value));
     toml::Value::Table(t).try_into::<TrainConfig>().is_ok()
+}
+
+/// Whether `name` is a plain folder name: letters, digits and `. _ - +`, not `.` or `..` (so no
+/// separator, no absolute path, no way out of the folder it is joined to).
+pub fn is_folder_name(name: &str) -> bool {
+    !name.is_empty()
+        && name != "."
+        && name != ".."
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c))
 }
 
 /// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`, or,

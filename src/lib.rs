@@ -3,6 +3,7 @@
 
 pub mod algo;
 pub mod backend;
+pub mod bounds;
 pub mod collect;
 pub mod config;
 pub mod error;

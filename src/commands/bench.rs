@@ -190,6 +190,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             args.seconds
         )));
     }
+    // The counts bench takes beside those of its TrainConfig, before any is used.
+    crate::bounds::check("--env-threads", args.env_threads as u64)?;
+    // Bench's --max-skills is also its baseline's skill count: named as given.
+    crate::bounds::check("--max-skills", args.max_skills as u64)?;
+    crate::bounds::check("--warmup-steps", args.warmup_steps)?;
     let (device, why) = device::resolve(args.device)?;
     let threads = if args.env_threads == 0 { crate::cores() } else { args.env_threads };
     let cfg = TrainConfig {
@@ -209,6 +214,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ..TrainConfig::default()
     };
     cfg.validate()?;
+    crate::commands::train::check_memory(&cfg)?;
     let spec = iterdiayn_envs::spec(&args.env)?;
     let env_rate = env_steps_per_sec(&args.env, args.envs, threads, args.seconds)?;
     type Measured = ((String, f64, f64), Option<Vec<serde_json::Value>>, Option<serde_json::Value>);

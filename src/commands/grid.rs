@@ -55,8 +55,8 @@ pub fn grid(args: &GridArgs) -> Result<()> {
             (out, grid)
         }
     };
-    if args.runs_per_pass == Some(0) {
-        return Err(Error::Config("--runs-per-pass must be at least 1".into()));
+    if let Some(k) = args.runs_per_pass {
+        crate::bounds::check("--runs-per-pass", k as u64)?;
     }
     if args.slurm {
         return write_sbatch(&folder, &grid, args);
@@ -169,8 +169,30 @@ fn sbatch_value(flag: &str, value: &str) -> Result<String> {
     Ok(value.to_string())
 }
 
-/// The `#SBATCH` lines of the Slurm settings given, each checked.
+/// Whether `time` is one of the forms Slurm's `--time` takes: minutes, MM:SS, HH:MM:SS, D-HH,
+/// D-HH:MM or D-HH:MM:SS, each part digits.
+fn is_slurm_time(time: &str) -> bool {
+    let (days, rest) = match time.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, time),
+    };
+    let parts: Vec<&str> = rest.split(':').collect();
+    let digits = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
+    days.is_none_or(digits) && parts.iter().all(|p| digits(p)) && parts.len() <= 3
+}
+
+/// The `#SBATCH` lines of the Slurm settings given, each checked for its form and its sense.
 fn slurm_settings(args: &GridArgs) -> Result<Vec<String>> {
+    if let Some(time) = args.time.as_deref().filter(|t| !is_slurm_time(t)) {
+        return Err(Error::Config(format!(
+            "--time {time:?} is not a Slurm time limit (minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS)"
+        )));
+    }
+    for (flag, n) in [("--gpus-per-task", args.gpus_per_task), ("--cpus-per-task", args.cpus_per_task)] {
+        if let Some(n) = n {
+            crate::bounds::check(flag, n as u64)?;
+        }
+    }
     let given = [
         ("--partition", args.partition.clone()),
         ("--time", args.time.clone()),
@@ -183,9 +205,16 @@ fn slurm_settings(args: &GridArgs) -> Result<Vec<String>> {
         .collect()
 }
 
-/// `path` quoted for a POSIX shell.
-fn shell_quote(path: &Path) -> String {
-    format!("'{}'", path.display().to_string().replace('\'', r"'\''"))
+/// Text quoted for a POSIX shell, the one form every user value of a generated script takes;
+/// refused when it holds a control character (a newline among them), which no quoting keeps
+/// out of a `#SBATCH` line or a comment.
+fn shell_quote(what: &str, text: &str) -> Result<String> {
+    if let Some(c) = text.chars().find(|c| c.is_control()) {
+        return Err(Error::Config(format!(
+            "{what} {text:?} holds the control character {c:?}, which a job script cannot carry; give another"
+        )));
+    }
+    Ok(format!("'{}'", text.replace('\'', r"'\''")))
 }
 
 /// Write the job array script that trains `grid`, one array task per `runs_per_task` runs, and
@@ -193,21 +222,30 @@ fn shell_quote(path: &Path) -> String {
 fn write_sbatch(folder: &Path, grid: &Grid, args: &GridArgs) -> Result<()> {
     let folder = std::path::absolute(folder).map_err(Error::io("find the absolute path of", folder))?;
     let exe = std::env::current_exe().map_err(Error::io("find the path of", "this program"))?;
+    let (folder_q, exe_q) = (
+        shell_quote("the grid folder", &folder.display().to_string())?,
+        shell_quote("this program's path", &exe.display().to_string())?,
+    );
+    // Slurm reads `#SBATCH` lines unquoted, to the first line that is not one: the output path
+    // goes there in the quoted form Slurm takes, and no user text goes into a comment.
+    let output = format!("{}/slurm-%A_%a.out", folder.display());
+    if output.contains(['"', ' ', '\\']) {
+        return Err(Error::Config(format!(
+            "the grid folder {} holds a space, a quote or a backslash, which Slurm's --output cannot carry; give another --out",
+            folder.display()
+        )));
+    }
     let mut lines = vec![
         "#!/bin/bash".to_string(),
-        format!("# The Slurm job array of the grid in {} ({} runs).", folder.display(), grid.runs.len()),
+        format!("# The Slurm job array of a grid of {} runs (its folder: the last line).", grid.runs.len()),
         "#SBATCH --job-name=iterdiayn-grid".into(),
         format!("#SBATCH --array=0-{}", grid.tasks() - 1),
-        format!("#SBATCH --output={}/slurm-%A_%a.out", folder.display()),
+        format!("#SBATCH --output={output}"),
     ];
     lines.extend(slurm_settings(args)?);
     let per_pass = args.runs_per_pass.map(|k| format!(" --runs-per-pass {k}")).unwrap_or_default();
     lines.push("set -eu".into());
-    lines.push(format!(
-        "exec {} grid --task \"$SLURM_ARRAY_TASK_ID\"{per_pass} {}",
-        shell_quote(&exe),
-        shell_quote(&folder)
-    ));
+    lines.push(format!("exec {exe_q} grid --task \"$SLURM_ARRAY_TASK_ID\"{per_pass} {folder_q}"));
     let path = folder.join(SBATCH_FILE);
     run::write_atomic(&path, format!("{}\n", lines.join("\n")).as_bytes())?;
     eprintln!(
@@ -216,6 +254,6 @@ fn write_sbatch(folder: &Path, grid: &Grid, args: &GridArgs) -> Result<()> {
         grid.tasks(),
         grid.runs_per_task
     );
-    println!("sbatch {}", shell_quote(&path));
+    println!("sbatch {}", shell_quote("the job script's path", &path.display().to_string())?);
     Ok(())
 }

@@ -15,9 +15,7 @@ pub use report::report;
 
 /// `iterdiayn-gpu plot`.
 pub fn plot(args: &crate::cli::PlotArgs) -> crate::error::Result<()> {
-    if args.smooth == 0 {
-        return Err(crate::error::Error::Config("--smooth must be at least 1 (1: no smoothing)".into()));
-    }
+    crate::bounds::check("--smooth", args.smooth as u64)?;
     let mut dirs = Vec::new();
     for path in &args.runs {
         dirs.extend(crate::grid::run_folders(path)?);

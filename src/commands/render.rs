@@ -47,6 +47,9 @@ pub fn play(env: &mut dyn Env, seed: u64, path: &Path, mut act: impl FnMut(&[f32
 
 /// `iterdiayn-gpu render`.
 pub fn render(args: &RenderArgs) -> Result<()> {
+    if let Some(steps) = args.max_episode_steps {
+        crate::bounds::check("--max-episode-steps", steps as u64)?;
+    }
     let dir = &args.run;
     if !dir.join("config.toml").exists() {
         return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));

@@ -26,6 +26,10 @@ pre{background:#f6f6f6;padding:8px;overflow:auto}h3{margin-top:1.5em}";
 
 /// `iterdiayn-gpu report`.
 pub fn report(args: &ReportArgs) -> Result<()> {
+    crate::bounds::check("--smooth", args.smooth as u64)?;
+    if let Some(steps) = args.max_episode_steps {
+        crate::bounds::check("--max-episode-steps", steps as u64)?;
+    }
     let mut dirs: Vec<PathBuf> = Vec::new();
     for path in &args.runs {
         dirs.extend(crate::grid::run_folders(path)?);

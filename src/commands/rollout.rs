@@ -99,11 +99,9 @@ pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
 
 /// Run the rollouts `args` asks for; print one line (or JSON object) per episode.
 pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
-    if args.episodes == 0 {
-        return Err(Error::Config("--episodes must be at least 1".into()));
-    }
-    if args.max_episode_steps == Some(0) {
-        return Err(Error::Config("--max-episode-steps must be at least 1".into()));
+    crate::bounds::check("--episodes", args.episodes as u64)?;
+    if let Some(steps) = args.max_episode_steps {
+        crate::bounds::check("--max-episode-steps", steps as u64)?;
     }
     if args.reset_noise.is_some_and(|n| !(n.is_finite() && n >= 0.0)) {
         return Err(Error::Config("--reset-noise must be zero or positive".into()));

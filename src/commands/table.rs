@@ -1,14 +1,12 @@
 //! `iterdiayn-gpu table`: the paper's results table from run directories.
 
 use crate::cli::TableArgs;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::run;
 
 /// `iterdiayn-gpu table`.
 pub fn table(args: &TableArgs) -> Result<()> {
-    if args.eval_episodes == 0 {
-        return Err(Error::Config("--eval-episodes must be at least 1".into()));
-    }
+    crate::bounds::check("--eval-episodes", args.eval_episodes as u64)?;
     let mut runs = Vec::new();
     // A grid folder stands for each of its runs.
     let mut dirs = Vec::new();

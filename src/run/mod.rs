@@ -216,6 +216,13 @@ impl RunDir {
                 path.display()
             )));
         }
+        // A run's files among others' would be mistaken for theirs, and theirs for the run's.
+        if std::fs::read_dir(path).is_ok_and(|mut entries| entries.next().is_some()) {
+            return Err(Error::Config(format!(
+                "{} holds files but no run; pass a new or empty folder as --out",
+                path.display()
+            )));
+        }
         Ok(())
     }
 

@@ -676,3 +676,51 @@ fn bench_rollout_and_table_refuse_what_they_cannot_use() {
     std::fs::write(out.join("metrics.csv"), lines.join("\n") + "\n").unwrap();
     refused(&run(&["table", out.to_str().unwrap()]), "max_return_0 is inf");
 }
+
+/// Every count passes through one table of bounds: the values that panicked, aborted on
+/// allocation or hung (2^63 − 1, 1e300) get one sentence and exit 1 from every subcommand that
+/// takes them, and the same flag's zero is refused everywhere alike.
+#[test]
+fn every_count_has_one_bound_on_every_subcommand() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    ok(&tiny(&run_dir, &[]));
+    let (r, out) = (run_dir.to_str().unwrap(), dir.path().join("out"));
+    let o = out.to_str().unwrap();
+    let big = "9223372036854775807";
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["bench", "--env", "mountain-car", "--hidden", big], "--hidden 9223372036854775807 is above 65536"),
+        (vec!["bench", "--env", "mountain-car", "--batch", big], "--batch"),
+        (vec!["bench", "--env", "mountain-car", "--max-skills", big], "--max-skills"),
+        (vec!["bench", "--env", "mountain-car", "--runs", big], "--runs"),
+        (vec!["bench", "--env", "mountain-car", "--envs", big], "--envs"),
+        (vec!["bench", "--env", "mountain-car", "--env-threads", big], "--env-threads"),
+        (
+            vec!["bench", "--env", "mountain-car", "--updates-per-step", "1e300"],
+            "--updates-per-step 1e300 is above 1024",
+        ),
+        (vec!["train", "--env", "mountain-car", "--updates-per-step", big, "--out", o], "--updates-per-step"),
+        (vec!["rollout", "--env", "mountain-car", "--episodes", big], "--episodes"),
+        (vec!["table", "--eval", "--eval-episodes", big, r], "--eval-episodes"),
+        (vec!["grid", "--seeds", "18446744073709551615", "--out", o], "2^63 − 1"),
+        (
+            vec!["rollout", "--env", "mountain-car", "--max-episode-steps", "0"],
+            "--max-episode-steps must be at least 1",
+        ),
+        (vec!["render", r, "--out", o, "--max-episode-steps", "0"], "--max-episode-steps must be at least 1"),
+        (vec!["report", r, "--out", o, "--max-episode-steps", "0"], "--max-episode-steps must be at least 1"),
+        (vec!["plot", r, "--out", o, "--smooth", "0"], "--smooth must be at least 1"),
+        (vec!["report", r, "--out", o, "--smooth", "0"], "--smooth must be at least 1"),
+    ];
+    for (args, needle) in cases {
+        let o = run(&args);
+        refused(&o, needle);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+    }
+    assert!(!out.exists(), "a refused command wrote its --out");
+    // A folder that holds files but no run is not taken as a run's folder.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    refused(&tiny(&out, &[]), "holds files but no run");
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
+}

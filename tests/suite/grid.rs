@@ -304,3 +304,75 @@ fn bad_plans_get_one_sentence_naming_what_is_wrong() {
     refused(&run_of(""), &["--methods", "naive"], "cannot be used with");
     assert!(!out.exists(), "a refused plan made its grid folder");
 }
+
+/// No folder name reaches a job script's commands: a hostile grid folder is quoted where the
+/// script runs it, kept out of its comments, and refused where Slurm would read it unquoted or a
+/// newline would end a line; the script parses, and run with the program stood in for by `echo`
+/// it runs that and nothing else.
+#[test]
+fn no_grid_folder_name_runs_as_a_command_of_the_job_script() {
+    let tmp = tempfile::tempdir().unwrap();
+    let inject = tmp.path().join("g\necho INJECTED > x #");
+    let o = run(&grid_args(&inject, &["--slurm"]));
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("control character"), "{o:?}");
+    assert!(!tmp.path().join("x").exists());
+    let spaced = tmp.path().join("a b");
+    let o = run(&grid_args(&spaced, &["--slurm"]));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("Slurm's --output cannot carry"), "{o:?}");
+    // Quotes, dollars and semicolons are kept as text.
+    let odd = tmp.path().join("g'$(id>y);`id>z`");
+    ok(&run(&grid_args(&odd, &["--slurm"])));
+    let script = read(odd.join("grid.sbatch"));
+    assert!(
+        script
+            .lines()
+            .filter(|l| l.starts_with('#'))
+            .all(|l| !l.contains("id>") || l.starts_with("#SBATCH --output=")),
+        "{script}"
+    );
+    let check = std::process::Command::new("bash").arg("-n").arg(odd.join("grid.sbatch")).output().unwrap();
+    assert!(check.status.success(), "{check:?}");
+    // The program stood in for by echo: the script's one command echoes the folder, as given.
+    let echo_script = script.replace(crate::common::BIN, "/bin/echo");
+    let stood_in = tmp.path().join("stood-in.sh");
+    std::fs::write(&stood_in, echo_script).unwrap();
+    let ran = std::process::Command::new("bash")
+        .arg(&stood_in)
+        .current_dir(tmp.path())
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .output()
+        .unwrap();
+    assert!(ran.status.success(), "{ran:?}");
+    assert_eq!(String::from_utf8_lossy(&ran.stdout).trim(), format!("grid --task 0 {}", odd.display()));
+    assert!(!tmp.path().join("y").exists() && !tmp.path().join("z").exists());
+    // Slurm values are checked for sense, not only for their characters.
+    refused_grid(&grid_args(&tmp.path().join("t"), &["--slurm", "--time", "forever"]), "not a Slurm time limit");
+    refused_grid(
+        &grid_args(&tmp.path().join("t"), &["--slurm", "--cpus-per-task", "0"]),
+        "--cpus-per-task must be at least 1",
+    );
+}
+
+/// A grid.toml whose run folder leaves the grid folder is refused before anything is written.
+#[test]
+fn a_grid_file_cannot_send_a_run_outside_its_grid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    ok(&run(&grid_args(&folder, &["--slurm"])));
+    let text = read(folder.join("grid.toml"));
+    let f = folder.to_str().unwrap();
+    for dir in ["../../escaped", "/tmp/escaped", "a/b", ".."] {
+        let hostile = text.replacen("dir = \"naive__min-rounds-1__seed-0\"", &format!("dir = \"{dir}\""), 1);
+        assert_ne!(hostile, text);
+        std::fs::write(folder.join("grid.toml"), &hostile).unwrap();
+        refused_grid(&["grid", f], "not a plain name inside the grid folder");
+        refused_grid(&["grid", "--task", "0", f], "not a plain name");
+    }
+    assert!(!tmp.path().join("escaped").exists() && !Path::new("/tmp/escaped").exists());
+}
+
+fn refused_grid<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S], needle: &str) {
+    let o = run(args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && stderr.contains(needle) && !stderr.contains("panicked"), "{args:?}: {stderr}");
+}
