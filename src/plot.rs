@@ -288,7 +288,7 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
 
 /// A colour per curve: the methods' own, in the paper's order, then a palette.
 fn colour(i: usize) -> RGBColor {
-    const COLOURS: [RGBColor; 8] = [
+    const COLOURS: [RGBColor; 12] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
@@ -297,6 +297,10 @@ fn colour(i: usize) -> RGBColor {
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(23, 190, 207),
+        RGBColor(188, 189, 34),
+        RGBColor(127, 127, 127),
+        RGBColor(0, 0, 0),
+        RGBColor(174, 120, 0),
     ];
     COLOURS[i % COLOURS.len()]
 }

@@ -283,6 +283,9 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
     for (i, (c, _)) in runs.iter().enumerate() {
         by_method.entry((c.env.clone(), c.method, c.rules)).or_default().push(i);
     }
+    // Published runs beside ours are labelled so in every group, theirs alone included.
+    let published_beside_ours = runs.iter().any(|(_, p)| p.program == published::PUBLISHED)
+        && runs.iter().any(|(_, p)| p.program != published::PUBLISHED);
     let mut out = Vec::new();
     for ((env, method, rules), group) in by_method {
         let tables: Vec<toml::Table> = group.iter().map(|&i| table(runs[i].0)).collect();
@@ -296,7 +299,7 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
             .filter(|k| tables.iter().any(|t| t.get(*k) != tables[0].get(*k)))
             .collect();
         let makings: Vec<&Provenance> = group.iter().map(|&i| runs[i].1).collect();
-        let made_by = made_by(&makings);
+        let made_by = made_by(&makings, published_beside_ours);
         let mut by_setting: BTreeMap<String, Vec<usize>> = BTreeMap::new();
         for ((&i, t), made) in group.iter().zip(&tables).zip(made_by) {
             let mut setting: Vec<String> = differing
@@ -326,11 +329,12 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
 }
 
 /// For each of runs that share their settings, what tells its making apart from the others':
-/// `published` for the published runs beside ours, else each field of the record in which the
+/// `published` for the published runs beside ours (in this group or another), else each field of the record in which the
 /// runs differ (`commit=1a2b3c4d`, `engine=rapier2d 0.36.1`, …); nothing when all agree.
-fn made_by(makings: &[&Provenance]) -> Vec<Vec<String>> {
+fn made_by(makings: &[&Provenance], published_beside_ours: bool) -> Vec<Vec<String>> {
     let published = |p: &Provenance| p.program == published::PUBLISHED;
-    let mixed = makings.iter().any(|p| published(p)) && !makings.iter().all(|p| published(p));
+    let mixed =
+        published_beside_ours || (makings.iter().any(|p| published(p)) && !makings.iter().all(|p| published(p)));
     // Among ours (or among the published), each field in which they differ.
     let ours: Vec<&Provenance> = makings.iter().copied().filter(|p| !mixed || !published(p)).collect();
     let fields = ours.iter().flat_map(|p| ours[0].differences(p)).collect::<std::collections::BTreeSet<_>>();

@@ -324,10 +324,7 @@ fn no_grid_folder_name_runs_as_a_command_of_the_job_script() {
     ok(&run(&grid_args(&odd, &["--slurm"])));
     let script = read(odd.join("grid.sbatch"));
     assert!(
-        script
-            .lines()
-            .filter(|l| l.starts_with('#'))
-            .all(|l| !l.contains("id>") || l.starts_with("#SBATCH --output=")),
+        script.lines().filter(|l| l.starts_with('#')).all(|l| !l.contains("id>") || l.starts_with("#SBATCH --output=")),
         "{script}"
     );
     let check = std::process::Command::new("bash").arg("-n").arg(odd.join("grid.sbatch")).output().unwrap();

@@ -179,6 +179,10 @@ fn table_and_plot_put_the_published_runs_beside_ours_and_keep_other_makings_apar
     // (Drawn with one run of ours, which has nothing to tell apart from another of ours.)
     assert_eq!(groups("running_log_q"), both);
     assert_eq!(groups("skills"), both);
+    // Published runs of a method none of ours has are labelled so too.
+    let diverse2 = published().join("hopper/diverse2__seed-0");
+    let o = crate::common::run(&["table", dirs[1], diverse2.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("diverse2 (reference) [published]"), "{o:?}");
     // The published runs logged no per-episode log q: no pseudo-reward curve of theirs.
     assert_eq!(groups("pseudo_reward"), ["naive (reference)".to_string()].into());
 }
