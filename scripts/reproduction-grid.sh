@@ -37,13 +37,18 @@ if [ "${1:-}" = "--collect" ]; then
     exit 0
 fi
 
+# The commit the reproduction binary is built from (tag repro-2); a checkout without the tag
+# (a fresh clone, a new machine) builds the same commit by its hash.
 tag="${1:-repro-2}"
 root="${2:-/work/repro}"
+commit="7746f621ceec961485be3fc915fa5773eef52963"
+git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
 mkdir -p "$root"
 exe="$root/bin/iterdiayn-gpu"
 if [ ! -x "$exe" ]; then
     if [ ! -d "$root/src/.git" ]; then
-        git clone --quiet --branch "$tag" "$here" "$root/src"
+        git clone --quiet "$here" "$root/src"
+        git -C "$root/src" checkout --quiet "$commit"
     fi
     (
         cd "$root/src"
@@ -62,6 +67,16 @@ mkdir -p "$root/grids"
 cd "$root/src"
 for env in hopper bipedal-walker; do
     grid="$root/grids/$env"
+    committed="$here/docs/reproduction/runs/$env"
+    # On a machine that lost the grid folder, its finished runs come back from their committed
+    # small files, which the grid recognises as finished.
+    if [ ! -f "$grid/grid.toml" ] && [ -f "$committed/grid.toml" ]; then
+        mkdir -p "$grid"
+        cp "$committed/grid.toml" "$grid/grid.toml"
+        for run in "$committed"/*/; do
+            cp -r "${run%/}" "$grid/"
+        done
+    fi
     if [ -f "$grid/grid.toml" ]; then
         nice -n 19 "$exe" grid "$grid"
     else
