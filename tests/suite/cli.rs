@@ -505,10 +505,13 @@ fn hostile_counts_are_refused_before_anything_is_made() {
     for (extra, needle) in [
         (vec!["--seed", "9223372036854775808"], "2^63"),
         (vec!["--seed", "9223372036854775807", "--runs", "2"], "the last run's seed"),
-        (vec!["--envs", "1000000000"], "needs about"),
-        (vec!["--hidden", "100000000"], "needs about"),
+        (vec!["--envs", "1000000000"], "--envs 1000000000 is above 65536"),
+        (vec!["--hidden", "100000000"], "--hidden 100000000 is above 65536"),
+        // Within the bounds, beyond the machine's memory.
+        (vec!["--envs", "60000"], "needs about"),
+        (vec!["--hidden", "65536"], "needs about"),
         (vec!["--buffer-size", "1000000000000"], "needs about"),
-        (vec!["--env-threads", "100000"], "more than the 3 environment copies"),
+        (vec!["--env-threads", "500"], "more than the 3 environment copies"),
     ] {
         let a = train(&extra);
         let started = std::time::Instant::now();

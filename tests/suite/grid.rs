@@ -179,7 +179,8 @@ fn bad_grids_get_one_sentence_and_a_failing_exit() {
     refused(words(&["grid", "--task", "3", f]), "--task 3 is out of range: this grid has 3 tasks");
     refused(words(&["grid", "--episodes", "9", f]), "--episodes cannot be given with a grid folder");
     refused(grid_args(&folder, &["--seeds", "0,1,2"]), "holds another grid");
-    refused(grid_args(&folder, &["--slurm", "--time", "1:00\nrm"]), "not a Slurm value");
+    refused(grid_args(&folder, &["--slurm", "--time", "1:00\nrm"]), "not a Slurm time limit");
+    refused(grid_args(&folder, &["--slurm", "--partition", "gpu\nrm"]), "not a Slurm value");
 }
 
 /// A plan of two runs with settings of their own (a method, a schedule, a replay size, a skill
