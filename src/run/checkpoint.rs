@@ -12,7 +12,7 @@
 //! layout ([`LAYOUT`]) is in the state, in the file's metadata. A checkpoint holds one run, also
 //! of runs trained side by side. Formats 1 and 2 named the i-th parameter `<net>.<i>`.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -78,6 +78,17 @@ pub struct CheckpointState {
     /// How to use the networks ([`LAYOUT`]; absent before format 3).
     #[serde(default)]
     pub layout: String,
+    /// Each tensor's checksum (FNV-1a, 64 bits, of its little-endian bytes, in hex), filled in by
+    /// [`save`]: a tensor whose bytes changed on disk is refused by name. Absent in checkpoints
+    /// written before it, which load unchecked.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub checksums: BTreeMap<String, String>,
+}
+
+/// FNV-1a (64 bits) of `bytes`, in hex: a tensor's checksum.
+fn checksum(bytes: &[u8]) -> String {
+    let hash = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+    format!("{hash:016x}")
 }
 
 /// A tensor saved beside the agent's: name, shape and values.
@@ -177,6 +188,10 @@ pub fn save<B: Backend>(
             Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?))
         })
         .collect::<Result<Vec<_>>>()?;
+    let state = &CheckpointState {
+        checksums: named.iter().map(|(n, _, b)| (n.clone(), checksum(b))).collect(),
+        ..state.clone()
+    };
     let json = serde_json::to_string(state).expect("checkpoint state serialises");
     // One entry: safetensors writes a map's entries in no fixed order.
     let metadata = HashMap::from([("state".to_string(), json)]);
@@ -275,6 +290,14 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
             view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         if let Some(x) = data.iter().find(|x| !x.is_finite()) {
             return Err(bad(&weights_path, format!("tensor {name} holds {x}")));
+        }
+        if let Some(want) = state.checksums.get(name) {
+            if checksum(view.data()) != *want {
+                return Err(bad(
+                    &weights_path,
+                    format!("tensor {name} does not match its checksum (the file was damaged or edited)"),
+                ));
+            }
         }
         Ok((view.shape().to_vec(), data))
     };

@@ -435,6 +435,7 @@ impl<B: Backend> Trainer<B> {
             ],
             resume: Some(resume),
             layout: checkpoint::LAYOUT.into(),
+            checksums: Default::default(),
         }
     }
 

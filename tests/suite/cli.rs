@@ -272,6 +272,33 @@ fn corrupt_checkpoints_are_reported_not_loaded() {
     assert!(checkpoint::load(&be, &out).is_err());
 }
 
+/// A byte flipped inside a tensor (the file still parses, the value is still finite) is refused
+/// by the tensor's name, by `load`, by `--resume` and by `rollout --checkpoint`, and the run's
+/// files are left as they were.
+#[test]
+fn a_flipped_byte_in_a_tensor_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let path = out.join("checkpoint.safetensors");
+    let mut bytes = std::fs::read(&path).unwrap();
+    // The last byte of the file is the high byte of the last tensor's last value (safetensors
+    // orders tensors by name; little-endian f32): flipping its lowest bit keeps it finite.
+    let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    assert!(bytes.len() > 8 + header);
+    let last = bytes.len() - 2;
+    bytes[last] ^= 0x01;
+    std::fs::write(&path, &bytes).unwrap();
+    let err = checkpoint::load(&CpuBackend::<f32>::new(), &out).err().expect("refused").to_string();
+    assert!(err.contains("does not match its checksum") && err.contains("tensor "), "{err}");
+    let metrics = read(out.join("metrics.csv"));
+    let r = out.to_str().unwrap();
+    refused(&run(&["train", "--resume", r, "--episodes", "9"]), "does not match its checksum");
+    refused(&run(&["rollout", "--checkpoint", r, "--skill", "0"]), "does not match its checksum");
+    assert_eq!(read(out.join("metrics.csv")), metrics);
+    assert_eq!(std::fs::read(&path).unwrap(), bytes);
+}
+
 #[test]
 fn bench_prints_one_json_object() {
     let o = run(&[

@@ -637,6 +637,7 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
         adam_steps: [agent.actor_opt.t, agent.critic_opt.t, agent.disc_opt.t, agent.alpha_opt.t],
         resume: None,
         layout: checkpoint::LAYOUT.into(),
+        checksums: Default::default(),
     };
     let dir = tempfile::tempdir().unwrap();
     checkpoint::save(&gpu, &agent, 0, &state, &[], dir.path()).unwrap();
