@@ -72,6 +72,17 @@ pub fn check(flag: &str, value: u64) -> Result<()> {
     Ok(())
 }
 
+/// Check a seed given for `flag` (`--seed`, `--seeds`, or a longer name saying which seed):
+/// config.toml holds integers as TOML's, which stop at 2^63 − 1.
+pub fn check_seed(flag: &str, seed: u64) -> Result<()> {
+    if seed > TOML_MAX {
+        return Err(Error::Config(format!(
+            "{flag} {seed} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
+        )));
+    }
+    Ok(())
+}
+
 /// Check a number given for a count that may be fractional (`--updates-per-step`).
 pub fn check_number(flag: &str, value: f64) -> Result<()> {
     let b = of(flag);

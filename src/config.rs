@@ -358,7 +358,7 @@ impl TrainConfig {
             TimeLimits::Bootstrap => false,
             TimeLimits::Done => true,
             TimeLimits::Env => {
-                let own = iterdiayn_envs::spec(&self.env).map_or(usize::MAX, |s| s.max_episode_steps);
+                let own = self.own_step_limit().unwrap_or(usize::MAX);
                 self.episode_limit().is_none_or(|limit| limit >= own)
             }
         }
@@ -438,14 +438,9 @@ impl TrainConfig {
     /// pool of `--env-threads` (a grid's run, whose own `runs` is 1).
     pub fn validate_beside(&self, side_by_side: usize) -> Result<()> {
         let bad = |msg: String| Err(Error::Config(msg));
-        // config.toml stores integers as TOML's, which stop at 2^63 − 1.
         let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
-        if last_seed > crate::bounds::TOML_MAX {
-            let what = if self.runs > 1 { " (with --runs, the last run's seed)" } else { "" };
-            return bad(format!(
-                "--seed{what} {last_seed} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
-            ));
-        }
+        let flag = if self.runs > 1 { "--seed (with --runs, the last run's seed)" } else { "--seed" };
+        crate::bounds::check_seed(flag, last_seed)?;
         let counts = [
             ("--envs", self.envs as u64),
             ("--env-threads", self.env_threads as u64),
@@ -577,9 +572,7 @@ impl TrainConfig {
             replay_draw: Some(self.replay_draw()),
             window: Some(self.window()),
             threshold: Some(self.threshold()),
-            max_episode_steps: self
-                .episode_limit()
-                .or_else(|| iterdiayn_envs::spec(&self.env).ok().map(|s| s.max_episode_steps)),
+            max_episode_steps: self.episode_limit().or_else(|| self.own_step_limit()),
             ..self.clone()
         }
     }
@@ -591,10 +584,15 @@ impl TrainConfig {
         self.max_episode_steps.or(match self.rules {
             Rules::Paper => None,
             Rules::Reference => {
-                let own = iterdiayn_envs::spec(&self.env).map_or(REFERENCE_EPISODE_CAP, |s| s.max_episode_steps);
+                let own = self.own_step_limit().unwrap_or(REFERENCE_EPISODE_CAP);
                 Some(own.min(REFERENCE_EPISODE_CAP))
             }
         })
+    }
+
+    /// The environment's own step limit (None for a name no environment of this build has).
+    fn own_step_limit(&self) -> Option<usize> {
+        iterdiayn_envs::spec(&self.env).ok().map(|s| s.max_episode_steps)
     }
 }
 

@@ -147,7 +147,7 @@ fn parse_sweep(arg: &str) -> Result<Sweep> {
     if values.iter().any(String::is_empty) {
         return bad("a value is empty".into());
     }
-    if let Some(v) = values.iter().find(|v| !v.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c))) {
+    if let Some(v) = values.iter().find(|v| !is_name_text(v)) {
         return bad(format!("the value {v:?} cannot be part of a folder name (letters, digits and . _ - + only)"));
     }
     if let Some(v) = values.iter().enumerate().find_map(|(i, v)| values[..i].contains(v).then_some(v)) {
@@ -166,21 +166,16 @@ impl Grid {
         if req.seeds.is_empty() {
             return list_error("--seeds");
         }
-        if req.runs_per_task == 0 {
-            return Err(Error::Config("--runs-per-task must be at least 1".into()));
-        }
+        crate::bounds::check("--runs-per-task", req.runs_per_task as u64)?;
         if let Some(m) = req.methods.iter().enumerate().find_map(|(i, m)| req.methods[..i].contains(m).then_some(m)) {
             return Err(Error::Config(format!("--methods names {} twice", format!("{m:?}").to_lowercase())));
         }
         if let Some(s) = req.seeds.iter().enumerate().find_map(|(i, s)| req.seeds[..i].contains(s).then_some(s)) {
             return Err(Error::Config(format!("--seeds names {s} twice")));
         }
-        if let Some(s) = req.seeds.iter().find(|&&s| s > crate::bounds::TOML_MAX) {
-            return Err(Error::Config(format!(
-                "--seeds {s} is above 9223372036854775807 (2^63 − 1), the largest integer a run's config.toml can hold"
-            )));
+        for &s in req.seeds {
+            crate::bounds::check_seed("--seeds", s)?;
         }
-        crate::bounds::check("--runs-per-task", req.runs_per_task as u64)?;
         let sweeps: Vec<Sweep> = req.sweeps.iter().map(|s| parse_sweep(s)).collect::<Result<_>>()?;
         if let Some(s) =
             sweeps.iter().enumerate().find_map(|(i, s)| sweeps[..i].iter().any(|t| t.setting == s.setting).then_some(s))
@@ -261,9 +256,7 @@ impl Grid {
             Some(toml::Value::Array(a)) if !a.is_empty() => a,
             _ => return Err(bad("it lists no runs: give one [[runs]] table for each".into())),
         };
-        if runs_per_task == 0 {
-            return Err(Error::Config("--runs-per-task must be at least 1".into()));
-        }
+        crate::bounds::check("--runs-per-task", runs_per_task as u64)?;
         // Every setting, those a config may leave out included.
         let known = table(&TrainConfig {
             reset_noise: Some(0.0),
@@ -317,11 +310,7 @@ impl Grid {
             );
             let name = match entry.get("name") {
                 None => None,
-                Some(toml::Value::String(s))
-                    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c)) =>
-                {
-                    Some(s.clone())
-                }
+                Some(toml::Value::String(s)) if is_folder_name(s) => Some(s.clone()),
                 Some(_) => {
                     return Err(bad(format!(
                         "{place}: name must be text of letters, digits and . _ - + (it names the run's folder)"
@@ -479,10 +468,13 @@ fn fits(setting: &str, value: &str) -> bool {
 /// Whether `name` is a plain folder name: letters, digits and `. _ - +`, not `.` or `..` (so no
 /// separator, no absolute path, no way out of the folder it is joined to).
 pub fn is_folder_name(name: &str) -> bool {
-    !name.is_empty()
-        && name != "."
-        && name != ".."
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c))
+    !name.is_empty() && name != "." && name != ".." && is_name_text(name)
+}
+
+/// Whether `text` is made only of what a folder name of a grid may hold: letters, digits and
+/// `. _ - +`.
+fn is_name_text(text: &str) -> bool {
+    text.chars().all(|c| c.is_ascii_alphanumeric() || "._-+".contains(c))
 }
 
 /// Where the run in `dir` stands: finished when its checkpoint holds all of `episodes`, or,

@@ -41,8 +41,9 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                     Grid::plan(&request)?
                 }
             };
-            // A bad environment name is caught before anything is written.
-            for env in planned.runs.iter().map(|r| &r.config.env) {
+            // A bad environment name is caught before anything is written (each made once).
+            let envs: std::collections::BTreeSet<&str> = planned.runs.iter().map(|r| r.config.env.as_str()).collect();
+            for env in envs {
                 iterdiayn_envs::spec(env)?;
             }
             if args.slurm {

@@ -329,7 +329,6 @@ impl<B: Backend> Trainer<B> {
         // critics' target's; for every method, as the published code logs it for all), and their
         // running log q averages the updates' −(discriminator loss).
         let reference: Vec<bool> = self.runs.iter().map(|r| r.cfg.rules == Rules::Reference).collect();
-        let sums = &reference;
         let reads_losses = reference.contains(&true);
         let mut scored = Vec::new();
         while self.update_budget >= 1.0 {
@@ -354,19 +353,15 @@ impl<B: Backend> Trainer<B> {
             let (losses, means): (Vec<&Vec<f32>>, Vec<&Vec<f32>>) =
                 read.chunks(2).map(|pair| (&pair[0], &pair[1])).unzip();
             let batch = self.cfg.batch as f64;
-            for mean in &means {
-                for (p, run) in self.runs.iter_mut().enumerate().filter(|(p, _)| sums[*p]) {
-                    for ep in &mut run.episodes {
+            for (p, run) in self.runs.iter_mut().enumerate().filter(|(p, _)| reference[*p]) {
+                // This step's mean −(discriminator loss) over its updates, 0 without one.
+                let sum: f64 = losses.iter().map(|loss| -(loss[p] as f64)).sum();
+                let log_q = if losses.is_empty() { 0.0 } else { sum / losses.len() as f64 };
+                for ep in &mut run.episodes {
+                    for mean in &means {
                         ep.update_reward += batch * mean[p] as f64;
                     }
-                }
-            }
-            // This step's mean −(discriminator loss) over its updates, 0 without one.
-            for (p, run) in self.runs.iter_mut().enumerate().filter(|(p, _)| reference[*p]) {
-                let sum: f64 = losses.iter().map(|loss| -(loss[p] as f64)).sum();
-                let mean = if losses.is_empty() { 0.0 } else { sum / losses.len() as f64 };
-                for ep in &mut run.episodes {
-                    ep.update_log_q += mean;
+                    ep.update_log_q += log_q;
                 }
             }
         }
