@@ -402,11 +402,11 @@ fn checkpoint_cost(c: &mut Criterion) {
 /// `n` transitions of `t`'s layout, made up (their values do not change what writing costs).
 fn transitions<B: Backend>(t: &Trainer<B>, n: usize) -> Vec<f32> {
     let spec = t.venv.spec();
-    let layout = iterdiayn_gpu::replay::Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+    let layout = iterdiayn_gpu::replay::Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: false };
     let mut rows = Vec::with_capacity(n * layout.width());
     let (obs, act) = (vec![0.25f32; layout.obs_dim], vec![-0.5f32; layout.act_dim]);
     for i in 0..n {
-        layout.push(&mut rows, &obs, &act, &obs, i % SKILLS, i % ROUND_STEPS == 0);
+        layout.push(&mut rows, &obs, &act, &obs, i % SKILLS, i % ROUND_STEPS == 0, 0.0);
     }
     rows
 }

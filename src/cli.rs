@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
-use crate::config::{DeviceChoice, GpuProduct, Learner, ProductKernel, TrainConfig};
+use crate::config::{Critics, DeviceChoice, GpuProduct, Learner, ProductKernel, TrainConfig};
 use crate::error::{Error, Result};
 
 /// DIAYN skill discovery on Soft Actor-Critic that learns how many skills an environment supports.
@@ -45,6 +45,59 @@ pub enum Command {
     /// Write one self-contained page: the results table, the figures, every skill's video and
     /// each run's settings.
     Report(ReportArgs),
+    /// Train one skill of a run further on the environment's own reward (or, with
+    /// --from-scratch, the same agent from fresh weights, to compare).
+    Finetune(FinetuneArgs),
+}
+
+/// Which skill a fine-tune trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SkillChoice {
+    /// This skill.
+    Skill(usize),
+    /// The active skill with the best mean return over the selection episodes.
+    Best,
+}
+
+impl std::str::FromStr for SkillChoice {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "best" => Ok(Self::Best),
+            k => k.parse().map(Self::Skill).map_err(|_| format!("'{k}' is neither a skill number nor 'best'")),
+        }
+    }
+}
+
+/// `finetune`'s arguments. The source run's config.toml gives the defaults of the training
+/// settings, so flags given change only what they name.
+#[derive(Debug, Clone, Args)]
+pub struct FinetuneArgs {
+    /// The skill discovery run whose skill is trained further (its folder).
+    #[arg(value_name = "RUN")]
+    pub run: PathBuf,
+    /// The skill (a number), or `best`: the active skill whose mean actions score the best mean
+    /// return over --select-episodes episodes.
+    #[arg(long, value_name = "K|best")]
+    pub skill: SkillChoice,
+    /// Episodes each active skill plays for --skill best.
+    #[arg(long, default_value_t = 5)]
+    pub select_episodes: usize,
+    /// Where the critics start: fresh weights, or the source run's (which valued the
+    /// pseudo-reward).
+    #[arg(long, value_enum, default_value_t = Critics::Fresh)]
+    pub critics: Critics,
+    /// Fresh weights everywhere and the rest the same (seeds, skill input, budget): the
+    /// comparison every fine-tune needs.
+    #[arg(long)]
+    pub from_scratch: bool,
+    /// The training settings given on the command line, as config.toml names them (log α
+    /// comes from the source run unless `alpha` is among them).
+    #[arg(skip)]
+    pub given: Vec<String>,
+    /// The run's settings (their defaults the source run's).
+    #[command(flatten)]
+    pub cfg: TrainConfig,
 }
 
 /// `report`'s arguments.
@@ -374,6 +427,7 @@ pub fn command() -> clap::Command {
         .mut_subcommand("bench", env)
         .mut_subcommand("rollout", env)
         .mut_subcommand("grid", env)
+        .mut_subcommand("finetune", env)
 }
 
 /// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.
@@ -400,8 +454,13 @@ where
         Some(_) => None,
     };
     let config = train.and_then(|t| t.config.clone().or_else(|| t.resume.as_ref().map(|d| d.join("config.toml"))));
-    let Some(path) = config else { return Ok(Ok(cli)) };
-    if let Some(dir) = train.and_then(|t| t.resume.as_ref()).filter(|_| !path.exists()) {
+    let source = match &cli.command {
+        Some(Command::Finetune(f)) => Some(&f.run),
+        _ => None,
+    };
+    let Some(path) = config.or_else(|| source.map(|run| run.join("config.toml"))) else { return Ok(Ok(cli)) };
+    let folder = train.and_then(|t| t.resume.as_ref()).or(source);
+    if let Some(dir) = folder.filter(|_| !path.exists()) {
         return Ok(Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))));
     }
     let saved = match TrainConfig::load(&path) {
@@ -413,7 +472,9 @@ where
         _ => return Ok(Err(Error::Config(format!("config file {} is not a table of settings", path.display())))),
     };
     let with_defaults = |mut cmd: clap::Command| {
-        for (key, value) in &table {
+        // A setting without a flag (a fine-tune's source) is carried over below.
+        let flags: Vec<String> = cmd.get_arguments().map(|a| a.get_id().to_string()).collect();
+        for (key, value) in table.iter().filter(|(key, _)| flags.contains(key)) {
             let text = match value {
                 toml::Value::String(s) => s.clone(),
                 other => other.to_string(),
@@ -424,7 +485,18 @@ where
         }
         cmd
     };
-    let cmd = with_defaults(command()).mut_subcommand("train", with_defaults);
+    let cmd = with_defaults(command()).mut_subcommand("train", with_defaults).mut_subcommand("finetune", with_defaults);
     let matches = cmd.try_get_matches_from(&args)?;
-    Ok(Ok(Cli::from_arg_matches(&matches)?))
+    let mut cli = Cli::from_arg_matches(&matches)?;
+    match &mut cli.command {
+        Some(Command::Train(t)) => t.cfg.finetune = saved.finetune,
+        None => cli.train.cfg.finetune = saved.finetune,
+        Some(Command::Finetune(f)) => {
+            let m = matches.subcommand_matches("finetune").expect("the finetune subcommand");
+            let given = |id: &&clap::Id| m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine);
+            f.given = m.ids().filter(given).map(|id| id.to_string()).collect();
+        }
+        Some(_) => {}
+    }
+    Ok(Ok(cli))
 }

@@ -72,10 +72,12 @@ impl RunState {
         run
     }
 
-    /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order.
+    /// The next episode's skill, z ~ p(z) = 1/n, from the skill stream in start order; a
+    /// fine-tune's skill in every episode of a fine-tune.
     fn new_episode(&mut self) -> Episode {
         let n = self.schedule.n();
-        let skill = rng::below(RngKey::new(self.cfg.seed, Stream::Skill), self.skills_drawn, n as u32) as usize;
+        let drawn = rng::below(RngKey::new(self.cfg.seed, Stream::Skill), self.skills_drawn, n as u32) as usize;
+        let skill = self.cfg.finetune.as_ref().map_or(drawn, |f| f.skill);
         self.skills_drawn += 1;
         Episode { skill, n_skills: n, ..Episode::default() }
     }
@@ -227,7 +229,7 @@ impl RunState {
             );
             // Bootstrapping stops at termination, and at the step limit when it counts as done.
             let done = step.terminated[i] || (step.truncated[i] && cut_is_done);
-            layout.push(rows, s, a, s2, ep.skill, done);
+            layout.push(rows, s, a, s2, ep.skill, done, step.reward[i] as f32);
         }
     }
 }

@@ -27,6 +27,38 @@ pub enum DeviceChoice {
     Cpu,
 }
 
+/// Where a fine-tune's critics start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Critics {
+    /// Fresh weights: the critics learn the task's values from nothing.
+    Fresh,
+    /// The source run's critics (which valued the skill's pseudo-reward).
+    Pretrained,
+}
+
+/// What a fine-tune starts from, set by `finetune` and recorded in its `config.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FineTune {
+    /// The run whose skill is trained on the task's reward.
+    pub source: PathBuf,
+    /// The skill: its one-hot is the actor's skill input throughout.
+    pub skill: usize,
+    /// Where the critics start.
+    pub critics: Critics,
+    /// log α from the source run's checkpoint (else from this run's `alpha`).
+    pub source_alpha: bool,
+    /// Fresh weights everywhere, the rest the same: training from scratch, the comparison a
+    /// fine-tune needs.
+    pub from_scratch: bool,
+    /// Episodes each active skill was played to choose the skill (0 where it was named).
+    pub select_episodes: usize,
+    /// Each active skill's mean return over those episodes, by skill.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub selection: Vec<f64>,
+}
+
 /// The flags of the settings types that the layers below define without clap: the names are
 /// serde's (lowercase), the help the variants' own.
 macro_rules! value_enum {
@@ -261,6 +293,10 @@ pub struct TrainConfig {
     /// scalars of log.jsonl and of every round).
     #[arg(long)]
     pub no_tensorboard: bool,
+    /// A fine-tune's source, skill and starting weights (set by `finetune`, not a flag).
+    #[arg(skip)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub finetune: Option<FineTune>,
 }
 
 impl Default for TrainConfig {
@@ -294,6 +330,7 @@ impl TrainConfig {
             init: self.init(),
             disc_input: self.disc_input(),
             learner: self.learner(),
+            task_reward: self.finetune.is_some(),
         }
     }
 
@@ -526,7 +563,7 @@ impl TrainConfig {
     /// run's config.toml does), so that it repeats one run whatever the defaults become; the
     /// optional ones (`window`, `threshold`, `out`, …) may be left out.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(Error::io("read the config file", path))?;
+        let text = crate::files::read_text(path).map_err(Error::io("read the config file", path))?;
         let invalid = |e: toml::de::Error| {
             let place = e.span().map_or(String::new(), |span| {
                 let before = &text[..span.start.min(text.len())];

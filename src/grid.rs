@@ -241,7 +241,7 @@ impl Grid {
     /// entry's `name` or else its method. A plan may not set again what a flag gave.
     pub fn from_plan(path: &Path, base: &TrainConfig, given: &[String], runs_per_task: usize) -> Result<Self> {
         let bad = |why: String| Error::Config(format!("plan {}: {why}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(Error::io("read the plan", path))?;
+        let text = crate::files::read_text(path).map_err(Error::io("read the plan", path))?;
         let plan: toml::Table =
             toml::from_str(&text).map_err(|e| bad(format!("not valid TOML: {}", e.message().trim())))?;
         if let Some(key) = plan.keys().find(|k| !["settings", "runs", "description"].contains(&k.as_str())) {
@@ -375,7 +375,7 @@ impl Grid {
                 folder.display()
             )));
         }
-        let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+        let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
         let grid: Self = toml::from_str(&text).map_err(|e| {
             Error::Config(format!("{} is not a grid file this version reads: {}", path.display(), e.message().trim()))
         })?;
@@ -495,14 +495,14 @@ fn finished_by_small_files(dir: &Path, episodes: usize) -> bool {
     if !dir.join("config.toml").exists() || !dir.join("schedule.csv").exists() {
         return false;
     }
-    let ended = std::fs::read_to_string(dir.join("log.jsonl")).is_ok_and(|log| {
+    let ended = crate::files::read_text(dir.join("log.jsonl")).is_ok_and(|log| {
         log.lines()
             .rev()
             .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
             .find(|v| v["event"] == "end")
             .is_some_and(|end| end["rounds"].as_u64().is_some_and(|r| r as usize >= episodes))
     });
-    let rows = std::fs::read_to_string(dir.join("metrics.csv"))
+    let rows = crate::files::read_text(dir.join("metrics.csv"))
         .map_or(0, |m| m.lines().filter(|l| !l.trim().is_empty()).count().saturating_sub(1));
     ended && rows >= episodes
 }

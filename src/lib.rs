@@ -7,6 +7,8 @@ pub mod bounds;
 pub mod collect;
 pub mod config;
 pub mod error;
+pub mod files;
+pub mod finetune;
 pub mod grid;
 pub mod plot;
 pub mod published;

@@ -24,6 +24,7 @@ fn main() -> ExitCode {
         Some(Command::Plot(args)) => commands::plot(&args),
         Some(Command::Render(args)) => commands::render::render(&args),
         Some(Command::Report(args)) => commands::report(&args),
+        Some(Command::Finetune(args)) => commands::finetune(&args),
         Some(Command::Rollout(args)) => commands::rollout::run(&args).map(|_| ()),
     };
     match result {

@@ -87,7 +87,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     let cfg = TrainConfig::load(&dir.join("config.toml"))?;
     let provenance = Provenance::load(dir)?;
     let path = dir.join("metrics.csv");
-    let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let bad = |why: String| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty".into()))?.split(',').collect();

@@ -54,7 +54,7 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
     let bad = |what: &Path, why: String| {
         Error::Config(format!("{} is not a published run's file this version reads: {why}", what.display()))
     };
-    let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let record: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
     let p = &record["params"];
     let text_of = |name: &str| p[name].as_str().ok_or_else(|| bad(&path, format!("it has no parameter {name}")));
@@ -119,7 +119,7 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
         ..Provenance::default()
     };
     let path = dir.join(EPISODES_FILE);
-    let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or_else(|| bad(&path, "it is empty".into()))?.split(',').collect();
     let col =

@@ -1,7 +1,8 @@
 //! The replay buffer: a ring of transitions in one device tensor, one row per transition with
-//! columns `obs | action | next_obs | skill | done` (structure of arrays by column block).
+//! columns `obs | action | next_obs | skill | done` (structure of arrays by column block), and
+//! `reward` for a fine-tune on the task's reward.
 //!
-//! Rewards are not stored: the DIAYN pseudo-reward is computed when a batch is sampled.
+//! Skill discovery stores no reward: the DIAYN pseudo-reward is computed when a batch is sampled.
 
 use crate::algo::Batch;
 use crate::backend::Backend;
@@ -15,27 +16,47 @@ pub struct Layout {
     pub obs_dim: usize,
     /// Action width.
     pub act_dim: usize,
+    /// Whether a row ends with the environment's reward (a fine-tune's).
+    pub reward: bool,
 }
 
 impl Layout {
     /// Numbers per transition.
     pub fn width(&self) -> usize {
-        2 * self.obs_dim + self.act_dim + 2
+        self.block_widths().iter().sum()
     }
 
-    /// Widths of the column blocks: obs, action, next_obs, skill, done.
-    pub fn block_widths(&self) -> [usize; 5] {
-        [self.obs_dim, self.act_dim, self.obs_dim, 1, 1]
+    /// Widths of the column blocks: obs, action, next_obs, skill, done, and reward where rows
+    /// hold it.
+    pub fn block_widths(&self) -> Vec<usize> {
+        let mut widths = vec![self.obs_dim, self.act_dim, self.obs_dim, 1, 1];
+        if self.reward {
+            widths.push(1);
+        }
+        widths
     }
 
-    /// Append one transition to `row`.
-    pub fn push(&self, row: &mut Vec<f32>, obs: &[f32], action: &[f32], next_obs: &[f32], skill: usize, done: bool) {
+    /// Append one transition to `row`; `reward` is kept only where the layout holds it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &self,
+        row: &mut Vec<f32>,
+        obs: &[f32],
+        action: &[f32],
+        next_obs: &[f32],
+        skill: usize,
+        done: bool,
+        reward: f32,
+    ) {
         debug_assert!(obs.len() == self.obs_dim && next_obs.len() == self.obs_dim && action.len() == self.act_dim);
         row.extend_from_slice(obs);
         row.extend_from_slice(action);
         row.extend_from_slice(next_obs);
         row.push(skill as f32);
         row.push(if done { 1.0 } else { 0.0 });
+        if self.reward {
+            row.push(reward);
+        }
     }
 }
 
@@ -180,12 +201,12 @@ impl<B: Backend> Replay<B> {
         assert!(self.len > 0, "sampling from an empty replay buffer");
         let key = AxisKey::new(self.seeds.clone(), Stream::Replay);
         let blocks: Vec<&B::Tensor> = self.blocks.iter().collect();
-        let [obs, action, next_obs, skill, done]: [B::Tensor; 5] = be
-            .sample_rows(&blocks, &key, self.sampled, self.len, batch, self.draw)
-            .try_into()
-            .unwrap_or_else(|_| unreachable!("five blocks"));
+        let mut columns = be.sample_rows(&blocks, &key, self.sampled, self.len, batch, self.draw).into_iter();
+        let mut next = || columns.next().unwrap_or_else(|| unreachable!("a column per block"));
+        let (obs, action, next_obs, skill, done) = (next(), next(), next(), next(), next());
+        let reward = self.layout.reward.then(next);
         self.sampled += batch as u64;
-        Batch { obs, action, next_obs, skill, done }
+        Batch { obs, action, next_obs, skill, done, reward }
     }
 }
 
@@ -197,10 +218,10 @@ mod tests {
     #[test]
     fn batches_drawn_without_replacement_hold_no_transition_twice() {
         let be = CpuBackend::<f32>::new();
-        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let layout = Layout { obs_dim: 1, act_dim: 1, reward: false };
         let mut rows = Vec::new();
         for t in 0..300 {
-            layout.push(&mut rows, &[t as f32], &[0.0], &[0.0], 0, false);
+            layout.push(&mut rows, &[t as f32], &[0.0], &[0.0], 0, false, 0.0);
         }
         let draws = |draw: RowDraw| {
             let mut replay = Replay::new(&be, layout, 300, 1, Seeds::From(7)).unwrap().drawing(draw);
@@ -223,12 +244,12 @@ mod tests {
     #[test]
     fn ring_keeps_the_newest_and_batches_hold_whole_transitions() {
         let be = CpuBackend::<f32>::new();
-        let layout = Layout { obs_dim: 2, act_dim: 1 };
+        let layout = Layout { obs_dim: 2, act_dim: 1, reward: false };
         let mut replay = Replay::new(&be, layout, 5, 1, Seeds::From(0)).unwrap();
         let mut rows = Vec::new();
         for t in 0..7 {
             let x = t as f32;
-            layout.push(&mut rows, &[x, x + 0.5], &[-x], &[x + 1.0, x + 1.5], t % 3, t == 6);
+            layout.push(&mut rows, &[x, x + 0.5], &[-x], &[x + 1.0, x + 1.5], t % 3, t == 6, 0.0);
         }
         replay.extend(&be, &rows[..3 * layout.width()]);
         assert_eq!(replay.len(), 3);
@@ -253,11 +274,11 @@ mod tests {
     #[test]
     fn a_restored_buffer_draws_as_the_one_it_was_saved_from() {
         let be = CpuBackend::<f32>::new();
-        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let layout = Layout { obs_dim: 1, act_dim: 1, reward: false };
         let mut rows = Vec::new();
         for t in 0..11 {
             let x = t as f32;
-            layout.push(&mut rows, &[x], &[-x], &[x + 0.5], t % 2, false);
+            layout.push(&mut rows, &[x], &[-x], &[x + 0.5], t % 2, false, 0.0);
         }
         let w = layout.width();
         // 11 transitions in a ring of 4: it wrapped twice and holds 7..=10.
@@ -292,7 +313,7 @@ mod tests {
 
     fn each_run_draws_as_alone(seeds: &[u64]) {
         let be = CpuBackend::<f32>::new();
-        let layout = Layout { obs_dim: 1, act_dim: 1 };
+        let layout = Layout { obs_dim: 1, act_dim: 1, reward: false };
         let (runs, capacity) = (seeds.len(), 4);
         let mut together = Replay::new(&be, layout, capacity, runs, Seeds::of(seeds)).unwrap();
         let mut apart: Vec<_> =
@@ -304,7 +325,7 @@ mod tests {
                 let mut run_rows = Vec::new();
                 for c in 0..2 {
                     let x = (100 * p + 10 * step + c) as f32;
-                    layout.push(&mut run_rows, &[x], &[-x], &[x + 0.5], c, false);
+                    layout.push(&mut run_rows, &[x], &[-x], &[x + 0.5], c, false, 0.0);
                 }
                 one.extend(&be, &run_rows);
                 rows.extend(run_rows);

@@ -67,6 +67,8 @@ pub struct RunResult {
     pub eval: Option<Summary>,
     /// Each skill's mean evaluation return, when evaluated.
     pub eval_skills: Vec<f64>,
+    /// Each round's environment return, in order (a fine-tune's learning curve).
+    pub returns: Vec<f64>,
 }
 
 impl RunResult {
@@ -92,6 +94,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
             train: Summary::of(&returns)?,
             eval: None,
             eval_skills: Vec::new(),
+            returns: run.episodes.iter().map(|e| e.env_return).collect(),
             cfg: run.cfg,
             provenance: run.provenance,
         });
@@ -99,7 +102,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     let cfg = TrainConfig::load(&dir.join("config.toml"))?;
     let provenance = Provenance::load(dir)?;
     let path = dir.join("metrics.csv");
-    let text = std::fs::read_to_string(&path).map_err(Error::io("read", &path))?;
+    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let bad = |why: &str| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
     // Blank lines (a trailing one, say) hold no round.
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
@@ -114,6 +117,14 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     if n_skills > cfg.max_skills {
         return Err(bad(&format!("its schedule reached {n_skills} skills, more than max_skills {}", cfg.max_skills)));
     }
+    let env_return = col("env_return")?;
+    let round_returns = rows
+        .iter()
+        .map(|row| {
+            let x = row.split(',').nth(env_return).and_then(|v| v.parse::<f64>().ok()).filter(|x| x.is_finite());
+            x.ok_or_else(|| bad("a round's env_return is not a finite number"))
+        })
+        .collect::<Result<Vec<f64>>>()?;
     let mut returns = Vec::new();
     for k in 0..n_skills {
         let v = last[col(&format!("max_return_{k}"))?];
@@ -132,6 +143,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
         train: Summary::of(&returns)?,
         eval: None,
         eval_skills: Vec::new(),
+        returns: round_returns,
         cfg,
         provenance,
     })
@@ -141,7 +153,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
 /// `schedule.csv`, or the start when it made none.
 fn schedule_skills(dir: &Path, cfg: &TrainConfig) -> Result<usize> {
     let path = dir.join("schedule.csv");
-    let text = match std::fs::read_to_string(&path) {
+    let text = match crate::files::read_text(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cfg.initial_skills()),
         Err(e) => return Err(Error::io("read", &path)(e)),
@@ -245,7 +257,24 @@ const NOT_COMPARED: &[&str] = &[
     "env",
     "method",
     "rules",
+    // A fine-tune's source and skill differ by seed; its mode is in its label.
+    "finetune",
 ];
+
+/// A fine-tune's mode as its label says it: `finetune (critics fresh)`, `from scratch`.
+fn finetune_label(cfg: &TrainConfig) -> Option<String> {
+    let ft = cfg.finetune.as_ref()?;
+    if ft.from_scratch {
+        return Some("from scratch".into());
+    }
+    let critics = format!("{:?}", ft.critics).to_lowercase();
+    let skill = if ft.select_episodes > 0 { "best skill".to_string() } else { format!("skill {}", ft.skill) };
+    Some(format!("finetune {skill} (critics {critics})"))
+}
+
+/// Settings a fine-tune does not read (a schedule's) or that follow its source (its skills).
+const FINETUNE_IGNORED: &[&str] =
+    &["skills", "start_skills", "skill_increment", "min_rounds", "min_rounds_mult", "interval", "window", "threshold"];
 
 /// One row of the table: the runs of one environment, method and setting.
 #[derive(Debug, Clone, PartialEq)]
@@ -281,18 +310,18 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
     };
     let mut by_method: BTreeMap<_, Vec<usize>> = BTreeMap::new();
     for (i, (c, _)) in runs.iter().enumerate() {
-        by_method.entry((c.env.clone(), c.method, c.rules)).or_default().push(i);
+        by_method.entry((c.env.clone(), finetune_label(c), c.method, c.rules)).or_default().push(i);
     }
     // Published runs beside ours are labelled so in every group, theirs alone included.
     let published_beside_ours = runs.iter().any(|(_, p)| p.program == published::PUBLISHED)
         && runs.iter().any(|(_, p)| p.program != published::PUBLISHED);
     let mut out = Vec::new();
-    for ((env, method, rules), group) in by_method {
+    for ((env, tune, method, rules), group) in by_method {
         let tables: Vec<toml::Table> = group.iter().map(|&i| table(runs[i].0)).collect();
         let mut keys: Vec<&String> = tables.iter().flat_map(|t| t.keys()).collect();
         keys.sort();
         keys.dedup();
-        let ignored = crate::config::ignored_by(method);
+        let ignored = if tune.is_some() { FINETUNE_IGNORED } else { crate::config::ignored_by(method) };
         let differing: Vec<&String> = keys
             .into_iter()
             .filter(|k| !NOT_COMPARED.contains(&k.as_str()) && !ignored.contains(&k.as_str()))
@@ -315,7 +344,7 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
             by_setting.entry(setting.join(", ")).or_default().push(i);
         }
         for (setting, members) in by_setting {
-            let mut label = format!("{method:?}").to_lowercase();
+            let mut label = tune.clone().unwrap_or_else(|| format!("{method:?}").to_lowercase());
             if rules == Rules::Reference {
                 label.push_str(" (reference)");
             }
@@ -389,6 +418,48 @@ pub fn rows(runs: &[RunResult]) -> Vec<Row> {
             }
         })
         .collect()
+}
+
+/// The fractions of its budget after which a fine-tune's return is shown.
+pub const BUDGET_POINTS: [f64; 3] = [0.1, 0.5, 1.0];
+
+/// A run's return after fraction `f` of its budget of `episodes` rounds: the mean over the
+/// tenth of the budget that ends there (one round at least); none before the run got there.
+pub fn return_at(returns: &[f64], episodes: usize, f: f64) -> Option<f64> {
+    let end = ((episodes as f64 * f).round() as usize).max(1);
+    let window = returns.get(end.saturating_sub((episodes / 10).max(1))..end)?;
+    Some(window.iter().sum::<f64>() / window.len() as f64)
+}
+
+/// The fine-tunes of `runs` (from-scratch runs among them) as a table: a row per group (as
+/// [`groups`] makes them), each run's return after 10 %, 50 % and 100 % of its budget, mean ±
+/// the sample standard deviation over the row's runs. None without a fine-tune.
+pub fn finetune_markdown(runs: &[RunResult]) -> Option<String> {
+    let tunes: Vec<&RunResult> = runs.iter().filter(|r| r.cfg.finetune.is_some()).collect();
+    if tunes.is_empty() {
+        return None;
+    }
+    let made: Vec<(&TrainConfig, &Provenance)> = tunes.iter().map(|r| (&r.cfg, &r.provenance)).collect();
+    let points: Vec<String> = BUDGET_POINTS.iter().map(|f| format!("return at {:.0} %", f * 100.0)).collect();
+    let mut s = format!("| env | fine-tune | runs | episodes | {} |\n|{}\n", points.join(" | "), "---|".repeat(7));
+    for (env, label, members) in groups(&made) {
+        let g: Vec<&RunResult> = members.iter().map(|&i| tunes[i]).collect();
+        let cells: Vec<String> = BUDGET_POINTS
+            .iter()
+            .map(|&f| {
+                let at: Vec<f64> = g.iter().filter_map(|r| return_at(&r.returns, r.cfg.episodes, f)).collect();
+                match at.len() {
+                    0 => "—".into(),
+                    n if n < g.len() => {
+                        format!("{} ({n} of {} runs there)", shown(Spread::of(at.into_iter())), g.len())
+                    }
+                    _ => shown(Spread::of(at.into_iter())),
+                }
+            })
+            .collect();
+        s.push_str(&format!("| {env} | {label} | {} | {} | {} |\n", g.len(), g[0].cfg.episodes, cells.join(" | ")));
+    }
+    Some(s)
 }
 
 /// A figure as the table shows it: the mean ± the sample standard deviation over the row's

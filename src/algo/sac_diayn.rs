@@ -67,6 +67,10 @@ pub struct AgentConfig {
     /// Target critics (SAC v2) or a state-value network (SAC v1).
     #[serde(default)]
     pub learner: Learner,
+    /// Learn from the environment's reward (the batch's `reward`) instead of DIAYN's
+    /// pseudo-reward, the discriminator left as it is: a fine-tune's agent.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub task_reward: bool,
 }
 
 /// How the critics' target is made.
@@ -120,6 +124,8 @@ pub struct Batch<T> {
     pub skill: T,
     /// 1 where the episode terminated at s' (not on truncation).
     pub done: T,
+    /// The environment's reward, for an agent that learns from it (a fine-tune's).
+    pub reward: Option<T>,
 }
 
 /// The skills in play when an update runs.
@@ -326,20 +332,25 @@ impl<B: Backend> Agent<B> {
     ) -> UpdateStats<B::Tensor> {
         let inputs = self.inputs(be, batch);
 
-        // DIAYN pseudo-reward, scored by the current discriminator and the current n.
-        let scored = self.pseudo_reward(be, batch, skills);
+        // DIAYN pseudo-reward, scored by the current discriminator and the current n; a
+        // fine-tune learns from the environment's reward and leaves the discriminator be.
+        let scored = (!self.cfg.task_reward).then(|| self.pseudo_reward(be, batch, skills));
+        let reward = match &scored {
+            Some(scored) => &scored.reward,
+            None => batch.reward.as_ref().expect("a fine-tune's batches hold the environment's reward"),
+        };
 
         let pass = self.actor_pass(be, &inputs, noise);
 
         let (critic_loss, actor_loss) = match self.cfg.learner {
             Learner::SacV2 => {
-                let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, &scored.reward);
+                let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, reward);
                 self.critic_opt.step(be, &mut self.critic.params, &grads);
                 let actor = self.actor_grads(be, &inputs, &pass);
                 self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
                 (critic_loss, actor.loss)
             }
-            Learner::SacV1 => self.value_learner_step(be, batch, &inputs, &pass, &scored.reward),
+            Learner::SacV1 => self.value_learner_step(be, batch, &inputs, &pass, reward),
         };
 
         // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
@@ -348,15 +359,22 @@ impl<B: Backend> Agent<B> {
             self.alpha_opt.step(be, std::slice::from_mut(&mut self.log_alpha), &[grad]);
         }
 
+        let reward_mean = be.mean(reward);
         // The discriminator learns from s' (whose forward pass scored the reward) or from s.
-        let (disc_loss, grads) = match self.cfg.disc_input {
-            DiscInput::Next => self.disc_grads(be, batch, &scored.logits, &scored.cache, skills),
-            DiscInput::Current => {
-                let (logits, cache) = self.disc.forward_cached(be, &batch.obs);
-                self.disc_grads(be, batch, &logits, &cache, skills)
+        let disc_loss = match (&scored, self.cfg.disc_input) {
+            (None, _) => be.zeros(be.shape(&reward_mean)),
+            (Some(scored), input) => {
+                let (loss, grads) = match input {
+                    DiscInput::Next => self.disc_grads(be, batch, &scored.logits, &scored.cache, skills),
+                    DiscInput::Current => {
+                        let (logits, cache) = self.disc.forward_cached(be, &batch.obs);
+                        self.disc_grads(be, batch, &logits, &cache, skills)
+                    }
+                };
+                self.disc_opt.step(be, &mut self.disc.params, &grads);
+                loss
             }
         };
-        self.disc_opt.step(be, &mut self.disc.params, &grads);
 
         // Target networks follow slowly.
         let tau = self.cfg.tau;
@@ -367,8 +385,6 @@ impl<B: Backend> Agent<B> {
             value.target.polyak_towards(be, &value.net, tau);
         }
         self.updates += 1;
-
-        let reward_mean = be.mean(&scored.reward);
         UpdateStats { critic_loss, actor_loss, disc_loss, reward_mean }
     }
 

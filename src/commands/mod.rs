@@ -3,6 +3,7 @@
 
 pub mod bench;
 mod devices;
+mod finetune;
 pub mod grid;
 pub mod render;
 mod report;
@@ -11,6 +12,7 @@ mod table;
 mod train;
 
 pub use devices::devices;
+pub use finetune::finetune;
 pub use report::report;
 
 /// `iterdiayn-gpu plot`.

@@ -104,7 +104,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             page.push_str("<p>No checkpoint yet, so no videos.</p>\n");
         }
         let config =
-            std::fs::read_to_string(dir.join("config.toml")).map_err(Error::io("read", dir.join("config.toml")))?;
+            crate::files::read_text(dir.join("config.toml")).map_err(Error::io("read", dir.join("config.toml")))?;
         let _ = writeln!(page, "<details><summary>settings</summary><pre>{}</pre></details>", escape(&config));
     }
     page.push_str("</body></html>\n");

@@ -70,7 +70,7 @@ impl Trained {
 
 /// Read a CSV of actions: one row per step, one column per action value, an optional header.
 pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
-    let text = std::fs::read_to_string(path).map_err(Error::io("read the actions file", path))?;
+    let text = crate::files::read_text(path).map_err(Error::io("read the actions file", path))?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let parsed: std::result::Result<Vec<f32>, _> = line.split(',').map(|v| v.trim().parse::<f32>()).collect();

@@ -23,8 +23,18 @@ pub fn table(args: &TableArgs) -> Result<()> {
         }
         runs.push(r);
     }
+    // Fine-tunes have a table of their own: one skill's return as its budget is spent.
+    let (tunes, runs): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.cfg.finetune.is_some());
     let rows = crate::report::rows(&runs);
-    print!("{}", crate::report::markdown(&rows));
+    if !runs.is_empty() || tunes.is_empty() {
+        print!("{}", crate::report::markdown(&rows));
+    }
+    if let Some(table) = crate::report::finetune_markdown(&tunes) {
+        let gap = if runs.is_empty() { "" } else { "\n" };
+        print!(
+            "{gap}Fine-tunes on the environment's reward: each run's mean return over the tenth of its budget before each point.\n\n{table}"
+        );
+    }
     if args.per_skill {
         print!(
             "\nEach skill's mean return over {} evaluation episodes:\n\n{}",

@@ -18,7 +18,12 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     if let Some(dir) = &args.resume {
         return resume(&args.cfg, dir);
     }
-    let cfg = &args.cfg;
+    start(&args.cfg)
+}
+
+/// Check `cfg`, choose its device, make its run directories and train them (as `train` does,
+/// and `finetune` once it has set the fine-tune up).
+pub(crate) fn start(cfg: &TrainConfig) -> Result<()> {
     cfg.validate()?;
     // Catch a bad environment name before anything is written.
     iterdiayn_envs::spec(&cfg.env)?;

@@ -25,6 +25,7 @@ use crate::algo::{Agent, AgentConfig};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
+use crate::files;
 
 /// The checkpoint format this build writes. It also reads format 2 (parameters named by their
 /// index) and format 1 (besides, no resume state and no moments of log α) for evaluation.
@@ -79,8 +80,9 @@ pub struct CheckpointState {
     #[serde(default)]
     pub layout: String,
     /// Each tensor's checksum (FNV-1a, 64 bits, of its little-endian bytes, in hex), filled in by
-    /// [`save`]: a tensor whose bytes changed on disk is refused by name. Absent in checkpoints
-    /// written before it, which load unchecked.
+    /// [`save`]: a tensor whose bytes changed on disk is refused by name. Under `replay.bin`, the
+    /// [`ReplaySum`](super::resume::ReplaySum) of the transitions the checkpoint needs from that
+    /// file. Absent in checkpoints written before them, which load unchecked.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub checksums: BTreeMap<String, String>,
 }
@@ -188,10 +190,9 @@ pub fn save<B: Backend>(
             Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b).map_err(|e| Error::Checkpoint(e.to_string()))?))
         })
         .collect::<Result<Vec<_>>>()?;
-    let state = &CheckpointState {
-        checksums: named.iter().map(|(n, _, b)| (n.clone(), checksum(b))).collect(),
-        ..state.clone()
-    };
+    let mut state = state.clone();
+    state.checksums.extend(named.iter().map(|(n, _, b)| (n.clone(), checksum(b))));
+    let state = &state;
     let json = serde_json::to_string(state).expect("checkpoint state serialises");
     // One entry: safetensors writes a map's entries in no fixed order.
     let metadata = HashMap::from([("state".to_string(), json)]);
@@ -202,7 +203,7 @@ pub fn save<B: Backend>(
     // JSON waiting in `checkpoint.json.tmp`; `load_with` accepts that pair.
     let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
     let (json_path, pending) = (dir.join("checkpoint.json"), dir.join(PENDING_JSON));
-    std::fs::write(&pending, &json).map_err(Error::io("write", &pending))?;
+    files::write(&pending, &json).map_err(Error::io("write", &pending))?;
     write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
     std::fs::rename(&pending, &json_path).map_err(Error::io("rename into place", &json_path))
 }
@@ -217,21 +218,51 @@ const PENDING_JSON: &str = "checkpoint.json.tmp";
 pub fn saved_rounds(dir: &Path) -> Option<usize> {
     let rounds = |state: &serde_json::Value| state["rounds"].as_u64().map(|r| r as usize);
     let recorded = || -> Option<serde_json::Value> {
-        use std::io::Read;
-        let mut file = std::fs::File::open(dir.join("checkpoint.safetensors")).ok()?;
-        let mut len = [0u8; 8];
-        file.read_exact(&mut len).ok()?;
-        // safetensors: the header's length in eight little-endian bytes, then the header (JSON).
-        let mut header = vec![0u8; usize::try_from(u64::from_le_bytes(len)).ok().filter(|&n| n < 1 << 26)?];
-        file.read_exact(&mut header).ok()?;
-        let header: serde_json::Value = serde_json::from_slice(&header).ok()?;
+        let (mut file, len) = files::open(&dir.join("checkpoint.safetensors")).ok()?;
+        let (header, _) = weights_header(&mut file, len).ok()?;
         serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
     };
     if let Some(state) = recorded() {
         return rounds(&state);
     }
-    let text = std::fs::read(dir.join("checkpoint.json")).ok()?;
+    let text = files::read(dir.join("checkpoint.json"), STATE_LIMIT).ok()?;
     rounds(&serde_json::from_slice(&text).ok()?)
+}
+
+/// The most a checkpoint's JSON (its state, and the safetensors header that repeats it) may hold.
+const STATE_LIMIT: u64 = 1 << 28;
+
+/// The header of a safetensors file of `len` bytes, read from its start, and the length its
+/// tensors' offsets give the whole file.
+fn weights_header(file: &mut std::fs::File, len: u64) -> std::io::Result<(serde_json::Value, u64)> {
+    use std::io::{Error as IoError, ErrorKind, Read};
+    let short = |why: String| IoError::new(ErrorKind::InvalidData, why);
+    let mut n = [0u8; 8];
+    file.read_exact(&mut n).map_err(|_| short(format!("it holds {len} bytes, too few for a header")))?;
+    // safetensors: the header's length in eight little-endian bytes, then the header (JSON).
+    let n = u64::from_le_bytes(n);
+    if n > STATE_LIMIT || n > len.saturating_sub(8) {
+        return Err(short(format!("its header claims {n} bytes of the {len} it holds")));
+    }
+    let mut header = vec![0u8; n as usize];
+    file.read_exact(&mut header)?;
+    let header: serde_json::Value =
+        serde_json::from_slice(&header).map_err(|e| short(format!("its header is not JSON ({e})")))?;
+    let end =
+        header.as_object().into_iter().flatten().filter_map(|(_, t)| t["data_offsets"][1].as_u64()).max().unwrap_or(0);
+    Ok((header, 8 + n + end))
+}
+
+/// The bytes of the weights file at `path`, refused where its length is not the one its header
+/// gives (a file cut short, grown, or a device).
+fn read_weights(path: &Path) -> std::io::Result<Vec<u8>> {
+    let (mut file, len) = files::open(path)?;
+    let (_, want) = weights_header(&mut file, len)?;
+    if want != len {
+        let why = format!("it holds {len} bytes where its header says {want}");
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, why));
+    }
+    files::read(path, len)
 }
 
 /// Read the checkpoint in `dir` back into a fresh agent on `be`.
@@ -243,18 +274,52 @@ pub fn load<B: Backend>(be: &B, dir: &Path) -> Result<(Agent<B>, CheckpointState
 /// Refused: a state that does not fit its weights or its settings, and values that are not
 /// finite.
 pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result<Loaded<B>> {
+    load_from(be, &CheckpointBytes::read(dir)?, dir, extra_names)
+}
+
+/// A checkpoint's files as read from its folder, before anything in them is trusted.
+pub struct CheckpointBytes {
+    /// `checkpoint.json` (or, where a first save stopped between its two renames, the JSON
+    /// waiting in `checkpoint.json.tmp`).
+    pub json: Vec<u8>,
+    /// `checkpoint.json.tmp`, where there is one.
+    pub pending: Option<Vec<u8>>,
+    /// `checkpoint.safetensors`.
+    pub weights: Vec<u8>,
+}
+
+/// A checkpoint refused: which of its files, and why.
+fn unusable(path: &Path, why: impl std::fmt::Display) -> Error {
+    Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", path.display()))
+}
+
+impl CheckpointBytes {
+    /// The files of the checkpoint in `dir`: regular files, the weights of the length their
+    /// header gives.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let pending = files::read(dir.join(PENDING_JSON), STATE_LIMIT);
+        let json = match (files::read(dir.join("checkpoint.json"), STATE_LIMIT), &pending) {
+            (Ok(json), _) => json,
+            (Err(_), Ok(waiting)) => waiting.clone(),
+            (Err(e), Err(_)) => return Err(unusable(&dir.join("checkpoint.json"), e)),
+        };
+        let weights = read_weights(&dir.join("checkpoint.safetensors"))
+            .map_err(|e| unusable(&dir.join("checkpoint.safetensors"), e))?;
+        Ok(Self { json, pending: pending.ok(), weights })
+    }
+}
+
+/// A checkpoint read from its files' bytes (those of the folder `dir`, which errors name) into
+/// a fresh agent on `be`, with the extra tensors named. Any bytes at all are refused with a
+/// sentence or loaded, never a panic.
+pub fn load_from<B: Backend>(be: &B, files: &CheckpointBytes, dir: &Path, extra_names: &[&str]) -> Result<Loaded<B>> {
     let json_path = dir.join("checkpoint.json");
     let weights_path = dir.join("checkpoint.safetensors");
-    let bad =
-        |what: &Path, why: String| Error::Checkpoint(format!("{} is not a usable checkpoint: {why}", what.display()));
-    // A first save stopped between its two renames left its JSON waiting, none in place.
-    let text = std::fs::read(&json_path)
-        .or_else(|e| std::fs::read(dir.join(PENDING_JSON)).map_err(|_| e))
-        .map_err(|e| bad(&json_path, e.to_string()))?;
-    let json: serde_json::Value = serde_json::from_slice(&text).map_err(|e| bad(&json_path, e.to_string()))?;
-    let bytes = std::fs::read(&weights_path).map_err(|e| bad(&weights_path, e.to_string()))?;
-    let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
-    let tensors = SafeTensors::deserialize(&bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
+    let bad = |what: &Path, why: String| unusable(what, why);
+    let json: serde_json::Value = serde_json::from_slice(&files.json).map_err(|e| bad(&json_path, e.to_string()))?;
+    let bytes = &files.weights;
+    let (_, meta) = SafeTensors::read_metadata(bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
+    let tensors = SafeTensors::deserialize(bytes).map_err(|e| bad(&weights_path, e.to_string()))?;
     // The weights file's own record of the state is the one that counts; the JSON must agree.
     let recorded = meta.metadata().as_ref().and_then(|m| m.get("state"));
     let state_value = match recorded {
@@ -262,11 +327,8 @@ pub fn load_with<B: Backend>(be: &B, dir: &Path, extra_names: &[&str]) -> Result
             let v: serde_json::Value = serde_json::from_str(s).map_err(|e| bad(&weights_path, e.to_string()))?;
             // A JSON waiting to be renamed is the one a save stopped between its two renames
             // was about to put in place.
-            let pending = || {
-                let text = std::fs::read(dir.join(PENDING_JSON)).ok()?;
-                serde_json::from_slice::<serde_json::Value>(&text).ok()
-            };
-            if v != json && pending().as_ref() != Some(&v) {
+            let pending = files.pending.as_ref().and_then(|t| serde_json::from_slice::<serde_json::Value>(t).ok());
+            if v != json && pending.as_ref() != Some(&v) {
                 return Err(bad(
                     &json_path,
                     "it does not match the state recorded in checkpoint.safetensors (edited by hand, or from another run)".into(),

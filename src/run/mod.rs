@@ -9,7 +9,7 @@ pub mod resume;
 pub mod signals;
 pub mod tensorboard;
 
-use std::fs::{File, OpenOptions};
+use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -68,7 +68,7 @@ pub struct RunDir {
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    let written = std::fs::write(&tmp, contents)
+    let written = crate::files::write(&tmp, contents)
         .map_err(Error::io("write", &tmp))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(Error::io("rename into place", path)));
     if written.is_err() {
@@ -99,7 +99,7 @@ fn is_run_file(name: &str) -> bool {
 /// Only the run's own files go, then the folder if that leaves it empty; a run with anything
 /// to keep is left as it is. Whether it was removed.
 pub fn discard_if_unstarted(path: &Path) -> bool {
-    let rounds = std::fs::read_to_string(path.join("metrics.csv")).map_or(0, |m| m.lines().count().saturating_sub(1));
+    let rounds = crate::files::read_text(path.join("metrics.csv")).map_or(0, |m| m.lines().count().saturating_sub(1));
     if rounds > 0 || path.join("checkpoint.safetensors").exists() {
         return false;
     }
@@ -114,7 +114,11 @@ pub fn discard_if_unstarted(path: &Path) -> bool {
 
 /// The default run folder `runs/<env>__<method>__<seed>__<UTC time>`.
 pub fn default_dir(cfg: &TrainConfig) -> PathBuf {
-    let method = format!("{:?}", cfg.method).to_lowercase();
+    let method = match &cfg.finetune {
+        Some(ft) if ft.from_scratch => format!("scratch-{}", ft.skill),
+        Some(ft) => format!("finetune-{}", ft.skill),
+        None => format!("{:?}", cfg.method).to_lowercase(),
+    };
     PathBuf::from("runs").join(format!("{}__{}__{}__{}", cfg.env, method, cfg.seed, utc_stamp()))
 }
 
@@ -174,7 +178,7 @@ impl RunDir {
     fn open(path: &Path, lengths: FileLengths, events: Option<Option<u64>>) -> Result<Self> {
         let open = |name: &str, len: Option<u64>| -> Result<(BufWriter<File>, u64)> {
             let p = path.join(name);
-            let f = OpenOptions::new().create(true).append(true).open(&p).map_err(Error::io("open", &p))?;
+            let f = crate::files::append(&p).map_err(Error::io("open", &p))?;
             let held = f.metadata().map_err(Error::io("read", &p))?.len();
             let Some(len) = len else { return Ok((BufWriter::new(f), held)) };
             if held < len {

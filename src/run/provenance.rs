@@ -115,7 +115,7 @@ impl Provenance {
     /// before the record existed), an error for one that cannot be read.
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(PROVENANCE_FILE);
-        match std::fs::read_to_string(&path) {
+        match crate::files::read_text(&path) {
             Ok(text) => toml::from_str(&text).map_err(|e| {
                 Error::Config(format!("{} is not a record this version reads: {}", path.display(), e.message().trim()))
             }),

@@ -12,7 +12,8 @@
 //!   actions taken since: replaying them rebuilds MuJoCo's physics, the rapier world or the car
 //!   exactly, because every environment here steps deterministically from its reset.
 
-use std::fs::{File, OpenOptions};
+use std::collections::VecDeque;
+use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
@@ -119,7 +120,7 @@ impl<'a> ReplayFile<'a> {
         let path = self.file_path();
         let new = Self::row_bytes(rows);
         let row = 4 * self.width as u64;
-        let existing = match OpenOptions::new().read(true).write(true).open(&path) {
+        let existing = match crate::files::update(&path) {
             Ok(mut f) => Some((self.extent(&mut f)?, f)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(e) => return Err(Error::io("open", &path)(e)),
@@ -151,7 +152,7 @@ impl<'a> ReplayFile<'a> {
         if from == to {
             return Ok(Vec::new());
         }
-        let mut file = File::open(&path).map_err(Error::io("open the replay buffer's file", &path))?;
+        let (mut file, _) = crate::files::open(&path).map_err(Error::io("open the replay buffer's file", &path))?;
         let (first, held) = self.extent(&mut file)?;
         if from < first || to > first + held {
             return Err(Error::Checkpoint(format!(
@@ -165,6 +166,51 @@ impl<'a> ReplayFile<'a> {
         file.seek(SeekFrom::Start(HEADER + (from - first) * row)).map_err(Error::io("read", &path))?;
         file.read_exact(&mut bytes).map_err(Error::io("read", &path))?;
         Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+}
+
+/// A checksum of the transitions a replay ring holds, kept as they are added: the wrapping sum
+/// over the rows held of FNV-1a (64 bits) of each row's index then its little-endian values, so
+/// a row that changed, moved or went missing in `replay.bin` changes it. A checkpoint records it
+/// (under `replay.bin` in its checksums) for the rows it needs.
+#[derive(Debug, Clone)]
+pub struct ReplaySum {
+    capacity: usize,
+    hashes: VecDeque<u64>,
+    sum: u64,
+}
+
+impl ReplaySum {
+    /// Nothing held yet, in a ring of `capacity` transitions.
+    pub fn new(capacity: usize) -> Self {
+        Self { capacity, hashes: VecDeque::new(), sum: 0 }
+    }
+
+    /// The sum of a ring of `capacity` holding `rows` (each `width` wide), the first of them
+    /// transition `first`.
+    pub fn of(capacity: usize, first: u64, rows: &[f32], width: usize) -> Self {
+        let mut sum = Self::new(capacity);
+        sum.add(first, rows, width);
+        sum
+    }
+
+    /// Add `rows`, the first of them transition `first`; the oldest leave past the capacity.
+    pub fn add(&mut self, first: u64, rows: &[f32], width: usize) {
+        for (i, row) in rows.chunks_exact(width).enumerate() {
+            let bytes = (first + i as u64).to_le_bytes().into_iter().chain(row.iter().flat_map(|x| x.to_le_bytes()));
+            let hash = bytes.fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+            self.hashes.push_back(hash);
+            self.sum = self.sum.wrapping_add(hash);
+            if self.hashes.len() > self.capacity {
+                let gone = self.hashes.pop_front().expect("more than the capacity");
+                self.sum = self.sum.wrapping_sub(gone);
+            }
+        }
+    }
+
+    /// The sum in hex.
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.sum)
     }
 }
 
@@ -198,6 +244,15 @@ mod tests {
         // Staged rows that start after the last checkpoint's end start the file again.
         file.save(9, 20, &rows(20, 24), cap).unwrap();
         assert_eq!(file.read(20, 24).unwrap(), rows(20, 24));
+        // The ring's sum is the sum of the rows it holds, whichever way they came.
+        let mut kept = ReplaySum::new(cap);
+        kept.add(0, &rows(0, 5), 2);
+        kept.add(5, &rows(5, 9), 2);
+        assert_eq!(kept.hex(), ReplaySum::of(cap, 5, &rows(5, 9), 2).hex());
+        assert_ne!(kept.hex(), ReplaySum::of(cap, 4, &rows(5, 9), 2).hex(), "rows moved");
+        let mut edited = rows(5, 9);
+        edited[3] = f32::from_bits(edited[3].to_bits() ^ 1);
+        assert_ne!(kept.hex(), ReplaySum::of(cap, 5, &edited, 2).hex(), "a value changed");
         // Another width is not this run's file.
         assert!(ReplayFile::new(dir.path(), 3).read(20, 21).is_err());
     }

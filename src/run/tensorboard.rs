@@ -35,7 +35,7 @@ impl EventWriter {
             }
             stamp += 1;
         };
-        let file = File::create(&path).map_err(Error::io("create", &path))?;
+        let file = crate::files::create(&path).map_err(Error::io("create", &path))?;
         let mut w = Self { path, out: BufWriter::new(file) };
         let mut version = event(now, 0);
         string_field(&mut version, 3, "brain.Event:2");

@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::{Seeds, Stream};
 use crate::run::checkpoint::{self, CheckpointState, Extra, FORMAT};
-use crate::run::resume::{ReplayFile, ResumeState};
+use crate::run::resume::{ReplayFile, ReplaySum, ResumeState};
 use crate::run::RunDir;
 
 /// Everything a training run holds between iterations: P runs side by side (`--runs`), one
@@ -49,6 +49,8 @@ pub struct Trainer<B: Backend> {
     staged: Vec<Staged>,
     /// Each run's transitions added when its last checkpoint was written.
     saved_added: Vec<u64>,
+    /// Each run's checksum of the transitions its ring holds.
+    replay_sums: Vec<ReplaySum>,
     /// Rounds that ended past `--episodes` in each run's last iteration (see
     /// [`ResumeState::pending_rounds`]).
     pending: Vec<RunIteration>,
@@ -98,7 +100,7 @@ impl<B: Backend> Trainer<B> {
         let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
         let venv = VecEnv::of_runs(&cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
-        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: cfg.finetune.is_some() };
         let seeds = Seeds::of(&seeds);
         let agent_cfg = AgentConfig {
             seed: seeds.run(0),
@@ -114,7 +116,12 @@ impl<B: Backend> Trainer<B> {
                 )));
             }
         }
-        let agent = Agent::new(&be, agent_cfg);
+        let mut agent = Agent::new(&be, agent_cfg);
+        for (p, run) in runs.iter().enumerate() {
+            if let Some(ft) = &run.cfg.finetune {
+                crate::finetune::start_from(&be, &mut agent, p, ft)?;
+            }
+        }
         let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?.drawing(cfg.replay_draw());
         let skills = Skills::new(&be, runs.iter().map(RunState::skill_count).collect());
         Ok(Self {
@@ -131,6 +138,7 @@ impl<B: Backend> Trainer<B> {
             last_stats: None,
             staged: (0..cfg.runs).map(|_| Staged { from: 0, rows: Vec::new() }).collect(),
             saved_added: vec![0; cfg.runs],
+            replay_sums: (0..cfg.runs).map(|_| ReplaySum::new(cfg.buffer_size)).collect(),
             pending: (0..cfg.runs).map(|_| RunIteration::default()).collect(),
         })
     }
@@ -155,7 +163,7 @@ impl<B: Backend> Trainer<B> {
         let mut venv =
             VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
-        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim() };
+        let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: cfg.finetune.is_some() };
         if loaded.agent.cfg != cfg.agent_config(layout.obs_dim, layout.act_dim) {
             return Err(bad("its networks were made with other settings than the run's".into()));
         }
@@ -182,6 +190,13 @@ impl<B: Backend> Trainer<B> {
         let added = resume.replay.added;
         let held = added.min(cfg.buffer_size as u64);
         let rows = ReplayFile::new(dir, layout.width()).read(added - held, added)?;
+        let replay_sum = ReplaySum::of(cfg.buffer_size, added - held, &rows, layout.width());
+        if loaded.state.checksums.get("replay.bin").is_some_and(|want| *want != replay_sum.hex()) {
+            return Err(bad(format!(
+                "replay.bin does not match its checksum in the checkpoint (transitions {}..{added} were damaged or edited)",
+                added - held
+            )));
+        }
         replay.restore(&be, resume.replay, &rows)?;
         let skills = Skills::new(&be, vec![run.skill_count()]);
         let pending =
@@ -200,6 +215,7 @@ impl<B: Backend> Trainer<B> {
             last_stats: None,
             staged: vec![Staged { from: added, rows: Vec::new() }],
             saved_added: vec![added],
+            replay_sums: vec![replay_sum],
             pending: vec![pending],
         };
         Ok((t, resume))
@@ -387,9 +403,12 @@ impl<B: Backend> Trainer<B> {
     /// [`Layout::push`](crate::replay::Layout::push)) to every run's replay ring, and keep them
     /// for its next checkpoint's `replay.bin` (no more than its ring holds).
     pub fn add_transitions(&mut self, rows: &[f32]) {
+        let first = self.replay.position().added;
         self.replay.extend(&self.be, rows);
         let (w, capacity) = (self.layout.width(), self.replay.capacity());
-        for (staged, run_rows) in self.staged.iter_mut().zip(rows.chunks(rows.len() / self.runs.len())) {
+        let per_run = rows.chunks(rows.len() / self.runs.len());
+        for ((staged, sum), run_rows) in self.staged.iter_mut().zip(&mut self.replay_sums).zip(per_run) {
+            sum.add(first, run_rows, w);
             staged.rows.extend_from_slice(run_rows);
             let held = staged.rows.len() / w;
             if held > 2 * capacity {
@@ -430,7 +449,7 @@ impl<B: Backend> Trainer<B> {
             ],
             resume: Some(resume),
             layout: checkpoint::LAYOUT.into(),
-            checksums: Default::default(),
+            checksums: [("replay.bin".to_string(), self.replay_sums[p].hex())].into(),
         }
     }
 

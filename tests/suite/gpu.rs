@@ -874,6 +874,7 @@ fn to_batch<B: Backend>(
         next_obs: up(2, obs),
         skill: up(3, 1),
         done: up(4, 1),
+        reward: None,
     }
 }
 

@@ -207,6 +207,7 @@ fn small_agent_of(auto_alpha: bool, learner: Learner) -> (Agent<Be>, Batch<T>) {
         init: Default::default(),
         disc_input: Default::default(),
         learner,
+        task_reward: false,
     };
     let mut agent = Agent::new(&be, cfg);
     // Targets differ from the networks they follow, as they do after a few updates.
@@ -224,6 +225,7 @@ fn small_agent_of(auto_alpha: bool, learner: Learner) -> (Agent<Be>, Batch<T>) {
         next_obs: random([p, rows, 3], 22, 1.0),
         skill: T { data: (0..p * rows).map(|i| (i % 3) as f64).collect(), shape: [p, rows, 1] },
         done: T { data: (0..p * rows).map(|i| if i % 5 == 0 { 1.0 } else { 0.0 }).collect(), shape: [p, rows, 1] },
+        reward: None,
     };
     (agent, batch)
 }

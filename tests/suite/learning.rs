@@ -70,7 +70,7 @@ fn the_step_limit_is_stored_as_done_only_when_asked() {
         }
         args.extend(extra);
         crate::common::ok(&crate::common::tiny(&dir, &args));
-        let layout = Layout { obs_dim: 2, act_dim: 1 };
+        let layout = Layout { obs_dim: 2, act_dim: 1, reward: false };
         let rows = ReplayFile::new(&dir, layout.width()).read(0, 30).unwrap();
         let done: Vec<bool> = rows.chunks(layout.width()).map(|r| r[layout.width() - 1] == 1.0).collect();
         assert_eq!(done.len(), 30, "{rule}");
@@ -84,7 +84,7 @@ fn the_step_limit_is_stored_as_done_only_when_asked() {
     let limit = own.to_string();
     let args = ["--max-episode-steps", &limit, "--episodes", "1", "--envs", "1", "--rules", "reference"];
     crate::common::ok(&crate::common::tiny(&dir, &args));
-    let layout = Layout { obs_dim: 2, act_dim: 1 };
+    let layout = Layout { obs_dim: 2, act_dim: 1, reward: false };
     let rows = ReplayFile::new(&dir, layout.width()).read(0, own as u64).unwrap();
     let done: Vec<usize> =
         rows.chunks(layout.width()).enumerate().filter(|(_, r)| r[layout.width() - 1] == 1.0).map(|(i, _)| i).collect();

@@ -5,9 +5,11 @@
 mod common;
 
 mod cli;
+mod finetune;
 mod gpu;
 mod gradients;
 mod grid;
+mod hostile;
 mod learning;
 mod methods;
 mod parity;

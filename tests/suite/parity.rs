@@ -102,6 +102,7 @@ fn our_updates<F: Real>() -> Vec<Weights> {
         init: Init::HeXavier,
         disc_input: DiscInput::Current,
         learner: Learner::SacV1,
+        task_reward: false,
     };
     let mut agent = Agent::new(be, cfg);
     for (net, params) in networks(&mut agent) {
@@ -121,6 +122,7 @@ fn our_updates<F: Real>() -> Vec<Weights> {
                 next_obs: part("next_obs"),
                 skill: part("skill"),
                 done: part("done"),
+                reward: None,
             };
             agent.update_with_noise(be, &batch, &skills, &part("noise"));
             let mut weights = Weights::new();

@@ -24,6 +24,7 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         init: Default::default(),
         disc_input: Default::default(),
         learner: Default::default(),
+        task_reward: false,
     }
 }
 
@@ -45,7 +46,7 @@ pub fn update_fixture<B: Backend>(
 /// [`update_fixture`] for an agent of `cfg`.
 pub fn update_fixture_of<B: Backend>(be: &B, cfg: AgentConfig, batch: usize) -> (Agent<B>, Replay<B>) {
     let (obs_dim, act_dim, skills, runs) = (cfg.obs_dim, cfg.act_dim, cfg.max_skills, cfg.runs);
-    let layout = Layout { obs_dim, act_dim };
+    let layout = Layout { obs_dim, act_dim, reward: false };
     let agent = Agent::new(be, cfg);
     let size = 4 * batch;
     let mut replay = Replay::new(be, layout, size, runs, iterdiayn_gpu::rng::Seeds::From(0))
@@ -59,7 +60,7 @@ pub fn update_fixture_of<B: Backend>(be: &B, cfg: AgentConfig, batch: usize) -> 
             let obs: Vec<f32> = (0..obs_dim as u64).map(r).collect();
             let act: Vec<f32> = (0..act_dim as u64).map(|j| r(20 + j).tanh()).collect();
             let next: Vec<f32> = (0..obs_dim as u64).map(|j| r(40 + j)).collect();
-            layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false);
+            layout.push(&mut rows, &obs, &act, &next, (t % skills as u64) as usize, false, 0.0);
         }
     }
     replay.extend(be, &rows);

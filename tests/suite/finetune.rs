@@ -1,0 +1,212 @@
+//! Fine-tunes: a skill of a run trained further on the environment's reward. Its first action is
+//! the source skill's; from scratch differs from it only in the starting weights; `--skill best`
+//! takes the best score it records; it learns from the environment's reward; it resumes byte for
+//! byte; bad sources get one sentence.
+
+use std::path::{Path, PathBuf};
+
+use iterdiayn_gpu::algo::{Agent, Batch};
+use iterdiayn_gpu::backend::{Backend, CpuBackend};
+use iterdiayn_gpu::config::{Critics, FineTune, TrainConfig};
+use iterdiayn_gpu::run::checkpoint;
+use iterdiayn_gpu::train::Trainer;
+
+use crate::common::{assert_same_files, ok, read, run, tiny};
+
+/// A tiny skill discovery run (3 skills of 5) to fine-tune, trained once for this file.
+fn source() -> &'static Path {
+    static RUN: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        ok(&tiny(&dir.path().join("run"), &["--device", "cpu"]));
+        dir
+    })
+    .path()
+    .join("run")
+    .leak()
+}
+
+/// The source's settings set up as a fine-tune of `skill` (as `finetune` sets them), `runs` side
+/// by side.
+fn finetune_config(skill: usize, critics: Critics, from_scratch: bool, runs: usize) -> TrainConfig {
+    let mut cfg = TrainConfig::load(&source().join("config.toml")).unwrap();
+    cfg.method = iterdiayn_gpu::config::Method::Baseline;
+    cfg.runs = runs;
+    cfg.out = None;
+    cfg.finetune = Some(FineTune {
+        source: source().to_path_buf(),
+        skill,
+        critics,
+        source_alpha: !from_scratch,
+        from_scratch,
+        select_episodes: 0,
+        selection: Vec::new(),
+    });
+    cfg
+}
+
+fn params<B: Backend>(be: &B, nets: &[&[B::Tensor]]) -> Vec<Vec<f32>> {
+    nets.iter().flat_map(|n| n.iter().map(|t| be.download(t))).collect()
+}
+
+#[test]
+fn the_first_action_is_the_source_skills_action() {
+    let be = CpuBackend::<f32>::new();
+    let (src, _) = checkpoint::load(&be, source()).unwrap();
+    let od = src.cfg.obs_dim;
+    let obs: Vec<f32> = (0..4 * od).map(|i| (i as f32 * 0.37).sin()).collect();
+    let mean = |agent: &Agent<CpuBackend<f32>>, runs: usize, skill: usize| {
+        let o = be.upload(&obs.repeat(runs), [runs, 4, od]);
+        be.download(&agent.act_mean(&be, &o, &be.upload(&vec![skill as f32; 4 * runs], [runs, 4, 1])))
+    };
+    for (skill, runs) in [(2, 1), (1, 2)] {
+        let t = Trainer::new(&finetune_config(skill, Critics::Fresh, false, runs), be).unwrap();
+        let want = mean(&src, 1, skill);
+        assert_eq!(mean(&t.agent, runs, skill), want.repeat(runs), "skill {skill}, {runs} runs side by side");
+        let scratch = Trainer::new(&finetune_config(skill, Critics::Fresh, true, runs), be).unwrap();
+        assert_ne!(mean(&scratch.agent, runs, skill), want.repeat(runs), "from scratch starts elsewhere");
+    }
+}
+
+#[test]
+fn from_scratch_differs_from_a_finetune_only_in_its_starting_weights() {
+    let be = CpuBackend::<f32>::new();
+    let (src, _) = checkpoint::load(&be, source()).unwrap();
+    let tuned = Trainer::new(&finetune_config(1, Critics::Fresh, false, 1), be).unwrap();
+    let scratch = Trainer::new(&finetune_config(1, Critics::Fresh, true, 1), be).unwrap();
+    let pretrained = Trainer::new(&finetune_config(1, Critics::Pretrained, false, 1), be).unwrap();
+    let (a, s, p) = (&tuned.agent, &scratch.agent, &pretrained.agent);
+    // The actor is the source's; fresh critics and the discriminator are those of the same seed
+    // from scratch; pretrained critics are the source's.
+    assert_eq!(params(&be, &[&a.actor.params]), params(&be, &[&src.actor.params]));
+    assert_ne!(params(&be, &[&s.actor.params]), params(&be, &[&src.actor.params]));
+    assert_eq!(params(&be, &[&a.critic.params, &a.disc.params]), params(&be, &[&s.critic.params, &s.disc.params]));
+    assert_eq!(params(&be, &[&p.critic.params]), params(&be, &[&src.critic.params]));
+    assert_eq!(be.download(&a.log_alpha), be.download(&src.log_alpha));
+    // Everything else is the same: the settings but for the starting weights.
+    let (ft, sc) = (tuned.cfg.finetune.as_ref().unwrap(), scratch.cfg.finetune.as_ref().unwrap());
+    assert_eq!(
+        TrainConfig { finetune: None, ..tuned.cfg.clone() },
+        TrainConfig { finetune: None, ..scratch.cfg.clone() }
+    );
+    assert_eq!((ft.skill, ft.critics, ft.source.clone()), (sc.skill, sc.critics, sc.source.clone()));
+}
+
+#[test]
+fn a_finetune_learns_from_the_environments_reward() {
+    let be = CpuBackend::<f32>::new();
+    let mut t = Trainer::new(&finetune_config(0, Critics::Fresh, false, 1), be).unwrap();
+    let disc = params(&be, &[&t.agent.disc.params]);
+    let (od, ad, rows) = (t.agent.cfg.obs_dim, t.agent.cfg.act_dim, 8);
+    let up = |w: usize, f: &dyn Fn(usize) -> f32| be.upload(&(0..rows * w).map(f).collect::<Vec<_>>(), [1, rows, w]);
+    let reward: Vec<f32> = (0..rows).map(|i| i as f32 - 2.5).collect();
+    let batch = Batch {
+        obs: up(od, &|i| (i as f32).sin()),
+        action: up(ad, &|i| (i as f32 * 0.3).cos() * 0.5),
+        next_obs: up(od, &|i| (i as f32 + 1.0).sin()),
+        skill: up(1, &|_| 0.0),
+        done: up(1, &|_| 0.0),
+        reward: Some(be.upload(&reward, [1, rows, 1])),
+    };
+    let skills = iterdiayn_gpu::algo::sac_diayn::Skills::new(&be, vec![t.runs[0].skill_count()]);
+    let stats = t.agent.update(&be, &batch, &skills);
+    let mean = reward.iter().sum::<f32>() / rows as f32;
+    assert!((be.download(&stats.reward_mean)[0] - mean).abs() < 1e-6, "the critics' reward is the batch's");
+    assert_eq!(params(&be, &[&t.agent.disc.params]), disc, "the discriminator is left as it is");
+}
+
+#[test]
+fn a_finetunes_return_after_part_of_its_budget_is_the_mean_of_the_tenth_before() {
+    use iterdiayn_gpu::report::return_at;
+    let returns: Vec<f64> = (1..=40).map(f64::from).collect();
+    // 40 rounds: a tenth is 4, so 10 % is the mean of rounds 1–4, 50 % of 17–20, 100 % of 37–40.
+    assert_eq!(return_at(&returns, 40, 0.1), Some(2.5));
+    assert_eq!(return_at(&returns, 40, 0.5), Some(18.5));
+    assert_eq!(return_at(&returns, 40, 1.0), Some(38.5));
+    // A run stopped at round 30 of 40 has no return at 100 % yet.
+    assert_eq!(return_at(&returns[..30], 40, 1.0), None);
+    assert_eq!(return_at(&returns[..1], 5, 0.1), Some(1.0));
+}
+
+fn finetune(args: &[&str]) -> std::process::Output {
+    let mut all = vec!["finetune", source().to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--device", "cpu", "--env-threads", "1"]);
+    run(&all)
+}
+
+#[test]
+fn skill_best_takes_the_best_recorded_score_and_the_run_records_its_source() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ft");
+    ok(&finetune(&["--skill", "best", "--select-episodes", "2", "--episodes", "3", "--out", out.to_str().unwrap()]));
+    let cfg = TrainConfig::load(&out.join("config.toml")).unwrap();
+    let ft = cfg.finetune.expect("the fine-tune is recorded");
+    assert_eq!(ft.selection.len(), 3, "a score for each active skill");
+    let best = (0..3).fold(0, |b, k| if ft.selection[k] > ft.selection[b] { k } else { b });
+    assert_eq!(ft.skill, best, "scores {:?}", ft.selection);
+    assert_eq!((ft.select_episodes, ft.from_scratch, ft.source_alpha), (2, false, true));
+    assert_eq!(ft.source, std::fs::canonicalize(source()).unwrap());
+    // Every round plays the chosen skill.
+    let rows = crate::common::csv_rows(out.join("metrics.csv"));
+    assert!(rows.len() >= 3 && rows.iter().all(|r| r[2] == best.to_string()), "{rows:?}");
+    // A given --alpha is the run's, not the source's.
+    let set = dir.path().join("set");
+    ok(&finetune(&["--skill", "0", "--alpha", "0.05", "--episodes", "3", "--out", set.to_str().unwrap()]));
+    let ft = TrainConfig::load(&set.join("config.toml")).unwrap().finetune.unwrap();
+    assert_eq!((ft.skill, ft.source_alpha, ft.select_episodes), (0, false, 0));
+    // The table gives fine-tunes their own rows, apart from the skill discovery run's.
+    let table = run(&["table", source().to_str().unwrap(), out.to_str().unwrap(), set.to_str().unwrap()]);
+    ok(&table);
+    let text = String::from_utf8_lossy(&table.stdout);
+    let tuned_row = text.lines().find(|l| l.contains("finetune best skill (critics fresh)")).expect(&text);
+    assert!(text.contains("finetune skill 0 (critics fresh)"), "{text}");
+    // Three rounds: the tenth of the budget is one round, so the last point is the last round's.
+    let last = crate::common::csv_rows(out.join("metrics.csv")).last().unwrap()[4].parse::<f64>().unwrap();
+    assert!(tuned_row.trim_end_matches(" |").ends_with(&format!("{last:.2}")), "{tuned_row} against {last}");
+}
+
+#[test]
+fn a_finetune_resumes_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let (straight, stopped) = (dir.path().join("straight"), dir.path().join("stopped"));
+    let common = ["--skill", "1", "--critics", "pretrained", "--checkpoint-every", "2", "--no-tensorboard"];
+    let go = |out: &PathBuf, episodes: &str| {
+        let mut args = common.to_vec();
+        args.extend_from_slice(&["--episodes", episodes, "--out", out.to_str().unwrap()]);
+        ok(&finetune(&args));
+    };
+    go(&straight, "8");
+    go(&stopped, "4");
+    ok(&run(&["train", "--resume", stopped.to_str().unwrap(), "--episodes", "8"]));
+    let files = ["metrics.csv", "schedule.csv", "checkpoint.safetensors", "checkpoint.json", "replay.bin"];
+    assert_same_files(&straight, &stopped, &files, "a fine-tune resumed");
+    assert!(read(stopped.join("config.toml")).contains("[finetune]"));
+}
+
+#[test]
+fn bad_sources_and_skills_get_one_sentence() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = out.to_str().unwrap();
+    let refused = |args: &[&str], needle: &str| {
+        let got = finetune(args);
+        let err = String::from_utf8_lossy(&got.stderr);
+        assert!(!got.status.success() && !err.contains("panicked") && err.contains(needle), "{args:?}: {err}");
+    };
+    refused(&["--skill", "3", "--out", o], "skill 3 is not active");
+    refused(&["--skill", "three", "--out", o], "neither a skill number nor 'best'");
+    refused(&["--skill", "0", "--env", "pendulum", "--out", o], "a fine-tune trains on its source run's environment");
+    refused(&["--skill", "0", "--hidden", "8", "--out", o], "--hidden cannot change");
+    refused(&["--skill", "best", "--select-episodes", "0", "--out", o], "--select-episodes must be at least 1");
+    // A folder with a config but no checkpoint, and a folder that is no run.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    std::fs::copy(source().join("config.toml"), empty.join("config.toml")).unwrap();
+    for (folder, needle) in [(&empty, "holds no checkpoint"), (&out, "is not a run folder")] {
+        let got = run(&["finetune", folder.to_str().unwrap(), "--skill", "0", "--out", o]);
+        let err = String::from_utf8_lossy(&got.stderr);
+        assert!(!got.status.success() && err.contains(needle), "{err}");
+    }
+    assert!(!out.exists(), "a refused fine-tune made its folder");
+}
