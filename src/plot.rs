@@ -10,7 +10,9 @@
 //! - `diverse1`, `diverse2`: the Diverse metrics each round (Figure 1), for the runs that compute
 //!   them;
 //! - `running_log_q`: the published code's "Running logq(z|s)", without + ln n, for runs under
-//!   reference rules: the curve of the paper's Figures 5 and 6.
+//!   reference rules: the curve of the paper's Figures 5 and 6;
+//! - `finetune_return`: each round's environment return of the fine-tunes (and of the runs from
+//!   scratch beside them), whose skill metrics are left out of the figures above.
 //!
 //! The published runs (docs/reproduction/published) are read beside ours and drawn as groups
 //! of their own, labelled published.
@@ -53,6 +55,8 @@ pub struct RunCurves {
     pub diverse2: Option<Vec<f64>>,
     /// The running log q(z|s), for runs under reference rules that record it.
     pub running_log_q: Option<Vec<f64>>,
+    /// Each round's environment return, for fine-tunes (their one skill's learning curve).
+    pub task_return: Option<Vec<f64>>,
 }
 
 /// The curves of the published run in `dir`.
@@ -74,6 +78,7 @@ fn published_curves(dir: &Path) -> Result<RunCurves> {
         diverse1: Some(column(|e| e.diverse1)),
         diverse2: (run.cfg.method == Method::Diverse2).then(|| column(|e| e.diverse2)),
         running_log_q: Some(column(|e| e.running_log_q)),
+        task_return: None,
         cfg: run.cfg,
         provenance: run.provenance,
     })
@@ -93,6 +98,9 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty".into()))?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no {name} column")));
     let (n_col, q_col, d1_col, d2_col) = (col("n_skills")?, col("log_q")?, col("diverse1")?, col("diverse2")?);
+    let return_col = col("env_return")?;
+    // A fine-tune's discriminator is left as it was: its skill metrics say nothing of it.
+    let tune = cfg.finetune.is_some();
     let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&format!("max_return_{k}"))).collect::<Result<_>>()?;
     // Runs made before the column existed have none.
     let running_col = header.iter().position(|h| *h == "running_log_q").filter(|_| cfg.rules == Rules::Reference);
@@ -100,10 +108,11 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         dir: dir.to_path_buf(),
         skills: Vec::new(),
         best_return: Vec::new(),
-        pseudo_reward: Some(Vec::new()),
-        diverse1: Some(Vec::new()),
+        pseudo_reward: (!tune).then(Vec::new),
+        diverse1: (!tune).then(Vec::new),
         diverse2: (cfg.method == Method::Diverse2).then(Vec::new),
-        running_log_q: running_col.map(|_| Vec::new()),
+        running_log_q: running_col.filter(|_| !tune).map(|_| Vec::new()),
+        task_return: tune.then(Vec::new),
         cfg,
         provenance,
     };
@@ -129,6 +138,9 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
             .fold(f64::NEG_INFINITY, f64::max);
         c.skills.push(n);
         c.best_return.push(best);
+        if let Some(r) = &mut c.task_return {
+            r.push(num(return_col)?);
+        }
         if let Some(q) = &mut c.pseudo_reward {
             q.push(num(q_col)? + n.ln());
         }
@@ -243,7 +255,13 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
     // does not compute, a published run's unlogged pseudo-reward) draws none. The running log q
     // is already an exponential average: not smoothed again.
     let all = [
-        ("skills", format!("Number of skills ({on})"), "active skills", true, band(&|r| Some(r.skills.clone()))),
+        (
+            "skills",
+            format!("Number of skills ({on})"),
+            "active skills",
+            true,
+            band(&|r| r.cfg.finetune.is_none().then(|| r.skills.clone())),
+        ),
         (
             "best_return",
             format!("Best active skill's maximum return so far ({on})"),
@@ -278,6 +296,13 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
             "running log q(z|s)",
             false,
             band(&|r| r.running_log_q.clone()),
+        ),
+        (
+            "finetune_return",
+            format!("Fine-tunes' episode return ({on}{every})"),
+            "environment return",
+            false,
+            band(&|r| r.task_return.as_deref().map(smoothed)),
         ),
     ];
     all.into_iter()

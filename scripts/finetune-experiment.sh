@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# The fine-tuning experiment of docs/finetune.md on MountainCarContinuous: skills pretrained
+# without reward (baseline, 8 skills; diverse1, from 2), 3 seeds each; the best skill of each
+# (5 selection episodes a skill) fine-tuned on the task's reward; the same budget from scratch.
+# Small networks (64 units, batch 64) so the whole grid takes minutes on two cores. Runs that
+# finished are kept; one stopped part way is trained again. Small files are copied to
+# docs/finetune/runs/, the table and the figures to docs/finetune/.
+#   bash scripts/finetune-experiment.sh [ROOT]     (ROOT default /work/finetune-exp)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+repo="$PWD"
+root="${1:-/work/finetune-exp}"
+mkdir -p "$root/bin"
+cargo build --release --quiet
+cp target/release/iterdiayn-gpu "$root/bin/"
+bin="$root/bin/iterdiayn-gpu"
+common=(--env mountain-car --hidden 64 --batch 64 --device cpu --no-tensorboard)
+pretrain=200
+budget=50
+
+finished() { [ -f "$1/checkpoint.safetensors" ] && grep -q '"event":"end"' "$1/log.jsonl" 2> /dev/null; }
+fresh() { if ! finished "$1"; then rm -rf "$1"; return 0; fi; return 1; }
+
+for seed in 0 1 2; do
+    d="$root/pretrain/baseline__seed-$seed"
+    if fresh "$d"; then
+        nice -n 10 "$bin" train "${common[@]}" --method baseline --skills 8 --episodes $pretrain --seed $seed --out "$d"
+    fi
+    d="$root/pretrain/diverse1__seed-$seed"
+    if fresh "$d"; then
+        nice -n 10 "$bin" train "${common[@]}" --method diverse1 --episodes $pretrain --seed $seed --out "$d"
+    fi
+done
+for seed in 0 1 2; do
+    for method in baseline diverse1; do
+        d="$root/finetune/$method-best__seed-$seed"
+        if fresh "$d"; then
+            nice -n 10 "$bin" finetune "$root/pretrain/${method}__seed-$seed" --skill best --select-episodes 5 \
+                --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
+        fi
+    done
+    d="$root/finetune/scratch__seed-$seed"
+    if fresh "$d"; then
+        nice -n 10 "$bin" finetune "$root/pretrain/baseline__seed-$seed" --skill 0 --from-scratch \
+            --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
+    fi
+done
+
+# The small files of every run, then the table and the figures from them.
+for d in "$root"/pretrain/* "$root"/finetune/*; do
+    to="$repo/docs/finetune/runs/$(basename "$(dirname "$d")")/$(basename "$d")"
+    mkdir -p "$to"
+    for f in config.toml provenance.toml metrics.csv schedule.csv log.jsonl; do
+        cp "$d/$f" "$to/"
+    done
+done
+runs="$repo/docs/finetune/runs"
+"$bin" table "$runs"/pretrain/* "$runs"/finetune/* > "$repo/docs/finetune/table.md"
+"$bin" plot "$runs"/finetune/* --smooth 5 --out "$repo/docs/finetune/figures" > /dev/null
+rm -f "$repo"/docs/finetune/figures/*.svg
+cat "$repo/docs/finetune/table.md"
