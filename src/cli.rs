@@ -323,12 +323,16 @@ pub struct TableArgs {
     /// Also write the table as CSV to this file.
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// First evaluate every skill of each run's final checkpoint with mean actions.
+    /// First evaluate every active skill of each run's final checkpoint.
     #[arg(long)]
     pub eval: bool,
     /// Episodes per skill in the evaluation.
     #[arg(long, default_value_t = 5)]
     pub eval_episodes: usize,
+    /// How the evaluated skills act: their mean actions, or actions sampled as in training
+    /// (with --eval-episodes 1, the published code's evaluation).
+    #[arg(long, value_enum, default_value_t = crate::eval::Policy::Mean, requires = "eval")]
+    pub eval_actions: crate::eval::Policy,
     /// Seed of the evaluation episodes.
     #[arg(long, default_value_t = 12345)]
     pub eval_seed: u64,

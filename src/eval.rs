@@ -29,7 +29,7 @@ impl SkillEval {
 }
 
 /// How to act during evaluation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Policy {
     /// tanh(μ): the skill's mean action.
     Mean,

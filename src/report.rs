@@ -166,14 +166,14 @@ fn schedule_skills(dir: &Path, cfg: &TrainConfig) -> Result<usize> {
     }
 }
 
-/// Evaluate every skill of the run's final checkpoint with mean actions.
-pub fn eval_run(run: &mut RunResult, episodes: usize, seed: u64) -> Result<()> {
+/// Evaluate every active skill of the run's final checkpoint, acting as `policy` says.
+pub fn eval_run(run: &mut RunResult, episodes: usize, policy: Policy, seed: u64) -> Result<()> {
     let be = CpuBackend::<f32>::new();
     let (agent, state) = checkpoint::load(&be, &run.dir)?;
     let cfg = &state.config;
     let skills = cfg.skill_count(state.n_skills);
     let evals =
-        evaluate(&be, &agent, &cfg.env, cfg.env_options(), cfg.episode_limit(), skills, episodes, Policy::Mean, seed)?;
+        evaluate(&be, &agent, &cfg.env, cfg.env_options(), cfg.episode_limit(), skills, episodes, policy, seed)?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     run.eval_skills = means;

@@ -17,7 +17,7 @@ pub fn table(args: &TableArgs) -> Result<()> {
         let mut r = crate::report::read_run(dir)?;
         if args.eval {
             // A run that cannot be evaluated (no checkpoint yet) still has its training figures.
-            if let Err(e) = crate::report::eval_run(&mut r, args.eval_episodes, args.eval_seed) {
+            if let Err(e) = crate::report::eval_run(&mut r, args.eval_episodes, args.eval_actions, args.eval_seed) {
                 eprintln!("not evaluated: {}: {e}", dir.display());
             }
         }

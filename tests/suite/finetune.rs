@@ -164,6 +164,15 @@ fn skill_best_takes_the_best_recorded_score_and_the_run_records_its_source() {
     // Three rounds: the tenth of the budget is one round, so the last point is the last round's.
     let last = crate::common::csv_rows(out.join("metrics.csv")).last().unwrap()[4].parse::<f64>().unwrap();
     assert!(tuned_row.trim_end_matches(" |").ends_with(&format!("{last:.2}")), "{tuned_row} against {last}");
+    // The figures draw the fine-tunes by their return, and none of the skill metrics their
+    // discriminator no longer learns.
+    let figures = dir.path().join("figures");
+    ok(&run(&["plot", out.to_str().unwrap(), set.to_str().unwrap(), "--out", figures.to_str().unwrap()]));
+    let curves = read(figures.join("finetune_return.csv"));
+    assert!(curves.lines().count() > 3 && curves.contains("finetune best skill"), "{curves}");
+    for absent in ["pseudo_reward.csv", "diverse1.csv", "skills.csv"] {
+        assert!(!figures.join(absent).exists(), "{absent} drawn for fine-tunes");
+    }
 }
 
 #[test]

@@ -150,6 +150,18 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
     assert_eq!(skills.len(), 3, "{md}");
     let best = skills.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     assert!((best - top1).abs() < 0.006 && (skills.iter().sum::<f64>() / 3.0 - avg).abs() < 0.006, "{md}");
+    // The published code's evaluation: one episode of each skill, actions sampled as in
+    // training; the same seed gives the same scores, and they are not the mean actions'.
+    let per_skill = |actions: &str| {
+        let args = ["table", "--eval", "--eval-episodes", "1", "--eval-actions", actions, "--per-skill"];
+        let o = run(&[&args[..], &[out.to_str().unwrap()]].concat());
+        ok(&o);
+        let md = String::from_utf8(o.stdout).unwrap();
+        md.lines().find(|l| l.starts_with(&format!("| {} |", out.display()))).unwrap().to_string()
+    };
+    let sampled = per_skill("sampled");
+    assert_eq!(sampled, per_skill("sampled"));
+    assert_ne!(sampled, per_skill("mean"));
 }
 
 #[test]
