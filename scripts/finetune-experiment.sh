@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The fine-tuning experiment of docs/finetune.md on MountainCarContinuous: skills pretrained
 # without reward (baseline, 8 skills; diverse1, from 2), 3 seeds each; the best skill of each
-# (5 selection episodes a skill) fine-tuned on the task's reward; the same budget from scratch.
+# (5 selection episodes a skill) fine-tuned on the task's reward, with fresh critics and with
+# the pretrained ones; the same budget from scratch.
 # Small networks (64 units, batch 64) so the whole grid takes minutes on two cores. Runs that
 # finished are kept; one stopped part way is trained again. Small files are copied to
 # docs/finetune/runs/, the table and the figures to docs/finetune/.
@@ -33,11 +34,14 @@ for seed in 0 1 2; do
 done
 for seed in 0 1 2; do
     for method in baseline diverse1; do
-        d="$root/finetune/$method-best__seed-$seed"
-        if fresh "$d"; then
-            nice -n 10 "$bin" finetune "$root/pretrain/${method}__seed-$seed" --skill best --select-episodes 5 \
-                --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
-        fi
+        for critics in fresh pretrained; do
+            d="$root/finetune/$method-best-${critics}__seed-$seed"
+            [ $critics = fresh ] && d="$root/finetune/$method-best__seed-$seed"
+            if fresh "$d"; then
+                nice -n 10 "$bin" finetune "$root/pretrain/${method}__seed-$seed" --skill best --select-episodes 5 \
+                    --critics $critics --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
+            fi
+        done
     done
     d="$root/finetune/scratch__seed-$seed"
     if fresh "$d"; then
