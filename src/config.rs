@@ -43,6 +43,8 @@ pub enum Critics {
 pub struct FineTune {
     /// The run whose skill is trained on the task's reward.
     pub source: PathBuf,
+    /// The method that discovered the source's skills.
+    pub source_method: Method,
     /// The skill: its one-hot is the actor's skill input throughout.
     pub skill: usize,
     /// Where the critics start.

@@ -261,7 +261,8 @@ const NOT_COMPARED: &[&str] = &[
     "finetune",
 ];
 
-/// A fine-tune's mode as its label says it: `finetune (critics fresh)`, `from scratch`.
+/// A fine-tune's mode as its label says it: `finetune best skill of diverse1 (critics fresh)`,
+/// `from scratch`.
 fn finetune_label(cfg: &TrainConfig) -> Option<String> {
     let ft = cfg.finetune.as_ref()?;
     if ft.from_scratch {
@@ -269,7 +270,8 @@ fn finetune_label(cfg: &TrainConfig) -> Option<String> {
     }
     let critics = format!("{:?}", ft.critics).to_lowercase();
     let skill = if ft.select_episodes > 0 { "best skill".to_string() } else { format!("skill {}", ft.skill) };
-    Some(format!("finetune {skill} (critics {critics})"))
+    let method = format!("{:?}", ft.source_method).to_lowercase();
+    Some(format!("finetune {skill} of {method} (critics {critics})"))
 }
 
 /// Settings a fine-tune does not read (a schedule's) or that follow its source (its skills).

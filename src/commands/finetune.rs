@@ -37,6 +37,7 @@ pub fn finetune(args: &FinetuneArgs) -> Result<()> {
     cfg.skills = source.active();
     cfg.finetune = Some(FineTune {
         source: source_dir,
+        source_method: source.cfg.method,
         skill,
         critics: args.critics,
         source_alpha: !args.from_scratch && !args.given.iter().any(|g| g == "alpha"),

@@ -35,6 +35,7 @@ fn finetune_config(skill: usize, critics: Critics, from_scratch: bool, runs: usi
     cfg.out = None;
     cfg.finetune = Some(FineTune {
         source: source().to_path_buf(),
+        source_method: iterdiayn_gpu::config::Method::Baseline,
         skill,
         critics,
         source_alpha: !from_scratch,
@@ -159,8 +160,8 @@ fn skill_best_takes_the_best_recorded_score_and_the_run_records_its_source() {
     let table = run(&["table", source().to_str().unwrap(), out.to_str().unwrap(), set.to_str().unwrap()]);
     ok(&table);
     let text = String::from_utf8_lossy(&table.stdout);
-    let tuned_row = text.lines().find(|l| l.contains("finetune best skill (critics fresh)")).expect(&text);
-    assert!(text.contains("finetune skill 0 (critics fresh)"), "{text}");
+    let tuned_row = text.lines().find(|l| l.contains("finetune best skill of baseline (critics fresh)")).expect(&text);
+    assert!(text.contains("finetune skill 0 of baseline (critics fresh)"), "{text}");
     // Three rounds: the tenth of the budget is one round, so the last point is the last round's.
     let last = crate::common::csv_rows(out.join("metrics.csv")).last().unwrap()[4].parse::<f64>().unwrap();
     assert!(tuned_row.trim_end_matches(" |").ends_with(&format!("{last:.2}")), "{tuned_row} against {last}");
@@ -169,7 +170,7 @@ fn skill_best_takes_the_best_recorded_score_and_the_run_records_its_source() {
     let figures = dir.path().join("figures");
     ok(&run(&["plot", out.to_str().unwrap(), set.to_str().unwrap(), "--out", figures.to_str().unwrap()]));
     let curves = read(figures.join("finetune_return.csv"));
-    assert!(curves.lines().count() > 3 && curves.contains("finetune best skill"), "{curves}");
+    assert!(curves.lines().count() > 3 && curves.contains("finetune best skill of baseline"), "{curves}");
     for absent in ["pseudo_reward.csv", "diverse1.csv", "skills.csv"] {
         assert!(!figures.join(absent).exists(), "{absent} drawn for fine-tunes");
     }
