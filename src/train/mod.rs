@@ -6,7 +6,7 @@ mod session;
 
 pub use session::{resume, train, train_runs};
 
-use iterdiayn_envs::{CopyState, VecEnv};
+use iterdiayn_envs::{CopyState, VecEnv, VecStep};
 use serde_json::json;
 
 use crate::algo::sac_diayn::Skills;
@@ -54,6 +54,34 @@ pub struct Trainer<B: Backend> {
     /// Rounds that ended past `--episodes` in each run's last iteration (see
     /// [`ResumeState::pending_rounds`]).
     pending: Vec<RunIteration>,
+}
+
+/// Each run's latest losses as the log reports them, `[P]` of each.
+struct Losses {
+    /// The critics' loss.
+    critic: Vec<f64>,
+    /// The actor's loss.
+    actor: Vec<f64>,
+    /// The discriminator's loss.
+    disc: Vec<f64>,
+    /// The batch's mean reward the critics learned from (the pseudo-reward, or a fine-tune's
+    /// environment reward).
+    reward: Vec<f64>,
+    /// α = exp(log α).
+    alpha: Vec<f64>,
+}
+
+impl Losses {
+    /// Each figure with its tag in log.jsonl (CleanRL's) and its name in words.
+    fn each(&self) -> [(&'static str, &'static str, &[f64]); 5] {
+        [
+            ("losses/critic", "the critics' loss", &self.critic),
+            ("losses/actor", "the actor's loss", &self.actor),
+            ("losses/discriminator", "the discriminator's loss", &self.disc),
+            ("charts/pseudo_reward", "the pseudo-reward", &self.reward),
+            ("charts/alpha", "α", &self.alpha),
+        ]
+    }
 }
 
 /// Transitions `from..` of one run, not yet in its `replay.bin`.
@@ -295,50 +323,83 @@ impl<B: Backend> Trainer<B> {
     }
 
     /// Step every copy of every run once, store the transitions, run the gradient updates that
-    /// are due and close the rounds that ended.
+    /// are due and close the rounds that ended: observe → act → step the copies → score s' →
+    /// store → update → close the rounds.
     /// A value that is not finite (an action from diverged networks, an observation from a
     /// simulation that blew up) stops the iteration before it reaches the environment or the
     /// replay buffer.
     pub fn iterate(&mut self) -> Result<Iteration> {
-        let (copies, od, ad, runs) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim, self.runs.len());
+        let obs = self.observe()?;
+        let (z_t, actions) = self.act(&obs)?;
+        let step = self.step_copies(&actions);
+        let (log_q, hit) = self.score(&step, &z_t);
+        self.store(&Seen { obs: &obs, actions: &actions, step: &step, log_q: &log_q, hit: &hit });
+        let updates = self.update();
+        Ok(self.close_rounds(&step, updates))
+    }
+
+    /// Every copy's observation, refused where one is not finite.
+    fn observe(&self) -> Result<Vec<f32>> {
         let obs = self.venv.obs().to_vec();
         if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
             return Err(Error::Diverged(format!("an observation is {x}")));
         }
-        let obs_t = self.be.upload(&obs, [runs, copies, od]);
-        let z_t = self.skill_tensor(copies, |p, c| self.runs[p].episodes[c].skill);
+        Ok(obs)
+    }
 
-        // Act: one batched actor pass and tanh-Gaussian sample for all copies of all runs.
+    /// One batched actor pass and tanh-Gaussian sample for all copies of all runs, each playing
+    /// its episode's skill (the skills' tensor beside the actions), and the Diverse2 spread at
+    /// these states for the runs that follow it.
+    fn act(&mut self, obs: &[f32]) -> Result<(B::Tensor, Vec<f32>)> {
+        let (copies, od, ad, runs) = (self.cfg.envs, self.layout.obs_dim, self.layout.act_dim, self.runs.len());
+        let obs_t = self.be.upload(obs, [runs, copies, od]);
+        let z_t = self.skill_tensor(copies, |p, c| self.runs[p].episodes[c].skill);
         let noise_offset = self.env_steps * ad as u64;
         let actions = self.be.download(&self.agent.act(&self.be, &obs_t, &z_t, Stream::RolloutNoise, noise_offset));
         if let Some(x) = actions.iter().find(|x| !x.is_finite()) {
             return Err(Error::Diverged(format!("an action of the policy is {x}")));
         }
         if self.runs.iter().any(|r| r.cfg.method == Method::Diverse2) {
-            let spread = self.diverse2_step(&obs);
+            let spread = self.diverse2_step(obs);
             for (run, spread) in self.runs.iter_mut().zip(spread) {
                 for (ep, d) in run.episodes.iter_mut().zip(spread.into_iter().flatten()) {
                     ep.diverse2 += d;
                 }
             }
         }
-        let scaled = self.venv.spec().scale_actions(&actions);
+        Ok((z_t, actions))
+    }
+
+    /// Step every copy with its action, scaled to the environment's bounds.
+    fn step_copies(&mut self, actions: &[f32]) -> VecStep {
+        let scaled = self.venv.spec().scale_actions(actions);
         let step = self.venv.step(&scaled).clone();
-        self.env_steps += copies as u64;
+        self.env_steps += self.cfg.envs as u64;
+        step
+    }
 
-        // Score s' with the discriminator: log q(z|s'), its argmax, and Diverse1's r_z.
-        let next_t = self.be.upload(&step.next_obs, [runs, copies, od]);
-        let scores = self.agent.discriminate(&self.be, &next_t, &z_t, &self.skills);
-        let [log_q, hit] = &self.be.download_all(&[&scores.0, &scores.1])[..] else { unreachable!("two read") };
+    /// Score s' with the discriminator: log q(z|s') and whether its argmax is z, per copy.
+    fn score(&self, step: &VecStep, z_t: &B::Tensor) -> (Vec<f32>, Vec<f32>) {
+        let next_t = self.be.upload(&step.next_obs, [self.runs.len(), self.cfg.envs, self.layout.obs_dim]);
+        let scores = self.agent.discriminate(&self.be, &next_t, z_t, &self.skills);
+        let [log_q, hit]: [Vec<f32>; 2] =
+            self.be.download_all(&[&scores.0, &scores.1]).try_into().unwrap_or_else(|_| unreachable!("two read"));
+        (log_q, hit)
+    }
 
-        let mut rows = Vec::with_capacity(runs * copies * self.layout.width());
-        let seen = Seen { obs: &obs, actions: &actions, step: &step, log_q, hit };
+    /// Add the step to each run's episodes and its transitions to the replay buffer.
+    fn store(&mut self, seen: &Seen<'_>) {
+        let mut rows = Vec::with_capacity(self.runs.len() * self.cfg.envs * self.layout.width());
         for (p, run) in self.runs.iter_mut().enumerate() {
-            run.record_step(p, &self.layout, &seen, &mut rows);
+            run.record_step(p, &self.layout, seen, &mut rows);
         }
         self.add_transitions(&rows);
+    }
 
-        // Gradient updates: `updates_per_step` per environment step, once a batch is stored.
+    /// The gradient updates due, `updates_per_step` per environment step once a batch is stored,
+    /// in one submission; the reference rules' bookkeeping of their losses. How many ran.
+    fn update(&mut self) -> usize {
+        let copies = self.cfg.envs;
         self.update_budget += copies as f64 * self.cfg.updates_per_step;
         let mut updates = 0;
         // The reference rules' Diverse1 sums every update's batch of pseudo-rewards at s' (the
@@ -381,9 +442,14 @@ impl<B: Backend> Trainer<B> {
                 }
             }
         }
+        updates
+    }
 
-        // Close finished rounds in copy order; a schedule may grow n before the next episode.
-        let mut out = Iteration { runs: Vec::with_capacity(runs), updates };
+    /// Close the rounds that ended in this step, in copy order; a schedule may grow n before
+    /// the next episode.
+    fn close_rounds(&mut self, step: &VecStep, updates: usize) -> Iteration {
+        let copies = self.cfg.envs;
+        let mut out = Iteration { runs: Vec::with_capacity(self.runs.len()), updates };
         for (p, run) in self.runs.iter_mut().enumerate() {
             let mut finished = RunIteration::default();
             for c in 0..copies {
@@ -396,7 +462,7 @@ impl<B: Backend> Trainer<B> {
         if out.runs.iter().any(|r| !r.increments.is_empty()) {
             self.skills = Skills::new(&self.be, self.runs.iter().map(RunState::skill_count).collect());
         }
-        Ok(out)
+        out
     }
 
     /// Add `rows` (as many transitions for each run, run by run, made with
@@ -482,8 +548,8 @@ impl<B: Backend> Trainer<B> {
     }
 
     /// Each run's latest losses, read back in one go, with the batch's mean pseudo-reward and
-    /// α now: `[P]` of each stat, or none before the first update.
-    fn read_stats(&self) -> Option<[Vec<f64>; 5]> {
+    /// α now; none before the first update.
+    fn read_stats(&self) -> Option<Losses> {
         let s = self.last_stats.as_ref()?;
         let [critic, actor, disc, reward, log_alpha] = &self.be.download_all(&[
             &s.critic_loss,
@@ -495,18 +561,17 @@ impl<B: Backend> Trainer<B> {
             unreachable!("five read")
         };
         let wide = |v: &[f32]| v.iter().map(|&x| x as f64).collect();
-        let alpha = log_alpha.iter().map(|&x| x.exp() as f64).collect();
-        Some([wide(critic), wide(actor), wide(disc), wide(reward), alpha])
+        Some(Losses {
+            critic: wide(critic),
+            actor: wide(actor),
+            disc: wide(disc),
+            reward: wide(reward),
+            alpha: log_alpha.iter().map(|&x| x.exp() as f64).collect(),
+        })
     }
 
     /// Run p's latest losses as a log.jsonl object.
-    fn log_line(
-        &self,
-        p: usize,
-        stats: Option<&[Vec<f64>; 5]>,
-        sps: f64,
-        recent_return: Option<f64>,
-    ) -> serde_json::Value {
+    fn log_line(&self, p: usize, stats: Option<&Losses>, sps: f64, recent_return: Option<f64>) -> serde_json::Value {
         let run = &self.runs[p];
         let mut v = json!({
             "env_steps": self.env_steps,
@@ -518,12 +583,8 @@ impl<B: Backend> Trainer<B> {
         if let Some(r) = recent_return {
             v["charts/episodic_return"] = json!(r);
         }
-        if let Some(s) = stats {
-            let names =
-                ["losses/critic", "losses/actor", "losses/discriminator", "charts/pseudo_reward", "charts/alpha"];
-            for (name, values) in names.iter().zip(s) {
-                v[*name] = json!(values[p]);
-            }
+        for (tag, _, values) in stats.iter().flat_map(|s| s.each()) {
+            v[tag] = json!(values[p]);
         }
         v
     }

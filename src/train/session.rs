@@ -174,13 +174,12 @@ fn run_loop<B: Backend>(mut t: Trainer<B>, dirs: &mut [RunDir]) -> Result<Traine
         }
         let sps = (t.env_steps - last_log_steps) as f64 / last_log_time.elapsed().as_secs_f64().max(1e-9);
         let stats = t.read_stats();
-        if let Some(s) = &stats {
-            let names = ["the critics' loss", "the actor's loss", "the discriminator's loss", "the pseudo-reward", "α"];
-            if let Some((name, x)) =
-                names.iter().zip(s).find_map(|(n, v)| v.iter().find(|x| !x.is_finite()).map(|x| (n, x)))
-            {
-                return Err(diverged(&t, &format!("{name} is {x}"), dirs));
-            }
+        let not_finite = stats
+            .iter()
+            .flat_map(|s| s.each())
+            .find_map(|(_, name, values)| values.iter().find(|x| !x.is_finite()).map(|x| format!("{name} is {x}")));
+        if let Some(what) = not_finite {
+            return Err(diverged(&t, &what, dirs));
         }
         let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         let all_recent: Vec<f64> = recent.iter().flatten().copied().collect();
