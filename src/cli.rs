@@ -50,6 +50,51 @@ pub enum Command {
     Finetune(FinetuneArgs),
 }
 
+/// The flags of a fine-tune's skill and start, shared by `finetune` and `grid --finetune`.
+#[derive(Debug, Clone, Args)]
+pub struct TuneArgs {
+    /// The skill (a number), or `best`: the active skill whose mean actions score the best mean
+    /// return over --select-episodes episodes.
+    #[arg(long, value_name = "K|best")]
+    pub skill: Option<SkillChoice>,
+    /// Episodes each active skill plays for --skill best.
+    #[arg(long, default_value_t = 5)]
+    pub select_episodes: usize,
+    /// Where the critics start: fresh weights, or the source run's (which valued the
+    /// pseudo-reward).
+    #[arg(long, value_enum, default_value_t = Critics::Fresh)]
+    pub critics: Critics,
+    /// Fresh weights everywhere and the rest the same (seeds, skill input, budget): the
+    /// comparison every fine-tune needs.
+    #[arg(long)]
+    pub from_scratch: bool,
+}
+
+impl TuneArgs {
+    /// What these flags choose; `alpha_given` when --alpha was given.
+    pub fn choice(&self, alpha_given: bool) -> Result<crate::finetune::Choice> {
+        let skill = match self.skill {
+            None => return Err(Error::Config("a fine-tune needs --skill K or --skill best".into())),
+            Some(SkillChoice::Best) => None,
+            Some(SkillChoice::Skill(k)) => Some(k),
+        };
+        Ok(crate::finetune::Choice {
+            skill,
+            select_episodes: self.select_episodes,
+            critics: self.critics,
+            from_scratch: self.from_scratch,
+            alpha_given,
+        })
+    }
+}
+
+impl FinetuneArgs {
+    /// What the flags choose.
+    pub fn choice(&self) -> Result<crate::finetune::Choice> {
+        self.tune.choice(self.given.iter().any(|g| g == "alpha"))
+    }
+}
+
 /// Which skill a fine-tune trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SkillChoice {
@@ -76,21 +121,9 @@ pub struct FinetuneArgs {
     /// The skill discovery run whose skill is trained further (its folder).
     #[arg(value_name = "RUN")]
     pub run: PathBuf,
-    /// The skill (a number), or `best`: the active skill whose mean actions score the best mean
-    /// return over --select-episodes episodes.
-    #[arg(long, value_name = "K|best")]
-    pub skill: SkillChoice,
-    /// Episodes each active skill plays for --skill best.
-    #[arg(long, default_value_t = 5)]
-    pub select_episodes: usize,
-    /// Where the critics start: fresh weights, or the source run's (which valued the
-    /// pseudo-reward).
-    #[arg(long, value_enum, default_value_t = Critics::Fresh)]
-    pub critics: Critics,
-    /// Fresh weights everywhere and the rest the same (seeds, skill input, budget): the
-    /// comparison every fine-tune needs.
-    #[arg(long)]
-    pub from_scratch: bool,
+    /// Which skill, and how it starts.
+    #[command(flatten)]
+    pub tune: TuneArgs,
     /// The training settings given on the command line, as config.toml names them (log α
     /// comes from the source run unless `alpha` is among them).
     #[arg(skip)]
@@ -209,6 +242,14 @@ pub struct GridArgs {
     /// CPUs per array task.
     #[arg(long, requires = "slurm")]
     pub cpus_per_task: Option<usize>,
+    /// Fine-tune every run of this grid folder instead (each run's settings its source's under
+    /// the flags given), with --skill and the fine-tune's flags; --seeds gives each source's
+    /// fine-tunes their seeds (default: the source's own).
+    #[arg(long, value_name = "GRID", conflicts_with_all = ["plan", "methods", "sweep", "folder"])]
+    pub finetune: Option<PathBuf>,
+    /// A fine-tune's skill and start (with --finetune).
+    #[command(flatten)]
+    pub tune: TuneArgs,
     /// The settings every run starts from (--out is the grid folder).
     #[command(flatten)]
     pub cfg: TrainConfig,
@@ -226,6 +267,14 @@ fn check_grid_flags(matches: &clap::ArgMatches) -> Result<()> {
         if given(id) {
             return Err(Error::Config(format!(
                 "grid takes {instead}, not --{id} (each run of a grid has its own, from the grid's lists)"
+            )));
+        }
+    }
+    if matches.get_one::<PathBuf>("finetune").is_none() {
+        if let Some(id) = ["skill", "select_episodes", "critics", "from_scratch"].into_iter().find(|id| given(id)) {
+            return Err(Error::Config(format!(
+                "--{} belongs to a fine-tune: give it with --finetune GRID",
+                id.replace('_', "-")
             )));
         }
     }

@@ -439,6 +439,16 @@ impl TrainConfig {
             threshold: d.threshold,
             runs: 1,
             out: None,
+            // Fine-tunes side by side may start from other runs and skills: each run's agent
+            // slot is filled from its own source.
+            finetune: self.finetune.as_ref().map(|f| FineTune {
+                source: PathBuf::new(),
+                source_method: d.method,
+                skill: 0,
+                selection: Vec::new(),
+                select_episodes: 0,
+                ..f.clone()
+            }),
             ..self.clone()
         }
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use crate::algo::Agent;
 use crate::backend::Backend;
-use crate::config::{Critics, FineTune, TrainConfig};
+use crate::config::{Critics, FineTune, Method, TrainConfig};
 use crate::error::{Error, Result};
 use crate::eval::{self, Policy};
 use crate::run::checkpoint::{self, CheckpointState};
@@ -82,6 +82,66 @@ impl Source {
         }
         Ok(())
     }
+}
+
+/// Which skill to fine-tune and how: what `finetune` and `grid --finetune` are told.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Choice {
+    /// A skill, or None for the best of a short evaluation.
+    pub skill: Option<usize>,
+    /// Episodes each active skill plays to choose the best.
+    pub select_episodes: usize,
+    /// Where the critics start.
+    pub critics: Critics,
+    /// Fresh weights everywhere.
+    pub from_scratch: bool,
+    /// Whether `--alpha` was given (else log α is the source's).
+    pub alpha_given: bool,
+}
+
+/// The settings of a fine-tune of the run in `dir` as `choice` says, its other settings the
+/// source's under `cfg`'s (the settings given on the command line, already over the source's):
+/// the skill chosen (played first for `best`, each score printed), one skill in every episode.
+pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) -> Result<TrainConfig> {
+    crate::bounds::check("--select-episodes", choice.select_episodes as u64)?;
+    let (source, agent) = Source::read(be, dir)?;
+    source.check_settings(cfg, dir)?;
+    let (skill, selection) = match choice.skill {
+        Some(k) => {
+            source.check_skill(k, dir)?;
+            (k, Vec::new())
+        }
+        None => {
+            let episodes = choice.select_episodes;
+            eprintln!(
+                "{}: choosing the skill, {} active skills, {episodes} episodes each",
+                dir.display(),
+                source.active()
+            );
+            let (best, scores) = select(be, &source, &agent, episodes, cfg.seed)?;
+            for (k, score) in scores.iter().enumerate() {
+                eprintln!("  skill {k}: mean return {score:.2}{}", if k == best { "  (best)" } else { "" });
+            }
+            (best, scores)
+        }
+    };
+    let source_dir = std::fs::canonicalize(dir).map_err(Error::io("find", dir))?;
+    Ok(TrainConfig {
+        // One skill plays every episode: a fixed set of the source's skills, none added.
+        method: Method::Baseline,
+        skills: source.active(),
+        finetune: Some(FineTune {
+            source: source_dir,
+            source_method: source.cfg.method,
+            skill,
+            critics: choice.critics,
+            source_alpha: !choice.from_scratch && !choice.alpha_given,
+            from_scratch: choice.from_scratch,
+            select_episodes: if choice.skill.is_none() { choice.select_episodes } else { 0 },
+            selection,
+        }),
+        ..cfg.clone()
+    })
 }
 
 /// Each active skill's mean return over `episodes` fresh episodes of mean actions on the

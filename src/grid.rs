@@ -63,6 +63,9 @@ pub struct Grid {
     /// The plan file the runs were read from (`--plan`), when they were.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan: Option<String>,
+    /// The grid folder whose runs these fine-tune (`--finetune`), when they do.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finetune_of: Option<String>,
     /// What planning says about the runs (a swept setting a method ignores), for the user.
     #[serde(skip)]
     pub notes: Vec<String>,
@@ -229,6 +232,7 @@ impl Grid {
             sweeps,
             runs_per_task: req.runs_per_task,
             plan: None,
+            finetune_of: None,
             notes,
             runs,
         };
@@ -344,6 +348,7 @@ impl Grid {
             sweeps: Vec::new(),
             runs_per_task,
             plan: Some(path.display().to_string()),
+            finetune_of: None,
             notes: Vec::new(),
             runs,
         })
@@ -363,6 +368,65 @@ impl Grid {
         let swept: String = combo.iter().map(|(s, v)| format!("__{}-{v}", s.replace('_', "-"))).collect();
         let dir = format!("{name}{swept}__seed-{seed}");
         Ok(GridRun { dir, method, seed, swept: combo.iter().cloned().collect(), config })
+    }
+
+    /// A fine-tune of every run of the grid (or run) folder `source` as `choice` says: each
+    /// run's settings its source's, the settings named in `given` taken from `base` (the flags
+    /// given), one fine-tune per seed of `seeds` (else the source's own seed). A run's folder is
+    /// its source's name with `__finetune` (or `__scratch`) and, with `seeds`, `__seed-<seed>`.
+    pub fn finetunes(
+        source: &Path,
+        base: &TrainConfig,
+        given: &[String],
+        choice: &crate::finetune::Choice,
+        seeds: Option<&[u64]>,
+        runs_per_task: usize,
+    ) -> Result<Self> {
+        crate::bounds::check("--runs-per-task", runs_per_task as u64)?;
+        let be = crate::backend::CpuBackend::<f32>::new();
+        let flags = table(base);
+        let over = |src: &TrainConfig| -> Result<TrainConfig> {
+            let mut t = table(&TrainConfig { runs: 1, out: None, ..src.clone() });
+            for key in given.iter().filter(|k| !["seed", "runs", "out"].contains(&k.as_str())) {
+                if let Some(v) = flags.get(key) {
+                    t.insert(key.clone(), v.clone());
+                }
+            }
+            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| Error::Config(e.message().trim().to_string()))
+        };
+        let mode = if choice.from_scratch { "scratch" } else { "finetune" };
+        let (mut runs, mut all_seeds) = (Vec::new(), Vec::new());
+        for dir in run_folders(source)? {
+            let src = TrainConfig::load(&dir.join("config.toml"))?;
+            let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("run").to_string();
+            for seed in seeds.map_or_else(|| vec![src.seed], <[u64]>::to_vec) {
+                let cfg = TrainConfig { seed, ..over(&src)? };
+                let config = crate::finetune::plan(&be, &dir, &cfg, choice)?;
+                config.validate()?;
+                let folder = match seeds {
+                    Some(_) => format!("{name}__{mode}__seed-{seed}"),
+                    None => format!("{name}__{mode}"),
+                };
+                if !is_folder_name(&folder) {
+                    return Err(Error::Config(format!("{} cannot name a run folder of a grid", folder)));
+                }
+                if !all_seeds.contains(&seed) {
+                    all_seeds.push(seed);
+                }
+                runs.push(GridRun { dir: folder, method: Method::Baseline, seed, swept: BTreeMap::new(), config });
+            }
+        }
+        Ok(Self {
+            format: FORMAT,
+            methods: vec![Method::Baseline],
+            seeds: all_seeds,
+            sweeps: Vec::new(),
+            runs_per_task,
+            plan: None,
+            finetune_of: Some(source.display().to_string()),
+            notes: Vec::new(),
+            runs,
+        })
     }
 
     /// Read the grid in `folder`.

@@ -28,9 +28,14 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                     "grid needs --out FOLDER, the folder that holds grid.toml and one folder per run".into(),
                 ));
             };
-            let planned = match &args.plan {
-                Some(plan) => Grid::from_plan(plan, &args.cfg, &args.given, args.runs_per_task)?,
-                None => {
+            let planned = match (&args.plan, &args.finetune) {
+                (Some(plan), _) => Grid::from_plan(plan, &args.cfg, &args.given, args.runs_per_task)?,
+                (None, Some(source)) => {
+                    let choice = args.tune.choice(args.given.iter().any(|g| g == "alpha"))?;
+                    let seeds = args.given.iter().any(|g| g == "seeds").then_some(&args.seeds[..]);
+                    Grid::finetunes(source, &args.cfg, &args.given, &choice, seeds, args.runs_per_task)?
+                }
+                (None, None) => {
                     let request = GridRequest {
                         base: &args.cfg,
                         methods: &args.methods,

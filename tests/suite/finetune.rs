@@ -220,3 +220,75 @@ fn bad_sources_and_skills_get_one_sentence() {
     }
     assert!(!out.exists(), "a refused fine-tune made its folder");
 }
+
+#[test]
+fn a_grid_finetunes_every_run_of_a_grid_as_each_would_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let (src, ft) = (dir.path().join("src"), dir.path().join("ft"));
+    let small = [
+        "--env",
+        "mountain-car",
+        "--envs",
+        "2",
+        "--max-episode-steps",
+        "30",
+        "--hidden",
+        "16",
+        "--batch",
+        "16",
+        "--max-skills",
+        "4",
+        "--skills",
+        "3",
+        "--device",
+        "cpu",
+        "--env-threads",
+        "1",
+        "--no-tensorboard",
+    ];
+    let grid = |extra: &[&str]| run(&[&["grid"][..], &small, extra].concat());
+    ok(&grid(&["--methods", "baseline", "--seeds", "0,1", "--episodes", "4", "--out", src.to_str().unwrap()]));
+    // Both sources' fine-tunes side by side in one pass, each from its own source.
+    let s = src.to_str().unwrap();
+    ok(&grid(&[
+        "--finetune",
+        s,
+        "--skill",
+        "1",
+        "--seeds",
+        "5",
+        "--episodes",
+        "3",
+        "--runs-per-pass",
+        "2",
+        "--out",
+        ft.to_str().unwrap(),
+    ]));
+    let names = ["baseline__seed-0__finetune__seed-5", "baseline__seed-1__finetune__seed-5"];
+    for (k, name) in names.iter().enumerate() {
+        let cfg = TrainConfig::load(&ft.join(name).join("config.toml")).unwrap();
+        let tune = cfg.finetune.expect("a fine-tune");
+        let source = src.join(format!("baseline__seed-{k}"));
+        assert_eq!((cfg.seed, cfg.episodes, tune.skill), (5, 3, 1));
+        assert_eq!(tune.source, std::fs::canonicalize(&source).unwrap());
+        // The run its source and seed give alone.
+        let alone = dir.path().join(format!("alone-{k}"));
+        let args = [
+            "finetune",
+            source.to_str().unwrap(),
+            "--skill",
+            "1",
+            "--seed",
+            "5",
+            "--episodes",
+            "3",
+            "--out",
+            alone.to_str().unwrap(),
+        ];
+        ok(&run(&[&args[..], &["--device", "cpu", "--env-threads", "1", "--no-tensorboard"]].concat()));
+        assert_same_files(&ft.join(name), &alone, &["metrics.csv", "checkpoint.safetensors"], "a fine-tune of a grid");
+    }
+    // The fine-tune's flags belong with --finetune.
+    let o = grid(&["--skill", "0", "--out", dir.path().join("x").to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("give it with --finetune GRID"));
+}
