@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The fine-tuning experiment of docs/finetune.md on MountainCarContinuous: skills pretrained
 # without reward (baseline, 8 skills; diverse1, from 2), 3 seeds each; the best skill of each
-# (5 selection episodes a skill) fine-tuned on the task's reward, with fresh critics and with
-# the pretrained ones; the same budget from scratch.
+# (5 selection episodes a skill) fine-tuned on the task's reward, with fresh critics, with fresh
+# critics and the actor held for the first 1000 updates, and with the pretrained critics; the
+# same budget from scratch.
 # Small networks (64 units, batch 64) so the whole grid takes minutes on two cores. Runs that
 # finished are kept; one stopped part way is trained again. Small files are copied to
 # docs/finetune/runs/, the table and the figures to docs/finetune/.
@@ -34,12 +35,17 @@ for seed in 0 1 2; do
 done
 for seed in 0 1 2; do
     for method in baseline diverse1; do
-        for critics in fresh pretrained; do
-            d="$root/finetune/$method-best-${critics}__seed-$seed"
-            [ $critics = fresh ] && d="$root/finetune/$method-best__seed-$seed"
+        for arm in fresh delay pretrained; do
+            d="$root/finetune/$method-best-${arm}__seed-$seed"
+            [ $arm = fresh ] && d="$root/finetune/$method-best__seed-$seed"
+            case $arm in
+                fresh) start=(--critics fresh) ;;
+                delay) start=(--critics fresh --actor-delay 1000) ;;
+                pretrained) start=(--critics pretrained) ;;
+            esac
             if fresh "$d"; then
                 nice -n 10 "$bin" finetune "$root/pretrain/${method}__seed-$seed" --skill best --select-episodes 5 \
-                    --critics $critics --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
+                    "${start[@]}" --episodes $budget --seed $seed --device cpu --no-tensorboard --out "$d"
             fi
         done
     done

@@ -48,6 +48,7 @@ pub const BOUNDS: &[Bound] = &[
     Bound { flag: "--updates-per-step", min: 0, max: 1024, why: "gradient updates a step" },
     Bound { flag: "--eval-episodes", min: 1, max: 100_000, why: "episodes of each skill" },
     Bound { flag: "--select-episodes", min: 1, max: 100_000, why: "episodes of each skill" },
+    Bound { flag: "--actor-delay", min: 0, max: TOML_MAX, why: "gradient updates" },
     Bound { flag: "--warmup-steps", min: 0, max: BILLION, why: "environment steps" },
     Bound { flag: "--smooth", min: 1, max: MILLION, why: "rounds of a trailing mean (1: none)" },
     Bound { flag: "--runs-per-task", min: 1, max: 4096, why: "runs of an array task" },

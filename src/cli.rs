@@ -68,6 +68,10 @@ pub struct TuneArgs {
     /// comparison every fine-tune needs.
     #[arg(long)]
     pub from_scratch: bool,
+    /// Gradient updates in which only the critics learn, the actor and α held as they start (so
+    /// fresh critics learn the task's values before they move the skill).
+    #[arg(long, default_value_t = 0)]
+    pub actor_delay: u64,
 }
 
 impl TuneArgs {
@@ -84,6 +88,7 @@ impl TuneArgs {
             critics: self.critics,
             from_scratch: self.from_scratch,
             alpha_given,
+            actor_delay: self.actor_delay,
         })
     }
 }
@@ -271,7 +276,8 @@ fn check_grid_flags(matches: &clap::ArgMatches) -> Result<()> {
         }
     }
     if matches.get_one::<PathBuf>("finetune").is_none() {
-        if let Some(id) = ["skill", "select_episodes", "critics", "from_scratch"].into_iter().find(|id| given(id)) {
+        let tune = ["skill", "select_episodes", "critics", "from_scratch", "actor_delay"];
+        if let Some(id) = tune.into_iter().find(|id| given(id)) {
             return Err(Error::Config(format!(
                 "--{} belongs to a fine-tune: give it with --finetune GRID",
                 id.replace('_', "-")

@@ -56,6 +56,9 @@ pub struct FineTune {
     pub from_scratch: bool,
     /// Episodes each active skill was played to choose the skill (0 where it was named).
     pub select_episodes: usize,
+    /// Gradient updates in which only the critics learn, the actor and α held.
+    #[serde(default)]
+    pub actor_delay: u64,
     /// Each active skill's mean return over those episodes, by skill.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub selection: Vec<f64>,
@@ -333,6 +336,7 @@ impl TrainConfig {
             disc_input: self.disc_input(),
             learner: self.learner(),
             task_reward: self.finetune.is_some(),
+            actor_delay: self.finetune.as_ref().map_or(0, |f| f.actor_delay),
         }
     }
 

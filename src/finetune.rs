@@ -97,6 +97,8 @@ pub struct Choice {
     pub from_scratch: bool,
     /// Whether `--alpha` was given (else log α is the source's).
     pub alpha_given: bool,
+    /// Updates in which only the critics learn.
+    pub actor_delay: u64,
 }
 
 /// The settings of a fine-tune of the run in `dir` as `choice` says, its other settings the
@@ -104,6 +106,7 @@ pub struct Choice {
 /// the skill chosen (played first for `best`, each score printed), one skill in every episode.
 pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) -> Result<TrainConfig> {
     crate::bounds::check("--select-episodes", choice.select_episodes as u64)?;
+    crate::bounds::check("--actor-delay", choice.actor_delay)?;
     let (source, agent) = Source::read(be, dir)?;
     source.check_settings(cfg, dir)?;
     let (skill, selection) = match choice.skill {
@@ -138,6 +141,7 @@ pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) 
             source_alpha: !choice.from_scratch && !choice.alpha_given,
             from_scratch: choice.from_scratch,
             select_episodes: if choice.skill.is_none() { choice.select_episodes } else { 0 },
+            actor_delay: choice.actor_delay,
             selection,
         }),
         ..cfg.clone()

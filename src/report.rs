@@ -262,7 +262,7 @@ const NOT_COMPARED: &[&str] = &[
 ];
 
 /// A fine-tune's mode as its label says it: `finetune best skill of diverse1 (critics fresh)`,
-/// `from scratch`.
+/// `finetune skill 3 of baseline (critics fresh, actor held 1000 updates)`, `from scratch`.
 fn finetune_label(cfg: &TrainConfig) -> Option<String> {
     let ft = cfg.finetune.as_ref()?;
     if ft.from_scratch {
@@ -271,7 +271,11 @@ fn finetune_label(cfg: &TrainConfig) -> Option<String> {
     let critics = format!("{:?}", ft.critics).to_lowercase();
     let skill = if ft.select_episodes > 0 { "best skill".to_string() } else { format!("skill {}", ft.skill) };
     let method = format!("{:?}", ft.source_method).to_lowercase();
-    Some(format!("finetune {skill} of {method} (critics {critics})"))
+    let held = match ft.actor_delay {
+        0 => String::new(),
+        n => format!(", actor held {n} updates"),
+    };
+    Some(format!("finetune {skill} of {method} (critics {critics}{held})"))
 }
 
 /// Settings a fine-tune does not read (a schedule's) or that follow its source (its skills).

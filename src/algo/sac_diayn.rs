@@ -71,6 +71,10 @@ pub struct AgentConfig {
     /// pseudo-reward, the discriminator left as it is: a fine-tune's agent.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub task_reward: bool,
+    /// Updates in which only the critics (and V) learn, the actor and α held as they are: a
+    /// fine-tune's fresh critics learn the task's values before they move a pretrained actor.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub actor_delay: u64,
 }
 
 /// How the critics' target is made.
@@ -83,6 +87,11 @@ pub enum Learner {
     /// Twin critics trained towards a state-value network's Polyak-averaged copy (Haarnoja et al.
     /// 2018a; the paper's published code).
     SacV1,
+}
+
+/// Whether a count is 0 (left out of a saved configuration).
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The state of a transition (s, a, s') the discriminator learns q(z|·) from. The pseudo-reward
@@ -341,20 +350,23 @@ impl<B: Backend> Agent<B> {
         };
 
         let pass = self.actor_pass(be, &inputs, noise);
+        let actor_learns = self.updates >= self.cfg.actor_delay;
 
         let (critic_loss, actor_loss) = match self.cfg.learner {
             Learner::SacV2 => {
                 let (critic_loss, grads) = self.critic_grads(be, batch, &inputs, &pass, reward);
                 self.critic_opt.step(be, &mut self.critic.params, &grads);
                 let actor = self.actor_grads(be, &inputs, &pass);
-                self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+                if actor_learns {
+                    self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+                }
                 (critic_loss, actor.loss)
             }
             Learner::SacV1 => self.value_learner_step(be, batch, &inputs, &pass, reward),
         };
 
         // Temperature: drive the policy's entropy towards −|A| (SAC v2, Haarnoja et al. 2018b).
-        if self.cfg.auto_alpha {
+        if self.cfg.auto_alpha && actor_learns {
             let grad = be.alpha_grad(&pass.logp, -(self.cfg.act_dim as f32));
             self.alpha_opt.step(be, std::slice::from_mut(&mut self.log_alpha), &[grad]);
         }
@@ -406,7 +418,9 @@ impl<B: Backend> Agent<B> {
         let target = be.value_target(reward, &batch.done, &v_next, self.cfg.gamma);
         let (critic_loss, critic_grads) = self.critic_grads_towards(be, batch, inputs, &target);
 
-        self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+        if self.updates >= self.cfg.actor_delay {
+            self.actor_opt.step(be, &mut self.actor.params, &actor.grads);
+        }
         let value = self.value.as_mut().expect("the SAC v1 learner has a state value");
         value.opt.step(be, &mut value.net.params, &value_grads);
         self.critic_opt.step(be, &mut self.critic.params, &critic_grads);

@@ -41,6 +41,7 @@ fn finetune_config(skill: usize, critics: Critics, from_scratch: bool, runs: usi
         source_alpha: !from_scratch,
         from_scratch,
         select_episodes: 0,
+        actor_delay: 0,
         selection: Vec::new(),
     });
     cfg
@@ -93,22 +94,32 @@ fn from_scratch_differs_from_a_finetune_only_in_its_starting_weights() {
     assert_eq!((ft.skill, ft.critics, ft.source.clone()), (sc.skill, sc.critics, sc.source.clone()));
 }
 
-#[test]
-fn a_finetune_learns_from_the_environments_reward() {
-    let be = CpuBackend::<f32>::new();
-    let mut t = Trainer::new(&finetune_config(0, Critics::Fresh, false, 1), be).unwrap();
-    let disc = params(&be, &[&t.agent.disc.params]);
-    let (od, ad, rows) = (t.agent.cfg.obs_dim, t.agent.cfg.act_dim, 8);
+/// A batch of skill 0's transitions with the environment's `reward`, one row each.
+fn task_batch(
+    be: &CpuBackend<f32>,
+    cfg: &iterdiayn_gpu::algo::AgentConfig,
+    reward: &[f32],
+) -> Batch<<CpuBackend<f32> as Backend>::Tensor> {
+    let (od, ad, rows) = (cfg.obs_dim, cfg.act_dim, reward.len());
     let up = |w: usize, f: &dyn Fn(usize) -> f32| be.upload(&(0..rows * w).map(f).collect::<Vec<_>>(), [1, rows, w]);
-    let reward: Vec<f32> = (0..rows).map(|i| i as f32 - 2.5).collect();
-    let batch = Batch {
+    Batch {
         obs: up(od, &|i| (i as f32).sin()),
         action: up(ad, &|i| (i as f32 * 0.3).cos() * 0.5),
         next_obs: up(od, &|i| (i as f32 + 1.0).sin()),
         skill: up(1, &|_| 0.0),
         done: up(1, &|_| 0.0),
-        reward: Some(be.upload(&reward, [1, rows, 1])),
-    };
+        reward: Some(be.upload(reward, [1, rows, 1])),
+    }
+}
+
+#[test]
+fn a_finetune_learns_from_the_environments_reward() {
+    let be = CpuBackend::<f32>::new();
+    let mut t = Trainer::new(&finetune_config(0, Critics::Fresh, false, 1), be).unwrap();
+    let disc = params(&be, &[&t.agent.disc.params]);
+    let reward: Vec<f32> = (0..8).map(|i| i as f32 - 2.5).collect();
+    let batch = task_batch(&be, &t.agent.cfg, &reward);
+    let rows = reward.len();
     let skills = iterdiayn_gpu::algo::sac_diayn::Skills::new(&be, vec![t.runs[0].skill_count()]);
     let stats = t.agent.update(&be, &batch, &skills);
     let mean = reward.iter().sum::<f32>() / rows as f32;
@@ -127,6 +138,28 @@ fn a_finetunes_return_after_part_of_its_budget_is_the_mean_of_the_tenth_before()
     // A run stopped at round 30 of 40 has no return at 100 % yet.
     assert_eq!(return_at(&returns[..30], 40, 1.0), None);
     assert_eq!(return_at(&returns[..1], 5, 0.1), Some(1.0));
+}
+
+#[test]
+fn with_an_actor_delay_only_the_critics_learn_at_first() {
+    let be = CpuBackend::<f32>::new();
+    let mut cfg = finetune_config(0, Critics::Fresh, false, 1);
+    cfg.auto_alpha = true;
+    cfg.finetune.as_mut().unwrap().actor_delay = 3;
+    let mut t = Trainer::new(&cfg, be).unwrap();
+    let batch = task_batch(&be, &t.agent.cfg, &(0..8).map(|i| i as f32).collect::<Vec<_>>());
+    let skills = iterdiayn_gpu::algo::sac_diayn::Skills::new(&be, vec![t.runs[0].skill_count()]);
+    let held = |t: &Trainer<CpuBackend<f32>>| (params(&be, &[&t.agent.actor.params]), be.download(&t.agent.log_alpha));
+    let start = held(&t);
+    for _ in 0..3 {
+        let critic = params(&be, &[&t.agent.critic.params]);
+        t.agent.update(&be, &batch, &skills);
+        assert_ne!(params(&be, &[&t.agent.critic.params]), critic, "the critics learn");
+        assert_eq!(held(&t), start, "the actor and α are held");
+    }
+    t.agent.update(&be, &batch, &skills);
+    let (actor, alpha) = held(&t);
+    assert!(actor != start.0 && alpha != start.1, "after the delay the actor and α learn");
 }
 
 fn finetune(args: &[&str]) -> std::process::Output {

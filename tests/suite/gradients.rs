@@ -208,6 +208,7 @@ fn small_agent_of(auto_alpha: bool, learner: Learner) -> (Agent<Be>, Batch<T>) {
         disc_input: Default::default(),
         learner,
         task_reward: false,
+        actor_delay: 0,
     };
     let mut agent = Agent::new(&be, cfg);
     // Targets differ from the networks they follow, as they do after a few updates.

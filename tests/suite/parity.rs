@@ -103,6 +103,7 @@ fn our_updates<F: Real>() -> Vec<Weights> {
         disc_input: DiscInput::Current,
         learner: Learner::SacV1,
         task_reward: false,
+        actor_delay: 0,
     };
     let mut agent = Agent::new(be, cfg);
     for (net, params) in networks(&mut agent) {

@@ -25,6 +25,7 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         disc_input: Default::default(),
         learner: Default::default(),
         task_reward: false,
+        actor_delay: 0,
     }
 }
 
