@@ -7,6 +7,7 @@ use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use crate::config::{Critics, DeviceChoice, GpuProduct, Learner, ProductKernel, TrainConfig};
 use crate::error::{Error, Result};
+use crate::run::names;
 
 /// DIAYN skill discovery on Soft Actor-Critic that learns how many skills an environment supports.
 #[derive(Debug, Parser)]
@@ -512,12 +513,12 @@ where
         None => Some(&cli.train),
         Some(_) => None,
     };
-    let config = train.and_then(|t| t.config.clone().or_else(|| t.resume.as_ref().map(|d| d.join("config.toml"))));
+    let config = train.and_then(|t| t.config.clone().or_else(|| t.resume.as_ref().map(|d| d.join(names::CONFIG))));
     let source = match &cli.command {
         Some(Command::Finetune(f)) => Some(&f.run),
         _ => None,
     };
-    let Some(path) = config.or_else(|| source.map(|run| run.join("config.toml"))) else { return Ok(Ok(cli)) };
+    let Some(path) = config.or_else(|| source.map(|run| run.join(names::CONFIG))) else { return Ok(Ok(cli)) };
     let folder = train.and_then(|t| t.resume.as_ref()).or(source);
     if let Some(dir) = folder.filter(|_| !path.exists()) {
         return Ok(Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))));

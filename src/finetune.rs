@@ -11,6 +11,7 @@ use crate::config::{Critics, FineTune, Method, TrainConfig};
 use crate::error::{Error, Result};
 use crate::eval::{self, Policy};
 use crate::run::checkpoint::{self, CheckpointState};
+use crate::run::names;
 
 /// The source run of a fine-tune: its settings and its checkpoint's state, read and checked.
 pub struct Source {
@@ -23,7 +24,7 @@ pub struct Source {
 impl Source {
     /// The run in `dir`, which must hold a checkpoint of skill discovery.
     pub fn read<B: Backend>(be: &B, dir: &Path) -> Result<(Self, Agent<B>)> {
-        if !dir.join("checkpoint.safetensors").exists() {
+        if !dir.join(names::CHECKPOINT_WEIGHTS).exists() {
             return Err(Error::Config(format!(
                 "{} holds no checkpoint to fine-tune from (checkpoint.safetensors is missing)",
                 dir.display()

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{Method, TrainConfig, PER_RUN};
 use crate::error::{Error, Result};
+use crate::run::names;
 
 /// The file in a grid folder that names its runs.
 pub const GRID_FILE: &str = "grid.toml";
@@ -397,7 +398,7 @@ impl Grid {
         let mode = if choice.from_scratch { "scratch" } else { "finetune" };
         let (mut runs, mut all_seeds) = (Vec::new(), Vec::new());
         for dir in run_folders(source)? {
-            let src = TrainConfig::load(&dir.join("config.toml"))?;
+            let src = TrainConfig::load(&dir.join(names::CONFIG))?;
             let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("run").to_string();
             for seed in seeds.map_or_else(|| vec![src.seed], <[u64]>::to_vec) {
                 let cfg = TrainConfig { seed, ..over(&src)? };
@@ -482,7 +483,7 @@ impl Grid {
             if held == self {
                 return Ok(self);
             }
-        } else if folder.join("config.toml").exists() {
+        } else if folder.join(names::CONFIG).exists() {
             return Err(Error::Config(format!(
                 "{} holds a training run, not a grid; pass another --out",
                 folder.display()
@@ -556,17 +557,17 @@ pub fn status(dir: &Path, episodes: usize) -> RunStatus {
 /// Whether the small files of the run in `dir` say it finished `episodes` rounds: its log's
 /// last `end` event counts them all, and its metrics.csv has a row for each.
 fn finished_by_small_files(dir: &Path, episodes: usize) -> bool {
-    if !dir.join("config.toml").exists() || !dir.join("schedule.csv").exists() {
+    if !dir.join(names::CONFIG).exists() || !dir.join(names::SCHEDULE).exists() {
         return false;
     }
-    let ended = crate::files::read_text(dir.join("log.jsonl")).is_ok_and(|log| {
+    let ended = crate::files::read_text(dir.join(names::LOG)).is_ok_and(|log| {
         log.lines()
             .rev()
             .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
             .find(|v| v["event"] == "end")
             .is_some_and(|end| end["rounds"].as_u64().is_some_and(|r| r as usize >= episodes))
     });
-    let rows = crate::files::read_text(dir.join("metrics.csv"))
+    let rows = crate::files::read_text(dir.join(names::METRICS))
         .map_or(0, |m| m.lines().filter(|l| !l.trim().is_empty()).count().saturating_sub(1));
     ended && rows >= episodes
 }
@@ -578,7 +579,7 @@ pub fn run_folders(path: &Path) -> Result<Vec<PathBuf>> {
     }
     let grid = Grid::load(path)?;
     let dirs: Vec<PathBuf> =
-        grid.runs.iter().map(|r| path.join(&r.dir)).filter(|d| d.join("config.toml").exists()).collect();
+        grid.runs.iter().map(|r| path.join(&r.dir)).filter(|d| d.join(names::CONFIG).exists()).collect();
     if dirs.is_empty() {
         return Err(Error::Config(format!("the grid in {} has no run trained yet", path.display())));
     }

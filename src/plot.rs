@@ -26,6 +26,7 @@ use plotters::prelude::*;
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::published;
+use crate::run::names;
 use crate::run::provenance::Provenance;
 
 /// Pixel size of every figure's chart; its legend goes below it, a line per curve.
@@ -89,9 +90,9 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     if published::is_published(dir) {
         return published_curves(dir);
     }
-    let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let provenance = Provenance::load(dir)?;
-    let path = dir.join("metrics.csv");
+    let path = dir.join(names::METRICS);
     let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let bad = |why: String| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());

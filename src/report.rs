@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::eval::{evaluate, Policy};
 use crate::published;
 use crate::run::checkpoint;
+use crate::run::names;
 use crate::run::provenance::Provenance;
 
 /// Top-1, Top-3 and mean of a set of per-skill returns.
@@ -99,9 +100,9 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
             provenance: run.provenance,
         });
     }
-    let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let provenance = Provenance::load(dir)?;
-    let path = dir.join("metrics.csv");
+    let path = dir.join(names::METRICS);
     let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
     let bad = |why: &str| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
     // Blank lines (a trailing one, say) hold no round.
@@ -152,7 +153,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
 /// The skills the run's schedule left active: the last increment's `n_after` in
 /// `schedule.csv`, or the start when it made none.
 fn schedule_skills(dir: &Path, cfg: &TrainConfig) -> Result<usize> {
-    let path = dir.join("schedule.csv");
+    let path = dir.join(names::SCHEDULE);
     let text = match crate::files::read_text(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cfg.initial_skills()),

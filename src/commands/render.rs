@@ -11,6 +11,7 @@ use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::render::{self, Recorded, Recorder};
 use crate::run::checkpoint;
+use crate::run::names;
 
 /// One played episode.
 #[derive(Debug, Clone)]
@@ -51,10 +52,10 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         crate::bounds::check("--max-episode-steps", steps as u64)?;
     }
     let dir = &args.run;
-    if !dir.join("config.toml").exists() {
+    if !dir.join(names::CONFIG).exists() {
         return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));
     }
-    let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+    let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let be = CpuBackend::<f32>::new();
     let (agent, state) = checkpoint::load(&be, dir)?;
     let n = state.n_skills;

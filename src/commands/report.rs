@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::{RenderArgs, ReportArgs};
 use crate::error::{Error, Result};
+use crate::run::names;
 
 /// `text` safe inside HTML.
 fn escape(text: &str) -> String {
@@ -75,7 +76,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     for (i, dir) in dirs.iter().enumerate() {
         let name = dir.file_name().map_or_else(|| format!("run-{i}"), |n| n.to_string_lossy().to_string());
         let _ = writeln!(page, "<h3>{}</h3>\n<p>{}</p>", escape(&name), escape(&dir.display().to_string()));
-        let has_checkpoint = dir.join("checkpoint.safetensors").exists();
+        let has_checkpoint = dir.join(names::CHECKPOINT_WEIGHTS).exists();
         if !args.no_videos && has_checkpoint {
             let rel = PathBuf::from("videos").join(format!("{i}-{name}"));
             let render = RenderArgs {
@@ -104,7 +105,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             page.push_str("<p>No checkpoint yet, so no videos.</p>\n");
         }
         let config =
-            crate::files::read_text(dir.join("config.toml")).map_err(Error::io("read", dir.join("config.toml")))?;
+            crate::files::read_text(dir.join(names::CONFIG)).map_err(Error::io("read", dir.join(names::CONFIG)))?;
         let _ = writeln!(page, "<details><summary>settings</summary><pre>{}</pre></details>", escape(&config));
     }
     page.push_str("</body></html>\n");

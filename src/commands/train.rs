@@ -7,6 +7,7 @@ use crate::cli::TrainArgs;
 use crate::config::TrainConfig;
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
+use crate::run::names;
 use crate::run::{self, signals, RunDir};
 
 /// Settings a resumed run may change: none of them changes what the run computes.
@@ -116,7 +117,7 @@ fn available_memory() -> Option<u64> {
 
 /// `iterdiayn-gpu train --resume DIR`: `cfg` is the run's config.toml with the flags given over it.
 fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
-    let saved = TrainConfig::load(&dir.join("config.toml"))?;
+    let saved = TrainConfig::load(&dir.join(names::CONFIG))?;
     let table = |c: &TrainConfig| match toml::Value::try_from(c) {
         Ok(toml::Value::Table(t)) => t,
         _ => unreachable!("a TrainConfig is a table"),
@@ -136,7 +137,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             changed.join(", ")
         )));
     }
-    if !dir.join("checkpoint.safetensors").exists() {
+    if !dir.join(names::CHECKPOINT_WEIGHTS).exists() {
         return Err(Error::Checkpoint(format!(
             "{} holds no checkpoint yet (a run writes its first after --checkpoint-every rounds); train it again from the start",
             dir.display()

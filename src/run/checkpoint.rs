@@ -18,6 +18,7 @@ use std::path::Path;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
+use super::names;
 use super::resume::ResumeState;
 use super::write_atomic;
 use crate::algo::sac_diayn::StateValue;
@@ -202,9 +203,9 @@ pub fn save<B: Backend>(
     // run stopped between the two renames leaves new weights beside the old JSON, with the new
     // JSON waiting in `checkpoint.json.tmp`; `load_with` accepts that pair.
     let json = serde_json::to_vec_pretty(state).expect("checkpoint state serialises");
-    let (json_path, pending) = (dir.join("checkpoint.json"), dir.join(PENDING_JSON));
+    let (json_path, pending) = (dir.join(names::CHECKPOINT_STATE), dir.join(PENDING_JSON));
     files::write(&pending, &json).map_err(Error::io("write", &pending))?;
-    write_atomic(&dir.join("checkpoint.safetensors"), &bytes)?;
+    write_atomic(&dir.join(names::CHECKPOINT_WEIGHTS), &bytes)?;
     std::fs::rename(&pending, &json_path).map_err(Error::io("rename into place", &json_path))
 }
 
@@ -218,14 +219,14 @@ const PENDING_JSON: &str = "checkpoint.json.tmp";
 pub fn saved_rounds(dir: &Path) -> Option<usize> {
     let rounds = |state: &serde_json::Value| state["rounds"].as_u64().map(|r| r as usize);
     let recorded = || -> Option<serde_json::Value> {
-        let (mut file, len) = files::open(&dir.join("checkpoint.safetensors")).ok()?;
+        let (mut file, len) = files::open(&dir.join(names::CHECKPOINT_WEIGHTS)).ok()?;
         let (header, _) = weights_header(&mut file, len).ok()?;
         serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
     };
     if let Some(state) = recorded() {
         return rounds(&state);
     }
-    let text = files::read(dir.join("checkpoint.json"), STATE_LIMIT).ok()?;
+    let text = files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT).ok()?;
     rounds(&serde_json::from_slice(&text).ok()?)
 }
 
@@ -298,13 +299,13 @@ impl CheckpointBytes {
     /// header gives.
     pub fn read(dir: &Path) -> Result<Self> {
         let pending = files::read(dir.join(PENDING_JSON), STATE_LIMIT);
-        let json = match (files::read(dir.join("checkpoint.json"), STATE_LIMIT), &pending) {
+        let json = match (files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT), &pending) {
             (Ok(json), _) => json,
             (Err(_), Ok(waiting)) => waiting.clone(),
-            (Err(e), Err(_)) => return Err(unusable(&dir.join("checkpoint.json"), e)),
+            (Err(e), Err(_)) => return Err(unusable(&dir.join(names::CHECKPOINT_STATE), e)),
         };
-        let weights = read_weights(&dir.join("checkpoint.safetensors"))
-            .map_err(|e| unusable(&dir.join("checkpoint.safetensors"), e))?;
+        let weights = read_weights(&dir.join(names::CHECKPOINT_WEIGHTS))
+            .map_err(|e| unusable(&dir.join(names::CHECKPOINT_WEIGHTS), e))?;
         Ok(Self { json, pending: pending.ok(), weights })
     }
 }
@@ -313,8 +314,8 @@ impl CheckpointBytes {
 /// a fresh agent on `be`, with the extra tensors named. Any bytes at all are refused with a
 /// sentence or loaded, never a panic.
 pub fn load_from<B: Backend>(be: &B, files: &CheckpointBytes, dir: &Path, extra_names: &[&str]) -> Result<Loaded<B>> {
-    let json_path = dir.join("checkpoint.json");
-    let weights_path = dir.join("checkpoint.safetensors");
+    let json_path = dir.join(names::CHECKPOINT_STATE);
+    let weights_path = dir.join(names::CHECKPOINT_WEIGHTS);
     let bad = |what: &Path, why: String| unusable(what, why);
     let json: serde_json::Value = serde_json::from_slice(&files.json).map_err(|e| bad(&json_path, e.to_string()))?;
     let bytes = &files.weights;

@@ -52,6 +52,26 @@ pub struct Round {
     pub max_returns: Vec<Option<f64>>,
 }
 
+/// The names of a run folder's files, the one place they are spelled.
+pub mod names {
+    /// Every setting of the run.
+    pub const CONFIG: &str = "config.toml";
+    /// What made the run.
+    pub const PROVENANCE: &str = "provenance.toml";
+    /// A row per round.
+    pub const METRICS: &str = "metrics.csv";
+    /// The run's diary, a JSON object per line.
+    pub const LOG: &str = "log.jsonl";
+    /// A row per increment of the skill schedule.
+    pub const SCHEDULE: &str = "schedule.csv";
+    /// The replay buffer's transitions.
+    pub const REPLAY: &str = "replay.bin";
+    /// The checkpoint's state, for people and tools.
+    pub const CHECKPOINT_STATE: &str = "checkpoint.json";
+    /// The checkpoint's weights and moments, its state in the header.
+    pub const CHECKPOINT_WEIGHTS: &str = "checkpoint.safetensors";
+}
+
 /// A run's folder and its open output files.
 pub struct RunDir {
     /// The folder.
@@ -80,14 +100,14 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 
 /// The files a run writes into its folder.
 const RUN_FILES: &[&str] = &[
-    "config.toml",
-    "provenance.toml",
-    "metrics.csv",
-    "log.jsonl",
-    "schedule.csv",
-    "replay.bin",
-    "checkpoint.json",
-    "checkpoint.safetensors",
+    names::CONFIG,
+    names::PROVENANCE,
+    names::METRICS,
+    names::LOG,
+    names::SCHEDULE,
+    names::REPLAY,
+    names::CHECKPOINT_STATE,
+    names::CHECKPOINT_WEIGHTS,
 ];
 
 /// Whether `name` is a file a run writes (its TensorBoard event files included).
@@ -99,8 +119,8 @@ fn is_run_file(name: &str) -> bool {
 /// Only the run's own files go, then the folder if that leaves it empty; a run with anything
 /// to keep is left as it is. Whether it was removed.
 pub fn discard_if_unstarted(path: &Path) -> bool {
-    let rounds = crate::files::read_text(path.join("metrics.csv")).map_or(0, |m| m.lines().count().saturating_sub(1));
-    if rounds > 0 || path.join("checkpoint.safetensors").exists() {
+    let rounds = crate::files::read_text(path.join(names::METRICS)).map_or(0, |m| m.lines().count().saturating_sub(1));
+    if rounds > 0 || path.join(names::CHECKPOINT_WEIGHTS).exists() {
         return false;
     }
     for entry in std::fs::read_dir(path).into_iter().flatten().flatten() {
@@ -159,7 +179,7 @@ impl RunDir {
     pub fn create(path: &Path, cfg: &TrainConfig) -> Result<Self> {
         Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
-        write_atomic(&path.join("config.toml"), cfg.to_toml().as_bytes())?;
+        write_atomic(&path.join(names::CONFIG), cfg.to_toml().as_bytes())?;
         let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
@@ -192,9 +212,9 @@ impl RunDir {
             }
             Ok((BufWriter::new(f), held.min(len)))
         };
-        let (metrics, m) = open("metrics.csv", Some(lengths.metrics))?;
-        let (log, _) = open("log.jsonl", None)?;
-        let (schedule, s) = open("schedule.csv", Some(lengths.schedule))?;
+        let (metrics, m) = open(names::METRICS, Some(lengths.metrics))?;
+        let (log, _) = open(names::LOG, None)?;
+        let (schedule, s) = open(names::SCHEDULE, Some(lengths.schedule))?;
         let lengths = FileLengths { metrics: m, schedule: s };
         let events = events.map(|from| EventWriter::create(path, from)).transpose()?;
         Ok(Self { path: path.to_path_buf(), metrics, log, schedule, lengths, events })
@@ -214,7 +234,7 @@ impl RunDir {
 
     /// An error when `path` already holds a run.
     pub fn check_free(path: &Path) -> Result<()> {
-        if path.join("config.toml").exists() || path.join("metrics.csv").exists() {
+        if path.join(names::CONFIG).exists() || path.join(names::METRICS).exists() {
             return Err(Error::Config(format!(
                 "{} already holds a run; pass another --out or move that run away first",
                 path.display()
@@ -233,9 +253,9 @@ impl RunDir {
     fn write(&mut self, stream: Stream, text: &str) -> Result<()> {
         let mut uncounted = 0;
         let (w, name, len) = match stream {
-            Stream::Metrics => (&mut self.metrics, "metrics.csv", &mut self.lengths.metrics),
-            Stream::Log => (&mut self.log, "log.jsonl", &mut uncounted),
-            Stream::Schedule => (&mut self.schedule, "schedule.csv", &mut self.lengths.schedule),
+            Stream::Metrics => (&mut self.metrics, names::METRICS, &mut self.lengths.metrics),
+            Stream::Log => (&mut self.log, names::LOG, &mut uncounted),
+            Stream::Schedule => (&mut self.schedule, names::SCHEDULE, &mut self.lengths.schedule),
         };
         *len += text.len() as u64;
         w.write_all(text.as_bytes()).map_err(Error::io("write", self.path.join(name)))
@@ -305,7 +325,7 @@ impl RunDir {
     /// Push everything written so far to disk.
     pub fn flush(&mut self) -> Result<()> {
         for (w, name) in
-            [(&mut self.metrics, "metrics.csv"), (&mut self.log, "log.jsonl"), (&mut self.schedule, "schedule.csv")]
+            [(&mut self.metrics, names::METRICS), (&mut self.log, names::LOG), (&mut self.schedule, names::SCHEDULE)]
         {
             w.flush().map_err(Error::io("write", self.path.join(name)))?;
         }
@@ -331,12 +351,12 @@ mod tests {
     fn a_write_that_fails_leaves_no_temporary_file() {
         let dir = tempfile::tempdir().unwrap();
         // A folder where the file should go: the rename into place fails.
-        let target = dir.path().join("checkpoint.json");
+        let target = dir.path().join(names::CHECKPOINT_STATE);
         std::fs::create_dir(&target).unwrap();
         std::fs::write(target.join("inside"), "x").unwrap();
         assert!(write_atomic(&target, b"{}").is_err());
         let names: Vec<String> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
-        assert_eq!(names, vec!["checkpoint.json".to_string()], "{names:?}");
+        assert_eq!(names, vec![names::CHECKPOINT_STATE.to_string()], "{names:?}");
     }
 }

@@ -7,10 +7,11 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::names;
 use crate::error::{Error, Result};
 
 /// The file in a run folder that says what made the run.
-pub const PROVENANCE_FILE: &str = "provenance.toml";
+pub const PROVENANCE_FILE: &str = names::PROVENANCE;
 
 /// What a field of an older run's record reads as when the run wrote none.
 pub const UNKNOWN: &str = "unknown";

@@ -19,6 +19,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::names;
 use super::{write_atomic, Round};
 use crate::collect::RunSnapshot;
 use crate::error::{Error, Result};
@@ -77,7 +78,7 @@ impl<'a> ReplayFile<'a> {
     }
 
     fn file_path(&self) -> std::path::PathBuf {
-        self.path.join("replay.bin")
+        self.path.join(names::REPLAY)
     }
 
     /// The first row's index and the number of whole rows held, if the file exists.
@@ -233,7 +234,7 @@ mod tests {
         // Resumed from the checkpoint at 3, it saves 3..6: the stray rows go.
         file.save(3, 3, &rows(3, 6), cap).unwrap();
         assert_eq!(file.read(0, 6).unwrap(), rows(0, 6));
-        let len = |d: &Path| std::fs::metadata(d.join("replay.bin")).unwrap().len();
+        let len = |d: &Path| std::fs::metadata(d.join(names::REPLAY)).unwrap().len();
         assert_eq!(len(dir.path()), HEADER + 6 * 8);
         // Past 2 × 4 rows: only what the checkpoint at 6 holds (2..6) stays, then 6..9.
         file.save(6, 6, &rows(6, 9), cap).unwrap();

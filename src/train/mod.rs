@@ -19,6 +19,7 @@ use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::{Seeds, Stream};
 use crate::run::checkpoint::{self, CheckpointState, Extra, FORMAT};
+use crate::run::names;
 use crate::run::resume::{ReplayFile, ReplaySum, ResumeState};
 use crate::run::RunDir;
 
@@ -219,7 +220,7 @@ impl<B: Backend> Trainer<B> {
         let held = added.min(cfg.buffer_size as u64);
         let rows = ReplayFile::new(dir, layout.width()).read(added - held, added)?;
         let replay_sum = ReplaySum::of(cfg.buffer_size, added - held, &rows, layout.width());
-        if loaded.state.checksums.get("replay.bin").is_some_and(|want| *want != replay_sum.hex()) {
+        if loaded.state.checksums.get(names::REPLAY).is_some_and(|want| *want != replay_sum.hex()) {
             return Err(bad(format!(
                 "replay.bin does not match its checksum in the checkpoint (transitions {}..{added} were damaged or edited)",
                 added - held
@@ -515,7 +516,7 @@ impl<B: Backend> Trainer<B> {
             ],
             resume: Some(resume),
             layout: checkpoint::LAYOUT.into(),
-            checksums: [("replay.bin".to_string(), self.replay_sums[p].hex())].into(),
+            checksums: [(names::REPLAY.to_string(), self.replay_sums[p].hex())].into(),
         }
     }
 

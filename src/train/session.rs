@@ -9,6 +9,7 @@ use super::{RunIteration, Trainer};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
+use crate::run::names;
 use crate::run::progress::Progress;
 use crate::run::provenance::Provenance;
 use crate::run::{signals, RunDir};
@@ -53,7 +54,7 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Re
     }
     let mut run_dir = RunDir::reopen(dir, state.files, t.env_steps, cfg)?;
     // The settings now in force (--episodes perhaps raised), so --config repeats this run.
-    crate::run::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    crate::run::write_atomic(&dir.join(names::CONFIG), cfg.to_toml().as_bytes())?;
     // Rounds that ended past the old --episodes, before it was raised.
     let pending = std::mem::take(&mut t.pending[0]);
     for r in &pending.rounds {
@@ -72,7 +73,7 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Re
 fn diverged<B: Backend>(t: &Trainer<B>, what: &str, dirs: &mut [RunDir]) -> Error {
     let kept: Vec<String> = dirs
         .iter()
-        .map(|d| match d.path.join("checkpoint.safetensors").exists() {
+        .map(|d| match d.path.join(names::CHECKPOINT_WEIGHTS).exists() {
             true => format!("the last good checkpoint in {} is kept", d.path.display()),
             false => format!("{} has no checkpoint yet", d.path.display()),
         })
