@@ -108,6 +108,8 @@ pub struct Choice {
 pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) -> Result<TrainConfig> {
     crate::bounds::check("--select-episodes", choice.select_episodes as u64)?;
     crate::bounds::check("--actor-delay", choice.actor_delay)?;
+    // Every flag is checked before the selection's episodes are played.
+    cfg.validate()?;
     let (source, agent) = Source::read(be, dir)?;
     source.check_settings(cfg, dir)?;
     let (skill, selection) = match choice.skill {

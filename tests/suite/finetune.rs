@@ -242,6 +242,10 @@ fn bad_sources_and_skills_get_one_sentence() {
     refused(&["--skill", "0", "--env", "pendulum", "--out", o], "a fine-tune trains on its source run's environment");
     refused(&["--skill", "0", "--hidden", "8", "--out", o], "--hidden cannot change");
     refused(&["--skill", "best", "--select-episodes", "0", "--out", o], "--select-episodes must be at least 1");
+    // A bad count is refused before any skill is played to choose the best.
+    let early = finetune(&["--skill", "best", "--envs", "0", "--out", o]);
+    let err = String::from_utf8_lossy(&early.stderr);
+    assert!(err.contains("--envs must be at least 1") && !err.contains("choosing the skill"), "{err}");
     // A folder with a config but no checkpoint, and a folder that is no run.
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
