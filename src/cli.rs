@@ -343,9 +343,16 @@ pub struct RolloutArgs {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
-    /// Scale of the uniform noise on the start state (hopper; default 5e-3).
+    /// Scale of the noise on the start state (MuJoCo environments; default: the environment's
+    /// own).
     #[arg(long)]
     pub reset_noise: Option<f64>,
+    /// Keep the MuJoCo suite's body position out of the observation (default true), as `train`.
+    #[arg(long, value_name = "BOOL")]
+    pub exclude_current_positions: Option<bool>,
+    /// Ant's and Humanoid's contact forces in the observation (default true), as `train`.
+    #[arg(long, value_name = "BOOL")]
+    pub contact_forces: Option<bool>,
     /// Write every step as CSV, one row per step as Gymnasium's step pairs them (Minari's
     /// convention): episode,step,obs_0…,act_0…,reward,next_obs_0…,terminated,truncated, where
     /// obs is the observation the action was taken in (the first row of an episode holds its
@@ -471,9 +478,14 @@ pub struct BenchArgs {
 
 /// The `--env` help of this build: every environment it has, with its engine.
 fn env_help() -> String {
+    let id = |name: &str| iterdiayn_envs::ENVIRONMENTS.iter().find(|(n, _)| *n == name).map_or("", |(_, id)| *id);
     let names: Vec<String> =
-        iterdiayn_envs::built().iter().map(|(name, engine)| format!("{name} ({engine})")).collect();
-    let hopper = if cfg!(feature = "mujoco") { "" } else { "; hopper needs a build with --features mujoco" };
+        iterdiayn_envs::built().iter().map(|(name, engine)| format!("{name} ({}, {engine})", id(name))).collect();
+    let hopper = if cfg!(feature = "mujoco") {
+        ""
+    } else {
+        "; hopper and the MuJoCo suite (half-cheetah, ant, walker2d, swimmer, humanoid) need a build with --features mujoco"
+    };
     let box2d =
         if cfg!(feature = "box2d") { "" } else { "; the walkers on Box2D, Gymnasium's engine, need --features box2d" };
     format!("Environment: {}{hopper}{box2d}", names.join(", "))

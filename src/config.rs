@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
+pub use crate::algo::features::DiscFeatures;
 pub use crate::algo::sac_diayn::{DiscInput, Init, Learner};
 pub use crate::backend::cpu::ProductKernel;
 pub use crate::backend::GpuProduct;
@@ -281,9 +282,22 @@ pub struct TrainConfig {
     /// without-replacement under reference rules).
     #[arg(long, value_enum)]
     pub replay_draw: Option<RowDraw>,
-    /// Scale of the uniform noise on the start state (hopper; default 5e-3).
+    /// Scale of the noise on the start state (MuJoCo environments; default: the environment's
+    /// own, Gymnasium's).
     #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
+    /// Leave the body's x (and y) out of the MuJoCo suite's observations, as Gymnasium's
+    /// exclude_current_positions_from_observation does by default (true); false puts them in.
+    #[arg(long, value_name = "BOOL")]
+    pub exclude_current_positions: Option<bool>,
+    /// Ant's and Humanoid's external contact forces in their observations (default true).
+    #[arg(long, value_name = "BOOL")]
+    pub contact_forces: Option<bool>,
+    /// What the discriminator sees: all (the whole observation), xy or x (the body's position,
+    /// with --exclude-current-positions false), or observation indices (0,1,5). The actor and
+    /// critics see everything (default all).
+    #[arg(long, value_name = "all|xy|x|INDICES")]
+    pub disc_features: Option<DiscFeatures>,
     /// Gradient updates per environment step (over all copies).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub updates_per_step: f64,
@@ -316,12 +330,12 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// The networks' settings for an environment of `obs_dim` observations and `act_dim`
-    /// actions: the one place the agent's configuration is made from the flags.
-    pub fn agent_config(&self, obs_dim: usize, act_dim: usize) -> crate::algo::AgentConfig {
-        crate::algo::AgentConfig {
-            obs_dim,
-            act_dim,
+    /// The networks' settings for an environment of `spec`: the one place the agent's
+    /// configuration is made from the flags.
+    pub fn agent_config(&self, spec: &iterdiayn_envs::EnvSpec) -> Result<crate::algo::AgentConfig> {
+        Ok(crate::algo::AgentConfig {
+            obs_dim: spec.obs_dim(),
+            act_dim: spec.act_dim(),
             max_skills: self.max_skills,
             hidden: self.hidden,
             lr: self.lr as f32,
@@ -337,7 +351,14 @@ impl TrainConfig {
             learner: self.learner(),
             task_reward: self.finetune.is_some(),
             actor_delay: self.finetune.as_ref().map_or(0, |f| f.actor_delay),
-        }
+            disc_columns: self.disc_columns(spec)?,
+        })
+    }
+
+    /// The observation columns `--disc-features` chooses in `spec`'s observation (empty: all).
+    pub fn disc_columns(&self, spec: &iterdiayn_envs::EnvSpec) -> Result<Vec<usize>> {
+        let features = self.disc_features.clone().unwrap_or_default();
+        features.columns(spec.name, spec.obs_dim(), &spec.position_columns).map_err(Error::Config)
     }
 
     /// The settings of this run's skill schedule.
@@ -358,7 +379,12 @@ impl TrainConfig {
 
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
-        iterdiayn_envs::EnvOptions { reset_noise: self.reset_noise, ..Default::default() }
+        iterdiayn_envs::EnvOptions {
+            reset_noise: self.reset_noise,
+            include_positions: self.exclude_current_positions == Some(false),
+            no_contact_forces: self.contact_forces == Some(false),
+            ..Default::default()
+        }
     }
 
     /// The weights' initialisation in force.
@@ -552,6 +578,7 @@ impl TrainConfig {
                 return bad(format!("--reset-noise must be zero or positive, not {n}"));
             }
         }
+        self.check_env_options()?;
         if let Some(t) = self.threshold {
             if !t.is_finite() {
                 return bad(format!("--threshold must be a finite number, not {t}"));
@@ -571,6 +598,39 @@ impl TrainConfig {
                 "--env-threads {} is more than the {copies} environment copies there are to step; give at most that (0: one per core)",
                 self.env_threads
             ));
+        }
+        Ok(())
+    }
+
+    /// The MuJoCo suite's options only where the environment has them, and the discriminator's
+    /// features only where the observation holds them (and the published code's rules, which
+    /// have none, are not asked to follow them).
+    fn check_env_options(&self) -> Result<()> {
+        // An unknown name is refused where the environment is made.
+        let Ok(env) = iterdiayn_envs::canonical(&self.env) else { return Ok(()) };
+        let suite = ["half-cheetah", "ant", "walker2d", "swimmer", "humanoid"];
+        if self.exclude_current_positions.is_some() && !suite.contains(&env) {
+            return Err(Error::Config(format!(
+                "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
+                suite.join(", ")
+            )));
+        }
+        if self.contact_forces.is_some() && !["ant", "humanoid"].contains(&env) {
+            return Err(Error::Config(format!(
+                "--contact-forces is an option of ant and humanoid; {env} has no contact forces in its observation"
+            )));
+        }
+        let features = self.disc_features.clone().unwrap_or_default();
+        if features != DiscFeatures::All && self.rules == Rules::Reference {
+            return Err(Error::Config(format!(
+                "--disc-features {features} has no counterpart in the published code; under --rules reference the discriminator sees the whole observation"
+            )));
+        }
+        if features != DiscFeatures::All {
+            // Where the environment cannot be built here, making it says so later.
+            if let Ok(spec) = iterdiayn_envs::spec_with(&self.env, self.env_options()) {
+                self.disc_columns(&spec)?;
+            }
         }
         Ok(())
     }

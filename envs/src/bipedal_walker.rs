@@ -600,6 +600,7 @@ pub(crate) fn spec(hardcore: bool) -> EnvSpec {
         act_low: vec![-1.0; ACT_DIM],
         act_high: vec![1.0; ACT_DIM],
         max_episode_steps: if hardcore { 2000 } else { 1600 },
+        position_columns: Vec::new(),
     }
 }
 

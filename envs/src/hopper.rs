@@ -51,6 +51,7 @@ impl Hopper {
                 act_low: vec![-1.0; 3],
                 act_high: vec![1.0; 3],
                 max_episode_steps: 1000,
+                position_columns: Vec::new(),
             },
             data: MjData::new(model),
             reset_noise,

@@ -11,6 +11,8 @@ pub mod bipedal_walker;
 pub mod bipedal_walker_box2d;
 #[cfg(feature = "mujoco")]
 pub mod hopper;
+#[cfg(feature = "mujoco")]
+pub mod locomotion;
 mod mountain_car;
 pub mod numpy_rng;
 mod rng;
@@ -56,6 +58,9 @@ pub struct EnvSpec {
     pub act_high: Vec<f32>,
     /// The episode length after which an episode is truncated.
     pub max_episode_steps: usize,
+    /// The observation's columns that hold where the body stands (x, then y where it moves over
+    /// the plane); empty where the observation leaves its position out.
+    pub position_columns: Vec<usize>,
 }
 
 impl EnvSpec {
@@ -158,6 +163,11 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
     /// How far forward the agent is (the car's position, the walker's hull x).
     fn forward_position(&self) -> f64;
+    /// Where the body stands on the ground, (x, y) in metres: what coverage counts. Bodies that
+    /// move along one axis give (x, 0).
+    fn ground_position(&self) -> [f64; 2] {
+        [self.forward_position(), 0.0]
+    }
     /// What the current state looks like, for a video of the episode.
     fn scene(&self) -> Scene;
 }
@@ -209,6 +219,9 @@ impl Env for TimeLimit {
     fn forward_position(&self) -> f64 {
         self.inner.forward_position()
     }
+    fn ground_position(&self) -> [f64; 2] {
+        self.inner.ground_position()
+    }
 
     fn scene(&self) -> Scene {
         self.inner.scene()
@@ -227,17 +240,27 @@ pub const ENVIRONMENTS: &[(&str, &str)] = &[
     ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3"),
     ("hopper", "Hopper-v3"),
     ("mountain-car", "MountainCarContinuous-v0"),
+    ("half-cheetah", "HalfCheetah-v5"),
+    ("ant", "Ant-v5"),
+    ("walker2d", "Walker2d-v5"),
+    ("swimmer", "Swimmer-v5"),
+    ("humanoid", "Humanoid-v5"),
 ];
+
+/// Whether `name` (a short name) runs on MuJoCo.
+pub fn on_mujoco(name: &str) -> bool {
+    matches!(name, "hopper" | "half-cheetah" | "ant" | "walker2d" | "swimmer" | "humanoid")
+}
 
 /// The environments this build can make, each with the engine it runs on (Hopper only where the
 /// `mujoco` feature is built).
 pub fn built() -> Vec<(&'static str, &'static str)> {
     ENVIRONMENTS
         .iter()
-        .filter(|(name, _)| cfg!(feature = "mujoco") || *name != "hopper")
+        .filter(|(name, _)| cfg!(feature = "mujoco") || !on_mujoco(name))
         .map(|&(name, _)| {
             let engine = match name {
-                "hopper" => "MuJoCo 3.17",
+                _ if on_mujoco(name) => "MuJoCo 3.17",
                 "mountain-car" => "plain Rust",
                 _ => WALKER_ENGINE,
             };
@@ -262,7 +285,7 @@ pub const PYBOX2D_SOURCE_VERSION: &str = "2.3.2";
 /// environment. An error for a name this build does not know.
 pub fn engine_of(name: &str) -> Result<String, EnvError> {
     Ok(match canonical(name)? {
-        "hopper" => format!("MuJoCo {MUJOCO_VERSION}"),
+        n if on_mujoco(n) => format!("MuJoCo {MUJOCO_VERSION}"),
         "mountain-car" => "plain Rust".to_string(),
         _ if cfg!(feature = "box2d") => format!("Box2D 2.3 (pybox2d {PYBOX2D_SOURCE_VERSION}'s C++ source)"),
         _ => format!("rapier2d {RAPIER2D_VERSION}"),
@@ -291,10 +314,15 @@ pub enum WalkerEngine {
 /// Settings of an environment beyond its name.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnvOptions {
-    /// Scale of the uniform noise added to the start state (Hopper; default 5e-3).
+    /// Scale of the noise added to the start state (default: the environment's own).
     pub reset_noise: Option<f64>,
     /// The walker's engine (default: Box2D where it is built, rapier otherwise).
     pub walker_engine: Option<WalkerEngine>,
+    /// Keep the root's x (and y) in the MuJoCo suite's observations (Gymnasium's
+    /// `exclude_current_positions_from_observation=False`).
+    pub include_positions: bool,
+    /// Leave Ant's and Humanoid's contact forces out of their observations.
+    pub no_contact_forces: bool,
 }
 
 /// Make one copy of the environment called `name` (its short name or its published id).
@@ -304,15 +332,25 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
 
 /// Make one copy of `name` with `options`.
 pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvError> {
+    #[cfg(feature = "mujoco")]
+    if let Some(body) = locomotion::Body::named(name) {
+        let options = locomotion::Options {
+            reset_noise: options.reset_noise,
+            exclude_current_positions: !options.include_positions,
+            contact_forces: !options.no_contact_forces,
+        };
+        return Ok(Box::new(locomotion::Locomotion::new(body, options)));
+    }
     match name {
         #[cfg(feature = "mujoco")]
         "hopper" | "Hopper-v3" => {
             Ok(Box::new(hopper::Hopper::new(options.reset_noise.unwrap_or(hopper::DEFAULT_RESET_NOISE))))
         }
         #[cfg(not(feature = "mujoco"))]
-        "hopper" | "Hopper-v3" => Err(EnvError::NotBuilt(
-            "hopper runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco".into(),
-        )),
+        _ if canonical(name).is_ok_and(on_mujoco) => Err(EnvError::NotBuilt(format!(
+            "{} runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco",
+            canonical(name).expect("matched above")
+        ))),
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
         "bipedal-walker" | "BipedalWalker-v3" => walker(false, options.walker_engine),
         "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => walker(true, options.walker_engine),
@@ -341,7 +379,12 @@ fn walker(hardcore: bool, engine: Option<WalkerEngine>) -> Result<Box<dyn Env>, 
 
 /// The spec of the environment called `name`, without keeping a copy of it.
 pub fn spec(name: &str) -> Result<EnvSpec, EnvError> {
-    Ok(make(name)?.spec().clone())
+    spec_with(name, EnvOptions::default())
+}
+
+/// The spec of `name` made with `options` (whose observation they may change).
+pub fn spec_with(name: &str, options: EnvOptions) -> Result<EnvSpec, EnvError> {
+    Ok(make_with(name, options)?.spec().clone())
 }
 
 #[cfg(all(test, not(feature = "mujoco")))]

@@ -32,6 +32,7 @@ impl MountainCarContinuous {
                 act_low: vec![-1.0],
                 act_high: vec![1.0],
                 max_episode_steps: 999,
+                position_columns: vec![0],
             },
             position: -0.5,
             velocity: 0.0,

@@ -22,6 +22,12 @@ impl SplitMix64 {
         let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         low + (high - low) * unit
     }
+    /// A standard normal number (Box–Muller on two uniforms).
+    pub fn normal(&mut self) -> f64 {
+        let u = 1.0 - self.uniform(0.0, 1.0);
+        let v = self.uniform(0.0, 1.0);
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
     /// Mix several words into one seed (for per-copy, per-episode reset seeds).
     pub fn mix(words: &[u64]) -> u64 {
         let mut g = SplitMix64::new(0x5EED);

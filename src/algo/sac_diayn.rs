@@ -22,6 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::features;
 pub use super::nets::Init;
 use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
 use crate::backend::Backend;
@@ -75,6 +76,10 @@ pub struct AgentConfig {
     /// fine-tune's fresh critics learn the task's values before they move a pretrained actor.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub actor_delay: u64,
+    /// The observation columns the discriminator sees (`--disc-features`), in order; empty for
+    /// the whole observation.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub disc_columns: Vec<usize>,
 }
 
 /// How the critics' target is made.
@@ -112,6 +117,15 @@ impl AgentConfig {
         match &self.run_seeds {
             Some(seeds) => Seeds::of(seeds),
             None => Seeds::From(self.seed),
+        }
+    }
+
+    /// The discriminator's input width: the chosen columns', or the observation's.
+    pub fn disc_width(&self) -> usize {
+        if self.disc_columns.is_empty() {
+            self.obs_dim
+        } else {
+            self.disc_columns.len()
         }
     }
 
@@ -249,7 +263,7 @@ impl<B: Backend> Agent<B> {
         // The means and log σ, each a head of its own (two layers in the published code).
         let actor_cfg = MlpConfig::two_hidden(o + k, h, 2 * a, p).with_heads(2);
         let critic_cfg = MlpConfig::two_hidden(o + k + a, h, 1, 2 * p);
-        let disc_cfg = MlpConfig::two_hidden(o, h, k, p);
+        let disc_cfg = MlpConfig::two_hidden(cfg.disc_width(), h, k, p);
         let seeds = cfg.seeds();
         let init = cfg.init;
         let actor = actor_cfg.init(be, init, &seeds, p, 0);
@@ -306,7 +320,16 @@ impl<B: Backend> Agent<B> {
         skill: &B::Tensor,
         skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, B::Tensor) {
-        be.log_softmax_pick(&self.disc.forward(be, obs), skill, &skills.table, false)
+        let features = features::select(be, obs, &self.cfg.disc_columns);
+        let logits = self.disc.forward(be, features.as_ref().unwrap_or(obs));
+        be.log_softmax_pick(&logits, skill, &skills.table, false)
+    }
+
+    /// The discriminator's forward pass on states `obs`, cached for its backward: on the chosen
+    /// columns where `--disc-features` chose some.
+    fn disc_forward_cached(&self, be: &B, obs: &B::Tensor) -> (B::Tensor, MlpCache<B::Tensor>) {
+        let features = features::select(be, obs, &self.cfg.disc_columns);
+        self.disc.forward_cached(be, features.as_ref().unwrap_or(obs))
     }
 
     // ---- one update ----------------------------------------------------------------------------
@@ -379,7 +402,7 @@ impl<B: Backend> Agent<B> {
                 let (loss, grads) = match input {
                     DiscInput::Next => self.disc_grads(be, batch, &scored.logits, &scored.cache, skills),
                     DiscInput::Current => {
-                        let (logits, cache) = self.disc.forward_cached(be, &batch.obs);
+                        let (logits, cache) = self.disc_forward_cached(be, &batch.obs);
                         self.disc_grads(be, batch, &logits, &cache, skills)
                     }
                 };
@@ -470,7 +493,7 @@ impl<B: Backend> Agent<B> {
     /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
     /// well, so this forward pass also serves its update.
     pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> Scored<B> {
-        let (logits, cache) = self.disc.forward_cached(be, &batch.next_obs);
+        let (logits, cache) = self.disc_forward_cached(be, &batch.next_obs);
         let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, &skills.table, true);
         Scored { reward, logits, cache }
     }

@@ -37,6 +37,7 @@ struct Trained {
     agent: Agent<CpuBackend<f32>>,
     skill: <CpuBackend<f32> as Backend>::Tensor,
     env: String,
+    options: iterdiayn_envs::EnvOptions,
 }
 
 impl Trained {
@@ -53,7 +54,7 @@ impl Trained {
             )));
         }
         let skill = be.upload(&[skill as f32], [1, 1, 1]);
-        Ok(Self { be, agent, skill, env: state.config.env.clone() })
+        Ok(Self { be, agent, skill, env: state.config.env.clone(), options: state.config.env_options() })
     }
 
     /// The action in [-1, 1] at `obs`: the mean, or sampled with the noise at position `at` of
@@ -109,7 +110,17 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let trained = args.checkpoint.as_deref().map(|dir| Trained::load(dir, args.skill.unwrap_or(0))).transpose()?;
     // A trained skill plays on its run's environment.
     let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
-    let options = iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise, ..Default::default() };
+    // A trained skill plays with its run's options; the flags set the noise.
+    let options = iterdiayn_envs::EnvOptions {
+        reset_noise: args.reset_noise,
+        include_positions: args.exclude_current_positions == Some(false),
+        no_contact_forces: args.contact_forces == Some(false),
+        ..Default::default()
+    };
+    let options = match &trained {
+        Some(t) => iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise.or(t.options.reset_noise), ..t.options },
+        None => options,
+    };
     let mut env = TimeLimit::new(iterdiayn_envs::make_with(env_name, options)?, args.max_episode_steps);
     let spec = env.spec().clone();
     let (od, ad) = (spec.obs_dim(), spec.act_dim());

@@ -73,14 +73,16 @@ pub(crate) fn train_fresh(
 /// Memory the run needs for its replay buffer, networks and environment copies, in bytes, by
 /// part. The copies' share is an upper estimate (a MuJoCo model and data, or a rapier world).
 fn memory_needed(cfg: &TrainConfig) -> Result<[(&'static str, f64); 3]> {
-    let spec = iterdiayn_envs::spec(&cfg.env)?;
+    let spec = iterdiayn_envs::spec_with(&cfg.env, cfg.env_options())?;
     let (o, a, k, h) = (spec.obs_dim() as f64, spec.act_dim() as f64, cfg.max_skills as f64, cfg.hidden as f64);
+    let disc_in = cfg.disc_columns(&spec)?.len() as f64;
+    let disc_in = if disc_in == 0.0 { o } else { disc_in };
     let runs = cfg.runs as f64;
     let replay = runs * cfg.buffer_size as f64 * (2.0 * o + a + 2.0) * 4.0;
     // Weights of actor, twin critics, their targets and the discriminator.
     let actor = (o + k) * h + h * h + h * 2.0 * a;
     let critic = 2.0 * ((o + k + a) * h + h * h + h);
-    let disc = o * h + h * h + h * k;
+    let disc = disc_in * h + h * h + h * k;
     // Weights, gradients and two Adam moments each (targets: weights only), and a batch's
     // activations.
     let weights = 4.0 * (4.0 * (actor + critic + disc) + critic) * runs;

@@ -134,13 +134,13 @@ impl<B: Backend> Trainer<B> {
         let agent_cfg = AgentConfig {
             seed: seeds.run(0),
             run_seeds: matches!(seeds, Seeds::Each(_)).then(|| seeds.first_n(cfg.runs)),
-            ..cfg.agent_config(layout.obs_dim, layout.act_dim)
+            ..cfg.agent_config(&spec)?
         };
         // Runs side by side share one agent: each run's own networks' settings must be its.
         for (p, run) in runs.iter().enumerate() {
-            if agent_cfg.for_run(p) != run.cfg.agent_config(layout.obs_dim, layout.act_dim) {
+            if agent_cfg.for_run(p) != run.cfg.agent_config(&spec)? {
                 return Err(Error::Config(format!(
-                    "the run of seed {} needs networks made otherwise (--learner, --init, --disc-input or --rules) than the runs beside it",
+                    "the run of seed {} needs networks made otherwise (--learner, --init, --disc-input, --disc-features or --rules) than the runs beside it",
                     run.cfg.seed
                 )));
             }
@@ -193,7 +193,7 @@ impl<B: Backend> Trainer<B> {
             VecEnv::of_runs(&cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: cfg.finetune.is_some() };
-        if loaded.agent.cfg != cfg.agent_config(layout.obs_dim, layout.act_dim) {
+        if loaded.agent.cfg != cfg.agent_config(&spec)? {
             return Err(bad("its networks were made with other settings than the run's".into()));
         }
         let (shape, actions) = &loaded.extras["envs.actions"];

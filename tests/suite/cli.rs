@@ -502,15 +502,28 @@ fn help_lists_the_environments_this_build_has() {
         let help = String::from_utf8_lossy(&o.stdout);
         let walker = if cfg!(feature = "box2d") { "Box2D 2.3, as PyPI's box2d 2.3.10" } else { "rapier2d" };
         assert_eq!(iterdiayn_envs::WALKER_ENGINE, walker);
-        for env in ["bipedal-walker", "bipedal-walker-hardcore"].map(|e| format!("{e} ({walker})")) {
-            assert!(help.contains(&env), "{args:?} lacks {env}: {help}");
+        for (env, id) in
+            [("bipedal-walker", "BipedalWalker-v3"), ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3")]
+        {
+            let listed = format!("{env} ({id}, {walker})");
+            assert!(help.contains(&listed), "{args:?} lacks {listed}: {help}");
         }
-        assert!(help.contains("mountain-car (plain Rust)"), "{help}");
+        assert!(help.contains("mountain-car (MountainCarContinuous-v0, plain Rust)"), "{help}");
         assert_eq!(help.contains("need --features box2d"), !cfg!(feature = "box2d"), "{help}");
-        if cfg!(feature = "mujoco") {
-            assert!(help.contains("hopper (MuJoCo 3.17)"), "{help}");
-        } else {
-            assert!(help.contains("hopper needs a build with --features mujoco"), "{help}");
+        let mujoco = [
+            ("hopper", "Hopper-v3"),
+            ("half-cheetah", "HalfCheetah-v5"),
+            ("ant", "Ant-v5"),
+            ("walker2d", "Walker2d-v5"),
+            ("swimmer", "Swimmer-v5"),
+            ("humanoid", "Humanoid-v5"),
+        ];
+        for (env, id) in mujoco {
+            let listed = format!("{env} ({id}, MuJoCo 3.17)");
+            assert_eq!(help.contains(&listed), cfg!(feature = "mujoco"), "{args:?}, {listed}: {help}");
+        }
+        if !cfg!(feature = "mujoco") {
+            assert!(help.contains("the MuJoCo suite (half-cheetah, ant, walker2d, swimmer, humanoid) need a build with --features mujoco"), "{help}");
         }
     }
 }

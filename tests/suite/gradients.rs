@@ -209,6 +209,7 @@ fn small_agent_of(auto_alpha: bool, learner: Learner) -> (Agent<Be>, Batch<T>) {
         learner,
         task_reward: false,
         actor_delay: 0,
+        disc_columns: Vec::new(),
     };
     let mut agent = Agent::new(&be, cfg);
     // Targets differ from the networks they follow, as they do after a few updates.

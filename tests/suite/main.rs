@@ -5,12 +5,15 @@
 mod common;
 
 mod cli;
+mod features;
 mod finetune;
 mod gpu;
 mod gradients;
 mod grid;
 mod hostile;
 mod learning;
+// The MuJoCo suite (with --features mujoco).
+mod locomotion;
 mod methods;
 mod parity;
 mod published;

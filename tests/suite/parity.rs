@@ -104,6 +104,7 @@ fn our_updates<F: Real>() -> Vec<Weights> {
         learner: Learner::SacV1,
         task_reward: false,
         actor_delay: 0,
+        disc_columns: Vec::new(),
     };
     let mut agent = Agent::new(be, cfg);
     for (net, params) in networks(&mut agent) {

@@ -26,6 +26,7 @@ pub fn agent_config(obs_dim: usize, act_dim: usize, skills: usize, hidden: usize
         learner: Default::default(),
         task_reward: false,
         actor_delay: 0,
+        disc_columns: Vec::new(),
     }
 }
 

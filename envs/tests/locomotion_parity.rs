@@ -1,0 +1,100 @@
+//! The MuJoCo suite against Gymnasium 1.4.0's `-v5` environments on MuJoCo 3.17.0: the same
+//! (float32) actions from the zero-noise start give the same observations, rewards and ground
+//! positions, and terminate on the same step. The data is made by
+//! `scripts/locomotion_parity.py`; values are compared within 1e-5, relative past magnitude 1
+//! (Humanoid's contact forces reach the hundreds, where an f32 observation holds 1e-5 only
+//! relatively).
+#![cfg(feature = "mujoco")]
+
+use iterdiayn_envs::locomotion::{Body, Locomotion, Options};
+use iterdiayn_envs::Env;
+
+const TOL: f64 = 1e-5;
+
+fn close(got: f64, want: f64) -> bool {
+    (got - want).abs() <= TOL * want.abs().max(1.0)
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+fn data(body: Body) -> serde_json::Value {
+    let name = body.definition().name;
+    let path = format!("{}/tests/data/{name}_parity.json", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let v: serde_json::Value = serde_json::from_str(&text).expect("parity data parses");
+    assert_eq!(v["meta"]["mujoco"], "3.17.0");
+    assert_eq!(v["meta"]["env"], body.definition().id);
+    v
+}
+
+fn options(case: &serde_json::Value) -> Options {
+    let o = &case["options"];
+    Options {
+        reset_noise: Some(0.0),
+        exclude_current_positions: o["exclude_current_positions_from_observation"].as_bool().unwrap_or(true),
+        contact_forces: o["include_cfrc_ext_in_observation"].as_bool().unwrap_or(true),
+    }
+}
+
+fn replay(body: Body) {
+    let v = data(body);
+    let cases = v["cases"].as_array().unwrap();
+    assert!(cases.len() >= 9, "{body:?}: {} cases", cases.len());
+    let mut terminated_cases = 0;
+    for case in cases {
+        let name = case["name"].as_str().unwrap();
+        let mut env = Locomotion::new(body, options(case));
+        let start = floats(&case["start"]);
+        assert_eq!(env.spec().obs_dim(), start.len(), "{body:?} {name}: observation width");
+        let mut obs = vec![0.0f32; start.len()];
+        env.reset(0, &mut obs);
+        for (i, (o, e)) in obs.iter().zip(&start).enumerate() {
+            assert!(close(*o as f64, *e), "{body:?} {name}: start obs {i}: {o} vs {e}");
+        }
+        let steps = case["actions"].as_array().unwrap();
+        for (t, a) in steps.iter().enumerate() {
+            let a: Vec<f32> = floats(a).iter().map(|&x| x as f32).collect();
+            let s = env.step(&a, &mut obs);
+            for (i, (o, e)) in obs.iter().zip(floats(&case["obs"][t])).enumerate() {
+                assert!(close(*o as f64, e), "{body:?} {name} step {t} obs {i}: {o} vs {e}");
+            }
+            let r = case["reward"][t].as_f64().unwrap();
+            assert!(close(s.reward, r), "{body:?} {name} step {t}: reward {} vs {r}", s.reward);
+            assert_eq!(s.terminated, case["terminated"][t].as_bool().unwrap(), "{body:?} {name} step {t}");
+            let [x, y] = env.ground_position();
+            let (wx, wy) = (case["x"][t].as_f64().unwrap(), case["y"][t].as_f64().unwrap());
+            assert!(close(x, wx) && close(y, wy), "{body:?} {name} step {t}: at ({x}, {y}) vs ({wx}, {wy})");
+        }
+        terminated_cases += case["terminated"].as_array().unwrap().last().unwrap().as_bool().unwrap() as usize;
+    }
+    // The health rule is exercised where there is one: some sequences end in a fall.
+    let never = body.definition().health == iterdiayn_envs::locomotion::Health::Always;
+    assert_eq!(terminated_cases == 0, never, "{body:?}: {terminated_cases} sequences terminated");
+}
+
+#[test]
+fn half_cheetah_matches_gymnasium() {
+    replay(Body::HalfCheetah);
+}
+
+#[test]
+fn ant_matches_gymnasium() {
+    replay(Body::Ant);
+}
+
+#[test]
+fn walker2d_matches_gymnasium() {
+    replay(Body::Walker2d);
+}
+
+#[test]
+fn swimmer_matches_gymnasium() {
+    replay(Body::Swimmer);
+}
+
+#[test]
+fn humanoid_matches_gymnasium() {
+    replay(Body::Humanoid);
+}
