@@ -255,6 +255,13 @@ fn env_steps(c: &mut Criterion) {
         cases.push(("bipedal-walker", on(WalkerEngine::Box2d), "box2d", 1, 1));
         cases.push(("bipedal-walker", on(WalkerEngine::Box2d), "box2d", 64, 2));
     }
+    // The MuJoCo suite at Gymnasium's defaults, beside EnvPool's -v5
+    // (`scripts/bench-mujoco-suite.sh`).
+    if cfg!(feature = "mujoco") {
+        for env in ["half-cheetah", "ant", "walker2d", "swimmer", "humanoid"] {
+            cases.push((env, EnvOptions::default(), "", 64, 2));
+        }
+    }
     for (env, options, engine, copies, threads) in cases {
         let mut venv = VecEnv::with_options(env, options, copies, None, threads, 0).unwrap();
         let ad = venv.spec().act_dim();

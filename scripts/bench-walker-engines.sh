@@ -15,5 +15,5 @@ for round in 1 2; do
     cargo bench --features box2d --bench throughput -- 'env_step/bipedal-walker_' 2>&1 |
         grep -E "^env_step|thrpt" || true
     echo "== round $round: EnvPool"
-    PYTHONPATH="$peer" python3 scripts/envpool_walker_bench.py --envs 64 --threads 2 --seconds 10
+    PYTHONPATH="$peer" python3 scripts/envpool_bench.py --env-id BipedalWalker-v3 --envs 64 --threads 2 --seconds 10
 done

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algo::sac_diayn::SkillCount;
 use crate::config::{Method, Rules, TrainConfig};
+use crate::coverage::Cells;
 use crate::replay::Layout;
 use crate::rng::{self, RngKey, Stream};
 use crate::run::Round;
@@ -48,6 +49,8 @@ pub struct RunState {
     unreported: Vec<Increment>,
     /// Whether a transition cut by the step limit is stored as done ([`TrainConfig::cut_is_done`]).
     cut_is_done: bool,
+    /// The ground cells the run's copies have stood in after a step.
+    coverage: Cells,
 }
 
 /// The weight of the last running log q in the next (the published code's 0.99).
@@ -66,6 +69,7 @@ impl RunState {
             running_log_q: 0.0,
             unreported,
             cut_is_done: cfg.cut_is_done(),
+            coverage: Cells::new(),
             cfg,
         };
         run.episodes = (0..run.cfg.envs).map(|_| run.new_episode()).collect();
@@ -92,6 +96,7 @@ impl RunState {
             max_returns: self.max_returns.clone(),
             running_log_q: self.running_log_q,
             unreported: self.unreported.clone(),
+            coverage: self.coverage.clone(),
         }
     }
 
@@ -113,15 +118,34 @@ impl RunState {
         if let Some(ep) = snap.episodes.iter().find(|ep| ep.skill >= n || ep.n_skills > n) {
             return Err(format!("an episode in flight plays skill {} of {n}", ep.skill));
         }
-        let RunSnapshot { mut schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, mut unreported } =
-            snap;
+        let RunSnapshot {
+            mut schedule,
+            episodes,
+            rounds,
+            skills_drawn,
+            max_returns,
+            running_log_q,
+            mut unreported,
+            coverage,
+        } = snap;
         // A run that goes on past the round it stopped at makes the check it kept there; its new
         // n applies to the episodes started from now on.
         if cfg.episodes > rounds {
             unreported.extend(schedule.check_deferred());
         }
         let cut_is_done = cfg.cut_is_done();
-        Ok(Self { cfg, schedule, episodes, rounds, skills_drawn, max_returns, running_log_q, unreported, cut_is_done })
+        Ok(Self {
+            cfg,
+            schedule,
+            episodes,
+            rounds,
+            skills_drawn,
+            max_returns,
+            running_log_q,
+            unreported,
+            cut_is_done,
+            coverage,
+        })
     }
 
     /// The skills in play now, and the softmax's width under the run's rules.
@@ -163,6 +187,7 @@ impl RunState {
             diverse2: (self.cfg.method == Method::Diverse2).then(|| ep.diverse2 / len),
             running_log_q: (self.cfg.rules == Rules::Reference).then_some(self.running_log_q),
             env_steps,
+            coverage: self.coverage.count(),
             max_returns: self.max_returns.clone(),
         };
         let record = RoundRecord {
@@ -195,6 +220,9 @@ pub struct RunSnapshot {
     running_log_q: f64,
     #[serde(default)]
     unreported: Vec<Increment>,
+    /// A checkpoint without the cells (from a build that counted none) starts from none.
+    #[serde(default)]
+    coverage: Cells,
 }
 
 /// What the copies of all runs saw in one step: the observations acted on, the actions, the step's
@@ -230,6 +258,7 @@ impl RunState {
             // Bootstrapping stops at termination, and at the step limit when it counts as done.
             let done = step.terminated[i] || (step.truncated[i] && cut_is_done);
             layout.push(rows, s, a, s2, ep.skill, done, step.reward[i] as f32);
+            self.coverage.visit(step.position[i]);
         }
     }
 }

@@ -5,6 +5,7 @@ use iterdiayn_envs::VecEnv;
 use crate::algo::sac_diayn::SkillCount;
 use crate::algo::Agent;
 use crate::backend::Backend;
+use crate::coverage::Cells;
 use crate::error::Result;
 use crate::rng::Stream;
 
@@ -19,6 +20,8 @@ pub struct SkillEval {
     pub disc_accuracy: f64,
     /// Mean of each observation value over the visited states s'.
     pub mean_obs: Vec<f64>,
+    /// The 1 m ground cells its episodes stood in after each step.
+    pub cells: Cells,
 }
 
 impl SkillEval {
@@ -64,6 +67,7 @@ pub fn evaluate<B: Backend>(
     let mut hits = vec![0.0f64; n];
     let mut steps = vec![0.0f64; n];
     let mut obs_sum = vec![vec![0.0f64; od]; n];
+    let mut cells = vec![Cells::new(); n];
     let mut t = 0u64;
     while running.iter().any(|&r| r) {
         let obs_t = be.upload(venv.obs(), [1, copies, od]);
@@ -85,6 +89,7 @@ pub fn evaluate<B: Backend>(
             returns[c] += step.reward[c];
             hits[k] += hit[c] as f64;
             steps[k] += 1.0;
+            cells[k].visit(step.position[c]);
             for (s, &x) in obs_sum[k].iter_mut().zip(&step.next_obs[c * od..(c + 1) * od]) {
                 *s += x as f64;
             }
@@ -94,12 +99,15 @@ pub fn evaluate<B: Backend>(
         }
         t += 1;
     }
-    Ok((0..n)
-        .map(|k| SkillEval {
+    Ok(cells
+        .into_iter()
+        .enumerate()
+        .map(|(k, cells)| SkillEval {
             skill: k,
             returns: returns[k * episodes..(k + 1) * episodes].to_vec(),
             disc_accuracy: hits[k] / steps[k],
             mean_obs: obs_sum[k].iter().map(|s| s / steps[k]).collect(),
+            cells,
         })
         .collect())
 }

@@ -6,6 +6,7 @@ pub mod backend;
 pub mod bounds;
 pub mod collect;
 pub mod config;
+pub mod coverage;
 pub mod error;
 pub mod files;
 pub mod finetune;

@@ -58,6 +58,8 @@ pub struct RunCurves {
     pub running_log_q: Option<Vec<f64>>,
     /// Each round's environment return, for fine-tunes (their one skill's learning curve).
     pub task_return: Option<Vec<f64>>,
+    /// Distinct 1 m ground cells visited so far, for runs that count them.
+    pub coverage: Option<Vec<f64>>,
 }
 
 /// The curves of the published run in `dir`.
@@ -80,6 +82,7 @@ fn published_curves(dir: &Path) -> Result<RunCurves> {
         diverse2: (run.cfg.method == Method::Diverse2).then(|| column(|e| e.diverse2)),
         running_log_q: Some(column(|e| e.running_log_q)),
         task_return: None,
+        coverage: None,
         cfg: run.cfg,
         provenance: run.provenance,
     })
@@ -105,6 +108,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&format!("max_return_{k}"))).collect::<Result<_>>()?;
     // Runs made before the column existed have none.
     let running_col = header.iter().position(|h| *h == "running_log_q").filter(|_| cfg.rules == Rules::Reference);
+    let coverage_col = header.iter().position(|h| *h == "coverage");
     let mut c = RunCurves {
         dir: dir.to_path_buf(),
         skills: Vec::new(),
@@ -114,6 +118,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         diverse2: (cfg.method == Method::Diverse2).then(Vec::new),
         running_log_q: running_col.filter(|_| !tune).map(|_| Vec::new()),
         task_return: tune.then(Vec::new),
+        coverage: coverage_col.map(|_| Vec::new()),
         cfg,
         provenance,
     };
@@ -156,6 +161,9 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         }
         if let (Some(q), Some(j)) = (&mut c.running_log_q, running_col) {
             q.push(num(j)?);
+        }
+        if let (Some(v), Some(j)) = (&mut c.coverage, coverage_col) {
+            v.push(num(j)?);
         }
     }
     if c.skills.is_empty() {
@@ -297,6 +305,13 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
             "running log q(z|s)",
             false,
             band(&|r| r.running_log_q.clone()),
+        ),
+        (
+            "coverage",
+            format!("State coverage: distinct 1 m ground cells visited so far ({on})"),
+            "cells",
+            true,
+            band(&|r| r.coverage.clone()),
         ),
         (
             "finetune_return",

@@ -68,6 +68,9 @@ pub struct RunResult {
     pub eval: Option<Summary>,
     /// Each skill's mean evaluation return, when evaluated.
     pub eval_skills: Vec<f64>,
+    /// The evaluation rollouts' state coverage, when evaluated: all skills' episodes together,
+    /// then each skill's (distinct 1 m ground cells).
+    pub eval_coverage: Option<(usize, Vec<usize>)>,
     /// Each round's environment return, in order (a fine-tune's learning curve).
     pub returns: Vec<f64>,
 }
@@ -95,6 +98,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
             train: Summary::of(&returns)?,
             eval: None,
             eval_skills: Vec::new(),
+            eval_coverage: None,
             returns: run.episodes.iter().map(|e| e.env_return).collect(),
             cfg: run.cfg,
             provenance: run.provenance,
@@ -144,6 +148,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
         train: Summary::of(&returns)?,
         eval: None,
         eval_skills: Vec::new(),
+        eval_coverage: None,
         returns: round_returns,
         cfg,
         provenance,
@@ -178,7 +183,30 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, policy: Policy, seed: u64)
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     run.eval_skills = means;
+    let mut all = crate::coverage::Cells::new();
+    for e in &evals {
+        all.extend(&e.cells);
+    }
+    run.eval_coverage = Some((all.count(), evals.iter().map(|e| e.cells.count()).collect()));
     Ok(())
+}
+
+/// Each evaluated run's state coverage as Markdown: a row per run, the cells of all its skills'
+/// evaluation episodes together, then a column per skill.
+pub fn coverage_markdown(runs: &[RunResult]) -> Option<String> {
+    let evaluated: Vec<(&RunResult, &(usize, Vec<usize>))> =
+        runs.iter().filter_map(|r| r.eval_coverage.as_ref().map(|c| (r, c))).collect();
+    let widest = evaluated.iter().map(|(_, (_, per))| per.len()).max()?;
+    let mut s = format!(
+        "| run | all skills |{}\n|---|---|{}\n",
+        (0..widest).map(|k| format!(" skill {k} |")).collect::<String>(),
+        "---|".repeat(widest)
+    );
+    for (r, (all, per)) in evaluated {
+        let cells: String = (0..widest).map(|k| per.get(k).map_or(" |".into(), |x| format!(" {x} |"))).collect();
+        s.push_str(&format!("| {} | {all} |{cells}\n", r.dir.display()));
+    }
+    Some(s)
 }
 
 /// Each evaluated run's per-skill mean returns as Markdown: a row per run, a column per skill.

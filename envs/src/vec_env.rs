@@ -16,12 +16,19 @@ pub struct VecStep {
     pub terminated: Vec<bool>,
     /// Each copy's episode was cut by the step limit.
     pub truncated: Vec<bool>,
+    /// Where each copy's body stood after the step ([`Env::ground_position`]), before a reset.
+    pub position: Vec<[f64; 2]>,
 }
 
 /// One thread's share of a step: its copies, their observation, next observation, reward,
 /// terminated and truncated slices, and their actions.
-type Chunk<'a> =
-    (((((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), &'a mut [f64]), (&'a mut [bool], &'a mut [bool])), &'a [f32]);
+type Chunk<'a> = (
+    (
+        (((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), (&'a mut [f64], &'a mut [[f64; 2]])),
+        (&'a mut [bool], &'a mut [bool]),
+    ),
+    &'a [f32],
+);
 
 struct Copy {
     env: TimeLimit,
@@ -154,6 +161,7 @@ impl VecEnv {
             reward: vec![0.0; total],
             terminated: vec![false; total],
             truncated: vec![false; total],
+            position: vec![[0.0; 2]; total],
         };
         let mut venv = Self { copies, spec, pool, obs, last };
         venv.reset();
@@ -250,17 +258,18 @@ impl VecEnv {
             .chunks_mut(chunk)
             .zip(self.obs.chunks_mut(chunk * od))
             .zip(last.next_obs.chunks_mut(chunk * od))
-            .zip(last.reward.chunks_mut(chunk))
+            .zip(last.reward.chunks_mut(chunk).zip(last.position.chunks_mut(chunk)))
             .zip(last.terminated.chunks_mut(chunk).zip(last.truncated.chunks_mut(chunk)))
             .zip(actions.chunks(chunk * ad))
             .collect::<Vec<_>>();
-        let run = |(((((copies, obs), next), rew), (term, trunc)), act): Chunk<'_>| {
+        let run = |(((((copies, obs), next), (rew, pos)), (term, trunc)), act): Chunk<'_>| {
             for (j, copy) in copies.iter_mut().enumerate() {
                 let next = &mut next[j * od..(j + 1) * od];
                 let step = copy.step(&act[j * ad..(j + 1) * ad], next);
                 rew[j] = step.reward;
                 term[j] = step.terminated;
                 trunc[j] = step.truncated;
+                pos[j] = copy.env.ground_position();
                 let obs = &mut obs[j * od..(j + 1) * od];
                 if step.terminated || step.truncated {
                     copy.episode += 1;

@@ -42,6 +42,12 @@ pub fn table(args: &TableArgs) -> Result<()> {
             crate::report::per_skill_markdown(&runs)
         );
     }
+    if let Some(table) = crate::report::coverage_markdown(&runs) {
+        print!(
+            "\nState coverage of the evaluation episodes ({} per skill): distinct 1 m cells of the ground the body stood in, all skills together and each skill's.\n\n{table}",
+            args.eval_episodes
+        );
+    }
     if let Some(path) = &args.csv {
         run::write_atomic(path, crate::report::csv(&rows).as_bytes())?;
     }

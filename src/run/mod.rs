@@ -48,6 +48,9 @@ pub struct Round {
     pub running_log_q: Option<f64>,
     /// Environment steps over all copies when the round ended.
     pub env_steps: u64,
+    /// Distinct 1 m ground cells the run's copies had stood in when the round ended.
+    #[serde(default)]
+    pub coverage: usize,
     /// The best return of each skill so far (this round included), `None` before its first.
     pub max_returns: Vec<Option<f64>>,
 }
@@ -79,6 +82,9 @@ pub struct RunDir {
     metrics: BufWriter<File>,
     log: BufWriter<File>,
     schedule: BufWriter<File>,
+    /// Whether `metrics.csv` has a coverage column (a run begun by a build without one, resumed,
+    /// goes on without it).
+    coverage_column: bool,
     /// Bytes in `metrics.csv` and `schedule.csv`, written or not yet flushed.
     lengths: FileLengths,
     /// The TensorBoard event file, unless `--no-tensorboard`.
@@ -183,7 +189,7 @@ impl RunDir {
         let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
         let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
         let header = format!(
-            "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,running_log_q,env_steps{skills}\n"
+            "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,running_log_q,env_steps,coverage{skills}\n"
         );
         run.write(Stream::Metrics, &header)?;
         run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
@@ -217,7 +223,10 @@ impl RunDir {
         let (schedule, s) = open(names::SCHEDULE, Some(lengths.schedule))?;
         let lengths = FileLengths { metrics: m, schedule: s };
         let events = events.map(|from| EventWriter::create(path, from)).transpose()?;
-        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, lengths, events })
+        // A new file's header is written after this; an existing one says what its rows hold.
+        let header = crate::files::read_text(path.join(names::METRICS)).unwrap_or_default();
+        let coverage_column = header.lines().next().is_none_or(|h| h.split(',').any(|c| c == "coverage"));
+        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, coverage_column, lengths, events })
     }
 
     /// The folder of a run being resumed from a checkpoint that recorded its files at `lengths`
@@ -266,8 +275,9 @@ impl RunDir {
         let optional = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         let maxes: String =
             r.max_returns.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
+        let coverage = if self.coverage_column { format!(",{}", r.coverage) } else { String::new() };
         let line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{}{coverage}{}\n",
             r.episode,
             r.copy,
             r.skill,
@@ -292,6 +302,7 @@ impl RunDir {
                 ("rounds/log_q", r.log_q),
                 ("rounds/disc_accuracy", r.disc_accuracy),
                 ("rounds/diverse1", r.diverse1),
+                ("rounds/coverage", r.coverage as f64),
             ];
             if let Some(d2) = r.diverse2 {
                 values.push(("rounds/diverse2", d2));

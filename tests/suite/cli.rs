@@ -27,6 +27,7 @@ fn train_writes_every_run_output() {
         "diverse1",
         "diverse2",
         "running_log_q",
+        "coverage",
         "max_return_0",
     ] {
         assert!(header.split(',').any(|c| c == col), "metrics.csv lacks {col}: {header}");
@@ -40,6 +41,11 @@ fn train_writes_every_run_output() {
         assert!((0.0..=1.0).contains(&acc));
         assert!(r[2].parse::<usize>().unwrap() < 3);
     }
+    // Mountain-car's car stays within [-1.2, 0.6]: at most the cells -2, -1 and 0 of x, and the
+    // count never falls.
+    let col = header.split(',').position(|c| c == "coverage").unwrap();
+    let coverage: Vec<usize> = rows.iter().map(|r| r[col].parse().unwrap()).collect();
+    assert!(coverage.windows(2).all(|w| w[0] <= w[1]) && (1..=3).contains(&coverage[5]), "{coverage:?}");
     let log = read(out.join("log.jsonl"));
     let last_metrics = log
         .lines()

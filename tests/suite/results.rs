@@ -270,7 +270,8 @@ fn the_report_page_holds_the_table_the_figures_every_skills_video_and_the_settin
     let figures = images.iter().filter(|i| i.starts_with("figures/")).count();
     let gifs = images.iter().filter(|i| i.ends_with(".gif")).count();
     let sheets = images.iter().filter(|i| i.ends_with("contact-sheet.png")).count();
-    assert_eq!((figures, sheets), (4, 2), "{images:?}");
+    // Skills, best return, pseudo-reward, Diverse1 and coverage.
+    assert_eq!((figures, sheets), (5, 2), "{images:?}");
     // Two naive runs that each ended with some skills: a video of each.
     let skills: usize =
         crate::grid::run_dirs(&grid).iter().map(|d| iterdiayn_gpu::report::read_run(d).unwrap().n_skills).sum();

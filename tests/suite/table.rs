@@ -150,6 +150,14 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
     assert_eq!(skills.len(), 3, "{md}");
     let best = skills.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     assert!((best - top1).abs() < 0.006 && (skills.iter().sum::<f64>() / 3.0 - avg).abs() < 0.006, "{md}");
+    // The evaluation episodes' coverage: all skills together cover at least what each does and
+    // at most what they do apart; the car's x stays in the cells -2, -1 and 0.
+    let coverage = md.split("State coverage").nth(1).unwrap_or_else(|| panic!("no coverage table: {md}"));
+    let line = coverage.lines().find(|l| l.starts_with(&format!("| {} |", out.display()))).unwrap();
+    let cells: Vec<usize> = line.trim_matches('|').split('|').skip(1).map(|c| c.trim().parse().unwrap()).collect();
+    let (all, each) = (cells[0], &cells[1..]);
+    assert_eq!(each.len(), 3, "{md}");
+    assert!(each.iter().all(|&c| (1..=all).contains(&c)) && all <= each.iter().sum::<usize>() && all <= 3, "{md}");
     // The published code's evaluation: one episode of each skill, actions sampled as in
     // training; the same seed gives the same scores, and they are not the mean actions'.
     let per_skill = |actions: &str| {
