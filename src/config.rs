@@ -167,6 +167,21 @@ pub fn ignored_by(method: Method) -> &'static [&'static str] {
     }
 }
 
+/// The environment options of the flags `--reset-noise`, `--exclude-current-positions` and
+/// `--contact-forces` (each None where not given), as `train` and `rollout` take them.
+pub fn env_options(
+    reset_noise: Option<f64>,
+    exclude_current_positions: Option<bool>,
+    contact_forces: Option<bool>,
+) -> iterdiayn_envs::EnvOptions {
+    iterdiayn_envs::EnvOptions {
+        reset_noise,
+        include_positions: exclude_current_positions == Some(false),
+        no_contact_forces: contact_forces == Some(false),
+        ..Default::default()
+    }
+}
+
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -379,12 +394,7 @@ impl TrainConfig {
 
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
-        iterdiayn_envs::EnvOptions {
-            reset_noise: self.reset_noise,
-            include_positions: self.exclude_current_positions == Some(false),
-            no_contact_forces: self.contact_forces == Some(false),
-            ..Default::default()
-        }
+        env_options(self.reset_noise, self.exclude_current_positions, self.contact_forces)
     }
 
     /// The weights' initialisation in force.
@@ -608,16 +618,16 @@ impl TrainConfig {
     fn check_env_options(&self) -> Result<()> {
         // An unknown name is refused where the environment is made.
         let Ok(env) = iterdiayn_envs::canonical(&self.env) else { return Ok(()) };
-        let suite = ["half-cheetah", "ant", "walker2d", "swimmer", "humanoid"];
-        if self.exclude_current_positions.is_some() && !suite.contains(&env) {
+        if self.exclude_current_positions.is_some() && !iterdiayn_envs::MUJOCO_SUITE.contains(&env) {
             return Err(Error::Config(format!(
                 "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
-                suite.join(", ")
+                iterdiayn_envs::MUJOCO_SUITE.join(", ")
             )));
         }
-        if self.contact_forces.is_some() && !["ant", "humanoid"].contains(&env) {
+        if self.contact_forces.is_some() && !iterdiayn_envs::WITH_CONTACT_FORCES.contains(&env) {
             return Err(Error::Config(format!(
-                "--contact-forces is an option of ant and humanoid; {env} has no contact forces in its observation"
+                "--contact-forces is an option of {}; {env} has no contact forces in its observation",
+                iterdiayn_envs::WITH_CONTACT_FORCES.join(" and ")
             )));
         }
         let features = self.disc_features.clone().unwrap_or_default();

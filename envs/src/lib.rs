@@ -247,9 +247,15 @@ pub const ENVIRONMENTS: &[(&str, &str)] = &[
     ("humanoid", "Humanoid-v5"),
 ];
 
+/// The MuJoCo locomotion suite's short names (Gymnasium's `-v5`), in `--help`'s order.
+pub const MUJOCO_SUITE: [&str; 5] = ["half-cheetah", "ant", "walker2d", "swimmer", "humanoid"];
+
+/// The suite's environments whose observation holds contact forces (`--contact-forces`).
+pub const WITH_CONTACT_FORCES: [&str; 2] = ["ant", "humanoid"];
+
 /// Whether `name` (a short name) runs on MuJoCo.
 pub fn on_mujoco(name: &str) -> bool {
-    matches!(name, "hopper" | "half-cheetah" | "ant" | "walker2d" | "swimmer" | "humanoid")
+    name == "hopper" || MUJOCO_SUITE.contains(&name)
 }
 
 /// The environments this build can make, each with the engine it runs on (Hopper only where the
@@ -341,16 +347,17 @@ pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvErr
         };
         return Ok(Box::new(locomotion::Locomotion::new(body, options)));
     }
+    #[cfg(not(feature = "mujoco"))]
+    if let Some(short) = canonical(name).ok().filter(|n| on_mujoco(n)) {
+        return Err(EnvError::NotBuilt(format!(
+            "{short} runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco"
+        )));
+    }
     match name {
         #[cfg(feature = "mujoco")]
         "hopper" | "Hopper-v3" => {
             Ok(Box::new(hopper::Hopper::new(options.reset_noise.unwrap_or(hopper::DEFAULT_RESET_NOISE))))
         }
-        #[cfg(not(feature = "mujoco"))]
-        _ if canonical(name).is_ok_and(on_mujoco) => Err(EnvError::NotBuilt(format!(
-            "{} runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco",
-            canonical(name).expect("matched above")
-        ))),
         "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
         "bipedal-walker" | "BipedalWalker-v3" => walker(false, options.walker_engine),
         "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => walker(true, options.walker_engine),

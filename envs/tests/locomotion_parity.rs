@@ -6,7 +6,7 @@
 //! relatively).
 #![cfg(feature = "mujoco")]
 
-use iterdiayn_envs::locomotion::{Body, Locomotion, Options};
+use iterdiayn_envs::locomotion::{Body, Contact, Locomotion, Options, BODIES};
 use iterdiayn_envs::Env;
 
 const TOL: f64 = 1e-5;
@@ -72,6 +72,15 @@ fn replay(body: Body) {
     // The health rule is exercised where there is one: some sequences end in a fall.
     let never = body.definition().health == iterdiayn_envs::locomotion::Health::Always;
     assert_eq!(terminated_cases == 0, never, "{body:?}: {terminated_cases} sequences terminated");
+}
+
+#[test]
+fn the_registry_names_the_suite_as_its_definitions_do() {
+    let names: Vec<&str> = BODIES.iter().map(|b| b.definition().name).collect();
+    assert_eq!(names, iterdiayn_envs::MUJOCO_SUITE);
+    let forces: Vec<&str> =
+        BODIES.iter().map(|b| b.definition()).filter(|d| d.contact != Contact::Ignored).map(|d| d.name).collect();
+    assert_eq!(forces, iterdiayn_envs::WITH_CONTACT_FORCES);
 }
 
 #[test]

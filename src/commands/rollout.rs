@@ -111,15 +111,9 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     // A trained skill plays on its run's environment.
     let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
     // A trained skill plays with its run's options; the flags set the noise.
-    let options = iterdiayn_envs::EnvOptions {
-        reset_noise: args.reset_noise,
-        include_positions: args.exclude_current_positions == Some(false),
-        no_contact_forces: args.contact_forces == Some(false),
-        ..Default::default()
-    };
     let options = match &trained {
         Some(t) => iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise.or(t.options.reset_noise), ..t.options },
-        None => options,
+        None => crate::config::env_options(args.reset_noise, args.exclude_current_positions, args.contact_forces),
     };
     let mut env = TimeLimit::new(iterdiayn_envs::make_with(env_name, options)?, args.max_episode_steps);
     let spec = env.spec().clone();

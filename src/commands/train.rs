@@ -75,8 +75,7 @@ pub(crate) fn train_fresh(
 fn memory_needed(cfg: &TrainConfig) -> Result<[(&'static str, f64); 3]> {
     let spec = iterdiayn_envs::spec_with(&cfg.env, cfg.env_options())?;
     let (o, a, k, h) = (spec.obs_dim() as f64, spec.act_dim() as f64, cfg.max_skills as f64, cfg.hidden as f64);
-    let disc_in = cfg.disc_columns(&spec)?.len() as f64;
-    let disc_in = if disc_in == 0.0 { o } else { disc_in };
+    let disc_in = cfg.agent_config(&spec)?.disc_width() as f64;
     let runs = cfg.runs as f64;
     let replay = runs * cfg.buffer_size as f64 * (2.0 * o + a + 2.0) * 4.0;
     // Weights of actor, twin critics, their targets and the discriminator.

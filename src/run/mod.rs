@@ -224,8 +224,11 @@ impl RunDir {
         let lengths = FileLengths { metrics: m, schedule: s };
         let events = events.map(|from| EventWriter::create(path, from)).transpose()?;
         // A new file's header is written after this; an existing one says what its rows hold.
-        let header = crate::files::read_text(path.join(names::METRICS)).unwrap_or_default();
-        let coverage_column = header.lines().next().is_none_or(|h| h.split(',').any(|c| c == "coverage"));
+        let mut header = String::new();
+        if let Ok((file, _)) = crate::files::open(&path.join(names::METRICS)) {
+            let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(file), &mut header);
+        }
+        let coverage_column = header.is_empty() || header.trim_end().split(',').any(|c| c == "coverage");
         Ok(Self { path: path.to_path_buf(), metrics, log, schedule, coverage_column, lengths, events })
     }
 

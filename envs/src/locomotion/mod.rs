@@ -126,16 +126,6 @@ impl Locomotion {
         self.write_obs(obs);
     }
 
-    /// The root's position on the ground: (x, y) for the bodies that move over the plane,
-    /// (x, 0) for the planar ones (Gymnasium's `x_position`, `y_position`).
-    pub fn ground_position(&self) -> [f64; 2] {
-        let q = self.data.qpos();
-        match self.def.plane {
-            Plane::Top => [q[0], q[1]],
-            Plane::Side => [q[0], 0.0],
-        }
-    }
-
     /// The definition's health rule on the current state.
     pub fn is_healthy(&self) -> bool {
         let (q, v) = (self.data.qpos(), self.data.qvel());
@@ -168,30 +158,32 @@ impl Locomotion {
         }
     }
 
+    /// The observation: qpos (past the skipped positions), qvel (clipped where the definition
+    /// clips it), then cinert, cvel and the actuator forces past the free joint (Humanoid), then
+    /// the contact forces of bodies 1.. (clipped where the cost clips them).
     fn write_obs(&self, obs: &mut [f32]) {
         let d = &self.data;
+        let mut at = 0;
+        let mut put = |x: f64| {
+            obs[at] = x as f32;
+            at += 1;
+        };
         let clip = self.def.velocity_clip.unwrap_or(f64::INFINITY);
-        let velocities = d.qvel().iter().map(|v| v.clamp(-clip, clip));
-        let mut values: Box<dyn Iterator<Item = f64> + '_> =
-            Box::new(d.qpos()[self.skipped..].iter().copied().chain(velocities));
+        d.qpos()[self.skipped..].iter().for_each(|&q| put(q));
+        d.qvel().iter().for_each(|&v| put(v.clamp(-clip, clip)));
         if self.def.body_dynamics {
-            let inertia = d.cinert()[1..].iter().flatten().copied();
-            let velocity = d.cvel()[1..].iter().flatten().copied();
-            values = Box::new(values.chain(inertia).chain(velocity).chain(d.qfrc_actuator()[6..].iter().copied()));
+            d.cinert()[1..].iter().flatten().for_each(|&x| put(x));
+            d.cvel()[1..].iter().flatten().for_each(|&x| put(x));
+            d.qfrc_actuator()[6..].iter().for_each(|&x| put(x));
         }
         if self.contact_forces {
             let clip = match self.def.contact {
                 Contact::Clipped { clip, .. } => clip,
                 _ => f64::INFINITY,
             };
-            values = Box::new(values.chain(d.cfrc_ext()[1..].iter().flatten().map(move |f| f.clamp(-clip, clip))));
+            d.cfrc_ext()[1..].iter().flatten().for_each(|&f| put(f.clamp(-clip, clip)));
         }
-        let mut n = 0;
-        for (o, x) in obs.iter_mut().zip(values) {
-            *o = x as f32;
-            n += 1;
-        }
-        debug_assert_eq!(n, self.spec.obs_dim());
+        debug_assert_eq!(at, self.spec.obs_dim());
     }
 }
 
@@ -214,7 +206,9 @@ impl Env for Locomotion {
         self.data.forward();
         self.write_obs(obs);
         self.path.clear();
-        self.path.push(self.ground_position());
+        if self.def.plane == Plane::Top {
+            self.path.push(self.ground_position());
+        }
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
@@ -243,8 +237,14 @@ impl Env for Locomotion {
         self.data.qpos()[0]
     }
 
+    /// The root's position on the ground: (x, y) for the bodies that move over the plane,
+    /// (x, 0) for the planar ones (Gymnasium's `x_position`, `y_position`).
     fn ground_position(&self) -> [f64; 2] {
-        Locomotion::ground_position(self)
+        let q = self.data.qpos();
+        match self.def.plane {
+            Plane::Top => [q[0], q[1]],
+            Plane::Side => [q[0], 0.0],
+        }
     }
 
     /// Every geom but the floor where MuJoCo's poses have it: from the side (x, z) for the planar
