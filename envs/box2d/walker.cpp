@@ -1,5 +1,5 @@
 // The part of Box2D that Gymnasium's BipedalWalker uses, as plain C functions for the Rust side
-// (envs/src/bipedal_walker_box2d.rs). Each function does what one line of Gymnasium's
+// (envs/src/bipedal_walker/box2d.rs). Each function does what one line of Gymnasium's
 // bipedal_walker.py asks of pybox2d, with pybox2d's defaults.
 #include <cstdint>
 #include <cstdio>

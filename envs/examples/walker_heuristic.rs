@@ -30,7 +30,7 @@ fn main() {
     #[cfg_attr(not(feature = "box2d"), allow(unused_mut))]
     let mut engines: Vec<(&str, Make)> = vec![("rapier2d", || Box::new(bipedal_walker::BipedalWalker::new(false)))];
     #[cfg(feature = "box2d")]
-    engines.push(("Box2D", || Box::new(iterdiayn_envs::bipedal_walker_box2d::BipedalWalker::new(false))));
+    engines.push(("Box2D", || Box::new(iterdiayn_envs::bipedal_walker::box2d::BipedalWalker::new(false))));
     for (name, make) in engines {
         let runs: Vec<_> = (first..first + count).map(|s| (s, episode(make(), s))).collect();
         for (seed, (ret, len, x)) in &runs {

@@ -7,8 +7,6 @@
 #![warn(missing_docs)]
 
 pub mod bipedal_walker;
-#[cfg(feature = "box2d")]
-pub mod bipedal_walker_box2d;
 #[cfg(feature = "mujoco")]
 pub mod hopper;
 #[cfg(feature = "mujoco")]
@@ -373,7 +371,7 @@ fn walker(hardcore: bool, engine: Option<WalkerEngine>) -> Result<Box<dyn Env>, 
     match engine {
         Some(WalkerEngine::Rapier) => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
         #[cfg(feature = "box2d")]
-        Some(WalkerEngine::Box2d) | None => Ok(Box::new(bipedal_walker_box2d::BipedalWalker::new(hardcore))),
+        Some(WalkerEngine::Box2d) | None => Ok(Box::new(bipedal_walker::box2d::BipedalWalker::new(hardcore))),
         #[cfg(not(feature = "box2d"))]
         None => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
         #[cfg(not(feature = "box2d"))]

@@ -12,7 +12,7 @@
 //! the clouds' positions, the push), so seed S is the episode of Gymnasium's `reset(seed=S)` on
 //! a new environment.
 
-use crate::bipedal_walker::{definition as gym, draw, sign, spec, Course, Reading, ACT_DIM};
+use super::{definition as gym, draw, sign, spec, Course, Reading, ACT_DIM};
 use crate::numpy_rng::Pcg64;
 use crate::{Env, EnvSpec, Scene, Step};
 
