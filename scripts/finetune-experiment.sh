@@ -1,24 +1,31 @@
 #!/usr/bin/env bash
-# The fine-tuning experiment of docs/finetune.md on MountainCarContinuous: skills pretrained
-# without reward (baseline, 8 skills; diverse1, from 2), 3 seeds each; the best skill of each
-# (5 selection episodes a skill) fine-tuned on the task's reward, with fresh critics, with fresh
-# critics and the actor held for the first 1000 updates, and with the pretrained critics; the
-# same budget from scratch.
+# The fine-tuning experiment of docs/finetune.md: skills pretrained without reward (baseline,
+# 8 skills; diverse1, from 2), 3 seeds each; the best skill of each (5 selection episodes a
+# skill) fine-tuned on the task's reward, with fresh critics, with fresh critics and the actor
+# held for the first 1000 updates, and with the pretrained critics; the same budget from scratch.
 # Small networks (64 units, batch 64) so the whole grid takes minutes on two cores. Runs that
 # finished are kept; one stopped part way is trained again. Small files are copied to
-# docs/finetune/runs/, the table and the figures to docs/finetune/.
-#   bash scripts/finetune-experiment.sh [ROOT]     (ROOT default /work/finetune-exp)
+# docs/finetune/ENV/runs/, the table and the figures to docs/finetune/ENV/.
+#   bash scripts/finetune-experiment.sh [ENV [ROOT]]
+# ENV: mountain-car (default; 200 pretraining episodes, 50 to fine-tune) or hopper (the mujoco
+# build; 400 and 200). ROOT default /work/finetune-exp/ENV.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repo="$PWD"
-root="${1:-/work/finetune-exp}"
+env="${1:-mountain-car}"
+root="${2:-/work/finetune-exp/$env}"
+case $env in
+    mountain-car) features=() pretrain=200 budget=50 ;;
+    hopper) features=(--features mujoco) pretrain=400 budget=200 ;;
+    *) echo "finetune-experiment: no experiment is set for '$env' (mountain-car or hopper)" >&2; exit 2 ;;
+esac
 mkdir -p "$root/bin"
-cargo build --release --quiet
+cargo build --release --quiet "${features[@]}"
 cp target/release/iterdiayn-gpu "$root/bin/"
+# The binary finds MuJoCo's library beside itself (its run path starts at its own folder).
+[ ${#features[@]} -eq 0 ] || cp -P .mujoco/lib/libmujoco.so* "$root/bin/"
 bin="$root/bin/iterdiayn-gpu"
-common=(--env mountain-car --hidden 64 --batch 64 --device cpu --no-tensorboard)
-pretrain=200
-budget=50
+common=(--env "$env" --hidden 64 --batch 64 --device cpu --no-tensorboard)
 
 finished() { [ -f "$1/checkpoint.safetensors" ] && grep -q '"event":"end"' "$1/log.jsonl" 2> /dev/null; }
 fresh() { if ! finished "$1"; then rm -rf "$1"; return 0; fi; return 1; }
@@ -57,15 +64,15 @@ for seed in 0 1 2; do
 done
 
 # The small files of every run, then the table and the figures from them.
+out="$repo/docs/finetune/$env"
 for d in "$root"/pretrain/* "$root"/finetune/*; do
-    to="$repo/docs/finetune/runs/$(basename "$(dirname "$d")")/$(basename "$d")"
+    to="$out/runs/$(basename "$(dirname "$d")")/$(basename "$d")"
     mkdir -p "$to"
     for f in config.toml provenance.toml metrics.csv schedule.csv log.jsonl; do
         cp "$d/$f" "$to/"
     done
 done
-runs="$repo/docs/finetune/runs"
-"$bin" table "$runs"/pretrain/* "$runs"/finetune/* > "$repo/docs/finetune/table.md"
-"$bin" plot "$runs"/finetune/* --smooth 5 --out "$repo/docs/finetune/figures" > /dev/null
-rm -f "$repo"/docs/finetune/figures/*.svg
-cat "$repo/docs/finetune/table.md"
+"$bin" table "$out"/runs/pretrain/* "$out"/runs/finetune/* > "$out/table.md"
+"$bin" plot "$out"/runs/finetune/* --smooth 5 --out "$out/figures" > /dev/null
+rm -f "$out"/figures/*.svg
+cat "$out/table.md"
