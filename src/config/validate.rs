@@ -1,0 +1,133 @@
+//! The checks of a run's settings: each bad value is one sentence naming its flag.
+
+use super::{DiscFeatures, Method, Rules, TrainConfig};
+use crate::error::{Error, Result};
+
+impl TrainConfig {
+    /// Check every value; the error is one sentence naming the flag.
+    pub fn validate(&self) -> Result<()> {
+        self.validate_beside(self.runs)
+    }
+
+    /// [`TrainConfig::validate`] for one of `side_by_side` runs that step their copies on one
+    /// pool of `--env-threads` (a grid's run, whose own `runs` is 1).
+    pub fn validate_beside(&self, side_by_side: usize) -> Result<()> {
+        let bad = |msg: String| Err(Error::Config(msg));
+        let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
+        let flag = if self.runs > 1 { "--seed (with --runs, the last run's seed)" } else { "--seed" };
+        crate::bounds::check_seed(flag, last_seed)?;
+        let counts = [
+            ("--envs", self.envs as u64),
+            ("--env-threads", self.env_threads as u64),
+            ("--hidden", self.hidden as u64),
+            ("--batch", self.batch as u64),
+            ("--buffer-size", self.buffer_size as u64),
+            ("--episodes", self.episodes as u64),
+            ("--runs", self.runs as u64),
+            ("--skills", self.skills as u64),
+            ("--start-skills", self.start_skills as u64),
+            ("--max-skills", self.max_skills as u64),
+            ("--min-rounds", self.min_rounds as u64),
+            ("--interval", self.interval as u64),
+            ("--log-every", self.log_every as u64),
+            ("--checkpoint-every", self.checkpoint_every as u64),
+            ("--skill-increment", self.skill_increment as u64),
+        ];
+        for (flag, v) in counts {
+            crate::bounds::check(flag, v)?;
+        }
+        for (flag, v) in [("--window", self.window), ("--max-episode-steps", self.max_episode_steps)] {
+            if let Some(v) = v {
+                crate::bounds::check(flag, v as u64)?;
+            }
+        }
+        crate::bounds::check_number("--updates-per-step", self.updates_per_step)?;
+        if self.batch > self.buffer_size {
+            return bad(format!(
+                "--batch {} is larger than --buffer-size {}; the replay buffer must hold at least one batch",
+                self.batch, self.buffer_size
+            ));
+        }
+        for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{flag} must be a positive number, not {v}"));
+            }
+        }
+        // The networks compute in f32: a value finite in f64 may not be there.
+        for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha), ("--gamma", self.gamma), ("--tau", self.tau)] {
+            let narrow = v as f32;
+            if !narrow.is_finite() || (narrow == 0.0) != (v == 0.0) {
+                return bad(format!("{flag} {v} does not fit a 32-bit float, which the networks compute in"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad(format!("--gamma must lie in [0, 1], not {}", self.gamma));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return bad(format!("--tau must lie in (0, 1], not {}", self.tau));
+        }
+        if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
+            return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
+        }
+        if let Some(n) = self.reset_noise {
+            if !(n.is_finite() && n >= 0.0) {
+                return bad(format!("--reset-noise must be zero or positive, not {n}"));
+            }
+        }
+        self.check_env_options()?;
+        if let Some(t) = self.threshold {
+            if !t.is_finite() {
+                return bad(format!("--threshold must be a finite number, not {t}"));
+            }
+        }
+        let n0 = self.initial_skills();
+        let flag = if self.method == Method::Baseline { "--skills" } else { "--start-skills" };
+        if n0 < 2 {
+            return bad(format!("{flag} must be at least 2: one skill has nothing to be told apart from"));
+        }
+        if n0 > self.max_skills {
+            return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
+        }
+        let copies = self.envs.saturating_mul(side_by_side.max(self.runs));
+        if self.env_threads > copies {
+            return bad(format!(
+                "--env-threads {} is more than the {copies} environment copies there are to step; give at most that (0: one per core)",
+                self.env_threads
+            ));
+        }
+        Ok(())
+    }
+
+    /// The MuJoCo suite's options only where the environment has them, and the discriminator's
+    /// features only where the observation holds them (and the published code's rules, which
+    /// have none, are not asked to follow them).
+    fn check_env_options(&self) -> Result<()> {
+        // An unknown name is refused where the environment is made.
+        let Ok(env) = iterdiayn_envs::canonical(&self.env) else { return Ok(()) };
+        if self.exclude_current_positions.is_some() && !iterdiayn_envs::MUJOCO_SUITE.contains(&env) {
+            return Err(Error::Config(format!(
+                "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
+                iterdiayn_envs::MUJOCO_SUITE.join(", ")
+            )));
+        }
+        if self.contact_forces.is_some() && !iterdiayn_envs::WITH_CONTACT_FORCES.contains(&env) {
+            return Err(Error::Config(format!(
+                "--contact-forces is an option of {}; {env} has no contact forces in its observation",
+                iterdiayn_envs::WITH_CONTACT_FORCES.join(" and ")
+            )));
+        }
+        let features = self.disc_features.clone().unwrap_or_default();
+        if features != DiscFeatures::All && self.rules == Rules::Reference {
+            return Err(Error::Config(format!(
+                "--disc-features {features} has no counterpart in the published code; under --rules reference the discriminator sees the whole observation"
+            )));
+        }
+        if features != DiscFeatures::All {
+            // Where the environment cannot be built here, making it says so later.
+            if let Ok(spec) = iterdiayn_envs::spec_with(&self.env, self.env_options()) {
+                self.disc_columns(&spec)?;
+            }
+        }
+        Ok(())
+    }
+}
