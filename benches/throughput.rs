@@ -9,7 +9,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use iterdiayn_envs::VecEnv;
 #[cfg(feature = "burn")]
-use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::SkillCount;
 use iterdiayn_gpu::backend::Backend;
 use iterdiayn_gpu::backend::CpuBackend;
 // burn's update is timed on fresh networks with the tests' fixture: burn trains no agent here.

@@ -16,7 +16,7 @@ use burn::tensor::Gradients;
 use burn::tensor::{activation, Device, Int, Tensor, TensorData};
 
 use crate::algo::nets::Mlp;
-use crate::algo::sac_diayn::{Agent, AgentConfig, Batch, SkillCount};
+use crate::algo::{Agent, AgentConfig, Batch, SkillCount};
 use crate::backend::Backend;
 
 use crate::backend::{LOG_STD_MAX, LOG_STD_MIN};

@@ -6,7 +6,7 @@
 use iterdiayn_envs::VecStep;
 use serde::{Deserialize, Serialize};
 
-use crate::algo::sac_diayn::SkillCount;
+use crate::algo::SkillCount;
 use crate::config::{Method, Rules, TrainConfig};
 use crate::coverage::Cells;
 use crate::replay::Layout;

@@ -2,8 +2,8 @@
 
 use iterdiayn_envs::VecEnv;
 
-use crate::algo::sac_diayn::SkillCount;
 use crate::algo::Agent;
+use crate::algo::SkillCount;
 use crate::backend::Backend;
 use crate::coverage::Cells;
 use crate::error::Result;

@@ -6,7 +6,7 @@ mod common;
 
 use burn::tensor::Device;
 use common::fixture::update_fixture;
-use iterdiayn_gpu::algo::sac_diayn::SkillCount;
+use iterdiayn_gpu::algo::SkillCount;
 use iterdiayn_gpu::backend::{Backend, CpuBackend};
 use iterdiayn_gpu::burn_sac::{run_of, weights_of, BurnAgent, BurnBatch};
 

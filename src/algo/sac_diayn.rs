@@ -1,6 +1,7 @@
 //! Soft Actor-Critic with the DIAYN skill discriminator.
 //!
-//! Read top to bottom: the settings, the networks, then one gradient update. Equations follow
+//! Read top to bottom: the batch, the networks, then one gradient update (the settings are in
+//! `settings.rs`, the skills in play in `skills.rs`). Equations follow
 //! Haarnoja et al. 2018 (SAC) and Eysenbach et al. 2018 (DIAYN):
 //!
 //! - pseudo-reward `r = log q(z|s') − log p(z)`, computed when a batch is sampled, so every
@@ -20,120 +21,11 @@
 //! Networks take `observation ‖ one-hot(z)` (the actor) and `observation ‖ one-hot(z) ‖ action`
 //! (the critics); the discriminator sees the environment observation only.
 
-use serde::{Deserialize, Serialize};
-
 use super::features;
-pub use super::nets::Init;
 use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
+use super::{AgentConfig, DiscInput, Learner, Skills};
 use crate::backend::Backend;
-use crate::rng::{AxisKey, Seeds, Stream};
-
-// ---- settings ----------------------------------------------------------------------------------
-
-/// Sizes and hyperparameters of one agent.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AgentConfig {
-    /// Observation width.
-    pub obs_dim: usize,
-    /// Action width.
-    pub act_dim: usize,
-    /// One-hot width and discriminator outputs (`--max-skills`).
-    pub max_skills: usize,
-    /// Hidden layer width (two hidden layers).
-    pub hidden: usize,
-    /// Adam learning rate of every network.
-    pub lr: f32,
-    /// Discount γ.
-    pub gamma: f32,
-    /// Polyak rate τ of the target critics.
-    pub tau: f32,
-    /// Initial (or fixed) entropy weight α.
-    pub alpha: f32,
-    /// Tune α towards the target entropy −|A| instead of holding it fixed.
-    pub auto_alpha: bool,
-    /// Independent runs trained side by side (the run axis P).
-    pub runs: usize,
-    /// The seed of the weights and of every random number the updates draw (run p of the run
-    /// axis uses `seed + p`, unless `run_seeds` names each run's).
-    pub seed: u64,
-    /// Each run's seed, for runs whose seeds do not count up from `seed` (a grid's).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub run_seeds: Option<Vec<u64>>,
-    /// How the networks' first weights are drawn.
-    #[serde(default)]
-    pub init: Init,
-    /// Which state of a transition the discriminator is trained on.
-    #[serde(default)]
-    pub disc_input: DiscInput,
-    /// Target critics (SAC v2) or a state-value network (SAC v1).
-    #[serde(default)]
-    pub learner: Learner,
-    /// Learn from the environment's reward (the batch's `reward`) instead of DIAYN's
-    /// pseudo-reward, the discriminator left as it is: a fine-tune's agent.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub task_reward: bool,
-    /// Updates in which only the critics (and V) learn, the actor and α held as they are: a
-    /// fine-tune's fresh critics learn the task's values before they move a pretrained actor.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub actor_delay: u64,
-    /// The observation columns the discriminator sees (`--disc-features`), in order; empty for
-    /// the whole observation.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub disc_columns: Vec<usize>,
-}
-
-/// How the critics' target is made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Learner {
-    /// Twin critics with Polyak-averaged target critics (Haarnoja et al. 2018b).
-    #[default]
-    SacV2,
-    /// Twin critics trained towards a state-value network's Polyak-averaged copy (Haarnoja et al.
-    /// 2018a; the paper's published code).
-    SacV1,
-}
-
-/// Whether a count is 0 (left out of a saved configuration).
-fn is_zero(n: &u64) -> bool {
-    *n == 0
-}
-
-/// The state of a transition (s, a, s') the discriminator learns q(z|·) from. The pseudo-reward
-/// is always scored at s'.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DiscInput {
-    /// s', the state the reward scores (the paper's text).
-    #[default]
-    Next,
-    /// s (the paper's published code).
-    Current,
-}
-
-impl AgentConfig {
-    /// Each run's seed.
-    pub fn seeds(&self) -> Seeds {
-        match &self.run_seeds {
-            Some(seeds) => Seeds::of(seeds),
-            None => Seeds::From(self.seed),
-        }
-    }
-
-    /// The discriminator's input width: the chosen columns', or the observation's.
-    pub fn disc_width(&self) -> usize {
-        if self.disc_columns.is_empty() {
-            self.obs_dim
-        } else {
-            self.disc_columns.len()
-        }
-    }
-
-    /// Run p's settings alone, as a one-run agent of its seed has them.
-    pub fn for_run(&self, p: usize) -> Self {
-        Self { runs: 1, seed: self.seeds().run(p), run_seeds: None, ..self.clone() }
-    }
-}
+use crate::rng::{AxisKey, Stream};
 
 /// One sampled batch, every tensor `[P, B, ·]`.
 pub struct Batch<T> {
@@ -149,66 +41,6 @@ pub struct Batch<T> {
     pub done: T,
     /// The environment's reward, for an agent that learns from it (a fine-tune's).
     pub reward: Option<T>,
-}
-
-/// The skills in play when an update runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SkillCount {
-    /// n, the active skills: p(z) = 1/n.
-    pub active: usize,
-    /// How many discriminator outputs the softmax runs over (n under paper rules,
-    /// `max_skills` under reference rules).
-    pub softmax: usize,
-    /// The pseudo-reward subtracts `log(p(z) + 1e-6)` as the published code does, instead of
-    /// `log p(z)` (reference rules).
-    pub prior_eps: bool,
-}
-
-/// The ε of the published code's `log(p(z) + ε)`.
-pub const PRIOR_EPS: f64 = 1e-6;
-
-impl SkillCount {
-    /// `active` skills with a softmax over `softmax` outputs and the exact log p(z).
-    pub fn new(active: usize, softmax: usize) -> Self {
-        Self { active, softmax, prior_eps: false }
-    }
-
-    /// −log p(z) as the pseudo-reward adds it: ln n, or −ln(1/n + ε) with [`PRIOR_EPS`].
-    pub fn neg_log_p(&self) -> f64 {
-        let n = self.active as f64;
-        if self.prior_eps {
-            -(1.0 / n + PRIOR_EPS).ln()
-        } else {
-            n.ln()
-        }
-    }
-
-    /// The same count for each of `runs` runs, on `be`'s device.
-    pub fn for_runs<B: Backend>(self, be: &B, runs: usize) -> Skills<B::Tensor> {
-        Skills::new(be, vec![self; runs])
-    }
-}
-
-/// The skills in play in each of P runs, as the host and the device read them.
-pub struct Skills<T> {
-    /// Run p's count.
-    pub counts: Vec<SkillCount>,
-    /// `[P, 1, 2]`: each run's softmax width and −log p(z) (ln n), which the backend's softmax
-    /// reads.
-    pub table: T,
-}
-
-impl<T> Skills<T> {
-    /// `counts` (one per run) uploaded to `be`. Panics on a count with no active skill or with
-    /// a softmax narrower than the active skills (the trainer's schedules never make one).
-    pub fn new<B: Backend<Tensor = T>>(be: &B, counts: Vec<SkillCount>) -> Self {
-        assert!(counts.iter().all(|c| c.active >= 1 && c.softmax >= c.active), "skill counts {counts:?}");
-        // ln n in f32 arithmetic, as it always was; −ln(1/n + ε) from f64.
-        let neg_log_p = |c: &SkillCount| if c.prior_eps { c.neg_log_p() as f32 } else { (c.active as f32).ln() };
-        let table: Vec<f32> = counts.iter().flat_map(|c| [c.softmax as f32, neg_log_p(c)]).collect();
-        let table = be.upload(&table, [counts.len(), 1, 2]);
-        Self { counts, table }
-    }
 }
 
 /// The losses of one update, each `[P, 1, 1]` on the device (read back only when logged), and

@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
 pub use crate::algo::features::DiscFeatures;
-pub use crate::algo::sac_diayn::{DiscInput, Init, Learner};
+pub use crate::algo::{DiscInput, Init, Learner};
 pub use crate::backend::cpu::ProductKernel;
 pub use crate::backend::GpuProduct;
 pub use crate::collect::TimeLimits;
@@ -504,12 +504,12 @@ impl TrainConfig {
 
     /// The skills in play when `active` are: the discriminator's softmax runs over the active
     /// skills under paper rules and over all `--max-skills` outputs under reference rules.
-    pub fn skill_count(&self, active: usize) -> crate::algo::sac_diayn::SkillCount {
+    pub fn skill_count(&self, active: usize) -> crate::algo::SkillCount {
         let softmax = match self.rules {
             Rules::Paper => active,
             Rules::Reference => self.max_skills,
         };
-        crate::algo::sac_diayn::SkillCount { active, softmax, prior_eps: self.rules == Rules::Reference }
+        crate::algo::SkillCount { active, softmax, prior_eps: self.rules == Rules::Reference }
     }
 
     /// The number of skills active at the start.

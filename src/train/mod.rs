@@ -9,7 +9,7 @@ pub use session::{resume, train, train_runs};
 use iterdiayn_envs::{CopyState, VecEnv, VecStep};
 use serde_json::json;
 
-use crate::algo::sac_diayn::Skills;
+use crate::algo::Skills;
 use crate::algo::{Agent, AgentConfig, UpdateStats};
 use crate::backend::Backend;
 pub use crate::collect::RunIteration;

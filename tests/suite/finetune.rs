@@ -120,7 +120,7 @@ fn a_finetune_learns_from_the_environments_reward() {
     let reward: Vec<f32> = (0..8).map(|i| i as f32 - 2.5).collect();
     let batch = task_batch(&be, &t.agent.cfg, &reward);
     let rows = reward.len();
-    let skills = iterdiayn_gpu::algo::sac_diayn::Skills::new(&be, vec![t.runs[0].skill_count()]);
+    let skills = iterdiayn_gpu::algo::Skills::new(&be, vec![t.runs[0].skill_count()]);
     let stats = t.agent.update(&be, &batch, &skills);
     let mean = reward.iter().sum::<f32>() / rows as f32;
     assert!((be.download(&stats.reward_mean)[0] - mean).abs() < 1e-6, "the critics' reward is the batch's");
@@ -148,7 +148,7 @@ fn with_an_actor_delay_only_the_critics_learn_at_first() {
     cfg.finetune.as_mut().unwrap().actor_delay = 3;
     let mut t = Trainer::new(&cfg, be).unwrap();
     let batch = task_batch(&be, &t.agent.cfg, &(0..8).map(|i| i as f32).collect::<Vec<_>>());
-    let skills = iterdiayn_gpu::algo::sac_diayn::Skills::new(&be, vec![t.runs[0].skill_count()]);
+    let skills = iterdiayn_gpu::algo::Skills::new(&be, vec![t.runs[0].skill_count()]);
     let held = |t: &Trainer<CpuBackend<f32>>| (params(&be, &[&t.agent.actor.params]), be.download(&t.agent.log_alpha));
     let start = held(&t);
     for _ in 0..3 {

@@ -7,8 +7,8 @@
 use std::sync::Arc;
 
 use crate::common::fixture::{agent_config, update_fixture, update_fixture_of};
-use iterdiayn_gpu::algo::sac_diayn::{Learner, SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig};
+use iterdiayn_gpu::algo::{Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::gpu::{
     entry_bindings, param_layouts, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_BYTES, SHADERS,
 };

@@ -1,8 +1,8 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::sac_diayn::{DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
+use iterdiayn_gpu::algo::{DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
@@ -359,7 +359,7 @@ fn an_update_moves_every_network_and_auto_alpha() {
 /// cross-entropy of q(·|s') (the paper's text) or of q(·|s) (the published code), before its step.
 #[test]
 fn the_discriminator_learns_from_the_state_its_settings_name() {
-    use iterdiayn_gpu::algo::sac_diayn::DiscInput;
+    use iterdiayn_gpu::algo::DiscInput;
     let be = Be::new();
     for (input, at_next) in [(DiscInput::Next, true), (DiscInput::Current, false)] {
         let (mut agent, batch) = small_agent(false);
