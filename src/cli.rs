@@ -394,8 +394,8 @@ pub struct TableArgs {
     pub eval_episodes: usize,
     /// How the evaluated skills act: their mean actions, or actions sampled as in training
     /// (with --eval-episodes 1, the published code's evaluation).
-    #[arg(long, value_enum, default_value_t = crate::eval::Policy::Mean, requires = "eval")]
-    pub eval_actions: crate::eval::Policy,
+    #[arg(long, value_enum, default_value_t = crate::results::eval::Policy::Mean, requires = "eval")]
+    pub eval_actions: crate::results::eval::Policy,
     /// Seed of the evaluation episodes.
     #[arg(long, default_value_t = 12345)]
     pub eval_seed: u64,

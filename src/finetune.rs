@@ -9,7 +9,7 @@ use crate::algo::Agent;
 use crate::backend::Backend;
 use crate::config::{Critics, FineTune, Method, TrainConfig};
 use crate::error::{Error, Result};
-use crate::eval::{self, Policy};
+use crate::results::eval::{self, Policy};
 use crate::run::checkpoint::{self, CheckpointState};
 use crate::run::names;
 

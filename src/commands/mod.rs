@@ -22,7 +22,7 @@ pub fn plot(args: &crate::cli::PlotArgs) -> crate::error::Result<()> {
     for path in &args.runs {
         dirs.extend(crate::grid::run_folders(path)?);
     }
-    for name in crate::plot::plot(&dirs, &args.out, args.smooth)? {
+    for name in crate::results::plot::plot(&dirs, &args.out, args.smooth)? {
         println!("{}", args.out.join(format!("{name}.png")).display());
     }
     Ok(())

@@ -9,7 +9,7 @@ use crate::backend::{Backend, CpuBackend};
 use crate::cli::RenderArgs;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::render::{self, Recorded, Recorder};
+use crate::results::render::{self, Recorded, Recorder};
 use crate::run::checkpoint;
 use crate::run::names;
 

@@ -43,9 +43,10 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         )));
     }
     std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
-    let runs: Vec<crate::report::RunResult> = dirs.iter().map(|d| crate::report::read_run(d)).collect::<Result<_>>()?;
-    let rows = crate::report::rows(&runs);
-    let figures = crate::plot::plot(&dirs, &out.join("figures"), args.smooth)?;
+    let runs: Vec<crate::results::table::RunResult> =
+        dirs.iter().map(|d| crate::results::table::read_run(d)).collect::<Result<_>>()?;
+    let rows = crate::results::table::rows(&runs);
+    let figures = crate::results::plot::plot(&dirs, &out.join("figures"), args.smooth)?;
 
     let mut page = String::new();
     let _ = write!(
@@ -56,7 +57,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         escape(&args.runs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))
     );
     page.push_str("<h2>Results</h2>\n<p>Top-1, Top-3 and average of the per-skill maximum training returns over the skills each run ended with, mean ± std over the runs of each row.</p>\n<table><tr>");
-    let (header, body) = crate::report::cells(&rows);
+    let (header, body) = crate::results::table::cells(&rows);
     for h in header {
         let _ = write!(page, "<th>{}</th>", escape(h));
     }

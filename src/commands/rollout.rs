@@ -6,7 +6,7 @@ use std::path::Path;
 
 use iterdiayn_envs::{Env, TimeLimit};
 
-use crate::render::Recorder;
+use crate::results::render::Recorder;
 use serde_json::json;
 
 use crate::algo::Agent;

@@ -129,7 +129,7 @@ fn a_finetune_learns_from_the_environments_reward() {
 
 #[test]
 fn a_finetunes_return_after_part_of_its_budget_is_the_mean_of_the_tenth_before() {
-    use iterdiayn_gpu::report::return_at;
+    use iterdiayn_gpu::results::table::return_at;
     let returns: Vec<f64> = (1..=40).map(f64::from).collect();
     // 40 rounds: a tenth is 4, so 10 % is the mean of rounds 1–4, 50 % of 17–20, 100 % of 37–40.
     assert_eq!(return_at(&returns, 40, 0.1), Some(2.5));

@@ -10,7 +10,7 @@ use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::commands::rollout::read_actions;
 use iterdiayn_gpu::config::TrainConfig;
 use iterdiayn_gpu::grid::Grid;
-use iterdiayn_gpu::plot::read_curves;
+use iterdiayn_gpu::results::plot::read_curves;
 use iterdiayn_gpu::run::checkpoint;
 
 use crate::common::{ok, read, run, tiny};

@@ -3,7 +3,7 @@
 
 use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::config::TrainConfig;
-use iterdiayn_gpu::eval::{evaluate, Policy};
+use iterdiayn_gpu::results::eval::{evaluate, Policy};
 use iterdiayn_gpu::train::Trainer;
 
 /// Chance is 1/4 for four skills; the trained discriminator must do at least twice as well.

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use iterdiayn_gpu::config::Method;
-use iterdiayn_gpu::published::PublishedRun;
+use iterdiayn_gpu::results::published::PublishedRun;
 use iterdiayn_gpu::schedule::{RoundRecord, Schedule};
 
 fn published() -> PathBuf {
@@ -37,7 +37,7 @@ fn runs() -> Vec<Run> {
             let dir = r["dir"].as_str().unwrap().to_string();
             let folder = published().join(&dir);
             let params = serde_json::from_str(&std::fs::read_to_string(folder.join("params.json")).unwrap()).unwrap();
-            let run = iterdiayn_gpu::published::load(&folder).unwrap();
+            let run = iterdiayn_gpu::results::published::load(&folder).unwrap();
             Run { dir, params, run }
         })
         .collect()
@@ -87,7 +87,7 @@ fn the_published_runs_record_their_source_and_settings() {
 fn ours_beside(published_dir: &Path, dir: &Path, engine: &str) {
     use iterdiayn_gpu::run::provenance::Provenance;
     std::fs::create_dir_all(dir).unwrap();
-    let run = iterdiayn_gpu::published::load(published_dir).unwrap();
+    let run = iterdiayn_gpu::results::published::load(published_dir).unwrap();
     std::fs::write(dir.join("config.toml"), run.cfg.to_toml()).unwrap();
     std::fs::write(dir.join("schedule.csv"), "episode,n_before,n_after\n1,2,3\n").unwrap();
     let made =
@@ -169,7 +169,7 @@ fn the_paper_plans_are_the_published_runs_settings() {
         for run in &grid.runs {
             let method = format!("{:?}", run.method).to_lowercase();
             let dir = published().join(format!("{env}/{method}__seed-{}", run.seed));
-            let theirs = table(&iterdiayn_gpu::published::load(&dir).unwrap().cfg);
+            let theirs = table(&iterdiayn_gpu::results::published::load(&dir).unwrap().cfg);
             let ours = table(&run.config);
             let bookkeeping = ["device", "env_threads", "log_every", "checkpoint_every", "no_tensorboard", "out"];
             for (key, value) in &theirs {

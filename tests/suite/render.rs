@@ -7,7 +7,7 @@ use std::path::Path;
 use iterdiayn_envs::bipedal_walker::BipedalWalker;
 use iterdiayn_envs::{Env, Part, Shape, TimeLimit};
 use iterdiayn_gpu::commands::render::play;
-use iterdiayn_gpu::render::{self, FRAME};
+use iterdiayn_gpu::results::render::{self, FRAME};
 
 use crate::common::{ok, run, tiny};
 

@@ -159,10 +159,10 @@ fn the_figures_plot_the_runs_numbers_with_their_spread() {
         let info = decoder.read_info().unwrap().info().clone();
         // The chart, and under it, outside the data, a legend line per curve.
         let curves = figure(&out, name).iter().map(|r| r.0.clone()).collect::<std::collections::BTreeSet<_>>().len();
-        let (w, h) = iterdiayn_gpu::plot::SIZE;
+        let (w, h) = iterdiayn_gpu::results::plot::SIZE;
         assert_eq!(
             (info.width, info.height),
-            (w, h + iterdiayn_gpu::plot::LEGEND_LINE * curves as u32 + 20),
+            (w, h + iterdiayn_gpu::results::plot::LEGEND_LINE * curves as u32 + 20),
             "{name}.png"
         );
         let svg = read(out.join(format!("{name}.svg")));
@@ -274,7 +274,7 @@ fn the_report_page_holds_the_table_the_figures_every_skills_video_and_the_settin
     assert_eq!((figures, sheets), (5, 2), "{images:?}");
     // Two naive runs that each ended with some skills: a video of each.
     let skills: usize =
-        crate::grid::run_dirs(&grid).iter().map(|d| iterdiayn_gpu::report::read_run(d).unwrap().n_skills).sum();
+        crate::grid::run_dirs(&grid).iter().map(|d| iterdiayn_gpu::results::table::read_run(d).unwrap().n_skills).sum();
     assert_eq!(gifs, skills);
     assert!(page.contains("env = &quot;mountain-car&quot;"), "no settings");
     // A second report into the same folder is refused.

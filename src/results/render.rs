@@ -256,7 +256,7 @@ const LABEL_W: u32 = 150;
 /// Write a contact sheet to `path`: one row per video, `columns` frames each, evenly spaced over
 /// its episode, each row labelled.
 pub fn contact_sheet(rows: &[(String, &Recorded)], columns: usize, path: &Path) -> Result<()> {
-    crate::plot::load_font()?;
+    crate::results::plot::load_font()?;
     let (tw, th) = (FRAME.0 / THUMB_DIV, FRAME.1 / THUMB_DIV);
     let (w, h) = (LABEL_W + columns as u32 * (tw + 4), rows.len().max(1) as u32 * (th + 4));
     let mut rgb = vec![255u8; (w * h * 3) as usize];
@@ -286,5 +286,5 @@ pub fn contact_sheet(rows: &[(String, &Recorded)], columns: usize, path: &Path) 
         }
         area.present().map_err(e)?;
     }
-    crate::plot::write_png(path, &rgb, (w, h))
+    crate::results::plot::write_png(path, &rgb, (w, h))
 }

@@ -25,7 +25,7 @@ use plotters::prelude::*;
 
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
-use crate::published;
+use crate::results::published;
 use crate::run::names;
 use crate::run::provenance::Provenance;
 
@@ -243,7 +243,7 @@ impl Figure {
 /// Diverse metrics smoothed by a trailing mean of `smooth` rounds in each run first.
 pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
     let made: Vec<(&TrainConfig, &Provenance)> = runs.iter().map(|r| (&r.cfg, &r.provenance)).collect();
-    let groups = crate::report::groups(&made);
+    let groups = crate::results::table::groups(&made);
     let envs: std::collections::BTreeSet<&str> = groups.iter().map(|(env, _, _)| env.as_str()).collect();
     let label = |env: &str, label: &str| if envs.len() > 1 { format!("{env}: {label}") } else { label.to_string() };
     let on = envs.iter().copied().collect::<Vec<_>>().join(", ");
