@@ -98,8 +98,8 @@ impl Isa for Avx512 {
     const LANES: usize = 16;
     const MR: usize = 12;
     /// The network's depths of 300 and 256 in two passes of 150 and 128: a panel of at most
-    /// 20 KiB in a 48 KiB cache. One pass of 256 did the weight gradient 0.9× as fast
-    /// (docs/performance.md).
+    /// 20 KiB in a 48 KiB cache (one pass of 256, a 32 KiB panel, measured slower:
+    /// docs/performance.md).
     const KC: usize = 160;
     const NAME: &'static str = "AVX-512";
 
