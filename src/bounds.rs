@@ -2,7 +2,7 @@
 //! bench, rollout, table, plot, render, report) pass through [`check`], so the same flag has the
 //! same bounds everywhere, zero included, and a value out of them gets one sentence and exit 1
 //! before anything is made, never a panic, an abort on allocation or hours of work on the first
-//! step. The memory a run needs is estimated apart ([`crate::commands::train::check_memory`]).
+//! step. The memory a run needs is estimated apart (by `train`'s memory check).
 
 use crate::error::{Error, Result};
 

@@ -4,32 +4,15 @@
 //! finished episode closed as a round for the run's schedule and its metrics.
 
 use iterdiayn_envs::VecStep;
-use serde::{Deserialize, Serialize};
 
 use crate::algo::SkillCount;
 use crate::config::{Method, Rules, TrainConfig};
 use crate::coverage::Cells;
 use crate::replay::Layout;
 use crate::rng::{self, RngKey, Stream};
+use crate::run::snapshot::{Episode, RunSnapshot};
 use crate::run::Round;
 use crate::schedule::{Increment, RoundRecord, Schedule};
-
-/// Per-copy sums over the episode in progress.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub(crate) struct Episode {
-    pub(crate) skill: usize,
-    n_skills: usize,
-    env_return: f64,
-    length: usize,
-    log_q: f64,
-    hits: f64,
-    pseudo_reward: f64,
-    pub(crate) update_reward: f64,
-    /// Σ over the episode's steps of the mean −(discriminator loss) of the step's updates.
-    #[serde(default)]
-    pub(crate) update_log_q: f64,
-    pub(crate) diverse2: f64,
-}
 
 /// One of the runs a trainer trains side by side: its skill schedule and its episodes. Run p
 /// has seed `cfg.seed + p` and is the run that seed alone would give.
@@ -207,24 +190,6 @@ impl RunState {
     }
 }
 
-/// A run's state between iterations, as checkpoints save it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSnapshot {
-    schedule: Schedule,
-    episodes: Vec<Episode>,
-    /// Rounds finished (also those past `--episodes` that ended in the run's last iteration).
-    pub rounds: usize,
-    skills_drawn: u64,
-    max_returns: Vec<Option<f64>>,
-    #[serde(default)]
-    running_log_q: f64,
-    #[serde(default)]
-    unreported: Vec<Increment>,
-    /// A checkpoint without the cells (from a build that counted none) starts from none.
-    #[serde(default)]
-    coverage: Cells,
-}
-
 /// What the copies of all runs saw in one step: the observations acted on, the actions, the step's
 /// outcome, and the discriminator's log q(z|s') and argmax hits of s', each `[runs × copies]`.
 pub(crate) struct Seen<'a> {
@@ -261,20 +226,6 @@ impl RunState {
             self.coverage.visit(step.position[i]);
         }
     }
-}
-
-/// What a transition cut by the step limit stores.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TimeLimits {
-    /// Not done: the critics' target bootstraps past the cut (the state is not terminal).
-    Bootstrap,
-    /// Done, as a termination.
-    Done,
-    /// Done where the environment's own step limit cuts the episode, as gym's `TimeLimit`
-    /// wrapper reports it; bootstrapped where a shorter `--max-episode-steps` cuts it first (the
-    /// published code, whose loop stops at 1000 steps and stores the environment's `done`).
-    Env,
 }
 
 /// What one iteration finished in one run.

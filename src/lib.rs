@@ -1,26 +1,27 @@
 //! iterdiayn-gpu: DIAYN skill discovery on Soft Actor-Critic, with iterative skill schedules.
 #![warn(missing_docs)]
 
-// Top down in the order the data flows: the commands, then the grid and the results they read,
-// the trainer, collecting, the run directory and the settings, the replay buffer and the
-// learner, the backends; the helpers every layer uses last.
-pub mod cli;
+// Top down in the order the data flows: the commands and their flags, the grid, fine-tuning and
+// the results they read, the trainer, collecting, the run directory, the device and the settings,
+// the schedules, the replay buffer and the learner, the backends; the helpers every layer uses
+// last. No module imports one above it.
 pub mod commands;
+pub mod cli;
 pub mod grid;
-pub mod results;
 pub mod finetune;
+pub mod results;
 pub mod train;
 pub mod collect;
-pub mod coverage;
 pub mod run;
+pub mod coverage;
+pub mod device;
 pub mod config;
 pub mod schedule;
 pub mod replay;
-pub mod algo;
 #[cfg(feature = "burn")]
 pub mod burn_sac;
+pub mod algo;
 pub mod backend;
-pub mod device;
 pub mod bounds;
 pub mod error;
 pub mod files;

@@ -304,7 +304,7 @@ pub trait Backend: Sync {
 
     // ---- discriminator ------------------------------------------------------------------------
     /// For logits `[P, B, K]`, labels `z: [P, B, 1]` and each run's skills `skills: [P, 1, 2]`
-    /// (softmax width w and ln n, see [`Skills`](crate::algo::Skills)), with run p's
+    /// (softmax width w and ln n, see the algorithm's `Skills`), with run p's
     /// softmax over its first w columns: `log q(z|s)`, plus ln n when `shifted`, and whether
     /// `argmax q = z` (1 or 0), both `[P, B, 1]`.
     fn log_softmax_pick(

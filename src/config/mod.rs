@@ -10,7 +10,6 @@ pub use crate::algo::features::DiscFeatures;
 pub use crate::algo::{DiscInput, Init, Learner};
 pub use crate::backend::cpu::ProductKernel;
 pub use crate::backend::GpuProduct;
-pub use crate::collect::TimeLimits;
 use crate::error::{Error, Result};
 pub use crate::rng::RowDraw;
 use crate::schedule::ScheduleConfig;
@@ -18,6 +17,20 @@ pub use crate::schedule::{Method, Rules};
 
 mod files;
 mod validate;
+
+/// What a transition cut by the step limit stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeLimits {
+    /// Not done: the critics' target bootstraps past the cut (the state is not terminal).
+    Bootstrap,
+    /// Done, as a termination.
+    Done,
+    /// Done where the environment's own step limit cuts the episode, as gym's `TimeLimit`
+    /// wrapper reports it; bootstrapped where a shorter `--max-episode-steps` cuts it first (the
+    /// published code, whose loop stops at 1000 steps and stores the environment's `done`).
+    Env,
+}
 
 /// Where the networks run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]

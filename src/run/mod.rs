@@ -7,6 +7,7 @@ pub mod progress;
 pub mod provenance;
 pub mod resume;
 pub mod signals;
+pub mod snapshot;
 pub mod tensorboard;
 
 use std::fs::File;
@@ -16,7 +17,6 @@ use std::path::{Path, PathBuf};
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::schedule::Increment;
-use resume::FileLengths;
 use tensorboard::EventWriter;
 
 /// One finished round (training episode) as it is written to `metrics.csv`.
@@ -73,6 +73,18 @@ pub mod names {
     pub const CHECKPOINT_STATE: &str = "checkpoint.json";
     /// The checkpoint's weights and moments, its state in the header.
     pub const CHECKPOINT_WEIGHTS: &str = "checkpoint.safetensors";
+}
+
+/// Sizes of the run directory's files when a checkpoint was written: a resumed run cuts them
+/// back to these, so what a stopped run wrote after its checkpoint is written again, the same.
+/// `log.jsonl` is the run's diary and is not cut: it keeps what the stopped run logged, then a
+/// `resume` event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct FileLengths {
+    /// `metrics.csv`.
+    pub metrics: u64,
+    /// `schedule.csv`.
+    pub schedule: u64,
 }
 
 /// A run's folder and its open output files.

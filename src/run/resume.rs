@@ -20,23 +20,11 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::names;
-use super::{write_atomic, Round};
-use crate::collect::RunSnapshot;
+use super::{write_atomic, FileLengths, Round};
 use crate::error::{Error, Result};
 use crate::replay::ReplayPosition;
+use crate::run::snapshot::RunSnapshot;
 use crate::schedule::Increment;
-
-/// Sizes of the run directory's files when a checkpoint was written: a resumed run cuts them
-/// back to these, so what a stopped run wrote after its checkpoint is written again, the same.
-/// `log.jsonl` is the run's diary and is not cut: it keeps what the stopped run logged, then a
-/// `resume` event.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct FileLengths {
-    /// `metrics.csv`.
-    pub metrics: u64,
-    /// `schedule.csv`.
-    pub schedule: u64,
-}
 
 /// One run's state at a checkpoint, besides its tensors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -3,6 +3,7 @@
 //! The loop that drives it, writes its run directories and stops it lives in [`session`].
 
 mod session;
+pub mod source;
 
 pub use session::{resume, train, train_runs};
 
@@ -148,7 +149,7 @@ impl<B: Backend> Trainer<B> {
         let mut agent = Agent::new(&be, agent_cfg);
         for (p, run) in runs.iter().enumerate() {
             if let Some(ft) = &run.cfg.finetune {
-                crate::finetune::start_from(&be, &mut agent, p, ft)?;
+                source::start_from(&be, &mut agent, p, ft)?;
             }
         }
         let replay = Replay::new(&be, layout, cfg.buffer_size, cfg.runs, seeds)?.drawing(cfg.replay_draw());
@@ -486,7 +487,7 @@ impl<B: Backend> Trainer<B> {
     }
 
     /// The JSON half of run p's checkpoint as it stands, its run directory's files at `files`.
-    pub fn checkpoint_state(&self, p: usize, files: crate::run::resume::FileLengths) -> CheckpointState {
+    pub fn checkpoint_state(&self, p: usize, files: crate::run::FileLengths) -> CheckpointState {
         let run = &self.runs[p];
         let copies = self.cfg.envs;
         let resume = ResumeState {

@@ -21,11 +21,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 pub use device::{adapters, quiet_vulkan_layers, AdapterSummary, GpuContext};
+pub use kernels::param_layouts;
 use kernels::{linear, loss, optim, policy, random, softmax, tensor};
 use pipelines::{Kernel, Module, QuickMap};
 pub use profiler::KernelTime;
 use recorder::Recorder;
-pub use shaders::{entry_bindings, param_layouts, shader_source, ParamLayout, COMMON, PARAMS_BYTES, SHADERS};
+pub use shaders::{entry_bindings, shader_source, ParamLayout, COMMON, PARAMS_BYTES, SHADERS};
 
 use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
 use crate::backend::GpuProduct;

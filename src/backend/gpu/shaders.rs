@@ -79,21 +79,6 @@ macro_rules! param_block {
 }
 pub(crate) use param_block;
 
-/// Every kernel's parameter block with the shader file that mirrors it.
-pub fn param_layouts() -> Vec<ParamLayout> {
-    use super::kernels::{linear, loss, optim, policy, random, softmax, tensor};
-    [
-        linear::LAYOUTS,
-        tensor::LAYOUTS,
-        loss::LAYOUTS,
-        policy::LAYOUTS,
-        softmax::LAYOUTS,
-        optim::LAYOUTS,
-        random::LAYOUTS,
-    ]
-    .concat()
-}
-
 /// The bindings of group 0 that each entry point of WGSL module `src` uses, as masks (bit i:
 /// `@binding(i)`), from naga's analysis of which globals each entry point reaches.
 pub fn entry_bindings(src: &str) -> std::result::Result<HashMap<String, u8>, String> {
