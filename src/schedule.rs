@@ -1,9 +1,9 @@
 //! Skill schedules: when to add skills, as pure functions of the finished rounds' records.
 //!
 //! A [`Schedule`] is fed each round's [`RoundRecord`] in order and answers whether to add skills
-//! now. It never reads the clock, the networks or the environment. Rules are those of
-//! DESIGN.md §5, under the paper's text (`Rules::Paper`) or the published code
-//! (`Rules::Reference`).
+//! now. It never reads the clock, the networks or the environment. Its rules are the paper's
+//! text (`Rules::Paper`) or the published code's (`Rules::Reference`); docs/usage.md, "The
+//! reference rules in detail", lists where the two part.
 
 use serde::{Deserialize, Serialize};
 

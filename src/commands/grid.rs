@@ -12,7 +12,7 @@ use crate::run::{self, signals};
 
 /// Runs side by side in one pass on the CPU unless `--runs-per-pass` says otherwise: there,
 /// each run's products already keep both cores busy, and runs side by side share the cache
-/// (see docs/performance.md for the measurement).
+/// (see docs/performance-history.md for the measurement).
 pub const CPU_RUNS_PER_PASS: usize = 1;
 
 /// The script a grid's Slurm job array runs, in the grid folder.

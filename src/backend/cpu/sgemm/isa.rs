@@ -99,7 +99,7 @@ impl Isa for Avx512 {
     const MR: usize = 12;
     /// The network's depths of 300 and 256 in two passes of 150 and 128: a panel of at most
     /// 20 KiB in a 48 KiB cache (one pass of 256, a 32 KiB panel, measured slower:
-    /// docs/performance.md).
+    /// docs/performance-history.md).
     const KC: usize = 160;
     const NAME: &'static str = "AVX-512";
 
@@ -213,7 +213,7 @@ impl Isa for Avx2 {
     const LANES: usize = 8;
     /// Six rows (twelve accumulators) left the compiler one register short: it spilled an
     /// accumulator and moved others between registers at every step, and the products ran at half
-    /// speed. Four and five rows ran within 5 % of each other (docs/performance.md).
+    /// speed. Four and five rows ran within 5 % of each other (docs/performance-history.md).
     const MR: usize = 5;
     /// The network's depths in one pass: a panel of at most 20 KiB (300 × 16 numbers) in a
     /// 32 KiB cache.

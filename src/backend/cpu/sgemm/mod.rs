@@ -6,7 +6,7 @@
 //! broadcasts, so its loop waits on loads as much as on arithmetic, and it packs every operand.
 //! This tile reads A in place where its columns are contiguous and packs B into panels that start
 //! on cache lines, so each vector load of B touches one line; `bench --cpu-product` measures it
-//! against matrixmultiply's kernels (docs/performance.md has the figures).
+//! against matrixmultiply's kernels (docs/performance-history.md has the figures).
 //!
 //! Narrow products (C with one to sixteen columns: the heads) would fill a few lanes of each
 //! tile. One of a transposed A (a head's weight gradient) is computed as its transpose, so that
