@@ -539,10 +539,7 @@ where
         Ok(c) => c,
         Err(e) => return Ok(Err(e)),
     };
-    let table = match toml::Value::try_from(&saved) {
-        Ok(toml::Value::Table(t)) => t,
-        _ => return Ok(Err(Error::Config(format!("config file {} is not a table of settings", path.display())))),
-    };
+    let table = saved.to_table();
     let with_defaults = |mut cmd: clap::Command| {
         // A setting without a flag (a fine-tune's source) is carried over below.
         let flags: Vec<String> = cmd.get_arguments().map(|a| a.get_id().to_string()).collect();

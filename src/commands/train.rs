@@ -10,10 +10,6 @@ use crate::error::{Error, Result};
 use crate::run::names;
 use crate::run::{self, signals, RunDir};
 
-/// Settings a resumed run may change: none of them changes what the run computes.
-const CHANGEABLE_ON_RESUME: &[&str] =
-    &["episodes", "device", "env_threads", "log_every", "checkpoint_every", "out", "no_tensorboard"];
-
 /// `iterdiayn-gpu train`.
 pub fn train(args: &TrainArgs) -> Result<()> {
     if let Some(dir) = &args.resume {
@@ -119,14 +115,11 @@ fn available_memory() -> Option<u64> {
 /// `iterdiayn-gpu train --resume DIR`: `cfg` is the run's config.toml with the flags given over it.
 fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
     let saved = TrainConfig::load(&dir.join(names::CONFIG))?;
-    let table = |c: &TrainConfig| match toml::Value::try_from(c) {
-        Ok(toml::Value::Table(t)) => t,
-        _ => unreachable!("a TrainConfig is a table"),
-    };
-    let (was, now) = (table(&saved), table(cfg));
+    let (was, now) = (saved.to_table(), cfg.to_table());
+    let changeable = crate::config::roles::changeable_on_resume();
     let changed: Vec<String> = now
         .iter()
-        .filter(|(k, v)| !CHANGEABLE_ON_RESUME.contains(&k.as_str()) && was.get(*k) != Some(*v))
+        .filter(|(k, v)| !changeable.contains(&k.as_str()) && was.get(*k) != Some(*v))
         .map(|(k, v)| {
             format!("--{} ({} → {v})", k.replace('_', "-"), was.get(k).map_or("unset".into(), |w| w.to_string()))
         })

@@ -22,10 +22,7 @@ impl TrainConfig {
         };
         let cfg: TrainConfig = toml::from_str(&text).map_err(invalid)?;
         let table: toml::Table = toml::from_str(&text).map_err(invalid)?;
-        let required = match toml::Value::try_from(TrainConfig::default()) {
-            Ok(toml::Value::Table(t)) => t,
-            _ => unreachable!("a TrainConfig is a table"),
-        };
+        let required = TrainConfig::default().to_table();
         let missing: Vec<&str> = required.keys().filter(|k| !table.contains_key(*k)).map(String::as_str).collect();
         if !missing.is_empty() {
             return Err(Error::Config(format!(
@@ -41,5 +38,14 @@ impl TrainConfig {
     /// ([`TrainConfig::validate`] keeps every integer within TOML's range).
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.in_force()).expect("a validated TrainConfig serialises")
+    }
+
+    /// The settings as the table of keys and values `config.toml` holds, as they are (not as in
+    /// force).
+    pub fn to_table(&self) -> toml::Table {
+        match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => unreachable!("a TrainConfig is a table"),
+        }
     }
 }

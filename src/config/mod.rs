@@ -16,6 +16,7 @@ use crate::schedule::ScheduleConfig;
 pub use crate::schedule::{Method, Rules};
 
 mod files;
+pub mod roles;
 mod validate;
 
 /// What a transition cut by the step limit stores.
@@ -151,23 +152,6 @@ value_enum!(GpuProduct {
     Tiled => "tiled": "The register-tiled kernel (64×64 outputs per workgroup) for every product",
     Small => "small": "The 16×16 kernel (one output per thread) for every product",
 });
-
-/// The settings (as config.toml names them) that each run of a grid may have of its own: what
-/// a schedule or the run's own bookkeeping reads. Every other setting shapes the networks, the
-/// environment or the updates, which runs side by side share.
-pub const PER_RUN: &[&str] = &[
-    "method",
-    "seed",
-    "rules",
-    "skills",
-    "start_skills",
-    "skill_increment",
-    "min_rounds",
-    "min_rounds_mult",
-    "interval",
-    "window",
-    "threshold",
-];
 
 /// The settings (as config.toml names them) that `method`'s schedule never reads: runs that
 /// differ only in these are the same run, so a sweep trains one of them and a table does not
@@ -477,7 +461,7 @@ impl TrainConfig {
         self.threshold.unwrap_or(if self.method == Method::Diverse2 { 0.05 } else { 0.7 })
     }
 
-    /// These settings without those a run of a grid may have of its own ([`PER_RUN`]): what
+    /// These settings without those a run of a grid may have of its own ([`roles::per_run`]): what
     /// runs side by side must share.
     pub fn shared_part(&self) -> TrainConfig {
         let d = TrainConfig::default();

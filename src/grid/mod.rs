@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Method, TrainConfig, PER_RUN};
+use crate::config::{roles, Method, TrainConfig};
 use crate::error::{Error, Result};
 use crate::run::names;
 
@@ -107,14 +107,6 @@ fn flag(setting: &str) -> String {
     format!("--{}", setting.replace('_', "-"))
 }
 
-/// `config` as a TOML table.
-fn table(config: &TrainConfig) -> toml::Table {
-    match toml::Value::try_from(config) {
-        Ok(toml::Value::Table(t)) => t,
-        _ => unreachable!("a TrainConfig is a table"),
-    }
-}
-
 /// One value of a swept setting as TOML would hold it: an integer, a number, or text.
 fn toml_value(text: &str) -> toml::Value {
     if let Ok(i) = text.parse::<i64>() {
@@ -133,12 +125,12 @@ fn parse_sweep(arg: &str) -> Result<Sweep> {
         return bad("give a setting and its values, as in --sweep threshold=0.5,0.7".into());
     };
     let setting = name.trim().trim_start_matches("--").replace('-', "_");
-    let sweepable: Vec<&str> = PER_RUN.iter().copied().filter(|s| !["method", "seed"].contains(s)).collect();
+    let sweepable: Vec<&str> = roles::per_run().into_iter().filter(|s| !["method", "seed"].contains(s)).collect();
     if setting == "method" || setting == "seed" {
         return bad(format!("{} has its own list, {}s", flag(&setting), flag(&setting)));
     }
     if !sweepable.contains(&setting.as_str()) {
-        let known = table(&TrainConfig::default()).contains_key(&setting) || setting == "out" || setting == "runs";
+        let known = roles::SETTINGS.iter().any(|s| s.name == setting) || setting == "out";
         let list = sweepable.iter().map(|s| flag(s)).collect::<Vec<_>>().join(", ");
         return match known {
             true => bad(format!(
@@ -244,7 +236,7 @@ impl Grid {
 
     /// One run of the grid: `base` with its method, seed and swept values.
     fn run(base: &TrainConfig, method: Method, seed: u64, combo: &[(String, String)]) -> Result<GridRun> {
-        let mut t = table(&TrainConfig { method, seed, ..base.clone() });
+        let mut t = TrainConfig { method, seed, ..base.clone() }.to_table();
         for (setting, value) in combo {
             t.insert(setting.clone(), toml_value(value));
         }
@@ -272,9 +264,9 @@ impl Grid {
     ) -> Result<Self> {
         crate::bounds::check("--runs-per-task", runs_per_task as u64)?;
         let be = crate::backend::CpuBackend::<f32>::new();
-        let flags = table(base);
+        let flags = base.to_table();
         let over = |src: &TrainConfig| -> Result<TrainConfig> {
-            let mut t = table(&TrainConfig { runs: 1, out: None, ..src.clone() });
+            let mut t = TrainConfig { runs: 1, out: None, ..src.clone() }.to_table();
             for key in given.iter().filter(|k| !["seed", "runs", "out"].contains(&k.as_str())) {
                 if let Some(v) = flags.get(key) {
                     t.insert(key.clone(), v.clone());
@@ -412,7 +404,7 @@ impl Grid {
 
 /// Whether `value` reads as the type `setting` takes (for the error of a bad sweep).
 fn fits(setting: &str, value: &str) -> bool {
-    let mut t = table(&TrainConfig::default());
+    let mut t = TrainConfig::default().to_table();
     t.insert(setting.to_string(), toml_value(value));
     toml::Value::Table(t).try_into::<TrainConfig>().is_ok()
 }

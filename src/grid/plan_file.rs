@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::{is_folder_name, table, Grid, GridRun, FORMAT};
-use crate::config::TrainConfig;
+use super::{is_folder_name, Grid, GridRun, FORMAT};
+use crate::config::{roles, TrainConfig};
 use crate::error::{Error, Result};
 
 impl Grid {
@@ -31,12 +31,9 @@ impl Grid {
             _ => return Err(bad("it lists no runs: give one [[runs]] table for each".into())),
         };
         crate::bounds::check("--runs-per-task", runs_per_task as u64)?;
-        // Every setting, those a config may leave out included.
-        let known = table(&TrainConfig {
-            reset_noise: Some(0.0),
-            max_episode_steps: Some(1),
-            ..TrainConfig::default().in_force()
-        });
+        // Every setting, those a config may leave out included; a fine-tune's source is made by
+        // `grid --finetune`, not written in a plan.
+        let known: Vec<&str> = roles::SETTINGS.iter().map(|s| s.name).filter(|&n| n != "finetune").collect();
         let check_keys = |t: &toml::Table, place: &str, extra: &[&str]| -> Result<()> {
             for key in t.keys() {
                 if extra.contains(&key.as_str()) {
@@ -45,7 +42,7 @@ impl Grid {
                 if ["seed", "runs", "out"].contains(&key.as_str()) {
                     return Err(bad(format!("{place} sets {key}, which a plan gives otherwise (seeds in each [[runs]], the grid folder by --out)")));
                 }
-                if !known.contains_key(key) {
+                if !known.contains(&key.as_str()) {
                     return Err(bad(format!(
                         "{place} sets {key:?}, which is not a setting (`iterdiayn-gpu train --help` lists them)"
                     )));
@@ -74,7 +71,7 @@ impl Grid {
                     .ok_or_else(|| bad(format!("{place}: seeds must be whole numbers from 0")))?,
                 _ => return Err(bad(format!("{place} has no seeds: give seeds = [0, 1, 2]"))),
             };
-            let mut t = table(&base);
+            let mut t = base.to_table();
             t.extend(settings.clone());
             t.extend(
                 entry
@@ -122,5 +119,29 @@ impl Grid {
             notes: Vec::new(),
             runs,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::DiscFeatures;
+
+    /// A plan may set every setting a config.toml holds, the optional ones too, and not a
+    /// fine-tune's source, which `grid --finetune` makes.
+    #[test]
+    fn a_plan_sets_any_setting_of_a_config_but_a_fine_tunes_source() {
+        let tmp = tempfile::tempdir().unwrap();
+        let plan = tmp.path().join("plan.toml");
+        let run = "[[runs]]\nmethod = \"naive\"\nseeds = [0]\n";
+        let settings =
+            "[settings]\nenv = \"mountain-car\"\ndisc_features = \"all\"\nreset_noise = 0.0\nmax_episode_steps = 50\n";
+        std::fs::write(&plan, format!("{settings}{run}")).unwrap();
+        let grid = Grid::from_plan(&plan, &TrainConfig::default(), &[], 1).unwrap();
+        let cfg = grid.first();
+        assert_eq!((cfg.disc_features.clone(), cfg.max_episode_steps), (Some(DiscFeatures::All), Some(50)));
+        std::fs::write(&plan, format!("{settings}finetune = {{ skill = 0 }}\n{run}")).unwrap();
+        let e = Grid::from_plan(&plan, &TrainConfig::default(), &[], 1).err().unwrap().to_string();
+        assert!(e.contains("\"finetune\", which is not a setting"), "{e}");
     }
 }

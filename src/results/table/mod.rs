@@ -241,23 +241,6 @@ impl Spreads {
     }
 }
 
-/// Settings that say nothing about what a run computes, or that the table shows on their own.
-const NOT_COMPARED: &[&str] = &[
-    "seed",
-    "out",
-    "device",
-    "env_threads",
-    "log_every",
-    "checkpoint_every",
-    "no_tensorboard",
-    "runs",
-    "env",
-    "method",
-    "rules",
-    // A fine-tune's source and skill differ by seed; its mode is in its label.
-    "finetune",
-];
-
 /// A fine-tune's mode as its label says it: `finetune best skill of diverse1 (critics fresh)`,
 /// `finetune skill 3 of baseline (critics fresh, actor held 1000 updates)`, `from scratch`.
 fn finetune_label(cfg: &TrainConfig) -> Option<String> {
@@ -274,10 +257,6 @@ fn finetune_label(cfg: &TrainConfig) -> Option<String> {
     };
     Some(format!("finetune {skill} of {method} (critics {critics}{held})"))
 }
-
-/// Settings a fine-tune does not read (a schedule's) or that follow its source (its skills).
-const FINETUNE_IGNORED: &[&str] =
-    &["skills", "start_skills", "skill_increment", "min_rounds", "min_rounds_mult", "interval", "window", "threshold"];
 
 /// One row of the table: the runs of one environment, method and setting.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,10 +286,7 @@ pub struct Row {
 /// (`diverse1 (reference) [threshold=0.5]`, `naive (reference) [published]`) and the indices of
 /// its runs.
 pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<usize>)> {
-    let table = |c: &TrainConfig| match toml::Value::try_from(c) {
-        Ok(toml::Value::Table(t)) => t,
-        _ => unreachable!("a TrainConfig is a table"),
-    };
+    let (not_compared, schedule) = (crate::config::roles::not_compared(), crate::config::roles::schedule_settings());
     let mut by_method: BTreeMap<_, Vec<usize>> = BTreeMap::new();
     for (i, (c, _)) in runs.iter().enumerate() {
         by_method.entry((c.env.clone(), finetune_label(c), c.method, c.rules)).or_default().push(i);
@@ -320,14 +296,15 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
         && runs.iter().any(|(_, p)| p.program != published::PUBLISHED);
     let mut out = Vec::new();
     for ((env, tune, method, rules), group) in by_method {
-        let tables: Vec<toml::Table> = group.iter().map(|&i| table(runs[i].0)).collect();
+        let tables: Vec<toml::Table> = group.iter().map(|&i| runs[i].0.to_table()).collect();
         let mut keys: Vec<&String> = tables.iter().flat_map(|t| t.keys()).collect();
         keys.sort();
         keys.dedup();
-        let ignored = if tune.is_some() { FINETUNE_IGNORED } else { crate::config::ignored_by(method) };
+        // A fine-tune reads no schedule's settings, and its skills follow its source.
+        let ignored: &[&str] = if tune.is_some() { &schedule } else { crate::config::ignored_by(method) };
         let differing: Vec<&String> = keys
             .into_iter()
-            .filter(|k| !NOT_COMPARED.contains(&k.as_str()) && !ignored.contains(&k.as_str()))
+            .filter(|k| !not_compared.contains(&k.as_str()) && !ignored.contains(&k.as_str()))
             .filter(|k| tables.iter().any(|t| t.get(*k) != tables[0].get(*k)))
             .collect();
         let makings: Vec<&Provenance> = group.iter().map(|&i| runs[i].1).collect();
