@@ -26,6 +26,7 @@ use plotters::prelude::*;
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::results::published;
+use crate::run::metrics::{self, Table};
 use crate::run::names;
 use crate::run::provenance::Provenance;
 
@@ -95,20 +96,16 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     }
     let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let provenance = Provenance::load(dir)?;
-    let path = dir.join(names::METRICS);
-    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
-    let bad = |why: String| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty".into()))?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no {name} column")));
+    let m = Table::metrics(dir)?;
+    let col = |name: &str| m.column(name);
     let (n_col, q_col, d1_col, d2_col) = (col("n_skills")?, col("log_q")?, col("diverse1")?, col("diverse2")?);
     let return_col = col("env_return")?;
     // A fine-tune's discriminator is left as it was: its skill metrics say nothing of it.
     let tune = cfg.finetune.is_some();
-    let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&format!("max_return_{k}"))).collect::<Result<_>>()?;
+    let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&metrics::max_return(k))).collect::<Result<_>>()?;
     // Runs made before the column existed have none.
-    let running_col = header.iter().position(|h| *h == "running_log_q").filter(|_| cfg.rules == Rules::Reference);
-    let coverage_col = header.iter().position(|h| *h == "coverage");
+    let running_col = m.find("running_log_q").filter(|_| cfg.rules == Rules::Reference);
+    let coverage_col = m.find("coverage");
     let mut c = RunCurves {
         dir: dir.to_path_buf(),
         skills: Vec::new(),
@@ -122,18 +119,8 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         cfg,
         provenance,
     };
-    for (i, line) in lines.enumerate() {
-        let row: Vec<&str> = line.split(',').collect();
-        if row.len() != header.len() {
-            return Err(bad(format!("row {} is cut short", i + 1)));
-        }
-        let num = |j: usize| -> Result<f64> {
-            row[j]
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| bad(format!("row {}'s {} is {:?}, not a finite number", i + 1, header[j], row[j])))
-        };
+    for (i, row) in m.rows.iter().enumerate() {
+        let num = |j: usize| m.number(i, j);
         let n = num(n_col)?;
         let best = max_cols[..(n as usize).min(max_cols.len())]
             .iter()
@@ -167,7 +154,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
         }
     }
     if c.skills.is_empty() {
-        return Err(bad("it has no rounds".into()));
+        return Err(m.bad("it has no rounds"));
     }
     Ok(c)
 }

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
+use crate::run::metrics::Table;
 use crate::run::provenance::Provenance;
 
 /// The file of a published run's logged parameters.
@@ -119,11 +120,8 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
         ..Provenance::default()
     };
     let path = dir.join(EPISODES_FILE);
-    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().ok_or_else(|| bad(&path, "it is empty".into()))?.split(',').collect();
-    let col =
-        |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(&path, format!("no {name} column")));
+    let t = Table::read(&path, "a published run's file this version reads")?;
+    let col = |name: &str| t.column(name);
     let cols = [
         col("skill")?,
         col("n_skills")?,
@@ -132,15 +130,9 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
         col("diverse1")?,
         col("diverse2")?,
     ];
-    let episodes = lines
-        .enumerate()
-        .map(|(i, line)| {
-            let row: Vec<&str> = line.split(',').collect();
-            let v: Vec<f64> = cols
-                .iter()
-                .map(|&j| row.get(j).and_then(|x| x.parse::<f64>().ok()).filter(|x| x.is_finite()))
-                .collect::<Option<_>>()
-                .ok_or_else(|| bad(&path, format!("row {} is not numbers", i + 1)))?;
+    let episodes = (0..t.rows.len())
+        .map(|i| {
+            let v: Vec<f64> = cols.iter().map(|&j| t.number(i, j)).collect::<Result<_>>()?;
             Ok(Episode {
                 skill: v[0] as usize,
                 n_skills: v[1] as usize,

@@ -3,6 +3,7 @@
 //! from these files, never from memory of the run.
 
 pub mod checkpoint;
+pub mod metrics;
 pub mod progress;
 pub mod provenance;
 pub mod resume;
@@ -199,11 +200,7 @@ impl RunDir {
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
         write_atomic(&path.join(names::CONFIG), cfg.to_toml().as_bytes())?;
         let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
-        let skills = (0..cfg.max_skills).map(|k| format!(",max_return_{k}")).collect::<String>();
-        let header = format!(
-            "episode,copy,skill,n_skills,env_return,length,log_q,disc_accuracy,diverse1,diverse2,running_log_q,env_steps,coverage{skills}\n"
-        );
-        run.write(Stream::Metrics, &header)?;
+        run.write(Stream::Metrics, &metrics::header(cfg.max_skills))?;
         run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
         // The headers are on disk from the start.
         run.flush()?;
@@ -287,26 +284,7 @@ impl RunDir {
 
     /// Append a round to `metrics.csv`.
     pub fn round(&mut self, r: &Round) -> Result<()> {
-        let optional = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
-        let maxes: String =
-            r.max_returns.iter().map(|m| format!(",{}", m.map(|v| v.to_string()).unwrap_or_default())).collect();
-        let coverage = if self.coverage_column { format!(",{}", r.coverage) } else { String::new() };
-        let line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}{coverage}{}\n",
-            r.episode,
-            r.copy,
-            r.skill,
-            r.n_skills,
-            r.env_return,
-            r.length,
-            r.log_q,
-            r.disc_accuracy,
-            r.diverse1,
-            optional(r.diverse2),
-            optional(r.running_log_q),
-            r.env_steps,
-            maxes
-        );
+        let line = metrics::row(r, self.coverage_column);
         self.write(Stream::Metrics, &line)?;
         if let Some(events) = &mut self.events {
             let mut values = vec![

@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use crate::common::fixture::{agent_config, update_fixture, update_fixture_of};
+use crate::common::{assert_close, normals};
 use iterdiayn_gpu::algo::{Agent, AgentConfig};
 use iterdiayn_gpu::algo::{Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::gpu::{
@@ -14,7 +15,7 @@ use iterdiayn_gpu::backend::gpu::{
 };
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
-use iterdiayn_gpu::rng::{self, AxisKey, RngKey, RowDraw, Seeds, Stream};
+use iterdiayn_gpu::rng::{AxisKey, RngKey, RowDraw, Seeds, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
 use iterdiayn_gpu::train::Trainer;
 
@@ -123,19 +124,6 @@ pub(crate) fn gpu() -> GpuBackend {
     }
 }
 
-fn random(n: usize, salt: u64, scale: f32) -> Vec<f32> {
-    let key = RngKey::new(salt, Stream::Init);
-    (0..n as u64).map(|i| rng::normal(key, i) * scale).collect()
-}
-
-/// |a − b| ≤ TOL·max(1, |b|) elementwise.
-fn close(what: &str, a: &[f32], b: &[f32], tol: f32) {
-    assert_eq!(a.len(), b.len(), "{what}: lengths");
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!((x - y).abs() <= tol * y.abs().max(1.0), "{what}[{i}]: gpu {x} vs cpu {y}");
-    }
-}
-
 /// Kernel results may differ from the CPU's by float rounding of different summation orders.
 const TOL: f32 = 1e-4;
 
@@ -153,7 +141,7 @@ impl Pair {
         (self.gpu.upload(data, shape), self.cpu.upload(data, shape))
     }
     fn same(&self, what: &str, g: &<GpuBackend as Backend>::Tensor, c: &<CpuBackend as Backend>::Tensor) {
-        close(what, &self.gpu.download(g), &self.cpu.download(c), TOL);
+        assert_close(what, &self.gpu.download(g), &self.cpu.download(c), TOL);
     }
     /// The critics' and the actor's losses and their gradients from log π `logp`, both critics'
     /// values `q` and `log_alpha`, each uploaded to both devices (a pair of [`Pair::up`]).
@@ -200,8 +188,8 @@ fn linear_kernels_match_the_cpu() {
 fn tensor_kernels_match_the_cpu() {
     let t = pair();
     let (p, rows, inp, out) = (2, 37, 29, 21);
-    let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
-    let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+    let (xg, xc) = t.up(&normals(p * rows * inp, 1, 1.0), [p, rows, inp]);
+    let (dyg, dyc) = t.up(&normals(p * rows * out, 4, 1.0), [p, rows, out]);
     let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
     let (zg, zc) = t.up(&labels, [p, rows, 1]);
     // Data movement.
@@ -222,17 +210,17 @@ fn tensor_kernels_match_the_cpu() {
     t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
     // Inputs beside their one-hot labels, stacked along the runs: one stack, two, and more than
     // one dispatch takes; each stack is its input then one_hot.
-    let (x2g, x2c) = t.up(&random(p * rows * inp, 9, 1.0), [p, rows, inp]);
+    let (x2g, x2c) = t.up(&normals(p * rows * inp, 9, 1.0), [p, rows, inp]);
     for n in [1, 2, 4] {
         let (stacks_g, stacks_c): (Vec<_>, Vec<_>) = [(&xg, &xc), (&x2g, &x2c)].into_iter().cycle().take(n).unzip();
         let (g, c) = (t.gpu.concat_one_hot(&stacks_g, &zg, 6), t.cpu.concat_one_hot(&stacks_c, &zc, 6));
         t.same(&format!("concat_one_hot of {n} stacks"), &g, &c);
         let last = t.cpu.concat_cols(&[stacks_c[n - 1], &t.cpu.one_hot(&zc, 6)]);
-        close("the last stack", &t.cpu.download(&t.cpu.runs(&c, (n - 1) * p, p)), &t.cpu.download(&last), 0.0);
+        assert_close("the last stack", &t.cpu.download(&t.cpu.runs(&c, (n - 1) * p, p)), &t.cpu.download(&last), 0.0);
     }
     // Runs of a tensor: a view where they start at an aligned offset (1,024 bytes a run here, so
     // nothing is recorded), a copy otherwise.
-    let (sg, sc) = t.up(&random(3 * 64 * 4, 12, 1.0), [3, 16, 16]);
+    let (sg, sc) = t.up(&normals(3 * 64 * 4, 12, 1.0), [3, 16, 16]);
     let before = t.gpu.recorded();
     let view = t.gpu.runs(&sg, 1, 2);
     assert_eq!(t.gpu.recorded(), before, "runs at an aligned offset are a view");
@@ -241,11 +229,11 @@ fn tensor_kernels_match_the_cpu() {
     let idx: Vec<usize> = (0..50).map(|i| (i * 13) % rows).collect();
     let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
     let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
-    let (rg, rc) = t.up(&random(rows * 9, 5, 1.0), [1, rows, 9]);
+    let (rg, rc) = t.up(&normals(rows * 9, 5, 1.0), [1, rows, 9]);
     t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
     // Rows written into a large tensor land where the CPU puts them.
     let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
-    let rows_in = random(30, 16, 1.0);
+    let rows_in = normals(30, 16, 1.0);
     t.gpu.write_rows(&mut big_g, 190, &rows_in);
     t.cpu.write_rows(&mut big_c, 190, &rows_in);
     t.same("write_rows", &big_g, &big_c);
@@ -262,7 +250,7 @@ fn random_kernels_match_the_cpu() {
     let (blocks_g, blocks_c): (Vec<_>, Vec<_>) = widths
         .iter()
         .enumerate()
-        .map(|(i, &w)| t.up(&random(runs * rows * w, 20 + i as u64, 1.0), [runs, rows, w]))
+        .map(|(i, &w)| t.up(&normals(runs * rows * w, 20 + i as u64, 1.0), [runs, rows, w]))
         .unzip();
     // A grid's seeds: run 2 shares run 0's, run 1 has one below both.
     let key = AxisKey::new(Seeds::of(&[77, 5, 77]), Stream::Replay);
@@ -271,13 +259,13 @@ fn random_kernels_match_the_cpu() {
     let drawn_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50, with);
     let drawn_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 50, with);
     for (i, (g, c)) in drawn_g.iter().zip(&drawn_c).enumerate() {
-        close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
+        assert_close(&format!("sample_rows block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
         // Run r is run r's rows at the indices of its seed, as a one-run buffer draws them.
         for r in 0..runs {
             let idx = t.cpu.random_indices(key.run(r), offset, rows - 3, 50);
             let expected = t.cpu.gather_rows(&t.cpu.runs(&blocks_c[i], r, 1), &idx);
             let what = format!("sample_rows block {i} run {r}");
-            close(&what, &t.cpu.download(&t.cpu.runs(c, r, 1)), &t.cpu.download(&expected), 0.0);
+            assert_close(&what, &t.cpu.download(&t.cpu.runs(c, r, 1)), &t.cpu.download(&expected), 0.0);
         }
     }
     // Without replacement (the published code's batches): the same distinct rows on both.
@@ -285,7 +273,12 @@ fn random_kernels_match_the_cpu() {
     let distinct_g = t.gpu.sample_rows(&blocks_g.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 30, without);
     let distinct_c = t.cpu.sample_rows(&blocks_c.iter().collect::<Vec<_>>(), &key, offset, rows - 3, 30, without);
     for (i, (g, c)) in distinct_g.iter().zip(&distinct_c).enumerate() {
-        close(&format!("sample_rows without replacement, block {i}"), &t.gpu.download(g), &t.cpu.download(c), 0.0);
+        assert_close(
+            &format!("sample_rows without replacement, block {i}"),
+            &t.gpu.download(g),
+            &t.cpu.download(c),
+            0.0,
+        );
     }
     // Random numbers: the same generator on both devices.
     let key = RngKey::new(0x1234_5678_9abc, Stream::UpdateNoise);
@@ -304,7 +297,7 @@ fn random_kernels_match_the_cpu() {
         let (pair_g, pair_c) = (t.gpu.normal_pair(&key, 50, [3, 40, 3]), t.cpu.normal_pair(&key, 50, [3, 40, 3]));
         t.same("normal_pair", &pair_g, &pair_c);
         let second = t.cpu.normal(&key, 50 + 120, [3, 40, 3]);
-        close(
+        assert_close(
             "the second draw follows the first",
             &t.cpu.download(&t.cpu.runs(&pair_c, 3, 3)),
             &t.cpu.download(&second),
@@ -312,7 +305,7 @@ fn random_kernels_match_the_cpu() {
         );
         for r in 0..3 {
             let alone = t.cpu.normal(&key.run(r).axis(), 50, [1, 40, 3]);
-            close(
+            assert_close(
                 "run r draws its own seed's numbers",
                 &t.cpu.download(&t.cpu.runs(&pair_c, r, 1)),
                 &t.cpu.download(&alone),
@@ -331,11 +324,11 @@ fn policy_kernels_match_the_cpu() {
     let (p, rows) = (2, 37);
     // Policy head.
     let a = 3;
-    let mut head = random(p * rows * 2 * a, 6, 1.0);
+    let mut head = normals(p * rows * 2 * a, 6, 1.0);
     head[a] = 2.5;
     head[2 * a + a] = -21.0;
     let (hg, hc) = t.up(&head, [p, rows, 2 * a]);
-    let (eg, ec) = t.up(&random(p * rows * a, 7, 1.0), [p, rows, a]);
+    let (eg, ec) = t.up(&normals(p * rows * a, 7, 1.0), [p, rows, a]);
     let ((ag, lg), (ac, lc)) = (t.gpu.tanh_gaussian(&hg, &eg), t.cpu.tanh_gaussian(&hc, &ec));
     t.same("tanh_gaussian action", &ag, &ac);
     // Where tanh saturates in f32, log(1 − a² + 1e-6) depends on the last bit of tanh, which the
@@ -344,18 +337,18 @@ fn policy_kernels_match_the_cpu() {
     let mut compared = 0;
     for r in 0..p * rows {
         if ach[r * a..(r + 1) * a].iter().all(|x| x.abs() < 0.999) {
-            close("tanh_gaussian logp", &lgh[r..r + 1], &lch[r..r + 1], TOL);
+            assert_close("tanh_gaussian logp", &lgh[r..r + 1], &lch[r..r + 1], TOL);
             compared += 1;
         }
     }
     assert!(compared > p * rows / 2, "{compared} rows compared");
     t.same("tanh_mean", &t.gpu.tanh_mean(&hg), &t.cpu.tanh_mean(&hc));
-    let (dag, dac) = t.up(&random(p * rows * a, 8, 1.0), [p, rows, a]);
-    let (dlg, dlc) = t.up(&random(p * rows, 9, 1.0), [p, rows, 1]);
+    let (dag, dac) = t.up(&normals(p * rows * a, 8, 1.0), [p, rows, a]);
+    let (dlg, dlc) = t.up(&normals(p * rows, 9, 1.0), [p, rows, 1]);
     let dhg = t.gpu.download(&t.gpu.tanh_gaussian_backward(&hg, &eg, &dag, &dlg));
     let dhc = t.cpu.download(&t.cpu.tanh_gaussian_backward(&hc, &ec, &dac, &dlc));
     for r in (0..p * rows).filter(|&r| ach[r * a..(r + 1) * a].iter().all(|x| x.abs() < 0.999)) {
-        close("tanh_gaussian_backward", &dhg[r * 2 * a..(r + 1) * 2 * a], &dhc[r * 2 * a..(r + 1) * 2 * a], TOL);
+        assert_close("tanh_gaussian_backward", &dhg[r * 2 * a..(r + 1) * 2 * a], &dhc[r * 2 * a..(r + 1) * 2 * a], TOL);
     }
     // The clamped log σ entries get no gradient on either device.
     assert_eq!((dhg[a], dhg[2 * a + a]), (0.0, 0.0));
@@ -365,11 +358,11 @@ fn policy_kernels_match_the_cpu() {
 fn loss_kernels_match_the_cpu() {
     let t = pair();
     let (p, rows) = (2, 37);
-    let (dlg, dlc) = t.up(&random(p * rows, 9, 1.0), [p, rows, 1]);
-    let lch = t.cpu.download(&t.cpu.upload(&random(p * rows, 30, 1.0), [p, rows, 1]));
+    let (dlg, dlc) = t.up(&normals(p * rows, 9, 1.0), [p, rows, 1]);
+    let lch = t.cpu.download(&t.cpu.upload(&normals(p * rows, 30, 1.0), [p, rows, 1]));
     // Critics and losses, on inputs uploaded alike (not the saturated log π above).
     let (lg, lc) = t.up(&lch, [p, rows, 1]);
-    let (qg, qc) = t.up(&random(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
+    let (qg, qc) = t.up(&normals(2 * p * rows, 10, 1.0), [2 * p, rows, 1]);
     // log α of each run.
     let (alg, alc) = t.up(&[0.1f32.ln(), 0.3f32.ln()], [p, 1, 1]);
     let done: Vec<f32> = (0..p * rows).map(|i| (i % 4 == 0) as u8 as f32).collect();
@@ -382,7 +375,7 @@ fn loss_kernels_match_the_cpu() {
     // SAC v1's targets, and the squared error of one network's values.
     t.same("soft_value", &t.gpu.soft_value(&qg, &lg, &alg), &t.cpu.soft_value(&qc, &lc, &alc));
     t.same("value_target", &t.gpu.value_target(&dlg, &dng, &lg, 0.97), &t.cpu.value_target(&dlc, &dnc, &lc, 0.97));
-    let (vg, vc) = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
+    let (vg, vc) = t.up(&normals(p * rows, 31, 1.0), [p, rows, 1]);
     let ((vlg, vdg), (vlc, vdc)) = (t.gpu.mse(&vg, &lg), t.cpu.mse(&vc, &lc));
     t.same("mse loss of one network", &vlg, &vlc);
     t.same("mse dv of one network", &vdg, &vdc);
@@ -396,7 +389,7 @@ fn softmax_kernels_match_the_cpu() {
     let (p, rows) = (2, 37);
     let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
     let (zg, zc) = t.up(&labels, [p, rows, 1]);
-    let (log_g, log_c) = t.up(&random(p * rows * 6, 11, 2.0), [p, rows, 6]);
+    let (log_g, log_c) = t.up(&normals(p * rows * 6, 11, 2.0), [p, rows, 6]);
     // Each run its own softmax width and ln n: run 0 over 5 of the 6 outputs, run 1 over all.
     let (sk_g, sk_c) = t.up(&[5.0, 0.3, 6.0, -0.2], [p, 1, 2]);
     let ((pg, hg2), (pc, hc2)) =
@@ -409,7 +402,7 @@ fn softmax_kernels_match_the_cpu() {
     t.same("log_softmax_pick shifted", &shifted_g, &shifted_c);
     let shifts: Vec<f32> = (0..p * rows).map(|i| if i < rows { 0.3 } else { -0.2 }).collect();
     let expected: Vec<f32> = t.cpu.download(&pc).iter().zip(&shifts).map(|(x, s)| x + s).collect();
-    close("a run's shift adds to its log q", &t.cpu.download(&shifted_c), &expected, 1e-6);
+    assert_close("a run's shift adds to its log q", &t.cpu.download(&shifted_c), &expected, 1e-6);
     t.same_cross_entropy(&(log_g.clone(), log_c.clone()), &(zg.clone(), zc.clone()), &(sk_g.clone(), sk_c.clone()));
 }
 
@@ -417,7 +410,7 @@ fn softmax_kernels_match_the_cpu() {
 fn optim_kernels_match_the_cpu() {
     let t = pair();
     let (p, rows, inp) = (2, 37, 29);
-    let xg = t.gpu.upload(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
+    let xg = t.gpu.upload(&normals(p * rows * inp, 1, 1.0), [p, rows, inp]);
     // Optimiser steps, in place, on groups (one dispatch each, padding between members of
     // unaligned sizes) and on tensors stored apart (one dispatch per tensor).
     let shapes = [[1, 10, 100], [1, 1, 7], [2, 3, 5]];
@@ -427,7 +420,7 @@ fn optim_kernels_match_the_cpu() {
             let data: Vec<Vec<f32>> = shapes
                 .iter()
                 .enumerate()
-                .map(|(i, s)| random(s.iter().product(), salt + 10 * i as u64, scale))
+                .map(|(i, s)| normals(s.iter().product(), salt + 10 * i as u64, scale))
                 .map(|d| if square { d.iter().map(|x| x * x).collect() } else { d })
                 .collect();
             let parts: Vec<_> = data.iter().zip(shapes).map(|(d, s)| (&d[..], s)).collect();
@@ -477,10 +470,10 @@ fn either_product_kernel_computes_every_shape() {
 /// CPU.
 fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
     for &(p, rows, inp, out) in shapes {
-        let (xg, xc) = t.up(&random(p * rows * inp, 1, 1.0), [p, rows, inp]);
-        let (wg, wc) = t.up(&random(p * inp * out, 2, 0.3), [p, inp, out]);
-        let (bg, bc) = t.up(&random(p * out, 3, 0.3), [p, 1, out]);
-        let (dyg, dyc) = t.up(&random(p * rows * out, 4, 1.0), [p, rows, out]);
+        let (xg, xc) = t.up(&normals(p * rows * inp, 1, 1.0), [p, rows, inp]);
+        let (wg, wc) = t.up(&normals(p * inp * out, 2, 0.3), [p, inp, out]);
+        let (bg, bc) = t.up(&normals(p * out, 3, 0.3), [p, 1, out]);
+        let (dyg, dyc) = t.up(&normals(p * rows * out, 4, 1.0), [p, rows, out]);
         for act in [Activation::Identity, Activation::Relu] {
             let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
             t.same("linear", &yg, &yc);
@@ -491,12 +484,12 @@ fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
             t.same("linear db", &gg.bias, &gc.bias);
         }
         // Two stacked inputs of the same layer: run r of x uses run r mod p of W and b.
-        let (x2g, x2c) = t.up(&random(2 * p * rows * inp, 5, 1.0), [2 * p, rows, inp]);
+        let (x2g, x2c) = t.up(&normals(2 * p * rows * inp, 5, 1.0), [2 * p, rows, inp]);
         let relu = Activation::Relu;
         let (y2g, y2c) = (t.gpu.linear(&x2g, &wg, &bg, relu), t.cpu.linear(&x2c, &wc, &bc, relu));
         t.same("linear on stacked inputs", &y2g, &y2c);
         let second = t.cpu.linear(&t.cpu.runs(&x2c, p, p), &wc, &bc, relu);
-        close("the second stack", &t.cpu.download(&t.cpu.runs(&y2c, p, p)), &t.cpu.download(&second), 1e-6);
+        assert_close("the second stack", &t.cpu.download(&t.cpu.runs(&y2c, p, p)), &t.cpu.download(&second), 1e-6);
     }
 }
 
@@ -506,13 +499,13 @@ fn per_run_reductions_over_more_rows_than_a_workgroup_has_threads_match_the_cpu(
     let gpu = gpu();
     let t = Pair { gpu, cpu: CpuBackend::new() };
     let (p, rows) = (3, 300);
-    let logp = t.up(&random(p * rows, 31, 1.0), [p, rows, 1]);
+    let logp = t.up(&normals(p * rows, 31, 1.0), [p, rows, 1]);
     t.same("mean", &t.gpu.mean(&logp.0), &t.cpu.mean(&logp.1));
     t.same("alpha_grad", &t.gpu.alpha_grad(&logp.0, -3.0), &t.cpu.alpha_grad(&logp.1, -3.0));
-    let q = t.up(&random(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
+    let q = t.up(&normals(2 * p * rows, 32, 1.0), [2 * p, rows, 1]);
     t.same_losses(&logp, &q, &t.up(&[0.05f32.ln(), 0.1f32.ln(), 0.2f32.ln()], [p, 1, 1]));
     let labels: Vec<f32> = (0..p * rows).map(|i| (i % 4) as f32).collect();
-    let logits = t.up(&random(p * rows * 7, 33, 2.0), [p, rows, 7]);
+    let logits = t.up(&normals(p * rows * 7, 33, 2.0), [p, rows, 7]);
     let skills = t.up(&[4.0, 1.4, 7.0, 1.4, 5.0, 1.4], [p, 1, 2]);
     t.same_cross_entropy(&logits, &t.up(&labels, [p, rows, 1]), &skills);
 }
@@ -551,7 +544,7 @@ fn ten_updates_of(learner: Learner) {
     assert_eq!(g.len(), if learner == Learner::SacV1 { 6 * 5 } else { 6 * 4 });
     // Ten Adam steps of 3e-4 move each weight by at most ~3e-3; agreement well inside that.
     for (i, (g, c)) in g.iter().zip(c).enumerate() {
-        close(&format!("parameter tensor {i}"), &gpu.download(g), &cpu.download(c), 2e-4);
+        assert_close(&format!("parameter tensor {i}"), &gpu.download(g), &cpu.download(c), 2e-4);
     }
 }
 
@@ -563,7 +556,7 @@ fn later_steps_and_updates_reuse_every_buffer_and_bind_group() {
     let mut step = 0;
     // A rollout step (observations and skills uploaded, actions read back), then an update.
     let mut update = || {
-        let obs = gpu.upload(&random(2 * 8 * 11, step, 1.0), [2, 8, 11]);
+        let obs = gpu.upload(&normals(2 * 8 * 11, step, 1.0), [2, 8, 11]);
         let z = gpu.upload(&[3.0; 16], [2, 8, 1]);
         let action = gpu.download(&agent.act(&gpu, &obs, &z, Stream::RolloutNoise, step * 16));
         assert!(action.iter().all(|a| a.abs() <= 1.0), "actions are squashed");
@@ -906,8 +899,8 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
                 let skill =
                     (0..batch).map(|i| ((i as u64 + p + step) % counts[p as usize].active as u64) as f32).collect();
                 let done = (0..batch).map(|i| (i % 9 == 0) as u8 as f32).collect();
-                let action = random(batch * act, salt + 1, 0.5).iter().map(|x| x.tanh()).collect();
-                [random(batch * obs, salt, 1.0), action, random(batch * obs, salt + 2, 1.0), skill, done]
+                let action = normals(batch * act, salt + 1, 0.5).iter().map(|x| x.tanh()).collect();
+                [normals(batch * obs, salt, 1.0), action, normals(batch * obs, salt + 2, 1.0), skill, done]
             })
             .collect();
         let stacked: Vec<Vec<f32>> = (0..5).map(|k| parts.iter().flat_map(|p| p[k].clone()).collect()).collect();
@@ -929,13 +922,13 @@ fn three_runs_in_one_dispatch_match_three_cpu_runs() {
                 let n = rows * cols;
                 let got: Vec<f32> =
                     (0..copies).flat_map(|c| data[(c * runs + p) * n..(c * runs + p + 1) * n].to_vec()).collect();
-                close(&format!("net {net} tensor {i} run {p}"), &got, &want, 2e-4);
+                assert_close(&format!("net {net} tensor {i} run {p}"), &got, &want, 2e-4);
             }
         }
     }
     let alphas = gpu.download(&on_gpu.log_alpha);
     for (p, agent) in on_cpu.iter().enumerate() {
-        close("log alpha", &alphas[p..p + 1], &cpu.download(&agent.log_alpha), 1e-4);
+        assert_close("log alpha", &alphas[p..p + 1], &cpu.download(&agent.log_alpha), 1e-4);
     }
 }
 

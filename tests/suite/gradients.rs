@@ -5,7 +5,6 @@ use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
 use iterdiayn_gpu::algo::{DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
-use iterdiayn_gpu::rng::{self, RngKey, Stream};
 
 type Be = CpuBackend<f64>;
 type T = CpuTensor<f64>;
@@ -15,9 +14,8 @@ const H: f64 = 1e-6;
 const TOL: f64 = 1e-6;
 
 fn random(shape: [usize; 3], salt: u64, scale: f64) -> T {
-    let key = RngKey::new(salt, Stream::Init);
     let n: usize = shape.iter().product();
-    T { data: (0..n as u64).map(|i| rng::normal(key, i) as f64 * scale).collect(), shape }
+    T { data: crate::common::normals(n, salt, 1.0).into_iter().map(|x| x as f64 * scale).collect(), shape }
 }
 
 fn total(t: &T) -> f64 {

@@ -5,16 +5,12 @@
 //! as on Gymnasium's walker.
 #![cfg(feature = "box2d")]
 
-use crate::common::{csv_rows, ok, run};
+use crate::common::{csv_rows, floats, ok, run};
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/envs/tests/data/bipedal_parity.json");
 
 fn data() -> serde_json::Value {
     serde_json::from_str(&crate::common::read(DATA)).expect("the parity data parses")
-}
-
-fn floats(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().expect("an array").iter().map(|x| x.as_f64().expect("a number")).collect()
 }
 
 #[test]

@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::results::eval::{evaluate, Policy};
 use crate::results::published;
 use crate::run::checkpoint;
+use crate::run::metrics::{self, Table};
 use crate::run::names;
 use crate::run::provenance::Provenance;
 
@@ -109,33 +110,18 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     }
     let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let provenance = Provenance::load(dir)?;
-    let path = dir.join(names::METRICS);
-    let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
-    let bad = |why: &str| Error::Config(format!("{} is not a metrics file of this program: {why}", path.display()));
-    // Blank lines (a trailing one, say) hold no round.
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().ok_or_else(|| bad("it is empty"))?.split(',').collect();
-    let rows: Vec<&str> = lines.collect();
-    let last: Vec<&str> = rows.last().ok_or_else(|| bad("it has no rounds"))?.split(',').collect();
-    if last.len() != header.len() {
-        return Err(bad("its last row is cut short"));
-    }
-    let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(&format!("no {name} column")));
+    let m = Table::metrics(dir)?;
+    let bad = |why: &str| m.bad(why);
+    let last = m.rows.last().ok_or_else(|| bad("it has no rounds"))?;
+    let col = |name: &str| m.column(name);
     let n_skills = schedule_skills(dir, &cfg)?;
     if n_skills > cfg.max_skills {
         return Err(bad(&format!("its schedule reached {n_skills} skills, more than max_skills {}", cfg.max_skills)));
     }
-    let env_return = col("env_return")?;
-    let round_returns = rows
-        .iter()
-        .map(|row| {
-            let x = row.split(',').nth(env_return).and_then(|v| v.parse::<f64>().ok()).filter(|x| x.is_finite());
-            x.ok_or_else(|| bad("a round's env_return is not a finite number"))
-        })
-        .collect::<Result<Vec<f64>>>()?;
+    let round_returns = m.numbers(col("env_return")?)?;
     let mut returns = Vec::new();
     for k in 0..n_skills {
-        let v = last[col(&format!("max_return_{k}"))?];
+        let v = &last[col(&metrics::max_return(k))?];
         if !v.is_empty() {
             let x = v.parse::<f64>().map_err(|_| bad(&format!("max_return_{k} is not a number")))?;
             if !x.is_finite() {
@@ -146,7 +132,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     }
     Ok(RunResult {
         dir: dir.to_path_buf(),
-        rounds: rows.len(),
+        rounds: m.rows.len(),
         n_skills,
         train: Summary::of(&returns)?,
         eval: None,

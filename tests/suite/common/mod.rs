@@ -7,6 +7,26 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// `n` standard normal draws of seed `salt` (the initialisation stream), each times `scale`:
+/// the random inputs of the kernel and gradient checks.
+pub fn normals(n: usize, salt: u64, scale: f32) -> Vec<f32> {
+    let key = iterdiayn_gpu::rng::RngKey::new(salt, iterdiayn_gpu::rng::Stream::Init);
+    (0..n as u64).map(|i| iterdiayn_gpu::rng::normal(key, i) * scale).collect()
+}
+
+/// `a` is `b` within `tol`·max(1, |b|) elementwise (`a` from the backend under test).
+pub fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol * y.abs().max(1.0), "{what}[{i}]: {x} against {y}");
+    }
+}
+
+/// A JSON array of numbers.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("an array").iter().map(|x| x.as_f64().expect("a number")).collect()
+}
+
 /// The CLI binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_iterdiayn-gpu");
 
