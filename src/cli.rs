@@ -502,8 +502,24 @@ pub fn command() -> clap::Command {
         .mut_subcommand("finetune", env)
 }
 
+/// Why the command line was not taken.
+#[derive(Debug)]
+pub enum Refused {
+    /// clap's own verdict: help or version asked for, or flags it could not parse (it prints
+    /// and exits with its own status).
+    Flags(clap::Error),
+    /// Flags that parse but say something impossible, or a config file that cannot be read.
+    Input(Error),
+}
+
+impl From<clap::Error> for Refused {
+    fn from(e: clap::Error) -> Self {
+        Self::Flags(e)
+    }
+}
+
 /// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.
-pub fn parse<I, T>(args: I) -> std::result::Result<Result<Cli>, clap::Error>
+pub fn parse<I, T>(args: I) -> std::result::Result<Cli, Refused>
 where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
@@ -513,7 +529,7 @@ where
     let mut cli = Cli::from_arg_matches(&matches)?;
     if let Some(grid) = matches.subcommand_matches("grid") {
         if let Err(e) = check_grid_flags(grid) {
-            return Ok(Err(e));
+            return Err(Refused::Input(e));
         }
         if let Some(Command::Grid(g)) = &mut cli.command {
             let given = |id: &&clap::Id| grid.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine);
@@ -530,14 +546,17 @@ where
         Some(Command::Finetune(f)) => Some(&f.run),
         _ => None,
     };
-    let Some(path) = config.or_else(|| source.map(|run| run.join(names::CONFIG))) else { return Ok(Ok(cli)) };
+    let Some(path) = config.or_else(|| source.map(|run| run.join(names::CONFIG))) else { return Ok(cli) };
     let folder = train.and_then(|t| t.resume.as_ref()).or(source);
     if let Some(dir) = folder.filter(|_| !path.exists()) {
-        return Ok(Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))));
+        return Err(Refused::Input(Error::Config(format!(
+            "{} is not a run folder: it has no config.toml",
+            dir.display()
+        ))));
     }
     let saved = match TrainConfig::load(&path) {
         Ok(c) => c,
-        Err(e) => return Ok(Err(e)),
+        Err(e) => return Err(Refused::Input(e)),
     };
     let table = saved.to_table();
     let with_defaults = |mut cmd: clap::Command| {
@@ -567,5 +586,5 @@ where
         }
         Some(_) => {}
     }
-    Ok(Ok(cli))
+    Ok(cli)
 }

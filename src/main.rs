@@ -10,9 +10,9 @@ fn main() -> ExitCode {
     #[cfg(feature = "gpu")]
     iterdiayn_gpu::backend::gpu::quiet_vulkan_layers();
     let cli = match cli::parse(std::env::args_os()) {
-        Ok(Ok(cli)) => cli,
-        Ok(Err(e)) => return fail(e),
-        Err(e) => e.exit(),
+        Ok(cli) => cli,
+        Err(cli::Refused::Input(e)) => return fail(e),
+        Err(cli::Refused::Flags(e)) => e.exit(),
     };
     let result: Result<()> = match cli.command {
         None => commands::train(&cli.train),

@@ -26,9 +26,9 @@ use plotters::prelude::*;
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::results::published;
-use crate::run::metrics::{self, Table};
 use crate::run::names;
 use crate::run::provenance::Provenance;
+use crate::run::tables::{self, Table};
 
 /// Pixel size of every figure's chart; its legend goes below it, a line per curve.
 pub const SIZE: (u32, u32) = (1000, 620);
@@ -102,7 +102,7 @@ pub fn read_curves(dir: &Path) -> Result<RunCurves> {
     let return_col = col("env_return")?;
     // A fine-tune's discriminator is left as it was: its skill metrics say nothing of it.
     let tune = cfg.finetune.is_some();
-    let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&metrics::max_return(k))).collect::<Result<_>>()?;
+    let max_cols: Vec<usize> = (0..cfg.max_skills).map(|k| col(&tables::max_return(k))).collect::<Result<_>>()?;
     // Runs made before the column existed have none.
     let running_col = m.find("running_log_q").filter(|_| cfg.rules == Rules::Reference);
     let coverage_col = m.find("coverage");

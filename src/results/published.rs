@@ -6,8 +6,8 @@ use std::path::Path;
 
 use crate::config::{Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
-use crate::run::metrics::Table;
 use crate::run::provenance::Provenance;
+use crate::run::tables::Table;
 
 /// The file of a published run's logged parameters.
 pub const PARAMS_FILE: &str = "params.json";

@@ -3,7 +3,7 @@
 //! from these files, never from memory of the run.
 
 pub mod checkpoint;
-pub mod metrics;
+pub mod tables;
 pub mod progress;
 pub mod provenance;
 pub mod resume;
@@ -86,6 +86,28 @@ pub struct FileLengths {
     pub metrics: u64,
     /// `schedule.csv`.
     pub schedule: u64,
+}
+
+/// Whether a run folder writes TensorBoard events, and from where.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Events {
+    /// None (`--no-tensorboard`).
+    Off,
+    /// A new run's, from its first step.
+    New,
+    /// A resumed run's, from the environment step it goes on from.
+    ResumedAt(u64),
+}
+
+impl Events {
+    /// `cfg`'s choice, for a run resumed at `resumed_at` (None for a new run).
+    fn of(cfg: &TrainConfig, resumed_at: Option<u64>) -> Self {
+        match (cfg.no_tensorboard, resumed_at) {
+            (true, _) => Self::Off,
+            (false, None) => Self::New,
+            (false, Some(step)) => Self::ResumedAt(step),
+        }
+    }
 }
 
 /// A run's folder and its open output files.
@@ -199,18 +221,18 @@ impl RunDir {
         Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
         write_atomic(&path.join(names::CONFIG), cfg.to_toml().as_bytes())?;
-        let mut run = Self::open(path, FileLengths::default(), (!cfg.no_tensorboard).then_some(None))?;
-        run.write(Stream::Metrics, &metrics::header(cfg.max_skills))?;
-        run.write(Stream::Schedule, "episode,n_before,n_after\n")?;
+        let mut run = Self::open(path, FileLengths::default(), Events::of(cfg, None))?;
+        run.write(Stream::Metrics, &tables::header(cfg.max_skills))?;
+        run.write(Stream::Schedule, tables::SCHEDULE_HEADER)?;
         // The headers are on disk from the start.
         run.flush()?;
         Ok(run)
     }
 
     /// Open the files of a run folder for appending, `metrics.csv` and `schedule.csv` cut back
-    /// to `lengths` (what a checkpoint recorded), and a new TensorBoard event file when `events`
-    /// is given (holding the step a resumed run goes on from).
-    fn open(path: &Path, lengths: FileLengths, events: Option<Option<u64>>) -> Result<Self> {
+    /// to `lengths` (what a checkpoint recorded), and a new TensorBoard event file unless `events`
+    /// is off.
+    fn open(path: &Path, lengths: FileLengths, events: Events) -> Result<Self> {
         let open = |name: &str, len: Option<u64>| -> Result<(BufWriter<File>, u64)> {
             let p = path.join(name);
             let f = crate::files::append(&p).map_err(Error::io("open", &p))?;
@@ -231,7 +253,11 @@ impl RunDir {
         let (log, _) = open(names::LOG, None)?;
         let (schedule, s) = open(names::SCHEDULE, Some(lengths.schedule))?;
         let lengths = FileLengths { metrics: m, schedule: s };
-        let events = events.map(|from| EventWriter::create(path, from)).transpose()?;
+        let events = match events {
+            Events::Off => None,
+            Events::New => Some(EventWriter::create(path, None)?),
+            Events::ResumedAt(step) => Some(EventWriter::create(path, Some(step))?),
+        };
         // A new file's header is written after this; an existing one says what its rows hold.
         let mut header = String::new();
         if let Ok((file, _)) = crate::files::open(&path.join(names::METRICS)) {
@@ -245,7 +271,7 @@ impl RunDir {
     /// and its environment steps at `env_steps`: what the run wrote after that checkpoint is
     /// cut away, to be written again (TensorBoard is told to drop it too).
     pub fn reopen(path: &Path, lengths: FileLengths, env_steps: u64, cfg: &TrainConfig) -> Result<Self> {
-        Self::open(path, lengths, (!cfg.no_tensorboard).then_some(Some(env_steps)))
+        Self::open(path, lengths, Events::of(cfg, Some(env_steps)))
     }
 
     /// The lengths of `metrics.csv` and `schedule.csv` as written so far.
@@ -284,7 +310,7 @@ impl RunDir {
 
     /// Append a round to `metrics.csv`.
     pub fn round(&mut self, r: &Round) -> Result<()> {
-        let line = metrics::row(r, self.coverage_column);
+        let line = tables::row(r, self.coverage_column);
         self.write(Stream::Metrics, &line)?;
         if let Some(events) = &mut self.events {
             let mut values = vec![
@@ -310,7 +336,7 @@ impl RunDir {
 
     /// Append an increment to `schedule.csv`.
     pub fn increment(&mut self, inc: &Increment) -> Result<()> {
-        self.write(Stream::Schedule, &format!("{},{},{}\n", inc.episode, inc.from, inc.to))
+        self.write(Stream::Schedule, &tables::schedule_row(inc))
     }
 
     /// Append one JSON object to `log.jsonl`; a line of training figures (no `event`) also goes

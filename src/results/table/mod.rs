@@ -14,9 +14,9 @@ use crate::error::{Error, Result};
 use crate::results::eval::{evaluate, Policy};
 use crate::results::published;
 use crate::run::checkpoint;
-use crate::run::metrics::{self, Table};
 use crate::run::names;
 use crate::run::provenance::Provenance;
+use crate::run::tables::{self, Table};
 
 mod text;
 pub use text::{cells, coverage_markdown, csv, finetune_markdown, markdown, per_skill_markdown, top3_note};
@@ -121,7 +121,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     let round_returns = m.numbers(col("env_return")?)?;
     let mut returns = Vec::new();
     for k in 0..n_skills {
-        let v = &last[col(&metrics::max_return(k))?];
+        let v = &last[col(&tables::max_return(k))?];
         if !v.is_empty() {
             let x = v.parse::<f64>().map_err(|_| bad(&format!("max_return_{k} is not a number")))?;
             if !x.is_finite() {
@@ -147,17 +147,20 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
 /// The skills the run's schedule left active: the last increment's `n_after` in
 /// `schedule.csv`, or the start when it made none.
 fn schedule_skills(dir: &Path, cfg: &TrainConfig) -> Result<usize> {
-    let path = dir.join(names::SCHEDULE);
-    let text = match crate::files::read_text(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cfg.initial_skills()),
-        Err(e) => return Err(Error::io("read", &path)(e)),
-    };
-    match text.lines().skip(1).filter(|l| !l.trim().is_empty()).last() {
-        None => Ok(cfg.initial_skills()),
-        Some(line) => line.split(',').nth(2).and_then(|n| n.trim().parse().ok()).ok_or_else(|| {
-            Error::Config(format!("{} is not a schedule file of this program: {line:?}", path.display()))
-        }),
+    if !dir.join(names::SCHEDULE).exists() {
+        return Ok(cfg.initial_skills());
+    }
+    let t = Table::schedule(dir)?;
+    let n_after = t.column("n_after")?;
+    match t.rows.len() {
+        0 => Ok(cfg.initial_skills()),
+        rows => {
+            let n = t.number(rows - 1, n_after)?;
+            if n.fract() != 0.0 || n < 0.0 {
+                return Err(t.bad(format!("its last n_after is {n}, not a count of skills")));
+            }
+            Ok(n as usize)
+        }
     }
 }
 

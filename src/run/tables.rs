@@ -1,11 +1,20 @@
-//! `metrics.csv`, a row per round: its columns, the row a round writes, and the file read back
-//! through one reader (by `table`, `plot`, and the published runs' `episodes.csv`, which has the
-//! same form).
+//! The run directory's two tables: `metrics.csv`, a row per round, and `schedule.csv`, a row per
+//! increment of the skill schedule. Their columns, the rows written, and one reader for both (and
+//! for the published runs' `episodes.csv`, which has the same form).
 
 use std::path::{Path, PathBuf};
 
 use super::Round;
 use crate::error::{Error, Result};
+use crate::schedule::Increment;
+
+/// `schedule.csv`'s header line: the round of each increment and the skills before and after.
+pub const SCHEDULE_HEADER: &str = "episode,n_before,n_after\n";
+
+/// Increment `inc` as a line of `schedule.csv`.
+pub fn schedule_row(inc: &Increment) -> String {
+    format!("{},{},{}\n", inc.episode, inc.from, inc.to)
+}
 
 /// The columns before each skill's best return (`max_return_<k>`, one per skill up to
 /// `--max-skills`), in order.
@@ -91,6 +100,11 @@ impl Table {
     /// A run's `metrics.csv`.
     pub fn metrics(dir: &Path) -> Result<Self> {
         Self::read(&dir.join(super::names::METRICS), "a metrics file of this program")
+    }
+
+    /// A run's `schedule.csv`.
+    pub fn schedule(dir: &Path) -> Result<Self> {
+        Self::read(&dir.join(super::names::SCHEDULE), "a schedule file of this program")
     }
 
     /// The error that the file is not what it should be, and why.
