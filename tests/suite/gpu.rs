@@ -174,7 +174,8 @@ fn pair() -> Pair {
     Pair { gpu: gpu(), cpu: CpuBackend::new() }
 }
 
-// One test per kernel family (`shaders/<family>.wgsl`), each against the CPU backend.
+// One test per kernel family (`shaders/<family>.wgsl`), each against the CPU backend; the tensor
+// family's operations one test each.
 
 #[test]
 fn linear_kernels_match_the_cpu() {
@@ -184,59 +185,118 @@ fn linear_kernels_match_the_cpu() {
     linear_layers_match(&t, &[(2, 37, 29, 21), (2, 70, 67, 130)]);
 }
 
-#[test]
-fn tensor_kernels_match_the_cpu() {
-    let t = pair();
-    let (p, rows, inp, out) = (2, 37, 29, 21);
-    let (xg, xc) = t.up(&normals(p * rows * inp, 1, 1.0), [p, rows, inp]);
-    let (dyg, dyc) = t.up(&normals(p * rows * out, 4, 1.0), [p, rows, out]);
-    let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
-    let (zg, zc) = t.up(&labels, [p, rows, 1]);
-    // Data movement.
-    t.same("slice_cols", &t.gpu.slice_cols(&xg, 3, 7), &t.cpu.slice_cols(&xc, 3, 7));
-    t.same("concat_cols", &t.gpu.concat_cols(&[&xg, &dyg]), &t.cpu.concat_cols(&[&xc, &dyc]));
-    // More parts than one dispatch binds.
-    let five_g = t.gpu.concat_cols(&[&xg, &dyg, &xg, &dyg, &xg]);
-    t.same("concat_cols of five", &five_g, &t.cpu.concat_cols(&[&xc, &dyc, &xc, &dyc, &xc]));
-    t.same("repeat_runs", &t.gpu.repeat_runs(&xg, 2), &t.cpu.repeat_runs(&xc, 2));
-    // Concatenated and repeated in the same dispatches, against the two steps one after another.
-    let (five_g, five_c) = (vec![&xg, &dyg, &xg, &dyg, &xg], vec![&xc, &dyc, &xc, &dyc, &xc]);
-    t.same("concat_cols_repeated", &t.gpu.concat_cols_repeated(&five_g, 3), &t.cpu.concat_cols_repeated(&five_c, 3));
-    t.same("sum_runs", &t.gpu.sum_runs(&xg, 2), &t.cpu.sum_runs(&xc, 2));
-    // Summed and sliced in one dispatch, against the two steps one after another.
-    t.same("sum_runs_cols", &t.gpu.sum_runs_cols(&xg, 2, 5, 9), &t.cpu.sum_runs_cols(&xc, 2, 5, 9));
-    t.same("mean", &t.gpu.mean(&xg), &t.cpu.mean(&xc));
-    t.same("add_scalar", &t.gpu.add_scalar(&xg, 0.7), &t.cpu.add_scalar(&xc, 0.7));
-    t.same("one_hot", &t.gpu.one_hot(&zg, 6), &t.cpu.one_hot(&zc, 6));
-    // Inputs beside their one-hot labels, stacked along the runs: one stack, two, and more than
-    // one dispatch takes; each stack is its input then one_hot.
-    let (x2g, x2c) = t.up(&normals(p * rows * inp, 9, 1.0), [p, rows, inp]);
-    for n in [1, 2, 4] {
-        let (stacks_g, stacks_c): (Vec<_>, Vec<_>) = [(&xg, &xc), (&x2g, &x2c)].into_iter().cycle().take(n).unzip();
-        let (g, c) = (t.gpu.concat_one_hot(&stacks_g, &zg, 6), t.cpu.concat_one_hot(&stacks_c, &zc, 6));
-        t.same(&format!("concat_one_hot of {n} stacks"), &g, &c);
-        let last = t.cpu.concat_cols(&[stacks_c[n - 1], &t.cpu.one_hot(&zc, 6)]);
-        assert_close("the last stack", &t.cpu.download(&t.cpu.runs(&c, (n - 1) * p, p)), &t.cpu.download(&last), 0.0);
+/// The tensor family's inputs on both devices: x `[2, 37, 29]`, dy `[2, 37, 21]` and labels z
+/// `[2, 37, 1]` (`xg` on the GPU, `xc` on the CPU, and so on).
+struct TensorInputs {
+    p: usize,
+    rows: usize,
+    inp: usize,
+    xg: <GpuBackend as Backend>::Tensor,
+    xc: <CpuBackend as Backend>::Tensor,
+    dyg: <GpuBackend as Backend>::Tensor,
+    dyc: <CpuBackend as Backend>::Tensor,
+    zg: <GpuBackend as Backend>::Tensor,
+    zc: <CpuBackend as Backend>::Tensor,
+}
+
+impl TensorInputs {
+    fn new(t: &Pair) -> Self {
+        let (p, rows, inp, out) = (2, 37, 29, 21);
+        let (xg, xc) = t.up(&normals(p * rows * inp, 1, 1.0), [p, rows, inp]);
+        let (dyg, dyc) = t.up(&normals(p * rows * out, 4, 1.0), [p, rows, out]);
+        let labels: Vec<f32> = (0..p * rows).map(|i| ((i * 7) % 5) as f32).collect();
+        let (zg, zc) = t.up(&labels, [p, rows, 1]);
+        Self { p, rows, inp, xg, xc, dyg, dyc, zg, zc }
     }
-    // Runs of a tensor: a view where they start at an aligned offset (1,024 bytes a run here, so
-    // nothing is recorded), a copy otherwise.
-    let (sg, sc) = t.up(&normals(3 * 64 * 4, 12, 1.0), [3, 16, 16]);
-    let before = t.gpu.recorded();
-    let view = t.gpu.runs(&sg, 1, 2);
-    assert_eq!(t.gpu.recorded(), before, "runs at an aligned offset are a view");
-    t.same("runs (a view)", &view, &t.cpu.runs(&sc, 1, 2));
-    t.same("runs", &t.gpu.runs(&xg, 1, 1), &t.cpu.runs(&xc, 1, 1));
-    let idx: Vec<usize> = (0..50).map(|i| (i * 13) % rows).collect();
-    let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
-    let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
-    let (rg, rc) = t.up(&normals(rows * 9, 5, 1.0), [1, rows, 9]);
-    t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
-    // Rows written into a large tensor land where the CPU puts them.
-    let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
-    let rows_in = normals(30, 16, 1.0);
-    t.gpu.write_rows(&mut big_g, 190, &rows_in);
-    t.cpu.write_rows(&mut big_c, 190, &rows_in);
-    t.same("write_rows", &big_g, &big_c);
+}
+
+/// One test per operation of the tensor family (`shaders/tensor.wgsl`), each against the CPU
+/// backend on the same [`TensorInputs`].
+macro_rules! tensor_op_tests {
+    ($($name:ident($t:ident, $i:ident) $body:block)*) => {
+        $(
+            #[test]
+            fn $name() {
+                let $t = pair();
+                #[allow(unused_variables)]
+                let $i = TensorInputs::new(&$t);
+                $body
+            }
+        )*
+    };
+}
+
+tensor_op_tests! {
+    slice_cols_matches_the_cpu(t, i) {
+        t.same("slice_cols", &t.gpu.slice_cols(&i.xg, 3, 7), &t.cpu.slice_cols(&i.xc, 3, 7));
+    }
+    concat_cols_matches_the_cpu(t, i) {
+        t.same("concat_cols", &t.gpu.concat_cols(&[&i.xg, &i.dyg]), &t.cpu.concat_cols(&[&i.xc, &i.dyc]));
+        // More parts than one dispatch binds.
+        let five_g = t.gpu.concat_cols(&[&i.xg, &i.dyg, &i.xg, &i.dyg, &i.xg]);
+        t.same("concat_cols of five", &five_g, &t.cpu.concat_cols(&[&i.xc, &i.dyc, &i.xc, &i.dyc, &i.xc]));
+    }
+    repeat_runs_matches_the_cpu(t, i) {
+        t.same("repeat_runs", &t.gpu.repeat_runs(&i.xg, 2), &t.cpu.repeat_runs(&i.xc, 2));
+    }
+    concat_cols_repeated_matches_the_cpu(t, i) {
+        // Concatenated and repeated in the same dispatches, against the two steps one after another.
+        let (five_g, five_c) = (vec![&i.xg, &i.dyg, &i.xg, &i.dyg, &i.xg], vec![&i.xc, &i.dyc, &i.xc, &i.dyc, &i.xc]);
+        t.same("concat_cols_repeated", &t.gpu.concat_cols_repeated(&five_g, 3), &t.cpu.concat_cols_repeated(&five_c, 3));
+    }
+    sum_runs_matches_the_cpu(t, i) {
+        t.same("sum_runs", &t.gpu.sum_runs(&i.xg, 2), &t.cpu.sum_runs(&i.xc, 2));
+    }
+    sum_runs_cols_matches_the_cpu(t, i) {
+        // Summed and sliced in one dispatch, against the two steps one after another.
+        t.same("sum_runs_cols", &t.gpu.sum_runs_cols(&i.xg, 2, 5, 9), &t.cpu.sum_runs_cols(&i.xc, 2, 5, 9));
+    }
+    mean_matches_the_cpu(t, i) {
+        t.same("mean", &t.gpu.mean(&i.xg), &t.cpu.mean(&i.xc));
+    }
+    add_scalar_matches_the_cpu(t, i) {
+        t.same("add_scalar", &t.gpu.add_scalar(&i.xg, 0.7), &t.cpu.add_scalar(&i.xc, 0.7));
+    }
+    one_hot_matches_the_cpu(t, i) {
+        t.same("one_hot", &t.gpu.one_hot(&i.zg, 6), &t.cpu.one_hot(&i.zc, 6));
+    }
+    concat_one_hot_matches_the_cpu(t, i) {
+        // Inputs beside their one-hot labels, stacked along the runs: one stack, two, and more
+        // than one dispatch takes; each stack is its input then one_hot.
+        let (x2g, x2c) = t.up(&normals(i.p * i.rows * i.inp, 9, 1.0), [i.p, i.rows, i.inp]);
+        for n in [1, 2, 4] {
+            let (stacks_g, stacks_c): (Vec<_>, Vec<_>) = [(&i.xg, &i.xc), (&x2g, &x2c)].into_iter().cycle().take(n).unzip();
+            let (g, c) = (t.gpu.concat_one_hot(&stacks_g, &i.zg, 6), t.cpu.concat_one_hot(&stacks_c, &i.zc, 6));
+            t.same(&format!("concat_one_hot of {n} stacks"), &g, &c);
+            let last = t.cpu.concat_cols(&[stacks_c[n - 1], &t.cpu.one_hot(&i.zc, 6)]);
+            assert_close("the last stack", &t.cpu.download(&t.cpu.runs(&c, (n - 1) * i.p, i.p)), &t.cpu.download(&last), 0.0);
+        }
+    }
+    runs_matches_the_cpu(t, i) {
+        // Runs of a tensor: a view where they start at an aligned offset (1,024 bytes a run
+        // here, so nothing is recorded), a copy otherwise.
+        let (sg, sc) = t.up(&normals(3 * 64 * 4, 12, 1.0), [3, 16, 16]);
+        let before = t.gpu.recorded();
+        let view = t.gpu.runs(&sg, 1, 2);
+        assert_eq!(t.gpu.recorded(), before, "runs at an aligned offset are a view");
+        t.same("runs (a view)", &view, &t.cpu.runs(&sc, 1, 2));
+        t.same("runs", &t.gpu.runs(&i.xg, 1, 1), &t.cpu.runs(&i.xc, 1, 1));
+    }
+    gather_rows_matches_the_cpu(t, i) {
+        let idx: Vec<usize> = (0..50).map(|k| (k * 13) % i.rows).collect();
+        let idx_f: Vec<f32> = idx.iter().map(|&i| i as f32).collect();
+        let ig = t.gpu.upload(&idx_f, [1, 50, 1]);
+        let (rg, rc) = t.up(&normals(i.rows * 9, 5, 1.0), [1, i.rows, 9]);
+        t.same("gather_rows", &t.gpu.gather_rows(&rg, &ig), &t.cpu.gather_rows(&rc, &idx));
+    }
+    write_rows_matches_the_cpu(t, i) {
+        // Rows written into a large tensor land where the CPU puts them.
+        let (mut big_g, mut big_c) = (t.gpu.zeros([1, 200, 3]), t.cpu.zeros([1, 200, 3]));
+        let rows_in = normals(30, 16, 1.0);
+        t.gpu.write_rows(&mut big_g, 190, &rows_in);
+        t.cpu.write_rows(&mut big_c, 190, &rows_in);
+        t.same("write_rows", &big_g, &big_c);
+    }
 }
 
 #[test]
