@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use crate::cli::{RenderArgs, ReportArgs};
 use crate::error::{Error, Result};
+use crate::results::table;
 use crate::run::names;
 
 /// `text` safe inside HTML.
@@ -43,9 +44,8 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         )));
     }
     std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
-    let runs: Vec<crate::results::table::RunResult> =
-        dirs.iter().map(|d| crate::results::table::read_run(d)).collect::<Result<_>>()?;
-    let rows = crate::results::table::rows(&runs);
+    let runs: Vec<table::RunResult> = dirs.iter().map(|d| table::read_run(d)).collect::<Result<_>>()?;
+    let rows = table::rows(&runs);
     let figures = crate::results::plot::plot(&dirs, &out.join("figures"), args.smooth)?;
 
     let mut page = String::new();
@@ -57,7 +57,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         escape(&args.runs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))
     );
     page.push_str("<h2>Results</h2>\n<p>Top-1, Top-3 and average of the per-skill maximum training returns over the skills each run ended with, mean ± std over the runs of each row.</p>\n<table><tr>");
-    let (header, body) = crate::results::table::cells(&rows);
+    let (header, body) = table::cells(&rows);
     for h in header {
         let _ = write!(page, "<th>{}</th>", escape(h));
     }

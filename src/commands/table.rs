@@ -2,6 +2,7 @@
 
 use crate::cli::TableArgs;
 use crate::error::Result;
+use crate::results::table as results;
 use crate::run;
 
 /// `iterdiayn-gpu table`.
@@ -14,12 +15,10 @@ pub fn table(args: &TableArgs) -> Result<()> {
         dirs.extend(crate::grid::run_folders(path)?);
     }
     for dir in &dirs {
-        let mut r = crate::results::table::read_run(dir)?;
+        let mut r = results::read_run(dir)?;
         if args.eval {
             // A run that cannot be evaluated (no checkpoint yet) still has its training figures.
-            if let Err(e) =
-                crate::results::table::eval_run(&mut r, args.eval_episodes, args.eval_actions, args.eval_seed)
-            {
+            if let Err(e) = results::eval_run(&mut r, args.eval_episodes, args.eval_actions, args.eval_seed) {
                 eprintln!("not evaluated: {}: {e}", dir.display());
             }
         }
@@ -27,11 +26,11 @@ pub fn table(args: &TableArgs) -> Result<()> {
     }
     // Fine-tunes have a table of their own: one skill's return as its budget is spent.
     let (tunes, runs): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.cfg.finetune.is_some());
-    let rows = crate::results::table::rows(&runs);
+    let rows = results::rows(&runs);
     if !runs.is_empty() || tunes.is_empty() {
-        print!("{}", crate::results::table::markdown(&rows));
+        print!("{}", results::markdown(&rows));
     }
-    if let Some(table) = crate::results::table::finetune_markdown(&tunes) {
+    if let Some(table) = results::finetune_markdown(&tunes) {
         let gap = if runs.is_empty() { "" } else { "\n" };
         print!(
             "{gap}Fine-tunes on the environment's reward: each run's mean return over the tenth of its budget before each point.\n\n{table}"
@@ -41,17 +40,17 @@ pub fn table(args: &TableArgs) -> Result<()> {
         print!(
             "\nEach skill's mean return over {} evaluation episodes:\n\n{}",
             args.eval_episodes,
-            crate::results::table::per_skill_markdown(&runs)
+            results::per_skill_markdown(&runs)
         );
     }
-    if let Some(table) = crate::results::table::coverage_markdown(&runs) {
+    if let Some(table) = results::coverage_markdown(&runs) {
         print!(
             "\nState coverage of the evaluation episodes ({} per skill): distinct 1 m cells of the ground the body stood in, all skills together and each skill's.\n\n{table}",
             args.eval_episodes
         );
     }
     if let Some(path) = &args.csv {
-        run::write_atomic(path, crate::results::table::csv(&rows).as_bytes())?;
+        run::write_atomic(path, results::csv(&rows).as_bytes())?;
     }
     Ok(())
 }

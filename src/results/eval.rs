@@ -2,8 +2,7 @@
 
 use iterdiayn_envs::VecEnv;
 
-use crate::algo::Agent;
-use crate::algo::SkillCount;
+use crate::algo::{Agent, SkillCount};
 use crate::backend::Backend;
 use crate::coverage::Cells;
 use crate::error::Result;

@@ -119,8 +119,7 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
         engine: format!("gym {} (the published code's)", text_of("env_name")?),
         ..Provenance::default()
     };
-    let path = dir.join(EPISODES_FILE);
-    let t = Table::read(&path, "a published run's file this version reads")?;
+    let t = Table::read(&dir.join(EPISODES_FILE), "a published run's file this version reads")?;
     let col = |name: &str| t.column(name);
     let cols = [
         col("skill")?,
@@ -144,7 +143,7 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
         })
         .collect::<Result<Vec<_>>>()?;
     if episodes.is_empty() || episodes.iter().any(|e| e.skill >= cfg.max_skills) {
-        return Err(bad(&path, "it has no episodes, or one plays a skill past n_skills".into()));
+        return Err(t.bad("it has no episodes, or one plays a skill past n_skills"));
     }
     Ok(PublishedRun { cfg, provenance, episodes })
 }

@@ -10,8 +10,7 @@ pub use session::{resume, train, train_runs};
 use iterdiayn_envs::{CopyState, VecEnv, VecStep};
 use serde_json::json;
 
-use crate::algo::Skills;
-use crate::algo::{Agent, AgentConfig, UpdateStats};
+use crate::algo::{Agent, AgentConfig, Skills, UpdateStats};
 use crate::backend::Backend;
 pub use crate::collect::RunIteration;
 use crate::collect::{action_spread, RunState, Seen};

@@ -2,8 +2,7 @@
 //! order, and nothing else; the actor still reads every column; a run records its features and
 //! resumes with them; features an environment's observation does not hold are refused.
 
-use iterdiayn_gpu::algo::{Agent, AgentConfig};
-use iterdiayn_gpu::algo::{SkillCount, Skills};
+use iterdiayn_gpu::algo::{Agent, AgentConfig, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuBackend;
 use iterdiayn_gpu::backend::Backend;
 

@@ -8,8 +8,7 @@ use std::sync::Arc;
 
 use crate::common::fixture::{agent_config, update_fixture, update_fixture_of};
 use crate::common::{assert_close, normals};
-use iterdiayn_gpu::algo::{Agent, AgentConfig};
-use iterdiayn_gpu::algo::{Learner, SkillCount, Skills};
+use iterdiayn_gpu::algo::{Agent, AgentConfig, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::gpu::{
     entry_bindings, param_layouts, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_BYTES, SHADERS,
 };

@@ -1,8 +1,7 @@
 //! Every explicit backward pass against central finite differences, in f64, on small random
 //! networks; then the full critic, actor and discriminator losses the same way.
 
-use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
-use iterdiayn_gpu::algo::{DiscInput, Learner, SkillCount, Skills};
+use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch, DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
 use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
 

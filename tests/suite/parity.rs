@@ -6,8 +6,7 @@
 
 use std::collections::HashMap;
 
-use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch};
-use iterdiayn_gpu::algo::{DiscInput, Init, Learner, SkillCount};
+use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch, DiscInput, Init, Learner, SkillCount};
 use iterdiayn_gpu::backend::cpu::{CpuTensor, Real};
 use iterdiayn_gpu::backend::CpuBackend;
 use safetensors::{Dtype, SafeTensors};

@@ -111,21 +111,20 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
     let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let provenance = Provenance::load(dir)?;
     let m = Table::metrics(dir)?;
-    let bad = |why: &str| m.bad(why);
-    let last = m.rows.last().ok_or_else(|| bad("it has no rounds"))?;
+    let last = m.rows.last().ok_or_else(|| m.bad("it has no rounds"))?;
     let col = |name: &str| m.column(name);
     let n_skills = schedule_skills(dir, &cfg)?;
     if n_skills > cfg.max_skills {
-        return Err(bad(&format!("its schedule reached {n_skills} skills, more than max_skills {}", cfg.max_skills)));
+        return Err(m.bad(format!("its schedule reached {n_skills} skills, more than max_skills {}", cfg.max_skills)));
     }
     let round_returns = m.numbers(col("env_return")?)?;
     let mut returns = Vec::new();
     for k in 0..n_skills {
         let v = &last[col(&tables::max_return(k))?];
         if !v.is_empty() {
-            let x = v.parse::<f64>().map_err(|_| bad(&format!("max_return_{k} is not a number")))?;
+            let x = v.parse::<f64>().map_err(|_| m.bad(format!("max_return_{k} is not a number")))?;
             if !x.is_finite() {
-                return Err(bad(&format!("max_return_{k} is {x}, not a finite return")));
+                return Err(m.bad(format!("max_return_{k} is {x}, not a finite return")));
             }
             returns.push(x);
         }
