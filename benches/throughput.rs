@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use iterdiayn_envs::VecEnv;
 #[cfg(feature = "burn")]
 use iterdiayn_gpu::algo::SkillCount;
-use iterdiayn_gpu::backend::Backend;
+use iterdiayn_gpu::backend::prelude::*;
 use iterdiayn_gpu::backend::CpuBackend;
 // burn's update is timed on fresh networks with the tests' fixture: burn trains no agent here.
 #[cfg(feature = "burn")]
@@ -324,7 +324,7 @@ const ROUND_STEPS: usize = 1000;
 /// where the update computes it. The operands stay in the core's caches, as an update's mostly
 /// are (each product reads what the one before it wrote).
 fn products(c: &mut Criterion) {
-    use iterdiayn_gpu::backend::cpu::ProductKernel;
+    use iterdiayn_gpu::backend::cpu::{ProductKernel, Strided};
     // (name, m, k, n, A transposed, B transposed)
     let shapes = [
         ("forward_256x300x300", BATCH, HIDDEN, HIDDEN, false, false),
@@ -344,8 +344,8 @@ fn products(c: &mut Criterion) {
             (0..len).map(|i| rng::normal(key, i as u64)).collect()
         };
         let (a, b, mut out) = (numbers(m * k, 1), numbers(k * n, 2), vec![0.0f32; m * n]);
-        let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
-        let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
+        let sa = if at { Strided::transpose_of(&a, m, k) } else { Strided::row_major(&a, m, k) };
+        let sb = if bt { Strided::transpose_of(&b, k, n) } else { Strided::row_major(&b, k, n) };
         g.throughput(Throughput::Elements((2 * m * k * n) as u64));
         for kernel in ProductKernel::ALL {
             if !kernel.available() {
@@ -353,7 +353,7 @@ fn products(c: &mut Criterion) {
                 continue;
             }
             g.bench_function(BenchmarkId::new(format!("{kernel:?}").to_lowercase(), name), |bench| {
-                bench.iter(|| kernel.product(m, k, n, &a, rsa, csa, &b, rsb, csb, &mut out))
+                bench.iter(|| kernel.product(sa, sb, &mut out))
             });
         }
     }

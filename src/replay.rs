@@ -213,6 +213,7 @@ impl<B: Backend> Replay<B> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::prelude::*;
     use crate::backend::CpuBackend;
 
     #[test]

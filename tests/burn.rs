@@ -7,7 +7,8 @@ mod common;
 use burn::tensor::Device;
 use common::fixture::update_fixture;
 use iterdiayn_gpu::algo::SkillCount;
-use iterdiayn_gpu::backend::{Backend, CpuBackend};
+use iterdiayn_gpu::backend::prelude::*;
+use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::burn_sac::{run_of, weights_of, BurnAgent, BurnBatch};
 
 /// Small sizes: 5 observations, 2 actions, 4 skills, hidden 32, batch 16.

@@ -134,6 +134,7 @@ pub fn select<B: Backend>(be: &B, obs: &B::Tensor, columns: &[usize]) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::prelude::*;
 
     #[test]
     fn names_parse_and_print_back() {

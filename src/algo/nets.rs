@@ -1,6 +1,6 @@
 //! Multi-layer perceptrons and their Adam state, written against the backend trait.
 
-use crate::backend::{Activation, AdamStep, Backend, LinearGrads, Shape};
+use crate::backend::{Activation, AdamStep, Backend, InputGrad, LinearGrads, Shape};
 use crate::rng::{self, RngKey, Seeds, Stream};
 
 /// How an MLP's first weights are drawn.
@@ -93,7 +93,7 @@ impl MlpConfig {
 /// An MLP's parameters, `[w0, b0, w1, b1, …]`.
 pub struct Mlp<B: Backend> {
     /// Weights `[P, in, out]` and biases `[P, 1, out]`, alternating, stored as one group (see
-    /// [`Backend::upload_group`]).
+    /// [`MemoryOps::upload_group`](crate::backend::MemoryOps::upload_group)).
     pub params: Vec<B::Tensor>,
 }
 
@@ -161,31 +161,30 @@ impl<B: Backend> Mlp<B> {
     /// The gradients of the loss with respect to every parameter (in `params` order, one
     /// group), from `dy = dL/doutput`; the input's gradient is not computed.
     pub fn param_grads(&self, be: &B, cache: &MlpCache<B::Tensor>, dy: &B::Tensor) -> Vec<B::Tensor> {
-        self.backward(be, cache, dy, false, true).1.expect("parameter gradients asked for")
+        self.backward(be, cache, dy, Wanted::ParamGrads).1.expect("parameter gradients asked for")
     }
 
     /// The gradient of the loss with respect to the network's input, from `dy = dL/doutput`,
     /// without the parameters' gradients (the actor's loss reaches the action through the
     /// critics, whose own weights it does not train).
     pub fn input_grad(&self, be: &B, cache: &MlpCache<B::Tensor>, dy: &B::Tensor) -> B::Tensor {
-        self.backward(be, cache, dy, true, false).0.expect("the input gradient asked for")
+        self.backward(be, cache, dy, Wanted::InputGrad).0.expect("the input gradient asked for")
     }
 
-    /// Backward from `dy = dL/doutput`: dL/dinput when `want_dx`, and the parameter gradients
-    /// (in `params` order, one group) when `want_grads`. Only what is asked for is computed.
+    /// Backward from `dy = dL/doutput`: dL/dinput or the parameter gradients (in `params`
+    /// order, one group), as `wanted` says. Only what is asked for is computed.
     fn backward(
         &self,
         be: &B,
         cache: &MlpCache<B::Tensor>,
         dy: &B::Tensor,
-        want_dx: bool,
-        want_grads: bool,
+        wanted: Wanted,
     ) -> (Option<B::Tensor>, Option<Vec<B::Tensor>>) {
-        let mut grads = want_grads.then(|| be.output_group(&shapes(be, &self.params)));
+        let mut grads = (wanted == Wanted::ParamGrads).then(|| be.output_group(&shapes(be, &self.params)));
         let mut d: Option<B::Tensor> = None;
         let mut dx = None;
         for l in (0..self.layers()).rev() {
-            let need_dx = l > 0 || want_dx;
+            let dx_wanted = if l > 0 || wanted == Wanted::InputGrad { InputGrad::Computed } else { InputGrad::Skipped };
             let layer_grads = grads.as_mut().map(|g| match &mut g[2 * l..2 * l + 2] {
                 [weight, bias] => LinearGrads { weight, bias },
                 _ => unreachable!("a weight and a bias per layer"),
@@ -196,7 +195,7 @@ impl<B: Backend> Mlp<B> {
                 &cache.outputs[l],
                 d.as_ref().unwrap_or(dy),
                 self.activation(l),
-                need_dx,
+                dx_wanted,
                 layer_grads,
             );
             match dxl {
@@ -250,9 +249,19 @@ impl<B: Backend> Adam<B> {
     }
 }
 
+/// Which gradient a network's backward computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wanted {
+    /// The parameters' gradients, for the network's own optimiser.
+    ParamGrads,
+    /// The gradient of the network's input, for a loss that reaches another network through it.
+    InputGrad,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::prelude::*;
     use crate::backend::CpuBackend;
 
     /// The mean and variance of `x`.

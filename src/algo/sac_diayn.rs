@@ -24,7 +24,7 @@
 use super::features;
 use super::nets::{Adam, Mlp, MlpCache, MlpConfig};
 use super::{AgentConfig, DiscInput, Learner, Skills};
-use crate::backend::Backend;
+use crate::backend::{Backend, Pick};
 use crate::rng::{AxisKey, Stream};
 
 /// One sampled batch, every tensor `[P, B, ·]`.
@@ -154,7 +154,7 @@ impl<B: Backend> Agent<B> {
     ) -> (B::Tensor, B::Tensor) {
         let features = features::select(be, obs, &self.cfg.disc_columns);
         let logits = self.disc.forward(be, features.as_ref().unwrap_or(obs));
-        be.log_softmax_pick(&logits, skill, &skills.table, false)
+        be.log_softmax_pick(&logits, skill, &skills.table, Pick::LogQ)
     }
 
     /// The discriminator's forward pass on states `obs`, cached for its backward: on the chosen
@@ -169,25 +169,13 @@ impl<B: Backend> Agent<B> {
     /// One gradient update of the critics, the actor, α (if tuned) and the discriminator, then
     /// the target critics.
     pub fn update(&mut self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> UpdateStats<B::Tensor> {
-        be.scope(|| {
-            let noise = self.update_noise(be, batch);
-            self.update_now(be, batch, skills, &noise)
-        })
+        let noise = self.update_noise(be, batch);
+        self.update_with_noise(be, batch, skills, &noise)
     }
 
     /// [`Agent::update`] with the reparameterisation noise given (`[2P, B, |A|]`, as
     /// [`Agent::update_noise`] draws it), to repeat an update another implementation made.
     pub fn update_with_noise(
-        &mut self,
-        be: &B,
-        batch: &Batch<B::Tensor>,
-        skills: &Skills<B::Tensor>,
-        noise: &B::Tensor,
-    ) -> UpdateStats<B::Tensor> {
-        be.scope(|| self.update_now(be, batch, skills, noise))
-    }
-
-    fn update_now(
         &mut self,
         be: &B,
         batch: &Batch<B::Tensor>,
@@ -286,7 +274,7 @@ impl<B: Backend> Agent<B> {
     /// `P..2P` for a at s, at positions no other update uses.
     pub fn update_noise(&self, be: &B, batch: &Batch<B::Tensor>) -> B::Tensor {
         let [p, rows, _] = be.shape(&batch.obs);
-        // Positions per run: each run's stream is its own (see Backend::normal).
+        // Positions per run: each run's stream is its own (see RandomOps::normal).
         let per_draw = (rows * self.cfg.act_dim) as u64;
         let key = AxisKey::new(self.cfg.seeds(), Stream::UpdateNoise);
         be.normal_pair(&key, self.updates * 2 * per_draw, [p, rows, self.cfg.act_dim])
@@ -326,7 +314,7 @@ impl<B: Backend> Agent<B> {
     /// well, so this forward pass also serves its update.
     pub fn pseudo_reward(&self, be: &B, batch: &Batch<B::Tensor>, skills: &Skills<B::Tensor>) -> Scored<B> {
         let (logits, cache) = self.disc_forward_cached(be, &batch.next_obs);
-        let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, &skills.table, true);
+        let (reward, _) = be.log_softmax_pick(&logits, &batch.skill, &skills.table, Pick::PseudoReward);
         Scored { reward, logits, cache }
     }
 

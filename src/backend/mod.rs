@@ -1,4 +1,4 @@
-//! The operations SAC + DIAYN need, behind one trait.
+//! The operations SAC + DIAYN need, as op-family traits that [`Backend`] gathers.
 //!
 //! Every tensor is three-dimensional, `[P, rows, cols]`, with a leading run axis `P`: run `p` of
 //! an operation uses run `p` of every operand. Twin critics are one network with `2P` runs
@@ -51,7 +51,27 @@ pub struct LinearGrads<T> {
     pub bias: T,
 }
 
-/// [`Backend::linear_backward`] of a layer seen alone (as tests do): dL/dx when `want_dx`, and
+/// Whether [`LinearOps::linear_backward`] computes dL/dx (a network's first layer needs it only
+/// where the gradient of the network's input is wanted).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputGrad {
+    /// dL/dx computed and returned.
+    Computed,
+    /// dL/dx neither computed nor returned.
+    Skipped,
+}
+
+/// What [`SoftmaxOps::log_softmax_pick`] picks for each row's skill z.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pick {
+    /// log q(z|s).
+    LogQ,
+    /// DIAYN's pseudo-reward log q(z|s) − log p(z), which is log q(z|s) + ln n for n skills
+    /// drawn uniformly.
+    PseudoReward,
+}
+
+/// [`LinearOps::linear_backward`] of a layer seen alone (as tests do): dL/dx when `dx` asks, and
 /// the parameter gradients in a group of their own.
 pub fn linear_backward_alone<B: Backend>(
     be: &B,
@@ -60,12 +80,12 @@ pub fn linear_backward_alone<B: Backend>(
     y: &B::Tensor,
     dy: &B::Tensor,
     act: Activation,
-    want_dx: bool,
+    dx: InputGrad,
 ) -> (Option<B::Tensor>, LinearGrads<B::Tensor>) {
     let [p, _, out] = be.shape(w);
     let mut group = be.output_group(&[be.shape(w), [p, 1, out]]);
     let [weight, bias] = &mut group[..] else { unreachable!("two members") };
-    let dx = be.linear_backward(x, w, y, dy, act, want_dx, Some(LinearGrads { weight, bias }));
+    let dx = be.linear_backward(x, w, y, dy, act, dx, Some(LinearGrads { weight, bias }));
     let (bias, weight) = (group.pop(), group.pop());
     (dx, LinearGrads { weight: weight.expect("two members"), bias: bias.expect("two members") })
 }
@@ -92,15 +112,17 @@ impl AdamStep {
     }
 }
 
-/// A device that runs the batched operations of SAC + DIAYN.
+/// A device that runs the batched operations of SAC + DIAYN: the op families below, each
+/// implemented in its family's own file on either side (`cpu/<family>.rs`;
+/// `gpu/kernels/<family>.rs` beside `shaders/<family>.wgsl`, memory in `gpu/memory.rs`), and the
+/// device's own controls.
 ///
 /// Shapes are checked by each implementation; a wrong shape is a programming error and panics.
-pub trait Backend: Sync {
-    /// A tensor of `f32`-like numbers living on the device.
-    type Tensor: Clone + Send + Sync;
-    /// A vector of row indices living on the device.
-    type Index: Send + Sync;
-
+/// Generic code names only `B: Backend`; code calling a concrete backend's operations imports
+/// [`prelude`].
+pub trait Backend:
+    MemoryOps + TensorOps + RandomOps + LinearOps + PolicyOps + LossOps + SoftmaxOps + OptimOps + Sync
+{
     /// The device's name, for logs.
     fn name(&self) -> String;
 
@@ -112,14 +134,20 @@ pub trait Backend: Sync {
     /// Hand the work recorded so far to the device (the GPU backend records operations and
     /// submits them together); a no-op where operations run as they are called.
     fn submit(&self) {}
+}
 
-    /// Run a sequence of operations as one unit of work (the CPU backend runs it on its worker
-    /// threads, so the products inside share cores without waking sleeping threads).
-    fn scope<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
-        work()
-    }
+/// Every op family, for calling a concrete backend's operations.
+pub mod prelude {
+    pub use super::{Backend, LinearOps, LossOps, MemoryOps, OptimOps, PolicyOps, RandomOps, SoftmaxOps, TensorOps};
+}
 
-    // ---- memory -------------------------------------------------------------------------------
+/// Tensors made, filled and read back, alone or in groups: the host's side of the device.
+pub trait MemoryOps {
+    /// A tensor of `f32`-like numbers living on the device.
+    type Tensor: Clone + Send + Sync;
+    /// A vector of row indices living on the device.
+    type Index: Send + Sync;
+
     /// A tensor of zeros.
     fn zeros(&self, shape: Shape) -> Self::Tensor;
     /// A tensor holding `data` (row-major, `shape` order).
@@ -143,37 +171,7 @@ pub trait Backend: Sync {
     /// Overwrite rows `row..row + data.len() / cols` of `dst`, counting rows across its runs (run
     /// p's row i is row `p·rows + i`).
     fn write_rows(&self, dst: &mut Self::Tensor, row: usize, data: &[f32]);
-    /// Rows `idx` of run 0 of `src`, as a `[1, idx.len(), cols]` tensor.
-    fn gather_rows(&self, src: &Self::Tensor, idx: &Self::Index) -> Self::Tensor;
-    /// Columns `start..start + len` of every row.
-    fn slice_cols(&self, t: &Self::Tensor, start: usize, len: usize) -> Self::Tensor;
-    /// The tensors side by side along the columns (equal runs and rows).
-    fn concat_cols(&self, parts: &[&Self::Tensor]) -> Self::Tensor;
-    /// `times` copies of `t` along the run axis (copy `c` at runs `c·P..(c+1)·P`).
-    fn repeat_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
-    /// `repeat_runs(concat_cols(parts), times)`, which a backend may do in one step (the twin
-    /// critics' inputs).
-    fn concat_cols_repeated(&self, parts: &[&Self::Tensor], times: usize) -> Self::Tensor {
-        self.repeat_runs(&self.concat_cols(parts), times)
-    }
-    /// The sum of the `times` groups of runs of `t`: the backward of [`Backend::repeat_runs`].
-    fn sum_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
-    /// `slice_cols(sum_runs(t, times), start, len)`, which a backend may do in one step (the
-    /// actor's gradient from both critics' input gradients).
-    fn sum_runs_cols(&self, t: &Self::Tensor, times: usize, start: usize, len: usize) -> Self::Tensor {
-        self.slice_cols(&self.sum_runs(t, times), start, len)
-    }
-    /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
-    fn one_hot(&self, z: &Self::Tensor, width: usize) -> Self::Tensor;
-    /// `t ‖ one_hot(z, width)` for each `t` of `stacks` (all `[P, B, cols]`), stacked along the
-    /// run axis: stack `s` at runs `s·P..(s+1)·P` (the networks' inputs `s ‖ one-hot(z)`).
-    fn concat_one_hot(&self, stacks: &[&Self::Tensor], z: &Self::Tensor, width: usize) -> Self::Tensor;
-    /// Runs `start..start + count` of `t` (a backend may share `t`'s storage).
-    fn runs(&self, t: &Self::Tensor, start: usize, count: usize) -> Self::Tensor;
-    /// The mean over rows and columns of each run, `[P, 1, 1]`.
-    fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
 
-    // ---- groups -------------------------------------------------------------------------------
     // A network's parameters, their Adam moments and their gradients are each a group: tensors
     // stored together, so that Adam and Polyak averaging can treat a whole network as one
     // operation (one dispatch on the GPU). A member of a group is an ordinary tensor otherwise.
@@ -193,13 +191,49 @@ pub trait Backend: Sync {
     /// A group of `shapes` for outputs (gradients) that operations then write in full; until
     /// then its contents are unspecified and must not be read.
     fn output_group(&self, shapes: &[Shape]) -> Vec<Self::Tensor>;
+}
 
-    // ---- random numbers -----------------------------------------------------------------------
+/// Tensors rearranged on the device: rows gathered, columns sliced and joined, runs repeated,
+/// summed and picked, one-hot codes, a scalar added.
+pub trait TensorOps: MemoryOps {
+    /// Rows `idx` of run 0 of `src`, as a `[1, idx.len(), cols]` tensor.
+    fn gather_rows(&self, src: &Self::Tensor, idx: &Self::Index) -> Self::Tensor;
+    /// Columns `start..start + len` of every row.
+    fn slice_cols(&self, t: &Self::Tensor, start: usize, len: usize) -> Self::Tensor;
+    /// The tensors side by side along the columns (equal runs and rows).
+    fn concat_cols(&self, parts: &[&Self::Tensor]) -> Self::Tensor;
+    /// `times` copies of `t` along the run axis (copy `c` at runs `c·P..(c+1)·P`).
+    fn repeat_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// `repeat_runs(concat_cols(parts), times)`, which a backend may do in one step (the twin
+    /// critics' inputs).
+    fn concat_cols_repeated(&self, parts: &[&Self::Tensor], times: usize) -> Self::Tensor {
+        self.repeat_runs(&self.concat_cols(parts), times)
+    }
+    /// The sum of the `times` groups of runs of `t`: the backward of [`TensorOps::repeat_runs`].
+    fn sum_runs(&self, t: &Self::Tensor, times: usize) -> Self::Tensor;
+    /// `slice_cols(sum_runs(t, times), start, len)`, which a backend may do in one step (the
+    /// actor's gradient from both critics' input gradients).
+    fn sum_runs_cols(&self, t: &Self::Tensor, times: usize, start: usize, len: usize) -> Self::Tensor {
+        self.slice_cols(&self.sum_runs(t, times), start, len)
+    }
+    /// One-hot rows of `width` columns from the integer labels `z` (`[P, B, 1]`).
+    fn one_hot(&self, z: &Self::Tensor, width: usize) -> Self::Tensor;
+    /// `t ‖ one_hot(z, width)` for each `t` of `stacks` (all `[P, B, cols]`), stacked along the
+    /// run axis: stack `s` at runs `s·P..(s+1)·P` (the networks' inputs `s ‖ one-hot(z)`).
+    fn concat_one_hot(&self, stacks: &[&Self::Tensor], z: &Self::Tensor, width: usize) -> Self::Tensor;
+    /// Runs `start..start + count` of `t` (a backend may share `t`'s storage).
+    fn runs(&self, t: &Self::Tensor, start: usize, count: usize) -> Self::Tensor;
+    /// `a + s`, elementwise.
+    fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
+}
+
+/// Random numbers drawn on the device from counter-based streams.
+pub trait RandomOps: MemoryOps {
     /// Standard normal numbers: run p of the `[P, rows, cols]` result holds positions
     /// `offset..offset + rows·cols` of run p's stream `key.run(p)` (so independent runs draw
     /// what one-run agents with their seeds would).
     fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> Self::Tensor;
-    /// Two draws of [`Backend::normal`] for `shape = [P, rows, cols]`, the second at the
+    /// Two draws of [`RandomOps::normal`] for `shape = [P, rows, cols]`, the second at the
     /// positions that follow the first's, stacked along the run axis into `[2P, rows, cols]`
     /// (an update's noise).
     fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> Self::Tensor;
@@ -220,15 +254,17 @@ pub trait Backend: Sync {
         count: usize,
         draw: RowDraw,
     ) -> Vec<Self::Tensor>;
+}
 
-    // ---- layers -------------------------------------------------------------------------------
+/// Linear layers and their backward.
+pub trait LinearOps: MemoryOps {
     /// `act(x · W + b)` for `x: [P, B, in]`, `W: [P, in, out]`, `b: [P, 1, out]`; or for `x` of
     /// `m·P` runs, stacked inputs of the same network, run `r` using run `r mod P` of `W` and
     /// `b`.
     fn linear(&self, x: &Self::Tensor, w: &Self::Tensor, b: &Self::Tensor, act: Activation) -> Self::Tensor;
-    /// Backward of [`Backend::linear`] given its input `x`, output `y` and `dy = dL/dy`: returns
-    /// dL/dx when `want_dx`, and writes the parameter gradients into `grads` when given (tensors
-    /// of the weight's and bias's shapes, such as members of an [`Backend::output_group`]).
+    /// Backward of [`LinearOps::linear`] given its input `x`, output `y` and `dy = dL/dy`: returns
+    /// dL/dx where `dx` asks for it, and writes the parameter gradients into `grads` when given (tensors
+    /// of the weight's and bias's shapes, such as members of an [`MemoryOps::output_group`]).
     #[allow(clippy::too_many_arguments)]
     fn linear_backward(
         &self,
@@ -237,18 +273,20 @@ pub trait Backend: Sync {
         y: &Self::Tensor,
         dy: &Self::Tensor,
         act: Activation,
-        want_dx: bool,
+        dx: InputGrad,
         grads: Option<LinearGrads<&mut Self::Tensor>>,
     ) -> Option<Self::Tensor>;
+}
 
-    // ---- policy -------------------------------------------------------------------------------
+/// The actor's tanh-squashed Gaussian.
+pub trait PolicyOps: MemoryOps {
     /// Tanh-squashed Gaussian from the actor's head `[P, B, 2A]` (means, then log σ clamped to
     /// [-20, 2]) and noise `eps: [P, B, A]`: returns the actions `tanh(μ + σ·eps)` and their
     /// log-probabilities `[P, B, 1]`.
     fn tanh_gaussian(&self, head: &Self::Tensor, eps: &Self::Tensor) -> (Self::Tensor, Self::Tensor);
     /// The actions `tanh(μ)` of the head (evaluation, Diverse2 under paper rules).
     fn tanh_mean(&self, head: &Self::Tensor) -> Self::Tensor;
-    /// Backward of [`Backend::tanh_gaussian`]: dL/dhead from dL/daction and dL/dlogp.
+    /// Backward of [`PolicyOps::tanh_gaussian`]: dL/dhead from dL/daction and dL/dlogp.
     fn tanh_gaussian_backward(
         &self,
         head: &Self::Tensor,
@@ -256,8 +294,10 @@ pub trait Backend: Sync {
         d_action: &Self::Tensor,
         d_logp: &Self::Tensor,
     ) -> Self::Tensor;
+}
 
-    // ---- critics ------------------------------------------------------------------------------
+/// The critics' and the actor's losses and targets, and per-run means.
+pub trait LossOps: MemoryOps {
     /// Soft Bellman target `r + γ(1 − done)(min_i Q'_i(s', a') − α log π(a'|s'))` from both target
     /// critics' values `q_next: [2P, B, 1]`, with α = exp(`log_alpha`); the others are `[P, B, 1]`
     /// but `log_alpha: [P, 1, 1]`.
@@ -301,21 +341,25 @@ pub trait Backend: Sync {
     /// Gradient of the temperature loss `−mean(log α · (log π + target_entropy))` with respect
     /// to `log α`, `[P, 1, 1]`.
     fn alpha_grad(&self, logp: &Self::Tensor, target_entropy: f32) -> Self::Tensor;
+    /// The mean over rows and columns of each run, `[P, 1, 1]`.
+    fn mean(&self, t: &Self::Tensor) -> Self::Tensor;
+}
 
-    // ---- discriminator ------------------------------------------------------------------------
+/// The discriminator's softmax.
+pub trait SoftmaxOps: MemoryOps {
     /// For logits `[P, B, K]`, labels `z: [P, B, 1]` and each run's skills `skills: [P, 1, 2]`
     /// (softmax width w and ln n, see the algorithm's `Skills`), with run p's
-    /// softmax over its first w columns: `log q(z|s)`, plus ln n when `shifted`, and whether
+    /// softmax over its first w columns: what `pick` asks for (log q(z|s), or that plus ln n), and whether
     /// `argmax q = z` (1 or 0), both `[P, B, 1]`.
     fn log_softmax_pick(
         &self,
         logits: &Self::Tensor,
         z: &Self::Tensor,
         skills: &Self::Tensor,
-        shifted: bool,
+        pick: Pick,
     ) -> (Self::Tensor, Self::Tensor);
     /// Softmax cross-entropy over each run's first w columns (`skills` as for
-    /// [`Backend::log_softmax_pick`]), averaged over rows: the loss `[P, 1, 1]` and dL/dlogits
+    /// [`SoftmaxOps::log_softmax_pick`]), averaged over rows: the loss `[P, 1, 1]` and dL/dlogits
     /// (zero beyond w).
     fn softmax_cross_entropy(
         &self,
@@ -323,10 +367,10 @@ pub trait Backend: Sync {
         z: &Self::Tensor,
         skills: &Self::Tensor,
     ) -> (Self::Tensor, Self::Tensor);
-    /// `a + s`, elementwise.
-    fn add_scalar(&self, a: &Self::Tensor, s: f32) -> Self::Tensor;
+}
 
-    // ---- optimiser ----------------------------------------------------------------------------
+/// Adam steps and Polyak averaging over groups.
+pub trait OptimOps: MemoryOps {
     /// One Adam step on each of `params` with the gradient of the same index, moments `m` and
     /// `v` updated in place (all four usually groups of one network).
     fn adam(

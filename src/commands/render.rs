@@ -5,7 +5,7 @@ use std::path::Path;
 
 use iterdiayn_envs::{Env, TimeLimit};
 
-use crate::backend::{Backend, CpuBackend};
+use crate::backend::{CpuBackend, MemoryOps};
 use crate::cli::RenderArgs;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};

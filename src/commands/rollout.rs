@@ -10,7 +10,7 @@ use crate::results::render::Recorder;
 use serde_json::json;
 
 use crate::algo::Agent;
-use crate::backend::{Backend, CpuBackend};
+use crate::backend::{CpuBackend, MemoryOps};
 use crate::cli::{RolloutArgs, RolloutPolicy};
 use crate::error::{Error, Result};
 use crate::rng::{self, RngKey, Stream};
@@ -35,7 +35,7 @@ pub struct EpisodeSummary {
 struct Trained {
     be: CpuBackend<f32>,
     agent: Agent<CpuBackend<f32>>,
-    skill: <CpuBackend<f32> as Backend>::Tensor,
+    skill: <CpuBackend<f32> as MemoryOps>::Tensor,
     env: String,
     options: iterdiayn_envs::EnvOptions,
 }

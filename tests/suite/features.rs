@@ -4,7 +4,7 @@
 
 use iterdiayn_gpu::algo::{Agent, AgentConfig, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuBackend;
-use iterdiayn_gpu::backend::Backend;
+use iterdiayn_gpu::backend::prelude::*;
 
 use crate::common::fixture::agent_config;
 use crate::common::{ok, read, run, tiny};

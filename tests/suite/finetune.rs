@@ -6,7 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use iterdiayn_gpu::algo::{Agent, Batch};
-use iterdiayn_gpu::backend::{Backend, CpuBackend};
+use iterdiayn_gpu::backend::prelude::*;
+use iterdiayn_gpu::backend::CpuBackend;
 use iterdiayn_gpu::config::{Critics, FineTune, TrainConfig};
 use iterdiayn_gpu::run::checkpoint;
 use iterdiayn_gpu::train::Trainer;
@@ -99,7 +100,7 @@ fn task_batch(
     be: &CpuBackend<f32>,
     cfg: &iterdiayn_gpu::algo::AgentConfig,
     reward: &[f32],
-) -> Batch<<CpuBackend<f32> as Backend>::Tensor> {
+) -> Batch<<CpuBackend<f32> as MemoryOps>::Tensor> {
     let (od, ad, rows) = (cfg.obs_dim, cfg.act_dim, reward.len());
     let up = |w: usize, f: &dyn Fn(usize) -> f32| be.upload(&(0..rows * w).map(f).collect::<Vec<_>>(), [1, rows, w]);
     Batch {

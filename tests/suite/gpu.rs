@@ -12,7 +12,8 @@ use iterdiayn_gpu::algo::{Agent, AgentConfig, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::gpu::{
     entry_bindings, param_layouts, shader_source, GpuBackend, GpuContext, COMMON, PARAMS_BYTES, SHADERS,
 };
-use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, Backend, CpuBackend};
+use iterdiayn_gpu::backend::prelude::*;
+use iterdiayn_gpu::backend::{linear_backward_alone, Activation, AdamStep, CpuBackend, InputGrad, Pick};
 use iterdiayn_gpu::config::{GpuProduct, TrainConfig};
 use iterdiayn_gpu::rng::{AxisKey, RngKey, RowDraw, Seeds, Stream};
 use iterdiayn_gpu::run::checkpoint::{self, CheckpointState};
@@ -136,10 +137,10 @@ impl Pair {
         &self,
         data: &[f32],
         shape: [usize; 3],
-    ) -> (<GpuBackend as Backend>::Tensor, <CpuBackend as Backend>::Tensor) {
+    ) -> (<GpuBackend as MemoryOps>::Tensor, <CpuBackend as MemoryOps>::Tensor) {
         (self.gpu.upload(data, shape), self.cpu.upload(data, shape))
     }
-    fn same(&self, what: &str, g: &<GpuBackend as Backend>::Tensor, c: &<CpuBackend as Backend>::Tensor) {
+    fn same(&self, what: &str, g: &<GpuBackend as MemoryOps>::Tensor, c: &<CpuBackend as MemoryOps>::Tensor) {
         assert_close(what, &self.gpu.download(g), &self.cpu.download(c), TOL);
     }
     /// The critics' and the actor's losses and their gradients from log π `logp`, both critics'
@@ -166,7 +167,7 @@ impl Pair {
 }
 
 /// One tensor on both devices.
-type Both = (<GpuBackend as Backend>::Tensor, <CpuBackend as Backend>::Tensor);
+type Both = (<GpuBackend as MemoryOps>::Tensor, <CpuBackend as MemoryOps>::Tensor);
 
 /// The GPU beside the CPU backend.
 fn pair() -> Pair {
@@ -190,12 +191,12 @@ struct TensorInputs {
     p: usize,
     rows: usize,
     inp: usize,
-    xg: <GpuBackend as Backend>::Tensor,
-    xc: <CpuBackend as Backend>::Tensor,
-    dyg: <GpuBackend as Backend>::Tensor,
-    dyc: <CpuBackend as Backend>::Tensor,
-    zg: <GpuBackend as Backend>::Tensor,
-    zc: <CpuBackend as Backend>::Tensor,
+    xg: <GpuBackend as MemoryOps>::Tensor,
+    xc: <CpuBackend as MemoryOps>::Tensor,
+    dyg: <GpuBackend as MemoryOps>::Tensor,
+    dyc: <CpuBackend as MemoryOps>::Tensor,
+    zg: <GpuBackend as MemoryOps>::Tensor,
+    zc: <CpuBackend as MemoryOps>::Tensor,
 }
 
 impl TensorInputs {
@@ -451,13 +452,17 @@ fn softmax_kernels_match_the_cpu() {
     let (log_g, log_c) = t.up(&normals(p * rows * 6, 11, 2.0), [p, rows, 6]);
     // Each run its own softmax width and ln n: run 0 over 5 of the 6 outputs, run 1 over all.
     let (sk_g, sk_c) = t.up(&[5.0, 0.3, 6.0, -0.2], [p, 1, 2]);
-    let ((pg, hg2), (pc, hc2)) =
-        (t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, false), t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, false));
+    let ((pg, hg2), (pc, hc2)) = (
+        t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, Pick::LogQ),
+        t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, Pick::LogQ),
+    );
     t.same("log_softmax_pick", &pg, &pc);
     t.same("argmax hits", &hg2, &hc2);
     // Shifted by each run's ln n (the pseudo-reward's log n) in the same dispatch.
-    let (shifted_g, shifted_c) =
-        (t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, true).0, t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, true).0);
+    let (shifted_g, shifted_c) = (
+        t.gpu.log_softmax_pick(&log_g, &zg, &sk_g, Pick::PseudoReward).0,
+        t.cpu.log_softmax_pick(&log_c, &zc, &sk_c, Pick::PseudoReward).0,
+    );
     t.same("log_softmax_pick shifted", &shifted_g, &shifted_c);
     let shifts: Vec<f32> = (0..p * rows).map(|i| if i < rows { 0.3 } else { -0.2 }).collect();
     let expected: Vec<f32> = t.cpu.download(&pc).iter().zip(&shifts).map(|(x, s)| x + s).collect();
@@ -536,8 +541,8 @@ fn linear_layers_match(t: &Pair, shapes: &[(usize, usize, usize, usize)]) {
         for act in [Activation::Identity, Activation::Relu] {
             let (yg, yc) = (t.gpu.linear(&xg, &wg, &bg, act), t.cpu.linear(&xc, &wc, &bc, act));
             t.same("linear", &yg, &yc);
-            let (dxg, gg) = linear_backward_alone(&t.gpu, &xg, &wg, &yg, &dyg, act, true);
-            let (dxc, gc) = linear_backward_alone(&t.cpu, &xc, &wc, &yc, &dyc, act, true);
+            let (dxg, gg) = linear_backward_alone(&t.gpu, &xg, &wg, &yg, &dyg, act, InputGrad::Computed);
+            let (dxc, gc) = linear_backward_alone(&t.cpu, &xc, &wc, &yc, &dyc, act, InputGrad::Computed);
             t.same("linear dx", &dxg.unwrap(), &dxc.unwrap());
             t.same("linear dW", &gg.weight, &gc.weight);
             t.same("linear db", &gg.bias, &gc.bias);

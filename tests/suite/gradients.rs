@@ -3,7 +3,8 @@
 
 use iterdiayn_gpu::algo::{Agent, AgentConfig, Batch, DiscInput, Learner, SkillCount, Skills};
 use iterdiayn_gpu::backend::cpu::CpuTensor;
-use iterdiayn_gpu::backend::{linear_backward_alone, Activation, Backend, CpuBackend};
+use iterdiayn_gpu::backend::prelude::*;
+use iterdiayn_gpu::backend::{linear_backward_alone, Activation, CpuBackend, InputGrad, Pick};
 
 type Be = CpuBackend<f64>;
 type T = CpuTensor<f64>;
@@ -57,7 +58,7 @@ fn linear_backward_matches_finite_differences() {
             y.data.iter().zip(&weights.data).map(|(a, b)| a * b).sum::<f64>()
         };
         let y = be.linear(&x, &w, &b, act);
-        let (dx, g) = linear_backward_alone(&be, &x, &w, &y, &weights, act, true);
+        let (dx, g) = linear_backward_alone(&be, &x, &w, &y, &weights, act, InputGrad::Computed);
         let dx = dx.unwrap();
         let (w0, b0) = (w.clone(), b.clone());
         check_grad(&format!("linear {act:?} dx"), &mut x, &dx, |x| loss(x, &w0, &b0));
@@ -66,7 +67,7 @@ fn linear_backward_matches_finite_differences() {
         let w0 = w.clone();
         check_grad(&format!("linear {act:?} db"), &mut b, &g.bias, |b| loss(&x0, &w0, b));
         // Only what is asked for is computed.
-        assert!(be.linear_backward(&x, &w, &y, &weights, act, false, None).is_none());
+        assert!(be.linear_backward(&x, &w, &y, &weights, act, InputGrad::Skipped, None).is_none());
     }
 }
 
@@ -132,7 +133,7 @@ fn losses_backward_match_finite_differences() {
         total(&be.softmax_cross_entropy(l, &z, &skills).0)
     });
     // The loss is the mean of −log q(z|s) from log_softmax_pick.
-    let (logq, _) = be.log_softmax_pick(&logits, &z, &skills, false);
+    let (logq, _) = be.log_softmax_pick(&logits, &z, &skills, Pick::LogQ);
     let ce = be.softmax_cross_entropy(&logits, &z, &skills).0;
     for r in 0..p {
         let mean = -logq.data[r * rows..(r + 1) * rows].iter().sum::<f64>() / rows as f64;

@@ -208,7 +208,8 @@ fn the_running_log_q_of_a_reference_run_is_plotted_as_recorded() {
 
 #[test]
 fn a_python_reader_of_the_checkpoint_computes_our_mean_action() {
-    use iterdiayn_gpu::backend::{Backend, CpuBackend};
+    use iterdiayn_gpu::backend::prelude::*;
+    use iterdiayn_gpu::backend::CpuBackend;
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     ok(&tiny(&dir, &[]));

@@ -9,6 +9,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use super::Strided;
+
 static ON: AtomicBool = AtomicBool::new(false);
 static NANOS: AtomicU64 = AtomicU64::new(0);
 static CALLS: AtomicU64 = AtomicU64::new(0);
@@ -42,8 +44,16 @@ pub struct ProductShape {
 
 impl ProductShape {
     /// The shape of a product whose A and B have these column strides (1: row-major).
-    pub(super) fn of(m: usize, k: usize, n: usize, csa: isize, csb: isize) -> Self {
-        Self { m, k, n, a_transposed: csa != 1 && k > 1, b_transposed: csb != 1 && n > 1, zero_rows_skipped: false }
+    pub(super) fn of<F>(a: &Strided<'_, F>, b: &Strided<'_, F>) -> Self {
+        let (m, k, n) = (a.rows, a.cols, b.cols);
+        Self {
+            m,
+            k,
+            n,
+            a_transposed: !a.rows_contiguous() && k > 1,
+            b_transposed: !b.rows_contiguous() && n > 1,
+            zero_rows_skipped: false,
+        }
     }
 }
 
@@ -166,9 +176,9 @@ impl ProductTime {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{linear::linear, CpuTensor};
+    use super::super::{CpuBackend, CpuTensor};
     use super::*;
-    use crate::backend::Activation;
+    use crate::backend::{Activation, LinearOps};
 
     #[test]
     fn the_clock_counts_the_products_computed_while_it_runs() {
@@ -177,11 +187,12 @@ mod tests {
         let mut sparse = x.clone();
         sparse.data.chunks_mut(300).enumerate().filter(|(i, _)| i % 4 != 0).for_each(|(_, row)| row.fill(0.0));
         let (w, b) = (CpuTensor::<f32>::zeros([1, 300, 300]), CpuTensor::<f32>::zeros([1, 1, 300]));
+        let be = CpuBackend::<f32>::new();
         let clock = ProductClock::start();
         for _ in 0..4 {
-            linear(&x, &w, &b, Activation::Relu);
+            be.linear(&x, &w, &b, Activation::Relu);
         }
-        linear(&sparse, &w, &b, Activation::Relu);
+        be.linear(&sparse, &w, &b, Activation::Relu);
         let t = clock.stop();
         let skipped: Vec<_> = t.by_shape.iter().filter(|s| s.shape.zero_rows_skipped).collect();
         assert!(!skipped.is_empty(), "{:?}", t.by_shape);

@@ -1,26 +1,29 @@
 //! Optimiser steps in place: Adam and Polyak averaging.
 
 use super::split::SPLIT_MIN_ELEMENTS;
-use super::{check, wide, CpuTensor, Real};
-use crate::backend::AdamStep;
+use super::{check, wide, CpuBackend, CpuTensor, Real};
+use crate::backend::{AdamStep, OptimOps};
 
-pub(super) fn adam<F: Real>(
-    params: &mut [CpuTensor<F>],
-    grads: &[CpuTensor<F>],
-    m: &mut [CpuTensor<F>],
-    v: &mut [CpuTensor<F>],
-    s: AdamStep,
-) {
-    check(grads.len() == params.len() && m.len() == params.len() && v.len() == params.len(), "adam groups");
-    for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-        adam_one(p, g, m, v, s);
+impl<F: Real> OptimOps for CpuBackend<F> {
+    fn adam(
+        &self,
+        params: &mut [CpuTensor<F>],
+        grads: &[CpuTensor<F>],
+        m: &mut [CpuTensor<F>],
+        v: &mut [CpuTensor<F>],
+        s: AdamStep,
+    ) {
+        check(grads.len() == params.len() && m.len() == params.len() && v.len() == params.len(), "adam groups");
+        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+            adam_one(p, g, m, v, s);
+        }
     }
-}
 
-pub(super) fn polyak<F: Real>(targets: &mut [CpuTensor<F>], sources: &[CpuTensor<F>], tau: f32) {
-    check(targets.len() == sources.len(), "polyak groups");
-    for (t, s) in targets.iter_mut().zip(sources) {
-        polyak_one(t, s, tau);
+    fn polyak(&self, targets: &mut [CpuTensor<F>], sources: &[CpuTensor<F>], tau: f32) {
+        check(targets.len() == sources.len(), "polyak groups");
+        for (t, s) in targets.iter_mut().zip(sources) {
+            polyak_one(t, s, tau);
+        }
     }
 }
 
@@ -92,7 +95,8 @@ fn polyak_one<F: Real>(target: &mut CpuTensor<F>, source: &CpuTensor<F>, tau: f3
 #[cfg(test)]
 mod tests {
     use super::super::CpuBackend;
-    use crate::backend::{AdamStep, Backend};
+    use crate::backend::prelude::*;
+    use crate::backend::AdamStep;
 
     fn subnormals(xs: &[f32]) -> usize {
         xs.iter().filter(|x| x.is_subnormal()).count()

@@ -42,21 +42,49 @@ pub trait Real:
     /// the number itself: arithmetic on subnormals costs tens of times more on x86, and Adam's
     /// first moment decays into them wherever a gradient stays at zero.
     fn flush_subnormal(self) -> Self;
-    /// `C ← A·B` for A and B read through arbitrary strides and a row-major m×n block C, every
-    /// one of whose numbers is written (so C may be uninitialised).
-    #[allow(clippy::too_many_arguments)]
-    fn product(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: &[Self],
-        rsa: isize,
-        csa: isize,
-        b: &[Self],
-        rsb: isize,
-        csb: isize,
-        c: &mut [MaybeUninit<Self>],
-    );
+    /// `C ← A·B` for A (m×k) and B (k×n) read through their strides and a row-major m×n block
+    /// C, every one of whose numbers is written (so C may be uninitialised).
+    fn product(a: Strided<'_, Self>, b: Strided<'_, Self>, c: &mut [MaybeUninit<Self>]);
+}
+
+/// A matrix read through strides: number (i, j) of its `rows × cols` is
+/// `data[i·row_stride + j·col_stride]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Strided<'a, F> {
+    /// The numbers the matrix is read from.
+    pub data: &'a [F],
+    /// Rows of the matrix as read.
+    pub rows: usize,
+    /// Columns of the matrix as read.
+    pub cols: usize,
+    /// Numbers from one row to the next.
+    pub row_stride: usize,
+    /// Numbers from one column to the next.
+    pub col_stride: usize,
+}
+
+impl<'a, F> Strided<'a, F> {
+    /// `data` as the row-major `rows × cols` matrix it holds.
+    pub fn row_major(data: &'a [F], rows: usize, cols: usize) -> Self {
+        Self { data, rows, cols, row_stride: cols, col_stride: 1 }
+    }
+
+    /// The transpose of the row-major `cols × rows` matrix `data` holds, read as `rows × cols`
+    /// without moving a number.
+    pub fn transpose_of(data: &'a [F], rows: usize, cols: usize) -> Self {
+        Self { data, rows, cols, row_stride: 1, col_stride: rows }
+    }
+
+    /// Rows `first..first + count` of the matrix.
+    pub fn rows_of(self, first: usize, count: usize) -> Self {
+        assert!(first + count <= self.rows, "rows within the matrix");
+        Self { data: &self.data[(first * self.row_stride).min(self.data.len())..], rows: count, ..self }
+    }
+
+    /// Whether each row's numbers lie next to one another.
+    pub fn rows_contiguous(&self) -> bool {
+        self.col_stride == 1
+    }
 }
 
 macro_rules! real {
@@ -92,21 +120,9 @@ macro_rules! real {
                     self
                 }
             }
-            fn product(
-                m: usize,
-                k: usize,
-                n: usize,
-                a: &[Self],
-                rsa: isize,
-                csa: isize,
-                b: &[Self],
-                rsb: isize,
-                csb: isize,
-                c: &mut [MaybeUninit<Self>],
-            ) {
-                super::clock::timed(super::clock::ProductShape::of(m, k, n, csa, csb), || {
-                    $gemm(m, k, n, a, rsa, csa, b, rsb, csb, c)
-                })
+            fn product(a: Strided<'_, Self>, b: Strided<'_, Self>, c: &mut [MaybeUninit<Self>]) {
+                assert_eq!(a.cols, b.rows, "A's columns meet B's rows");
+                super::clock::timed(super::clock::ProductShape::of(&a, &b), || $gemm(a, b, c))
             }
         }
     };
@@ -116,19 +132,8 @@ macro_rules! real {
 /// be initialized").
 macro_rules! matrixmultiply_product {
     ($name:ident, $t:ty, $gemm:path) => {
-        #[allow(clippy::too_many_arguments)]
-        fn $name(
-            m: usize,
-            k: usize,
-            n: usize,
-            a: &[$t],
-            rsa: isize,
-            csa: isize,
-            b: &[$t],
-            rsb: isize,
-            csb: isize,
-            c: &mut [MaybeUninit<$t>],
-        ) {
+        fn $name(a: Strided<'_, $t>, b: Strided<'_, $t>, c: &mut [MaybeUninit<$t>]) {
+            let (m, k, n) = (a.rows, a.cols, b.cols);
             assert!(c.len() >= m * n);
             // SAFETY: the caller's strides address `a` as m×k and `b` as k×n within their slices
             // (checked by the debug assertions of each call site's shape checks), and `c` is a
@@ -139,12 +144,12 @@ macro_rules! matrixmultiply_product {
                     k,
                     n,
                     1.0,
-                    a.as_ptr(),
-                    rsa,
-                    csa,
-                    b.as_ptr(),
-                    rsb,
-                    csb,
+                    a.data.as_ptr(),
+                    a.row_stride as isize,
+                    a.col_stride as isize,
+                    b.data.as_ptr(),
+                    b.row_stride as isize,
+                    b.col_stride as isize,
                     0.0,
                     c.as_mut_ptr().cast(),
                     n as isize,
@@ -158,20 +163,8 @@ matrixmultiply_product!(matrixmultiply_f32, f32, matrixmultiply::sgemm);
 matrixmultiply_product!(matrixmultiply_f64, f64, matrixmultiply::dgemm);
 
 /// The `f32` product: the widest tile the machine has, else matrixmultiply.
-#[allow(clippy::too_many_arguments)]
-fn product_f32(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: isize,
-    csa: isize,
-    b: &[f32],
-    rsb: isize,
-    csb: isize,
-    c: &mut [MaybeUninit<f32>],
-) {
-    ProductKernel::chosen().write(m, k, n, a, rsa, csa, b, rsb, csb, c)
+fn product_f32(a: Strided<'_, f32>, b: Strided<'_, f32>, c: &mut [MaybeUninit<f32>]) {
+    ProductKernel::chosen().write(a, b, c)
 }
 
 real!(f32, product_f32);
@@ -269,50 +262,25 @@ impl ProductKernel {
 
     /// `C ← A·B` on this kernel, as [`Real::product`] computes it (C row-major m×n, A and B read
     /// through their strides). Panics where the kernel is not [`available`](Self::available).
-    #[allow(clippy::too_many_arguments)]
-    pub fn product(
-        self,
-        m: usize,
-        k: usize,
-        n: usize,
-        a: &[f32],
-        rsa: isize,
-        csa: isize,
-        b: &[f32],
-        rsb: isize,
-        csb: isize,
-        c: &mut [f32],
-    ) {
+    pub fn product(self, a: Strided<'_, f32>, b: Strided<'_, f32>, c: &mut [f32]) {
         assert!(self.available(), "{self:?} products do not run on this machine");
+        assert_eq!(a.cols, b.rows, "A's columns meet B's rows");
         // SAFETY: initialised numbers are valid uninitialised ones; both kernels only write them.
         let c = unsafe { &mut *(c as *mut [f32] as *mut [MaybeUninit<f32>]) };
-        self.write(m, k, n, a, rsa, csa, b, rsb, csb, c)
+        self.write(a, b, c)
     }
 
     /// [`product`](Self::product) into cells that may be uninitialised.
-    #[allow(clippy::too_many_arguments)]
-    fn write(
-        self,
-        m: usize,
-        k: usize,
-        n: usize,
-        a: &[f32],
-        rsa: isize,
-        csa: isize,
-        b: &[f32],
-        rsb: isize,
-        csb: isize,
-        c: &mut [MaybeUninit<f32>],
-    ) {
+    fn write(self, a: Strided<'_, f32>, b: Strided<'_, f32>, c: &mut [MaybeUninit<f32>]) {
         use super::sgemm;
         match self {
             #[cfg(target_arch = "x86_64")]
-            ProductKernel::Avx512Tile => sgemm::product::<sgemm::Avx512>(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            ProductKernel::Avx512Tile => sgemm::product::<sgemm::Avx512>(a, b, c),
             #[cfg(target_arch = "x86_64")]
-            ProductKernel::Avx2Tile => sgemm::product::<sgemm::Avx2>(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            ProductKernel::Avx2Tile => sgemm::product::<sgemm::Avx2>(a, b, c),
             #[cfg(not(target_arch = "x86_64"))]
             ProductKernel::Avx512Tile | ProductKernel::Avx2Tile => unreachable!("no x86 tile off x86-64"),
-            ProductKernel::Matrixmultiply => matrixmultiply_f32(m, k, n, a, rsa, csa, b, rsb, csb, c),
+            ProductKernel::Matrixmultiply => matrixmultiply_f32(a, b, c),
         }
     }
 }

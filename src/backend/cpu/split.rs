@@ -6,7 +6,7 @@ use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use super::{CpuTensor, Real};
+use super::{CpuTensor, Real, Strided};
 use crate::backend::Shape;
 
 /// Elementwise updates of fewer elements than this run on one thread.
@@ -15,27 +15,24 @@ pub(super) const SPLIT_MIN_ELEMENTS: usize = 1 << 15;
 /// Products below this many multiply-adds run on one thread: splitting costs more than it saves.
 pub(super) const SPLIT_MIN_WORK: usize = 1 << 18;
 
-/// `C ← A·B` with C's rows split in two halves computed on two threads when the product is
-/// large enough. Each half is an independent single-threaded packed GEMM, so the result does not
-/// depend on the number of threads.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn gemm_split<F: Real>(
-    split: bool,
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[F],
-    rsa: isize,
-    csa: isize,
-    b: &[F],
-    rsb: isize,
-    csb: isize,
-    c: Parts<'_, F>,
-) {
-    split_rows(split, m, n, m * n * k, c, |first, part| {
-        let rows = part.len() / n;
-        part.product(rows, k, n, &a[first * rsa as usize..], rsa, csa, b, rsb, csb);
+/// `C ← A·B` with C's rows split in two halves computed on two threads when `cores` allows and
+/// the product is large enough. Each half is an independent single-threaded packed GEMM, so the
+/// result does not depend on the number of threads.
+pub(super) fn gemm_split<F: Real>(cores: Cores, a: Strided<'_, F>, b: Strided<'_, F>, c: Parts<'_, F>) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    split_rows(cores, m, n, m * n * k, c, |first, part| {
+        let a = a.rows_of(first, part.len() / n);
+        part.product(a, b);
     });
+}
+
+/// Whether a product or an elementwise pass may split its rows over both cores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(super) enum Cores {
+    /// All on the calling thread (a run beside others, each on one core).
+    One,
+    /// Split over the calling thread and the helper where large enough.
+    Both,
 }
 
 /// Elementwise work per element counts as this many multiply-adds when deciding to split.
@@ -93,38 +90,27 @@ impl<'a, F: Real> Parts<'a, F> {
     /// other rows are multiplied, and C's rows of zero rows are zeros, as the product gives them
     /// (each number's chain of zero multiply-adds ends at +0 for finite B). A row's numbers do not
     /// depend on the rows beside it, so the result is the same to the bit.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn product(
-        self,
-        m: usize,
-        k: usize,
-        n: usize,
-        a: &[F],
-        rsa: isize,
-        csa: isize,
-        b: &[F],
-        rsb: isize,
-        csb: isize,
-    ) -> &'a mut [F] {
+    pub(super) fn product(self, a: Strided<'_, F>, b: Strided<'_, F>) -> &'a mut [F] {
+        let (m, k, n) = (a.rows, a.cols, b.cols);
         assert_eq!(self.cells.len(), m * n, "the product fills its cells");
         // A row with a number other than zero is found at its first number, as a rule, so the
         // count costs a few loads per row, and nothing is gathered unless rows are skipped. A
         // row that starts with zero is read whole, by an OR over its numbers in vectors (a
         // search that stops at the first number other than zero runs one number at a time).
-        let row = |i: usize| &a[i * rsa as usize..][..k];
+        let row = |i: usize| &a.data[i * a.row_stride..][..k];
         let zero = |i: &usize| {
             let r = row(*i);
             r[0] == F::ZERO && !r.iter().fold(false, |any, &x| any | (x != F::ZERO))
         };
-        if csa != 1 || k == 0 || n == 0 || super::wide(|| (0..m).filter(zero).count()) * 8 < m {
-            F::product(m, k, n, a, rsa, csa, b, rsb, csb, self.cells);
+        if !a.rows_contiguous() || k == 0 || n == 0 || super::wide(|| (0..m).filter(zero).count()) * 8 < m {
+            F::product(a, b, self.cells);
             return self.initialised();
         }
         let live: Vec<usize> = super::wide(|| (0..m).filter(|i| !zero(i)).collect());
-        let rows = super::layout::rows_of(a, rsa as usize, k, &live);
+        let rows = super::tensor::rows_of(a.data, a.row_stride, k, &live);
         let mut product = Vec::with_capacity(live.len() * n);
         super::clock::rows_skipped(m, || {
-            F::product(live.len(), k, n, &rows, k as isize, 1, b, rsb, csb, product.spare_capacity_mut())
+            F::product(Strided::row_major(&rows, live.len(), k), b, product.spare_capacity_mut())
         });
         // SAFETY: the product wrote all of its live.len()·n numbers.
         unsafe { product.set_len(live.len() * n) };
@@ -147,11 +133,11 @@ impl<'a, F: Real> Parts<'a, F> {
 }
 
 /// Run `f(first_row, part)` on the `m` rows of `n` columns in `c` (all of them): in two parts on
-/// two cores when `split` is set and `work` (multiply-adds) is large enough, else on all rows
+/// two cores when `cores` allows and `work` (multiply-adds) is large enough, else on all rows
 /// here. Each part's result must not depend on where the rows were cut: the cut follows the
 /// cores' speeds ([`main_share`]).
 pub(super) fn split_rows<F: Real>(
-    split: bool,
+    cores: Cores,
     m: usize,
     n: usize,
     work: usize,
@@ -159,7 +145,7 @@ pub(super) fn split_rows<F: Real>(
     f: impl Fn(usize, Parts<'_, F>) + Sync,
 ) {
     assert_eq!(c.len(), m * n, "split_rows covers its cells");
-    if !split || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
+    if cores == Cores::One || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
         return f(0, c);
     }
     let h = cut(m, MAIN_SHARE.load(Ordering::Relaxed));
@@ -231,11 +217,11 @@ fn next_share(now: usize, rows_here: usize, rows_there: usize, here: Duration, t
     (next.round() as usize).clamp(SHARE_ONE / 4, SHARE_ONE * 3 / 4)
 }
 
-/// Run `f(run, chunk, split)` on each run's `chunk`-long part of `data`, `work` multiply-adds in
+/// Run `f(run, chunk, cores)` on each run's `chunk`-long part of `data`, `work` multiply-adds in
 /// all. Several runs are independent products and go side by side, half of them on each of two
 /// cores (through the spinning helper of [`super::pair`]: a sleeping pool's wake-up costs more
-/// than a small product), each unsplit (`split = false`); a single run may split its product
-/// (`split = true`). Runs whose products are small all together run here one after another, as a
+/// than a small product), each unsplit ([`Cores::One`]); a single run may split its product
+/// ([`Cores::Both`]). Runs whose products are small all together run here one after another, as a
 /// small single product does: a hand-over to the helper costs more than they do, and far more when
 /// another process keeps the helper's core busy (measured: a grid of tiny runs side by side, six
 /// times slower beside another test). Each run's numbers are the same either way.
@@ -243,16 +229,16 @@ pub(super) fn per_run<F: Real>(
     data: Parts<'_, F>,
     chunk: usize,
     work: usize,
-    f: impl Fn(usize, Parts<'_, F>, bool) + Sync,
+    f: impl Fn(usize, Parts<'_, F>, Cores) + Sync,
 ) {
     let runs = data.len() / chunk;
     if runs == 1 {
-        return f(0, data, true);
+        return f(0, data, Cores::Both);
     }
     let each = |first: usize, part: Parts<'_, F>| {
         let written = part.written;
         for (i, cells) in part.cells.chunks_mut(chunk).enumerate() {
-            f(first + i, Parts { cells, written }, false);
+            f(first + i, Parts { cells, written }, Cores::One);
         }
     };
     if work < SPLIT_MIN_WORK || crate::cores() < 2 {
@@ -309,7 +295,7 @@ mod tests {
         let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
         let product = |first: usize, part: Parts<'_, f32>| {
             let rows = part.len() / n;
-            _ = part.product(rows, k, n, &a[first * k..], k as isize, 1, &b, n as isize, 1);
+            _ = part.product(Strided::row_major(&a[first * k..], rows, k), Strided::row_major(&b, k, n));
         };
         let whole = made_in_parts([1, m, n], |c| product(0, c));
         for h in [4, 64, 100, 128, 172, 252] {
@@ -338,9 +324,10 @@ mod tests {
         a[2 * k..2 * k + k / 2].fill(0.0);
         a[2 * k + k / 2 + 1..3 * k].fill(0.0);
         let mut whole = vec![MaybeUninit::new(f32::NAN); m * n];
-        f32::product(m, k, n, &a, k as isize, 1, &b, n as isize, 1, &mut whole);
+        let (sa, sb) = (Strided::row_major(&a, m, k), Strided::row_major(&b, k, n));
+        f32::product(sa, sb, &mut whole);
         let whole: Vec<u32> = whole.iter().map(|v| unsafe { v.assume_init() }.to_bits()).collect();
-        let skipped = made_in_parts([1, m, n], |c| _ = c.product(m, k, n, &a, k as isize, 1, &b, n as isize, 1));
+        let skipped = made_in_parts([1, m, n], |c| _ = c.product(sa, sb));
         let skipped: Vec<u32> = skipped.data.iter().map(|v| v.to_bits()).collect();
         assert!(whole.iter().take(n).all(|&v| v == 0), "a zero row's product is +0 throughout");
         let differ = whole.iter().zip(&skipped).filter(|(w, s)| w != s).count();

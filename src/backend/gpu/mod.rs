@@ -1,7 +1,7 @@
 //! The GPU backend: every operation is a WGSL compute kernel from `shaders/`, run through wgpu.
 //!
 //! Operations are recorded into one command encoder as they are called; nothing is submitted
-//! until the host needs a number back ([`Backend::download`]) or writes into a tensor, so an
+//! until the host needs a number back ([`MemoryOps::download`]) or writes into a tensor, so an
 //! iteration of the training loop is three submissions: the actor's pass, whose actions the host
 //! waits for, the discriminator's scores of s' (waited for too), and the iteration's updates.
 //! The host reads back only actions, those scores and logged scalars. Tensors, parameters, Adam
@@ -10,6 +10,7 @@
 
 mod device;
 mod kernels;
+mod memory;
 mod pipelines;
 mod pool;
 mod profiler;
@@ -22,18 +23,15 @@ use std::sync::{Arc, Mutex};
 
 pub use device::{adapters, quiet_vulkan_layers, AdapterSummary, GpuContext};
 pub use kernels::param_layouts;
-use kernels::{linear, loss, optim, policy, random, softmax, tensor};
 use pipelines::{Kernel, Module, QuickMap};
 pub use profiler::KernelTime;
 use recorder::Recorder;
 pub use shaders::{entry_bindings, shader_source, ParamLayout, COMMON, PARAMS_BYTES, SHADERS};
 
-use super::{Activation, AdamStep, Backend, LinearGrads, Shape};
-use crate::backend::GpuProduct;
-use crate::rng::{AxisKey, RngKey, RowDraw};
+use super::{Backend, GpuProduct, MemoryOps, Shape};
 
 /// f32 numbers in a device buffer, with their shape: the whole buffer, or one member of a group
-/// stored together (see [`Backend::upload_group`]).
+/// stored together (see [`MemoryOps::upload_group`]).
 #[derive(Debug, Clone)]
 pub struct GpuTensor {
     buf: Arc<wgpu::Buffer>,
@@ -219,9 +217,6 @@ impl GpuBackend {
 }
 
 impl Backend for GpuBackend {
-    type Tensor = GpuTensor;
-    type Index = GpuTensor;
-
     fn max_elements(&self) -> usize {
         let l = self.ctx.device.limits();
         (l.max_storage_buffer_binding_size.min(l.max_buffer_size) / 4) as usize
@@ -236,228 +231,5 @@ impl Backend for GpuBackend {
     fn name(&self) -> String {
         let i = &self.ctx.info;
         format!("gpu ({}, {:?}, {:?})", i.name, i.backend, i.device_type)
-    }
-
-    fn zeros(&self, shape: Shape) -> GpuTensor {
-        // wgpu zero-initialises new buffers (pooled ones hold old contents).
-        GpuTensor { buf: Arc::new(self.buffer(shape.iter().product())), offset: 0, shape }
-    }
-
-    fn upload_group(&self, parts: &[(&[f32], Shape)]) -> Vec<GpuTensor> {
-        pool::upload_group(self, parts)
-    }
-
-    fn zeros_group(&self, shapes: &[Shape]) -> Vec<GpuTensor> {
-        pool::zeros_group(self, shapes)
-    }
-
-    fn duplicate_group(&self, group: &[GpuTensor]) -> Vec<GpuTensor> {
-        pool::duplicate_group(self, group)
-    }
-
-    fn output_group(&self, shapes: &[Shape]) -> Vec<GpuTensor> {
-        pool::output_group(self, shapes)
-    }
-
-    fn upload(&self, data: &[f32], shape: Shape) -> GpuTensor {
-        Self::check(data.len() == shape.iter().product::<usize>(), "upload data length");
-        let t = self.tensor(shape);
-        self.write(&t, 0, data);
-        t
-    }
-
-    fn overwrite(&self, dst: &mut GpuTensor, data: &[f32]) {
-        Self::check(data.len() == dst.len(), "overwrite data length");
-        self.write(dst, 0, data);
-    }
-
-    fn download(&self, t: &GpuTensor) -> Vec<f32> {
-        self.download_all(&[t]).pop().expect("one tensor read")
-    }
-
-    fn download_all(&self, ts: &[&GpuTensor]) -> Vec<Vec<f32>> {
-        pool::download_all(self, ts)
-    }
-
-    fn duplicate(&self, t: &GpuTensor) -> GpuTensor {
-        self.repeat_runs(t, 1)
-    }
-
-    fn shape(&self, t: &GpuTensor) -> Shape {
-        t.shape
-    }
-
-    fn write_rows(&self, dst: &mut GpuTensor, row: usize, data: &[f32]) {
-        let cols = dst.shape[2];
-        Self::check(data.len().is_multiple_of(cols) && row * cols + data.len() <= dst.len(), "write_rows");
-        self.write(dst, row * cols, data);
-    }
-
-    fn gather_rows(&self, src: &GpuTensor, idx: &GpuTensor) -> GpuTensor {
-        tensor::gather_rows(self, src, idx)
-    }
-
-    fn slice_cols(&self, t: &GpuTensor, start: usize, len: usize) -> GpuTensor {
-        tensor::slice_cols(self, t, start, len)
-    }
-
-    fn concat_cols(&self, parts: &[&GpuTensor]) -> GpuTensor {
-        tensor::concat_cols(self, parts)
-    }
-
-    fn concat_cols_repeated(&self, parts: &[&GpuTensor], times: usize) -> GpuTensor {
-        tensor::concat_cols_repeated(self, parts, times)
-    }
-
-    fn concat_one_hot(&self, stacks: &[&GpuTensor], z: &GpuTensor, width: usize) -> GpuTensor {
-        tensor::concat_one_hot(self, stacks, z, width)
-    }
-
-    fn runs(&self, t: &GpuTensor, start: usize, count: usize) -> GpuTensor {
-        tensor::runs(self, t, start, count)
-    }
-
-    fn repeat_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
-        tensor::repeat_runs(self, t, times)
-    }
-
-    fn sum_runs(&self, t: &GpuTensor, times: usize) -> GpuTensor {
-        tensor::sum_runs(self, t, times)
-    }
-
-    fn sum_runs_cols(&self, t: &GpuTensor, times: usize, start: usize, len: usize) -> GpuTensor {
-        tensor::sum_runs_cols(self, t, times, start, len)
-    }
-
-    fn one_hot(&self, z: &GpuTensor, width: usize) -> GpuTensor {
-        tensor::one_hot(self, z, width)
-    }
-
-    fn mean(&self, t: &GpuTensor) -> GpuTensor {
-        loss::mean(self, t)
-    }
-
-    fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
-        random::normal(self, key, offset, shape)
-    }
-
-    fn normal_pair(&self, key: &AxisKey, offset: u64, shape: Shape) -> GpuTensor {
-        random::normal_pair(self, key, offset, shape)
-    }
-
-    fn random_indices(&self, key: RngKey, offset: u64, upper: usize, count: usize) -> GpuTensor {
-        random::random_indices(self, key, offset, upper, count)
-    }
-
-    fn sample_rows(
-        &self,
-        blocks: &[&GpuTensor],
-        key: &AxisKey,
-        offset: u64,
-        upper: usize,
-        count: usize,
-        draw: RowDraw,
-    ) -> Vec<GpuTensor> {
-        random::sample_rows(self, blocks, key, offset, upper, count, draw)
-    }
-
-    fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
-        linear::linear(self, x, w, b, act)
-    }
-
-    fn linear_backward(
-        &self,
-        x: &GpuTensor,
-        w: &GpuTensor,
-        y: &GpuTensor,
-        dy: &GpuTensor,
-        act: Activation,
-        want_dx: bool,
-        into: Option<LinearGrads<&mut GpuTensor>>,
-    ) -> Option<GpuTensor> {
-        linear::linear_backward(self, x, w, y, dy, act, want_dx, into)
-    }
-
-    fn tanh_gaussian(&self, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
-        policy::tanh_gaussian(self, head, eps)
-    }
-
-    fn tanh_mean(&self, head: &GpuTensor) -> GpuTensor {
-        policy::tanh_mean(self, head)
-    }
-
-    fn tanh_gaussian_backward(
-        &self,
-        head: &GpuTensor,
-        eps: &GpuTensor,
-        d_action: &GpuTensor,
-        d_logp: &GpuTensor,
-    ) -> GpuTensor {
-        policy::tanh_gaussian_backward(self, head, eps, d_action, d_logp)
-    }
-
-    fn soft_target(
-        &self,
-        reward: &GpuTensor,
-        done: &GpuTensor,
-        q_next: &GpuTensor,
-        logp_next: &GpuTensor,
-        log_alpha: &GpuTensor,
-        gamma: f32,
-    ) -> GpuTensor {
-        loss::soft_target(self, reward, done, q_next, logp_next, log_alpha, gamma)
-    }
-
-    fn soft_value(&self, q: &GpuTensor, logp: &GpuTensor, log_alpha: &GpuTensor) -> GpuTensor {
-        loss::soft_value(self, q, logp, log_alpha)
-    }
-
-    fn value_target(&self, reward: &GpuTensor, done: &GpuTensor, v_next: &GpuTensor, gamma: f32) -> GpuTensor {
-        loss::value_target(self, reward, done, v_next, gamma)
-    }
-
-    fn mse(&self, q: &GpuTensor, target: &GpuTensor) -> (GpuTensor, GpuTensor) {
-        loss::mse(self, q, target)
-    }
-
-    fn actor_loss(&self, logp: &GpuTensor, q: &GpuTensor, log_alpha: &GpuTensor) -> (GpuTensor, GpuTensor, GpuTensor) {
-        loss::actor_loss(self, logp, q, log_alpha)
-    }
-
-    fn alpha_grad(&self, logp: &GpuTensor, target_entropy: f32) -> GpuTensor {
-        loss::alpha_grad(self, logp, target_entropy)
-    }
-
-    fn log_softmax_pick(
-        &self,
-        logits: &GpuTensor,
-        z: &GpuTensor,
-        skills: &GpuTensor,
-        shifted: bool,
-    ) -> (GpuTensor, GpuTensor) {
-        softmax::log_softmax_pick(self, logits, z, skills, shifted)
-    }
-
-    fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, skills: &GpuTensor) -> (GpuTensor, GpuTensor) {
-        softmax::softmax_cross_entropy(self, logits, z, skills)
-    }
-
-    fn add_scalar(&self, a: &GpuTensor, s: f32) -> GpuTensor {
-        tensor::add_scalar(self, a, s)
-    }
-
-    fn adam(
-        &self,
-        params: &mut [GpuTensor],
-        grads: &[GpuTensor],
-        m: &mut [GpuTensor],
-        v: &mut [GpuTensor],
-        s: AdamStep,
-    ) {
-        optim::adam(self, params, grads, m, v, s)
-    }
-
-    fn polyak(&self, targets: &mut [GpuTensor], sources: &[GpuTensor], tau: f32) {
-        optim::polyak(self, targets, sources, tau)
     }
 }

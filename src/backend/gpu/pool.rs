@@ -1,11 +1,9 @@
-//! Device memory: buffers pooled by size, groups of tensors stored in one buffer, writes and
-//! read-backs.
+//! Device buffers pooled by size, the layout of groups of tensors stored in one buffer, and
+//! writes.
 
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use super::{GpuBackend, GpuTensor};
-use crate::backend::Backend;
 use crate::backend::Shape;
 
 impl GpuBackend {
@@ -86,78 +84,4 @@ impl GpuBackend {
         self.flush();
         self.ctx.queue.write_buffer(&dst.buf, dst.offset + (from * 4) as u64, bytemuck::cast_slice(data));
     }
-}
-
-pub(crate) fn upload_group(be: &GpuBackend, parts: &[(&[f32], Shape)]) -> Vec<GpuTensor> {
-    let shapes = || parts.iter().map(|(_, shape)| *shape);
-    for (data, shape) in parts {
-        GpuBackend::check(data.len() == shape.iter().product::<usize>(), "upload_group data length");
-    }
-    let (offsets, len) = be.group_layout(shapes());
-    let mut flat = vec![0.0; len];
-    for ((data, _), &o) in parts.iter().zip(&offsets) {
-        flat[o as usize / 4..][..data.len()].copy_from_slice(data);
-    }
-    let buf = Arc::new(be.buffer(len));
-    be.ctx.queue.write_buffer(&buf, 0, bytemuck::cast_slice(&flat));
-    GpuBackend::members(&buf, &offsets, shapes())
-}
-
-pub(crate) fn zeros_group(be: &GpuBackend, shapes: &[Shape]) -> Vec<GpuTensor> {
-    let (offsets, len) = be.group_layout(shapes.iter().copied());
-    // Fresh buffers start zeroed.
-    GpuBackend::members(&Arc::new(be.buffer(len)), &offsets, shapes.iter().copied())
-}
-
-pub(crate) fn duplicate_group(be: &GpuBackend, group: &[GpuTensor]) -> Vec<GpuTensor> {
-    let Some(whole) = be.as_one(group) else {
-        return group.iter().map(|t| be.duplicate(t)).collect();
-    };
-    let copy = be.zeros_group(&group.iter().map(|t| t.shape).collect::<Vec<_>>());
-    be.with_encoder(1, |enc| enc.copy_buffer_to_buffer(&whole.buf, 0, &copy[0].buf, 0, whole.bytes()));
-    copy
-}
-
-pub(crate) fn output_group(be: &GpuBackend, shapes: &[Shape]) -> Vec<GpuTensor> {
-    let (offsets, len) = be.group_layout(shapes.iter().copied());
-    GpuBackend::members(&be.pooled(len), &offsets, shapes.iter().copied())
-}
-
-pub(crate) fn download_all(be: &GpuBackend, ts: &[&GpuTensor]) -> Vec<Vec<f32>> {
-    let size: u64 = ts.iter().map(|t| t.bytes()).sum();
-    // A read-back buffer of this size from an earlier read, taken out while in use.
-    let staging = be.staging.lock().expect("staging").remove(&size);
-    let staging = staging.unwrap_or_else(|| {
-        be.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: size.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    });
-    be.with_encoder(ts.len(), |enc| {
-        let mut at = 0;
-        for t in ts {
-            enc.copy_buffer_to_buffer(&t.buf, t.offset, &staging, at, t.bytes());
-            at += t.bytes();
-        }
-    });
-    be.flush();
-    staging.map_async(wgpu::MapMode::Read, .., |r| r.expect("the readback buffer maps"));
-    be.ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the device finishes its work");
-    be.waits.fetch_add(1, Ordering::Relaxed);
-    let view = staging.get_mapped_range(..size.max(4)).expect("mapped");
-    let all = bytemuck::cast_slice::<u8, f32>(&view);
-    let mut at = 0;
-    let out = ts
-        .iter()
-        .map(|t| {
-            at += t.len();
-            all[at - t.len()..at].to_vec()
-        })
-        .collect();
-    drop(view);
-    staging.unmap();
-    be.staging.lock().expect("staging").insert(size, staging);
-    out
 }

@@ -2,7 +2,7 @@
 //! benchmark) that need an update's inputs without training first.
 
 use iterdiayn_gpu::algo::{Agent, AgentConfig};
-use iterdiayn_gpu::backend::Backend;
+use iterdiayn_gpu::backend::prelude::*;
 use iterdiayn_gpu::replay::{Layout, Replay};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 

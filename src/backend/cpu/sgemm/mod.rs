@@ -26,6 +26,8 @@ use std::arch::x86_64::*;
 use std::cell::RefCell;
 use std::mem::MaybeUninit;
 
+use super::Strided;
+
 pub(crate) use isa::{Avx2, Avx512, Isa};
 
 /// Rows of A packed at a time, where A must be packed (its columns not contiguous): all the rows
@@ -58,22 +60,12 @@ pub(crate) struct Operands<'a> {
     csb: usize,
 }
 
-/// `C ← A·B` on `I`'s tile, for an m×k A and k×n B read through their strides (non-negative) and
-/// a row-major m×n C, every number of which is written. Panics where the machine lacks `I`.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn product<I: Isa>(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: isize,
-    csa: isize,
-    b: &[f32],
-    rsb: isize,
-    csb: isize,
-    c: &mut [MaybeUninit<f32>],
-) {
+/// `C ← A·B` on `I`'s tile, for an m×k A and k×n B read through their strides and a row-major
+/// m×n C, every number of which is written. Panics where the machine lacks `I`.
+pub(super) fn product<I: Isa>(a: Strided<'_, f32>, b: Strided<'_, f32>, c: &mut [MaybeUninit<f32>]) {
     assert!(I::present(), "the {} product runs only where {} is", I::NAME, I::NAME);
+    assert_eq!(a.cols, b.rows, "A's columns meet B's rows");
+    let (m, k, n) = (a.rows, a.cols, b.cols);
     assert!(c.len() >= m * n, "C holds m·n numbers");
     if m == 0 || n == 0 {
         return;
@@ -82,14 +74,20 @@ pub(super) fn product<I: Isa>(
         c[..m * n].fill(MaybeUninit::new(0.0));
         return;
     }
-    let reach = |rows: usize, cols: usize, rs: isize, cs: isize| {
-        assert!(rs >= 0 && cs >= 0, "strides are non-negative");
-        (rows - 1) * rs as usize + (cols - 1) * cs as usize
+    let reach = |x: &Strided<'_, f32>| (x.rows - 1) * x.row_stride + (x.cols - 1) * x.col_stride;
+    assert!(reach(&a) < a.data.len(), "A's strides stay within A");
+    assert!(reach(&b) < b.data.len(), "B's strides stay within B");
+    let operands = Operands {
+        m,
+        k,
+        n,
+        a: a.data,
+        rsa: a.row_stride,
+        csa: a.col_stride,
+        b: b.data,
+        rsb: b.row_stride,
+        csb: b.col_stride,
     };
-    assert!(reach(m, k, rsa, csa) < a.len(), "A's strides stay within A");
-    assert!(reach(k, n, rsb, csb) < b.len(), "B's strides stay within B");
-    let (rsa, csa, rsb, csb) = (rsa as usize, csa as usize, rsb as usize, csb as usize);
-    let operands = Operands { m, k, n, a, rsa, csa, b, rsb, csb };
     // SAFETY: the strides were checked above, C holds m·n numbers, and the machine has `I`.
     unsafe { I::product(&operands, c.as_mut_ptr().cast()) }
 }

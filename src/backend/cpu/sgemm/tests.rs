@@ -36,8 +36,9 @@ fn numbers(len: usize, seed: u64) -> Vec<f32> {
 
 fn ours<I: Isa>(m: usize, k: usize, n: usize, a: &[f32], s: [usize; 4], b: &[f32]) -> Vec<f32> {
     let mut c = vec![MaybeUninit::new(f32::NAN); m * n];
-    let s = s.map(|v| v as isize);
-    product::<I>(m, k, n, a, s[0], s[1], b, s[2], s[3], &mut c);
+    let a = Strided { data: a, rows: m, cols: k, row_stride: s[0], col_stride: s[1] };
+    let b = Strided { data: b, rows: k, cols: n, row_stride: s[2], col_stride: s[3] };
+    product::<I>(a, b, &mut c);
     c.into_iter().map(|v| unsafe { v.assume_init() }).collect()
 }
 

@@ -4,7 +4,8 @@
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::GpuProduct;
-use crate::backend::{Activation, LinearGrads};
+use crate::backend::LinearOps;
+use crate::backend::{Activation, InputGrad, LinearGrads};
 
 const FILE: &str = "linear";
 
@@ -43,37 +44,64 @@ pub(crate) enum Mask<'a> {
     B(&'a GpuTensor),
 }
 
+/// How a product reads an operand: each run's matrix as stored, or its transpose (through
+/// strides, nothing moved).
+#[derive(Clone, Copy)]
+pub(crate) enum Read<'a> {
+    AsStored(&'a GpuTensor),
+    Transposed(&'a GpuTensor),
+}
+
+impl<'a> Read<'a> {
+    fn tensor(self) -> &'a GpuTensor {
+        match self {
+            Read::AsStored(t) | Read::Transposed(t) => t,
+        }
+    }
+
+    /// Rows and columns of each run's matrix as read, and the strides (row, column) that read it.
+    fn view(self) -> ([usize; 2], [u32; 2]) {
+        let [_, r, c] = self.tensor().shape;
+        match self {
+            Read::AsStored(_) => ([r, c], [c as u32, 1]),
+            Read::Transposed(_) => ([c, r], [1, c as u32]),
+        }
+    }
+}
+
 impl GpuBackend {
-    /// `out = a·b` through `strides` (a's row and column, b's row and column), with the bias
-    /// added and ReLU applied when given, and with a or b read as zero where `mask` (laid out as
-    /// that operand) is not positive; `col_sums`, when given, gets b's column sums as read
-    /// (`[P, 1, cols]`). A `b` of fewer runs than `out` (and its bias) repeats over out's runs.
+    /// `out = act(a·b + bias)`, the bias added when given, with a or b read as zero where `mask`
+    /// (laid out as that operand) is not positive; `col_sums`, when given, gets b's column sums
+    /// as read (`[P, 1, cols]`). A `b` of fewer runs than `out` (and its bias) repeats over out's
+    /// runs.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn matmul(
         &self,
         out: &GpuTensor,
         col_sums: Option<&GpuTensor>,
-        a: &GpuTensor,
-        b: &GpuTensor,
+        a: Read<'_>,
+        b: Read<'_>,
         bias: Option<&GpuTensor>,
-        strides: [u32; 4],
-        k: usize,
-        relu: bool,
+        act: Activation,
         mask: Mask<'_>,
     ) {
         let [p, rows, cols] = out.shape;
+        let ([a_rows, k], [a_row_stride, a_col_stride]) = a.view();
+        let ([b_rows, b_cols], [b_row_stride, b_col_stride]) = b.view();
+        Self::check(a_rows == rows && b_rows == k && b_cols == cols, "matmul shapes");
+        let (a, b) = (a.tensor(), b.tensor());
         let b_runs = b.shape[0];
         Self::check(p.is_multiple_of(b_runs), "matmul runs");
         let params = ProductParams {
             rows: rows as u32,
             cols: cols as u32,
             inner: k as u32,
-            a_row_stride: strides[0],
-            a_col_stride: strides[1],
-            b_row_stride: strides[2],
-            b_col_stride: strides[3],
+            a_row_stride,
+            a_col_stride,
+            b_row_stride,
+            b_col_stride,
             add_bias: bias.is_some() as u32,
-            relu: relu as u32,
+            relu: (act == Activation::Relu) as u32,
             mask_a: matches!(mask, Mask::A(_)) as u32,
             mask_b: matches!(mask, Mask::B(_)) as u32,
             col_sums: col_sums.is_some() as u32,
@@ -104,44 +132,47 @@ impl GpuBackend {
     }
 }
 
-pub(crate) fn linear(be: &GpuBackend, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
-    let [p, rows, inp] = x.shape;
-    let [pw, _, out] = w.shape;
-    GpuBackend::check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
-    let y = be.tensor([p, rows, out]);
-    be.matmul(&y, None, x, w, Some(b), [inp as u32, 1, out as u32, 1], inp, act == Activation::Relu, Mask::None);
-    y
+impl LinearOps for GpuBackend {
+    fn linear(&self, x: &GpuTensor, w: &GpuTensor, b: &GpuTensor, act: Activation) -> GpuTensor {
+        let [p, rows, inp] = x.shape;
+        let [pw, _, out] = w.shape;
+        GpuBackend::check(p % pw == 0 && w.shape == [pw, inp, out] && b.shape == [pw, 1, out], "linear operands");
+        let y = self.tensor([p, rows, out]);
+        self.matmul(&y, None, Read::AsStored(x), Read::AsStored(w), Some(b), act, Mask::None);
+        y
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn linear_backward(
+        &self,
+        x: &GpuTensor,
+        w: &GpuTensor,
+        y: &GpuTensor,
+        dy: &GpuTensor,
+        act: Activation,
+        dx: InputGrad,
+        into: Option<LinearGrads<&mut GpuTensor>>,
+    ) -> Option<GpuTensor> {
+        let [p, rows, inp] = x.shape;
+        let out = w.shape[2];
+        GpuBackend::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
+        // dz = dy where ReLU's output was positive, applied as each kernel reads dy.
+        let relu = (act == Activation::Relu).then_some(y);
+        let dx = (dx == InputGrad::Computed).then(|| {
+            // dx = dz · Wᵀ: W read as its transpose.
+            let dx = self.tensor([p, rows, inp]);
+            let mask = relu.map_or(Mask::None, Mask::A);
+            self.matmul(&dx, None, Read::AsStored(dy), Read::Transposed(w), None, Activation::Identity, mask);
+            dx
+        });
+        if let Some(LinearGrads { weight: dw, bias: db }) = into {
+            GpuBackend::check(dw.shape == w.shape && db.shape == [p, 1, out], "linear_backward gradients");
+            // dW = xᵀ · dz, x read as its transpose, and db = Σ_rows dz in the same dispatch.
+            let mask = relu.map_or(Mask::None, Mask::B);
+            self.matmul(dw, Some(db), Read::Transposed(x), Read::AsStored(dy), None, Activation::Identity, mask);
+        }
+        dx
+    }
 }
 
 // The trait method's arguments and the backend that runs it.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn linear_backward(
-    be: &GpuBackend,
-    x: &GpuTensor,
-    w: &GpuTensor,
-    y: &GpuTensor,
-    dy: &GpuTensor,
-    act: Activation,
-    want_dx: bool,
-    into: Option<LinearGrads<&mut GpuTensor>>,
-) -> Option<GpuTensor> {
-    let [p, rows, inp] = x.shape;
-    let out = w.shape[2];
-    GpuBackend::check(y.shape == [p, rows, out] && dy.shape == y.shape, "linear_backward operands");
-    // dz = dy where ReLU's output was positive, applied as each kernel reads dy.
-    let relu = (act == Activation::Relu).then_some(y);
-    let dx = want_dx.then(|| {
-        // dx = dz · Wᵀ: W read as its transpose.
-        let dx = be.tensor([p, rows, inp]);
-        let mask = relu.map_or(Mask::None, Mask::A);
-        be.matmul(&dx, None, dy, w, None, [out as u32, 1, 1, out as u32], out, false, mask);
-        dx
-    });
-    if let Some(LinearGrads { weight: dw, bias: db }) = into {
-        GpuBackend::check(dw.shape == w.shape && db.shape == [p, 1, out], "linear_backward gradients");
-        // dW = xᵀ · dz, x read as its transpose, and db = Σ_rows dz in the same dispatch.
-        let mask = relu.map_or(Mask::None, Mask::B);
-        be.matmul(dw, Some(db), x, dy, None, [1, inp as u32, out as u32, 1], rows, false, mask);
-    }
-    dx
-}

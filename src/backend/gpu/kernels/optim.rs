@@ -3,6 +3,7 @@
 use super::super::shaders::{param_block, ParamBlock, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
 use crate::backend::AdamStep;
+use crate::backend::OptimOps;
 
 const FILE: &str = "optim";
 
@@ -67,33 +68,35 @@ impl GpuBackend {
     }
 }
 
-pub(crate) fn adam(
-    be: &GpuBackend,
-    params: &mut [GpuTensor],
-    grads: &[GpuTensor],
-    m: &mut [GpuTensor],
-    v: &mut [GpuTensor],
-    s: AdamStep,
-) {
-    let same = |g: &[GpuTensor]| g.len() == params.len() && g.iter().zip(&*params).all(|(a, b)| a.shape == b.shape);
-    GpuBackend::check(same(grads) && same(m) && same(v), "adam operands");
-    let (c1, c2) = s.bias_corrections();
-    let block = |len| AdamParams {
-        len,
-        lr: s.lr,
-        beta1: s.beta1,
-        beta2: s.beta2,
-        eps: s.eps,
-        bias_correction1: c1 as f32,
-        bias_correction2: c2 as f32,
-    };
-    be.over_groups("adam", block, &[grads], &mut [params, m, v]);
-}
+impl OptimOps for GpuBackend {
+    fn adam(
+        &self,
+        params: &mut [GpuTensor],
+        grads: &[GpuTensor],
+        m: &mut [GpuTensor],
+        v: &mut [GpuTensor],
+        s: AdamStep,
+    ) {
+        let same = |g: &[GpuTensor]| g.len() == params.len() && g.iter().zip(&*params).all(|(a, b)| a.shape == b.shape);
+        GpuBackend::check(same(grads) && same(m) && same(v), "adam operands");
+        let (c1, c2) = s.bias_corrections();
+        let block = |len| AdamParams {
+            len,
+            lr: s.lr,
+            beta1: s.beta1,
+            beta2: s.beta2,
+            eps: s.eps,
+            bias_correction1: c1 as f32,
+            bias_correction2: c2 as f32,
+        };
+        self.over_groups("adam", block, &[grads], &mut [params, m, v]);
+    }
 
-pub(crate) fn polyak(be: &GpuBackend, targets: &mut [GpuTensor], sources: &[GpuTensor], tau: f32) {
-    GpuBackend::check(
-        targets.len() == sources.len() && targets.iter().zip(sources).all(|(t, s)| t.shape == s.shape),
-        "polyak operands",
-    );
-    be.over_groups("polyak", |len| PolyakParams { len, tau }, &[sources], &mut [targets]);
+    fn polyak(&self, targets: &mut [GpuTensor], sources: &[GpuTensor], tau: f32) {
+        GpuBackend::check(
+            targets.len() == sources.len() && targets.iter().zip(sources).all(|(t, s)| t.shape == s.shape),
+            "polyak operands",
+        );
+        self.over_groups("polyak", |len| PolyakParams { len, tau }, &[sources], &mut [targets]);
+    }
 }

@@ -3,6 +3,7 @@
 
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
+use crate::backend::PolicyOps;
 
 const FILE: &str = "policy";
 
@@ -18,37 +19,39 @@ param_block!(
 /// The parameter blocks of `policy.wgsl`.
 pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<HeadParams>(FILE)];
 
-pub(crate) fn tanh_gaussian(be: &GpuBackend, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
-    let [p, rows, two_a] = head.shape;
-    let a = two_a / 2;
-    GpuBackend::check(eps.shape == [p, rows, a], "tanh_gaussian noise");
-    let (action, logp) = (be.tensor([p, rows, a]), be.tensor([p, rows, 1]));
-    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
-    be.elementwise(FILE, "sample", p * rows, params, &[head, eps], &[&action, &logp]);
-    (action, logp)
-}
+impl PolicyOps for GpuBackend {
+    fn tanh_gaussian(&self, head: &GpuTensor, eps: &GpuTensor) -> (GpuTensor, GpuTensor) {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        GpuBackend::check(eps.shape == [p, rows, a], "tanh_gaussian noise");
+        let (action, logp) = (self.tensor([p, rows, a]), self.tensor([p, rows, 1]));
+        let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+        self.elementwise(FILE, "sample", p * rows, params, &[head, eps], &[&action, &logp]);
+        (action, logp)
+    }
 
-pub(crate) fn tanh_mean(be: &GpuBackend, head: &GpuTensor) -> GpuTensor {
-    let [p, rows, two_a] = head.shape;
-    let a = two_a / 2;
-    let out = be.tensor([p, rows, a]);
-    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
-    be.elementwise(FILE, "mean_action", p * rows * a, params, &[head], &[&out]);
-    out
-}
+    fn tanh_mean(&self, head: &GpuTensor) -> GpuTensor {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        let out = self.tensor([p, rows, a]);
+        let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+        self.elementwise(FILE, "mean_action", p * rows * a, params, &[head], &[&out]);
+        out
+    }
 
-pub(crate) fn tanh_gaussian_backward(
-    be: &GpuBackend,
-    head: &GpuTensor,
-    eps: &GpuTensor,
-    d_action: &GpuTensor,
-    d_logp: &GpuTensor,
-) -> GpuTensor {
-    let [p, rows, two_a] = head.shape;
-    let a = two_a / 2;
-    GpuBackend::check(d_action.shape == [p, rows, a] && d_logp.shape == [p, rows, 1], "tanh_gaussian_backward");
-    let out = be.tensor(head.shape);
-    let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
-    be.elementwise(FILE, "sample_backward", p * rows, params, &[head, eps, d_action, d_logp], &[&out]);
-    out
+    fn tanh_gaussian_backward(
+        &self,
+        head: &GpuTensor,
+        eps: &GpuTensor,
+        d_action: &GpuTensor,
+        d_logp: &GpuTensor,
+    ) -> GpuTensor {
+        let [p, rows, two_a] = head.shape;
+        let a = two_a / 2;
+        GpuBackend::check(d_action.shape == [p, rows, a] && d_logp.shape == [p, rows, 1], "tanh_gaussian_backward");
+        let out = self.tensor(head.shape);
+        let params = HeadParams { rows: (p * rows) as u32, actions: a as u32 };
+        self.elementwise(FILE, "sample_backward", p * rows, params, &[head, eps, d_action, d_logp], &[&out]);
+        out
+    }
 }

@@ -3,6 +3,7 @@
 
 use super::super::shaders::{param_block, ParamLayout};
 use super::super::{GpuBackend, GpuTensor};
+use crate::backend::{Pick, SoftmaxOps};
 
 const FILE: &str = "softmax";
 
@@ -22,32 +23,34 @@ param_block!(
 /// The parameter blocks of `softmax.wgsl`.
 pub(crate) const LAYOUTS: &[ParamLayout] = &[ParamLayout::of::<SoftmaxParams>(FILE)];
 
-pub(crate) fn log_softmax_pick(
-    be: &GpuBackend,
-    logits: &GpuTensor,
-    z: &GpuTensor,
-    skills: &GpuTensor,
-    shifted: bool,
-) -> (GpuTensor, GpuTensor) {
-    let [p, rows, k] = logits.shape;
-    GpuBackend::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "log_softmax_pick operands");
-    let (logq, hit) = (be.tensor([p, rows, 1]), be.tensor([p, rows, 1]));
-    let params = SoftmaxParams { runs: p as u32, rows: rows as u32, cols: k as u32, add_log_n: shifted as u32 };
-    be.elementwise(FILE, "pick", p * rows, params, &[logits, z, skills], &[&logq, &hit]);
-    (logq, hit)
-}
+impl SoftmaxOps for GpuBackend {
+    fn log_softmax_pick(
+        &self,
+        logits: &GpuTensor,
+        z: &GpuTensor,
+        skills: &GpuTensor,
+        pick: Pick,
+    ) -> (GpuTensor, GpuTensor) {
+        let [p, rows, k] = logits.shape;
+        GpuBackend::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "log_softmax_pick operands");
+        let (logq, hit) = (self.tensor([p, rows, 1]), self.tensor([p, rows, 1]));
+        let params = SoftmaxParams {
+            runs: p as u32,
+            rows: rows as u32,
+            cols: k as u32,
+            add_log_n: (pick == Pick::PseudoReward) as u32,
+        };
+        self.elementwise(FILE, "pick", p * rows, params, &[logits, z, skills], &[&logq, &hit]);
+        (logq, hit)
+    }
 
-pub(crate) fn softmax_cross_entropy(
-    be: &GpuBackend,
-    logits: &GpuTensor,
-    z: &GpuTensor,
-    skills: &GpuTensor,
-) -> (GpuTensor, GpuTensor) {
-    let [p, rows, k] = logits.shape;
-    GpuBackend::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "softmax_cross_entropy operands");
-    let (d, loss) = (be.tensor(logits.shape), be.tensor([p, 1, 1]));
-    let params = SoftmaxParams { runs: p as u32, rows: rows as u32, cols: k as u32, add_log_n: 0 };
-    // One workgroup per run, summing its rows' losses as it writes their gradients.
-    be.run(FILE, "cross_entropy", params, &[logits, z, skills], &[&d, &loss], [1, 1, p as u32]);
-    (loss, d)
+    fn softmax_cross_entropy(&self, logits: &GpuTensor, z: &GpuTensor, skills: &GpuTensor) -> (GpuTensor, GpuTensor) {
+        let [p, rows, k] = logits.shape;
+        GpuBackend::check(z.shape == [p, rows, 1] && skills.shape == [p, 1, 2], "softmax_cross_entropy operands");
+        let (d, loss) = (self.tensor(logits.shape), self.tensor([p, 1, 1]));
+        let params = SoftmaxParams { runs: p as u32, rows: rows as u32, cols: k as u32, add_log_n: 0 };
+        // One workgroup per run, summing its rows' losses as it writes their gradients.
+        self.run(FILE, "cross_entropy", params, &[logits, z, skills], &[&d, &loss], [1, 1, p as u32]);
+        (loss, d)
+    }
 }
