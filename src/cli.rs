@@ -478,9 +478,11 @@ pub struct BenchArgs {
 
 /// The `--env` help of this build: every environment it has, with its engine.
 fn env_help() -> String {
-    let id = |name: &str| iterdiayn_envs::ENVIRONMENTS.iter().find(|(n, _)| *n == name).map_or("", |(_, id)| *id);
-    let names: Vec<String> =
-        iterdiayn_envs::built().iter().map(|(name, engine)| format!("{name} ({}, {engine})", id(name))).collect();
+    let names: Vec<String> = iterdiayn_envs::EnvId::ALL
+        .into_iter()
+        .filter(|e| e.built())
+        .map(|e| format!("{e} ({}, {})", e.published_id(), e.engine_name()))
+        .collect();
     let hopper = if cfg!(feature = "mujoco") {
         ""
     } else {

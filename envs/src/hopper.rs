@@ -44,13 +44,12 @@ impl Hopper {
         high[5..].fill(VELOCITY_CLIP as f32);
         Self {
             spec: EnvSpec {
-                name: "hopper",
-                id: "Hopper-v3",
+                env: crate::EnvId::Hopper,
                 obs_low: high.iter().map(|h| -h).collect(),
                 obs_high: high,
                 act_low: vec![-1.0; 3],
                 act_high: vec![1.0; 3],
-                max_episode_steps: 1000,
+                max_episode_steps: crate::EnvId::Hopper.max_episode_steps(),
                 position_columns: Vec::new(),
             },
             data: MjData::new(model),

@@ -13,10 +13,12 @@ pub mod hopper;
 pub mod locomotion;
 mod mountain_car;
 pub mod numpy_rng;
+mod registry;
 mod rng;
 mod vec_env;
 
 pub use mountain_car::MountainCarContinuous;
+pub use registry::{EnvId, MUJOCO_VERSION, PYBOX2D_SOURCE_VERSION, RAPIER2D_VERSION, WALKER_ENGINE};
 pub use rng::SplitMix64;
 pub use vec_env::{episode_seed, CopyState, VecEnv, VecStep};
 
@@ -42,10 +44,8 @@ pub enum EnvError {
 /// What an environment is: its name, sizes, bounds and default episode length.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvSpec {
-    /// The short name used on the command line, e.g. `mountain-car`.
-    pub name: &'static str,
-    /// The published identifier, e.g. `MountainCarContinuous-v0`.
-    pub id: &'static str,
+    /// Which environment this is.
+    pub env: EnvId,
     /// Lower bound of each observation value.
     pub obs_low: Vec<f32>,
     /// Upper bound of each observation value.
@@ -62,6 +62,14 @@ pub struct EnvSpec {
 }
 
 impl EnvSpec {
+    /// The short name used on the command line, e.g. `mountain-car`.
+    pub fn name(&self) -> &'static str {
+        self.env.name()
+    }
+    /// The published identifier, e.g. `MountainCarContinuous-v0`.
+    pub fn id(&self) -> &'static str {
+        self.env.published_id()
+    }
     /// Number of observation values.
     pub fn obs_dim(&self) -> usize {
         self.obs_low.len()
@@ -232,80 +240,6 @@ impl Env for TimeLimit {
     }
 }
 
-/// The environments this build knows, as `(name, published id)`.
-pub const ENVIRONMENTS: &[(&str, &str)] = &[
-    ("bipedal-walker", "BipedalWalker-v3"),
-    ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3"),
-    ("hopper", "Hopper-v3"),
-    ("mountain-car", "MountainCarContinuous-v0"),
-    ("half-cheetah", "HalfCheetah-v5"),
-    ("ant", "Ant-v5"),
-    ("walker2d", "Walker2d-v5"),
-    ("swimmer", "Swimmer-v5"),
-    ("humanoid", "Humanoid-v5"),
-];
-
-/// The MuJoCo locomotion suite's short names (Gymnasium's `-v5`), in `--help`'s order.
-pub const MUJOCO_SUITE: [&str; 5] = ["half-cheetah", "ant", "walker2d", "swimmer", "humanoid"];
-
-/// The suite's environments whose observation holds contact forces (`--contact-forces`).
-pub const WITH_CONTACT_FORCES: [&str; 2] = ["ant", "humanoid"];
-
-/// Whether `name` (a short name) runs on MuJoCo.
-pub fn on_mujoco(name: &str) -> bool {
-    name == "hopper" || MUJOCO_SUITE.contains(&name)
-}
-
-/// The environments this build can make, each with the engine it runs on (Hopper only where the
-/// `mujoco` feature is built).
-pub fn built() -> Vec<(&'static str, &'static str)> {
-    ENVIRONMENTS
-        .iter()
-        .filter(|(name, _)| cfg!(feature = "mujoco") || !on_mujoco(name))
-        .map(|&(name, _)| {
-            let engine = match name {
-                _ if on_mujoco(name) => "MuJoCo 3.17",
-                "mountain-car" => "plain Rust",
-                _ => WALKER_ENGINE,
-            };
-            (name, engine)
-        })
-        .collect()
-}
-
-/// The engine BipedalWalker runs on in this build: where the `box2d` feature is built, the Box2D 2.3
-/// that PyPI's `box2d` 2.3.10 (and so Gymnasium) runs; rapier2d otherwise.
-pub const WALKER_ENGINE: &str = if cfg!(feature = "box2d") { "Box2D 2.3, as PyPI's box2d 2.3.10" } else { "rapier2d" };
-
-/// The versions of the engines this crate builds against (checked against Cargo.lock and the
-/// setup scripts by a test), for the record of what made a run.
-pub const RAPIER2D_VERSION: &str = "0.36.1";
-/// MuJoCo's version, as mujoco-rs 7.0.0+mj-3.17.0 binds it.
-pub const MUJOCO_VERSION: &str = "3.17.0";
-/// The pybox2d release whose C++ Box2D source scripts/setup-box2d.sh fetches.
-pub const PYBOX2D_SOURCE_VERSION: &str = "2.3.2";
-
-/// The engine `name` runs on in this build, with its version: what a run's record says made its
-/// environment. An error for a name this build does not know.
-pub fn engine_of(name: &str) -> Result<String, EnvError> {
-    Ok(match canonical(name)? {
-        n if on_mujoco(n) => format!("MuJoCo {MUJOCO_VERSION}"),
-        "mountain-car" => "plain Rust".to_string(),
-        _ if cfg!(feature = "box2d") => format!("Box2D 2.3 (pybox2d {PYBOX2D_SOURCE_VERSION}'s C++ source)"),
-        _ => format!("rapier2d {RAPIER2D_VERSION}"),
-    })
-}
-
-/// The short name of `name` (its short name or its published id).
-pub fn canonical(name: &str) -> Result<&'static str, EnvError> {
-    ENVIRONMENTS.iter().find(|(short, id)| *short == name || *id == name).map(|(short, _)| *short).ok_or_else(|| {
-        EnvError::Unknown {
-            name: name.to_string(),
-            known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-        }
-    })
-}
-
 /// The physics engines BipedalWalker can run on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WalkerEngine {
@@ -336,50 +270,7 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
 
 /// Make one copy of `name` with `options`.
 pub fn make_with(name: &str, options: EnvOptions) -> Result<Box<dyn Env>, EnvError> {
-    #[cfg(feature = "mujoco")]
-    if let Some(body) = locomotion::Body::named(name) {
-        let options = locomotion::Options {
-            reset_noise: options.reset_noise,
-            exclude_current_positions: !options.include_positions,
-            contact_forces: !options.no_contact_forces,
-        };
-        return Ok(Box::new(locomotion::Locomotion::new(body, options)));
-    }
-    #[cfg(not(feature = "mujoco"))]
-    if let Some(short) = canonical(name).ok().filter(|n| on_mujoco(n)) {
-        return Err(EnvError::NotBuilt(format!(
-            "{short} runs on MuJoCo, which this build leaves out: run scripts/setup-mujoco.sh, then build with --features mujoco"
-        )));
-    }
-    match name {
-        #[cfg(feature = "mujoco")]
-        "hopper" | "Hopper-v3" => {
-            Ok(Box::new(hopper::Hopper::new(options.reset_noise.unwrap_or(hopper::DEFAULT_RESET_NOISE))))
-        }
-        "mountain-car" | "MountainCarContinuous-v0" => Ok(Box::new(MountainCarContinuous::new())),
-        "bipedal-walker" | "BipedalWalker-v3" => walker(false, options.walker_engine),
-        "bipedal-walker-hardcore" | "BipedalWalkerHardcore-v3" => walker(true, options.walker_engine),
-        _ => Err(EnvError::Unknown {
-            name: name.to_string(),
-            known: ENVIRONMENTS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-        }),
-    }
-}
-
-/// The walker on `engine`, or on this build's default engine (see [`WALKER_ENGINE`]).
-fn walker(hardcore: bool, engine: Option<WalkerEngine>) -> Result<Box<dyn Env>, EnvError> {
-    match engine {
-        Some(WalkerEngine::Rapier) => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
-        #[cfg(feature = "box2d")]
-        Some(WalkerEngine::Box2d) | None => Ok(Box::new(bipedal_walker::box2d::BipedalWalker::new(hardcore))),
-        #[cfg(not(feature = "box2d"))]
-        None => Ok(Box::new(bipedal_walker::BipedalWalker::new(hardcore))),
-        #[cfg(not(feature = "box2d"))]
-        Some(WalkerEngine::Box2d) => Err(EnvError::NotBuilt(
-            "the Box2D walker is not in this build: run scripts/setup-box2d.sh, then build with --features box2d"
-                .into(),
-        )),
-    }
+    EnvId::named(name)?.make(options)
 }
 
 /// The spec of the environment called `name`, without keeping a copy of it.
@@ -389,7 +280,7 @@ pub fn spec(name: &str) -> Result<EnvSpec, EnvError> {
 
 /// The spec of `name` made with `options` (whose observation they may change).
 pub fn spec_with(name: &str, options: EnvOptions) -> Result<EnvSpec, EnvError> {
-    Ok(make_with(name, options)?.spec().clone())
+    EnvId::named(name)?.spec(options)
 }
 
 #[cfg(all(test, not(feature = "mujoco")))]
@@ -418,13 +309,8 @@ mod engine_tests {
         assert!(locked("mujoco-rs").ends_with(&format!("+mj-{MUJOCO_VERSION}")));
         let setup = std::fs::read_to_string(format!("{root}/scripts/setup-box2d.sh")).unwrap();
         assert!(setup.contains(&format!("\"box2d=={PYBOX2D_SOURCE_VERSION}\"")));
-        assert_eq!(engine_of("Hopper-v3").unwrap(), "MuJoCo 3.17.0");
-        assert!(engine_of("bipedal-walker").unwrap().contains(if cfg!(feature = "box2d") {
-            "Box2D"
-        } else {
-            "rapier2d"
-        }));
-        assert!(engine_of("cartpole").is_err());
+        assert_eq!(EnvId::Hopper.engine(), "MuJoCo 3.17.0");
+        assert!(EnvId::BipedalWalker.engine().contains(if cfg!(feature = "box2d") { "Box2D" } else { "rapier2d" }));
     }
 
     #[test]

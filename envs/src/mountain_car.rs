@@ -25,13 +25,12 @@ impl MountainCarContinuous {
     pub fn new() -> Self {
         Self {
             spec: EnvSpec {
-                name: "mountain-car",
-                id: "MountainCarContinuous-v0",
+                env: crate::EnvId::MountainCar,
                 obs_low: vec![MIN_POSITION as f32, -MAX_SPEED as f32],
                 obs_high: vec![MAX_POSITION as f32, MAX_SPEED as f32],
                 act_low: vec![-1.0],
                 act_high: vec![1.0],
-                max_episode_steps: 999,
+                max_episode_steps: crate::EnvId::MountainCar.max_episode_steps(),
                 position_columns: vec![0],
             },
             position: -0.5,

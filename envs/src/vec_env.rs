@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::{make_with, Env, EnvError, EnvOptions, EnvSpec, SplitMix64, TimeLimit};
+use crate::{Env, EnvError, EnvId, EnvOptions, EnvSpec, SplitMix64, TimeLimit};
 
 /// The result of stepping every copy once.
 #[derive(Debug, Clone, Default)]
@@ -114,14 +114,14 @@ impl VecEnv {
         threads: usize,
         seed: u64,
     ) -> Result<Self, EnvError> {
-        Self::of_runs(name, options, &[seed], n, max_episode_steps, threads)
+        Self::of_runs(EnvId::named(name)?, options, &[seed], n, max_episode_steps, threads)
     }
 
     /// `n` copies for each of the runs of `seeds`, run by run (copy `i` of run p is copy
     /// `p·n + i`), stepped on `threads` threads: each run's copies step as a `VecEnv` of its
     /// seed alone would step them.
     pub fn of_runs(
-        name: &str,
+        env: EnvId,
         options: EnvOptions,
         seeds: &[u64],
         n: usize,
@@ -141,7 +141,7 @@ impl VecEnv {
             .iter()
             .flat_map(|&seed| (0..n as u64).map(move |index| (seed, index)))
             .map(|(seed, index)| {
-                let env = TimeLimit::new(make_with(name, options)?, max_episode_steps);
+                let env = TimeLimit::new(env.make(options)?, max_episode_steps);
                 Ok(Copy { env, seed, index, episode: 0, actions: Vec::new() })
             })
             .collect::<Result<Vec<_>, EnvError>>()?;
@@ -391,7 +391,7 @@ mod tests {
     #[test]
     fn runs_stepped_together_are_the_runs_stepped_alone() {
         let seeds = [4, 9, 5];
-        let mut together = VecEnv::of_runs("mountain-car", EnvOptions::default(), &seeds, 3, Some(30), 2).unwrap();
+        let mut together = VecEnv::of_runs(EnvId::MountainCar, EnvOptions::default(), &seeds, 3, Some(30), 2).unwrap();
         let mut alone: Vec<_> =
             seeds.iter().map(|&s| VecEnv::new("mountain-car", 3, Some(30), 1, s).unwrap()).collect();
         assert_eq!(together.len(), 9);

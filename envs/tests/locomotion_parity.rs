@@ -20,12 +20,12 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 }
 
 fn data(body: Body) -> serde_json::Value {
-    let name = body.definition().name;
+    let name = body.definition().env.name();
     let path = format!("{}/tests/data/{name}_parity.json", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let v: serde_json::Value = serde_json::from_str(&text).expect("parity data parses");
     assert_eq!(v["meta"]["mujoco"], "3.17.0");
-    assert_eq!(v["meta"]["env"], body.definition().id);
+    assert_eq!(v["meta"]["env"], body.definition().env.published_id());
     v
 }
 
@@ -76,11 +76,13 @@ fn replay(body: Body) {
 
 #[test]
 fn the_registry_names_the_suite_as_its_definitions_do() {
-    let names: Vec<&str> = BODIES.iter().map(|b| b.definition().name).collect();
-    assert_eq!(names, iterdiayn_envs::MUJOCO_SUITE);
-    let forces: Vec<&str> =
-        BODIES.iter().map(|b| b.definition()).filter(|d| d.contact != Contact::Ignored).map(|d| d.name).collect();
-    assert_eq!(forces, iterdiayn_envs::WITH_CONTACT_FORCES);
+    let envs: Vec<_> = BODIES.iter().map(|b| b.definition().env).collect();
+    assert_eq!(envs, iterdiayn_envs::EnvId::MUJOCO_SUITE);
+    for body in BODIES {
+        let d = body.definition();
+        assert_eq!(d.env.body(), Some(body), "{body:?}");
+        assert_eq!(d.env.has_contact_forces(), d.contact != Contact::Ignored, "{body:?}");
+    }
 }
 
 #[test]

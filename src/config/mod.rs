@@ -373,7 +373,7 @@ impl TrainConfig {
     /// The observation columns `--disc-features` chooses in `spec`'s observation (empty: all).
     pub fn disc_columns(&self, spec: &iterdiayn_envs::EnvSpec) -> Result<Vec<usize>> {
         let features = self.disc_features.clone().unwrap_or_default();
-        features.columns(spec.name, spec.obs_dim(), &spec.position_columns).map_err(Error::Config)
+        features.columns(spec.name(), spec.obs_dim(), &spec.position_columns).map_err(Error::Config)
     }
 
     /// The settings of this run's skill schedule.
@@ -390,6 +390,11 @@ impl TrainConfig {
             window: self.window(),
             threshold: self.threshold(),
         }
+    }
+
+    /// The environment `--env` names (its short name or published id).
+    pub fn env_id(&self) -> Result<iterdiayn_envs::EnvId> {
+        Ok(iterdiayn_envs::EnvId::named(&self.env)?)
     }
 
     /// The environment options these settings ask for.
@@ -549,9 +554,9 @@ impl TrainConfig {
         })
     }
 
-    /// The environment's own step limit (None for a name no environment of this build has).
+    /// The environment's own step limit (None for a name no environment has).
     fn own_step_limit(&self) -> Option<usize> {
-        iterdiayn_envs::spec(&self.env).ok().map(|s| s.max_episode_steps)
+        iterdiayn_envs::EnvId::named(&self.env).ok().map(|e| e.max_episode_steps())
     }
 }
 

@@ -103,17 +103,20 @@ impl TrainConfig {
     /// have none, are not asked to follow them).
     fn check_env_options(&self) -> Result<()> {
         // An unknown name is refused where the environment is made.
-        let Ok(env) = iterdiayn_envs::canonical(&self.env) else { return Ok(()) };
-        if self.exclude_current_positions.is_some() && !iterdiayn_envs::MUJOCO_SUITE.contains(&env) {
+        let Ok(env) = iterdiayn_envs::EnvId::named(&self.env) else { return Ok(()) };
+        let names = |envs: &mut dyn Iterator<Item = iterdiayn_envs::EnvId>, sep: &str| {
+            envs.map(|e| e.name()).collect::<Vec<_>>().join(sep)
+        };
+        if self.exclude_current_positions.is_some() && !env.in_mujoco_suite() {
             return Err(Error::Config(format!(
                 "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
-                iterdiayn_envs::MUJOCO_SUITE.join(", ")
+                names(&mut iterdiayn_envs::EnvId::MUJOCO_SUITE.into_iter(), ", ")
             )));
         }
-        if self.contact_forces.is_some() && !iterdiayn_envs::WITH_CONTACT_FORCES.contains(&env) {
+        if self.contact_forces.is_some() && !env.has_contact_forces() {
             return Err(Error::Config(format!(
                 "--contact-forces is an option of {}; {env} has no contact forces in its observation",
-                iterdiayn_envs::WITH_CONTACT_FORCES.join(" and ")
+                names(&mut iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.has_contact_forces()), " and ")
             )));
         }
         let features = self.disc_features.clone().unwrap_or_default();

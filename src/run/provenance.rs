@@ -105,7 +105,7 @@ impl Provenance {
             commit: env!("ITERDIAYN_COMMIT").into(),
             dirty: env!("ITERDIAYN_DIRTY").into(),
             features: features(),
-            engine: iterdiayn_envs::engine_of(env).unwrap_or_else(|_| UNKNOWN.into()),
+            engine: iterdiayn_envs::EnvId::named(env).map_or_else(|_| UNKNOWN.into(), |e| e.engine()),
             device: device.into(),
             products: products_of(device),
             processor: processor(),
@@ -151,7 +151,7 @@ impl Provenance {
     /// naming both engines when its record says another made its environment.
     pub fn check_resume(dir: &Path, env: &str) -> Result<()> {
         let now = Provenance {
-            engine: iterdiayn_envs::engine_of(env).unwrap_or_else(|_| UNKNOWN.into()),
+            engine: iterdiayn_envs::EnvId::named(env).map_or_else(|_| UNKNOWN.into(), |e| e.engine()),
             features: features(),
             ..Provenance::default()
         };

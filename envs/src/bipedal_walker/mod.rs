@@ -32,24 +32,19 @@ pub const FINISH_X: f32 = gym::FINISH_X as f32;
 /// BipedalWalker-v3's (or with `hardcore`, BipedalWalkerHardcore-v3's) spec, whichever engine
 /// runs it.
 pub(crate) fn spec(hardcore: bool) -> EnvSpec {
-    let (name, id) = if hardcore {
-        ("bipedal-walker-hardcore", "BipedalWalkerHardcore-v3")
-    } else {
-        ("bipedal-walker", "BipedalWalker-v3")
-    };
     let pi = std::f32::consts::PI;
     let mut obs_low = vec![-pi, -5.0, -5.0, -5.0, -pi, -5.0, -pi, -5.0, -0.0, -pi, -5.0, -pi, -5.0, -0.0];
     let mut obs_high = vec![pi, 5.0, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0];
     obs_low.extend([-1.0; 10]);
     obs_high.extend([1.0; 10]);
+    let env = if hardcore { crate::EnvId::BipedalWalkerHardcore } else { crate::EnvId::BipedalWalker };
     EnvSpec {
-        name,
-        id,
+        env,
         obs_low,
         obs_high,
         act_low: vec![-1.0; ACT_DIM],
         act_high: vec![1.0; ACT_DIM],
-        max_episode_steps: if hardcore { 2000 } else { 1600 },
+        max_episode_steps: env.max_episode_steps(),
         position_columns: Vec::new(),
     }
 }

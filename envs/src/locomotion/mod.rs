@@ -14,9 +14,6 @@ pub use suite::{Body, Contact, Definition, Health, Plane, Progress, VelocityNois
 
 use crate::{Env, EnvSpec, Part, Scene, Shape, SplitMix64, Step};
 
-/// Gymnasium's step limit for every environment of the suite.
-pub const MAX_EPISODE_STEPS: usize = 1000;
-
 /// The options skill-discovery work changes (Gymnasium's keyword arguments of the same names).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
@@ -86,13 +83,12 @@ impl Locomotion {
         }
         let range = model.actuator_ctrlrange();
         let spec = EnvSpec {
-            name: def.name,
-            id: def.id,
+            env: def.env,
             obs_low: vec![f32::NEG_INFINITY; obs_dim],
             obs_high: vec![f32::INFINITY; obs_dim],
             act_low: range.iter().map(|r| r[0] as f32).collect(),
             act_high: range.iter().map(|r| r[1] as f32).collect(),
-            max_episode_steps: MAX_EPISODE_STEPS,
+            max_episode_steps: def.env.max_episode_steps(),
             position_columns: match (skipped, def.plane) {
                 (0, Plane::Side) => vec![0],
                 (0, Plane::Top) => vec![0, 1],

@@ -1,6 +1,8 @@
 //! The five `-v5` definitions: each environment's constants as Gymnasium 1.x's `*_v5.py` sets
 //! them (frame skip, reward weights, health rules, reset noise) and its model.
 
+use crate::EnvId;
+
 /// One of the suite's bodies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Body {
@@ -98,10 +100,8 @@ pub enum Plane {
 /// One environment's definition.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Definition {
-    /// The short name (`--env`).
-    pub name: &'static str,
-    /// Gymnasium's id.
-    pub id: &'static str,
+    /// Which environment of the registry it is (its names).
+    pub env: EnvId,
     /// The model.
     pub xml: &'static str,
     /// The total mass the bodies' masses and inertias are scaled to once the model is compiled
@@ -142,8 +142,7 @@ impl Body {
     pub fn definition(self) -> Definition {
         match self {
             Body::HalfCheetah => Definition {
-                name: "half-cheetah",
-                id: "HalfCheetah-v5",
+                env: EnvId::HalfCheetah,
                 xml: include_str!("../../assets/half_cheetah.xml"),
                 total_mass: Some(14.0),
                 frame_skip: 5,
@@ -162,8 +161,7 @@ impl Body {
                 far_bodies: &[2, 3, 4],
             },
             Body::Ant => Definition {
-                name: "ant",
-                id: "Ant-v5",
+                env: EnvId::Ant,
                 xml: include_str!("../../assets/ant.xml"),
                 total_mass: None,
                 frame_skip: 5,
@@ -182,8 +180,7 @@ impl Body {
                 far_bodies: &[],
             },
             Body::Walker2d => Definition {
-                name: "walker2d",
-                id: "Walker2d-v5",
+                env: EnvId::Walker2d,
                 xml: include_str!("../../assets/walker2d.xml"),
                 total_mass: None,
                 frame_skip: 4,
@@ -202,8 +199,7 @@ impl Body {
                 far_bodies: &[5, 6, 7],
             },
             Body::Swimmer => Definition {
-                name: "swimmer",
-                id: "Swimmer-v5",
+                env: EnvId::Swimmer,
                 xml: include_str!("../../assets/swimmer.xml"),
                 total_mass: None,
                 frame_skip: 4,
@@ -222,8 +218,7 @@ impl Body {
                 far_bodies: &[],
             },
             Body::Humanoid => Definition {
-                name: "humanoid",
-                id: "Humanoid-v5",
+                env: EnvId::Humanoid,
                 xml: include_str!("../../assets/humanoid.xml"),
                 total_mass: None,
                 frame_skip: 5,
@@ -242,13 +237,5 @@ impl Body {
                 far_bodies: &[],
             },
         }
-    }
-
-    /// The body a short name or Gymnasium id names.
-    pub fn named(name: &str) -> Option<Body> {
-        BODIES.into_iter().find(|b| {
-            let d = b.definition();
-            d.name == name || d.id == name
-        })
     }
 }
