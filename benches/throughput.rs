@@ -18,10 +18,10 @@ use iterdiayn_gpu::backend::CpuBackend;
 mod fixture;
 #[cfg(feature = "burn")]
 use fixture::update_fixture;
-use iterdiayn_gpu::commands::bench::warmed_trainer;
 use iterdiayn_gpu::config::{Method, TrainConfig};
 use iterdiayn_gpu::rng::{self, RngKey, Stream};
 use iterdiayn_gpu::run::RunDir;
+use iterdiayn_gpu::train::measure::warmed_trainer;
 use iterdiayn_gpu::train::Trainer;
 
 /// The paper's sizes: Hopper's 11 observations, 15 skills, 3 actions, hidden 300, batch 256.

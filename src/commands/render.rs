@@ -46,12 +46,35 @@ pub fn play(env: &mut dyn Env, seed: u64, path: &Path, mut act: impl FnMut(&[f32
     }
 }
 
+/// Which of a run's skills [`render_run`] plays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Skills {
+    /// One skill.
+    One(usize),
+    /// Every skill the run ended with, and a contact sheet of them all.
+    All,
+}
+
 /// `iterdiayn-gpu render`.
 pub fn render(args: &RenderArgs) -> Result<()> {
     if let Some(steps) = args.max_episode_steps {
         crate::bounds::check("--max-episode-steps", steps as u64)?;
     }
-    let dir = &args.run;
+    let skills = match (args.skill, args.all_skills) {
+        (Some(k), _) => Skills::One(k),
+        (None, true) => Skills::All,
+        (None, false) => return Err(Error::Config("give --skill K or --all-skills".into())),
+    };
+    render_run(&args.run, skills, &args.out, args.seed, args.max_episode_steps)
+}
+
+/// Play `skills` of the run in `dir` from its latest checkpoint with mean actions, each episode
+/// from `seed` and cut at `max_episode_steps` (default: the run's own; checked by the caller),
+/// into a GIF per skill in `out` (and a contact sheet where all are played).
+pub fn render_run(dir: &Path, skills: Skills, out: &Path, seed: u64, max_episode_steps: Option<usize>) -> Result<()> {
+    if let Some(steps) = max_episode_steps {
+        crate::bounds::check("--max-episode-steps", steps as u64)?;
+    }
     if !dir.join(names::CONFIG).exists() {
         return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));
     }
@@ -59,42 +82,41 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let be = CpuBackend::<f32>::new();
     let (agent, state) = checkpoint::load(&be, dir)?;
     let n = state.n_skills;
-    let skills: Vec<usize> = match args.skill {
-        None if !args.all_skills => return Err(Error::Config("give --skill K or --all-skills".into())),
-        Some(k) if k >= n => {
+    let played: Vec<usize> = match skills {
+        Skills::One(k) if k >= n => {
             return Err(Error::Config(format!(
                 "--skill {k} is not a skill of this run, which ended with {n} (0 to {})",
                 n - 1
             )))
         }
-        Some(k) => vec![k],
-        None => (0..n).collect(),
+        Skills::One(k) => vec![k],
+        Skills::All => (0..n).collect(),
     };
-    std::fs::create_dir_all(&args.out).map_err(Error::io("create", &args.out))?;
+    std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
     let inner = iterdiayn_envs::make_with(&cfg.env, cfg.env_options())?;
-    let mut env = TimeLimit::new(inner, args.max_episode_steps.or(cfg.max_episode_steps));
+    let mut env = TimeLimit::new(inner, max_episode_steps.or(cfg.max_episode_steps));
     let spec = env.spec().clone();
     let od = spec.obs_dim();
     let mut rows = Vec::new();
-    for &k in &skills {
+    for &k in &played {
         let z = be.upload(&[k as f32], [1, 1, 1]);
-        let path = args.out.join(format!("skill-{k}.gif"));
-        let played = play(&mut env, args.seed, &path, |obs, a| {
+        let path = out.join(format!("skill-{k}.gif"));
+        let episode = play(&mut env, seed, &path, |obs, a| {
             let mean = be.download(&agent.act_mean(&be, &be.upload(obs, [1, 1, od]), &z));
             a.copy_from_slice(&spec.scale_actions(&mean));
         })?;
         println!(
             "skill {k}: return {:.2}, length {}, x {:.2}: {} ({} frames)",
-            played.ret,
-            played.length,
-            played.x,
+            episode.ret,
+            episode.length,
+            episode.x,
             path.display(),
-            played.video.frames
+            episode.video.frames
         );
-        rows.push((format!("skill {k}\nreturn {:.1}\nx {:.2}", played.ret, played.x), played.video));
+        rows.push((format!("skill {k}\nreturn {:.1}\nx {:.2}", episode.ret, episode.x), episode.video));
     }
-    if args.all_skills {
-        let sheet = args.out.join("contact-sheet.png");
+    if skills == Skills::All {
+        let sheet = out.join("contact-sheet.png");
         let refs: Vec<(String, &Recorded)> = rows.iter().map(|(l, v)| (l.clone(), v)).collect();
         render::contact_sheet(&refs, 8, &sheet)?;
         println!("contact sheet: {}", sheet.display());

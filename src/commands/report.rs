@@ -5,7 +5,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::cli::{RenderArgs, ReportArgs};
+use super::render;
+use crate::cli::ReportArgs;
 use crate::error::{Error, Result};
 use crate::results::table;
 use crate::run::names;
@@ -80,15 +81,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         let has_checkpoint = dir.join(names::CHECKPOINT_WEIGHTS).exists();
         if !args.no_videos && has_checkpoint {
             let rel = PathBuf::from("videos").join(format!("{i}-{name}"));
-            let render = RenderArgs {
-                run: dir.clone(),
-                skill: None,
-                all_skills: true,
-                out: out.join(&rel),
-                seed: args.seed,
-                max_episode_steps: args.max_episode_steps,
-            };
-            crate::commands::render::render(&render)?;
+            render::render_run(dir, render::Skills::All, &out.join(&rel), args.seed, args.max_episode_steps)?;
             let _ = writeln!(
                 page,
                 "<p><img src=\"{}\" alt=\"contact sheet of {}\"></p>\n<div class=\"skills\">",

@@ -18,6 +18,7 @@ pub use crate::schedule::{Method, Rules};
 mod files;
 pub mod roles;
 mod validate;
+pub use validate::Pool;
 
 /// What a transition cut by the step limit stores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

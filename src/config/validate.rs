@@ -3,15 +3,27 @@
 use super::{DiscFeatures, Method, Rules, TrainConfig};
 use crate::error::{Error, Result};
 
+/// The runs whose copies one pool of `--env-threads` steps, against which the threads are
+/// checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pool {
+    /// The settings' own `--runs`.
+    Own,
+    /// This many runs side by side (a grid's pass; each run's own `runs` is 1).
+    SharedBy(usize),
+    /// Not known here (a grid's run resumed alone counts the copies of its whole pass): the
+    /// threads are not checked against the copies.
+    Unknown,
+}
+
 impl TrainConfig {
     /// Check every value; the error is one sentence naming the flag.
     pub fn validate(&self) -> Result<()> {
-        self.validate_beside(self.runs)
+        self.validate_in(Pool::Own)
     }
 
-    /// [`TrainConfig::validate`] for one of `side_by_side` runs that step their copies on one
-    /// pool of `--env-threads` (a grid's run, whose own `runs` is 1).
-    pub fn validate_beside(&self, side_by_side: usize) -> Result<()> {
+    /// [`TrainConfig::validate`] for a run whose copies step on `pool`.
+    pub fn validate_in(&self, pool: Pool) -> Result<()> {
         let bad = |msg: String| Err(Error::Config(msg));
         let last_seed = self.seed.saturating_add(self.runs.saturating_sub(1) as u64);
         let flag = if self.runs > 1 { "--seed (with --runs, the last run's seed)" } else { "--seed" };
@@ -88,7 +100,12 @@ impl TrainConfig {
         if n0 > self.max_skills {
             return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
         }
-        let copies = self.envs.saturating_mul(side_by_side.max(self.runs));
+        let side_by_side = match pool {
+            Pool::Own => self.runs,
+            Pool::SharedBy(n) => n.max(self.runs),
+            Pool::Unknown => usize::MAX,
+        };
+        let copies = self.envs.saturating_mul(side_by_side);
         if self.env_threads > copies {
             return bad(format!(
                 "--env-threads {} is more than the {copies} environment copies there are to step; give at most that (0: one per core)",

@@ -2,6 +2,7 @@
 //! iteration, and the skill schedule at each finished round; its checkpoints and its resume.
 //! The loop that drives it, writes its run directories and stops it lives in [`session`].
 
+pub mod measure;
 mod session;
 pub mod source;
 
@@ -14,7 +15,7 @@ use crate::algo::{Agent, AgentConfig, Skills, UpdateStats};
 use crate::backend::Backend;
 pub use crate::collect::RunIteration;
 use crate::collect::{action_spread, RunState, Seen};
-use crate::config::{Method, Rules, TrainConfig};
+use crate::config::{Method, Pool, Rules, TrainConfig};
 use crate::error::{Error, Result};
 use crate::replay::{Layout, Replay};
 use crate::rng::{Seeds, Stream};
@@ -115,7 +116,7 @@ impl<B: Backend> Trainer<B> {
         let first = runs.first().ok_or_else(|| Error::Config("no run to train".into()))?;
         let cfg = &TrainConfig { runs: runs.len(), ..first.clone() };
         for run in &runs {
-            run.validate_beside(runs.len())?;
+            run.validate_in(Pool::SharedBy(runs.len()))?;
             if run.runs != 1 || run.shared_part() != first.shared_part() {
                 return Err(Error::Config(format!(
                     "a run of seed {} differs from the others in settings that runs side by side share",
@@ -178,7 +179,7 @@ impl<B: Backend> Trainer<B> {
     pub fn resume(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<(Self, ResumeState)> {
         let cfg = &cfg.in_force();
         // A grid's run may count --env-threads for the copies of its whole pass.
-        cfg.validate_beside(usize::MAX)?;
+        cfg.validate_in(Pool::Unknown)?;
         let loaded = checkpoint::load_with(&be, dir, &["envs.actions"])?;
         let bad =
             |why: String| Error::Checkpoint(format!("the checkpoint in {} cannot be resumed: {why}", dir.display()));

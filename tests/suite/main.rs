@@ -20,6 +20,7 @@ mod gpu;
 mod gradients;
 mod grid;
 mod hostile;
+mod layout;
 mod learning;
 mod locomotion;
 mod methods;
