@@ -67,7 +67,7 @@ fn paper_config(runs: usize) -> TrainConfig {
     // 16 copies a run: the same updates per environment step as one copy, and a first batch
     // after 16 iterations rather than 256.
     TrainConfig {
-        env: PAPER_ENV.into(),
+        env: PAPER_ENV.parse().expect("a known environment"),
         envs: 16,
         method: Method::Baseline,
         skills: SKILLS,

@@ -93,7 +93,7 @@ pub fn select<B: Backend>(
     let evals = eval::evaluate(
         be,
         agent,
-        &cfg.env,
+        cfg.env.name(),
         cfg.env_options(),
         cfg.episode_limit(),
         skills,

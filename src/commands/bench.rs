@@ -127,7 +127,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let (device, why) = device::resolve(args.device)?;
     let threads = if args.env_threads == 0 { crate::cores() } else { args.env_threads };
     let cfg = TrainConfig {
-        env: args.env.clone(),
+        env: iterdiayn_envs::EnvId::named(&args.env)?,
         envs: args.envs,
         // No more threads than copies (a train run refuses more).
         env_threads: threads.min(args.envs.saturating_mul(args.runs)).max(1),

@@ -47,7 +47,7 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                 }
             };
             // A bad environment name is caught before anything is written (each made once).
-            let envs: std::collections::BTreeSet<&str> = planned.runs.iter().map(|r| r.config.env.as_str()).collect();
+            let envs: std::collections::BTreeSet<&str> = planned.runs.iter().map(|r| r.config.env.name()).collect();
             for env in envs {
                 iterdiayn_envs::spec(env)?;
             }

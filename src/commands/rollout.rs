@@ -54,7 +54,7 @@ impl Trained {
             )));
         }
         let skill = be.upload(&[skill as f32], [1, 1, 1]);
-        Ok(Self { be, agent, skill, env: state.config.env.clone(), options: state.config.env_options() })
+        Ok(Self { be, agent, skill, env: state.config.env.name().to_string(), options: state.config.env_options() })
     }
 
     /// The action in [-1, 1] at `obs`: the mean, or sampled with the noise at position `at` of

@@ -22,8 +22,8 @@ pub fn train(args: &TrainArgs) -> Result<()> {
 /// and `finetune` once it has set the fine-tune up).
 pub(crate) fn start(cfg: &TrainConfig) -> Result<()> {
     cfg.validate()?;
-    // Catch a bad environment name before anything is written.
-    iterdiayn_envs::spec(&cfg.env)?;
+    // Catch an environment this build lacks before anything is written.
+    cfg.env.spec(cfg.env_options())?;
     let (device, why) = device::resolve(cfg.device)?;
     check_memory(cfg)?;
     let paths = run::run_dirs(cfg);
@@ -69,7 +69,7 @@ pub(crate) fn train_fresh(
 /// Memory the run needs for its replay buffer, networks and environment copies, in bytes, by
 /// part. The copies' share is an upper estimate (a MuJoCo model and data, or a rapier world).
 fn memory_needed(cfg: &TrainConfig) -> Result<[(&'static str, f64); 3]> {
-    let spec = iterdiayn_envs::spec_with(&cfg.env, cfg.env_options())?;
+    let spec = cfg.env.spec(cfg.env_options())?;
     let (o, a, k, h) = (spec.obs_dim() as f64, spec.act_dim() as f64, cfg.max_skills as f64, cfg.hidden as f64);
     let disc_in = cfg.agent_config(&spec)?.disc_width() as f64;
     let runs = cfg.runs as f64;
@@ -137,7 +137,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             dir.display()
         )));
     }
-    crate::run::provenance::Provenance::check_resume(dir, &cfg.env)?;
+    crate::run::provenance::Provenance::check_resume(dir, cfg.env)?;
     let (device, why) = device::resolve(cfg.device)?;
     eprintln!("device: {why}");
     signals::install();

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use iterdiayn_envs::EnvId;
 use serde::{Deserialize, Serialize};
 
 pub use crate::algo::features::DiscFeatures;
@@ -183,13 +184,28 @@ pub fn env_options(
     }
 }
 
+/// `--env` in `config.toml`: the environment's short name (its published id is read too).
+mod env_name {
+    use iterdiayn_envs::EnvId;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(env: &EnvId, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(env.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<EnvId, D::Error> {
+        EnvId::named(&String::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
 /// Every setting of a training run.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
     /// Environment to train on (`--help` lists those of this build).
     #[arg(long, default_value = "bipedal-walker")]
-    pub env: String,
+    #[serde(with = "env_name")]
+    pub env: EnvId,
     /// Environment copies stepped in parallel.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
@@ -393,11 +409,6 @@ impl TrainConfig {
         }
     }
 
-    /// The environment `--env` names (its short name or published id).
-    pub fn env_id(&self) -> Result<iterdiayn_envs::EnvId> {
-        Ok(iterdiayn_envs::EnvId::named(&self.env)?)
-    }
-
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
         env_options(self.reset_noise, self.exclude_current_positions, self.contact_forces)
@@ -442,10 +453,7 @@ impl TrainConfig {
         match self.time_limit() {
             TimeLimits::Bootstrap => false,
             TimeLimits::Done => true,
-            TimeLimits::Env => {
-                let own = self.own_step_limit().unwrap_or(usize::MAX);
-                self.episode_limit().is_none_or(|limit| limit >= own)
-            }
+            TimeLimits::Env => self.episode_limit().is_none_or(|limit| limit >= self.env.max_episode_steps()),
         }
     }
 
@@ -537,7 +545,7 @@ impl TrainConfig {
             replay_draw: Some(self.replay_draw()),
             window: Some(self.window()),
             threshold: Some(self.threshold()),
-            max_episode_steps: self.episode_limit().or_else(|| self.own_step_limit()),
+            max_episode_steps: Some(self.episode_limit().unwrap_or(self.env.max_episode_steps())),
             ..self.clone()
         }
     }
@@ -548,16 +556,8 @@ impl TrainConfig {
     pub fn episode_limit(&self) -> Option<usize> {
         self.max_episode_steps.or(match self.rules {
             Rules::Paper => None,
-            Rules::Reference => {
-                let own = self.own_step_limit().unwrap_or(REFERENCE_EPISODE_CAP);
-                Some(own.min(REFERENCE_EPISODE_CAP))
-            }
+            Rules::Reference => Some(self.env.max_episode_steps().min(REFERENCE_EPISODE_CAP)),
         })
-    }
-
-    /// The environment's own step limit (None for a name no environment has).
-    fn own_step_limit(&self) -> Option<usize> {
-        iterdiayn_envs::EnvId::named(&self.env).ok().map(|e| e.max_episode_steps())
     }
 }
 

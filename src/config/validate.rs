@@ -119,8 +119,7 @@ impl TrainConfig {
     /// features only where the observation holds them (and the published code's rules, which
     /// have none, are not asked to follow them).
     fn check_env_options(&self) -> Result<()> {
-        // An unknown name is refused where the environment is made.
-        let Ok(env) = iterdiayn_envs::EnvId::named(&self.env) else { return Ok(()) };
+        let env = self.env;
         let names = |envs: &mut dyn Iterator<Item = iterdiayn_envs::EnvId>, sep: &str| {
             envs.map(|e| e.name()).collect::<Vec<_>>().join(sep)
         };
@@ -144,7 +143,7 @@ impl TrainConfig {
         }
         if features != DiscFeatures::All {
             // Where the environment cannot be built here, making it says so later.
-            if let Ok(spec) = iterdiayn_envs::spec_with(&self.env, self.env_options()) {
+            if let Ok(spec) = self.env.spec(self.env_options()) {
                 self.disc_columns(&spec)?;
             }
         }

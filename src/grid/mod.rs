@@ -475,7 +475,7 @@ mod tests {
 
     #[test]
     fn a_grid_is_every_combination_with_seeds_innermost() {
-        let base = TrainConfig { env: "mountain-car".into(), ..TrainConfig::default() };
+        let base = TrainConfig { env: iterdiayn_envs::EnvId::MountainCar, ..TrainConfig::default() };
         let sweeps = ["threshold=0.5,0.7".to_string()];
         let grid = Grid::plan(&request(&base, &[Method::Diverse1, Method::Naive], &sweeps)).unwrap();
         let dirs: Vec<&str> = grid.runs.iter().map(|r| r.dir.as_str()).collect();
@@ -494,7 +494,7 @@ mod tests {
         assert_eq!(grid.notes, ["naive ignores --threshold: its runs are trained once, not once per value"]);
         let run = &grid.runs[3];
         assert_eq!((run.config.method, run.config.seed, run.config.threshold), (Method::Diverse1, 1, Some(0.7)));
-        assert_eq!(run.config.env, "mountain-car");
+        assert_eq!(run.config.env, iterdiayn_envs::EnvId::MountainCar);
         assert!(grid.runs.iter().all(|r| r.config.shared_part() == grid.first().shared_part()));
         // Four runs per task: 6 runs make tasks of 4 and 2.
         let grid = Grid { runs_per_task: 4, ..grid };

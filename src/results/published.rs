@@ -86,7 +86,7 @@ pub fn load(dir: &Path) -> Result<PublishedRun> {
     let d = TrainConfig::default();
     let n_skills = count("n_skills")?;
     let cfg = TrainConfig {
-        env: env.to_string(),
+        env: iterdiayn_envs::EnvId::named(env)?,
         envs: 1,
         method,
         rules: Rules::Reference,
@@ -173,7 +173,7 @@ mod tests {
         let dir =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/reproduction/published/bipedal-walker/diverse2__seed-1");
         let run = load(&dir).unwrap();
-        assert_eq!((run.cfg.env.as_str(), run.cfg.method, run.cfg.seed), ("bipedal-walker", Method::Diverse2, 1));
+        assert_eq!((run.cfg.env.name(), run.cfg.method, run.cfg.seed), ("bipedal-walker", Method::Diverse2, 1));
         assert_eq!((run.cfg.max_skills, run.cfg.buffer_size, run.cfg.threshold), (20, 1_000_000, Some(0.05)));
         assert_eq!((run.cfg.window, run.cfg.min_rounds_mult, run.cfg.max_episode_steps), (Some(30), 1.0, Some(1000)));
         assert_eq!(run.provenance.program, PUBLISHED);

@@ -401,7 +401,7 @@ fn check_fits(state: &CheckpointState) -> std::result::Result<(), String> {
     if state.n_skills < 1 || state.n_skills > cfg.max_skills {
         return Err(format!("it has {} skills active, outside 1..={} (--max-skills)", state.n_skills, cfg.max_skills));
     }
-    let spec = iterdiayn_envs::spec_with(&cfg.env, cfg.env_options()).map_err(|e| e.to_string())?;
+    let spec = cfg.env.spec(cfg.env_options()).map_err(|e| e.to_string())?;
     if cfg.disc_columns(&spec).ok().as_ref() != Some(&agent.disc_columns) {
         return Err("its discriminator's features are not those its settings choose".into());
     }

@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use iterdiayn_envs::EnvId;
 use serde::{Deserialize, Serialize};
 
 use super::names;
@@ -99,13 +100,13 @@ fn processor() -> String {
 
 impl Provenance {
     /// What makes a run of `env` on `device` in this build, now.
-    pub fn now(env: &str, device: &str) -> Self {
+    pub fn now(env: EnvId, device: &str) -> Self {
         Self {
             program: format!("iterdiayn-gpu {}", env!("CARGO_PKG_VERSION")),
             commit: env!("ITERDIAYN_COMMIT").into(),
             dirty: env!("ITERDIAYN_DIRTY").into(),
             features: features(),
-            engine: iterdiayn_envs::EnvId::named(env).map_or_else(|_| UNKNOWN.into(), |e| e.engine()),
+            engine: env.engine(),
             device: device.into(),
             products: products_of(device),
             processor: processor(),
@@ -149,12 +150,8 @@ impl Provenance {
 
     /// Whether the run in `dir` (of environment `env`) can be resumed by this build: an error
     /// naming both engines when its record says another made its environment.
-    pub fn check_resume(dir: &Path, env: &str) -> Result<()> {
-        let now = Provenance {
-            engine: iterdiayn_envs::EnvId::named(env).map_or_else(|_| UNKNOWN.into(), |e| e.engine()),
-            features: features(),
-            ..Provenance::default()
-        };
+    pub fn check_resume(dir: &Path, env: EnvId) -> Result<()> {
+        let now = Provenance { engine: env.engine(), features: features(), ..Provenance::default() };
         Self::load(dir)?.resumable_on(&now).map_err(|why| {
             Error::Checkpoint(format!("the checkpoint in {} cannot be resumed on this build: {why}", dir.display()))
         })
@@ -196,7 +193,7 @@ mod tests {
     fn a_record_reads_back_and_an_older_run_reads_as_unknown() {
         let dir = tempfile::tempdir().unwrap();
         assert_eq!(Provenance::load(dir.path()).unwrap(), Provenance::default());
-        let now = Provenance::now("mountain-car", "cpu (2 GEMM threads, avx2 products)");
+        let now = Provenance::now(EnvId::MountainCar, "cpu (2 GEMM threads, avx2 products)");
         assert_eq!((now.engine.as_str(), now.products.as_str()), ("plain Rust", "cpu avx2"));
         assert_eq!(products_of("gpu (NVIDIA H100 80GB HBM3, Vulkan, DiscreteGpu)"), "gpu NVIDIA H100 80GB HBM3");
         assert!(now.program.starts_with("iterdiayn-gpu "));

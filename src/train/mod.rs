@@ -128,7 +128,7 @@ impl<B: Backend> Trainer<B> {
         // A grid's pass may hold fewer copies than --env-threads, which counts the whole grid's.
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs * runs.len()) };
         let seeds: Vec<u64> = runs.iter().map(|r| r.cfg.seed).collect();
-        let venv = VecEnv::of_runs(cfg.env_id()?, cfg.env_options(), &seeds, cfg.envs, cfg.episode_limit(), threads)?;
+        let venv = VecEnv::of_runs(cfg.env, cfg.env_options(), &seeds, cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: cfg.finetune.is_some() };
         let seeds = Seeds::of(&seeds);
@@ -191,7 +191,7 @@ impl<B: Backend> Trainer<B> {
         let run = RunState::restored(cfg.clone(), resume.run.clone()).map_err(bad)?;
         let threads = if cfg.env_threads == 0 { crate::cores() } else { cfg.env_threads.min(cfg.envs) };
         let mut venv =
-            VecEnv::of_runs(cfg.env_id()?, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.episode_limit(), threads)?;
+            VecEnv::of_runs(cfg.env, cfg.env_options(), &[cfg.seed], cfg.envs, cfg.episode_limit(), threads)?;
         let spec = venv.spec().clone();
         let layout = Layout { obs_dim: spec.obs_dim(), act_dim: spec.act_dim(), reward: cfg.finetune.is_some() };
         if loaded.agent.cfg != cfg.agent_config(&spec)? {

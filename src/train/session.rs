@@ -28,9 +28,9 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
     assert_eq!(dirs.len(), runs.len(), "one run directory per run");
     let t = Trainer::of_runs(runs, be)?;
     for (dir, run) in dirs.iter_mut().zip(&t.runs) {
-        let made = Provenance::now(&run.cfg.env, &t.be.name());
+        let made = Provenance::now(run.cfg.env, &t.be.name());
         made.write(&dir.path)?;
-        let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env, "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len(), "provenance": made });
+        let start = json!({ "event": "start", "device": t.be.name(), "env": run.cfg.env.name(), "envs": run.cfg.envs, "method": run.cfg.method, "runs_side_by_side": t.runs.len(), "provenance": made });
         dir.log(&start)?;
     }
     run_loop(t, dirs)
@@ -41,8 +41,8 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
 /// run would have written had it never stopped.
 pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
     // Another engine is another simulation: say so before its episodes in flight fail to replay.
-    Provenance::check_resume(dir, &cfg.env)?;
-    let made = Provenance::now(&cfg.env, &be.name());
+    Provenance::check_resume(dir, cfg.env)?;
+    let made = Provenance::now(cfg.env, &be.name());
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
     if state.run.rounds >= cfg.episodes {
         return Err(Error::Config(format!(

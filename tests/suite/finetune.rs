@@ -240,7 +240,11 @@ fn bad_sources_and_skills_get_one_sentence() {
     };
     refused(&["--skill", "3", "--out", o], "skill 3 is not active");
     refused(&["--skill", "three", "--out", o], "neither a skill number nor 'best'");
-    refused(&["--skill", "0", "--env", "pendulum", "--out", o], "a fine-tune trains on its source run's environment");
+    refused(
+        &["--skill", "0", "--env", "bipedal-walker", "--out", o],
+        "a fine-tune trains on its source run's environment",
+    );
+    refused(&["--skill", "0", "--env", "pendulum", "--out", o], "unknown environment 'pendulum'");
     refused(&["--skill", "0", "--hidden", "8", "--out", o], "--hidden cannot change");
     refused(&["--skill", "best", "--select-episodes", "0", "--out", o], "--select-episodes must be at least 1");
     // A bad count is refused before any skill is played to choose the best.

@@ -685,7 +685,12 @@ fn a_checkpoint_loaded_on_the_gpu_keeps_its_groups_and_continues_the_run() {
     agent.update(&gpu, &replay.sample(&gpu, 64), &counts);
     let state = CheckpointState {
         format: checkpoint::FORMAT,
-        config: TrainConfig { env: "bipedal-walker".into(), hidden: 32, max_skills: 15, ..TrainConfig::default() },
+        config: TrainConfig {
+            env: iterdiayn_envs::EnvId::BipedalWalker,
+            hidden: 32,
+            max_skills: 15,
+            ..TrainConfig::default()
+        },
         agent: agent.cfg.clone(),
         n_skills: 15,
         rounds: 0,
@@ -778,7 +783,7 @@ fn bench_times_kernels_on_the_gpu() {
 fn a_training_iteration_waits_for_the_device_twice_and_submits_its_updates_once() {
     let gpu = gpu();
     let cfg = TrainConfig {
-        env: "mountain-car".into(),
+        env: iterdiayn_envs::EnvId::MountainCar,
         envs: 4,
         skills: 3,
         max_skills: 3,

@@ -91,7 +91,7 @@ fn ours_beside(published_dir: &Path, dir: &Path, engine: &str) {
     std::fs::write(dir.join("config.toml"), run.cfg.to_toml()).unwrap();
     std::fs::write(dir.join("schedule.csv"), "episode,n_before,n_after\n1,2,3\n").unwrap();
     let made =
-        Provenance { engine: engine.into(), ..Provenance::now(&run.cfg.env, "cpu (2 GEMM threads, avx2 products)") };
+        Provenance { engine: engine.into(), ..Provenance::now(run.cfg.env, "cpu (2 GEMM threads, avx2 products)") };
     made.write(dir).unwrap();
     let k = run.cfg.max_skills;
     let cols: String = (0..k).map(|i| format!(",max_return_{i}")).collect();

@@ -76,7 +76,7 @@ fn a_resumed_run_shows_each_step_once_in_tensorboard() {
 fn hand_made_run(dir: &Path, method: Method, seed: u64, rows: &[(usize, f64, f64, f64, [&str; 3])]) {
     std::fs::create_dir_all(dir).unwrap();
     let cfg = TrainConfig {
-        env: "mountain-car".into(),
+        env: iterdiayn_envs::EnvId::MountainCar,
         method,
         seed,
         max_skills: 3,

@@ -170,7 +170,7 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, policy: Policy, seed: u64)
     let cfg = &state.config;
     let skills = cfg.skill_count(state.n_skills);
     let evals =
-        evaluate(&be, &agent, &cfg.env, cfg.env_options(), cfg.episode_limit(), skills, episodes, policy, seed)?;
+        evaluate(&be, &agent, cfg.env.name(), cfg.env_options(), cfg.episode_limit(), skills, episodes, policy, seed)?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     run.eval_skills = means;
@@ -277,7 +277,7 @@ pub fn groups(runs: &[(&TrainConfig, &Provenance)]) -> Vec<(String, String, Vec<
     let (not_compared, schedule) = (crate::config::roles::not_compared(), crate::config::roles::schedule_settings());
     let mut by_method: BTreeMap<_, Vec<usize>> = BTreeMap::new();
     for (i, (c, _)) in runs.iter().enumerate() {
-        by_method.entry((c.env.clone(), finetune_label(c), c.method, c.rules)).or_default().push(i);
+        by_method.entry((c.env.name().to_string(), finetune_label(c), c.method, c.rules)).or_default().push(i);
     }
     // Published runs beside ours are labelled so in every group, theirs alone included.
     let published_beside_ours = runs.iter().any(|(_, p)| p.program == published::PUBLISHED)
