@@ -93,7 +93,7 @@ pub fn select<B: Backend>(
     let evals = eval::evaluate(
         be,
         agent,
-        cfg.env.name(),
+        cfg.env,
         cfg.env_options(),
         cfg.episode_limit(),
         skills,

@@ -47,9 +47,14 @@ pub fn grid(args: &GridArgs) -> Result<()> {
                 }
             };
             // A bad environment name is caught before anything is written (each made once).
-            let envs: std::collections::BTreeSet<&str> = planned.runs.iter().map(|r| r.config.env.name()).collect();
+            let mut envs = Vec::new();
+            for run in &planned.runs {
+                if !envs.contains(&run.config.env) {
+                    envs.push(run.config.env);
+                }
+            }
             for env in envs {
-                iterdiayn_envs::spec(env)?;
+                env.spec(iterdiayn_envs::EnvOptions::default())?;
             }
             if args.slurm {
                 slurm_settings(args)?;

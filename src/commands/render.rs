@@ -72,9 +72,6 @@ pub fn render(args: &RenderArgs) -> Result<()> {
 /// from `seed` and cut at `max_episode_steps` (default: the run's own; checked by the caller),
 /// into a GIF per skill in `out` (and a contact sheet where all are played).
 pub fn render_run(dir: &Path, skills: Skills, out: &Path, seed: u64, max_episode_steps: Option<usize>) -> Result<()> {
-    if let Some(steps) = max_episode_steps {
-        crate::bounds::check("--max-episode-steps", steps as u64)?;
-    }
     if !dir.join(names::CONFIG).exists() {
         return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));
     }

@@ -120,19 +120,21 @@ impl TrainConfig {
     /// have none, are not asked to follow them).
     fn check_env_options(&self) -> Result<()> {
         let env = self.env;
-        let names = |envs: &mut dyn Iterator<Item = iterdiayn_envs::EnvId>, sep: &str| {
-            envs.map(|e| e.name()).collect::<Vec<_>>().join(sep)
-        };
+        let names =
+            |envs: &[iterdiayn_envs::EnvId], sep: &str| envs.iter().map(|e| e.name()).collect::<Vec<_>>().join(sep);
         if self.exclude_current_positions.is_some() && !env.in_mujoco_suite() {
             return Err(Error::Config(format!(
                 "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
-                names(&mut iterdiayn_envs::EnvId::MUJOCO_SUITE.into_iter(), ", ")
+                names(&iterdiayn_envs::EnvId::MUJOCO_SUITE, ", ")
             )));
         }
         if self.contact_forces.is_some() && !env.has_contact_forces() {
             return Err(Error::Config(format!(
                 "--contact-forces is an option of {}; {env} has no contact forces in its observation",
-                names(&mut iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.has_contact_forces()), " and ")
+                names(
+                    &iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.has_contact_forces()).collect::<Vec<_>>(),
+                    " and "
+                )
             )));
         }
         let features = self.disc_features.clone().unwrap_or_default();

@@ -45,7 +45,7 @@ pub enum Policy {
 pub fn evaluate<B: Backend>(
     be: &B,
     agent: &Agent<B>,
-    env: &str,
+    env: iterdiayn_envs::EnvId,
     options: iterdiayn_envs::EnvOptions,
     max_episode_steps: Option<usize>,
     skills: SkillCount,
@@ -55,7 +55,7 @@ pub fn evaluate<B: Backend>(
 ) -> Result<Vec<SkillEval>> {
     let n = skills.active;
     let copies = n * episodes;
-    let mut venv = VecEnv::with_options(env, options, copies, max_episode_steps, crate::cores(), seed)?;
+    let mut venv = VecEnv::of_runs(env, options, &[seed], copies, max_episode_steps, crate::cores())?;
     let (od, ad) = (venv.spec().obs_dim(), venv.spec().act_dim());
     let skill_of = |c: usize| c / episodes;
     let z: Vec<f32> = (0..copies).map(|c| skill_of(c) as f32).collect();

@@ -31,18 +31,9 @@ fn four_skills_on_mountain_car_become_distinguishable() {
         t.iterate().unwrap();
     }
     let skills = t.runs[0].skill_count();
-    let evals = evaluate(
-        &t.be,
-        &t.agent,
-        cfg.env.name(),
-        cfg.env_options(),
-        cfg.max_episode_steps,
-        skills,
-        3,
-        Policy::Sampled,
-        99,
-    )
-    .unwrap();
+    let evals =
+        evaluate(&t.be, &t.agent, cfg.env, cfg.env_options(), cfg.max_episode_steps, skills, 3, Policy::Sampled, 99)
+            .unwrap();
     let accuracy = evals.iter().map(|e| e.disc_accuracy).sum::<f64>() / evals.len() as f64;
     let positions: Vec<f64> = evals.iter().map(|e| e.mean_obs[0]).collect();
     let spread =

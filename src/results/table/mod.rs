@@ -169,8 +169,7 @@ pub fn eval_run(run: &mut RunResult, episodes: usize, policy: Policy, seed: u64)
     let (agent, state) = checkpoint::load(&be, &run.dir)?;
     let cfg = &state.config;
     let skills = cfg.skill_count(state.n_skills);
-    let evals =
-        evaluate(&be, &agent, cfg.env.name(), cfg.env_options(), cfg.episode_limit(), skills, episodes, policy, seed)?;
+    let evals = evaluate(&be, &agent, cfg.env, cfg.env_options(), cfg.episode_limit(), skills, episodes, policy, seed)?;
     let means: Vec<f64> = evals.iter().map(|e| e.mean_return()).collect();
     run.eval = Some(Summary::of(&means)?);
     run.eval_skills = means;
