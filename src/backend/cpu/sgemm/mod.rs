@@ -420,7 +420,8 @@ unsafe fn pack_a<I: Isa>(a: &[f32], rows: usize, kc: usize, rsa: usize, csa: usi
 /// `I`.
 #[inline(always)]
 unsafe fn copy_padded<I: Isa>(from: *const f32, count: usize, to: *mut f32, len: usize, room: usize) {
-    let v = I::load_masked(I::mask(count), from);
+    // A masked load costs more than a plain one on AMD's processors: whole vectors load plainly.
+    let v = if count >= I::LANES { I::load(from) } else { I::load_masked(I::mask(count), from) };
     if room >= I::LANES {
         I::store(to, v)
     } else {
