@@ -294,7 +294,11 @@ impl Isa for Avx2 {
         // Whole rows load plainly (a masked load is the slower on AMD's processors).
         let plain = depth >= 8;
         for (i, row) in r.iter_mut().enumerate().take(columns) {
-            *row = if plain { _mm256_loadu_ps(from.add(i * from_row)) } else { _mm256_maskload_ps(from.add(i * from_row), mask) };
+            *row = if plain {
+                _mm256_loadu_ps(from.add(i * from_row))
+            } else {
+                _mm256_maskload_ps(from.add(i * from_row), mask)
+            };
         }
         // Pairs, then fours within each 128-bit half, then the halves: the usual 8×8 transpose.
         let mut t = [_mm256_setzero_ps(); 8];
