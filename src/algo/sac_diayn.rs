@@ -160,8 +160,7 @@ impl<B: Backend> Agent<B> {
     /// The discriminator's forward pass on states `obs`, cached for its backward: on the chosen
     /// columns where `--disc-features` chose some.
     fn disc_forward_cached(&self, be: &B, obs: &B::Tensor) -> (B::Tensor, MlpCache<B::Tensor>) {
-        let features = features::select(be, obs, &self.cfg.disc_columns);
-        self.disc.forward_cached(be, features.as_ref().unwrap_or(obs))
+        disc_forward_cached_of(&self.disc, &self.cfg, be, obs)
     }
 
     // ---- one update ----------------------------------------------------------------------------
@@ -192,7 +191,24 @@ impl<B: Backend> Agent<B> {
             None => batch.reward.as_ref().expect("a fine-tune's batches hold the environment's reward"),
         };
 
-        let pass = self.actor_pass(be, &inputs, noise);
+        // The discriminator learns from s' (whose forward pass scored the reward) or from s, and
+        // nothing after its step reads it: the step runs beside the actor's forward pass, each on
+        // a core of its own where the backend has two.
+        let (actor, cfg) = (&self.actor, &self.cfg);
+        let (disc, disc_opt) = (&mut self.disc, &mut self.disc_opt);
+        let disc_step = || {
+            let scored = scored.as_ref()?;
+            let (loss, grads) = match cfg.disc_input {
+                DiscInput::Next => disc_grads_of(disc, be, batch, &scored.logits, &scored.cache, skills),
+                DiscInput::Current => {
+                    let (logits, cache) = disc_forward_cached_of(disc, cfg, be, &batch.obs);
+                    disc_grads_of(disc, be, batch, &logits, &cache, skills)
+                }
+            };
+            disc_opt.step(be, &mut disc.params, &grads);
+            Some(loss)
+        };
+        let (disc_loss, pass) = be.fork(disc_step, || actor_pass_of(actor, cfg, be, &inputs, noise));
         let actor_learns = self.updates >= self.cfg.actor_delay;
 
         let (critic_loss, actor_loss) = match self.cfg.learner {
@@ -215,21 +231,7 @@ impl<B: Backend> Agent<B> {
         }
 
         let reward_mean = be.mean(reward);
-        // The discriminator learns from s' (whose forward pass scored the reward) or from s.
-        let disc_loss = match (&scored, self.cfg.disc_input) {
-            (None, _) => be.zeros(be.shape(&reward_mean)),
-            (Some(scored), input) => {
-                let (loss, grads) = match input {
-                    DiscInput::Next => self.disc_grads(be, batch, &scored.logits, &scored.cache, skills),
-                    DiscInput::Current => {
-                        let (logits, cache) = self.disc_forward_cached(be, &batch.obs);
-                        self.disc_grads(be, batch, &logits, &cache, skills)
-                    }
-                };
-                self.disc_opt.step(be, &mut self.disc.params, &grads);
-                loss
-            }
-        };
+        let disc_loss = disc_loss.unwrap_or_else(|| be.zeros(be.shape(&reward_mean)));
 
         // Target networks follow slowly.
         let tau = self.cfg.tau;
@@ -291,23 +293,7 @@ impl<B: Backend> Agent<B> {
     /// the same for both until its own step), with `noise` from [`Agent::update_noise`]; at s
     /// alone under SAC v1, whose target reads no action at s'.
     pub fn actor_pass(&self, be: &B, inputs: &Inputs<B::Tensor>, noise: &B::Tensor) -> ActorPass<B::Tensor> {
-        let p = be.shape(&inputs.s)[0];
-        let (at_next, at_s) = (|t: &B::Tensor| be.runs(t, 0, p), |t: &B::Tensor| be.runs(t, p, p));
-        if self.cfg.learner == Learner::SacV1 {
-            let (head, cache) = self.actor.forward_cached(be, &inputs.s);
-            let eps = at_s(noise);
-            let (a, logp) = be.tanh_gaussian(&head, &eps);
-            return ActorPass { next: None, a, logp, eps, cache };
-        }
-        let (head, cache) = self.actor.forward_cached(be, &inputs.stacked);
-        let (a, logp) = be.tanh_gaussian(&head, noise);
-        ActorPass {
-            next: Some(NextAction { a: at_next(&a), logp: at_next(&logp) }),
-            a: at_s(&a),
-            logp: at_s(&logp),
-            eps: at_s(noise),
-            cache: cache.map(at_s),
-        }
+        actor_pass_of(&self.actor, &self.cfg, be, inputs, noise)
     }
 
     /// `r = log q(z|s') − log p(z)` with p(z) = 1/n. The discriminator is trained on s' as
@@ -400,9 +386,59 @@ impl<B: Backend> Agent<B> {
         cache: &MlpCache<B::Tensor>,
         skills: &Skills<B::Tensor>,
     ) -> (B::Tensor, Vec<B::Tensor>) {
-        let (loss, d_logits) = be.softmax_cross_entropy(logits, &batch.skill, &skills.table);
-        (loss, self.disc.param_grads(be, cache, &d_logits))
+        disc_grads_of(&self.disc, be, batch, logits, cache, skills)
     }
+}
+
+/// [`Agent::actor_pass`] of `actor` under `cfg`.
+fn actor_pass_of<B: Backend>(
+    actor: &Mlp<B>,
+    cfg: &AgentConfig,
+    be: &B,
+    inputs: &Inputs<B::Tensor>,
+    noise: &B::Tensor,
+) -> ActorPass<B::Tensor> {
+    let p = be.shape(&inputs.s)[0];
+    let (at_next, at_s) = (|t: &B::Tensor| be.runs(t, 0, p), |t: &B::Tensor| be.runs(t, p, p));
+    if cfg.learner == Learner::SacV1 {
+        let (head, cache) = actor.forward_cached(be, &inputs.s);
+        let eps = at_s(noise);
+        let (a, logp) = be.tanh_gaussian(&head, &eps);
+        return ActorPass { next: None, a, logp, eps, cache };
+    }
+    let (head, cache) = actor.forward_cached(be, &inputs.stacked);
+    let (a, logp) = be.tanh_gaussian(&head, noise);
+    ActorPass {
+        next: Some(NextAction { a: at_next(&a), logp: at_next(&logp) }),
+        a: at_s(&a),
+        logp: at_s(&logp),
+        eps: at_s(noise),
+        cache: cache.map(at_s),
+    }
+}
+
+/// [`Agent::disc_forward_cached`] of `disc` under `cfg`.
+fn disc_forward_cached_of<B: Backend>(
+    disc: &Mlp<B>,
+    cfg: &AgentConfig,
+    be: &B,
+    obs: &B::Tensor,
+) -> (B::Tensor, MlpCache<B::Tensor>) {
+    let features = features::select(be, obs, &cfg.disc_columns);
+    disc.forward_cached(be, features.as_ref().unwrap_or(obs))
+}
+
+/// [`Agent::disc_grads`] of `disc`.
+fn disc_grads_of<B: Backend>(
+    disc: &Mlp<B>,
+    be: &B,
+    batch: &Batch<B::Tensor>,
+    logits: &B::Tensor,
+    cache: &MlpCache<B::Tensor>,
+    skills: &Skills<B::Tensor>,
+) -> (B::Tensor, Vec<B::Tensor>) {
+    let (loss, d_logits) = be.softmax_cross_entropy(logits, &batch.skill, &skills.table);
+    (loss, disc.param_grads(be, cache, &d_logits))
 }
 
 /// The SAC v1 learner's state value `V(s ‖ one-hot(z))`, its Polyak-averaged copy V' (the

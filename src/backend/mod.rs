@@ -134,6 +134,15 @@ pub trait Backend:
     /// Hand the work recorded so far to the device (the GPU backend records operations and
     /// submits them together); a no-op where operations run as they are called.
     fn submit(&self) {}
+
+    /// `a()` and `b()`, two pieces of work on disjoint state, side by side where the device
+    /// gains by it: the CPU runs each on a core of its own, every operation inside on that core
+    /// alone, where its operations would otherwise split each product over both cores and meet
+    /// at every one. The results are those of `a()` then `b()`, to the bit. Elsewhere, one then
+    /// the other.
+    fn fork<RA: Send, RB: Send>(&self, a: impl FnOnce() -> RA + Send, b: impl FnOnce() -> RB + Send) -> (RA, RB) {
+        (a(), b())
+    }
 }
 
 /// Every op family, for calling a concrete backend's operations.

@@ -95,6 +95,10 @@ impl<F: Real> Backend for CpuBackend<F> {
     fn name(&self) -> String {
         format!("cpu ({} GEMM threads, {} products)", gemm_threads(), ProductKernel::chosen().name())
     }
+
+    fn fork<RA: Send, RB: Send>(&self, a: impl FnOnce() -> RA + Send, b: impl FnOnce() -> RB + Send) -> (RA, RB) {
+        split::fork(a, b)
+    }
 }
 
 /// The number of threads the CPU backend's matrix products use.

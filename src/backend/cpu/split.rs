@@ -145,7 +145,7 @@ pub(super) fn split_rows<F: Real>(
     f: impl Fn(usize, Parts<'_, F>) + Sync,
 ) {
     assert_eq!(c.len(), m * n, "split_rows covers its cells");
-    if cores == Cores::One || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
+    if cores == Cores::One || in_branch() || m < 16 || work < SPLIT_MIN_WORK || crate::cores() < 2 {
         return f(0, c);
     }
     let h = cut(m, MAIN_SHARE.load(Ordering::Relaxed));
@@ -233,7 +233,7 @@ pub(super) fn per_run<F: Real>(
 ) {
     let runs = data.len() / chunk;
     if runs == 1 {
-        return f(0, data, Cores::Both);
+        return f(0, data, if in_branch() { Cores::One } else { Cores::Both });
     }
     let each = |first: usize, part: Parts<'_, F>| {
         let written = part.written;
@@ -241,7 +241,7 @@ pub(super) fn per_run<F: Real>(
             f(first + i, Parts { cells, written }, Cores::One);
         }
     };
-    if work < SPLIT_MIN_WORK || crate::cores() < 2 {
+    if work < SPLIT_MIN_WORK || in_branch() || crate::cores() < 2 {
         return each(0, data);
     }
     let half = runs.div_ceil(2);
@@ -253,10 +253,96 @@ pub(super) fn per_run<F: Real>(
     );
 }
 
+thread_local! {
+    /// Whether this thread runs one branch of a [`fork`], the other branch on the other core:
+    /// then its operations keep to this core.
+    static BRANCH: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this thread runs a branch of a [`fork`], so that its operations keep to its core.
+pub(super) fn in_branch() -> bool {
+    BRANCH.get()
+}
+
+/// `a()` here and `b()` on the helper at the same time, each a branch whose operations keep to
+/// its own core ([`in_branch`]); both here, one after the other, inside a branch already, or where
+/// the helper is busy or absent ([`super::pair::join`]). Every operation's numbers are the same
+/// on one core as on two, so the results are those of `a()` then `b()`.
+pub(super) fn fork<RA, RB: Send>(a: impl FnOnce() -> RA, b: impl FnOnce() -> RB + Send) -> (RA, RB) {
+    if in_branch() {
+        return (a(), b());
+    }
+    /// Marks this thread as in a branch until dropped, also when the branch panics.
+    struct Branch(bool);
+    impl Branch {
+        fn enter() -> Self {
+            Branch(BRANCH.replace(true))
+        }
+    }
+    impl Drop for Branch {
+        fn drop(&mut self) {
+            BRANCH.set(self.0);
+        }
+    }
+    let b = std::sync::Mutex::new(Some(b));
+    let from_b = std::sync::Mutex::new(None);
+    let mut from_a = None;
+    super::pair::join(
+        || {
+            let _branch = Branch::enter();
+            from_a = Some(a());
+        },
+        || {
+            let b = b.lock().expect("one user").take().expect("the second branch runs once");
+            let _branch = Branch::enter();
+            *from_b.lock().expect("one user") = Some(b());
+        },
+    );
+    let from_b = from_b.into_inner().expect("one user").expect("the second branch ran");
+    (from_a.expect("the first branch ran"), from_b)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::rng::{self, RngKey};
+
+    /// Each branch of a fork runs once, keeps its operations to its own core while it runs, and
+    /// hands back its result; a fork inside a branch runs both of its own here, one after the
+    /// other; and a product computed inside a branch is the product outside, to the bit.
+    #[test]
+    fn a_fork_runs_each_branch_once_on_one_core_and_returns_both_results() {
+        use std::sync::atomic::AtomicUsize;
+        let (m, k, n) = (128, 300, 300);
+        let key = RngKey::new(5, rng::Stream::Init);
+        let a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        let product = || {
+            made_in_parts([1, m, n], |c| {
+                gemm_split(Cores::Both, Strided::row_major(&a, m, k), Strided::row_major(&b, k, n), c)
+            })
+        };
+        let outside = product();
+        let runs = AtomicUsize::new(0);
+        let branch = |name: &'static str| {
+            runs.fetch_add(1, Ordering::Relaxed);
+            assert!(in_branch(), "branch {name} runs as a branch");
+            let inner = fork(in_branch, in_branch);
+            assert_eq!(inner, (true, true), "a fork inside a branch stays a branch");
+            (name, std::thread::current().id(), product())
+        };
+        for _ in 0..20 {
+            let ((a_name, a_thread, a_product), (b_name, _, b_product)) = fork(|| branch("a"), || branch("b"));
+            assert_eq!((a_name, b_name), ("a", "b"), "each branch's own result comes back");
+            assert_eq!(a_thread, std::thread::current().id(), "the first branch runs on the calling thread");
+            assert!(!in_branch(), "the calling thread leaves the branch");
+            for got in [&a_product, &b_product] {
+                let differ = got.data.iter().zip(&outside.data).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+                assert_eq!(differ, 0, "a product inside a branch differs from the same product outside");
+            }
+        }
+        assert_eq!(runs.into_inner(), 40, "each branch ran once a fork");
+    }
 
     #[test]
     fn the_cut_moves_towards_the_quicker_core_and_stays_within_bounds() {
