@@ -307,6 +307,14 @@ mod tests {
     use super::*;
     use crate::rng::{self, RngKey};
 
+    /// An m×k A and a k×n B of uniform numbers in ±½, drawn from `seed`.
+    fn operands(seed: u64, m: usize, k: usize, n: usize) -> (Vec<f32>, Vec<f32>) {
+        let key = RngKey::new(seed, rng::Stream::Init);
+        let a = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
+        let b = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        (a, b)
+    }
+
     /// Each branch of a fork runs once, keeps its operations to its own core while it runs, and
     /// hands back its result; a fork inside a branch runs both of its own here, one after the
     /// other; and a product computed inside a branch is the product outside, to the bit.
@@ -314,9 +322,7 @@ mod tests {
     fn a_fork_runs_each_branch_once_on_one_core_and_returns_both_results() {
         use std::sync::atomic::AtomicUsize;
         let (m, k, n) = (128, 300, 300);
-        let key = RngKey::new(5, rng::Stream::Init);
-        let a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        let (a, b) = operands(5, m, k, n);
         let product = || {
             made_in_parts([1, m, n], |c| {
                 gemm_split(Cores::Both, Strided::row_major(&a, m, k), Strided::row_major(&b, k, n), c)
@@ -376,9 +382,7 @@ mod tests {
     #[test]
     fn a_product_split_at_any_cut_equals_the_whole_product_bit_for_bit() {
         let (m, k, n) = (256, 300, 300);
-        let key = RngKey::new(11, rng::Stream::Init);
-        let a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        let (a, b) = operands(11, m, k, n);
         let product = |first: usize, part: Parts<'_, f32>| {
             let rows = part.len() / n;
             _ = part.product(Strided::row_major(&a[first * k..], rows, k), Strided::row_major(&b, k, n));
@@ -397,9 +401,7 @@ mod tests {
     #[test]
     fn a_product_skipping_zero_rows_equals_the_whole_product_bit_for_bit() {
         let (m, k, n) = (256, 300, 300);
-        let key = RngKey::new(7, rng::Stream::Init);
-        let mut a: Vec<f32> = (0..m * k).map(|i| rng::uniform(key, i as u64) - 0.5).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| rng::uniform(key, (m * k + i) as u64) - 0.5).collect();
+        let (mut a, b) = operands(7, m, k, n);
         // Rows zero in runs and alone, one of negative zeros; the last row zero too.
         for i in (0..m).filter(|i| i % 3 == 0 || (40..90).contains(i) || *i == m - 1) {
             let zero = if i == 42 { -0.0 } else { 0.0 };
