@@ -192,12 +192,11 @@ impl<B: Backend> Agent<B> {
         };
 
         // The discriminator learns from s' (whose forward pass scored the reward) or from s, and
-        // nothing after its step reads it: for one run, the step runs beside the actor's forward
-        // pass, each on a core of its own where the backend has two. Several runs' products
-        // already go half the runs to each core (and a fork of fifteen was measured slower).
+        // nothing after its step reads it: the step runs beside the actor's forward pass, each on
+        // a core of its own where the backend has two.
         let (actor, cfg) = (&self.actor, &self.cfg);
         let (disc, disc_opt) = (&mut self.disc, &mut self.disc_opt);
-        let mut disc_step = || {
+        let disc_step = || {
             let scored = scored.as_ref()?;
             let (loss, grads) = match cfg.disc_input {
                 DiscInput::Next => disc_grads_of(disc, be, batch, &scored.logits, &scored.cache, skills),
@@ -210,8 +209,7 @@ impl<B: Backend> Agent<B> {
             Some(loss)
         };
         let actor_pass = || actor_pass_of(actor, cfg, be, &inputs, noise);
-        let (disc_loss, pass) =
-            if cfg.runs == 1 { be.fork(disc_step, actor_pass) } else { (disc_step(), actor_pass()) };
+        let (disc_loss, pass) = be.fork(disc_step, actor_pass);
         let actor_learns = self.updates >= self.cfg.actor_delay;
 
         let (critic_loss, actor_loss) = match self.cfg.learner {
