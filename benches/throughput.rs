@@ -283,7 +283,7 @@ fn env_steps(c: &mut Criterion) {
 /// Hopper on MuJoCo: copies stepped as above, and raw `mj_step` of one copy for the floor.
 #[cfg(feature = "mujoco")]
 fn hopper_steps(c: &mut Criterion) {
-    use iterdiayn_envs::hopper::Hopper;
+    use iterdiayn_envs::locomotion::{Body, Locomotion, Options};
     use iterdiayn_envs::Env;
     let mut g = c.benchmark_group("hopper");
     for (copies, threads) in [(1, 1), (64, 2)] {
@@ -299,7 +299,7 @@ fn hopper_steps(c: &mut Criterion) {
             })
         });
     }
-    let mut hopper = Hopper::new(0.0);
+    let mut hopper = Locomotion::new(Body::Hopper, Options { reset_noise: Some(0.0), ..Options::default() });
     let mut obs = [0.0f32; 11];
     hopper.reset(0, &mut obs);
     g.throughput(Throughput::Elements(1));

@@ -347,7 +347,7 @@ pub struct RolloutArgs {
     /// own).
     #[arg(long)]
     pub reset_noise: Option<f64>,
-    /// Keep the MuJoCo suite's body position out of the observation (default true), as `train`.
+    /// Keep the MuJoCo body's position out of the observation (default true), as `train`.
     #[arg(long, value_name = "BOOL")]
     pub exclude_current_positions: Option<bool>,
     /// Ant's and Humanoid's contact forces in the observation (default true), as `train`.

@@ -8,8 +8,6 @@
 
 pub mod bipedal_walker;
 #[cfg(feature = "mujoco")]
-pub mod hopper;
-#[cfg(feature = "mujoco")]
 pub mod locomotion;
 mod mountain_car;
 pub mod numpy_rng;

@@ -104,7 +104,7 @@ impl EnvId {
         self == EnvId::Hopper || self.in_mujoco_suite()
     }
 
-    /// Whether it is one of [`EnvId::MUJOCO_SUITE`] (whose options include the root's position).
+    /// Whether it is one of [`EnvId::MUJOCO_SUITE`].
     pub fn in_mujoco_suite(self) -> bool {
         Self::MUJOCO_SUITE.contains(&self)
     }
@@ -157,10 +157,6 @@ impl EnvId {
             return Ok(Box::new(crate::locomotion::Locomotion::new(body, options)));
         }
         match self {
-            #[cfg(feature = "mujoco")]
-            EnvId::Hopper => Ok(Box::new(crate::hopper::Hopper::new(
-                options.reset_noise.unwrap_or(crate::hopper::DEFAULT_RESET_NOISE),
-            ))),
             EnvId::MountainCar => Ok(Box::new(MountainCarContinuous::new())),
             EnvId::BipedalWalker => walker(false, options.walker_engine),
             EnvId::BipedalWalkerHardcore => walker(true, options.walker_engine),
@@ -174,7 +170,7 @@ impl EnvId {
         Ok(self.make(options)?.spec().clone())
     }
 
-    /// The body of the MuJoCo suite it is, if it is one.
+    /// The MuJoCo body it is (the suite's, or Hopper), if it is one.
     #[cfg(feature = "mujoco")]
     pub fn body(self) -> Option<crate::locomotion::Body> {
         use crate::locomotion::Body;
@@ -184,6 +180,7 @@ impl EnvId {
             EnvId::Walker2d => Some(Body::Walker2d),
             EnvId::Swimmer => Some(Body::Swimmer),
             EnvId::Humanoid => Some(Body::Humanoid),
+            EnvId::Hopper => Some(Body::Hopper),
             _ => None,
         }
     }

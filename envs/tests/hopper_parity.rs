@@ -3,8 +3,13 @@
 //! The data is made by `scripts/hopper_parity.py` (Gymnasium, PyPI's mujoco==3.17.0).
 #![cfg(feature = "mujoco")]
 
-use iterdiayn_envs::hopper::Hopper;
+use iterdiayn_envs::locomotion::{Body, Locomotion, Options};
 use iterdiayn_envs::{Env, TimeLimit};
+
+/// Hopper-v3 with reset noise `scale`.
+fn hopper(scale: f64) -> Locomotion {
+    Locomotion::new(Body::Hopper, Options { reset_noise: Some(scale), ..Options::default() })
+}
 
 const TOL: f64 = 1e-5;
 
@@ -25,7 +30,7 @@ fn matches_gymnasium_step_for_step() {
     assert!(cases.len() >= 5);
     for case in &cases {
         let name = case["name"].as_str().unwrap();
-        let mut env = Hopper::new(0.0);
+        let mut env = hopper(0.0);
         let mut obs = [0.0f32; 11];
         env.reset(0, &mut obs);
         for (o, e) in obs.iter().zip(floats(&case["start"])) {
@@ -53,7 +58,7 @@ fn standing() -> ([f64; 6], [f64; 6]) {
 
 #[test]
 fn each_unhealthy_condition_terminates() {
-    let mut env = Hopper::new(0.0);
+    let mut env = hopper(0.0);
     let mut obs = [0.0f32; 11];
     let (q, v) = standing();
     env.set_state(&q, &v, &mut obs);
@@ -77,7 +82,7 @@ fn each_unhealthy_condition_terminates() {
 
 #[test]
 fn observations_clip_velocities_at_ten() {
-    let mut env = Hopper::new(0.0);
+    let mut env = hopper(0.0);
     let mut obs = [0.0f32; 11];
     let (q, _) = standing();
     env.set_state(&q, &[25.0, -12.0, 3.0, 0.5, -10.5, 9.0], &mut obs);
@@ -87,7 +92,7 @@ fn observations_clip_velocities_at_ten() {
 
 #[test]
 fn reset_noise_stays_within_its_scale_and_truncation_is_not_termination() {
-    let mut env = Hopper::new(5e-3);
+    let mut env = hopper(5e-3);
     let mut obs = [0.0f32; 11];
     let mut seen = Vec::new();
     for seed in 0..20 {
@@ -102,7 +107,7 @@ fn reset_noise_stays_within_its_scale_and_truncation_is_not_termination() {
     }
     assert!(seen.iter().any(|&x| x != seen[0]), "noise differs between seeds");
     // The time limit truncates a healthy episode without terminating it.
-    let mut env = TimeLimit::new(Box::new(Hopper::new(0.0)), Some(20));
+    let mut env = TimeLimit::new(Box::new(hopper(0.0)), Some(20));
     env.reset(0, &mut obs);
     for t in 1..=20 {
         let s = env.step(&[0.0; 3], &mut obs);
@@ -110,4 +115,25 @@ fn reset_noise_stays_within_its_scale_and_truncation_is_not_termination() {
         assert_eq!(s.truncated, t == 20);
     }
     assert_eq!(iterdiayn_envs::spec("hopper").unwrap().max_episode_steps, 1000);
+}
+
+/// With `exclude_current_positions` false, as Gymnasium's keyword of that name, rootx leads the
+/// observation (12 values) and is the spec's position column; the rest is the usual 11.
+#[test]
+fn the_position_option_puts_rootx_first() {
+    let options = Options { reset_noise: Some(0.0), exclude_current_positions: false, ..Options::default() };
+    let mut with = Locomotion::new(Body::Hopper, options);
+    let mut without = hopper(0.0);
+    assert_eq!((with.spec().obs_dim(), with.spec().position_columns.clone()), (12, vec![0]));
+    assert!(without.spec().position_columns.is_empty());
+    let (mut a, mut b) = ([0.0f32; 12], [0.0f32; 11]);
+    with.reset(0, &mut a);
+    without.reset(0, &mut b);
+    for _ in 0..30 {
+        with.step(&[0.5, -0.3, 0.8], &mut a);
+        without.step(&[0.5, -0.3, 0.8], &mut b);
+    }
+    assert_eq!(a[0] as f64, with.qpos()[0] as f32 as f64);
+    assert!(a[0].abs() > 1e-3, "the hopper moved: {a:?}");
+    assert_eq!(&a[1..], &b[..]);
 }

@@ -80,7 +80,7 @@ impl DiscFeatures {
                 Err(format!("--disc-features {what}: {env} moves along x only; give --disc-features x"))
             } else {
                 Err(format!(
-                    "--disc-features {what} needs the body's position in {env}'s observation, which leaves it out: add --exclude-current-positions false (the MuJoCo suite), or give observation indices"
+                    "--disc-features {what} needs the body's position in {env}'s observation, which leaves it out: add --exclude-current-positions false (the MuJoCo environments), or give observation indices"
                 ))
             }
         };

@@ -318,7 +318,7 @@ pub struct TrainConfig {
     /// own, Gymnasium's).
     #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
-    /// Leave the body's x (and y) out of the MuJoCo suite's observations, as Gymnasium's
+    /// Leave the body's x (and y) out of the MuJoCo environments' observations, as Gymnasium's
     /// exclude_current_positions_from_observation does by default (true); false puts them in.
     #[arg(long, value_name = "BOOL")]
     pub exclude_current_positions: Option<bool>,

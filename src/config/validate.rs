@@ -122,10 +122,11 @@ impl TrainConfig {
         let env = self.env;
         let names =
             |envs: &[iterdiayn_envs::EnvId], sep: &str| envs.iter().map(|e| e.name()).collect::<Vec<_>>().join(sep);
-        if self.exclude_current_positions.is_some() && !env.in_mujoco_suite() {
+        if self.exclude_current_positions.is_some() && !env.on_mujoco() {
+            let mujoco: Vec<_> = iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.on_mujoco()).collect();
             return Err(Error::Config(format!(
-                "--exclude-current-positions is an option of the MuJoCo suite ({}); {env} has no such option",
-                names(&iterdiayn_envs::EnvId::MUJOCO_SUITE, ", ")
+                "--exclude-current-positions is an option of the MuJoCo environments ({}); {env} has no such option",
+                names(&mujoco, ", ")
             )));
         }
         if self.contact_forces.is_some() && !env.has_contact_forces() {

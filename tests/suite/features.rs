@@ -75,7 +75,7 @@ fn features_the_observation_lacks_are_refused_in_one_sentence() {
         (&["--disc-features", "1,1"][..], "an index twice"),
         (&["--disc-features", "q"][..], "all, xy, x"),
         (&["--disc-features", "x", "--rules", "reference"][..], "no counterpart in the published code"),
-        (&["--exclude-current-positions", "false"][..], "an option of the MuJoCo suite"),
+        (&["--exclude-current-positions", "false"][..], "an option of the MuJoCo environments"),
         (&["--contact-forces", "false"][..], "an option of ant and humanoid"),
     ] {
         let o = tiny(&d.path().join("r"), extra);

@@ -1,6 +1,7 @@
-//! The MuJoCo locomotion suite skill discovery is measured on (HalfCheetah, Ant, Walker2d,
-//! Swimmer, Humanoid), each as Gymnasium 1.x defines its `-v5` on MuJoCo 3.17: the same model,
-//! frame skip, observation, reward terms, health rule, reset noise and 1000-step limit.
+//! The MuJoCo environments: the locomotion suite skill discovery is measured on (HalfCheetah,
+//! Ant, Walker2d, Swimmer, Humanoid), each as Gymnasium 1.x defines its `-v5`, and the paper's
+//! Hopper-v3, on MuJoCo 3.17: the same model, frame skip, observation, reward terms, health rule,
+//! reset noise and 1000-step limit.
 
 mod suite;
 
@@ -82,10 +83,15 @@ impl Locomotion {
             obs_dim += (nbody - 1) * 6;
         }
         let range = model.actuator_ctrlrange();
+        // Clipped velocities are bounded; everything else is not.
+        let mut obs_high = vec![f32::INFINITY; obs_dim];
+        if let Some(clip) = def.velocity_clip {
+            obs_high[nq - skipped..nq - skipped + nv].fill(clip as f32);
+        }
         let spec = EnvSpec {
             env: def.env,
-            obs_low: vec![f32::NEG_INFINITY; obs_dim],
-            obs_high: vec![f32::INFINITY; obs_dim],
+            obs_low: obs_high.iter().map(|h| -h).collect(),
+            obs_high,
             act_low: range.iter().map(|r| r[0] as f32).collect(),
             act_high: range.iter().map(|r| r[1] as f32).collect(),
             max_episode_steps: def.env.max_episode_steps(),
@@ -128,9 +134,22 @@ impl Locomotion {
         match self.def.health {
             Health::Always => true,
             Health::PlanarZAngle { z, angle } => z.0 < q[1] && q[1] < z.1 && angle.0 < q[2] && q[2] < angle.1,
+            Health::PlanarBounded { state, z, angle } => {
+                q[2..].iter().chain(v).all(|&s| -state < s && s < state)
+                    && z.0 < q[1]
+                    && q[1] < z.1
+                    && angle.0 < q[2]
+                    && q[2] < angle.1
+            }
             Health::FiniteZInclusive { z } => q.iter().chain(v).all(|s| s.is_finite()) && z.0 <= q[2] && q[2] <= z.1,
             Health::Z { z } => z.0 < q[2] && q[2] < z.1,
         }
+    }
+
+    /// One raw `mj_step` with the current controls (a physics step, a fraction of an environment
+    /// step): for measuring MuJoCo's own cost beside the environment's.
+    pub fn physics_step(&mut self) {
+        self.data.step();
     }
 
     fn progress(&self) -> f64 {
@@ -216,13 +235,16 @@ impl Env for Locomotion {
         for _ in 0..self.def.frame_skip {
             self.data.step();
         }
-        // Forces of the last step's state (cfrc_ext), which mj_step itself leaves uncomputed.
-        self.data.rne_post_constraint();
+        // Forces of the last step's state (cfrc_ext), which mj_step itself leaves uncomputed, for
+        // the bodies whose reward or observation reads them; nothing else does.
+        if self.def.contact != Contact::Ignored {
+            self.data.rne_post_constraint();
+        }
         let forward = self.def.forward_weight * (self.progress() - before) / self.dt;
         let ctrl_cost = self.def.ctrl_cost_weight * action.iter().map(|&a| (a as f64).powi(2)).sum::<f64>();
         self.write_obs(obs);
         let healthy = self.is_healthy();
-        let survive = if healthy { self.def.healthy_reward } else { 0.0 };
+        let survive = if healthy || self.def.healthy_reward_on_fall { self.def.healthy_reward } else { 0.0 };
         if self.def.plane == Plane::Top {
             self.path.push(self.ground_position());
         }

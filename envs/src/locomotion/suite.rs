@@ -1,5 +1,6 @@
-//! The five `-v5` definitions: each environment's constants as Gymnasium 1.x's `*_v5.py` sets
-//! them (frame skip, reward weights, health rules, reset noise) and its model.
+//! The definitions: each environment's constants (frame skip, reward weights, health rules,
+//! reset noise) and its model, the suite's five as Gymnasium 1.x's `*_v5.py` sets them and Hopper
+//! as its `hopper_v3.py` does.
 
 use crate::EnvId;
 
@@ -16,9 +17,11 @@ pub enum Body {
     Swimmer,
     /// Humanoid-v5: a 17-joint humanoid free in three dimensions.
     Humanoid,
+    /// Hopper-v3 (the paper's; Gymnasium's v4 computes the same): a planar one-legged hopper.
+    Hopper,
 }
 
-/// Every body of the suite, in the order `--help` lists them.
+/// Every body of the suite, in the order `--help` lists them (Hopper, the paper's, apart).
 pub const BODIES: [Body; 5] = [Body::HalfCheetah, Body::Ant, Body::Walker2d, Body::Swimmer, Body::Humanoid];
 
 /// How the start state's velocities are perturbed.
@@ -37,6 +40,16 @@ pub enum Health {
     Always,
     /// `low < qpos[1] < high` and `angle.0 < qpos[2] < angle.1` (the planar walkers: rootz, rooty).
     PlanarZAngle {
+        /// The open range of rootz.
+        z: (f64, f64),
+        /// The open range of rooty.
+        angle: (f64, f64),
+    },
+    /// [`Health::PlanarZAngle`]'s rule, and every qpos past rootz and every qvel inside
+    /// ±`state` (Hopper).
+    PlanarBounded {
+        /// The open bound of qpos[2..] and qvel.
+        state: f64,
         /// The open range of rootz.
         z: (f64, f64),
         /// The open range of rooty.
@@ -115,6 +128,9 @@ pub struct Definition {
     pub ctrl_cost_weight: f64,
     /// Paid on each step whose state is healthy.
     pub healthy_reward: f64,
+    /// The healthy reward paid on the step that ends unhealthy too: `-v3` pays it on every step
+    /// (`is_healthy or terminate_when_unhealthy`), `-v5` only while healthy.
+    pub healthy_reward_on_fall: bool,
     /// The health rule.
     pub health: Health,
     /// Gymnasium's default reset noise scale.
@@ -149,6 +165,7 @@ impl Body {
                 forward_weight: 1.0,
                 ctrl_cost_weight: 0.1,
                 healthy_reward: 0.0,
+                healthy_reward_on_fall: false,
                 health: Health::Always,
                 reset_noise: 0.1,
                 velocity_noise: VelocityNoise::Normal,
@@ -168,6 +185,7 @@ impl Body {
                 forward_weight: 1.0,
                 ctrl_cost_weight: 0.5,
                 healthy_reward: 1.0,
+                healthy_reward_on_fall: false,
                 health: Health::FiniteZInclusive { z: (0.2, 1.0) },
                 reset_noise: 0.1,
                 velocity_noise: VelocityNoise::Normal,
@@ -187,6 +205,7 @@ impl Body {
                 forward_weight: 1.0,
                 ctrl_cost_weight: 1e-3,
                 healthy_reward: 1.0,
+                healthy_reward_on_fall: false,
                 health: Health::PlanarZAngle { z: (0.8, 2.0), angle: (-1.0, 1.0) },
                 reset_noise: 5e-3,
                 velocity_noise: VelocityNoise::Uniform,
@@ -206,6 +225,7 @@ impl Body {
                 forward_weight: 1.0,
                 ctrl_cost_weight: 1e-4,
                 healthy_reward: 0.0,
+                healthy_reward_on_fall: false,
                 health: Health::Always,
                 reset_noise: 0.1,
                 velocity_noise: VelocityNoise::Uniform,
@@ -225,6 +245,7 @@ impl Body {
                 forward_weight: 1.25,
                 ctrl_cost_weight: 0.1,
                 healthy_reward: 5.0,
+                healthy_reward_on_fall: false,
                 health: Health::Z { z: (1.0, 2.0) },
                 reset_noise: 1e-2,
                 velocity_noise: VelocityNoise::Uniform,
@@ -235,6 +256,26 @@ impl Body {
                 body_dynamics: true,
                 plane: Plane::Top,
                 far_bodies: &[],
+            },
+            Body::Hopper => Definition {
+                env: EnvId::Hopper,
+                xml: include_str!("../../assets/hopper.xml"),
+                total_mass: None,
+                frame_skip: 4,
+                forward_weight: 1.0,
+                ctrl_cost_weight: 1e-3,
+                healthy_reward: 1.0,
+                healthy_reward_on_fall: true,
+                health: Health::PlanarBounded { state: 100.0, z: (0.7, f64::INFINITY), angle: (-0.2, 0.2) },
+                reset_noise: 5e-3,
+                velocity_noise: VelocityNoise::Uniform,
+                position_dims: 1,
+                velocity_clip: Some(10.0),
+                progress: Progress::RootX,
+                contact: Contact::Ignored,
+                body_dynamics: false,
+                plane: Plane::Side,
+                far_bodies: &[2],
             },
         }
     }
