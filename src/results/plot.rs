@@ -178,8 +178,11 @@ pub struct Band {
     pub label: String,
     /// Runs (seeds) in the group.
     pub runs: usize,
-    /// The group's place among all groups drawn, which picks its colour in every figure.
+    /// The group's colour among all groups drawn, the same in every figure: published runs take
+    /// the colour of our runs of the same settings.
     pub slot: usize,
+    /// The published runs (drawn dashed, over a fainter band).
+    pub published: bool,
     /// The mean at episodes 1, 2, ….
     pub mean: Vec<f64>,
     /// The least.
@@ -196,6 +199,7 @@ impl Band {
         Self {
             label,
             slot,
+            published: false,
             runs: series.len(),
             mean: (0..len).map(|i| at(i).sum::<f64>() / series.len() as f64).collect(),
             lo: (0..len).map(|i| at(i).fold(f64::INFINITY, f64::min)).collect(),
@@ -234,14 +238,15 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
     let envs: std::collections::BTreeSet<&str> = groups.iter().map(|(env, _, _)| env.as_str()).collect();
     let label = |env: &str, label: &str| if envs.len() > 1 { format!("{env}: {label}") } else { label.to_string() };
     let on = envs.iter().copied().collect::<Vec<_>>().join(", ");
+    let colours = colour_slots(&groups, runs);
     let band = |pick: &dyn Fn(&RunCurves) -> Option<Vec<f64>>| -> Vec<Band> {
         groups
             .iter()
-            .enumerate()
-            .filter_map(|(slot, (env, name, members))| {
+            .zip(&colours)
+            .filter_map(|((env, name, members), &(slot, published))| {
                 let series: Vec<Vec<f64>> = members.iter().filter_map(|&i| pick(&runs[i])).collect();
                 let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
-                (!refs.is_empty()).then(|| Band::of(label(env, name), slot, &refs))
+                (!refs.is_empty()).then(|| Band { published, ..Band::of(label(env, name), slot, &refs) })
             })
             .collect()
     };
@@ -315,6 +320,30 @@ pub fn figures(runs: &[RunCurves], smooth: usize) -> Vec<Figure> {
 }
 
 /// A colour per curve: the methods' own, in the paper's order, then a palette.
+/// Each group's colour and whether it is published runs: a published group whose label is one
+/// of ours with ` [published]` added shares that group's colour, so that each method's two
+/// curves read as a pair; every other group has a colour of its own.
+fn colour_slots(groups: &[(String, String, Vec<usize>)], runs: &[RunCurves]) -> Vec<(usize, bool)> {
+    let published =
+        |members: &[usize]| members.iter().all(|&i| runs[i].provenance.program == crate::results::published::PUBLISHED);
+    let key = |(env, name, members): &(String, String, Vec<usize>)| {
+        let mine = if published(members) { name.strip_suffix(" [published]").unwrap_or(name) } else { name };
+        (env.clone(), mine.to_string())
+    };
+    let mut keys: Vec<(String, String)> = Vec::new();
+    groups
+        .iter()
+        .map(|g| {
+            let k = key(g);
+            let slot = keys.iter().position(|seen| *seen == k).unwrap_or_else(|| {
+                keys.push(k);
+                keys.len() - 1
+            });
+            (slot, published(&g.2))
+        })
+        .collect()
+}
+
 fn colour(i: usize) -> RGBColor {
     const COLOURS: [RGBColor; 12] = [
         RGBColor(31, 119, 180),
@@ -383,17 +412,29 @@ fn draw<DB: DrawingBackend>(fig: &Figure, area: &DrawingArea<DB, Shift>) -> std:
         let outline: Vec<(f64, f64)> =
             (0..b.hi.len()).map(|j| (x(j), b.hi[j])).chain((0..b.lo.len()).rev().map(|j| (x(j), b.lo[j]))).collect();
         if b.runs > 1 {
-            chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled()))).map_err(e)?;
+            let fill = if b.published { 0.08 } else { 0.18 };
+            chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(fill).filled()))).map_err(e)?;
         }
-        chart
-            .draw_series(LineSeries::new((0..b.mean.len()).map(|j| (x(j), b.mean[j])), c.stroke_width(2)))
-            .map_err(e)?;
+        let points = (0..b.mean.len()).map(|j| (x(j), b.mean[j]));
+        if b.published {
+            chart.draw_series(DashedLineSeries::new(points, 7, 5, c.stroke_width(2))).map_err(e)?;
+        } else {
+            chart.draw_series(LineSeries::new(points, c.stroke_width(2))).map_err(e)?;
+        }
     }
     for (i, b) in fig.bands.iter().enumerate() {
         let c = colour(b.slot);
         let y = 4 + (i as u32 * LEGEND_LINE) as i32;
         let seeds = if b.runs == 1 { "1 run".to_string() } else { format!("{} runs, min–max", b.runs) };
-        legend_area.draw(&PathElement::new(vec![(96, y + 9), (126, y + 9)], c.stroke_width(3))).map_err(e)?;
+        if b.published {
+            for dash in [(96, 103), (108, 115), (120, 126)] {
+                legend_area
+                    .draw(&PathElement::new(vec![(dash.0, y + 9), (dash.1, y + 9)], c.stroke_width(3)))
+                    .map_err(e)?;
+            }
+        } else {
+            legend_area.draw(&PathElement::new(vec![(96, y + 9), (126, y + 9)], c.stroke_width(3))).map_err(e)?;
+        }
         let text = format!("{} (mean of {seeds})", b.label);
         legend_area.draw(&Text::new(text, (136, y), ("sans-serif", 16).into_font().color(&BLACK))).map_err(e)?;
     }
@@ -488,5 +529,33 @@ mod tests {
         let b = Band::of("x".into(), 0, &[&[1.0, 2.0, 3.0], &[3.0, 6.0]]);
         assert_eq!((b.mean, b.lo, b.hi, b.runs), (vec![2.0, 4.0], vec![1.0, 2.0], vec![3.0, 6.0], 2));
         assert_eq!(trailing_mean(&[1.0, 3.0, 5.0, 7.0], 2), vec![1.0, 2.0, 4.0, 6.0]);
+    }
+
+    /// Published runs share the colour of our runs of the same label, and only they are drawn
+    /// as published; groups without a partner get colours of their own.
+    #[test]
+    fn the_published_runs_take_the_colour_of_ours_with_the_same_settings() {
+        let run = |program: &str| RunCurves {
+            dir: PathBuf::new(),
+            cfg: TrainConfig::default(),
+            provenance: Provenance { program: program.into(), ..Provenance::default() },
+            skills: Vec::new(),
+            best_return: Vec::new(),
+            pseudo_reward: None,
+            diverse1: None,
+            diverse2: None,
+            running_log_q: None,
+            task_return: None,
+            coverage: None,
+        };
+        let runs = [run("iterdiayn-gpu 0.1.0"), run(crate::results::published::PUBLISHED), run("iterdiayn-gpu 0.1.0")];
+        let group = |name: &str, members: Vec<usize>| ("hopper".to_string(), name.to_string(), members);
+        let groups = [
+            group("naive (reference)", vec![0]),
+            group("naive (reference) [published]", vec![1]),
+            group("baseline (reference)", vec![2]),
+            group("diverse2 (reference) [published]", vec![1]),
+        ];
+        assert_eq!(colour_slots(&groups, &runs), vec![(0, false), (0, true), (1, false), (2, true)]);
     }
 }
