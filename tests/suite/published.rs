@@ -181,3 +181,58 @@ fn the_paper_plans_are_the_published_runs_settings() {
         }
     }
 }
+
+/// `scripts/reproduction-tables.py`, which writes the document's Tables 1 and 2 from the
+/// committed runs, puts in each cell the mean `table` computes for the same runs (ours, the
+/// published runs') and the printed figure of `printed.csv`.
+#[test]
+fn the_reproduction_tables_script_shows_the_means_table_computes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/reproduction");
+    let o = std::process::Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/reproduction-tables.py"))
+        .args(["--bin", crate::common::BIN])
+        .arg(&root)
+        .output()
+        .expect("python3 runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).replace('\u{2212}', "-");
+    let printed = crate::common::csv_rows(root.join("published/printed.csv"));
+    let mut checked = 0;
+    for (env, title) in [("hopper", "Table 1"), ("bipedal-walker", "Table 2")] {
+        let section = &text[text.find(title).unwrap_or_else(|| panic!("{title} in {text}"))..];
+        for method in ["baseline", "naive", "envinformed", "diverse1", "diverse2"] {
+            let row = section.lines().find(|l| l.starts_with(&format!("| {method} | "))).expect("a row per method");
+            let cells: Vec<&str> = row.split(" | ").collect();
+            // Top-1, Top-3, average: ours / published / printed.
+            for (k, figure) in ["top1", "top3", "average"].iter().enumerate() {
+                let parts: Vec<&str> = cells[3 + k].trim_end_matches(" |").split(" / ").collect();
+                for (side, dirs) in [("runs", &parts[0]), ("published", &parts[1])] {
+                    let runs: Vec<_> = (0..3)
+                        .map(|s| root.join(side).join(env).join(format!("{method}__seed-{s}")))
+                        .filter(|d| d.join("metrics.csv").exists() || d.join("episodes.csv").exists())
+                        .collect();
+                    if runs.is_empty() {
+                        assert_eq!(*dirs, "—", "{env} {method} {side}: no runs, no figure");
+                        continue;
+                    }
+                    let csv = tempfile::NamedTempFile::new().unwrap();
+                    let mut args = vec!["table".to_string()];
+                    args.extend(runs.iter().map(|d| d.display().to_string()));
+                    args.extend(["--csv".into(), csv.path().display().to_string()]);
+                    crate::common::ok(&crate::common::run(&args));
+                    let table = crate::common::read(csv.path());
+                    let rows: Vec<Vec<&str>> = table.lines().map(|l| l.split(',').collect()).collect();
+                    let col = rows[0].iter().position(|h| h == figure).unwrap();
+                    let mean: f64 = rows[1][col].parse().unwrap();
+                    let shown = dirs.split(" ± ").next().unwrap();
+                    assert_eq!(shown, format!("{mean:.1}"), "{env} {method} {figure} {side}");
+                    checked += 1;
+                }
+                let want = printed.iter().find(|r| r[0] == env && r[1] == method).expect("a printed row");
+                let printed_value: f64 = want[2 + k].parse().unwrap();
+                assert_eq!(parts[2], format!("{printed_value:.1}"), "{env} {method} {figure} printed");
+            }
+        }
+    }
+    assert!(checked >= 5 * 3 * 2 + 3 * 3, "{checked} cells checked");
+}
