@@ -345,7 +345,7 @@ pub struct RolloutArgs {
     pub max_episode_steps: Option<usize>,
     /// Scale of the noise on the start state (MuJoCo environments; default: the environment's
     /// own).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub reset_noise: Option<f64>,
     /// Keep the MuJoCo body's position out of the observation (default true), as `train`.
     #[arg(long, value_name = "BOOL")]

@@ -104,12 +104,29 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     if let Some(steps) = args.max_episode_steps {
         crate::bounds::check("--max-episode-steps", steps as u64)?;
     }
-    if args.reset_noise.is_some_and(|n| !(n.is_finite() && n >= 0.0)) {
-        return Err(Error::Config("--reset-noise must be zero or positive".into()));
-    }
     let trained = args.checkpoint.as_deref().map(|dir| Trained::load(dir, args.skill.unwrap_or(0))).transpose()?;
-    // A trained skill plays on its run's environment.
+    // A trained skill plays on its run's environment, in its run's observation.
     let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
+    if let (Some(t), Some(flag)) = (
+        &trained,
+        [
+            ("--exclude-current-positions", args.exclude_current_positions.is_some()),
+            ("--contact-forces", args.contact_forces.is_some()),
+        ]
+        .into_iter()
+        .find_map(|(flag, given)| given.then_some(flag)),
+    ) {
+        return Err(Error::Config(format!(
+            "{flag}: a trained skill plays in the observation its run trained on ({}), which the flag cannot change; leave it out",
+            t.env
+        )));
+    }
+    crate::config::check_env_flags(
+        iterdiayn_envs::EnvId::named(env_name)?,
+        args.reset_noise,
+        args.exclude_current_positions,
+        args.contact_forces,
+    )?;
     // A trained skill plays with its run's options; the flags set the noise.
     let options = match &trained {
         Some(t) => iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise.or(t.options.reset_noise), ..t.options },

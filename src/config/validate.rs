@@ -81,11 +81,7 @@ impl TrainConfig {
         if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
             return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
         }
-        if let Some(n) = self.reset_noise {
-            if !(n.is_finite() && n >= 0.0) {
-                return bad(format!("--reset-noise must be zero or positive, not {n}"));
-            }
-        }
+        check_env_flags(self.env, self.reset_noise, self.exclude_current_positions, self.contact_forces)?;
         self.check_env_options()?;
         if let Some(t) = self.threshold {
             if !t.is_finite() {
@@ -115,29 +111,9 @@ impl TrainConfig {
         Ok(())
     }
 
-    /// The MuJoCo suite's options only where the environment has them, and the discriminator's
-    /// features only where the observation holds them (and the published code's rules, which
-    /// have none, are not asked to follow them).
+    /// The discriminator's features only where the observation holds them (and the published
+    /// code's rules, which have none, are not asked to follow them).
     fn check_env_options(&self) -> Result<()> {
-        let env = self.env;
-        let names =
-            |envs: &[iterdiayn_envs::EnvId], sep: &str| envs.iter().map(|e| e.name()).collect::<Vec<_>>().join(sep);
-        if self.exclude_current_positions.is_some() && !env.on_mujoco() {
-            let mujoco: Vec<_> = iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.on_mujoco()).collect();
-            return Err(Error::Config(format!(
-                "--exclude-current-positions is an option of the MuJoCo environments ({}); {env} has no such option",
-                names(&mujoco, ", ")
-            )));
-        }
-        if self.contact_forces.is_some() && !env.has_contact_forces() {
-            return Err(Error::Config(format!(
-                "--contact-forces is an option of {}; {env} has no contact forces in its observation",
-                names(
-                    &iterdiayn_envs::EnvId::ALL.into_iter().filter(|e| e.has_contact_forces()).collect::<Vec<_>>(),
-                    " and "
-                )
-            )));
-        }
         let features = self.disc_features.clone().unwrap_or_default();
         if features != DiscFeatures::All && self.rules == Rules::Reference {
             return Err(Error::Config(format!(
@@ -152,4 +128,43 @@ impl TrainConfig {
         }
         Ok(())
     }
+}
+
+/// The environment flags `--reset-noise`, `--exclude-current-positions` and `--contact-forces`
+/// (None where not given), as `train` and `rollout` take them: each only where `env` has that
+/// option, the noise a scale of zero or more.
+pub fn check_env_flags(
+    env: iterdiayn_envs::EnvId,
+    reset_noise: Option<f64>,
+    exclude_current_positions: Option<bool>,
+    contact_forces: Option<bool>,
+) -> Result<()> {
+    let names = |pick: fn(iterdiayn_envs::EnvId) -> bool, sep: &str| {
+        iterdiayn_envs::EnvId::ALL.into_iter().filter(|&e| pick(e)).map(|e| e.name()).collect::<Vec<_>>().join(sep)
+    };
+    let bad = |text: String| Err(Error::Config(text));
+    if let Some(n) = reset_noise {
+        if !(n.is_finite() && n >= 0.0) {
+            return bad(format!("--reset-noise must be zero or positive, not {n}"));
+        }
+        if !env.on_mujoco() {
+            return bad(format!(
+                "--reset-noise is an option of the MuJoCo environments ({}); {env} has no such option",
+                names(iterdiayn_envs::EnvId::on_mujoco, ", ")
+            ));
+        }
+    }
+    if exclude_current_positions.is_some() && !env.on_mujoco() {
+        return bad(format!(
+            "--exclude-current-positions is an option of the MuJoCo environments ({}); {env} has no such option",
+            names(iterdiayn_envs::EnvId::on_mujoco, ", ")
+        ));
+    }
+    if contact_forces.is_some() && !env.has_contact_forces() {
+        return bad(format!(
+            "--contact-forces is an option of {}; {env} has no contact forces in its observation",
+            names(iterdiayn_envs::EnvId::has_contact_forces, " and ")
+        ));
+    }
+    Ok(())
 }

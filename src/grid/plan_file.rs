@@ -135,7 +135,7 @@ mod tests {
         let plan = tmp.path().join("plan.toml");
         let run = "[[runs]]\nmethod = \"naive\"\nseeds = [0]\n";
         let settings =
-            "[settings]\nenv = \"mountain-car\"\ndisc_features = \"all\"\nreset_noise = 0.0\nmax_episode_steps = 50\n";
+            "[settings]\nenv = \"hopper\"\ndisc_features = \"all\"\nreset_noise = 0.0\nmax_episode_steps = 50\n";
         std::fs::write(&plan, format!("{settings}{run}")).unwrap();
         let grid = Grid::from_plan(&plan, &TrainConfig::default(), &[], 1).unwrap();
         let cfg = grid.first();

@@ -141,4 +141,30 @@ fn a_trained_skill_plays_from_its_checkpoint_on_its_runs_environment() {
     assert_ne!(mean, episodes(&["--skill", "0"]));
     let bad = run(&["rollout", "--checkpoint", r, "--skill", "3"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--skill 3 is not a skill of the run"), "{bad:?}");
+    // The run's observation is its own: a flag that would change it is refused, not ignored.
+    let bad = run(&["rollout", "--checkpoint", r, "--skill", "0", "--exclude-current-positions", "false"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("plays in the observation its run trained on"), "{err}");
+}
+
+/// The environment flags only where the environment has them, in `rollout` as in `train`: a
+/// flag the environment would ignore is refused in one sentence.
+#[test]
+fn environment_flags_the_environment_lacks_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    for (extra, says) in [
+        (&["--exclude-current-positions", "false"][..], "an option of the MuJoCo environments"),
+        (&["--contact-forces", "false"][..], "an option of ant and humanoid"),
+        (&["--reset-noise", "0.1"][..], "--reset-noise is an option of the MuJoCo environments"),
+        (&["--reset-noise", "-1"][..], "--reset-noise must be zero or positive"),
+    ] {
+        let o =
+            run(&[&["rollout", "--env", "mountain-car", "--policy", "zero", "--episodes", "1"][..], extra].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says) && !err.contains("panicked"), "rollout {extra:?}: {err}");
+        let o = crate::common::tiny(&d.path().join("r"), extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "train {extra:?}: {err}");
+        assert!(!d.path().join("r").join("metrics.csv").exists(), "{extra:?} started a run");
+    }
 }
