@@ -131,15 +131,12 @@ impl Locomotion {
     /// The definition's health rule on the current state.
     pub fn is_healthy(&self) -> bool {
         let (q, v) = (self.data.qpos(), self.data.qvel());
+        let planar = |z: (f64, f64), angle: (f64, f64)| z.0 < q[1] && q[1] < z.1 && angle.0 < q[2] && q[2] < angle.1;
         match self.def.health {
             Health::Always => true,
-            Health::PlanarZAngle { z, angle } => z.0 < q[1] && q[1] < z.1 && angle.0 < q[2] && q[2] < angle.1,
+            Health::PlanarZAngle { z, angle } => planar(z, angle),
             Health::PlanarBounded { state, z, angle } => {
-                q[2..].iter().chain(v).all(|&s| -state < s && s < state)
-                    && z.0 < q[1]
-                    && q[1] < z.1
-                    && angle.0 < q[2]
-                    && q[2] < angle.1
+                q[2..].iter().chain(v).all(|&s| -state < s && s < state) && planar(z, angle)
             }
             Health::FiniteZInclusive { z } => q.iter().chain(v).all(|s| s.is_finite()) && z.0 <= q[2] && q[2] <= z.1,
             Health::Z { z } => z.0 < q[2] && q[2] < z.1,
