@@ -48,5 +48,12 @@ impl Error {
     }
 }
 
+/// A TOML reader's complaint as one line: the parser's message may run over several ("invalid
+/// array" and, beneath it, "expected `]`"), which would break the one sentence an error is.
+pub fn toml_reason(e: &toml::de::Error) -> String {
+    let lines: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    lines.join(": ")
+}
+
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;

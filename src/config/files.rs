@@ -18,7 +18,11 @@ impl TrainConfig {
                 let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
                 format!(" at line {line}, column {column}")
             });
-            Error::Config(format!("config file {} is not valid{place}: {}", path.display(), e.message().trim()))
+            Error::Config(format!(
+                "config file {} is not valid{place}: {}",
+                path.display(),
+                crate::error::toml_reason(&e)
+            ))
         };
         let cfg: TrainConfig = toml::from_str(&text).map_err(invalid)?;
         let table: toml::Table = toml::from_str(&text).map_err(invalid)?;

@@ -242,7 +242,7 @@ impl Grid {
         }
         let config: TrainConfig = toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| {
             let (setting, value) = combo.iter().find(|(s, v)| !fits(s, v)).cloned().unwrap_or_default();
-            Error::Config(format!("--sweep {setting}={value}: {}", e.message().trim()))
+            Error::Config(format!("--sweep {setting}={value}: {}", crate::error::toml_reason(&e)))
         })?;
         let name = format!("{method:?}").to_lowercase();
         let swept: String = combo.iter().map(|(s, v)| format!("__{}-{v}", s.replace('_', "-"))).collect();
@@ -272,7 +272,7 @@ impl Grid {
                     t.insert(key.clone(), v.clone());
                 }
             }
-            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| Error::Config(e.message().trim().to_string()))
+            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| Error::Config(crate::error::toml_reason(&e)))
         };
         let mode = if choice.from_scratch { "scratch" } else { "finetune" };
         let (mut runs, mut all_seeds) = (Vec::new(), Vec::new());
@@ -321,7 +321,11 @@ impl Grid {
         }
         let text = crate::files::read_text(&path).map_err(Error::io("read", &path))?;
         let grid: Self = toml::from_str(&text).map_err(|e| {
-            Error::Config(format!("{} is not a grid file this version reads: {}", path.display(), e.message().trim()))
+            Error::Config(format!(
+                "{} is not a grid file this version reads: {}",
+                path.display(),
+                crate::error::toml_reason(&e)
+            ))
         })?;
         if grid.format != FORMAT || grid.runs.is_empty() || grid.runs_per_task == 0 {
             return Err(Error::Config(format!(

@@ -17,7 +17,7 @@ impl Grid {
         let bad = |why: String| Error::Config(format!("plan {}: {why}", path.display()));
         let text = crate::files::read_text(path).map_err(Error::io("read the plan", path))?;
         let plan: toml::Table =
-            toml::from_str(&text).map_err(|e| bad(format!("not valid TOML: {}", e.message().trim())))?;
+            toml::from_str(&text).map_err(|e| bad(format!("not valid TOML: {}", crate::error::toml_reason(&e))))?;
         if let Some(key) = plan.keys().find(|k| !["settings", "runs", "description"].contains(&k.as_str())) {
             return Err(bad(format!("{key:?} is not a part of a plan (a plan has [settings] and [[runs]])")));
         }
@@ -92,7 +92,7 @@ impl Grid {
                 t.insert("seed".into(), toml::Value::Integer(seed as i64));
                 let config: TrainConfig = toml::Value::Table(t.clone())
                     .try_into()
-                    .map_err(|e: toml::de::Error| bad(format!("{place}: {}", e.message().trim())))?;
+                    .map_err(|e: toml::de::Error| bad(format!("{place}: {}", crate::error::toml_reason(&e))))?;
                 let name = name.clone().unwrap_or_else(|| format!("{:?}", config.method).to_lowercase());
                 let dir = format!("{name}__seed-{seed}");
                 config.validate().map_err(|e| bad(format!("{place} ({dir}): {e}")))?;

@@ -119,7 +119,11 @@ impl Provenance {
         let path = dir.join(PROVENANCE_FILE);
         match crate::files::read_text(&path) {
             Ok(text) => toml::from_str(&text).map_err(|e| {
-                Error::Config(format!("{} is not a record this version reads: {}", path.display(), e.message().trim()))
+                Error::Config(format!(
+                    "{} is not a record this version reads: {}",
+                    path.display(),
+                    crate::error::toml_reason(&e)
+                ))
             }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
             Err(e) => Err(Error::io("read", &path)(e)),

@@ -124,9 +124,22 @@ fn never_panics(file: &str, cases: u64, reader: impl Fn(&Path) -> bool) {
     assert!(refused * 2 > cases, "{file}: only {refused} of {cases} damages refused");
 }
 
+/// Whether `read` accepted its file; a refusal must be one line (a TOML parser's message runs
+/// over several where the file breaks off inside an array or a table).
+fn one_sentence<T>(read: iterdiayn_gpu::error::Result<T>) -> bool {
+    match read {
+        Ok(_) => true,
+        Err(e) => {
+            let text = e.to_string();
+            assert!(!text.trim().contains('\n'), "a refusal of more than one line: {text:?}");
+            false
+        }
+    }
+}
+
 #[test]
 fn damaged_configs_never_panic() {
-    never_panics("config.toml", 400, |dir| TrainConfig::load(&dir.join("config.toml")).is_ok());
+    never_panics("config.toml", 400, |dir| one_sentence(TrainConfig::load(&dir.join("config.toml"))));
 }
 
 #[test]
@@ -167,7 +180,7 @@ fn damaged_plans_and_actions_never_panic() {
         std::fs::write(&plan_path, Damage(case).apply(&plan)).unwrap();
         std::fs::write(&actions_path, Damage(case).apply(&actions)).unwrap();
         let before = snapshot(dir.path());
-        let plan_read = catch_unwind(|| Grid::from_plan(&plan_path, &base, &[], 1).is_ok());
+        let plan_read = catch_unwind(|| one_sentence(Grid::from_plan(&plan_path, &base, &[], 1)));
         let actions_read = catch_unwind(|| read_actions(&actions_path, 1).is_ok());
         let (Ok(p), Ok(a)) = (plan_read, actions_read) else { panic!("damage case {case}: a reader panicked") };
         (plans_refused, actions_refused) = (plans_refused + u32::from(!p), actions_refused + u32::from(!a));
