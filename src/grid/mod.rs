@@ -455,10 +455,22 @@ fn finished_by_small_files(dir: &Path, episodes: usize) -> bool {
     ended && rows >= episodes
 }
 
-/// The run folders of `path`: the runs of a grid folder (those that exist), or `path` itself.
+/// The run folders of `path`: the runs of a grid folder (those that exist), or `path` itself
+/// where it is a run's folder (ours, or a published run's).
 pub fn run_folders(path: &Path) -> Result<Vec<PathBuf>> {
     if !path.join(GRID_FILE).exists() {
-        return Ok(vec![path.to_path_buf()]);
+        let is_run = [names::CONFIG, crate::results::published::PARAMS_FILE].iter().any(|f| path.join(f).is_file());
+        if is_run {
+            return Ok(vec![path.to_path_buf()]);
+        }
+        return Err(Error::Config(match path.exists() {
+            false => format!("{} does not exist: give a run folder or a grid folder", path.display()),
+            true => format!(
+                "{} is neither a run folder nor a grid folder: it has no {} and no {GRID_FILE}",
+                path.display(),
+                names::CONFIG
+            ),
+        }));
     }
     let grid = Grid::load(path)?;
     let dirs: Vec<PathBuf> =

@@ -173,10 +173,23 @@ fn table_eval_scores_each_skill_of_the_checkpoint() {
 }
 
 #[test]
-fn table_refuses_a_folder_that_is_not_a_run() {
+fn table_plot_and_report_refuse_a_folder_that_is_not_a_run_in_one_sentence() {
     let d = tempfile::tempdir().unwrap();
-    let o = run(&["table", d.path().to_str().unwrap()]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("cannot read the config file") && !err.contains("panicked"), "{err}");
+    let (empty, missing) = (d.path().join("empty"), d.path().join("missing"));
+    std::fs::create_dir(&empty).unwrap();
+    let out = d.path().join("out");
+    for (folder, says) in [(&empty, "is neither a run folder nor a grid folder"), (&missing, "does not exist")] {
+        let folder = folder.to_str().unwrap();
+        for args in [
+            &["table", folder][..],
+            &["plot", folder, "--out", out.to_str().unwrap()],
+            &["report", folder, "--out", out.to_str().unwrap()],
+        ] {
+            let o = run(args);
+            assert_eq!(o.status.code(), Some(1), "{args:?}");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains(says) && err.trim().lines().count() == 1, "{args:?}: {err}");
+        }
+    }
+    assert!(!out.exists(), "a refused plot or report made its folder");
 }
