@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Skill discovery on the MuJoCo suite at DIAYN's own length, trained in the background over
+# several working sessions by a binary built once from a tagged commit outside the work tree:
+#
+#   bash scripts/suite-long-run.sh [TAG] [ROOT]        # start, or go on where it stopped
+#   bash scripts/suite-long-run.sh --render [ROOT]     # each finished run's contact sheet and table
+#
+# The run is HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the
+# discriminator on the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps:
+# 10M steps), with networks of 128 and half an update per step, which these two cores allow
+# (about 1,000 steps a second alone, so some three hours). ROOT (default /work/suite) holds the
+# checkout of TAG (src/), its build (target/), the binary (bin/iterdiayn-gpu) and the runs
+# (runs/). The same command continues a stopped run from its checkpoint; stop it with SIGTERM
+# (`pkill -TERM -f "/work/suite/bin/iterdiayn-gpu train"`), which writes a checkpoint first.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+
+if [ "${1:-}" = "--render" ]; then
+    root="${2:-/work/suite}"
+    for run in "$root"/runs/*/; do
+        run="${run%/}"
+        grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
+        name="$(basename "$run")"
+        nice -n 19 "$root/bin/iterdiayn-gpu" render "$run" --all-skills --out "$root/videos/$name"
+        nice -n 19 "$root/bin/iterdiayn-gpu" table --eval --eval-episodes 2 "$run"
+    done
+    exit 0
+fi
+
+# The commit the binary is built from (tag suite-1: the binary of the suite runs in
+# docs/environments.md); a checkout without the tag builds the same commit by its hash.
+tag="${1:-suite-1}"
+root="${2:-/work/suite}"
+commit="55a9ed596e304ba9e649ef74e67dbc1cb3941a15"
+git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
+mkdir -p "$root"
+exe="$root/bin/iterdiayn-gpu"
+if [ ! -x "$exe" ]; then
+    if [ ! -d "$root/src/.git" ]; then
+        git clone --quiet "$here" "$root/src"
+        git -C "$root/src" checkout --quiet "$commit"
+    fi
+    (
+        cd "$root/src"
+        [ -d .mujoco ] || { [ -d "$here/.mujoco" ] && cp -r "$here/.mujoco" .; } || true
+        bash scripts/setup-mujoco.sh
+        MUJOCO_DYNAMIC_LINK_DIR="$root/src/.mujoco/lib" CARGO_TARGET_DIR="$root/target" \
+            nice -n 19 cargo build --release --features mujoco
+    )
+    mkdir -p "$root/bin"
+    cp "$root/target/release/iterdiayn-gpu" "$exe"
+    # The binary finds MuJoCo's library beside it (its run path starts at its own folder).
+    cp "$root/src/.mujoco/lib/"libmujoco.so* "$root/bin/"
+fi
+mkdir -p "$root/runs"
+cd "$root"
+
+# name, then the run's flags.
+runs=(
+    "half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50 --alpha 0.1
+     --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000 --checkpoint-every 50
+     --device cpu"
+)
+for spec in "${runs[@]}"; do
+    read -r -a words <<<"$(echo $spec)"
+    name="${words[0]}"
+    out="runs/$name"
+    if grep -q '"event":"end"' "$out/log.jsonl" 2>/dev/null; then
+        echo "$name: finished"
+    elif [ -f "$out/config.toml" ]; then
+        nice -n 19 "$exe" train --resume "$out"
+    else
+        nice -n 19 "$exe" train "${words[@]:1}" --out "$out"
+    fi
+done
