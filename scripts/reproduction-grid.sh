@@ -42,27 +42,9 @@ fi
 tag="${1:-repro-2}"
 root="${2:-/work/repro}"
 commit="7746f621ceec961485be3fc915fa5773eef52963"
-git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
-mkdir -p "$root"
+. "$here/scripts/pinned-binary.sh"
+pinned_binary "$here" "$tag" "$commit" "$root" mujoco,box2d
 exe="$root/bin/iterdiayn-gpu"
-if [ ! -x "$exe" ]; then
-    if [ ! -d "$root/src/.git" ]; then
-        git clone --quiet "$here" "$root/src"
-        git -C "$root/src" checkout --quiet "$commit"
-    fi
-    (
-        cd "$root/src"
-        # Reuse this checkout's downloads where it has them.
-        [ -d .mujoco ] || { [ -d "$here/.mujoco" ] && cp -r "$here/.mujoco" .; } || true
-        [ -d .box2d ] || { [ -d "$here/.box2d" ] && cp -r "$here/.box2d" .; } || true
-        bash scripts/setup-mujoco.sh
-        bash scripts/setup-box2d.sh
-        MUJOCO_DYNAMIC_LINK_DIR="$root/src/.mujoco/lib" CARGO_TARGET_DIR="$root/target" \
-            nice -n 19 cargo build --release --features mujoco,box2d
-    )
-    mkdir -p "$root/bin"
-    cp "$root/target/release/iterdiayn-gpu" "$exe"
-fi
 mkdir -p "$root/grids"
 cd "$root/src"
 for env in hopper bipedal-walker; do

@@ -32,26 +32,9 @@ fi
 tag="${1:-suite-1}"
 root="${2:-/work/suite}"
 commit="55a9ed596e304ba9e649ef74e67dbc1cb3941a15"
-git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
-mkdir -p "$root"
+. "$here/scripts/pinned-binary.sh"
+pinned_binary "$here" "$tag" "$commit" "$root" mujoco
 exe="$root/bin/iterdiayn-gpu"
-if [ ! -x "$exe" ]; then
-    if [ ! -d "$root/src/.git" ]; then
-        git clone --quiet "$here" "$root/src"
-        git -C "$root/src" checkout --quiet "$commit"
-    fi
-    (
-        cd "$root/src"
-        [ -d .mujoco ] || { [ -d "$here/.mujoco" ] && cp -r "$here/.mujoco" .; } || true
-        bash scripts/setup-mujoco.sh
-        MUJOCO_DYNAMIC_LINK_DIR="$root/src/.mujoco/lib" CARGO_TARGET_DIR="$root/target" \
-            nice -n 19 cargo build --release --features mujoco
-    )
-    mkdir -p "$root/bin"
-    cp "$root/target/release/iterdiayn-gpu" "$exe"
-    # The binary finds MuJoCo's library beside it (its run path starts at its own folder).
-    cp "$root/src/.mujoco/lib/"libmujoco.so* "$root/bin/"
-fi
 mkdir -p "$root/runs"
 cd "$root"
 

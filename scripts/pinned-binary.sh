@@ -1,0 +1,35 @@
+# Sourced by the scripts that train long runs in the background (reproduction-grid.sh,
+# suite-long-run.sh): the binary they train with, built once from a pinned commit outside the
+# work tree so that other work goes on beside it.
+#
+#   pinned_binary HERE TAG COMMIT ROOT FEATURES
+#
+# builds COMMIT (TAG's commit where this checkout HERE has the tag) of HERE into ROOT: its
+# checkout in ROOT/src, its build in ROOT/target, the binary in ROOT/bin/iterdiayn-gpu with
+# MuJoCo's library beside it, where the binary's run path looks first. Does nothing once the
+# binary is there.
+pinned_binary() {
+    local here="$1" tag="$2" commit="$3" root="$4" features="$5"
+    git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
+    mkdir -p "$root"
+    [ -x "$root/bin/iterdiayn-gpu" ] && return 0
+    if [ ! -d "$root/src/.git" ]; then
+        git clone --quiet "$here" "$root/src"
+        git -C "$root/src" checkout --quiet "$commit"
+    fi
+    (
+        cd "$root/src"
+        # Reuse this checkout's downloads where it has them.
+        [ -d .mujoco ] || { [ -d "$here/.mujoco" ] && cp -r "$here/.mujoco" .; } || true
+        bash scripts/setup-mujoco.sh
+        if [[ "$features" == *box2d* ]]; then
+            [ -d .box2d ] || { [ -d "$here/.box2d" ] && cp -r "$here/.box2d" .; } || true
+            bash scripts/setup-box2d.sh
+        fi
+        MUJOCO_DYNAMIC_LINK_DIR="$root/src/.mujoco/lib" CARGO_TARGET_DIR="$root/target" \
+            nice -n 19 cargo build --release --features "$features"
+    )
+    mkdir -p "$root/bin"
+    cp "$root/target/release/iterdiayn-gpu" "$root/bin/iterdiayn-gpu"
+    cp "$root/src/.mujoco/lib/"libmujoco.so* "$root/bin/"
+}
