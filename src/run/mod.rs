@@ -281,6 +281,12 @@ impl RunDir {
 
     /// An error when `path` already holds a run.
     pub fn check_free(path: &Path) -> Result<()> {
+        if path.exists() && !path.is_dir() {
+            return Err(Error::Config(format!(
+                "{} is a file, not a folder; pass a new or empty folder as --out",
+                path.display()
+            )));
+        }
         if path.join(names::CONFIG).exists() || path.join(names::METRICS).exists() {
             return Err(Error::Config(format!(
                 "{} already holds a run; pass another --out or move that run away first",

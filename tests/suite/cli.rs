@@ -245,6 +245,8 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     let file = dir.path().join("file");
     std::fs::write(&file, "x").unwrap();
     refused(&run(&["train", "--out", file.join("run").to_str().unwrap()]), "cannot create the run directory");
+    refused(&run(&["train", "--out", file.to_str().unwrap()]), "is a file, not a folder");
+    assert_eq!(read(&file), "x", "a refused run changed the file it was given as --out");
     assert!(!out.exists(), "a refused run wrote its directory");
 }
 
