@@ -8,7 +8,7 @@
 # The run is HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the
 # discriminator on the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps:
 # 10M steps), with networks of 128 and half an update per step, which these two cores allow
-# (about 1,000 steps a second alone, so some three hours). ROOT (default /work/suite) holds the
+# (about 1,300 steps a second alone here, so two to three hours). ROOT (default /work/suite) holds the
 # checkout of TAG (src/), its build (target/), the binary (bin/iterdiayn-gpu) and the runs
 # (runs/). The same command continues a stopped run from its checkpoint; stop it with SIGTERM
 # (`pkill -TERM -f "/work/suite/bin/iterdiayn-gpu train"`), which writes a checkpoint first.
