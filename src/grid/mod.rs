@@ -459,8 +459,7 @@ fn finished_by_small_files(dir: &Path, episodes: usize) -> bool {
 /// where it is a run's folder (ours, or a published run's).
 pub fn run_folders(path: &Path) -> Result<Vec<PathBuf>> {
     if !path.join(GRID_FILE).exists() {
-        let is_run = [names::CONFIG, crate::results::published::PARAMS_FILE].iter().any(|f| path.join(f).is_file());
-        if is_run {
+        if path.join(names::CONFIG).is_file() || crate::results::published::is_published(path) {
             return Ok(vec![path.to_path_buf()]);
         }
         return Err(Error::Config(match path.exists() {
