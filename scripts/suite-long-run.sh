@@ -8,7 +8,10 @@
 # The run is HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the
 # discriminator on the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps:
 # 10M steps), with networks of 128 and half an update per step, which these two cores allow
-# (about 1,300 steps a second alone here, so two to three hours). ROOT (default /work/suite) holds the
+# (about 1,300 steps a second alone here, so two to three hours). Beside it, Ant-v5 with ten
+# skills and the discriminator on x and y (the contact forces left out of the observation, as LSD
+# and METRA run it), 6,000 episodes: whether more skills than four push Ant's skills to walk off.
+# The unfinished runs train side by side, one a core. ROOT (default /work/suite) holds the
 # checkout of TAG (src/), its build (target/), the binary (bin/iterdiayn-gpu) and the runs
 # (runs/). The same command continues a stopped run from its checkpoint; stop it with SIGTERM
 # (`pkill -TERM -f "/work/suite/bin/iterdiayn-gpu train"`), which writes a checkpoint first.
@@ -43,6 +46,9 @@ runs=(
     "half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50 --alpha 0.1
      --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000 --checkpoint-every 50
      --device cpu"
+    "ant-xy-10 --env ant --exclude-current-positions false --contact-forces false --disc-features xy
+     --method baseline --skills 10 --max-skills 10 --hidden 128 --batch 128 --envs 8
+     --updates-per-step 0.5 --episodes 6000 --checkpoint-every 50 --device cpu"
 )
 for spec in "${runs[@]}"; do
     read -r -a words <<<"$(echo $spec)"
@@ -51,8 +57,16 @@ for spec in "${runs[@]}"; do
     if grep -q '"event":"end"' "$out/log.jsonl" 2>/dev/null; then
         echo "$name: finished"
     elif [ -f "$out/config.toml" ]; then
-        nice -n 19 "$exe" train --resume "$out"
+        nice -n 19 "$exe" train --resume "$out" >> "$out.log" 2>&1 &
     else
-        nice -n 19 "$exe" train "${words[@]:1}" --out "$out"
+        nice -n 19 "$exe" train "${words[@]:1}" --out "$out" >> "$out.log" 2>&1 &
     fi
+done
+# A SIGTERM to this script reaches the runs too, which checkpoint and stop.
+trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
+wait || true
+wait
+for spec in "${runs[@]}"; do
+    name="${spec%% *}"
+    tail -n 1 "runs/$name.log" 2>/dev/null | sed "s|^|$name: |"
 done
