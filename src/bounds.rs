@@ -85,16 +85,27 @@ pub fn check_seed(flag: &str, seed: u64) -> Result<()> {
     Ok(())
 }
 
+/// A number as an error shows it: 1e300 as 1e300, not three hundred digits.
+pub fn shown(value: f64) -> String {
+    match value.abs() {
+        a if a >= 1e6 || (a > 0.0 && a < 1e-4) => format!("{value:e}"),
+        _ => value.to_string(),
+    }
+}
+
 /// Check a number given for a count that may be fractional (`--updates-per-step`).
 pub fn check_number(flag: &str, value: f64) -> Result<()> {
     let b = of(flag);
     if !(value.is_finite() && value >= b.min as f64) {
-        return Err(Error::Config(format!("{flag} must be a number of at least {}, not {value}", b.min)));
+        return Err(Error::Config(format!("{flag} must be a number of at least {}, not {}", b.min, shown(value))));
     }
     if value > b.max as f64 {
-        // 1e300 as 1e300, not three hundred digits.
-        let shown = if value >= 1e6 { format!("{value:e}") } else { value.to_string() };
-        return Err(Error::Config(format!("{flag} {shown} is above {}, the most it takes ({})", b.max, b.why)));
+        return Err(Error::Config(format!(
+            "{flag} {} is above {}, the most it takes ({})",
+            shown(value),
+            b.max,
+            b.why
+        )));
     }
     Ok(())
 }
@@ -116,5 +127,18 @@ mod tests {
         assert!(check_number("--updates-per-step", 1e300).is_err());
         assert!(check_number("--updates-per-step", f64::NAN).is_err());
         assert!(check_number("--updates-per-step", 0.5).is_ok());
+    }
+
+    #[test]
+    fn numbers_far_from_one_are_shown_with_an_exponent_and_others_as_written() {
+        assert_eq!(shown(1e300), "1e300");
+        assert_eq!(shown(-1e-50), "-1e-50");
+        assert_eq!(shown(1e-300 * 1e-10), "1e-310");
+        for (v, text) in [(0.1, "0.1"), (0.005, "0.005"), (2.0, "2"), (0.0, "0"), (-3.5, "-3.5"), (999999.0, "999999")]
+        {
+            assert_eq!(shown(v), text);
+        }
+        assert_eq!(shown(f64::NAN), "NaN");
+        assert_eq!(shown(f64::NEG_INFINITY), "-inf");
     }
 }

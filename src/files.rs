@@ -41,6 +41,18 @@ fn regular(file: &File) -> io::Result<u64> {
     Ok(meta.len())
 }
 
+/// Make the folder `path` (and those above it) for a command's outputs, given as `flag`; a file
+/// there is refused in words, not as the system's "File exists".
+pub fn create_folder(path: &Path, flag: &str) -> crate::error::Result<()> {
+    if path.exists() && !path.is_dir() {
+        return Err(crate::error::Error::Config(format!(
+            "{flag} {} is a file, not a folder; give a folder",
+            path.display()
+        )));
+    }
+    std::fs::create_dir_all(path).map_err(crate::error::Error::io("create", path))
+}
+
 /// Create (or empty) `path` for writing.
 pub fn create(path: &Path) -> io::Result<File> {
     open_for_writing(path, OpenOptions::new().write(true).create(true).truncate(true))

@@ -116,7 +116,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 86_400.0) {
         return Err(Error::Config(format!(
             "--seconds must be a number of seconds above 0 and at most 86400, not {}",
-            args.seconds
+            crate::bounds::shown(args.seconds)
         )));
     }
     // The counts bench takes beside those of its TrainConfig, before any is used.

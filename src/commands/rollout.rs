@@ -88,8 +88,16 @@ pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
                     row.len()
                 )))
             }
-            Err(_) if i == 0 => {} // a header line
-            Err(_) => return Err(Error::Config(format!("{} line {}: not a row of numbers", path.display(), i + 1))),
+            // A header names the columns: none of its fields is a number.
+            Err(_) if i == 0 && line.split(',').all(|v| v.trim().parse::<f32>().is_err()) => {}
+            Err(_) => {
+                let field = line.split(',').map(str::trim).find(|v| v.parse::<f32>().is_err()).unwrap_or_default();
+                return Err(Error::Config(format!(
+                    "{} line {}: {field:?} is not a number; each row holds one number per action value",
+                    path.display(),
+                    i + 1
+                )));
+            }
         }
     }
     if rows.is_empty() {
@@ -170,7 +178,7 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let mut out = Vec::new();
     let (mut obs, mut a) = (vec![0.0f32; od], vec![0.0f32; ad]);
     if let Some(dir) = &args.render {
-        std::fs::create_dir_all(dir).map_err(Error::io("create", dir))?;
+        crate::files::create_folder(dir, "--render")?;
     }
     for episode in 0..args.episodes {
         // Episode e is Gymnasium's reset(seed=S+e) (on environments that draw as Gymnasium's do).

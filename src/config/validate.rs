@@ -1,6 +1,7 @@
 //! The checks of a run's settings: each bad value is one sentence naming its flag.
 
 use super::{DiscFeatures, Method, Rules, TrainConfig};
+use crate::bounds::shown;
 use crate::error::{Error, Result};
 
 /// The runs whose copies one pool of `--env-threads` steps, against which the threads are
@@ -62,30 +63,30 @@ impl TrainConfig {
         }
         for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha)] {
             if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{flag} must be a positive number, not {v}"));
+                return bad(format!("{flag} must be a positive number, not {}", shown(v)));
             }
         }
         // The networks compute in f32: a value finite in f64 may not be there.
         for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha), ("--gamma", self.gamma), ("--tau", self.tau)] {
             let narrow = v as f32;
             if !narrow.is_finite() || (narrow == 0.0) != (v == 0.0) {
-                return bad(format!("{flag} {v} does not fit a 32-bit float, which the networks compute in"));
+                return bad(format!("{flag} {} does not fit a 32-bit float, which the networks compute in", shown(v)));
             }
         }
         if !(0.0..=1.0).contains(&self.gamma) {
-            return bad(format!("--gamma must lie in [0, 1], not {}", self.gamma));
+            return bad(format!("--gamma must lie in [0, 1], not {}", shown(self.gamma)));
         }
         if !(self.tau > 0.0 && self.tau <= 1.0) {
-            return bad(format!("--tau must lie in (0, 1], not {}", self.tau));
+            return bad(format!("--tau must lie in (0, 1], not {}", shown(self.tau)));
         }
         if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
-            return bad(format!("--min-rounds-mult must be at least 1, not {}", self.min_rounds_mult));
+            return bad(format!("--min-rounds-mult must be at least 1, not {}", shown(self.min_rounds_mult)));
         }
         check_env_flags(self.env, self.reset_noise, self.exclude_current_positions, self.contact_forces)?;
         self.check_env_options()?;
         if let Some(t) = self.threshold {
             if !t.is_finite() {
-                return bad(format!("--threshold must be a finite number, not {t}"));
+                return bad(format!("--threshold must be a finite number, not {}", shown(t)));
             }
         }
         let n0 = self.initial_skills();
@@ -145,7 +146,7 @@ pub fn check_env_flags(
     let bad = |text: String| Err(Error::Config(text));
     if let Some(n) = reset_noise {
         if !(n.is_finite() && n >= 0.0) {
-            return bad(format!("--reset-noise must be zero or positive, not {n}"));
+            return bad(format!("--reset-noise must be zero or positive, not {}", shown(n)));
         }
         if !env.on_mujoco() {
             return bad(format!(

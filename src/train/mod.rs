@@ -340,11 +340,17 @@ impl<B: Backend> Trainer<B> {
         Ok(self.close_rounds(&step, updates))
     }
 
-    /// Every copy's observation, refused where one is not finite.
+    /// Every copy's observation, refused where one is not finite. One that a reset gave (the
+    /// copy's episode has no step yet) comes from the start state, not from the networks.
     fn observe(&self) -> Result<Vec<f32>> {
         let obs = self.venv.obs().to_vec();
-        if let Some(x) = obs.iter().find(|x| !x.is_finite()) {
-            return Err(Error::Diverged(format!("an observation is {x}")));
+        if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
+            let (copy, copies) = (i / self.layout.obs_dim, self.cfg.envs);
+            let at_reset = self.runs[copy / copies].episodes[copy % copies].length == 0;
+            return Err(Error::Diverged(match at_reset {
+                true => format!("a reset's observation is {}", obs[i]),
+                false => format!("an observation is {}", obs[i]),
+            }));
         }
         Ok(obs)
     }

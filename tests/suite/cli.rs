@@ -228,6 +228,9 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--envs", "0", "--out", o]), "--envs must be at least 1");
     refused(&run(&["train", "--runs", "0", "--out", o]), "--runs must be at least 1");
     refused(&run(&["train", "--lr", "-0.001", "--out", o]), "--lr must be a positive number");
+    // Numbers far from one are shown as they would be typed, not in hundreds of digits.
+    refused(&run(&["train", "--gamma", "1e300", "--out", o]), "--gamma 1e300 does not fit a 32-bit float");
+    refused(&run(&["train", "--lr", "1e-50", "--out", o]), "--lr 1e-50 does not fit a 32-bit float");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
     // With no adapter to be found (none for DX12 on this platform), --device gpu says so.
@@ -248,6 +251,29 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--out", file.to_str().unwrap()]), "is a file, not a folder");
     assert_eq!(read(&file), "x", "a refused run changed the file it was given as --out");
     assert!(!out.exists(), "a refused run wrote its directory");
+}
+
+/// Every command that writes a folder of outputs refuses a file in its place in words, and leaves
+/// the file as it was.
+#[test]
+fn a_file_given_as_an_output_folder_is_refused_by_every_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = dir.path().join("r");
+    ok(&crate::common::tiny(&r, &[]));
+    let (r, file) = (r.to_str().unwrap(), dir.path().join("file"));
+    std::fs::write(&file, "x").unwrap();
+    let f = file.to_str().unwrap();
+    for (args, flag) in [
+        (vec!["plot", r, "--out", f], "--out"),
+        (vec!["report", r, "--out", f], "--out"),
+        (vec!["render", r, "--skill", "0", "--out", f], "--out"),
+        (vec!["rollout", "--env", "mountain-car", "--policy", "zero", "--render", f], "--render"),
+    ] {
+        let o = run(&args);
+        refused(&o, &format!("{flag} {f} is a file, not a folder"));
+        assert_eq!(String::from_utf8_lossy(&o.stderr).lines().count(), 1, "{args:?}");
+        assert_eq!(read(&file), "x", "{args:?} changed the file it was given");
+    }
 }
 
 #[test]
@@ -435,6 +461,22 @@ fn trains_on_hopper() {
     let first: Vec<&str> = metrics.lines().nth(1).unwrap().split(',').collect();
     let (ret, len): (f64, f64) = (first[4].parse().unwrap(), first[5].parse().unwrap());
     assert!(ret > 0.3 * len && ret < 3.0 * len, "return {ret} over {len} steps");
+}
+
+/// A start state drawn with a noise no simulation can hold gives observations that are not finite
+/// at the first reset: the refusal names the noise, not the learning rate, and leaves no
+/// checkpoint behind it.
+#[cfg(feature = "mujoco")]
+#[test]
+fn a_reset_noise_past_what_the_simulation_holds_is_named_as_the_cause() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hopper");
+    let args = ["train", "--env", "hopper", "--reset-noise", "1e300", "--envs", "2", "--episodes", "2"];
+    let o = run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat());
+    refused(&o, "a reset's observation is");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--reset-noise 1e300") && !err.contains("--lr"), "{err}");
+    assert!(!out.join("checkpoint.safetensors").exists());
 }
 
 /// The MuJoCo build runs wherever it is copied: its run path names no folder of the checkout, only

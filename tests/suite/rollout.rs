@@ -117,6 +117,17 @@ fn bad_rollout_input_is_refused_clearly() {
     let o = run(&["rollout", "--env", "bipedal-walker", "--actions", bad.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("2 values, but the environment takes 4"), "{err}");
+    // A row with a field that is not a number is named by the field, even as the first line
+    // (which is a header only where none of its fields is a number).
+    for (text, line) in [("0.1,0.2,0.3,0.4,\n", 1), ("t,h,k,l\n0.1,0.2,x,0.4\n", 2)] {
+        std::fs::write(&bad, text).unwrap();
+        let o = run(&["rollout", "--env", "bipedal-walker", "--actions", bad.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(&format!("line {line}: ")) && err.contains("is not a number"),
+            "{err}"
+        );
+    }
     let o = run(&["rollout", "--env", "walker", "--policy", "zero"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("unknown environment 'walker'") && !err.contains("panicked"), "{err}");
