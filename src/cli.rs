@@ -343,15 +343,14 @@ pub struct RolloutArgs {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
-    /// Scale of the noise on the start state (MuJoCo environments; default: the environment's
-    /// own).
-    #[arg(long, allow_negative_numbers = true)]
+    /// The start state's noise, as `train`'s flag.
+    #[arg(long, allow_negative_numbers = true, help = crate::config::RESET_NOISE_HELP)]
     pub reset_noise: Option<f64>,
-    /// Keep the MuJoCo body's position out of the observation (default true), as `train`.
-    #[arg(long, value_name = "BOOL")]
+    /// Whether the body's position is left out, as `train`'s flag.
+    #[arg(long, value_name = "BOOL", help = crate::config::EXCLUDE_POSITIONS_HELP)]
     pub exclude_current_positions: Option<bool>,
-    /// Ant's and Humanoid's contact forces in the observation (default true), as `train`.
-    #[arg(long, value_name = "BOOL")]
+    /// Whether contact forces are observed, as `train`'s flag.
+    #[arg(long, value_name = "BOOL", help = crate::config::CONTACT_FORCES_HELP)]
     pub contact_forces: Option<bool>,
     /// Write every step as CSV, one row per step as Gymnasium's step pairs them (Minari's
     /// convention): episode,step,obs_0…,act_0…,reward,next_obs_0…,terminated,truncated, where

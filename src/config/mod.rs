@@ -314,16 +314,14 @@ pub struct TrainConfig {
     /// without-replacement under reference rules).
     #[arg(long, value_enum)]
     pub replay_draw: Option<RowDraw>,
-    /// Scale of the noise on the start state (MuJoCo environments; default: the environment's
-    /// own, Gymnasium's).
-    #[arg(long, allow_negative_numbers = true)]
+    /// The start state's noise ([`RESET_NOISE_HELP`]).
+    #[arg(long, allow_negative_numbers = true, help = RESET_NOISE_HELP)]
     pub reset_noise: Option<f64>,
-    /// Leave the body's x (and y) out of the MuJoCo environments' observations, as Gymnasium's
-    /// exclude_current_positions_from_observation does by default (true); false puts them in.
-    #[arg(long, value_name = "BOOL")]
+    /// Whether the body's position is left out ([`EXCLUDE_POSITIONS_HELP`]).
+    #[arg(long, value_name = "BOOL", help = EXCLUDE_POSITIONS_HELP)]
     pub exclude_current_positions: Option<bool>,
-    /// Ant's and Humanoid's external contact forces in their observations (default true).
-    #[arg(long, value_name = "BOOL")]
+    /// Whether contact forces are observed ([`CONTACT_FORCES_HELP`]).
+    #[arg(long, value_name = "BOOL", help = CONTACT_FORCES_HELP)]
     pub contact_forces: Option<bool>,
     /// What the discriminator sees: all (the whole observation), xy or x (the body's position,
     /// with --exclude-current-positions false), or observation indices (0,1,5). The actor and
@@ -349,6 +347,16 @@ pub struct TrainConfig {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub finetune: Option<FineTune>,
 }
+
+/// `--reset-noise`'s help, the same for `train` and `rollout`.
+pub const RESET_NOISE_HELP: &str =
+    "Scale of the noise on the start state (MuJoCo environments; default: the environment's own, Gymnasium's)";
+/// `--exclude-current-positions`'s help, the same for `train` and `rollout`.
+pub const EXCLUDE_POSITIONS_HELP: &str = "Leave the body's x (and y) out of the MuJoCo environments' observations, as \
+     Gymnasium's exclude_current_positions_from_observation does by default (true); false puts them in";
+/// `--contact-forces`'s help, the same for `train` and `rollout`.
+pub const CONTACT_FORCES_HELP: &str =
+    "Ant's and Humanoid's external contact forces in their observations (default true)";
 
 impl Default for TrainConfig {
     fn default() -> Self {
