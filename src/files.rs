@@ -41,16 +41,13 @@ fn regular(file: &File) -> io::Result<u64> {
     Ok(meta.len())
 }
 
-/// Make the folder `path` (and those above it) for a command's outputs, given as `flag`; a file
-/// there is refused in words, not as the system's "File exists".
-pub fn create_folder(path: &Path, flag: &str) -> crate::error::Result<()> {
+/// Make the folder `path` (and those above it) for a command's outputs; a file there is refused
+/// in words, not as the system's "File exists".
+pub fn create_folder(path: &Path) -> io::Result<()> {
     if path.exists() && !path.is_dir() {
-        return Err(crate::error::Error::Config(format!(
-            "{flag} {} is a file, not a folder; give a folder",
-            path.display()
-        )));
+        return Err(refused("it is a file, not a folder".into()));
     }
-    std::fs::create_dir_all(path).map_err(crate::error::Error::io("create", path))
+    std::fs::create_dir_all(path)
 }
 
 /// Create (or empty) `path` for writing.

@@ -89,7 +89,7 @@ pub fn render_run(dir: &Path, skills: Skills, out: &Path, seed: u64, max_episode
         Skills::One(k) => vec![k],
         Skills::All => (0..n).collect(),
     };
-    crate::files::create_folder(out, "--out")?;
+    crate::files::create_folder(out).map_err(Error::io("create", out))?;
     let inner = cfg.env.make(cfg.env_options())?;
     let mut env = TimeLimit::new(inner, max_episode_steps.or(cfg.max_episode_steps));
     let spec = env.spec().clone();

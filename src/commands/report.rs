@@ -44,7 +44,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
             out.display()
         )));
     }
-    crate::files::create_folder(out, "--out")?;
+    crate::files::create_folder(out).map_err(Error::io("create", out))?;
     let runs: Vec<table::RunResult> = dirs.iter().map(|d| table::read_run(d)).collect::<Result<_>>()?;
     let rows = table::rows(&runs);
     let figures = crate::results::plot::plot(&dirs, &out.join("figures"), args.smooth)?;

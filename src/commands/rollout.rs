@@ -178,7 +178,7 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let mut out = Vec::new();
     let (mut obs, mut a) = (vec![0.0f32; od], vec![0.0f32; ad]);
     if let Some(dir) = &args.render {
-        crate::files::create_folder(dir, "--render")?;
+        crate::files::create_folder(dir).map_err(Error::io("create", dir))?;
     }
     for episode in 0..args.episodes {
         // Episode e is Gymnasium's reset(seed=S+e) (on environments that draw as Gymnasium's do).

@@ -512,7 +512,7 @@ pub fn load_font() -> Result<()> {
 pub fn plot(dirs: &[PathBuf], out: &Path, smooth: usize) -> Result<Vec<&'static str>> {
     load_font()?;
     let runs: Vec<RunCurves> = dirs.iter().map(|d| read_curves(d)).collect::<Result<_>>()?;
-    crate::files::create_folder(out, "--out")?;
+    crate::files::create_folder(out).map_err(Error::io("create", out))?;
     let figs = figures(&runs, smooth);
     for fig in &figs {
         write(fig, out)?;

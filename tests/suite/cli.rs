@@ -263,14 +263,14 @@ fn a_file_given_as_an_output_folder_is_refused_by_every_command() {
     let (r, file) = (r.to_str().unwrap(), dir.path().join("file"));
     std::fs::write(&file, "x").unwrap();
     let f = file.to_str().unwrap();
-    for (args, flag) in [
-        (vec!["plot", r, "--out", f], "--out"),
-        (vec!["report", r, "--out", f], "--out"),
-        (vec!["render", r, "--skill", "0", "--out", f], "--out"),
-        (vec!["rollout", "--env", "mountain-car", "--policy", "zero", "--render", f], "--render"),
+    for args in [
+        vec!["plot", r, "--out", f],
+        vec!["report", r, "--out", f],
+        vec!["render", r, "--skill", "0", "--out", f],
+        vec!["rollout", "--env", "mountain-car", "--policy", "zero", "--render", f],
     ] {
         let o = run(&args);
-        refused(&o, &format!("{flag} {f} is a file, not a folder"));
+        refused(&o, &format!("cannot create {f}: it is a file, not a folder"));
         assert_eq!(String::from_utf8_lossy(&o.stderr).lines().count(), 1, "{args:?}");
         assert_eq!(read(&file), "x", "{args:?} changed the file it was given");
     }
