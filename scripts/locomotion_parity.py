@@ -32,7 +32,7 @@ def record(env_id, name, actions, **options):
     env = gym.make(env_id, reset_noise_scale=0.0, **options)
     obs, _ = env.reset(seed=0)
     case = {"name": name, "options": options, "start": [short(x) for x in obs], "actions": [], "obs": [],
-            "reward": [], "terminated": [], "x": [], "y": []}
+            "reward": [], "terminated": [], "healthy": [], "x": [], "y": []}
     for a in actions:
         a = np.asarray(a, dtype=np.float32).astype(np.float64)
         obs, reward, terminated, truncated, info = env.step(a)
@@ -40,6 +40,8 @@ def record(env_id, name, actions, **options):
         case["obs"].append([short(x) for x in obs])
         case["reward"].append(float(reward))
         case["terminated"].append(bool(terminated))
+        # HalfCheetah and Swimmer have no health rule.
+        case["healthy"].append(bool(getattr(env.unwrapped, "is_healthy", True)))
         case["x"].append(float(info["x_position"]))
         case["y"].append(float(info.get("y_position", 0.0)))
         if terminated or truncated:
@@ -68,6 +70,16 @@ def cases_for(env_id, steps):
         rng = np.random.default_rng(8)
         cases.append(record(env_id, "no-contact-forces", rng.uniform(low, high, size=(steps, dim)),
                             include_cfrc_ext_in_observation=False))
+    if env_id in ("Ant-v5", "Walker2d-v5", "Humanoid-v5"):
+        # Past the first unhealthy state, which would have ended the episode: each action value
+        # at one end of its range, so that the body falls (Ant: leaps or flips) within the
+        # sequence, and then goes on.
+        rng = np.random.default_rng(9)
+        case = record(env_id, "no-termination", np.where(rng.random((steps, dim)) < 0.5, low, high),
+                      terminate_when_unhealthy=False)
+        assert len(case["reward"]) == steps and not any(case["terminated"]), env_id
+        assert not all(case["healthy"]), f"{env_id}: the no-termination sequence stays healthy"
+        cases.append(case)
     return cases
 
 

@@ -352,6 +352,9 @@ pub struct RolloutArgs {
     /// Whether contact forces are observed, as `train`'s flag.
     #[arg(long, value_name = "BOOL", help = crate::config::CONTACT_FORCES_HELP)]
     pub contact_forces: Option<bool>,
+    /// Whether an unhealthy state ends the episode, as `train`'s flag.
+    #[arg(long, value_name = "BOOL", help = crate::config::TERMINATE_HELP)]
+    pub terminate_when_unhealthy: Option<bool>,
     /// Write every step as CSV, one row per step as Gymnasium's step pairs them (Minari's
     /// convention): episode,step,obs_0…,act_0…,reward,next_obs_0…,terminated,truncated, where
     /// obs is the observation the action was taken in (the first row of an episode holds its

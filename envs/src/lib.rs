@@ -259,6 +259,9 @@ pub struct EnvOptions {
     pub include_positions: bool,
     /// Leave Ant's and Humanoid's contact forces out of their observations.
     pub no_contact_forces: bool,
+    /// Let Ant, Walker2d and Humanoid run on when unhealthy (Gymnasium's
+    /// `terminate_when_unhealthy=False`); the healthy reward is still paid only while healthy.
+    pub no_termination: bool,
 }
 
 /// Make one copy of the environment called `name` (its short name or its published id).

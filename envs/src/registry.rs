@@ -114,6 +114,12 @@ impl EnvId {
         matches!(self, EnvId::Ant | EnvId::Humanoid)
     }
 
+    /// Whether an unhealthy state ends its episodes by a rule that `--terminate-when-unhealthy`
+    /// can turn off: the suite's bodies with a health rule (Gymnasium's `-v5` keyword).
+    pub fn ends_when_unhealthy(self) -> bool {
+        matches!(self, EnvId::Ant | EnvId::Walker2d | EnvId::Humanoid)
+    }
+
     /// Whether this build can make it (the MuJoCo ones only with the `mujoco` feature).
     pub fn built(self) -> bool {
         cfg!(feature = "mujoco") || !self.on_mujoco()
@@ -153,6 +159,7 @@ impl EnvId {
                 reset_noise: options.reset_noise,
                 exclude_current_positions: !options.include_positions,
                 contact_forces: !options.no_contact_forces,
+                terminate_when_unhealthy: !options.no_termination,
             };
             return Ok(Box::new(crate::locomotion::Locomotion::new(body, options)));
         }

@@ -35,6 +35,7 @@ fn options(case: &serde_json::Value) -> Options {
         reset_noise: Some(0.0),
         exclude_current_positions: o["exclude_current_positions_from_observation"].as_bool().unwrap_or(true),
         contact_forces: o["include_cfrc_ext_in_observation"].as_bool().unwrap_or(true),
+        terminate_when_unhealthy: o["terminate_when_unhealthy"].as_bool().unwrap_or(true),
     }
 }
 
@@ -63,15 +64,23 @@ fn replay(body: Body) {
             let r = case["reward"][t].as_f64().unwrap();
             assert!(close(s.reward, r), "{body:?} {name} step {t}: reward {} vs {r}", s.reward);
             assert_eq!(s.terminated, case["terminated"][t].as_bool().unwrap(), "{body:?} {name} step {t}");
+            assert_eq!(env.is_healthy(), case["healthy"][t].as_bool().unwrap(), "{body:?} {name} step {t}: health");
             let [x, y] = env.ground_position();
             let (wx, wy) = (case["x"][t].as_f64().unwrap(), case["y"][t].as_f64().unwrap());
             assert!(close(x, wx) && close(y, wy), "{body:?} {name} step {t}: at ({x}, {y}) vs ({wx}, {wy})");
         }
         terminated_cases += case["terminated"].as_array().unwrap().last().unwrap().as_bool().unwrap() as usize;
     }
-    // The health rule is exercised where there is one: some sequences end in a fall.
+    // The health rule is exercised where there is one: some sequences end in a fall, and where
+    // the rule can be turned off, one sequence runs on through unhealthy states.
     let never = body.definition().health == iterdiayn_envs::locomotion::Health::Always;
     assert_eq!(terminated_cases == 0, never, "{body:?}: {terminated_cases} sequences terminated");
+    let on_through = cases.iter().find(|c| c["options"]["terminate_when_unhealthy"] == false);
+    assert_eq!(on_through.is_some(), body.definition().env.ends_when_unhealthy(), "{body:?}");
+    if let Some(case) = on_through {
+        let health = case["healthy"].as_array().unwrap();
+        assert!(health.len() == 200 && health.iter().any(|h| h == false), "{body:?}: never unhealthy");
+    }
 }
 
 #[test]

@@ -106,6 +106,18 @@ pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
     Ok(rows)
 }
 
+impl RolloutArgs {
+    /// The environment flags given, as `train` takes them.
+    fn env_flags(&self) -> crate::config::EnvFlags {
+        crate::config::EnvFlags {
+            reset_noise: self.reset_noise,
+            exclude_current_positions: self.exclude_current_positions,
+            contact_forces: self.contact_forces,
+            terminate_when_unhealthy: self.terminate_when_unhealthy,
+        }
+    }
+}
+
 /// Run the rollouts `args` asks for; print one line (or JSON object) per episode.
 pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     crate::bounds::check("--episodes", args.episodes as u64)?;
@@ -129,16 +141,16 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             t.env
         )));
     }
-    crate::config::check_env_flags(
-        iterdiayn_envs::EnvId::named(env_name)?,
-        args.reset_noise,
-        args.exclude_current_positions,
-        args.contact_forces,
-    )?;
-    // A trained skill plays with its run's options; the flags set the noise.
+    let flags = args.env_flags();
+    crate::config::check_env_flags(iterdiayn_envs::EnvId::named(env_name)?, &flags)?;
+    // A trained skill plays with its run's options; the flags set the noise and the health rule.
     let options = match &trained {
-        Some(t) => iterdiayn_envs::EnvOptions { reset_noise: args.reset_noise.or(t.options.reset_noise), ..t.options },
-        None => crate::config::env_options(args.reset_noise, args.exclude_current_positions, args.contact_forces),
+        Some(t) => iterdiayn_envs::EnvOptions {
+            reset_noise: args.reset_noise.or(t.options.reset_noise),
+            no_termination: args.terminate_when_unhealthy.map_or(t.options.no_termination, |end| !end),
+            ..t.options
+        },
+        None => flags.options(),
     };
     let mut env = TimeLimit::new(iterdiayn_envs::make_with(env_name, options)?, args.max_episode_steps);
     let spec = env.spec().clone();

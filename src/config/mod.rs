@@ -169,18 +169,29 @@ pub fn ignored_by(method: Method) -> &'static [&'static str] {
     }
 }
 
-/// The environment options of the flags `--reset-noise`, `--exclude-current-positions` and
-/// `--contact-forces` (each None where not given), as `train` and `rollout` take them.
-pub fn env_options(
-    reset_noise: Option<f64>,
-    exclude_current_positions: Option<bool>,
-    contact_forces: Option<bool>,
-) -> iterdiayn_envs::EnvOptions {
-    iterdiayn_envs::EnvOptions {
-        reset_noise,
-        include_positions: exclude_current_positions == Some(false),
-        no_contact_forces: contact_forces == Some(false),
-        ..Default::default()
+/// The environment flags `train` and `rollout` share, each None where not given.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnvFlags {
+    /// `--reset-noise`.
+    pub reset_noise: Option<f64>,
+    /// `--exclude-current-positions`.
+    pub exclude_current_positions: Option<bool>,
+    /// `--contact-forces`.
+    pub contact_forces: Option<bool>,
+    /// `--terminate-when-unhealthy`.
+    pub terminate_when_unhealthy: Option<bool>,
+}
+
+impl EnvFlags {
+    /// The environment options these flags ask for.
+    pub fn options(&self) -> iterdiayn_envs::EnvOptions {
+        iterdiayn_envs::EnvOptions {
+            reset_noise: self.reset_noise,
+            include_positions: self.exclude_current_positions == Some(false),
+            no_contact_forces: self.contact_forces == Some(false),
+            no_termination: self.terminate_when_unhealthy == Some(false),
+            ..Default::default()
+        }
     }
 }
 
@@ -323,6 +334,9 @@ pub struct TrainConfig {
     /// Whether contact forces are observed ([`CONTACT_FORCES_HELP`]).
     #[arg(long, value_name = "BOOL", help = CONTACT_FORCES_HELP)]
     pub contact_forces: Option<bool>,
+    /// Whether an unhealthy state ends the episode ([`TERMINATE_HELP`]).
+    #[arg(long, value_name = "BOOL", help = TERMINATE_HELP)]
+    pub terminate_when_unhealthy: Option<bool>,
     /// What the discriminator sees: all (the whole observation), xy or x (the body's position,
     /// with --exclude-current-positions false), or observation indices (0,1,5). The actor and
     /// critics see everything (default all).
@@ -357,6 +371,10 @@ pub const EXCLUDE_POSITIONS_HELP: &str = "Leave the body's x (and y) out of the 
 /// `--contact-forces`'s help, the same for `train` and `rollout`.
 pub const CONTACT_FORCES_HELP: &str =
     "Ant's and Humanoid's external contact forces in their observations (default true)";
+/// `--terminate-when-unhealthy`'s help, the same for `train` and `rollout`.
+pub const TERMINATE_HELP: &str = "End Ant's, Walker2d's and Humanoid's episodes at the first unhealthy state, as \
+     Gymnasium's terminate_when_unhealthy does by default (true); false runs them on to the step limit, the healthy \
+     reward paid only while healthy";
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -417,9 +435,19 @@ impl TrainConfig {
         }
     }
 
+    /// The environment flags of these settings.
+    pub fn env_flags(&self) -> EnvFlags {
+        EnvFlags {
+            reset_noise: self.reset_noise,
+            exclude_current_positions: self.exclude_current_positions,
+            contact_forces: self.contact_forces,
+            terminate_when_unhealthy: self.terminate_when_unhealthy,
+        }
+    }
+
     /// The environment options these settings ask for.
     pub fn env_options(&self) -> iterdiayn_envs::EnvOptions {
-        env_options(self.reset_noise, self.exclude_current_positions, self.contact_forces)
+        self.env_flags().options()
     }
 
     /// The weights' initialisation in force.

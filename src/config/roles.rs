@@ -76,6 +76,7 @@ pub const SETTINGS: &[Setting] = &[
     Setting::shared("reset_noise"),
     Setting::shared("exclude_current_positions"),
     Setting::shared("contact_forces"),
+    Setting::shared("terminate_when_unhealthy"),
     Setting::shared("disc_features"),
     Setting::shared("updates_per_step"),
     Setting::shared("log_every").changeable_on_resume().not_compared(),
@@ -122,6 +123,7 @@ mod tests {
             reset_noise: Some(0.1),
             exclude_current_positions: Some(false),
             contact_forces: Some(true),
+            terminate_when_unhealthy: Some(false),
             disc_features: Some(DiscFeatures::All),
             finetune: Some(FineTune {
                 source: "runs/source".into(),

@@ -82,7 +82,7 @@ impl TrainConfig {
         if !(self.min_rounds_mult.is_finite() && self.min_rounds_mult >= 1.0) {
             return bad(format!("--min-rounds-mult must be at least 1, not {}", shown(self.min_rounds_mult)));
         }
-        check_env_flags(self.env, self.reset_noise, self.exclude_current_positions, self.contact_forces)?;
+        check_env_flags(self.env, &self.env_flags())?;
         self.check_env_options()?;
         if let Some(t) = self.threshold {
             if !t.is_finite() {
@@ -131,15 +131,10 @@ impl TrainConfig {
     }
 }
 
-/// The environment flags `--reset-noise`, `--exclude-current-positions` and `--contact-forces`
-/// (None where not given), as `train` and `rollout` take them: each only where `env` has that
-/// option, the noise a scale of zero or more.
-pub fn check_env_flags(
-    env: iterdiayn_envs::EnvId,
-    reset_noise: Option<f64>,
-    exclude_current_positions: Option<bool>,
-    contact_forces: Option<bool>,
-) -> Result<()> {
+/// The environment flags `train` and `rollout` take: each only where `env` has that option, the
+/// noise a scale of zero or more.
+pub fn check_env_flags(env: iterdiayn_envs::EnvId, flags: &super::EnvFlags) -> Result<()> {
+    let super::EnvFlags { reset_noise, exclude_current_positions, contact_forces, terminate_when_unhealthy } = *flags;
     let names = |pick: fn(iterdiayn_envs::EnvId) -> bool, sep: &str| {
         iterdiayn_envs::EnvId::ALL.into_iter().filter(|&e| pick(e)).map(|e| e.name()).collect::<Vec<_>>().join(sep)
     };
@@ -165,6 +160,12 @@ pub fn check_env_flags(
         return bad(format!(
             "--contact-forces is an option of {}; {env} has no contact forces in its observation",
             names(iterdiayn_envs::EnvId::has_contact_forces, " and ")
+        ));
+    }
+    if terminate_when_unhealthy.is_some() && !env.ends_when_unhealthy() {
+        return bad(format!(
+            "--terminate-when-unhealthy is an option of {}; {env} has no health rule that it turns off",
+            names(iterdiayn_envs::EnvId::ends_when_unhealthy, ", ")
         ));
     }
     Ok(())

@@ -39,6 +39,7 @@ fn rollout_replays_gymnasiums_sequences() {
         ("ant", "uniform-1", &[][..]),
         ("half-cheetah", "with-positions", &["--exclude-current-positions", "false"][..]),
         ("humanoid", "no-contact-forces", &["--contact-forces", "false"][..]),
+        ("walker2d", "no-termination", &["--terminate-when-unhealthy", "false"][..]),
     ] {
         let path = format!("{}/envs/tests/data/{env}_parity.json", env!("CARGO_MANIFEST_DIR"));
         let data: serde_json::Value = serde_json::from_str(&read(&path)).unwrap();

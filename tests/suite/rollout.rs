@@ -168,6 +168,7 @@ fn environment_flags_the_environment_lacks_are_refused() {
         (&["--contact-forces", "false"][..], "an option of ant and humanoid"),
         (&["--reset-noise", "0.1"][..], "--reset-noise is an option of the MuJoCo environments"),
         (&["--reset-noise", "-1"][..], "--reset-noise must be zero or positive"),
+        (&["--terminate-when-unhealthy", "false"][..], "an option of ant, walker2d, humanoid"),
     ] {
         let o =
             run(&[&["rollout", "--env", "mountain-car", "--policy", "zero", "--episodes", "1"][..], extra].concat());

@@ -26,11 +26,18 @@ pub struct Options {
     /// Put the external contact forces in the observation (Ant's and Humanoid's
     /// `include_cfrc_ext_in_observation`).
     pub contact_forces: bool,
+    /// End the episode at the first unhealthy state (`terminate_when_unhealthy`).
+    pub terminate_when_unhealthy: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Self { reset_noise: None, exclude_current_positions: true, contact_forces: true }
+        Self {
+            reset_noise: None,
+            exclude_current_positions: true,
+            contact_forces: true,
+            terminate_when_unhealthy: true,
+        }
     }
 }
 
@@ -59,6 +66,7 @@ pub struct Locomotion {
     reset_noise: f64,
     skipped: usize,
     contact_forces: bool,
+    terminate: bool,
     dt: f64,
     /// The root's (x, y) at each step of the episode so far, for the top view's traced path.
     path: Vec<[f64; 2]>,
@@ -102,7 +110,8 @@ impl Locomotion {
             },
         };
         let reset_noise = options.reset_noise.unwrap_or(def.reset_noise);
-        Self { def, spec, data, reset_noise, skipped, contact_forces, dt, path: Vec::new() }
+        let terminate = options.terminate_when_unhealthy;
+        Self { def, spec, data, reset_noise, skipped, contact_forces, terminate, dt, path: Vec::new() }
     }
 
     /// The definition this environment follows.
@@ -241,11 +250,15 @@ impl Env for Locomotion {
         let ctrl_cost = self.def.ctrl_cost_weight * action.iter().map(|&a| (a as f64).powi(2)).sum::<f64>();
         self.write_obs(obs);
         let healthy = self.is_healthy();
-        let survive = if healthy || self.def.healthy_reward_on_fall { self.def.healthy_reward } else { 0.0 };
+        // `-v3` pays on the falling step only where that step ends the episode
+        // (`is_healthy or terminate_when_unhealthy`).
+        let paid = healthy || (self.def.healthy_reward_on_fall && self.terminate);
+        let survive = if paid { self.def.healthy_reward } else { 0.0 };
         if self.def.plane == Plane::Top {
             self.path.push(self.ground_position());
         }
-        Step { reward: forward + survive - ctrl_cost - self.contact_cost(), terminated: !healthy, truncated: false }
+        let terminated = !healthy && self.terminate;
+        Step { reward: forward + survive - ctrl_cost - self.contact_cost(), terminated, truncated: false }
     }
 
     fn forward_position(&self) -> f64 {
