@@ -1,22 +1,42 @@
 #!/usr/bin/env bash
 # Skill discovery on the MuJoCo suite at DIAYN's own length, trained in the background over
-# several working sessions by a binary built once from a tagged commit outside the work tree:
+# several working sessions by binaries built once from tagged commits outside the work tree:
 #
-#   bash scripts/suite-long-run.sh [TAG] [ROOT]        # start, or go on where it stopped
-#   bash scripts/suite-long-run.sh --render [ROOT]     # each finished run's contact sheet and table
+#   bash scripts/suite-long-run.sh [ROOT]             # start, or go on where they stopped
+#   bash scripts/suite-long-run.sh --render [ROOT]    # each finished run's contact sheet and table
 #
-# The run is HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the
-# discriminator on the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps:
-# 10M steps), with networks of 128 and half an update per step, which these two cores allow
-# (about 1,300 steps a second alone here, so two to three hours). Beside it, Ant-v5 with ten
-# skills and the discriminator on x and y (the contact forces left out of the observation, as LSD
-# and METRA run it), 6,000 episodes: whether more skills than four push Ant's skills to walk off.
-# The unfinished runs train side by side, one a core. ROOT (default /work/suite) holds the
-# checkout of TAG (src/), its build (target/), the binary (bin/iterdiayn-gpu) and the runs
-# (runs/). The same command continues a stopped run from its checkpoint; stop it with SIGTERM
-# (`pkill -TERM -f "/work/suite/bin/iterdiayn-gpu train"`), which writes a checkpoint first.
+# The runs:
+# - HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the discriminator on
+#   the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps: 10M steps),
+#   with networks of 128 and half an update per step, which these two cores allow (about 1,300
+#   steps a second alone here).
+# - Ant-v5 with ten skills and the discriminator on x and y (the contact forces left out of the
+#   observation), its episodes running on past unhealthy states (--terminate-when-unhealthy
+#   false), 3,000 episodes: whether more skills than four, with no episode a skill can end early,
+#   walk off.
+# The unfinished runs train side by side, one a core. Each run names the tag its binary is built
+# from: suite-1's checkout, build and binary are in ROOT (default /work/suite) as src/, target/ and
+# bin/iterdiayn-gpu; a later tag's in ROOT/TAG/. The runs are in ROOT/runs, each with NAME.log
+# (its progress) and NAME.tag beside it. The same command continues a stopped run from its
+# checkpoint; stop them with SIGTERM (`pkill -TERM -f "/work/suite/.*iterdiayn-gpu train"`), which
+# writes a checkpoint first.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
+. "$here/scripts/pinned-binary.sh"
+
+# A tag's commit (a checkout without the tag builds the same commit by its hash) and the folder of
+# its build. suite-1: the binary of the suite runs in docs/environments.md; suite-2: with
+# --terminate-when-unhealthy.
+commit_of() {
+    case "$1" in
+        suite-1) echo 55a9ed596e304ba9e649ef74e67dbc1cb3941a15 ;;
+        suite-2) echo 2ef13735c334d271d32ec39a8512209641ac848a ;;
+        *) echo "no commit is known for tag $1" >&2; return 1 ;;
+    esac
+}
+folder_of() {
+    if [ "$1" = suite-1 ]; then echo "$root"; else echo "$root/$1"; fi
+}
 
 if [ "${1:-}" = "--render" ]; then
     root="${2:-/work/suite}"
@@ -24,49 +44,53 @@ if [ "${1:-}" = "--render" ]; then
         run="${run%/}"
         grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
         name="$(basename "$run")"
-        nice -n 19 "$root/bin/iterdiayn-gpu" render "$run" --all-skills --out "$root/videos/$name"
-        nice -n 19 "$root/bin/iterdiayn-gpu" table --eval --eval-episodes 2 "$run"
+        exe="$(folder_of "$(cat "$run.tag" 2>/dev/null || echo suite-1)")/bin/iterdiayn-gpu"
+        nice -n 19 "$exe" render "$run" --all-skills --out "$root/videos/$name"
+        nice -n 19 "$exe" table --eval --eval-episodes 2 "$run"
     done
     exit 0
 fi
 
-# The commit the binary is built from (tag suite-1: the binary of the suite runs in
-# docs/environments.md); a checkout without the tag builds the same commit by its hash.
-tag="${1:-suite-1}"
-root="${2:-/work/suite}"
-commit="55a9ed596e304ba9e649ef74e67dbc1cb3941a15"
-. "$here/scripts/pinned-binary.sh"
-pinned_binary "$here" "$tag" "$commit" "$root" mujoco
-exe="$root/bin/iterdiayn-gpu"
+root="${1:-/work/suite}"
 mkdir -p "$root/runs"
-cd "$root"
 
-# name, then the run's flags.
+# tag, name, then the run's flags.
 runs=(
-    "half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50 --alpha 0.1
-     --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000 --checkpoint-every 50
-     --device cpu"
-    "ant-xy-10 --env ant --exclude-current-positions false --contact-forces false --disc-features xy
-     --method baseline --skills 10 --max-skills 10 --hidden 128 --batch 128 --envs 8
-     --updates-per-step 0.5 --episodes 6000 --checkpoint-every 50 --device cpu"
+    "suite-1 half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50
+     --alpha 0.1 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000
+     --checkpoint-every 50 --device cpu"
+    "suite-2 ant-xy-10-on --env ant --exclude-current-positions false --contact-forces false
+     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
+     --max-skills 10 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 3000
+     --checkpoint-every 50 --device cpu"
 )
-for spec in "${runs[@]}"; do
-    read -r -a words <<<"$(echo $spec)"
-    name="${words[0]}"
-    out="runs/$name"
-    if grep -q '"event":"end"' "$out/log.jsonl" 2>/dev/null; then
-        echo "$name: finished"
-    elif [ -f "$out/config.toml" ]; then
-        nice -n 19 "$exe" train --resume "$out" >> "$out.log" 2>&1 &
-    else
-        nice -n 19 "$exe" train "${words[@]:1}" --out "$out" >> "$out.log" 2>&1 &
-    fi
-done
 # A SIGTERM to this script reaches the runs too, which checkpoint and stop.
 trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
+for spec in "${runs[@]}"; do
+    read -r -a words <<<"$(echo $spec)"
+    tag="${words[0]}" name="${words[1]}"
+    out="runs/$name"
+    if grep -q '"event":"end"' "$root/$out/log.jsonl" 2>/dev/null; then
+        echo "$name: finished"
+        continue
+    fi
+    # Each run is built for (if its binary is not there yet) and started in the background, so that
+    # a run whose binary exists trains while the next one's builds.
+    (
+        folder="$(folder_of "$tag")"
+        pinned_binary "$here" "$tag" "$(commit_of "$tag")" "$folder" mujoco >"$root/$out.build.log" 2>&1
+        cd "$root"
+        echo "$tag" >"$out.tag"
+        if [ -f "$out/config.toml" ]; then
+            exec nice -n 19 "$folder/bin/iterdiayn-gpu" train --resume "$out" >>"$out.log" 2>&1
+        else
+            exec nice -n 19 "$folder/bin/iterdiayn-gpu" train "${words[@]:2}" --out "$out" >>"$out.log" 2>&1
+        fi
+    ) &
+done
 wait || true
 wait
 for spec in "${runs[@]}"; do
-    name="${spec%% *}"
-    tail -n 1 "runs/$name.log" 2>/dev/null | sed "s|^|$name: |"
+    read -r -a words <<<"$(echo $spec)"
+    tail -n 1 "$root/runs/${words[1]}.log" 2>/dev/null | sed "s|^|${words[1]}: |"
 done
