@@ -247,6 +247,8 @@ fn bad_sources_and_skills_get_one_sentence() {
     refused(&["--skill", "0", "--env", "pendulum", "--out", o], "unknown environment 'pendulum'");
     refused(&["--skill", "0", "--hidden", "8", "--out", o], "--hidden cannot change");
     refused(&["--skill", "best", "--select-episodes", "0", "--out", o], "--select-episodes must be at least 1");
+    // From scratch, no weight comes from the source: its critics cannot be asked for too.
+    refused(&["--skill", "0", "--from-scratch", "--critics", "pretrained", "--out", o], "give one of the two");
     // A bad count is refused before any skill is played to choose the best.
     let early = finetune(&["--skill", "best", "--envs", "0", "--out", o]);
     let err = String::from_utf8_lossy(&early.stderr);
