@@ -95,3 +95,27 @@ fn a_half_cheetah_run_learns_skills_on_its_x() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("an option of ant and humanoid"), "{err}");
 }
+
+/// A run trained with `--terminate-when-unhealthy false` keeps the rule off where its skills play,
+/// and `rollout --checkpoint` may turn it back on: the same skill, from the same start, then ends
+/// at its fall instead of running to the step limit.
+#[test]
+fn a_trained_runs_health_rule_plays_with_it_and_the_flag_turns_it_back_on() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("walker");
+    let o = out.to_str().unwrap();
+    let args = ["--env", "walker2d", "--terminate-when-unhealthy", "false", "--envs", "2", "--episodes", "2"];
+    let small = ["--max-episode-steps", "30", "--hidden", "16", "--batch", "16", "--env-threads", "1", "--out", o];
+    ok(&run(&[&["train"][..], &args, &small].concat()));
+    assert!(read(out.join("config.toml")).contains("terminate_when_unhealthy = false"));
+    let play = |extra: &[&str]| -> serde_json::Value {
+        let base = ["rollout", "--checkpoint", o, "--skill", "0", "--max-episode-steps", "1000", "--reset-noise", "0"];
+        let got = run(&[&base[..], &["--json"], extra].concat());
+        ok(&got);
+        serde_json::from_str(String::from_utf8_lossy(&got.stdout).lines().next().unwrap()).unwrap()
+    };
+    let on_through = play(&[]);
+    assert_eq!((on_through["length"].as_u64(), on_through["terminated"].as_bool()), (Some(1000), Some(false)));
+    let ends = play(&["--terminate-when-unhealthy", "true"]);
+    assert!(ends["terminated"] == true && ends["length"].as_u64().unwrap() < 1000, "{ends}");
+}
