@@ -351,18 +351,9 @@ pub struct RolloutArgs {
     /// Episode step limit (default: the environment's own).
     #[arg(long)]
     pub max_episode_steps: Option<usize>,
-    /// The start state's noise, as `train`'s flag.
-    #[arg(long, allow_negative_numbers = true, help = crate::config::RESET_NOISE_HELP)]
-    pub reset_noise: Option<f64>,
-    /// Whether the body's position is left out, as `train`'s flag.
-    #[arg(long, value_name = "BOOL", help = crate::config::EXCLUDE_POSITIONS_HELP)]
-    pub exclude_current_positions: Option<bool>,
-    /// Whether contact forces are observed, as `train`'s flag.
-    #[arg(long, value_name = "BOOL", help = crate::config::CONTACT_FORCES_HELP)]
-    pub contact_forces: Option<bool>,
-    /// Whether an unhealthy state ends the episode, as `train`'s flag.
-    #[arg(long, value_name = "BOOL", help = crate::config::TERMINATE_HELP)]
-    pub terminate_when_unhealthy: Option<bool>,
+    /// The environment's options, as `train`'s flags.
+    #[command(flatten)]
+    pub flags: crate::config::EnvFlags,
     /// Write every step as CSV, one row per step as Gymnasium's step pairs them (Minari's
     /// convention): episode,step,obs_0…,act_0…,reward,next_obs_0…,terminated,truncated, where
     /// obs is the observation the action was taken in (the first row of an episode holds its

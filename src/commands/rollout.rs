@@ -106,18 +106,6 @@ pub fn read_actions(path: &Path, act_dim: usize) -> Result<Vec<Vec<f32>>> {
     Ok(rows)
 }
 
-impl RolloutArgs {
-    /// The environment flags given, as `train` takes them.
-    fn env_flags(&self) -> crate::config::EnvFlags {
-        crate::config::EnvFlags {
-            reset_noise: self.reset_noise,
-            exclude_current_positions: self.exclude_current_positions,
-            contact_forces: self.contact_forces,
-            terminate_when_unhealthy: self.terminate_when_unhealthy,
-        }
-    }
-}
-
 /// Run the rollouts `args` asks for; print one line (or JSON object) per episode.
 pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     crate::bounds::check("--episodes", args.episodes as u64)?;
@@ -127,11 +115,12 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
     let trained = args.checkpoint.as_deref().map(|dir| Trained::load(dir, args.skill.unwrap_or(0))).transpose()?;
     // A trained skill plays on its run's environment, in its run's observation.
     let env_name = trained.as_ref().map_or(args.env.as_str(), |t| t.env.as_str());
+    let flags = args.flags;
     if let (Some(t), Some(flag)) = (
         &trained,
         [
-            ("--exclude-current-positions", args.exclude_current_positions.is_some()),
-            ("--contact-forces", args.contact_forces.is_some()),
+            ("--exclude-current-positions", flags.exclude_current_positions.is_some()),
+            ("--contact-forces", flags.contact_forces.is_some()),
         ]
         .into_iter()
         .find_map(|(flag, given)| given.then_some(flag)),
@@ -141,13 +130,12 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             t.env
         )));
     }
-    let flags = args.env_flags();
     crate::config::check_env_flags(iterdiayn_envs::EnvId::named(env_name)?, &flags)?;
     // A trained skill plays with its run's options; the flags set the noise and the health rule.
     let options = match &trained {
         Some(t) => iterdiayn_envs::EnvOptions {
-            reset_noise: args.reset_noise.or(t.options.reset_noise),
-            no_termination: args.terminate_when_unhealthy.map_or(t.options.no_termination, |end| !end),
+            reset_noise: flags.reset_noise.or(t.options.reset_noise),
+            no_termination: flags.terminate_when_unhealthy.map_or(t.options.no_termination, |end| !end),
             ..t.options
         },
         None => flags.options(),

@@ -169,16 +169,22 @@ pub fn ignored_by(method: Method) -> &'static [&'static str] {
     }
 }
 
-/// The environment flags `train` and `rollout` share, each None where not given.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// The environment flags `train` and `rollout` share, each None where not given: `rollout`'s
+/// arguments hold them as they are; `TrainConfig` has them as fields of its own (its config file
+/// refuses unknown keys, which a flattened struct cannot), with the same help.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Args)]
 pub struct EnvFlags {
     /// `--reset-noise`.
+    #[arg(long, allow_negative_numbers = true, help = RESET_NOISE_HELP)]
     pub reset_noise: Option<f64>,
     /// `--exclude-current-positions`.
+    #[arg(long, value_name = "BOOL", help = EXCLUDE_POSITIONS_HELP)]
     pub exclude_current_positions: Option<bool>,
     /// `--contact-forces`.
+    #[arg(long, value_name = "BOOL", help = CONTACT_FORCES_HELP)]
     pub contact_forces: Option<bool>,
     /// `--terminate-when-unhealthy`.
+    #[arg(long, value_name = "BOOL", help = TERMINATE_HELP)]
     pub terminate_when_unhealthy: Option<bool>,
 }
 

@@ -100,6 +100,9 @@ pub struct Iteration {
     pub updates: usize,
 }
 
+/// The start of a divergence found in an observation that a reset gave (see `Trainer::observe`).
+const AT_RESET: &str = "a reset's observation";
+
 impl<B: Backend> Trainer<B> {
     /// Fresh runs (`cfg.runs` of them, seeds `cfg.seed + p`): copies reset, networks
     /// initialised, replay empty, first skills drawn.
@@ -341,14 +344,15 @@ impl<B: Backend> Trainer<B> {
     }
 
     /// Every copy's observation, refused where one is not finite. One that a reset gave (the
-    /// copy's episode has no step yet) comes from the start state, not from the networks.
+    /// copy's episode has no step yet) comes from the start state, not from the networks, and its
+    /// refusal starts with [`AT_RESET`], by which the divergence's causes are chosen.
     fn observe(&self) -> Result<Vec<f32>> {
         let obs = self.venv.obs().to_vec();
         if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
             let (copy, copies) = (i / self.layout.obs_dim, self.cfg.envs);
             let at_reset = self.runs[copy / copies].episodes[copy % copies].length == 0;
             return Err(Error::Diverged(match at_reset {
-                true => format!("a reset's observation is {}", obs[i]),
+                true => format!("{AT_RESET} is {}", obs[i]),
                 false => format!("an observation is {}", obs[i]),
             }));
         }

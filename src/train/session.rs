@@ -83,7 +83,7 @@ fn diverged<B: Backend>(t: &Trainer<B>, what: &str, dirs: &mut [RunDir]) -> Erro
         // The error below says what matters; a log that cannot be written adds nothing to it.
         let _ = dir.log(&event).and_then(|()| dir.flush());
     }
-    let causes = match what.starts_with("a reset's") {
+    let causes = match what.starts_with(super::AT_RESET) {
         // A start state drawn too far from the model's own cannot be simulated.
         true => match t.cfg.reset_noise {
             Some(noise) => format!(
