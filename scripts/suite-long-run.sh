@@ -8,17 +8,22 @@
 # The runs:
 # - HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the discriminator on
 #   the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps: 10M steps),
-#   with networks of 128 and half an update per step, which these two cores allow (about 1,300
-#   steps a second alone here).
+#   with networks of 128 and half an update per step, which these two cores allow (700-1,300
+#   steps a second here, as the machine's load goes).
 # - Ant-v5 with ten skills and the discriminator on x and y (the contact forces left out of the
 #   observation), its episodes running on past unhealthy states (--terminate-when-unhealthy
 #   false), 3,000 episodes: whether more skills than four, with no episode a skill can end early,
 #   walk off.
-# The unfinished runs train side by side, one a core. Each run names the tag its binary is built
-# from: suite-1's checkout, build and binary are in ROOT (default /work/suite) as src/, target/ and
-# bin/iterdiayn-gpu; a later tag's in ROOT/TAG/. The runs are in ROOT/runs, each with NAME.log
-# (its progress) and NAME.tag beside it. The same command continues a stopped run from its
-# checkpoint; stop them with SIGTERM (`pkill -TERM -f "/work/suite/.*iterdiayn-gpu train"`), which
+# - The same Ant run with α tuned towards the target entropy −|A| (--auto-alpha) instead of DIAYN's
+#   fixed 0.1: whether the fixed weight's entropy, which every skill is paid alike, is what keeps
+#   the ten skills' states together.
+# The unfinished runs train side by side: one run's products are too small to gain much from a
+# second core, so two runs step nearly twice as many steps as one. Each run names the tag its
+# binary is built from: suite-1's checkout, build and binary are in ROOT (default /work/suite) as
+# src/, target/ and bin/iterdiayn-gpu; a later tag's in ROOT/TAG/. The runs are in ROOT/runs, each
+# with NAME.log (its progress) and NAME.tag beside it. The same command continues a stopped run
+# from its checkpoint; stop them with SIGTERM
+# (`pkill -TERM -f "/work/suite/.*iterdiayn-gpu train"`), which
 # writes a checkpoint first.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -63,6 +68,10 @@ runs=(
      --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
      --max-skills 10 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 3000
      --checkpoint-every 50 --device cpu"
+    "suite-2 ant-xy-10-auto-alpha --env ant --exclude-current-positions false --contact-forces false
+     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
+     --max-skills 10 --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5
+     --episodes 3000 --checkpoint-every 50 --device cpu"
 )
 # A SIGTERM to this script reaches the runs too, which checkpoint and stop.
 trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
