@@ -43,13 +43,15 @@ impl FromStr for DiscFeatures {
             "xy" => Ok(DiscFeatures::Xy),
             "x" => Ok(DiscFeatures::X),
             list => {
-                let columns: Result<Vec<usize>, _> = list.split(',').map(|c| c.trim().parse::<usize>()).collect();
-                match columns {
-                    Ok(c) if !c.is_empty() => Ok(DiscFeatures::Columns(c)),
-                    _ => Err(format!(
-                        "'{s}' names no features: give all, xy, x, or observation indices separated by commas (0,1,5)"
-                    )),
-                }
+                let column = |c: &str| {
+                    c.trim().parse::<usize>().map_err(|_| {
+                        let what = if c.trim().is_empty() { "an empty index".to_string() } else { format!("'{}'", c.trim()) };
+                        format!(
+                            "'{s}' holds {what}, which is not an observation index: give all, xy, x, or observation indices (whole numbers from 0) separated by commas (0,1,5)"
+                        )
+                    })
+                };
+                list.split(',').map(column).collect::<Result<Vec<usize>, String>>().map(DiscFeatures::Columns)
             }
         }
     }
@@ -143,10 +145,15 @@ mod tests {
             assert_eq!(f.to_string(), text);
         }
         assert_eq!(" 2, 0 ".parse::<DiscFeatures>().unwrap(), DiscFeatures::Columns(vec![2, 0]));
-        for bad in ["", "y", "1,,2", "-1", "xyz"] {
+        // Each refusal names the piece that is not an index.
+        for (bad, piece) in
+            [("", "an empty index"), ("y", "'y'"), ("1,,2", "an empty index"), ("-1", "'-1'"), ("1.5", "'1.5'")]
+        {
             let err = bad.parse::<DiscFeatures>().unwrap_err();
-            assert!(err.contains("all, xy, x"), "{bad}: {err}");
+            assert!(err.contains("all, xy, x") && err.contains(&format!("holds {piece},")), "{bad}: {err}");
         }
+        let err = "0,18446744073709551616".parse::<DiscFeatures>().unwrap_err();
+        assert!(err.contains("'18446744073709551616', which is not"), "{err}");
     }
 
     #[test]

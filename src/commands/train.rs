@@ -127,8 +127,9 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
         .collect();
     if !changed.is_empty() {
         return Err(Error::Config(format!(
-            "--resume continues the run as it was set up, but {} differ from it; only --episodes, --device, --env-threads, --log-every, --checkpoint-every and --no-tensorboard may change",
-            changed.join(", ")
+            "--resume continues the run as it was set up, but {} {} from it; only --episodes, --device, --env-threads, --log-every, --checkpoint-every and --no-tensorboard may change",
+            changed.join(", "),
+            if changed.len() == 1 { "differs" } else { "differ" }
         )));
     }
     if !dir.join(names::CHECKPOINT_WEIGHTS).exists() {

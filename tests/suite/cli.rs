@@ -333,6 +333,25 @@ fn a_flipped_byte_in_a_tensor_is_refused_by_name() {
     assert_eq!(std::fs::read(&path).unwrap(), bytes);
 }
 
+/// `--resume` with a setting that would change what the run computes is refused, naming each
+/// setting with its old and new value, and the run's files are left as they were.
+#[test]
+fn a_resume_that_changes_the_run_names_what_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let metrics = read(out.join("metrics.csv"));
+    let r = out.to_str().unwrap();
+    refused(
+        &run(&["train", "--resume", r, "--episodes", "9", "--gamma", "0.9"]),
+        "but --gamma (0.99 → 0.9) differs from it;",
+    );
+    let o = run(&["train", "--resume", r, "--episodes", "9", "--gamma", "0.9", "--seed", "7"]);
+    refused(&o, "(0.99 → 0.9)");
+    refused(&o, "(0 → 7) differ from it;");
+    assert_eq!(read(out.join("metrics.csv")), metrics);
+}
+
 #[test]
 fn bench_prints_one_json_object() {
     let o = run(&[

@@ -249,6 +249,12 @@ fn bad_sources_and_skills_get_one_sentence() {
     refused(&["--skill", "best", "--select-episodes", "0", "--out", o], "--select-episodes must be at least 1");
     // From scratch, no weight comes from the source: its critics cannot be asked for too.
     refused(&["--skill", "0", "--from-scratch", "--critics", "pretrained", "--out", o], "give one of the two");
+    // An actor delay past every update the budget allows ((4 episodes + 3 copies) × 25 steps ×
+    // 1 update a step) would leave the skill as it was.
+    refused(
+        &["--skill", "0", "--episodes", "4", "--actor-delay", "175", "--out", o],
+        "--actor-delay 175 is at least the 175 gradient updates that 4 episodes of at most 25 steps allow",
+    );
     // A bad count is refused before any skill is played to choose the best.
     let early = finetune(&["--skill", "best", "--envs", "0", "--out", o]);
     let err = String::from_utf8_lossy(&early.stderr);
