@@ -73,16 +73,19 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
 /// the update rate were everything else free (the update's products at this machine's speed of
 /// the moment: the ceiling of the CPU update as it is written); and, measured after them, the
-/// processor's own ceiling: its multiply-add peak on one thread, and the update rate were its
-/// products all there is and every GEMM thread at that peak.
+/// processor's own ceiling: its multiply-add peak on one thread and on every GEMM thread at once
+/// (which says whether the threads have cores of their own), and the update rate were its
+/// products all there is and every GEMM thread at one thread's peak.
 fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Value {
     let threads = crate::backend::cpu::gemm_threads();
     let updates = updates_per_sec * time.wall.as_secs_f64();
     let share = time.share(threads);
     let flop_per_update = 2.0 * time.multiply_adds as f64 / updates.max(1.0);
     let peak = crate::backend::cpu::ProductKernel::fma_peak();
+    let at_once = crate::backend::cpu::ProductKernel::fma_peak_at_once(threads);
     json!({
         "fma_peak_gflops_per_thread": peak.map(|p| 1e-9 * p),
+        "fma_peak_gflops_all_threads_at_once": at_once.map(|p| 1e-9 * p),
         "products_share_of_fma_peak": peak.map(|p| time.flops_per_thread_second() / p),
         "updates_per_sec_products_at_fma_peak": peak.map(|p| threads as f64 * p / flop_per_update.max(1.0)),
         "threads": threads,
@@ -244,6 +247,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             println!("| updates/s were the products all there is | {:.1} |", f("updates_per_sec_products_alone"));
             if p["fma_peak_gflops_per_thread"].is_f64() {
                 println!("| multiply-add peak of one thread (GFLOPS) | {:.1} |", f("fma_peak_gflops_per_thread"));
+                println!(
+                    "| multiply-add peak of the {} threads at once, summed (GFLOPS) | {:.1} |",
+                    p["threads"],
+                    f("fma_peak_gflops_all_threads_at_once")
+                );
                 println!(
                     "| the products' speed, as a share of that peak | {:.1} % |",
                     100.0 * f("products_share_of_fma_peak")

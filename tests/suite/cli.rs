@@ -416,8 +416,13 @@ fn bench_prints_one_json_object() {
         let share = c["cpu_products"]["products_share_of_fma_peak"].as_f64().unwrap();
         assert!(share > 0.0 && share < 1.0, "{c}");
         assert!(c["cpu_products"]["updates_per_sec_products_at_fma_peak"].as_f64().unwrap() > alone, "{c}");
+        // The threads at once: some multiply-adds on each, and no thread above a thread's peak
+        // (by more than this shared machine's noise).
+        let at_once = c["cpu_products"]["fma_peak_gflops_all_threads_at_once"].as_f64().unwrap();
+        let threads = c["cpu_products"]["threads"].as_f64().unwrap();
+        assert!(at_once > 0.0 && at_once < 1.5 * threads * peak.as_f64().unwrap(), "{c}");
     } else {
-        assert!(peak.is_null(), "no peak without AVX2: {c}");
+        assert!(peak.is_null() && c["cpu_products"]["fma_peak_gflops_all_threads_at_once"].is_null(), "{c}");
     }
     // Each shape's share of the products' time, together all of it; and the first layer's
     // product among them (the discriminator's, 8 rows of mountain car's 2 observations: 8×2×8).

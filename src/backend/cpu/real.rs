@@ -251,6 +251,16 @@ impl ProductKernel {
         None
     }
 
+    /// [`fma_peak`](Self::fma_peak) measured on `threads` threads at once, summed: twice one
+    /// thread's where two threads run on two cores of their own, less where they share a core's
+    /// multiply-add units (two hyperthreads of one core, or a host that runs both elsewhere).
+    pub fn fma_peak_at_once(threads: usize) -> Option<f64> {
+        std::thread::scope(|scope| {
+            let each: Vec<_> = (0..threads).map(|_| scope.spawn(ProductKernel::fma_peak)).collect();
+            each.into_iter().map(|t| t.join().expect("the peak's timing thread ends")).sum()
+        })
+    }
+
     /// The kernel's name, as `bench --cpu-product` takes it.
     pub fn name(self) -> &'static str {
         match self {
