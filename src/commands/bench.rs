@@ -70,19 +70,38 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
     }
 }
 
+/// One thread's multiply-add peak and that of `threads` threads at once (summed), in FLOP/s.
+/// A busy moment of this shared machine lowers a measurement and never raises it, so one
+/// thread's peak is the highest of three measurements a tenth of a second apart and of the
+/// threads-at-once measurement's share per thread (once, one thread measured 64 GFLOPS where both
+/// together reached 168: the update's ratio to that bound was 0.80, a third above the truth).
+fn fma_peaks(threads: usize) -> (Option<f64>, Option<f64>) {
+    use crate::backend::cpu::ProductKernel;
+    let at_once = ProductKernel::fma_peak_at_once(threads);
+    let single = (0..3)
+        .map(|i| {
+            if i > 0 {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+            ProductKernel::fma_peak()
+        })
+        .fold(None, |best: Option<f64>, p| p.map(|p| best.map_or(p, |b| b.max(p))));
+    let peak = single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64)));
+    (peak, at_once)
+}
+
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
 /// the update rate were everything else free (the update's products at this machine's speed of
 /// the moment: the ceiling of the CPU update as it is written); and, measured after them, the
-/// processor's own ceiling: its multiply-add peak on one thread and on every GEMM thread at once
-/// (which says whether the threads have cores of their own), and the update rate were its
-/// products all there is and every GEMM thread at one thread's peak.
+/// processor's own ceiling: its multiply-add peak on one thread ([`fma_peaks`]) and on every GEMM
+/// thread at once (which says whether the threads have cores of their own), and the update rate
+/// were its products all there is and every GEMM thread at one thread's peak.
 fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Value {
     let threads = crate::backend::cpu::gemm_threads();
     let updates = updates_per_sec * time.wall.as_secs_f64();
     let share = time.share(threads);
     let flop_per_update = 2.0 * time.multiply_adds as f64 / updates.max(1.0);
-    let peak = crate::backend::cpu::ProductKernel::fma_peak();
-    let at_once = crate::backend::cpu::ProductKernel::fma_peak_at_once(threads);
+    let (peak, at_once) = fma_peaks(threads);
     json!({
         "fma_peak_gflops_per_thread": peak.map(|p| 1e-9 * p),
         "fma_peak_gflops_all_threads_at_once": at_once.map(|p| 1e-9 * p),
