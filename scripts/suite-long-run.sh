@@ -13,7 +13,9 @@
 # - Ant-v5 with ten skills and the discriminator on x and y (the contact forces left out of the
 #   observation), its episodes running on past unhealthy states (--terminate-when-unhealthy
 #   false), 3,000 episodes: whether more skills than four, with no episode a skill can end early,
-#   walk off.
+#   walk off. Stopped at round 1,816 (runs/ant-xy-10-on, tag suite-2) with its discriminator near
+#   chance, as docs/environments.md reports, and out of this list; `train --resume` with the
+#   suite-2 binary goes on from it.
 # - The same Ant run with α tuned towards the target entropy −|A| (--auto-alpha) instead of DIAYN's
 #   fixed 0.1: whether the fixed weight's entropy, which every skill is paid alike, is what keeps
 #   the ten skills' states together.
@@ -63,10 +65,6 @@ mkdir -p "$root/runs"
 runs=(
     "suite-1 half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50
      --alpha 0.1 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000
-     --checkpoint-every 50 --device cpu"
-    "suite-2 ant-xy-10-on --env ant --exclude-current-positions false --contact-forces false
-     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
-     --max-skills 10 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 3000
      --checkpoint-every 50 --device cpu"
     "suite-2 ant-xy-10-auto-alpha --env ant --exclude-current-positions false --contact-forces false
      --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
