@@ -33,3 +33,14 @@ pinned_binary() {
     cp "$root/target/release/iterdiayn-gpu" "$root/bin/iterdiayn-gpu"
     cp "$root/src/.mujoco/lib/"libmujoco.so* "$root/bin/"
 }
+
+# Where the kernel groups processes by session for scheduling (autogroup: these machines, most
+# desktops), `nice` orders processes only within one session, and a job started with setsid
+# shares the processor equally with a build in another session (measured: CI's clippy stage took
+# 348 s beside two runs at nice 19, 91 s alone). Lowering the session's group too makes the job
+# yield to other work. Without autogroup there is nothing to lower, and nice alone does it.
+lower_session_priority() {
+    if [ -w /proc/self/autogroup ]; then
+        echo 19 >/proc/self/autogroup 2>/dev/null || true
+    fi
+}

@@ -43,6 +43,7 @@ tag="${1:-repro-2}"
 root="${2:-/work/repro}"
 commit="7746f621ceec961485be3fc915fa5773eef52963"
 . "$here/scripts/pinned-binary.sh"
+lower_session_priority
 pinned_binary "$here" "$tag" "$commit" "$root" mujoco,box2d
 exe="$root/bin/iterdiayn-gpu"
 mkdir -p "$root/grids"

@@ -30,6 +30,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 . "$here/scripts/pinned-binary.sh"
+lower_session_priority
 
 # A tag's commit (a checkout without the tag builds the same commit by its hash) and the folder of
 # its build. suite-1: the binary of the suite runs in docs/environments.md; suite-2: with
