@@ -19,6 +19,8 @@
 # - The same Ant run with α tuned towards the target entropy −|A| (--auto-alpha) instead of DIAYN's
 #   fixed 0.1: whether the fixed weight's entropy, which every skill is paid alike, is what keeps
 #   the ten skills' states together.
+# - HalfCheetah with the discriminator on the forward speed (observation index 8), seeds 1 and 2
+#   beside docs/environments.md's seed 0 (whose three of four skills run): how often it runs.
 # The unfinished runs train side by side: one run's products are too small to gain much from a
 # second core, so two runs step nearly twice as many steps as one. Each run names the tag its
 # binary is built from: suite-1's checkout, build and binary are in ROOT (default /work/suite) as
@@ -67,6 +69,12 @@ runs=(
     "suite-1 half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50
      --alpha 0.1 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000
      --checkpoint-every 50 --device cpu"
+    "suite-2 half-cheetah-vx-seed-1 --env half-cheetah --disc-features 8 --method baseline --skills 4
+     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
+     --checkpoint-every 50 --device cpu --seed 1"
+    "suite-2 half-cheetah-vx-seed-2 --env half-cheetah --disc-features 8 --method baseline --skills 4
+     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
+     --checkpoint-every 50 --device cpu --seed 2"
     "suite-2 ant-xy-10-auto-alpha --env ant --exclude-current-positions false --contact-forces false
      --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
      --max-skills 10 --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5
