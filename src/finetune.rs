@@ -84,7 +84,7 @@ pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) 
 /// can hold (every episode at the step limit, all copies' last episodes included), so that the
 /// actor would never learn.
 fn check_actor_delay(cfg: &TrainConfig, delay: u64) -> Result<()> {
-    let limit = cfg.episode_limit().unwrap_or(cfg.env.max_episode_steps());
+    let limit = cfg.episode_steps();
     let most = ((cfg.episodes + cfg.envs) * limit) as f64 * cfg.updates_per_step;
     if delay > 0 && delay as f64 >= most {
         return Err(Error::Config(format!(

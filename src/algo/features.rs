@@ -44,8 +44,9 @@ impl FromStr for DiscFeatures {
             "x" => Ok(DiscFeatures::X),
             list => {
                 let column = |c: &str| {
-                    c.trim().parse::<usize>().map_err(|_| {
-                        let what = if c.trim().is_empty() { "an empty index".to_string() } else { format!("'{}'", c.trim()) };
+                    let c = c.trim();
+                    c.parse::<usize>().map_err(|_| {
+                        let what = if c.is_empty() { "an empty index".to_string() } else { format!("'{c}'") };
                         format!(
                             "'{s}' holds {what}, which is not an observation index: give all, xy, x, or observation indices (whole numbers from 0) separated by commas (0,1,5)"
                         )

@@ -79,13 +79,13 @@ fn fma_peaks(threads: usize) -> (Option<f64>, Option<f64>) {
     use crate::backend::cpu::ProductKernel;
     let at_once = ProductKernel::fma_peak_at_once(threads);
     let single = (0..3)
-        .map(|i| {
+        .filter_map(|i| {
             if i > 0 {
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
             ProductKernel::fma_peak()
         })
-        .fold(None, |best: Option<f64>, p| p.map(|p| best.map_or(p, |b| b.max(p))));
+        .reduce(f64::max);
     let peak = single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64)));
     (peak, at_once)
 }

@@ -587,7 +587,7 @@ impl TrainConfig {
             replay_draw: Some(self.replay_draw()),
             window: Some(self.window()),
             threshold: Some(self.threshold()),
-            max_episode_steps: Some(self.episode_limit().unwrap_or(self.env.max_episode_steps())),
+            max_episode_steps: Some(self.episode_steps()),
             ..self.clone()
         }
     }
@@ -600,6 +600,12 @@ impl TrainConfig {
             Rules::Paper => None,
             Rules::Reference => Some(self.env.max_episode_steps().min(REFERENCE_EPISODE_CAP)),
         })
+    }
+
+    /// The most steps an episode runs: [`episode_limit`](Self::episode_limit), else the
+    /// environment's own limit.
+    pub fn episode_steps(&self) -> usize {
+        self.episode_limit().unwrap_or(self.env.max_episode_steps())
     }
 }
 
