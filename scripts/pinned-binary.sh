@@ -12,7 +12,14 @@ pinned_binary() {
     local here="$1" tag="$2" commit="$3" root="$4" features="$5"
     git -C "$here" rev-parse --quiet --verify "$tag^{commit}" >/dev/null && commit="$(git -C "$here" rev-parse "$tag^{commit}")"
     mkdir -p "$root"
-    [ -x "$root/bin/iterdiayn-gpu" ] && return 0
+    # Runs of one tag started together wait for one build rather than race in one checkout.
+    local lock
+    exec {lock}>"$root/.build.lock"
+    flock "$lock"
+    if [ -x "$root/bin/iterdiayn-gpu" ]; then
+        exec {lock}>&-
+        return 0
+    fi
     if [ ! -d "$root/src/.git" ]; then
         git clone --quiet "$here" "$root/src"
         git -C "$root/src" checkout --quiet "$commit"
@@ -32,6 +39,7 @@ pinned_binary() {
     mkdir -p "$root/bin"
     cp "$root/target/release/iterdiayn-gpu" "$root/bin/iterdiayn-gpu"
     cp "$root/src/.mujoco/lib/"libmujoco.so* "$root/bin/"
+    exec {lock}>&-
 }
 
 # Where the kernel groups processes by session for scheduling (autogroup: these machines, most

@@ -6,21 +6,17 @@
 #   bash scripts/suite-long-run.sh --render [ROOT]    # each finished run's contact sheet and table
 #
 # The runs:
-# - HalfCheetah-v5 at the settings of DIAYN's own script for it (50 skills, the discriminator on
-#   the whole observation with x left out, α 0.1, 10,000 episodes of 1,000 steps: 10M steps),
-#   with networks of 128 and half an update per step, which these two cores allow (700-1,300
-#   steps a second here, as the machine's load goes).
-# - Ant-v5 with ten skills and the discriminator on x and y (the contact forces left out of the
-#   observation), its episodes running on past unhealthy states (--terminate-when-unhealthy
-#   false), 3,000 episodes: whether more skills than four, with no episode a skill can end early,
-#   walk off. Stopped at round 1,816 (runs/ant-xy-10-on, tag suite-2) with its discriminator near
-#   chance, as docs/environments.md reports, and out of this list; `train --resume` with the
-#   suite-2 binary goes on from it.
-# - The same Ant run with α tuned towards the target entropy −|A| (--auto-alpha) instead of DIAYN's
-#   fixed 0.1: whether the fixed weight's entropy, which every skill is paid alike, is what keeps
-#   the ten skills' states together.
 # - HalfCheetah with the discriminator on the forward speed (observation index 8), seeds 1 and 2
 #   beside docs/environments.md's seed 0 (whose three of four skills run): how often it runs.
+# - Ant with four skills, the discriminator on the torso's x and y velocity (observation indices
+#   13 and 14 without x, y and contact forces), no episode ended early, and α tuned towards the
+#   target entropy −|A| (--auto-alpha): docs/environments.md's velocity run gave one roaming
+#   skill with α fixed at 0.1, and the tuned α is what kept the x–y discriminator climbing.
+# Finished or left, and out of this list (docs/environments.md reports each): HalfCheetah at
+# DIAYN's own settings (50 skills, 10,000 episodes; 5.7M steps trained, its checkpoint lost with
+# the machine it was on), Ant's ten skills on x–y with and without the health rule and with a
+# tuned α. A run that a session cannot finish is lost where the next session is on a new
+# machine, so each run here fits one session or two.
 # The unfinished runs train side by side: one run's products are too small to gain much from a
 # second core, so two runs step nearly twice as many steps as one. Each run names the tag its
 # binary is built from: suite-1's checkout, build and binary are in ROOT (default /work/suite) as
@@ -66,19 +62,15 @@ mkdir -p "$root/runs"
 
 # tag, name, then the run's flags.
 runs=(
-    "suite-1 half-cheetah-diayn --env half-cheetah --method baseline --skills 50 --max-skills 50
-     --alpha 0.1 --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 10000
-     --checkpoint-every 50 --device cpu"
     "suite-2 half-cheetah-vx-seed-1 --env half-cheetah --disc-features 8 --method baseline --skills 4
      --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
      --checkpoint-every 50 --device cpu --seed 1"
     "suite-2 half-cheetah-vx-seed-2 --env half-cheetah --disc-features 8 --method baseline --skills 4
      --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
      --checkpoint-every 50 --device cpu --seed 2"
-    "suite-2 ant-xy-10-auto-alpha --env ant --exclude-current-positions false --contact-forces false
-     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 10
-     --max-skills 10 --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5
-     --episodes 3000 --checkpoint-every 50 --device cpu"
+    "suite-2 ant-vxy-auto-alpha --env ant --contact-forces false --terminate-when-unhealthy false
+     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
+     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000 --checkpoint-every 50 --device cpu"
 )
 # A SIGTERM to this script reaches the runs too, which checkpoint and stop.
 trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
@@ -96,6 +88,13 @@ for spec in "${runs[@]}"; do
         folder="$(folder_of "$tag")"
         pinned_binary "$here" "$tag" "$(commit_of "$tag")" "$folder" mujoco >"$root/$out.build.log" 2>&1
         cd "$root"
+        # One process per run: a second start of this script while a run trains leaves it be. The
+        # lock is held by the training process itself (the descriptor passes through exec).
+        exec 9>"$out.lock"
+        if ! flock -n 9; then
+            echo "$name: already training"
+            exit 0
+        fi
         echo "$tag" >"$out.tag"
         if [ -f "$out/config.toml" ]; then
             exec nice -n 19 "$folder/bin/iterdiayn-gpu" train --resume "$out" >>"$out.log" 2>&1
