@@ -12,6 +12,9 @@
 #   13 and 14 without x, y and contact forces), no episode ended early, and α tuned towards the
 #   target entropy −|A| (--auto-alpha): docs/environments.md's velocity run gave one roaming
 #   skill with α fixed at 0.1, and the tuned α is what kept the x–y discriminator climbing.
+# - Ant with four skills on x and y, the same otherwise: the four-skill x–y run of
+#   docs/environments.md set off in four directions and stopped within 50 steps, with α fixed and
+#   its episodes ended at the first unhealthy state.
 # Finished or left, and out of this list (docs/environments.md reports each): HalfCheetah at
 # DIAYN's own settings (50 skills, 10,000 episodes; 5.7M steps trained, its checkpoint lost with
 # the machine it was on), Ant's ten skills on x–y with and without the health rule and with a
@@ -71,6 +74,10 @@ runs=(
     "suite-2 ant-vxy-auto-alpha --env ant --contact-forces false --terminate-when-unhealthy false
      --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
      --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000 --checkpoint-every 50 --device cpu"
+    "suite-2 ant-xy-4-auto-alpha --env ant --exclude-current-positions false --contact-forces false
+     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 4 --max-skills 4
+     --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000
+     --checkpoint-every 50 --device cpu"
 )
 # A SIGTERM to this script reaches the runs too, which checkpoint and stop.
 trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
