@@ -156,6 +156,9 @@ pub struct Scene {
     pub step_seconds: f64,
 }
 
+/// What [`Env::unstable`] means, in words for a message: what the physics found and did.
+pub const UNSTABLE_WHY: &str = "a value of its state was not finite or past 1e10, and MuJoCo reset it";
+
 /// One copy of an environment.
 pub trait Env: Send {
     /// The environment's sizes and bounds.
@@ -174,6 +177,12 @@ pub trait Env: Send {
     }
     /// What the current state looks like, for a video of the episode.
     fn scene(&self) -> Scene;
+    /// Whether the physics met a state it could not simulate (a value not finite or past its own
+    /// bounds) in the current episode and reset itself, so that the episode's observations since
+    /// are not the environment's. MuJoCo's bodies can; the others never do.
+    fn unstable(&self) -> bool {
+        false
+    }
 }
 
 /// A hand-written controller of an environment.
@@ -229,6 +238,9 @@ impl Env for TimeLimit {
 
     fn scene(&self) -> Scene {
         self.inner.scene()
+    }
+    fn unstable(&self) -> bool {
+        self.inner.unstable()
     }
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         let mut step = self.inner.step(action, obs);

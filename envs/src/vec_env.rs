@@ -18,6 +18,9 @@ pub struct VecStep {
     pub truncated: Vec<bool>,
     /// Where each copy's body stood after the step ([`Env::ground_position`]), before a reset.
     pub position: Vec<[f64; 2]>,
+    /// Each copy's physics met a state it could not simulate in the episode of this step and
+    /// reset itself ([`Env::unstable`]): its observations since are not the environment's.
+    pub unstable: Vec<bool>,
 }
 
 /// One thread's share of a step: its copies, their observation, next observation, reward,
@@ -25,7 +28,7 @@ pub struct VecStep {
 type Chunk<'a> = (
     (
         (((&'a mut [Copy], &'a mut [f32]), &'a mut [f32]), (&'a mut [f64], &'a mut [[f64; 2]])),
-        (&'a mut [bool], &'a mut [bool]),
+        ((&'a mut [bool], &'a mut [bool]), &'a mut [bool]),
     ),
     &'a [f32],
 );
@@ -162,6 +165,7 @@ impl VecEnv {
             terminated: vec![false; total],
             truncated: vec![false; total],
             position: vec![[0.0; 2]; total],
+            unstable: vec![false; total],
         };
         let mut venv = Self { copies, spec, pool, obs, last };
         venv.reset();
@@ -259,10 +263,15 @@ impl VecEnv {
             .zip(self.obs.chunks_mut(chunk * od))
             .zip(last.next_obs.chunks_mut(chunk * od))
             .zip(last.reward.chunks_mut(chunk).zip(last.position.chunks_mut(chunk)))
-            .zip(last.terminated.chunks_mut(chunk).zip(last.truncated.chunks_mut(chunk)))
+            .zip(
+                last.terminated
+                    .chunks_mut(chunk)
+                    .zip(last.truncated.chunks_mut(chunk))
+                    .zip(last.unstable.chunks_mut(chunk)),
+            )
             .zip(actions.chunks(chunk * ad))
             .collect::<Vec<_>>();
-        let run = |(((((copies, obs), next), (rew, pos)), (term, trunc)), act): Chunk<'_>| {
+        let run = |(((((copies, obs), next), (rew, pos)), ((term, trunc), unstable)), act): Chunk<'_>| {
             for (j, copy) in copies.iter_mut().enumerate() {
                 let next = &mut next[j * od..(j + 1) * od];
                 let step = copy.step(&act[j * ad..(j + 1) * ad], next);
@@ -270,6 +279,7 @@ impl VecEnv {
                 term[j] = step.terminated;
                 trunc[j] = step.truncated;
                 pos[j] = copy.env.ground_position();
+                unstable[j] = copy.env.unstable();
                 let obs = &mut obs[j * od..(j + 1) * od];
                 if step.terminated || step.truncated {
                     copy.episode += 1;

@@ -68,6 +68,7 @@ fn replay(body: Body) {
             let [x, y] = env.ground_position();
             let (wx, wy) = (case["x"][t].as_f64().unwrap(), case["y"][t].as_f64().unwrap());
             assert!(close(x, wx) && close(y, wy), "{body:?} {name} step {t}: at ({x}, {y}) vs ({wx}, {wy})");
+            assert!(!env.unstable(), "{body:?} {name} step {t}: a recorded episode is not one MuJoCo reset");
         }
         terminated_cases += case["terminated"].as_array().unwrap().last().unwrap().as_bool().unwrap() as usize;
     }
@@ -91,6 +92,32 @@ fn the_registry_names_the_suite_as_its_definitions_do() {
         let d = body.definition();
         assert_eq!(d.env.body(), Some(body), "{body:?}");
         assert_eq!(d.env.has_contact_forces(), d.contact != Contact::Ignored, "{body:?}");
+    }
+}
+
+/// A start state far past what the integrator holds: MuJoCo resets the data in the first step
+/// and the environment says so, every body of the suite and Hopper, until its next reset.
+#[test]
+fn a_simulation_mujoco_reset_is_reported_until_the_next_reset() {
+    for body in BODIES.into_iter().chain([Body::Hopper]) {
+        let mut env = Locomotion::new(body, Options { reset_noise: Some(1e6), ..Options::default() });
+        let mut obs = vec![0.0f32; env.spec().obs_dim()];
+        let action = vec![0.0f32; env.spec().act_dim()];
+        for seed in 0..2 {
+            env.reset(seed, &mut obs);
+            assert!(!env.unstable(), "{body:?}: a reset starts a simulation MuJoCo has not reset");
+            env.step(&action, &mut obs);
+            assert!(env.unstable(), "{body:?}: a start state of noise 1e6 is past what MuJoCo holds");
+        }
+        // The same body at its own noise, stepped with the bounds' actions, never is.
+        let mut env = Locomotion::new(body, Options::default());
+        let high = env.spec().act_high.clone();
+        env.reset(0, &mut obs);
+        for t in 0..200 {
+            let a: Vec<f32> = high.iter().map(|&h| if t % 20 < 10 { h } else { -h }).collect();
+            env.step(&a, &mut obs);
+            assert!(!env.unstable(), "{body:?} step {t}: the bounds' actions are within what MuJoCo holds");
+        }
     }
 }
 

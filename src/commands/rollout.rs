@@ -216,6 +216,17 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             }
             let before: String = obs.iter().map(|v| format!(",{v}")).collect();
             let s = env.step(&a, &mut obs);
+            if env.unstable() {
+                let why = iterdiayn_envs::UNSTABLE_WHY;
+                return Err(Error::Config(match options.reset_noise {
+                    Some(noise) => format!(
+                        "--reset-noise {} is more than {env_name}'s simulation can hold: in step {} of episode {episode}, {why}",
+                        crate::bounds::shown(noise),
+                        length + 1
+                    ),
+                    None => format!("{env_name}'s simulation failed in step {} of episode {episode}: {why}", length + 1),
+                }));
+            }
             ret += s.reward;
             if let Some((w, p)) = &mut csv {
                 let next: String = obs.iter().map(|v| format!(",{v}")).collect();

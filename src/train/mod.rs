@@ -102,6 +102,8 @@ pub struct Iteration {
 
 /// The start of a divergence found in an observation that a reset gave (see `Trainer::observe`).
 const AT_RESET: &str = "a reset's observation";
+/// The start of a divergence found in a simulation the physics reset (see `Trainer::iterate`).
+const UNSTABLE: &str = "the physics met a state it could not simulate";
 
 impl<B: Backend> Trainer<B> {
     /// Fresh runs (`cfg.runs` of them, seeds `cfg.seed + p`): copies reset, networks
@@ -331,12 +333,21 @@ impl<B: Backend> Trainer<B> {
     /// are due and close the rounds that ended: observe → act → step the copies → score s' →
     /// store → update → close the rounds.
     /// A value that is not finite (an action from diverged networks, an observation from a
-    /// simulation that blew up) stops the iteration before it reaches the environment or the
-    /// replay buffer.
+    /// simulation that blew up), or a simulation the physics reset, stops the iteration before
+    /// it reaches the environment or the replay buffer.
     pub fn iterate(&mut self) -> Result<Iteration> {
         let obs = self.observe()?;
         let (z_t, actions) = self.act(&obs)?;
         let step = self.step_copies(&actions);
+        // The episode of a copy whose physics reset itself goes on from a state the environment
+        // never reached: refused before it reaches the replay buffer.
+        if let Some(copy) = step.unstable.iter().position(|&u| u) {
+            return Err(Error::Diverged(format!(
+                "{UNSTABLE} in copy {copy}'s episode ({}: {})",
+                self.venv.spec().env.name(),
+                iterdiayn_envs::UNSTABLE_WHY
+            )));
+        }
         let (log_q, hit) = self.score(&step, &z_t);
         self.store(&Seen { obs: &obs, actions: &actions, step: &step, log_q: &log_q, hit: &hit });
         let updates = self.update();

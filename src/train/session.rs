@@ -83,18 +83,24 @@ fn diverged<B: Backend>(t: &Trainer<B>, what: &str, dirs: &mut [RunDir]) -> Erro
         // The error below says what matters; a log that cannot be written adds nothing to it.
         let _ = dir.log(&event).and_then(|()| dir.flush());
     }
-    let causes = match what.starts_with(super::AT_RESET) {
-        // A start state drawn too far from the model's own cannot be simulated.
-        true => match t.cfg.reset_noise {
-            Some(noise) => format!(
-                "the start state's noise (--reset-noise {}) is more than the simulation can hold",
-                crate::bounds::shown(noise)
-            ),
-            None => "the environment's start state is not finite".to_string(),
-        },
-        false => "the usual causes are a learning rate too high (--lr), --auto-alpha with a high --lr, or many \
-                  --updates-per-step"
-            .to_string(),
+    // A start state drawn too far from the model's own cannot be simulated.
+    let noise = t.cfg.reset_noise.map(|noise| {
+        format!(
+            "the start state's noise (--reset-noise {}) is more than the simulation can hold",
+            crate::bounds::shown(noise)
+        )
+    });
+    let causes = if what.starts_with(super::AT_RESET) {
+        noise.unwrap_or_else(|| "the environment's start state is not finite".to_string())
+    } else if what.starts_with(super::UNSTABLE) {
+        noise.unwrap_or_else(|| {
+            "the environment's own start noise and actions within their bounds should never do this: please report it \
+             with the run's config.toml"
+                .to_string()
+        })
+    } else {
+        "the usual causes are a learning rate too high (--lr), --auto-alpha with a high --lr, or many --updates-per-step"
+            .to_string()
     };
     Error::Diverged(format!(
         "{what} at environment step {}, update {}; {causes}; {}",

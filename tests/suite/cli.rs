@@ -503,6 +503,32 @@ fn a_reset_noise_past_what_the_simulation_holds_is_named_as_the_cause() {
     assert!(!out.join("checkpoint.safetensors").exists());
 }
 
+/// A start noise whose states are finite but past what MuJoCo's integrator holds: MuJoCo resets the
+/// simulation in the first step, and training stops there, naming the noise, before the reset
+/// simulation's states reach the replay buffer (where they would pass for the environment's);
+/// `rollout` refuses the same noise in one sentence.
+#[cfg(feature = "mujoco")]
+#[test]
+fn a_simulation_mujoco_had_to_reset_stops_training_and_rollout_naming_the_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ant");
+    let args = ["train", "--env", "ant", "--reset-noise", "100", "--envs", "2", "--episodes", "2"];
+    let o = run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat());
+    refused(&o, "the physics met a state it could not simulate in copy 0's episode (ant: ");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--reset-noise 100) is more than the simulation can hold") && !err.contains("--lr"), "{err}");
+    assert!(!out.join("checkpoint.safetensors").exists());
+    let o = run(&["rollout", "--env", "ant", "--policy", "zero", "--reset-noise", "100"]);
+    refused(
+        &o,
+        "--reset-noise 100 is more than ant's simulation can hold: in step 1 of episode 0, a value of its state",
+    );
+    // The environment's own noise, for the same number of steps, trains.
+    let out = dir.path().join("ant-own-noise");
+    let args = ["train", "--env", "ant", "--envs", "2", "--episodes", "2", "--max-episode-steps", "20"];
+    ok(&run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat()));
+}
+
 /// The MuJoCo build runs wherever it is copied: its run path names no folder of the checkout, only
 /// places relative to the binary. Copied into a fresh `bin/` with the checkout's library out of
 /// reach, it does not start and the loader names the library; with the library in

@@ -9,6 +9,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_data::MjtWarning;
 use mujoco_rs::wrappers::mj_model::MjtGeomBase;
 
 pub use suite::{Body, Contact, Definition, Health, Plane, Progress, VelocityNoise, BODIES};
@@ -263,6 +264,16 @@ impl Env for Locomotion {
 
     fn forward_position(&self) -> f64 {
         self.data.qpos()[0]
+    }
+
+    /// MuJoCo counts each time `mj_step` found a position, velocity or acceleration not finite
+    /// or past its bound (1e10) and reset the data; `mj_resetData`, which each reset here
+    /// calls, sets the counts back to zero.
+    fn unstable(&self) -> bool {
+        let counts = self.data.warning();
+        [MjtWarning::mjWARN_BADQPOS, MjtWarning::mjWARN_BADQVEL, MjtWarning::mjWARN_BADQACC]
+            .iter()
+            .any(|&w| counts[w as usize].number > 0)
     }
 
     /// The root's position on the ground: (x, y) for the bodies that move over the plane,
