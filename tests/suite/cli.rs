@@ -487,43 +487,34 @@ fn trains_on_hopper() {
     assert!(ret > 0.3 * len && ret < 3.0 * len, "return {ret} over {len} steps");
 }
 
-/// A start state drawn with a noise no simulation can hold gives observations that are not finite
-/// at the first reset: the refusal names the noise, not the learning rate, and leaves no
-/// checkpoint behind it.
+/// A start state drawn with a noise no simulation can hold: on Hopper at 1e300 its observations
+/// are not finite at the first reset; on Ant at 100 they are finite but past what MuJoCo's
+/// integrator holds, so MuJoCo resets the simulation in the first step, and training stops there,
+/// before the reset simulation's states reach the replay buffer (where they would pass for the
+/// environment's). Either refusal names the noise, not the learning rate, and leaves no
+/// checkpoint behind it; `rollout` refuses Ant's noise in one sentence.
 #[cfg(feature = "mujoco")]
 #[test]
 fn a_reset_noise_past_what_the_simulation_holds_is_named_as_the_cause() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("hopper");
-    let args = ["train", "--env", "hopper", "--reset-noise", "1e300", "--envs", "2", "--episodes", "2"];
-    let o = run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat());
-    refused(&o, "a reset's observation is");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--reset-noise 1e300") && !err.contains("--lr"), "{err}");
-    assert!(!out.join("checkpoint.safetensors").exists());
-}
-
-/// A start noise whose states are finite but past what MuJoCo's integrator holds: MuJoCo resets the
-/// simulation in the first step, and training stops there, naming the noise, before the reset
-/// simulation's states reach the replay buffer (where they would pass for the environment's);
-/// `rollout` refuses the same noise in one sentence.
-#[cfg(feature = "mujoco")]
-#[test]
-fn a_simulation_mujoco_had_to_reset_stops_training_and_rollout_naming_the_noise() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("ant");
-    let args = ["train", "--env", "ant", "--reset-noise", "100", "--envs", "2", "--episodes", "2"];
-    let o = run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat());
-    refused(&o, "the physics met a state it could not simulate in copy 0's episode (ant: ");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--reset-noise 100) is more than the simulation can hold") && !err.contains("--lr"), "{err}");
-    assert!(!out.join("checkpoint.safetensors").exists());
+    for (env, noise, found) in [
+        ("hopper", "1e300", "a reset's observation is"),
+        ("ant", "100", "the physics met a state it could not simulate in copy 0's episode (ant: "),
+    ] {
+        let out = dir.path().join(env);
+        let args = ["train", "--env", env, "--reset-noise", noise, "--envs", "2", "--episodes", "2"];
+        let o = run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat());
+        refused(&o, found);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(&format!("(--reset-noise {noise}) is more than")) && !err.contains("--lr"), "{err}");
+        assert!(!out.join("checkpoint.safetensors").exists());
+    }
     let o = run(&["rollout", "--env", "ant", "--policy", "zero", "--reset-noise", "100"]);
     refused(
         &o,
         "--reset-noise 100 is more than ant's simulation can hold: in step 1 of episode 0, a value of its state",
     );
-    // The environment's own noise, for the same number of steps, trains.
+    // The environment's own noise trains.
     let out = dir.path().join("ant-own-noise");
     let args = ["train", "--env", "ant", "--envs", "2", "--episodes", "2", "--max-episode-steps", "20"];
     ok(&run(&[&args[..], &["--hidden", "16", "--batch", "16", "--out", out.to_str().unwrap()]].concat()));
