@@ -83,13 +83,22 @@ impl Table {
     /// The file at `path`, whose errors call it `kind` ("a metrics file of this program").
     pub fn read(path: &Path, kind: &'static str) -> Result<Self> {
         let text = crate::files::read_text(path).map_err(Error::io("read", path))?;
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
         let mut t = Self { path: path.to_path_buf(), kind, header: Vec::new(), rows: Vec::new() };
-        let Some(header) = lines.next() else { return Err(t.bad("it is empty")) };
+        let Some((header, lines)) = lines.split_first() else { return Err(t.bad("it is empty")) };
         t.header = header.split(',').map(String::from).collect();
-        for (i, line) in lines.enumerate() {
+        for (i, line) in lines.iter().enumerate() {
             let row: Vec<String> = line.split(',').map(String::from).collect();
             if row.len() != t.header.len() {
+                // A last row without its line end is what a write stopped part way leaves (a run
+                // killed, a full disk): the rows before it are whole, and read.
+                if i + 1 == lines.len() && !text.ends_with('\n') {
+                    eprintln!(
+                        "note: {}'s last row is cut short, as a stopped write leaves it; it is left out",
+                        path.display()
+                    );
+                    break;
+                }
                 return Err(t.bad(format!("row {} is cut short", i + 1)));
             }
             t.rows.push(row);
@@ -175,5 +184,16 @@ mod tests {
         std::fs::write(&path, format!("{}3,1\n", header(4))).unwrap();
         let e = Table::read(&path, "a test file").err().unwrap().to_string();
         assert!(e.contains("is not a test file: row 1 is cut short"), "{e}");
+        // Cut part way through its last row without a line end, as a killed run's write leaves
+        // the file, it reads the whole rows before it; a short row before the last is refused.
+        let whole = format!("{}{}", header(4), row(&round, true));
+        for cut in [1, 10, row(&round, true).len() - 2] {
+            std::fs::write(&path, format!("{whole}{}", &row(&round, true)[..cut])).unwrap();
+            let t = Table::read(&path, "a test file").unwrap();
+            assert_eq!(t.rows.len(), 1, "cut after {cut} characters");
+        }
+        std::fs::write(&path, format!("{}3,1\n{}", header(4), row(&round, true))).unwrap();
+        let e = Table::read(&path, "a test file").err().unwrap().to_string();
+        assert!(e.contains("row 1 is cut short"), "{e}");
     }
 }
