@@ -78,16 +78,21 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
 fn fma_peaks(threads: usize) -> (Option<f64>, Option<f64>) {
     use crate::backend::cpu::ProductKernel;
     let at_once = ProductKernel::fma_peak_at_once(threads);
-    let single = (0..3)
+    let single = best_of_three(ProductKernel::fma_peak);
+    let peak = single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64)));
+    (peak, at_once)
+}
+
+/// The highest of three measurements a tenth of a second apart (see [`fma_peaks`]).
+fn best_of_three(measure: impl Fn() -> Option<f64>) -> Option<f64> {
+    (0..3)
         .filter_map(|i| {
             if i > 0 {
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
-            ProductKernel::fma_peak()
+            measure()
         })
-        .reduce(f64::max);
-    let peak = single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64)));
-    (peak, at_once)
+        .reduce(f64::max)
 }
 
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
@@ -102,11 +107,15 @@ fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Valu
     let share = time.share(threads);
     let flop_per_update = 2.0 * time.multiply_adds as f64 / updates.max(1.0);
     let (peak, at_once) = fma_peaks(threads);
+    let kernel = crate::backend::cpu::ProductKernel::chosen();
+    let kernel_peak = best_of_three(|| kernel.narrower_fma_peak());
     json!({
         "fma_peak_gflops_per_thread": peak.map(|p| 1e-9 * p),
         "fma_peak_gflops_all_threads_at_once": at_once.map(|p| 1e-9 * p),
         "products_share_of_fma_peak": peak.map(|p| time.flops_per_thread_second() / p),
         "updates_per_sec_products_at_fma_peak": peak.map(|p| threads as f64 * p / flop_per_update.max(1.0)),
+        "kernel_fma_peak_gflops_per_thread": kernel_peak.map(|p| 1e-9 * p),
+        "updates_per_sec_products_at_kernel_peak": kernel_peak.map(|p| threads as f64 * p / flop_per_update.max(1.0)),
         "threads": threads,
         "share": share,
         "calling_thread_rows": crate::backend::cpu::main_share(),
@@ -278,6 +287,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 println!(
                     "| updates/s were the products all there is, at that peak on every thread | {:.1} |",
                     f("updates_per_sec_products_at_fma_peak")
+                );
+            }
+            if p["kernel_fma_peak_gflops_per_thread"].is_f64() {
+                println!(
+                    "| multiply-add peak of one thread in the {} kernel's narrower vectors (GFLOPS) | {:.1} |",
+                    report["cpu_product"].as_str().unwrap_or("chosen"),
+                    f("kernel_fma_peak_gflops_per_thread")
+                );
+                println!(
+                    "| updates/s were the products all there is, at that peak on every thread | {:.1} |",
+                    f("updates_per_sec_products_at_kernel_peak")
                 );
             }
             println!("\nThe products by shape (C = A·B, m×k×n; ᵀ: read as a transpose), the longest first:\n");

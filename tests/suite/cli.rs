@@ -424,6 +424,23 @@ fn bench_prints_one_json_object() {
     } else {
         assert!(peak.is_null() && c["cpu_products"]["fma_peak_gflops_all_threads_at_once"].is_null(), "{c}");
     }
+    // The widest tile's own peak is the processor's: no narrower one is reported beside it. The
+    // AVX2 tile on an AVX-512 machine has one, its 256-bit vectors' peak: some multiply-adds, and
+    // not above the 512-bit vectors' (by more than the noise), with the updates it would allow.
+    assert!(c["cpu_products"]["kernel_fma_peak_gflops_per_thread"].is_null(), "{c}");
+    if ProductKernel::Avx512Tile.available() {
+        let avx2 = run(&[
+            &["bench", "--env", "mountain-car", "--device", "cpu", "--json", "--cpu-product", "avx2"][..],
+            &short[..],
+        ]
+        .concat());
+        ok(&avx2);
+        let a: serde_json::Value = serde_json::from_slice(&avx2.stdout).expect("one JSON object");
+        let (narrow, wide) =
+            (&a["cpu_products"]["kernel_fma_peak_gflops_per_thread"], &a["cpu_products"]["fma_peak_gflops_per_thread"]);
+        assert!(narrow.as_f64().unwrap() > 0.0 && narrow.as_f64().unwrap() < 1.5 * wide.as_f64().unwrap(), "{a}");
+        assert!(a["cpu_products"]["updates_per_sec_products_at_kernel_peak"].as_f64().unwrap() > 0.0, "{a}");
+    }
     // Each shape's share of the products' time, together all of it; and the first layer's
     // product among them (the discriminator's, 8 rows of mountain car's 2 observations: 8×2×8).
     let shapes = c["cpu_products"]["by_shape"].as_array().expect("cpu_products.by_shape");

@@ -251,6 +251,18 @@ impl ProductKernel {
         None
     }
 
+    /// [`fma_peak`](Self::fma_peak) in this kernel's own vectors where they are narrower than the
+    /// widest this machine has (the AVX2 tile on an AVX-512 machine): the ceiling of this kernel's
+    /// products, where the widest vectors' peak is the processor's. None where the kernel's
+    /// vectors are the widest, or where it has none of its own (matrixmultiply).
+    pub fn narrower_fma_peak(self) -> Option<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if self == ProductKernel::Avx2Tile && ProductKernel::Avx512Tile.available() {
+            return Some(super::sgemm::fma_peak::<super::sgemm::Avx2>());
+        }
+        None
+    }
+
     /// [`fma_peak`](Self::fma_peak) measured on `threads` threads at once, summed: twice one
     /// thread's where two threads run on two cores of their own, less where they share a core's
     /// multiply-add units (two hyperthreads of one core, or a host that runs both elsewhere).
