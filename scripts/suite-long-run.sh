@@ -4,6 +4,7 @@
 #
 #   bash scripts/suite-long-run.sh [ROOT]             # start, or go on where they stopped
 #   bash scripts/suite-long-run.sh --render [ROOT]    # each finished run's contact sheet and table
+#   bash scripts/suite-long-run.sh --collect [ROOT]   # copy finished runs' small files
 #
 # The runs:
 # - HalfCheetah with the discriminator on the forward speed (observation index 8), seeds 1 and 2
@@ -27,7 +28,10 @@
 # with NAME.log (its progress) and NAME.tag beside it. The same command continues a stopped run
 # from its checkpoint; stop them with SIGTERM
 # (`pkill -TERM -f "/work/suite/.*iterdiayn-gpu train"`), which
-# writes a checkpoint first.
+# writes a checkpoint first. `--collect` copies every finished run's config.toml, provenance.toml,
+# metrics.csv, schedule.csv and log.jsonl into docs/environments/runs/NAME/ of this checkout
+# (never checkpoints or replay), for committing; a run found there counts as finished on a machine
+# that has lost ROOT.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 . "$here/scripts/pinned-binary.sh"
@@ -46,6 +50,21 @@ commit_of() {
 folder_of() {
     if [ "$1" = suite-1 ]; then echo "$root"; else echo "$root/$1"; fi
 }
+
+committed="$here/docs/environments/runs"
+if [ "${1:-}" = "--collect" ]; then
+    root="${2:-/work/suite}"
+    for run in "$root"/runs/*/; do
+        run="${run%/}"
+        grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
+        mkdir -p "$committed/$(basename "$run")"
+        for f in config.toml provenance.toml metrics.csv schedule.csv log.jsonl; do
+            cp "$run/$f" "$committed/$(basename "$run")/"
+        done
+        echo "collected $(basename "$run")"
+    done
+    exit 0
+fi
 
 if [ "${1:-}" = "--render" ]; then
     root="${2:-/work/suite}"
@@ -85,7 +104,7 @@ for spec in "${runs[@]}"; do
     read -r -a words <<<"$(echo $spec)"
     tag="${words[0]}" name="${words[1]}"
     out="runs/$name"
-    if grep -q '"event":"end"' "$root/$out/log.jsonl" 2>/dev/null; then
+    if grep -qs '"event":"end"' "$root/$out/log.jsonl" "$committed/$name/log.jsonl"; then
         echo "$name: finished"
         continue
     fi
