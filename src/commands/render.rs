@@ -35,13 +35,18 @@ pub fn play(env: &mut dyn Env, seed: u64, path: &Path, mut act: impl FnMut(&[f32
     let mut rec = Recorder::create(path, env.scene().step_seconds)?;
     let (mut ret, mut length) = (0.0, 0);
     loop {
-        rec.capture(&env.scene())?;
+        rec.capture(&env.scene(), env.ground_position())?;
         act(&obs, &mut a);
         let s = env.step(&a, &mut obs);
         ret += s.reward;
         length += 1;
         if s.terminated || s.truncated {
-            return Ok(Played { video: rec.finish(&env.scene())?, ret, length, x: env.forward_position() });
+            return Ok(Played {
+                video: rec.finish(&env.scene(), env.ground_position())?,
+                ret,
+                length,
+                x: env.forward_position(),
+            });
         }
     }
 }

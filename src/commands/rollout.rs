@@ -212,7 +212,7 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
                 }
             }
             if let Some(rec) = &mut video {
-                rec.capture(&env.scene())?;
+                rec.capture(&env.scene(), env.ground_position())?;
             }
             let before: String = obs.iter().map(|v| format!(",{v}")).collect();
             let s = env.step(&a, &mut obs);
@@ -242,7 +242,7 @@ pub fn run(args: &RolloutArgs) -> Result<Vec<EpisodeSummary>> {
             }
         }
         if let Some(rec) = video {
-            rec.finish(&env.scene())?;
+            rec.finish(&env.scene(), env.ground_position())?;
         }
         let e = EpisodeSummary { episode, ret, length, terminated, x: env.forward_position() };
         if args.json {

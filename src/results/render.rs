@@ -165,6 +165,8 @@ pub struct Recorded {
     pub thumbs: Vec<Vec<u8>>,
     /// The camera of each frame.
     pub cameras: Vec<Camera>,
+    /// Where the body stood on the ground at each frame ([`iterdiayn_envs::Env::ground_position`]).
+    pub positions: Vec<[f64; 2]>,
 }
 
 /// An episode's video as it is played: every `stride`-th step's scene becomes a frame of a GIF
@@ -178,6 +180,7 @@ pub struct Recorder {
     cache: HashMap<[u8; 3], u8>,
     thumbs: Vec<Vec<u8>>,
     cameras: Vec<Camera>,
+    positions: Vec<[f64; 2]>,
 }
 
 impl Recorder {
@@ -207,20 +210,22 @@ impl Recorder {
             cache: HashMap::new(),
             thumbs: Vec::new(),
             cameras: Vec::new(),
+            positions: Vec::new(),
         })
     }
 
     /// Take the scene of the state an action is about to be taken in (the first after a reset,
-    /// then one per step): every `stride`-th becomes a frame.
-    pub fn capture(&mut self, scene: &Scene) -> Result<()> {
+    /// then one per step), with where the body stands on the ground: every `stride`-th becomes a
+    /// frame.
+    pub fn capture(&mut self, scene: &Scene, at: [f64; 2]) -> Result<()> {
         self.steps += 1;
         if !(self.steps - 1).is_multiple_of(self.stride) {
             return Ok(());
         }
-        self.frame(scene)
+        self.frame(scene, at)
     }
 
-    fn frame(&mut self, scene: &Scene) -> Result<()> {
+    fn frame(&mut self, scene: &Scene, at: [f64; 2]) -> Result<()> {
         let (rgb, cam) = draw(scene, FRAME)?;
         let frame = gif::Frame {
             width: FRAME.0 as u16,
@@ -234,19 +239,20 @@ impl Recorder {
             .map_err(|e| Error::Config(format!("could not write {}: {e}", self.path.display())))?;
         self.thumbs.push(thumbnail(&rgb, FRAME));
         self.cameras.push(cam);
+        self.positions.push(at);
         Ok(())
     }
 
     /// Finish the file with the episode's final state (the one no action follows) as its last
     /// frame: ⌈steps / stride⌉ + 1 frames in all.
-    pub fn finish(mut self, last: &Scene) -> Result<Recorded> {
-        self.frame(last)?;
+    pub fn finish(mut self, last: &Scene, at: [f64; 2]) -> Result<Recorded> {
+        self.frame(last, at)?;
         let frames = self.thumbs.len();
         let path = self.path.clone();
         let file =
             self.encoder.into_inner().map_err(|e| Error::Config(format!("could not write {}: {e}", path.display())))?;
         file.into_inner().map_err(|e| Error::io("write", &path)(e.into_error()))?;
-        Ok(Recorded { path, frames, thumbs: self.thumbs, cameras: self.cameras })
+        Ok(Recorded { path, frames, thumbs: self.thumbs, cameras: self.cameras, positions: self.positions })
     }
 }
 
@@ -260,13 +266,12 @@ pub fn contact_sheet(rows: &[(String, &Recorded)], columns: usize, path: &Path) 
     let (tw, th) = (FRAME.0 / THUMB_DIV, FRAME.1 / THUMB_DIV);
     let (w, h) = (LABEL_W + columns as u32 * (tw + 4), rows.len().max(1) as u32 * (th + 4));
     let mut rgb = vec![255u8; (w * h * 3) as usize];
+    // The frame shown in column c of a video's row, evenly spaced over its episode.
+    let shown =
+        |rec: &Recorded, c: usize| (!rec.thumbs.is_empty()).then(|| c * (rec.thumbs.len() - 1) / (columns - 1).max(1));
     for (r, (_, rec)) in rows.iter().enumerate() {
         for c in 0..columns {
-            let Some(thumb) =
-                (!rec.thumbs.is_empty()).then(|| &rec.thumbs[c * (rec.thumbs.len() - 1) / (columns - 1).max(1)])
-            else {
-                continue;
-            };
+            let Some(thumb) = shown(rec, c).map(|f| &rec.thumbs[f]) else { continue };
             let (x0, y0) = (LABEL_W + c as u32 * (tw + 4) + 2, r as u32 * (th + 4) + 2);
             for y in 0..th {
                 let src = &thumb[(y * tw * 3) as usize..((y + 1) * tw * 3) as usize];
@@ -278,10 +283,19 @@ pub fn contact_sheet(rows: &[(String, &Recorded)], columns: usize, path: &Path) 
     {
         let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
         let e = |err: DrawingAreaErrorKind<_>| Error::Config(format!("could not draw the contact sheet: {err}"));
-        for (r, (label, _)) in rows.iter().enumerate() {
+        for (r, (label, rec)) in rows.iter().enumerate() {
             for (i, line) in label.lines().enumerate() {
                 let at = (8, (r as u32 * (th + 4) + 14 + 20 * i as u32) as i32);
                 area.draw(&Text::new(line.to_string(), at, ("sans-serif", 16).into_font().color(&BLACK))).map_err(e)?;
+            }
+            // Where the body stands in each frame, in its top left corner: a view that follows the
+            // body shows a run only in the ground's ticks, and a top view's scale changes.
+            let planar = rec.positions.iter().all(|p| p[1] == 0.0);
+            for c in 0..columns {
+                let Some(&[x, y]) = shown(rec, c).and_then(|f| rec.positions.get(f)) else { continue };
+                let text = if planar { format!("x {x:.1}") } else { format!("x {x:.1} y {y:.1}") };
+                let at = ((LABEL_W + c as u32 * (tw + 4) + 5) as i32, (r as u32 * (th + 4) + 4) as i32);
+                area.draw(&Text::new(text, at, ("sans-serif", 12).into_font().color(&BLACK))).map_err(e)?;
             }
         }
         area.present().map_err(e)?;

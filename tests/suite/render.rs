@@ -106,6 +106,12 @@ fn the_hull_is_drawn_where_the_simulation_has_it_and_the_heuristic_walks_right()
         cams[cams.len() - 1].left - cams[0].left
     );
     assert!(played.x > 5.0, "the walker got to {}", played.x);
+    // Each frame knows where the body stood: the walker's hull x, ahead frame by frame as it
+    // walks, the last where the episode ended; y is 0 on a planar body.
+    let at = &played.video.positions;
+    assert_eq!(at.len(), played.video.frames);
+    assert!((at[at.len() - 1][0] - played.x).abs() < 1e-9 && at.iter().all(|p| p[1] == 0.0), "{at:?}");
+    assert!(at[at.len() / 2][0] > at[0][0] + 1.0, "{at:?}");
     let (frames, _, _) = frames(&played.video.path);
     assert_eq!(frames.len(), played.video.frames);
     // BipedalWalker runs at 50 steps a second, drawn every second step.
@@ -126,8 +132,22 @@ fn render_plays_every_skill_of_a_checkpoint_into_videos_and_a_contact_sheet() {
         assert!(frames.len() >= 2 && size == (FRAME.0 as u16, FRAME.1 as u16), "skill {k}");
     }
     let sheet = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out.join("contact-sheet.png")).unwrap()));
-    let info = sheet.read_info().unwrap().info().clone();
+    let mut sheet = sheet.read_info().unwrap();
+    let info = sheet.info().clone();
     assert_eq!((info.width, info.height), (150 + 8 * (160 + 4), 3 * (106 + 4)));
+    // Each frame's top left corner carries where the body stood ("x 0.1"): dark text on the sky,
+    // where the frames themselves draw nothing darker than the far limbs.
+    let mut rgb = vec![0; sheet.output_buffer_size().unwrap()];
+    sheet.next_frame(&mut rgb).unwrap();
+    let (w, ch) = (info.width as usize, info.color_type.samples());
+    for (row, column) in [(0, 0), (2, 7)] {
+        let (x0, y0) = (150 + column * (160 + 4) + 2, row * (106 + 4) + 2);
+        let text = (y0..y0 + 14)
+            .flat_map(|y| (x0..x0 + 40).map(move |x| (y * w + x) * ch))
+            .filter(|&at| rgb[at..at + 3].iter().all(|&v| v < 60))
+            .count();
+        assert!(text > 10, "row {row} column {column}: {text} text pixels");
+    }
     let bad = run(&["render", run_dir.to_str().unwrap(), "--skill", "7", "--out", out.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--skill 7 is not a skill of this run, which ended with 3"));
     let neither = run(&["render", run_dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
