@@ -72,7 +72,10 @@ if [ "${1:-}" = "--render" ]; then
         run="${run%/}"
         grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
         name="$(basename "$run")"
-        exe="$(folder_of "$(cat "$run.tag" 2>/dev/null || echo suite-1)")/bin/iterdiayn-gpu"
+        # Drawn by this checkout's build where it has one (its contact sheets are the newest:
+        # each frame marked with where the body stands), by the run's own binary otherwise.
+        exe="$here/target/release/iterdiayn-gpu"
+        [ -x "$exe" ] || exe="$(folder_of "$(cat "$run.tag" 2>/dev/null || echo suite-1)")/bin/iterdiayn-gpu"
         nice -n 19 "$exe" render "$run" --all-skills --out "$root/videos/$name"
         nice -n 19 "$exe" table --eval --eval-episodes 2 "$run"
     done
