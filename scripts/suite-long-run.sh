@@ -72,6 +72,8 @@ if [ "${1:-}" = "--render" ]; then
         run="${run%/}"
         grep -q '"event":"end"' "$run/log.jsonl" 2>/dev/null || continue
         name="$(basename "$run")"
+        # Each run once: render refuses to write over its videos.
+        [ -f "$root/videos/$name/contact-sheet.png" ] && continue
         # Drawn by this checkout's build where it has one (its contact sheets are the newest:
         # each frame marked with where the body stands), by the run's own binary otherwise.
         exe="$here/target/release/iterdiayn-gpu"
