@@ -7,7 +7,7 @@
 #   bash scripts/suite-long-run.sh --collect [ROOT]   # copy finished runs' small files
 #
 # The runs:
-# - HalfCheetah with the discriminator on the forward speed (observation index 8), seeds 1 and 2
+# - HalfCheetah with the discriminator on the forward speed (observation index 8), seeds 1 to 4
 #   beside docs/environments.md's seed 0 (whose three of four skills run): how often it runs.
 # - Ant with four skills, the discriminator on the torso's x and y velocity (observation indices
 #   13 and 14 without x, y and contact forces), no episode ended early, and α tuned towards the
@@ -95,6 +95,12 @@ runs=(
     "suite-2 half-cheetah-vx-seed-2 --env half-cheetah --disc-features 8 --method baseline --skills 4
      --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
      --checkpoint-every 50 --device cpu --seed 2"
+    "suite-2 half-cheetah-vx-seed-3 --env half-cheetah --disc-features 8 --method baseline --skills 4
+     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
+     --checkpoint-every 50 --device cpu --seed 3"
+    "suite-2 half-cheetah-vx-seed-4 --env half-cheetah --disc-features 8 --method baseline --skills 4
+     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
+     --checkpoint-every 50 --device cpu --seed 4"
     "suite-2 ant-vxy-auto-alpha --env ant --contact-forces false --terminate-when-unhealthy false
      --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
      --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000 --checkpoint-every 50 --device cpu"
