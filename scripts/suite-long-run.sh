@@ -13,6 +13,8 @@
 #   13 and 14 without x, y and contact forces), no episode ended early, and α tuned towards the
 #   target entropy −|A| (--auto-alpha): docs/environments.md's velocity run gave one roaming
 #   skill with α fixed at 0.1, and the tuned α is what kept the x–y discriminator climbing.
+# - The velocity run at half its length (2,000 episodes) on seeds 1 and 2: whether a skill walks
+#   off on other seeds.
 # - Ant with four skills on x and y, the same otherwise: the four-skill x–y run of
 #   docs/environments.md set off in four directions and stopped within 50 steps, with α fixed and
 #   its episodes ended at the first unhealthy state.
@@ -104,6 +106,12 @@ runs=(
     "suite-2 ant-vxy-auto-alpha --env ant --contact-forces false --terminate-when-unhealthy false
      --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
      --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000 --checkpoint-every 50 --device cpu"
+    "suite-2 ant-vxy-auto-alpha-2000-seed-1 --env ant --contact-forces false --terminate-when-unhealthy false
+     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
+     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 2000 --checkpoint-every 50 --device cpu --seed 1"
+    "suite-2 ant-vxy-auto-alpha-2000-seed-2 --env ant --contact-forces false --terminate-when-unhealthy false
+     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
+     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 2000 --checkpoint-every 50 --device cpu --seed 2"
     "suite-2 ant-xy-4-auto-alpha --env ant --exclude-current-positions false --contact-forces false
      --terminate-when-unhealthy false --disc-features xy --method baseline --skills 4 --max-skills 4
      --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000
