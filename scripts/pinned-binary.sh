@@ -47,7 +47,12 @@ pinned_binary() {
 # shares the processor equally with a build in another session (measured: CI's clippy stage took
 # 348 s beside two runs at nice 19, 91 s alone). Lowering the session's group too makes the job
 # yield to other work. Without autogroup there is nothing to lower, and nice alone does it.
+# Only where the script leads a session of its own (started with setsid, as each script's header
+# shows): the group is the whole session's, and lowering the session of the terminal or tool that
+# ran the script by hand would slow all that is run there after it (a CI run started from it took
+# twice its time).
 lower_session_priority() {
+    [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] || return 0
     if [ -w /proc/self/autogroup ]; then
         echo 19 >/proc/self/autogroup 2>/dev/null || true
     fi

@@ -37,7 +37,6 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 . "$here/scripts/pinned-binary.sh"
-lower_session_priority
 
 # A tag's commit (a checkout without the tag builds the same commit by its hash) and the folder of
 # its build. suite-1: the binary of the suite runs in docs/environments.md; suite-2: with
@@ -87,6 +86,7 @@ if [ "${1:-}" = "--render" ]; then
 fi
 
 root="${1:-/work/suite}"
+lower_session_priority
 mkdir -p "$root/runs"
 
 # tag, name, then the run's flags.
