@@ -90,33 +90,23 @@ lower_session_priority
 mkdir -p "$root/runs"
 
 # tag, name, then the run's flags.
-runs=(
-    "suite-2 half-cheetah-vx-seed-1 --env half-cheetah --disc-features 8 --method baseline --skills 4
-     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
-     --checkpoint-every 50 --device cpu --seed 1"
-    "suite-2 half-cheetah-vx-seed-2 --env half-cheetah --disc-features 8 --method baseline --skills 4
-     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
-     --checkpoint-every 50 --device cpu --seed 2"
-    "suite-2 half-cheetah-vx-seed-3 --env half-cheetah --disc-features 8 --method baseline --skills 4
-     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
-     --checkpoint-every 50 --device cpu --seed 3"
-    "suite-2 half-cheetah-vx-seed-4 --env half-cheetah --disc-features 8 --method baseline --skills 4
-     --max-skills 4 --hidden 128 --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5
-     --checkpoint-every 50 --device cpu --seed 4"
-    "suite-2 ant-vxy-auto-alpha --env ant --contact-forces false --terminate-when-unhealthy false
-     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
-     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000 --checkpoint-every 50 --device cpu"
-    "suite-2 ant-vxy-auto-alpha-2000-seed-1 --env ant --contact-forces false --terminate-when-unhealthy false
-     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
-     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 2000 --checkpoint-every 50 --device cpu --seed 1"
-    "suite-2 ant-vxy-auto-alpha-2000-seed-2 --env ant --contact-forces false --terminate-when-unhealthy false
-     --disc-features 13,14 --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128
-     --batch 128 --envs 8 --updates-per-step 0.5 --episodes 2000 --checkpoint-every 50 --device cpu --seed 2"
-    "suite-2 ant-xy-4-auto-alpha --env ant --exclude-current-positions false --contact-forces false
-     --terminate-when-unhealthy false --disc-features xy --method baseline --skills 4 --max-skills 4
-     --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000
-     --checkpoint-every 50 --device cpu"
-)
+hc_speed="--env half-cheetah --disc-features 8 --method baseline --skills 4 --max-skills 4 --hidden 128
+    --batch 128 --envs 8 --episodes 1500 --updates-per-step 0.5 --checkpoint-every 50 --device cpu"
+ant_velocity="--env ant --contact-forces false --terminate-when-unhealthy false --disc-features 13,14
+    --method baseline --skills 4 --max-skills 4 --auto-alpha --hidden 128 --batch 128 --envs 8
+    --updates-per-step 0.5 --checkpoint-every 50 --device cpu"
+runs=()
+for seed in 1 2 3 4; do
+    runs+=("suite-2 half-cheetah-vx-seed-$seed $hc_speed --seed $seed")
+done
+runs+=("suite-2 ant-vxy-auto-alpha $ant_velocity --episodes 4000")
+for seed in 1 2; do
+    runs+=("suite-2 ant-vxy-auto-alpha-2000-seed-$seed $ant_velocity --episodes 2000 --seed $seed")
+done
+runs+=("suite-2 ant-xy-4-auto-alpha --env ant --exclude-current-positions false --contact-forces false
+    --terminate-when-unhealthy false --disc-features xy --method baseline --skills 4 --max-skills 4
+    --auto-alpha --hidden 128 --batch 128 --envs 8 --updates-per-step 0.5 --episodes 4000
+    --checkpoint-every 50 --device cpu")
 # A SIGTERM to this script reaches the runs too, which checkpoint and stop.
 trap 'kill -TERM $(jobs -p) 2>/dev/null' TERM INT
 for spec in "${runs[@]}"; do
