@@ -83,16 +83,14 @@ fn fma_peaks(threads: usize) -> (Option<f64>, Option<f64>) {
     (peak, at_once)
 }
 
-/// The highest of three measurements a tenth of a second apart (see [`fma_peaks`]).
+/// The highest of three measurements a tenth of a second apart (see [`fma_peaks`]); None at once,
+/// without the waits, where the first says there is nothing to measure.
 fn best_of_three(measure: impl Fn() -> Option<f64>) -> Option<f64> {
-    (0..3)
-        .filter_map(|i| {
-            if i > 0 {
-                std::thread::sleep(std::time::Duration::from_millis(100));
-            }
-            measure()
-        })
-        .reduce(f64::max)
+    let first = measure()?;
+    Some((1..3).fold(first, |best, _| {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        measure().map_or(best, |p| best.max(p))
+    }))
 }
 
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
