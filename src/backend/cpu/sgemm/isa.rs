@@ -24,8 +24,12 @@ pub(crate) trait Isa {
     /// Numbers in a vector.
     const LANES: usize;
     /// Rows of C in a tile: with two vectors of C's row each, 2·MR accumulators, two vectors of B
-    /// and a broadcast of A or two stay within the registers (24 + 4 of 32; 10 + 4 of 16).
+    /// and a broadcast of A or two stay within the registers (24 + 4 of 32; 12 + 3 of 16).
     const MR: usize;
+    /// Whether the tile hides its rows' offsets in A from the optimiser (in `Tile::rows`):
+    /// where the accumulators leave no register to spare, known offsets lead the compiler to keep
+    /// one running address per row and spill an accumulator for it.
+    const HIDE_ROW_OFFSETS: bool;
     /// Greatest depth of one pass over B. A deeper product takes several passes of equal depth,
     /// each continuing the chains where the last stopped. A packed panel of B (at most KC × 2·LANES
     /// numbers) stays in the first-level cache beside the rows of A streaming past it.
@@ -80,7 +84,7 @@ pub(crate) trait Isa {
 /// AVX-512F: sixteen lanes, a 12×32 tile.
 pub(crate) struct Avx512;
 
-/// AVX2 with FMA: eight lanes, a 5×16 tile.
+/// AVX2 with FMA: eight lanes, a 6×16 tile.
 pub(crate) struct Avx2;
 
 /// Bits for the first `count` of a vector's 16 lanes.
@@ -97,6 +101,9 @@ impl Isa for Avx512 {
     type Mask = u16;
     const LANES: usize = 16;
     const MR: usize = 12;
+    /// Hidden, the offsets made the update 5 to 10 % slower on Zen 5 (docs/performance.md); with
+    /// 32 registers there is no spill to avoid.
+    const HIDE_ROW_OFFSETS: bool = false;
     /// The network's depths of 300 and 256 in two passes of 150 and 128: a panel of at most
     /// 20 KiB in a 48 KiB cache (one pass of 256, a 32 KiB panel, measured slower:
     /// docs/performance-history.md).
@@ -211,10 +218,12 @@ impl Isa for Avx2 {
     type V = __m256;
     type Mask = __m256i;
     const LANES: usize = 8;
-    /// Six rows (twelve accumulators) left the compiler one register short: it spilled an
-    /// accumulator and moved others between registers at every step, and the products ran at half
-    /// speed. Four and five rows ran within 5 % of each other (docs/performance-history.md).
-    const MR: usize = 5;
+    /// Six rows: twelve accumulators, two vectors of B and one broadcast fill fifteen of the
+    /// sixteen registers, and each step's twelve multiply-adds pay for eight loads (five rows'
+    /// ten paid for seven). Only with the rows' offsets hidden: known offsets made the compiler
+    /// spill an accumulator at every step, and the products ran at half speed.
+    const MR: usize = 6;
+    const HIDE_ROW_OFFSETS: bool = true;
     /// The network's depths in one pass: a panel of at most 20 KiB (300 × 16 numbers) in a
     /// 32 KiB cache.
     const KC: usize = 320;

@@ -1,6 +1,6 @@
 //! The `f32` product on x86-64's vector units: a tile of MR rows by two vectors of C, so that
 //! each step of the inner loop does 2·MR fused multiply-adds for two loads of B and MR broadcasts
-//! of A: 12×32 in AVX-512's sixteen lanes, 5×16 in AVX2's eight ([`isa`]).
+//! of A: 12×32 in AVX-512's sixteen lanes, 6×16 in AVX2's eight ([`isa`]).
 //!
 //! matrixmultiply's AVX-512 tile is 16×16: sixteen multiply-adds for one load of B and sixteen
 //! broadcasts, so its loop waits on loads as much as on arithmetic, and it packs every operand.
@@ -476,7 +476,6 @@ impl Tile {
             1 => self.rows::<I, 1, MASKED, HALVES>(),
             2 => self.rows::<I, 2, MASKED, HALVES>(),
             3 | 4 => self.rows::<I, 4, MASKED, HALVES>(),
-            5 if I::MR == 5 => self.rows::<I, 5, MASKED, HALVES>(),
             5 | 6 if I::MR >= 6 => self.rows::<I, 6, MASKED, HALVES>(),
             7 | 8 if I::MR >= 8 => self.rows::<I, 8, MASKED, HALVES>(),
             _ if I::MR >= 12 => self.rows::<I, 12, MASKED, HALVES>(),
@@ -497,6 +496,10 @@ impl Tile {
         for (i, offset) in row.iter_mut().enumerate() {
             *offset = i.min(height - 1) * a_row;
         }
+        // Offsets the compiler cannot see through are read as `a + row[i]`, one register each
+        // beside one address that moves a step at a time; seen through, they became one running
+        // address per row, which AVX2's six-row tile has no register for (see `Isa::MR`).
+        let row = if I::HIDE_ROW_OFFSETS { std::hint::black_box(row) } else { row };
         let counts = [width.min(lanes), width.saturating_sub(lanes)];
         let masks = [I::mask(counts[0]), I::mask(counts[1])];
         // Ask for C's lines now, so that the stores after the loop find them in cache: a C that

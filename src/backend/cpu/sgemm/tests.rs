@@ -96,6 +96,9 @@ fn layouts<I: Isa>() {
         (256, 300, 6),
         (40, 37, 16),
         (33, 20, 15),
+        // Last tiles of five and of two rows in AVX2's six and AVX-512's twelve.
+        (17, 29, 300),
+        (14, 300, 29),
     ] {
         for (at, bt) in [(false, false), (true, false), (false, true), (true, true)] {
             let a = numbers(m * k, 1 + m as u64);
