@@ -27,8 +27,8 @@ pub(crate) trait Isa {
     /// and a broadcast of A or two stay within the registers (24 + 4 of 32; 12 + 3 of 16).
     const MR: usize;
     /// Whether the tile hides its rows' offsets in A from the optimiser (in `Tile::rows`):
-    /// where the accumulators leave no register to spare, known offsets lead the compiler to keep
-    /// one running address per row and spill an accumulator for it.
+    /// where the accumulators leave no register to spare, offsets it can see through lead the
+    /// compiler to rebuild the rows' addresses at every step and to spill an accumulator.
     const HIDE_ROW_OFFSETS: bool;
     /// Greatest depth of one pass over B. A deeper product takes several passes of equal depth,
     /// each continuing the chains where the last stopped. A packed panel of B (at most KC × 2·LANES
@@ -101,8 +101,9 @@ impl Isa for Avx512 {
     type Mask = u16;
     const LANES: usize = 16;
     const MR: usize = 12;
-    /// Hidden, the offsets made the update 5 to 10 % slower on Zen 5 (docs/performance.md); with
-    /// 32 registers there is no spill to avoid.
+    /// Hidden, twelve offsets ask for twelve of the sixteen general registers, and the update ran
+    /// 5 to 10 % slower on Zen 5 (docs/performance.md); 32 vector registers leave room for the
+    /// compiler's running addresses.
     const HIDE_ROW_OFFSETS: bool = false;
     /// The network's depths of 300 and 256 in two passes of 150 and 128: a panel of at most
     /// 20 KiB in a 48 KiB cache (one pass of 256, a 32 KiB panel, measured slower:

@@ -497,8 +497,9 @@ impl Tile {
             *offset = i.min(height - 1) * a_row;
         }
         // Offsets the compiler cannot see through are read as `a + row[i]`, one register each
-        // beside one address that moves a step at a time; seen through, they became one running
-        // address per row, which AVX2's six-row tile has no register for (see `Isa::MR`).
+        // beside one address that moves a step at a time; seen through, they led it to rebuild
+        // the rows' addresses at every step and, in AVX2's six-row tile, to spill an accumulator
+        // (see `Isa::MR`).
         let row = if I::HIDE_ROW_OFFSETS { std::hint::black_box(row) } else { row };
         let counts = [width.min(lanes), width.saturating_sub(lanes)];
         let masks = [I::mask(counts[0]), I::mask(counts[1])];
