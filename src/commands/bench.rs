@@ -152,6 +152,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     crate::bounds::check("--env-threads", args.env_threads as u64)?;
     // Bench's --max-skills is also its baseline's skill count: named as given.
     crate::bounds::check("--max-skills", args.max_skills as u64)?;
+    if args.max_skills < 2 {
+        // Checked here, not by the config, whose sentence would name train's --skills.
+        return Err(Error::Config(format!(
+            "--max-skills must be at least 2, not {}: bench's baseline trains that many skills, and one has nothing to be told apart from",
+            args.max_skills
+        )));
+    }
     crate::bounds::check("--warmup-steps", args.warmup_steps)?;
     let (device, why) = device::resolve(args.device)?;
     let threads = if args.env_threads == 0 { crate::cores() } else { args.env_threads };

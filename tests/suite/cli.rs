@@ -843,6 +843,8 @@ fn every_count_has_one_bound_on_every_subcommand() {
         (vec!["bench", "--env", "mountain-car", "--hidden", big], "--hidden 9223372036854775807 is above 65536"),
         (vec!["bench", "--env", "mountain-car", "--batch", big], "--batch"),
         (vec!["bench", "--env", "mountain-car", "--max-skills", big], "--max-skills"),
+        // Bench's skill count is its --max-skills, not train's --skills.
+        (vec!["bench", "--env", "mountain-car", "--max-skills", "1"], "--max-skills must be at least 2, not 1"),
         (vec!["bench", "--env", "mountain-car", "--runs", big], "--runs"),
         (vec!["bench", "--env", "mountain-car", "--envs", big], "--envs"),
         (vec!["bench", "--env", "mountain-car", "--env-threads", big], "--env-threads"),
