@@ -298,6 +298,19 @@ impl CheckpointBytes {
     /// The files of the checkpoint in `dir`: regular files, the weights of the length their
     /// header gives.
     pub fn read(dir: &Path) -> Result<Self> {
+        // A checkpoint is named by its run's folder; a path to one of its files, or to nothing,
+        // is said as such rather than as a file missing inside it.
+        if dir.is_file() {
+            let folder = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            return Err(Error::Checkpoint(format!(
+                "{} is a file: a checkpoint is named by its run's folder (here {})",
+                dir.display(),
+                folder.display()
+            )));
+        }
+        if !dir.exists() {
+            return Err(Error::Checkpoint(format!("there is no run folder at {}", dir.display())));
+        }
         let pending = files::read(dir.join(PENDING_JSON), STATE_LIMIT);
         let json = match (files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT), &pending) {
             (Ok(json), _) => json,

@@ -164,6 +164,19 @@ fn a_trained_skill_plays_from_its_checkpoint_on_its_runs_environment() {
         "{err}"
     );
     assert_eq!(mean, episodes(&["--skill", "1", "--env", "mountain-car"]));
+    // A checkpoint is named by its run's folder: its file, or nothing, is said as such.
+    let file = out.join("checkpoint.safetensors");
+    let bad = run(&["rollout", "--checkpoint", file.to_str().unwrap(), "--skill", "0"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success()
+            && err.contains(&format!("is a file: a checkpoint is named by its run's folder (here {r})")),
+        "{err}"
+    );
+    let missing = d.path().join("missing");
+    let bad = run(&["rollout", "--checkpoint", missing.to_str().unwrap(), "--skill", "0"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("there is no run folder at"), "{err}");
 }
 
 /// The environment flags only where the environment has them, in `rollout` as in `train`: a
