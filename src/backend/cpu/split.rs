@@ -156,7 +156,7 @@ pub(super) fn split_rows<F: Real>(
 }
 
 /// The calling thread's rows of `m` at a share of `share` `SHARE_ONE`ths: to a multiple of four
-/// (the tile's heights), at least four on each side.
+/// (a height every tile has a loop of its own for), at least four on each side.
 fn cut(m: usize, share: usize) -> usize {
     ((m * share + 2 * SHARE_ONE) / (4 * SHARE_ONE) * 4).clamp(4, m - 4)
 }
