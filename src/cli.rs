@@ -565,10 +565,7 @@ where
     let Some(path) = config.or_else(|| source.map(|run| run.join(names::CONFIG))) else { return Ok(cli) };
     let folder = train.and_then(|t| t.resume.as_ref()).or(source);
     if let Some(dir) = folder.filter(|_| !path.exists()) {
-        return Err(Refused::Input(Error::Config(format!(
-            "{} is not a run folder: it has no config.toml",
-            dir.display()
-        ))));
+        return Err(Refused::Input(crate::run::not_a_run_folder(dir)));
     }
     let saved = match TrainConfig::load(&path) {
         Ok(c) => c,

@@ -41,6 +41,11 @@ fn regular(file: &File) -> io::Result<u64> {
     Ok(meta.len())
 }
 
+/// The folder `path` lies in: `.` for a bare file name.
+pub fn folder_of(path: &Path) -> &Path {
+    path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+}
+
 /// Make the folder `path` (and those above it) for a command's outputs; a file there is refused
 /// in words, not as the system's "File exists".
 pub fn create_folder(path: &Path) -> io::Result<()> {

@@ -78,7 +78,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
 /// into a GIF per skill in `out` (and a contact sheet where all are played).
 pub fn render_run(dir: &Path, skills: Skills, out: &Path, seed: u64, max_episode_steps: Option<usize>) -> Result<()> {
     if !dir.join(names::CONFIG).exists() {
-        return Err(Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display())));
+        return Err(crate::run::not_a_run_folder(dir));
     }
     let cfg = TrainConfig::load(&dir.join(names::CONFIG))?;
     let be = CpuBackend::<f32>::new();

@@ -66,7 +66,7 @@ fn check_csv_target(path: &Path) -> Result<()> {
         )));
     }
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-    let folder = path.parent().filter(|f| !f.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let folder = crate::files::folder_of(path);
     let kept = (folder.join(run::names::CONFIG).is_file() && run::is_run_file(name))
         || name == crate::grid::GRID_FILE
         || (crate::results::published::is_published(folder)

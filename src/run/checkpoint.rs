@@ -301,11 +301,10 @@ impl CheckpointBytes {
         // A checkpoint is named by its run's folder; a path to one of its files, or to nothing,
         // is said as such rather than as a file missing inside it.
         if dir.is_file() {
-            let folder = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
             return Err(Error::Checkpoint(format!(
                 "{} is a file: a checkpoint is named by its run's folder (here {})",
                 dir.display(),
-                folder.display()
+                files::folder_of(dir).display()
             )));
         }
         if !dir.exists() {

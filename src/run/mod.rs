@@ -151,6 +151,11 @@ const RUN_FILES: &[&str] = &[
     names::CHECKPOINT_WEIGHTS,
 ];
 
+/// The refusal of `dir` where a run's folder is asked for and `dir` has no `config.toml`.
+pub fn not_a_run_folder(dir: &Path) -> Error {
+    Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))
+}
+
 /// Whether `name` is a file a run writes (its TensorBoard event files included).
 pub fn is_run_file(name: &str) -> bool {
     RUN_FILES.contains(&name) || name.starts_with("events.out.tfevents.")
