@@ -112,19 +112,30 @@ fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// The settings a resumed run may not change that differ between `was` and `now`, each as
+/// `--flag (show(was, now))`, a side without the setting shown as unset.
+fn fixed_settings_changed(was: &TrainConfig, now: &TrainConfig, show: impl Fn(&str, &str) -> String) -> Vec<String> {
+    let (was, now) = (was.to_table(), now.to_table());
+    let changeable = crate::config::roles::changeable_on_resume();
+    let value = |t: &toml::Table, k: &str| t.get(k).map_or_else(|| "unset".to_string(), |v| v.to_string());
+    let keys: std::collections::BTreeSet<&String> = was.keys().chain(now.keys()).collect();
+    keys.into_iter()
+        .filter(|k| !changeable.contains(&k.as_str()) && was.get(*k) != now.get(*k))
+        .map(|k| format!("--{} ({})", k.replace('_', "-"), show(&value(&was, k), &value(&now, k))))
+        .collect()
+}
+
 /// `iterdiayn-gpu train --resume DIR`: `cfg` is the run's config.toml with the flags given over it.
 fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
-    let saved = TrainConfig::load(&dir.join(names::CONFIG))?;
-    let (was, now) = (saved.to_table(), cfg.to_table());
-    let changeable = crate::config::roles::changeable_on_resume();
-    let changed: Vec<String> = now
-        .iter()
-        .filter(|(k, v)| !changeable.contains(&k.as_str()) && was.get(*k) != Some(*v))
-        .map(|(k, v)| {
-            format!("--{} ({} → {v})", k.replace('_', "-"), was.get(k).map_or("unset".into(), |w| w.to_string()))
-        })
-        .chain(was.keys().filter(|k| !now.contains_key(*k)).map(|k| format!("--{} (unset)", k.replace('_', "-"))))
-        .collect();
+    let path = dir.join(names::CONFIG);
+    let saved = TrainConfig::load(&path)?;
+    // A value the run could not have been made with (config.toml edited by hand) is said as
+    // itself, with the file it is in, not as a change.
+    saved.validate_in(crate::config::Pool::Unknown).map_err(|e| match e {
+        Error::Config(why) => Error::Config(format!("{}: {why}", path.display())),
+        other => other,
+    })?;
+    let changed = fixed_settings_changed(&saved, cfg, |was, now| format!("{was} → {now}"));
     if !changed.is_empty() {
         return Err(Error::Config(format!(
             "--resume continues the run as it was set up, but {} {} from it; only --episodes, --device, --env-threads, --log-every, --checkpoint-every and --no-tensorboard may change",
@@ -137,6 +148,21 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             "{} holds no checkpoint yet (a run writes its first after --checkpoint-every rounds); train it again from the start",
             dir.display()
         )));
+    }
+    // config.toml changed since the checkpoint was written would train another run on from this
+    // one's weights; said before anything else is compared, since every later refusal would
+    // read the wrong settings as the run's.
+    if let Some(trained) = crate::run::checkpoint::saved_config(dir) {
+        let changed = fixed_settings_changed(&trained.in_force(), &saved.in_force(), |was, now| {
+            format!("{was} in the checkpoint, {now} in the file")
+        });
+        if !changed.is_empty() {
+            return Err(Error::Config(format!(
+                "{} no longer holds the settings its checkpoint was trained with: {}; put it back as the run wrote it",
+                path.display(),
+                changed.join(", ")
+            )));
+        }
     }
     crate::run::provenance::Provenance::check_resume(dir, cfg.env)?;
     let (device, why) = device::resolve(cfg.device)?;

@@ -66,10 +66,11 @@ impl TrainConfig {
                 return bad(format!("{flag} must be a positive number, not {}", shown(v)));
             }
         }
-        // The networks compute in f32: a value finite in f64 may not be there.
+        // The networks compute in f32: a value finite in f64 may not be there. (One that is not a
+        // finite number at all is refused by its range below.)
         for (flag, v) in [("--lr", self.lr), ("--alpha", self.alpha), ("--gamma", self.gamma), ("--tau", self.tau)] {
             let narrow = v as f32;
-            if !narrow.is_finite() || (narrow == 0.0) != (v == 0.0) {
+            if v.is_finite() && (!narrow.is_finite() || (narrow == 0.0) != (v == 0.0)) {
                 return bad(format!("{flag} {} does not fit a 32-bit float, which the networks compute in", shown(v)));
             }
         }

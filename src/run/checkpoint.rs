@@ -213,21 +213,31 @@ pub fn save<B: Backend>(
 const PENDING_JSON: &str = "checkpoint.json.tmp";
 
 /// The rounds the checkpoint in `dir` holds, as [`load`] would read them, without reading its
-/// weights: the state recorded in the weights file's header, which is the one that counts (a
-/// save stopped between its two renames leaves an older `checkpoint.json` beside it), else
-/// `checkpoint.json`'s. None where there is no checkpoint or neither reads.
+/// weights. None where there is no checkpoint or neither of its records reads.
 pub fn saved_rounds(dir: &Path) -> Option<usize> {
-    let rounds = |state: &serde_json::Value| state["rounds"].as_u64().map(|r| r as usize);
+    saved_state(dir)?["rounds"].as_u64().map(|r| r as usize)
+}
+
+/// The settings the checkpoint in `dir` was trained with, as [`load`] would read them, without
+/// reading its weights. None where there is no checkpoint or its record does not read.
+pub fn saved_config(dir: &Path) -> Option<TrainConfig> {
+    serde_json::from_value(saved_state(dir)?.get("config")?.clone()).ok()
+}
+
+/// The checkpoint's state in `dir`: the one recorded in the weights file's header, which is the
+/// one that counts (a save stopped between its two renames leaves an older `checkpoint.json`
+/// beside it), else `checkpoint.json`'s.
+fn saved_state(dir: &Path) -> Option<serde_json::Value> {
     let recorded = || -> Option<serde_json::Value> {
         let (mut file, len) = files::open(&dir.join(names::CHECKPOINT_WEIGHTS)).ok()?;
         let (header, _) = weights_header(&mut file, len).ok()?;
         serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
     };
     if let Some(state) = recorded() {
-        return rounds(&state);
+        return Some(state);
     }
     let text = files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT).ok()?;
-    rounds(&serde_json::from_slice(&text).ok()?)
+    serde_json::from_slice(&text).ok()
 }
 
 /// The most a checkpoint's JSON (its state, and the safetensors header that repeats it) may hold.

@@ -45,8 +45,18 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Re
     let made = Provenance::now(cfg.env, &be.name());
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
     if state.run.rounds >= cfg.episodes {
+        // Rounds that ended beside the last one recorded are held back until the run goes on, so
+        // metrics.csv may hold fewer than the run has finished: say so, or the count reads wrong.
+        let held = t.pending[0].rounds.len();
+        let recorded = match held {
+            0 => String::new(),
+            _ => format!(
+                " ({} of them in metrics.csv; the other {held} ended beside its last and are written when it trains on)",
+                state.run.rounds - held
+            ),
+        };
         return Err(Error::Config(format!(
-            "the run in {} has finished its {} rounds; give --episodes above {} to train it further",
+            "the run in {} has finished {} rounds{recorded}; give --episodes above {} to train it further",
             dir.display(),
             state.run.rounds,
             state.run.rounds

@@ -231,6 +231,9 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     // Numbers far from one are shown as they would be typed, not in hundreds of digits.
     refused(&run(&["train", "--gamma", "1e300", "--out", o]), "--gamma 1e300 does not fit a 32-bit float");
     refused(&run(&["train", "--lr", "1e-50", "--out", o]), "--lr 1e-50 does not fit a 32-bit float");
+    // Not a number at all is said as such, not as a number too large for 32 bits.
+    refused(&run(&["train", "--tau", "nan", "--out", o]), "--tau must lie in (0, 1], not NaN");
+    refused(&run(&["train", "--gamma", "NaN", "--out", o]), "--gamma must lie in [0, 1], not NaN");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
     // With no adapter to be found (none for DX12 on this platform), --device gpu says so.
@@ -350,6 +353,63 @@ fn a_resume_that_changes_the_run_names_what_changed() {
     refused(&o, "(0.99 → 0.9)");
     refused(&o, "(0 → 7) differ from it;");
     assert_eq!(read(out.join("metrics.csv")), metrics);
+}
+
+/// Copies that end their episodes together can finish rounds past --episodes; those are held
+/// back from metrics.csv until the run trains on. A resume that asks for no more than the run
+/// has finished says how many rounds it finished and how many metrics.csv holds, and one past
+/// them writes the held rounds and trains on.
+#[test]
+fn a_finished_run_says_how_many_of_its_rounds_metrics_csv_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // Three copies whose episodes all last 25 steps end together: rounds 4, 5 and 6 at once.
+    ok(&tiny(&out, &["--episodes", "4"]));
+    let r = out.to_str().unwrap();
+    let rows = |dir: &Path| read(dir.join("metrics.csv")).lines().count() - 1;
+    assert_eq!(rows(&out), 4, "metrics.csv holds the rounds asked for");
+    refused(
+        &run(&["train", "--resume", r, "--episodes", "5"]),
+        "has finished 6 rounds (4 of them in metrics.csv; the other 2 ended beside its last and are written when it \
+         trains on); give --episodes above 6",
+    );
+    assert_eq!(rows(&out), 4, "a refused resume writes nothing");
+    ok(&run(&["train", "--resume", r, "--episodes", "7"]));
+    assert_eq!(rows(&out), 7);
+}
+
+/// A run's config.toml edited by hand after its checkpoint was written is refused on resume as
+/// what it is: another environment or size is named with both values (not blamed on the
+/// build), and a value no run could be made with (a NaN) is named with its file, not shown as a
+/// change from itself. The run's files are left as they were.
+#[test]
+fn a_config_toml_edited_after_its_checkpoint_is_named_on_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&tiny(&out, &[]));
+    let r = out.to_str().unwrap();
+    let config = out.join("config.toml");
+    let original = read(&config);
+    let metrics = read(out.join("metrics.csv"));
+    let edit = |key: &str, value: &str| {
+        let lines: Vec<String> = original
+            .lines()
+            .map(|l| if l.starts_with(&format!("{key} = ")) { format!("{key} = {value}") } else { l.to_string() })
+            .collect();
+        assert_ne!(lines.join("\n") + "\n", original, "config.toml has a line for {key}");
+        std::fs::write(&config, lines.join("\n") + "\n").unwrap();
+    };
+    edit("env", "\"hopper\"");
+    let o = run(&["train", "--resume", r, "--episodes", "9"]);
+    refused(&o, "config.toml no longer holds the settings its checkpoint was trained with");
+    refused(&o, "--env (\"mountain-car\" in the checkpoint, \"hopper\" in the file)");
+    edit("hidden", "64");
+    refused(&run(&["train", "--resume", r, "--episodes", "9"]), "--hidden (16 in the checkpoint, 64 in the file)");
+    edit("tau", "nan");
+    refused(&run(&["train", "--resume", r, "--episodes", "9"]), "config.toml: --tau must lie in (0, 1], not NaN");
+    assert_eq!(read(out.join("metrics.csv")), metrics);
+    std::fs::write(&config, &original).unwrap();
+    ok(&run(&["train", "--resume", r, "--episodes", "9"]));
 }
 
 #[test]
