@@ -310,15 +310,8 @@ impl CheckpointBytes {
     pub fn read(dir: &Path) -> Result<Self> {
         // A checkpoint is named by its run's folder; a path to one of its files, or to nothing,
         // is said as such rather than as a file missing inside it.
-        if dir.is_file() {
-            return Err(Error::Checkpoint(format!(
-                "{} is a file: a checkpoint is named by its run's folder (here {})",
-                dir.display(),
-                files::folder_of(dir).display()
-            )));
-        }
-        if !dir.exists() {
-            return Err(Error::Checkpoint(format!("there is no run folder at {}", dir.display())));
+        if let Some(why) = super::no_folder_at(dir) {
+            return Err(Error::Checkpoint(why));
         }
         let pending = files::read(dir.join(PENDING_JSON), STATE_LIMIT);
         let json = match (files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT), &pending) {

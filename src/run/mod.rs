@@ -151,9 +151,22 @@ const RUN_FILES: &[&str] = &[
     names::CHECKPOINT_WEIGHTS,
 ];
 
-/// The refusal of `dir` where a run's folder is asked for and `dir` has no `config.toml`.
+/// The refusal of `dir` where a run's folder is asked for and `dir` has no `config.toml`: a file
+/// (one of a run's, as a rule) and nothing at all are said as such.
 pub fn not_a_run_folder(dir: &Path) -> Error {
-    Error::Config(format!("{} is not a run folder: it has no config.toml", dir.display()))
+    Error::Config(
+        no_folder_at(dir).unwrap_or_else(|| format!("{} is not a run folder: it has no config.toml", dir.display())),
+    )
+}
+
+/// Why `dir`, given where a run's folder is asked for, is none: a file, or nothing there. None
+/// where it is a folder.
+pub fn no_folder_at(dir: &Path) -> Option<String> {
+    if dir.is_file() {
+        let folder = crate::files::folder_of(dir);
+        return Some(format!("{} is a file: a run is named by its folder (here {})", dir.display(), folder.display()));
+    }
+    (!dir.exists()).then(|| format!("there is no run folder at {}", dir.display()))
 }
 
 /// Whether `name` is a file a run writes (its TensorBoard event files included).

@@ -265,11 +265,19 @@ fn bad_sources_and_skills_get_one_sentence() {
     let early = finetune(&["--skill", "best", "--envs", "0", "--out", o]);
     let err = String::from_utf8_lossy(&early.stderr);
     assert!(err.contains("--envs must be at least 1") && !err.contains("choosing the skill"), "{err}");
-    // A folder with a config but no checkpoint, and a folder that is no run.
+    // A folder with a config but no checkpoint, a folder that is no run, nothing, and a run's
+    // file where its folder is asked for.
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
     std::fs::copy(source().join("config.toml"), empty.join("config.toml")).unwrap();
-    for (folder, needle) in [(&empty, "holds no checkpoint"), (&out, "is not a run folder")] {
+    let file = source().join("config.toml");
+    let in_file = format!("is a file: a run is named by its folder (here {})", source().display());
+    for (folder, needle) in [
+        (&empty, "holds no checkpoint"),
+        (&dir.path().to_path_buf(), "is not a run folder: it has no config.toml"),
+        (&out, "there is no run folder at"),
+        (&file, in_file.as_str()),
+    ] {
         let got = run(&["finetune", folder.to_str().unwrap(), "--skill", "0", "--out", o]);
         let err = String::from_utf8_lossy(&got.stderr);
         assert!(!got.status.success() && err.contains(needle), "{err}");

@@ -169,8 +169,7 @@ fn a_trained_skill_plays_from_its_checkpoint_on_its_runs_environment() {
     let bad = run(&["rollout", "--checkpoint", file.to_str().unwrap(), "--skill", "0"]);
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(
-        !bad.status.success()
-            && err.contains(&format!("is a file: a checkpoint is named by its run's folder (here {r})")),
+        !bad.status.success() && err.contains(&format!("is a file: a run is named by its folder (here {r})")),
         "{err}"
     );
     let missing = d.path().join("missing");
