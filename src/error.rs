@@ -49,10 +49,20 @@ impl Error {
 }
 
 /// A TOML reader's complaint as one line: the parser's message may run over several ("invalid
-/// array" and, beneath it, "expected `]`"), which would break the one sentence an error is.
+/// array" and, beneath it, "expected `]`"), which would break the one sentence an error is. The
+/// names of Rust's number types that it expected are said in words.
 pub fn toml_reason(e: &toml::de::Error) -> String {
     let lines: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-    lines.join(": ")
+    let count = "expected a whole number, 0 or more";
+    let words = [
+        ("expected usize", count),
+        ("expected u64", count),
+        ("expected u32", count),
+        ("expected i64", "expected a whole number"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+    ];
+    words.iter().fold(lines.join(": "), |reason, (rust, said)| reason.replace(rust, said))
 }
 
 /// The crate's result type.

@@ -121,10 +121,14 @@ fn toml_value(text: &str) -> toml::Value {
 /// Parse one `--sweep` argument, checking that the setting is one a run may have of its own.
 fn parse_sweep(arg: &str) -> Result<Sweep> {
     let bad = |why: String| Err(Error::Config(format!("--sweep {arg}: {why}")));
+    let example = "as in --sweep threshold=0.5,0.7";
     let Some((name, values)) = arg.split_once('=') else {
-        return bad("give a setting and its values, as in --sweep threshold=0.5,0.7".into());
+        return bad(format!("give a setting and its values, {example}"));
     };
     let setting = name.trim().trim_start_matches("--").replace('-', "_");
+    if setting.is_empty() {
+        return bad(format!("give the setting's name before '=', {example}"));
+    }
     let sweepable: Vec<&str> = roles::per_run().into_iter().filter(|s| !["method", "seed"].contains(s)).collect();
     if setting == "method" || setting == "seed" {
         return bad(format!("{} has its own list, {}s", flag(&setting), flag(&setting)));
@@ -581,6 +585,8 @@ mod tests {
         assert!(err(one, &["max-skills=5,10"]).contains("every run of a grid shares"));
         assert!(err(one, &["nonsense=1"]).contains("there is no setting --nonsense"));
         assert!(err(one, &["threshold"]).contains("give a setting and its values"));
+        assert!(err(one, &["=0.5,0.7"]).contains("give the setting's name before '='"));
+        assert!(err(one, &["--=1"]).contains("give the setting's name before '='"));
         assert!(err(one, &["threshold=0.5,"]).contains("a value is empty"));
         assert!(err(one, &["threshold=a/b"]).contains("folder name"));
         assert!(err(one, &["interval=ten"]).contains("--sweep interval=ten"));

@@ -762,6 +762,18 @@ fn config_files_must_name_every_setting_and_say_where_they_are_wrong() {
     let line = saved.lines().position(|l| l.starts_with("envs =")).unwrap() + 1;
     let o = run(&["train", "--config", broken.to_str().unwrap(), "--out", again.to_str().unwrap()]);
     refused(&o, &format!("at line {line}, column"));
+    // A value of the wrong kind is said in words, not in the names of Rust's types.
+    for (from, to, said) in [
+        ("envs = 3", "envs = \"three\"", "invalid type: string \"three\", expected a whole number, 0 or more"),
+        ("envs = 3", "envs = -3", "invalid value: integer `-3`, expected a whole number, 0 or more"),
+        ("tau = 0.005", "tau = \"small\"", "invalid type: string \"small\", expected a number"),
+    ] {
+        assert!(saved.contains(from), "config.toml has {from}");
+        std::fs::write(&broken, saved.replacen(from, to, 1)).unwrap();
+        let o = run(&["train", "--config", broken.to_str().unwrap(), "--out", again.to_str().unwrap()]);
+        refused(&o, said);
+        assert!(!String::from_utf8_lossy(&o.stderr).contains("usize"), "no Rust type named");
+    }
 }
 
 #[test]
