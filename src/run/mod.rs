@@ -129,8 +129,9 @@ pub struct RunDir {
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    // Refused writes name the file asked for: the temporary one is this function's own.
     let written = crate::files::write(&tmp, contents)
-        .map_err(Error::io("write", &tmp))
+        .map_err(Error::io("write", path))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(Error::io("rename into place", path)));
     if written.is_err() {
         // A full disk leaves no half file behind.

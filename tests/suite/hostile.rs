@@ -328,6 +328,11 @@ fn the_result_commands_neither_write_over_a_run_nor_count_it_twice() {
         ok(&run(&["table", r, "--csv", mine.to_str().unwrap()]));
     }
     assert!(read(&mine).starts_with("env,method,runs"));
+    // A file that cannot be made is named as given, not as the temporary file it is written
+    // through.
+    let o = run(&["table", r, "--csv", "/proc/table.csv"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("cannot write /proc/table.csv:") && !err.contains(".tmp"), "{err}");
 
     let again = format!("{}/../run", r);
     let figures = dir.path().join("figures");
