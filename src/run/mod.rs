@@ -252,16 +252,36 @@ impl RunDir {
     /// to `lengths` (what a checkpoint recorded), and a new TensorBoard event file unless `events`
     /// is off.
     fn open(path: &Path, lengths: FileLengths, events: Events) -> Result<Self> {
+        let cut_since = |p: &Path, held: u64, len: u64| {
+            let why = format!("holds {held} bytes where its checkpoint counted {len}; it was cut or replaced since");
+            Error::Checkpoint(format!("{} {why}", p.display()))
+        };
+        // Each counted file is checked before any is cut back to its count, so that a refusal
+        // leaves every file as it was (the rows after the checkpoint included).
+        for (name, len) in [(names::METRICS, lengths.metrics), (names::SCHEDULE, lengths.schedule)] {
+            let p = path.join(name);
+            let held = match std::fs::metadata(&p) {
+                Ok(m) => m.len(),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound && len == 0 => continue,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    return Err(Error::Checkpoint(format!(
+                        "{} is missing where its checkpoint counted {len} bytes; it was moved or removed since",
+                        p.display()
+                    )))
+                }
+                Err(e) => return Err(Error::io("read", &p)(e)),
+            };
+            if held < len {
+                return Err(cut_since(&p, held, len));
+            }
+        }
         let open = |name: &str, len: Option<u64>| -> Result<(BufWriter<File>, u64)> {
             let p = path.join(name);
             let f = crate::files::append(&p).map_err(Error::io("open", &p))?;
             let held = f.metadata().map_err(Error::io("read", &p))?.len();
             let Some(len) = len else { return Ok((BufWriter::new(f), held)) };
             if held < len {
-                return Err(Error::Checkpoint(format!(
-                    "{} holds {held} bytes where its checkpoint counted {len}; it was cut or replaced since",
-                    p.display()
-                )));
+                return Err(cut_since(&p, held, len));
             }
             if held > len {
                 f.set_len(len).map_err(Error::io("write", &p))?;

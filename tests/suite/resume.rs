@@ -270,6 +270,22 @@ fn resume_refuses_what_it_cannot_continue() {
     std::fs::copy(out.join("config.toml"), early.join("config.toml")).unwrap();
     let o = run(&["train", "--resume", early.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("no checkpoint yet"), "{o:?}");
+    // A counted file gone is said as gone, and refused before any other is cut back to its
+    // count: metrics.csv keeps a row written after the checkpoint, and nothing is made in the
+    // missing file's place.
+    let (metrics, schedule) = (out.join("metrics.csv"), out.join("schedule.csv"));
+    let (rows, plan) = (read(&metrics), read(&schedule));
+    std::fs::write(&metrics, format!("{rows}a row after the checkpoint\n")).unwrap();
+    std::fs::remove_file(&schedule).unwrap();
+    let o = run(&["train", "--resume", out.to_str().unwrap(), "--episodes", "9"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let said = format!("schedule.csv is missing where its checkpoint counted {} bytes", plan.len());
+    assert!(err.contains(&said), "{err}");
+    assert!(!schedule.exists(), "a refused resume made schedule.csv");
+    assert!(read(&metrics).ends_with("a row after the checkpoint\n"), "a refused resume cut metrics.csv");
+    std::fs::write(&metrics, &rows).unwrap();
+    std::fs::write(&schedule, &plan).unwrap();
     // Nothing of the refused resumes touched the run.
     let (_, state) = checkpoint::load(&CpuBackend::<f32>::new(), &out).unwrap();
     assert_eq!(state.rounds, 6);
