@@ -131,7 +131,8 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
         let run = &grid.runs[i];
         let dir = folder.join(&run.dir);
         eprintln!("resuming {}", dir.display());
-        crate::on_device!(&device, be => drop(crate::train::resume(&run.config, be, &dir)?));
+        let plan = folder.join(crate::grid::GRID_FILE);
+        crate::on_device!(&device, be => drop(crate::train::resume(&run.config, be, &dir, &plan)?));
     }
     // Runs side by side share one agent and one set of copies, so a pass holds runs whose shared
     // settings, as their rules make them, are alike.

@@ -112,19 +112,6 @@ fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// The settings a resumed run may not change that differ between `was` and `now`, each as
-/// `--flag (show(was, now))`, a side without the setting shown as unset.
-fn fixed_settings_changed(was: &TrainConfig, now: &TrainConfig, show: impl Fn(&str, &str) -> String) -> Vec<String> {
-    let (was, now) = (was.to_table(), now.to_table());
-    let changeable = crate::config::roles::changeable_on_resume();
-    let value = |t: &toml::Table, k: &str| t.get(k).map_or_else(|| "unset".to_string(), |v| v.to_string());
-    let keys: std::collections::BTreeSet<&String> = was.keys().chain(now.keys()).collect();
-    keys.into_iter()
-        .filter(|k| !changeable.contains(&k.as_str()) && was.get(*k) != now.get(*k))
-        .map(|k| format!("--{} ({})", k.replace('_', "-"), show(&value(&was, k), &value(&now, k))))
-        .collect()
-}
-
 /// `iterdiayn-gpu train --resume DIR`: `cfg` is the run's config.toml with the flags given over it.
 fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
     let path = dir.join(names::CONFIG);
@@ -135,7 +122,7 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
         Error::Config(why) => Error::Config(format!("{}: {why}", path.display())),
         other => other,
     })?;
-    let changed = fixed_settings_changed(&saved, cfg, |was, now| format!("{was} → {now}"));
+    let changed = crate::config::roles::fixed_changes(&saved, cfg, |was, now| format!("{was} → {now}"));
     if !changed.is_empty() {
         return Err(Error::Config(format!(
             "--resume continues the run as it was set up, but {} {} from it; only --episodes, --device, --env-threads, --log-every, --checkpoint-every and --no-tensorboard may change",
@@ -149,26 +136,11 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             dir.display()
         )));
     }
-    // config.toml changed since the checkpoint was written would train another run on from this
-    // one's weights; said before anything else is compared, since every later refusal would
-    // read the wrong settings as the run's.
-    if let Some(trained) = crate::run::checkpoint::saved_config(dir) {
-        let changed = fixed_settings_changed(&trained.in_force(), &saved.in_force(), |was, now| {
-            format!("{was} in the checkpoint, {now} in the file")
-        });
-        if !changed.is_empty() {
-            return Err(Error::Config(format!(
-                "{} no longer holds the settings its checkpoint was trained with: {}; put it back as the run wrote it",
-                path.display(),
-                changed.join(", ")
-            )));
-        }
-    }
-    crate::run::provenance::Provenance::check_resume(dir, cfg.env)?;
+    crate::train::check_resumable(cfg, dir, &path)?;
     let (device, why) = device::resolve(cfg.device)?;
     eprintln!("device: {why}");
     signals::install();
-    crate::on_device!(&device, be => drop(crate::train::resume(cfg, be, dir)?));
+    crate::on_device!(&device, be => drop(crate::train::resume(cfg, be, dir, &path)?));
     eprintln!("done: {}", dir.display());
     Ok(())
 }

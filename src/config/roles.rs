@@ -101,6 +101,23 @@ pub fn changeable_on_resume() -> Vec<&'static str> {
     named(|s| s.changeable_on_resume)
 }
 
+/// The settings a resumed run may not change that differ between `was` and `now`, each as
+/// `--flag (show(was, now))`, a side without the setting shown as unset.
+pub fn fixed_changes(
+    was: &super::TrainConfig,
+    now: &super::TrainConfig,
+    show: impl Fn(&str, &str) -> String,
+) -> Vec<String> {
+    let (was, now) = (was.to_table(), now.to_table());
+    let changeable = changeable_on_resume();
+    let value = |t: &toml::Table, k: &str| t.get(k).map_or_else(|| "unset".to_string(), |v| v.to_string());
+    let keys: std::collections::BTreeSet<&String> = was.keys().chain(now.keys()).collect();
+    keys.into_iter()
+        .filter(|k| !changeable.contains(&k.as_str()) && was.get(*k) != now.get(*k))
+        .map(|k| format!("--{} ({})", k.replace('_', "-"), show(&value(&was, k), &value(&now, k))))
+        .collect()
+}
+
 /// The settings `table` does not tell runs apart by.
 pub fn not_compared() -> Vec<&'static str> {
     named(|s| !s.compared)

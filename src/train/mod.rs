@@ -6,7 +6,7 @@ pub mod measure;
 mod session;
 pub mod source;
 
-pub use session::{resume, train, train_runs};
+pub use session::{check_resumable, resume, train, train_runs};
 
 use iterdiayn_envs::{CopyState, VecEnv, VecStep};
 use serde_json::json;

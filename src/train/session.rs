@@ -1,17 +1,18 @@
 //! A training session: a fresh run or a resumed one, driven until every run has its rounds,
 //! its rounds and logs written, checkpoints on the way, stop signals and divergence handled.
 
+use std::path::Path;
 use std::time::Instant;
 
 use serde_json::json;
 
 use super::{RunIteration, Trainer};
 use crate::backend::Backend;
-use crate::config::TrainConfig;
+use crate::config::{roles, TrainConfig};
 use crate::error::{Error, Result};
-use crate::run::names;
 use crate::run::progress::Progress;
 use crate::run::provenance::Provenance;
+use crate::run::{checkpoint, names};
 use crate::run::{signals, RunDir};
 
 /// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
@@ -36,12 +37,34 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
     run_loop(t, dirs)
 }
 
-/// Go on with the run in `dir` from its latest checkpoint, with settings `cfg` (the run's own,
-/// `--episodes` perhaps raised), until it has `cfg.episodes` rounds: what it writes is what the
-/// run would have written had it never stopped.
-pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &std::path::Path) -> Result<Trainer<B>> {
+/// Whether the run in `dir` can go on with settings `cfg` (read from the file `from`) on this
+/// build, said before anything is made: the settings its checkpoint was trained with, and the
+/// engine its environment ran on.
+pub fn check_resumable(cfg: &TrainConfig, dir: &Path, from: &Path) -> Result<()> {
+    // Settings edited since the checkpoint was written would train another run on from this
+    // one's weights; said first, since every later refusal would read them as the run's (an
+    // edited --env as a build without the run's engine).
+    if let Some(trained) = checkpoint::saved_config(dir) {
+        let show = |was: &str, now: &str| format!("{was} in the checkpoint, {now} in the file");
+        let changed = roles::fixed_changes(&trained.in_force(), &cfg.in_force(), show);
+        if !changed.is_empty() {
+            return Err(Error::Config(format!(
+                "{} no longer holds the settings the checkpoint in {} was trained with: {}; put it back as it was written",
+                from.display(),
+                dir.display(),
+                changed.join(", ")
+            )));
+        }
+    }
     // Another engine is another simulation: say so before its episodes in flight fail to replay.
-    Provenance::check_resume(dir, cfg.env)?;
+    Provenance::check_resume(dir, cfg.env)
+}
+
+/// Go on with the run in `dir` from its latest checkpoint, with settings `cfg` (the run's own,
+/// `--episodes` perhaps raised, read from the file `from`), until it has `cfg.episodes` rounds:
+/// what it writes is what the run would have written had it never stopped.
+pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &Path, from: &Path) -> Result<Trainer<B>> {
+    check_resumable(cfg, dir, from)?;
     let made = Provenance::now(cfg.env, &be.name());
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
     if state.run.rounds >= cfg.episodes {

@@ -401,7 +401,8 @@ fn a_config_toml_edited_after_its_checkpoint_is_named_on_resume() {
     };
     edit("env", "\"hopper\"");
     let o = run(&["train", "--resume", r, "--episodes", "9"]);
-    refused(&o, "config.toml no longer holds the settings its checkpoint was trained with");
+    refused(&o, &format!("config.toml no longer holds the settings the checkpoint in {r} was trained with"));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("device:"), "refused before a device is chosen");
     refused(&o, "--env (\"mountain-car\" in the checkpoint, \"hopper\" in the file)");
     edit("hidden", "64");
     refused(&run(&["train", "--resume", r, "--episodes", "9"]), "--hidden (16 in the checkpoint, 64 in the file)");

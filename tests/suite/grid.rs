@@ -144,6 +144,36 @@ fn a_grid_stopped_by_sigint_goes_on_where_it_stopped() {
     each_run_is_the_run_alone(&folder, &tmp.path().join("alone"), "a grid stopped and started again");
 }
 
+/// A grid's stopped run whose settings in grid.toml were edited since its checkpoint is refused
+/// naming grid.toml and each setting with both values (an edited --env had been blamed on the
+/// build), and the run is left as it was.
+#[test]
+fn a_grid_toml_edited_after_a_runs_checkpoint_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("grid");
+    let f = folder.to_str().unwrap();
+    ok(&run(&grid_args(&folder, &["--methods", "baseline", "--seeds", "0", "--sweep", "skills=3"])));
+    let plan = folder.join("grid.toml");
+    let written = read(&plan);
+    let dir = &run_dirs(&folder)[0];
+    let metrics = read(dir.join("metrics.csv"));
+    // More rounds make the finished run one to resume; the environment is another.
+    let edited = written.replace("episodes = 6", "episodes = 9").replace("env = \"mountain-car\"", "env = \"swimmer\"");
+    assert_ne!(edited, written);
+    std::fs::write(&plan, &edited).unwrap();
+    let o = run(&["grid", f]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let said =
+        format!("{} no longer holds the settings the checkpoint in {} was trained with", plan.display(), dir.display());
+    assert!(
+        err.contains(&said) && err.contains("--env (\"mountain-car\" in the checkpoint, \"swimmer\" in the file)"),
+        "{err}"
+    );
+    assert!(!err.contains("engine") && !err.contains("MuJoCo"), "{err}");
+    assert_eq!(read(dir.join("metrics.csv")), metrics);
+}
+
 #[test]
 fn bad_grids_get_one_sentence_and_a_failing_exit() {
     let tmp = tempfile::tempdir().unwrap();
