@@ -93,14 +93,18 @@ impl<'a, F: Real> Parts<'a, F> {
     pub(super) fn product(self, a: Strided<'_, F>, b: Strided<'_, F>) -> &'a mut [F] {
         let (m, k, n) = (a.rows, a.cols, b.cols);
         assert_eq!(self.cells.len(), m * n, "the product fills its cells");
-        // A row with a number other than zero is found at its first number, as a rule, so the
-        // count costs a few loads per row, and nothing is gathered unless rows are skipped. A
-        // row that starts with zero is read whole, by an OR over its numbers in vectors (a
-        // search that stops at the first number other than zero runs one number at a time).
+        // A row with a number other than zero is found among its first sixteen numbers, as a
+        // rule, so the count costs a vector load or two per row, and nothing is gathered unless
+        // rows are skipped. Only a row whose first sixteen are zero is read whole. (A ReLU's
+        // output or its gradient starts with zero in every other row: a test of the first number
+        // alone read half of A whole, a hundredth of the update.) The ORs run over vectors; a
+        // search that stops at the first number other than zero runs one number at a time.
         let row = |i: usize| &a.data[i * a.row_stride..][..k];
+        let none = |xs: &[F]| !xs.iter().fold(false, |any, &x| any | (x != F::ZERO));
+        let head = k.min(16);
         let zero = |i: &usize| {
             let r = row(*i);
-            r[0] == F::ZERO && !r.iter().fold(false, |any, &x| any | (x != F::ZERO))
+            none(&r[..head]) && none(&r[head..])
         };
         if !a.rows_contiguous() || k == 0 || n == 0 || super::wide(|| (0..m).filter(zero).count()) * 8 < m {
             F::product(a, b, self.cells);
@@ -407,10 +411,13 @@ mod tests {
             let zero = if i == 42 { -0.0 } else { 0.0 };
             a[i * k..(i + 1) * k].fill(zero);
         }
-        // Rows that start with zeros and are not zero: one number at the end, one in the middle.
+        // Rows that start with zeros and are not zero: one number at the end, one in the middle,
+        // one among the first sixteen.
         a[k..2 * k - 1].fill(0.0);
         a[2 * k..2 * k + k / 2].fill(0.0);
         a[2 * k + k / 2 + 1..3 * k].fill(0.0);
+        a[4 * k..5 * k].fill(0.0);
+        a[4 * k + 11] = 0.5;
         let mut whole = vec![MaybeUninit::new(f32::NAN); m * n];
         let (sa, sb) = (Strided::row_major(&a, m, k), Strided::row_major(&b, k, n));
         f32::product(sa, sb, &mut whole);
