@@ -28,6 +28,11 @@ pub fn table(args: &TableArgs) -> Result<()> {
     // Fine-tunes have a table of their own: one skill's return as its budget is spent.
     let (tunes, runs): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.cfg.finetune.is_some());
     let rows = results::rows(&runs);
+    // Written before anything is printed, so that a CSV that cannot be written leaves one
+    // sentence on the terminal, not a table that reads as done and then the refusal.
+    if let Some(path) = &args.csv {
+        run::write_atomic(path, results::csv(&rows).as_bytes())?;
+    }
     if !runs.is_empty() || tunes.is_empty() {
         print!("{}", results::markdown(&rows));
     }
@@ -49,9 +54,6 @@ pub fn table(args: &TableArgs) -> Result<()> {
             "\nState coverage of the evaluation episodes ({} per skill): distinct 1 m cells of the ground the body stood in, all skills together and each skill's.\n\n{table}",
             args.eval_episodes
         );
-    }
-    if let Some(path) = &args.csv {
-        run::write_atomic(path, results::csv(&rows).as_bytes())?;
     }
     Ok(())
 }

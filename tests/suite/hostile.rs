@@ -329,10 +329,11 @@ fn the_result_commands_neither_write_over_a_run_nor_count_it_twice() {
     }
     assert!(read(&mine).starts_with("env,method,runs"));
     // A file that cannot be made is named as given, not as the temporary file it is written
-    // through.
+    // through, and the refusal comes before any table is printed.
     let o = run(&["table", r, "--csv", "/proc/table.csv"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("cannot write /proc/table.csv:") && !err.contains(".tmp"), "{err}");
+    assert!(o.stdout.is_empty(), "a refused table printed: {}", String::from_utf8_lossy(&o.stdout));
 
     let again = format!("{}/../run", r);
     let figures = dir.path().join("figures");
