@@ -70,20 +70,50 @@ fn measure<B: Backend>(be: B, cfg: &TrainConfig, args: &BenchArgs) -> Result<(Tr
     }
 }
 
-/// One thread's multiply-add peak and that of `threads` threads at once (summed), in FLOP/s.
-/// A busy moment of this shared machine lowers a measurement and never raises it, so one
+/// The processor's multiply-add peaks, in FLOP/s: one thread's, `threads` threads' at once
+/// (summed), and one thread's in the chosen kernel's vectors where they are narrower than the
+/// widest. A busy moment of this shared machine lowers a measurement and never raises it, so one
 /// thread's peak is the highest of three measurements a tenth of a second apart and of the
 /// threads-at-once measurement's share per thread (once, one thread measured 64 GFLOPS where both
-/// together reached 168: the update's ratio to that bound was 0.80, a third above the truth).
-fn fma_peaks(threads: usize) -> (Option<f64>, Option<f64>) {
-    use crate::backend::cpu::ProductKernel;
-    let at_once = ProductKernel::fma_peak_at_once(threads);
-    let single = best_of_three(ProductKernel::fma_peak);
-    let peak = single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64)));
-    (peak, at_once)
+/// together reached 168: the update's ratio to that bound was 0.80, a third above the truth), and
+/// `bench` measures them before its warm-up and again after its timings and keeps the higher
+/// (measured after the timings alone, the bound of one busy minute read 204 updates/s where the
+/// quiet one is 248, and the update's ratio to it 0.84 where it was 0.69 of the quiet one).
+#[derive(Debug, Clone, Copy)]
+struct Peaks {
+    single: Option<f64>,
+    at_once: Option<f64>,
+    kernel: Option<f64>,
 }
 
-/// The highest of three measurements a tenth of a second apart (see [`fma_peaks`]); None at once,
+impl Peaks {
+    fn measure(threads: usize) -> Self {
+        use crate::backend::cpu::ProductKernel;
+        let at_once = ProductKernel::fma_peak_at_once(threads);
+        let single = best_of_three(ProductKernel::fma_peak);
+        let kernel = ProductKernel::chosen();
+        Peaks {
+            single: single.map(|p| at_once.map_or(p, |all| p.max(all / threads as f64))),
+            at_once,
+            kernel: best_of_three(|| kernel.narrower_fma_peak()),
+        }
+    }
+
+    /// Each peak the higher of the two measurements'.
+    fn higher(self, other: Peaks) -> Peaks {
+        let max = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+        Peaks {
+            single: max(self.single, other.single),
+            at_once: max(self.at_once, other.at_once),
+            kernel: max(self.kernel, other.kernel),
+        }
+    }
+}
+
+/// The highest of three measurements a tenth of a second apart (see [`Peaks`]); None at once,
 /// without the waits, where the first says there is nothing to measure.
 fn best_of_three(measure: impl Fn() -> Option<f64>) -> Option<f64> {
     let first = measure()?;
@@ -95,18 +125,16 @@ fn best_of_three(measure: impl Fn() -> Option<f64>) -> Option<f64> {
 
 /// What the CPU's products took of the timed updates: their share of the GEMM threads' time, and
 /// the update rate were everything else free (the update's products at this machine's speed of
-/// the moment: the ceiling of the CPU update as it is written); and, measured after them, the
-/// processor's own ceiling: its multiply-add peak on one thread ([`fma_peaks`]) and on every GEMM
-/// thread at once (which says whether the threads have cores of their own), and the update rate
-/// were its products all there is and every GEMM thread at one thread's peak.
-fn products_report(time: &ProductTime, updates_per_sec: f64) -> serde_json::Value {
+/// the moment: the ceiling of the CPU update as it is written); and, the higher of `before` and a
+/// measurement now, the processor's own ceiling: its multiply-add peak on one thread ([`Peaks`])
+/// and on every GEMM thread at once (which says whether the threads have cores of their own), and
+/// the update rate were its products all there is and every GEMM thread at one thread's peak.
+fn products_report(time: &ProductTime, updates_per_sec: f64, before: Peaks) -> serde_json::Value {
     let threads = crate::backend::cpu::gemm_threads();
     let updates = updates_per_sec * time.wall.as_secs_f64();
     let share = time.share(threads);
     let flop_per_update = 2.0 * time.multiply_adds as f64 / updates.max(1.0);
-    let (peak, at_once) = fma_peaks(threads);
-    let kernel = crate::backend::cpu::ProductKernel::chosen();
-    let kernel_peak = best_of_three(|| kernel.narrower_fma_peak());
+    let Peaks { single: peak, at_once, kernel: kernel_peak } = before.higher(Peaks::measure(threads));
     json!({
         "fma_peak_gflops_per_thread": peak.map(|p| 1e-9 * p),
         "fma_peak_gflops_all_threads_at_once": at_once.map(|p| 1e-9 * p),
@@ -194,8 +222,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             if let Some(kernel) = args.cpu_product {
                 kernel.choose().map_err(|why| Error::Config(format!("--cpu-product {}: {why}", kernel.name())))?;
             }
+            let before = Peaks::measure(crate::backend::cpu::gemm_threads());
             let (trainer, ups, loop_rate, time) = measure(CpuBackend::<f32>::new(), &cfg, args)?;
-            ((trainer.be.name(), ups, loop_rate), None, Some(products_report(&time, ups)))
+            ((trainer.be.name(), ups, loop_rate), None, Some(products_report(&time, ups, before)))
         }
         #[cfg(feature = "gpu")]
         Device::Gpu(_) if args.cpu_product.is_some() => {
@@ -341,4 +370,22 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Peaks;
+
+    /// A busy moment only lowers a peak, so of two measurements each peak keeps the higher, in
+    /// either order, and one that could not be measured takes the other's.
+    #[test]
+    fn each_peak_keeps_the_higher_of_two_measurements() {
+        let before = Peaks { single: Some(90e9), at_once: Some(200e9), kernel: None };
+        let after = Peaks { single: Some(110e9), at_once: Some(180e9), kernel: Some(100e9) };
+        for kept in [before.higher(after), after.higher(before)] {
+            assert_eq!((kept.single, kept.at_once, kept.kernel), (Some(110e9), Some(200e9), Some(100e9)));
+        }
+        let none = Peaks { single: None, at_once: None, kernel: None };
+        assert!(none.higher(none).single.is_none());
+    }
 }
