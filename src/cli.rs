@@ -530,8 +530,37 @@ pub enum Refused {
 
 impl From<clap::Error> for Refused {
     fn from(e: clap::Error) -> Self {
-        Self::Flags(e)
+        Self::Flags(in_words(e))
     }
+}
+
+/// clap's refusal of a value that is not a number of the flag's kind says it as the standard
+/// library's parser does ("invalid digit found in string", "invalid float literal"); this says
+/// what the flag takes instead, in the words the config files' refusals use. Other refusals are
+/// clap's own.
+fn in_words(e: clap::Error) -> clap::Error {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    use std::num::{IntErrorKind, ParseFloatError, ParseIntError};
+    let source = std::error::Error::source(&e);
+    let (too_large, wanted) = match (source.and_then(|s| s.downcast_ref::<ParseIntError>()), source) {
+        (Some(int), _) => (*int.kind() == IntErrorKind::PosOverflow, "a whole number, 0 or more"),
+        (None, Some(s)) if s.is::<ParseFloatError>() => (false, "a number"),
+        _ => return e,
+    };
+    let context = |kind| match e.get(kind) {
+        Some(ContextValue::String(s)) => Some(s.clone()),
+        _ => None,
+    };
+    let (Some(flag), Some(value)) = (context(ContextKind::InvalidArg), context(ContextKind::InvalidValue)) else {
+        return e;
+    };
+    let flag = flag.split_whitespace().next().unwrap_or_default().to_string();
+    let sentence = if too_large {
+        format!("{flag} {value} is too large a number for it")
+    } else {
+        format!("{flag} takes {wanted}, not '{value}'")
+    };
+    clap::Error::raw(ErrorKind::ValueValidation, sentence + "\n").with_cmd(&command())
 }
 
 /// Parse `args`. A `--config` file becomes the defaults, so flags given beside it win.

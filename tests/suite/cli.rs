@@ -236,6 +236,20 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--gamma", "NaN", "--out", o]), "--gamma must lie in [0, 1], not NaN");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
+    // A value that is not a number of the flag's kind is said in words, not in the standard
+    // library parser's ("invalid digit found in string", "invalid float literal").
+    for (args, said) in [
+        (["train", "--envs", "1.5"], "--envs takes a whole number, 0 or more, not '1.5'"),
+        (["train", "--envs", "99999999999999999999999"], "--envs 99999999999999999999999 is too large a number for it"),
+        (["grid", "--seeds", "0..3"], "--seeds takes a whole number, 0 or more, not '0..3'"),
+        (["train", "--lr", "fast"], "--lr takes a number, not 'fast'"),
+        (["bench", "--seconds", ""], "--seconds takes a number, not ''"),
+    ] {
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim(), format!("error: {said}").trim_end(), "{args:?}");
+    }
     // With no adapter to be found (none for DX12 on this platform), --device gpu says so.
     let no_gpu =
         Command::new(BIN).args(["train", "--device", "gpu", "--out", o]).env("WGPU_BACKEND", "dx12").output().unwrap();
