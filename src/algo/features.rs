@@ -46,9 +46,13 @@ impl FromStr for DiscFeatures {
                 let column = |c: &str| {
                     let c = c.trim();
                     c.parse::<usize>().map_err(|_| {
-                        let what = if c.is_empty() { "an empty index".to_string() } else { format!("'{c}'") };
+                        let what = match c {
+                            _ if c == s.trim() => format!("'{c}' is not an observation index"),
+                            "" => format!("'{s}' holds an empty index, which is not an observation index"),
+                            _ => format!("'{s}' holds '{c}', which is not an observation index"),
+                        };
                         format!(
-                            "'{s}' holds {what}, which is not an observation index: give all, xy, x, or observation indices (whole numbers from 0) separated by commas (0,1,5)"
+                            "{what}: give all, xy, x, or observation indices (whole numbers from 0) separated by commas (0,1,5)"
                         )
                     })
                 };
@@ -146,12 +150,18 @@ mod tests {
             assert_eq!(f.to_string(), text);
         }
         assert_eq!(" 2, 0 ".parse::<DiscFeatures>().unwrap(), DiscFeatures::Columns(vec![2, 0]));
-        // Each refusal names the piece that is not an index.
-        for (bad, piece) in
-            [("", "an empty index"), ("y", "'y'"), ("1,,2", "an empty index"), ("-1", "'-1'"), ("1.5", "'1.5'")]
-        {
+        // Each refusal names the piece that is not an index, and a value of one piece is named
+        // once.
+        for (bad, said) in [
+            ("", "'' is not an observation index"),
+            ("y", "'y' is not an observation index"),
+            ("1,,2", "'1,,2' holds an empty index, which is not"),
+            ("-1", "'-1' is not an observation index"),
+            ("1.5", "'1.5' is not an observation index"),
+            ("0,x", "'0,x' holds 'x', which is not"),
+        ] {
             let err = bad.parse::<DiscFeatures>().unwrap_err();
-            assert!(err.contains("all, xy, x") && err.contains(&format!("holds {piece},")), "{bad}: {err}");
+            assert!(err.contains("all, xy, x") && err.starts_with(said), "{bad}: {err}");
         }
         let err = "0,18446744073709551616".parse::<DiscFeatures>().unwrap_err();
         assert!(err.contains("'18446744073709551616', which is not"), "{err}");
