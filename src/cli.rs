@@ -543,8 +543,8 @@ fn in_words(e: clap::Error) -> clap::Error {
     use std::num::{IntErrorKind, ParseFloatError, ParseIntError};
     let source = std::error::Error::source(&e);
     let (too_large, wanted) = match (source.and_then(|s| s.downcast_ref::<ParseIntError>()), source) {
-        (Some(int), _) => (*int.kind() == IntErrorKind::PosOverflow, "a whole number, 0 or more"),
-        (None, Some(s)) if s.is::<ParseFloatError>() => (false, "a number"),
+        (Some(int), _) => (*int.kind() == IntErrorKind::PosOverflow, crate::error::WHOLE_NUMBER),
+        (None, Some(s)) if s.is::<ParseFloatError>() => (false, crate::error::NUMBER),
         _ => return e,
     };
     let context = |kind| match e.get(kind) {

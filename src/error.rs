@@ -48,21 +48,29 @@ impl Error {
     }
 }
 
+/// What a setting of an unsigned whole type takes, in the words every refusal of a wrong kind of
+/// value uses (config and plan files here, flags in `cli`).
+pub const WHOLE_NUMBER: &str = "a whole number, 0 or more";
+
+/// What a setting of a floating-point type takes, in the same words.
+pub const NUMBER: &str = "a number";
+
 /// A TOML reader's complaint as one line: the parser's message may run over several ("invalid
 /// array" and, beneath it, "expected `]`"), which would break the one sentence an error is. The
 /// names of Rust's number types that it expected are said in words.
 pub fn toml_reason(e: &toml::de::Error) -> String {
     let lines: Vec<&str> = e.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-    let count = "expected a whole number, 0 or more";
     let words = [
-        ("expected usize", count),
-        ("expected u64", count),
-        ("expected u32", count),
-        ("expected i64", "expected a whole number"),
-        ("expected f64", "expected a number"),
-        ("expected f32", "expected a number"),
+        ("usize", WHOLE_NUMBER),
+        ("u64", WHOLE_NUMBER),
+        ("u32", WHOLE_NUMBER),
+        ("i64", "a whole number"),
+        ("f64", NUMBER),
+        ("f32", NUMBER),
     ];
-    words.iter().fold(lines.join(": "), |reason, (rust, said)| reason.replace(rust, said))
+    words.iter().fold(lines.join(": "), |reason, (rust, said)| {
+        reason.replace(&format!("expected {rust}"), &format!("expected {said}"))
+    })
 }
 
 /// The crate's result type.
