@@ -459,7 +459,7 @@ pub struct BenchArgs {
     #[arg(long, value_enum, default_value_t = DeviceChoice::Auto)]
     pub device: DeviceChoice,
     /// Seconds each measurement runs for (at least).
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
     /// Gradient updates per environment step in the whole-loop measurement.
     #[arg(long, default_value_t = 1.0)]
@@ -510,12 +510,21 @@ fn env_help() -> String {
 /// The command line with the help that depends on the build (which environments it has).
 pub fn command() -> clap::Command {
     let env = |c: clap::Command| c.mut_arg("env", |a| a.help(env_help()));
-    env(Cli::command())
-        .mut_subcommand("train", env)
-        .mut_subcommand("bench", env)
-        .mut_subcommand("rollout", env)
-        .mut_subcommand("grid", env)
-        .mut_subcommand("finetune", env)
+    numbers_as_values(
+        env(Cli::command())
+            .mut_subcommand("train", env)
+            .mut_subcommand("bench", env)
+            .mut_subcommand("rollout", env)
+            .mut_subcommand("grid", env)
+            .mut_subcommand("finetune", env),
+    )
+}
+
+/// Every flag that takes a value takes one that looks like a negative number, so that `--envs -1`
+/// is refused for its value, in the same words as `--envs 1.5`, rather than as an unknown flag.
+fn numbers_as_values(c: clap::Command) -> clap::Command {
+    c.mut_args(|a| if a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a })
+        .mut_subcommands(numbers_as_values)
 }
 
 /// Why the command line was not taken.

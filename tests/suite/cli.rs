@@ -241,6 +241,9 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     for (args, said) in [
         (["train", "--envs", "1.5"], "--envs takes a whole number, 0 or more, not '1.5'"),
         (["train", "--envs", "99999999999999999999999"], "--envs 99999999999999999999999 is too large a number for it"),
+        // A negative number is a value of the flag before it, not a flag of its own.
+        (["train", "--envs", "-1"], "--envs takes a whole number, 0 or more, not '-1'"),
+        (["plot", "--smooth", "-2"], "--smooth takes a whole number, 0 or more, not '-2'"),
         (["grid", "--seeds", "0..3"], "--seeds takes a whole number, 0 or more, not '0..3'"),
         (["train", "--lr", "fast"], "--lr takes a number, not 'fast'"),
         (["bench", "--seconds", ""], "--seconds takes a number, not ''"),
