@@ -175,7 +175,7 @@ pub fn ignored_by(method: Method) -> &'static [&'static str] {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Args)]
 pub struct EnvFlags {
     /// `--reset-noise`.
-    #[arg(long, allow_negative_numbers = true, help = RESET_NOISE_HELP)]
+    #[arg(long, help = RESET_NOISE_HELP)]
     pub reset_noise: Option<f64>,
     /// `--exclude-current-positions`.
     #[arg(long, value_name = "BOOL", help = EXCLUDE_POSITIONS_HELP)]
@@ -254,7 +254,7 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 20)]
     pub min_rounds: usize,
     /// Factor that R is multiplied by after each increment (the paper's R_mult).
-    #[arg(long, default_value_t = 1.3, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.3)]
     pub min_rounds_mult: f64,
     /// Rounds between increments of the naive method (the paper's j).
     #[arg(long, default_value_t = 20)]
@@ -265,7 +265,7 @@ pub struct TrainConfig {
     pub window: Option<usize>,
     /// Relative change that triggers an increment (0.7 for diverse1, 0.05 for diverse2 when
     /// not given).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     pub threshold: Option<f64>,
     /// Training rounds (completed episodes over all copies) to run (the paper ran 300).
     #[arg(long, default_value_t = 300)]
@@ -293,19 +293,19 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 256)]
     pub batch: usize,
     /// Adam learning rate of every network.
-    #[arg(long, default_value_t = 3e-4, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 3e-4)]
     pub lr: f64,
     /// Entropy weight α (the start value with --auto-alpha).
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1)]
     pub alpha: f64,
     /// Tune α towards the target entropy −|A|.
     #[arg(long)]
     pub auto_alpha: bool,
     /// Discount γ.
-    #[arg(long, default_value_t = 0.99, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.99)]
     pub gamma: f64,
     /// Polyak rate τ of the target critics.
-    #[arg(long, default_value_t = 0.005, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.005)]
     pub tau: f64,
     /// Replay capacity in transitions.
     #[arg(long, default_value_t = 1_000_000)]
@@ -335,7 +335,7 @@ pub struct TrainConfig {
     #[arg(long, value_enum)]
     pub replay_draw: Option<RowDraw>,
     /// The start state's noise ([`RESET_NOISE_HELP`]).
-    #[arg(long, allow_negative_numbers = true, help = RESET_NOISE_HELP)]
+    #[arg(long, help = RESET_NOISE_HELP)]
     pub reset_noise: Option<f64>,
     /// Whether the body's position is left out ([`EXCLUDE_POSITIONS_HELP`]).
     #[arg(long, value_name = "BOOL", help = EXCLUDE_POSITIONS_HELP)]
@@ -352,7 +352,7 @@ pub struct TrainConfig {
     #[arg(long, value_name = "all|xy|x|INDICES")]
     pub disc_features: Option<DiscFeatures>,
     /// Gradient updates per environment step (over all copies).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0)]
     pub updates_per_step: f64,
     /// Environment steps between lines of log.jsonl.
     #[arg(long, default_value_t = 1000)]
