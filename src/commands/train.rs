@@ -7,6 +7,7 @@ use crate::cli::TrainArgs;
 use crate::config::TrainConfig;
 use crate::device::{self, Device};
 use crate::error::{Error, Result};
+use crate::run::checkpoint::Absent;
 use crate::run::names;
 use crate::run::{self, signals, RunDir};
 
@@ -130,11 +131,12 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             if changed.len() == 1 { "differs" } else { "differ" }
         )));
     }
-    if !dir.join(names::CHECKPOINT_WEIGHTS).exists() {
-        return Err(Error::Checkpoint(format!(
-            "{} holds no checkpoint yet (a run writes its first after --checkpoint-every rounds); train it again from the start",
-            dir.display()
-        )));
+    match Absent::in_folder(dir) {
+        Some(Absent::Both) => {
+            return Err(Error::Checkpoint(format!("{}; train it again from the start", Absent::Both.sentence(dir))))
+        }
+        Some(absent) => return Err(Error::Checkpoint(absent.sentence(dir))),
+        None => {}
     }
     crate::train::check_resumable(cfg, dir, &path)?;
     let (device, why) = device::resolve(cfg.device)?;

@@ -313,6 +313,9 @@ impl CheckpointBytes {
         if let Some(why) = super::no_folder_at(dir) {
             return Err(Error::Checkpoint(why));
         }
+        if let Some(absent) = Absent::in_folder(dir) {
+            return Err(Error::Checkpoint(absent.sentence(dir)));
+        }
         let pending = files::read(dir.join(PENDING_JSON), STATE_LIMIT);
         let json = match (files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT), &pending) {
             (Ok(json), _) => json,
@@ -322,6 +325,53 @@ impl CheckpointBytes {
         let weights = read_weights(&dir.join(names::CHECKPOINT_WEIGHTS))
             .map_err(|e| unusable(&dir.join(names::CHECKPOINT_WEIGHTS), e))?;
         Ok(Self { json, pending: pending.ok(), weights })
+    }
+}
+
+/// Which of a checkpoint's two files a run folder lacks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Absent {
+    /// Both: the run has not saved its first checkpoint.
+    Both,
+    /// `checkpoint.json`, beside the weights, with no state waiting in `checkpoint.json.tmp`.
+    State,
+    /// `checkpoint.safetensors`, beside `checkpoint.json`.
+    Weights,
+}
+
+impl Absent {
+    /// What the run folder `dir` lacks of its checkpoint, if anything. [`save`] writes the JSON
+    /// to `checkpoint.json.tmp` before the weights move into place, so a first save stopped
+    /// before them leaves that file alone: still no checkpoint. Once the weights are in place,
+    /// that file stands for `checkpoint.json` until it is renamed.
+    pub fn in_folder(dir: &Path) -> Option<Self> {
+        let state = dir.join(names::CHECKPOINT_STATE).exists();
+        match (state, dir.join(names::CHECKPOINT_WEIGHTS).exists()) {
+            (_, true) if state || dir.join(PENDING_JSON).exists() => None,
+            (_, true) => Some(Self::State),
+            (true, false) => Some(Self::Weights),
+            (false, false) => Some(Self::Both),
+        }
+    }
+
+    /// That said of the run folder `dir`, in one sentence.
+    pub fn sentence(self, dir: &Path) -> String {
+        let (state, weights) = (dir.join(names::CHECKPOINT_STATE), dir.join(names::CHECKPOINT_WEIGHTS));
+        let (gone, there) = match self {
+            Self::Both => {
+                return format!(
+                    "{} holds no checkpoint yet (a run writes its first after --checkpoint-every rounds)",
+                    dir.display()
+                )
+            }
+            Self::State => (state, weights),
+            Self::Weights => (weights, state),
+        };
+        format!(
+            "{} is missing beside {}: it was moved or removed since the checkpoint was saved",
+            gone.display(),
+            there.display()
+        )
     }
 }
 
@@ -431,4 +481,33 @@ fn check_fits(state: &CheckpointState) -> std::result::Result<(), String> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each mix of a checkpoint's files is read as what it is: a first save stopped before its
+    /// weights (the JSON alone, waiting) is no checkpoint; one stopped between its two renames
+    /// (new weights, the JSON waiting) is whole; a file removed is named.
+    #[test]
+    fn what_a_folder_lacks_of_its_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let put = |name: &str| std::fs::write(d.join(name), b"x").unwrap();
+        let drop = |name: &str| std::fs::remove_file(d.join(name)).unwrap();
+        assert_eq!(Absent::in_folder(d), Some(Absent::Both));
+        put(PENDING_JSON);
+        assert_eq!(Absent::in_folder(d), Some(Absent::Both), "a first save stopped before its weights");
+        put(names::CHECKPOINT_WEIGHTS);
+        assert_eq!(Absent::in_folder(d), None, "a save stopped between its two renames");
+        drop(PENDING_JSON);
+        assert_eq!(Absent::in_folder(d), Some(Absent::State));
+        put(names::CHECKPOINT_STATE);
+        assert_eq!(Absent::in_folder(d), None);
+        drop(names::CHECKPOINT_WEIGHTS);
+        assert_eq!(Absent::in_folder(d), Some(Absent::Weights));
+        let said = Absent::Weights.sentence(d);
+        assert!(said.contains("checkpoint.safetensors is missing beside") && said.ends_with("was saved"), "{said}");
+    }
 }

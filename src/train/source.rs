@@ -8,7 +8,6 @@ use crate::backend::Backend;
 use crate::config::{Critics, FineTune, TrainConfig};
 use crate::error::{Error, Result};
 use crate::run::checkpoint::{self, CheckpointState};
-use crate::run::names;
 
 /// The source run of a fine-tune: its settings and its checkpoint's state, read and checked.
 pub struct Source {
@@ -21,11 +20,8 @@ pub struct Source {
 impl Source {
     /// The run in `dir`, which must hold a checkpoint of skill discovery.
     pub fn read<B: Backend>(be: &B, dir: &Path) -> Result<(Self, Agent<B>)> {
-        if !dir.join(names::CHECKPOINT_WEIGHTS).exists() {
-            return Err(Error::Config(format!(
-                "{} holds no checkpoint to fine-tune from (checkpoint.safetensors is missing)",
-                dir.display()
-            )));
+        if let Some(absent) = checkpoint::Absent::in_folder(dir) {
+            return Err(Error::Config(absent.sentence(dir)));
         }
         let (agent, state) = checkpoint::load(be, dir)?;
         if state.config.finetune.is_some() {

@@ -322,8 +322,18 @@ fn corrupt_checkpoints_are_reported_not_loaded() {
     std::fs::write(out.join("checkpoint.safetensors"), b"not a tensor file").unwrap();
     let err = checkpoint::load(&be, &out).err().expect("a corrupt checkpoint is refused").to_string();
     assert!(err.contains("is not a usable checkpoint"), "{err}");
+    // A file of the two gone is named, and so is a folder with neither.
     std::fs::remove_file(out.join("checkpoint.json")).unwrap();
-    assert!(checkpoint::load(&be, &out).is_err());
+    let err = checkpoint::load(&be, &out).err().expect("a checkpoint without its state is refused").to_string();
+    assert!(err.contains("checkpoint.json is missing beside") && err.contains("checkpoint.safetensors"), "{err}");
+    std::fs::remove_file(out.join("checkpoint.safetensors")).unwrap();
+    let o = run(&["rollout", "--checkpoint", out.to_str().unwrap(), "--skill", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("holds no checkpoint yet (a run writes its first after --checkpoint-every rounds)"),
+        "{err}"
+    );
 }
 
 /// A byte flipped inside a tensor (the file still parses, the value is still finite) is refused
