@@ -215,7 +215,7 @@ impl Grid {
                     // A value the method ignores is still a value given: checked as a run would
                     // take it, so that a bad one is refused rather than passed over.
                     let unread: Vec<String> =
-                        combo.iter().filter(|c| !read.contains(c)).map(|(s, v)| format!("{s}={v}")).collect();
+                        combo.iter().filter(|c| !read.contains(c)).map(|(s, v)| swept_as_given(s, v)).collect();
                     Self::run(&base, method, req.seeds[0], combo)?.config.validate().map_err(|e| {
                         Error::Config(format!("--sweep {} (which {name} ignores): {e}", unread.join(" ")))
                     })?;
@@ -255,7 +255,8 @@ impl Grid {
         }
         let config: TrainConfig = toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| {
             let (setting, value) = combo.iter().find(|(s, v)| !fits(s, v)).cloned().unwrap_or_default();
-            Error::Config(format!("--sweep {setting}={value}: {}", crate::error::toml_reason(&e)))
+            let why = not_a_number(&setting, &value).unwrap_or_else(|| crate::error::toml_reason(&e));
+            Error::Config(format!("--sweep {}: {why}", swept_as_given(&setting, &value)))
         })?;
         let name = method.name();
         let swept: String = combo.iter().map(|(s, v)| format!("__{}-{v}", s.replace('_', "-"))).collect();
@@ -419,6 +420,27 @@ impl Grid {
     }
 }
 
+/// A swept setting and its value as `--sweep` takes them (`min-rounds-mult=1.5`).
+fn swept_as_given(setting: &str, value: &str) -> String {
+    format!("{}={value}", setting.replace('_', "-"))
+}
+
+/// Where `setting` takes a number and `value` is none of its kind, that said as the flags say
+/// it (`--interval takes a whole number, 0 or more, not 'ten'`); None for settings of other kinds.
+fn not_a_number(setting: &str, value: &str) -> Option<String> {
+    let kind = if fits(setting, "0.5") {
+        crate::error::NUMBER
+    } else if fits(setting, "1") {
+        crate::error::WHOLE_NUMBER
+    } else {
+        return None;
+    };
+    Some(match !value.is_empty() && value.bytes().all(|b| b.is_ascii_digit()) {
+        true => format!("{} {value} is too large a number for it", flag(setting)),
+        false => format!("{} takes {kind}, not '{value}'", flag(setting)),
+    })
+}
+
 /// Whether `value` reads as the type `setting` takes (for the error of a bad sweep).
 fn fits(setting: &str, value: &str) -> bool {
     let mut t = TrainConfig::default().to_table();
@@ -551,7 +573,11 @@ mod tests {
                 "--sweep threshold=nan (which naive ignores): --threshold must be a finite number",
             ),
             ("window=0", Method::Naive, "--sweep window=0 (which naive ignores): --window must be at least 1"),
-            ("interval=-1", Method::Diverse1, "--sweep interval=-1: invalid value"),
+            (
+                "interval=-1",
+                Method::Diverse1,
+                "--sweep interval=-1: --interval takes a whole number, 0 or more, not '-1'",
+            ),
         ] {
             let sweeps = [sweep.to_string()];
             let Err(err) = Grid::plan(&request(&base, &[method], &sweeps)) else { panic!("{sweep} was taken") };
@@ -589,7 +615,17 @@ mod tests {
         assert!(err(one, &["--=1"]).contains("give the setting's name before '='"));
         assert!(err(one, &["threshold=0.5,"]).contains("a value is empty"));
         assert!(err(one, &["threshold=a/b"]).contains("folder name"));
-        assert!(err(one, &["interval=ten"]).contains("--sweep interval=ten"));
+        // A value of the wrong kind is said as a flag's would be, the setting as it was given.
+        assert!(err(one, &["interval=ten"])
+            .ends_with("--sweep interval=ten: --interval takes a whole number, 0 or more, not 'ten'"));
+        assert!(err(one, &["interval=-1"]).ends_with("--interval takes a whole number, 0 or more, not '-1'"));
+        assert!(err(one, &["threshold=a"]).ends_with("--sweep threshold=a: --threshold takes a number, not 'a'"));
+        let huge = err(one, &["skills=99999999999999999999"]);
+        assert!(huge.ends_with("--skills 99999999999999999999 is too large a number for it"), "{huge}");
+        assert!(err(one, &["rules=foo"]).contains("unknown variant `foo`"));
+        assert!(
+            err(&[Method::Baseline], &["min-rounds-mult=inf"]).contains("--sweep min-rounds-mult=inf (which baseline")
+        );
         assert!(err(one, &["interval=0"]).contains("--interval must be at least 1"));
         assert!(err(one, &["seed=1,2"]).contains("--seeds"));
         assert!(err(&[Method::Naive, Method::Naive], &[]).contains("twice"));
