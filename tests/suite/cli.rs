@@ -236,6 +236,12 @@ fn bad_input_is_one_clear_sentence_and_a_failure() {
     refused(&run(&["train", "--gamma", "NaN", "--out", o]), "--gamma must lie in [0, 1], not NaN");
     refused(&run(&["train", "--batch", "512", "--buffer-size", "100", "--out", o]), "larger than --buffer-size");
     refused(&run(&["train", "--skills", "1", "--out", o]), "--skills must be at least 2");
+    // Zero skills too is under two, not under one.
+    refused(&run(&["train", "--skills", "0", "--out", o]), "--skills must be at least 2");
+    refused(
+        &run(&["train", "--method", "naive", "--start-skills", "0", "--out", o]),
+        "--start-skills must be at least 2",
+    );
     // A value that is not a number of the flag's kind is said in words, not in the standard
     // library parser's ("invalid digit found in string", "invalid float literal").
     for (args, said) in [
