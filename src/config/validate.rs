@@ -18,12 +18,6 @@ pub enum Pool {
 }
 
 impl TrainConfig {
-    /// The skills a run starts with, and the flag that sets them for its method.
-    fn initial_skills_flag(&self) -> (usize, &'static str) {
-        let flag = if self.method == Method::Baseline { "--skills" } else { "--start-skills" };
-        (self.initial_skills(), flag)
-    }
-
     /// Check every value; the error is one sentence naming the flag.
     pub fn validate(&self) -> Result<()> {
         self.validate_in(Pool::Own)
@@ -52,11 +46,12 @@ impl TrainConfig {
             ("--checkpoint-every", self.checkpoint_every as u64),
             ("--skill-increment", self.skill_increment as u64),
         ];
-        // The skills a run starts with first: a count of them under two is said as such, not as
-        // a count under the one a count of anything must reach.
-        let (n0, flag) = self.initial_skills_flag();
+        // The skills a run starts with are checked before the counts' bounds: zero of them is
+        // under two, as one is, not merely under the one every count must reach.
+        let flag_n0 = if self.method == Method::Baseline { "--skills" } else { "--start-skills" };
+        let n0 = self.initial_skills();
         if n0 < 2 {
-            return bad(format!("{flag} must be at least 2: one skill has nothing to be told apart from"));
+            return bad(format!("{flag_n0} must be at least 2: one skill has nothing to be told apart from"));
         }
         for (flag, v) in counts {
             crate::bounds::check(flag, v)?;
@@ -102,9 +97,8 @@ impl TrainConfig {
                 return bad(format!("--threshold must be a finite number, not {}", shown(t)));
             }
         }
-        let (n0, flag) = self.initial_skills_flag();
         if n0 > self.max_skills {
-            return bad(format!("{flag} {n0} is more than --max-skills {}", self.max_skills));
+            return bad(format!("{flag_n0} {n0} is more than --max-skills {}", self.max_skills));
         }
         // A fine-tune's settings come from its `[finetune]` table and the source; a config.toml
         // edited by hand may say what no fine-tune does.
