@@ -18,11 +18,9 @@ pub struct Source {
 }
 
 impl Source {
-    /// The run in `dir`, which must hold a checkpoint of skill discovery.
+    /// The run in `dir`, which must hold a checkpoint of skill discovery (a folder without one
+    /// is refused by the loader, in the words of [`checkpoint::Absent`]).
     pub fn read<B: Backend>(be: &B, dir: &Path) -> Result<(Self, Agent<B>)> {
-        if let Some(absent) = checkpoint::Absent::in_folder(dir) {
-            return Err(Error::Config(absent.sentence(dir)));
-        }
         let (agent, state) = checkpoint::load(be, dir)?;
         if state.config.finetune.is_some() {
             return Err(Error::Config(format!(
