@@ -549,11 +549,10 @@ impl From<clap::Error> for Refused {
 /// clap's own.
 fn in_words(e: clap::Error) -> clap::Error {
     use clap::error::{ContextKind, ContextValue, ErrorKind};
-    use std::num::{IntErrorKind, ParseFloatError, ParseIntError};
-    let source = std::error::Error::source(&e);
-    let (too_large, wanted) = match (source.and_then(|s| s.downcast_ref::<ParseIntError>()), source) {
-        (Some(int), _) => (*int.kind() == IntErrorKind::PosOverflow, crate::error::WHOLE_NUMBER),
-        (None, Some(s)) if s.is::<ParseFloatError>() => (false, crate::error::NUMBER),
+    use std::num::{ParseFloatError, ParseIntError};
+    let wanted = match std::error::Error::source(&e) {
+        Some(s) if s.is::<ParseIntError>() => crate::error::WHOLE_NUMBER,
+        Some(s) if s.is::<ParseFloatError>() => crate::error::NUMBER,
         _ => return e,
     };
     let context = |kind| match e.get(kind) {
@@ -563,12 +562,8 @@ fn in_words(e: clap::Error) -> clap::Error {
     let (Some(flag), Some(value)) = (context(ContextKind::InvalidArg), context(ContextKind::InvalidValue)) else {
         return e;
     };
-    let flag = flag.split_whitespace().next().unwrap_or_default().to_string();
-    let sentence = if too_large {
-        format!("{flag} {value} is too large a number for it")
-    } else {
-        format!("{flag} takes {wanted}, not '{value}'")
-    };
+    let flag = flag.split_whitespace().next().unwrap_or_default();
+    let sentence = crate::error::wrong_kind(flag, &value, wanted);
     clap::Error::raw(ErrorKind::ValueValidation, sentence + "\n").with_cmd(&command())
 }
 

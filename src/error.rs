@@ -55,6 +55,17 @@ pub const WHOLE_NUMBER: &str = "a whole number, 0 or more";
 /// What a setting of a floating-point type takes, in the same words.
 pub const NUMBER: &str = "a number";
 
+/// `value` refused for `flag`, which takes `wanted` ([`WHOLE_NUMBER`] or [`NUMBER`]): as too large
+/// where it is digits alone (so a number of the kind, past its range), else as not of the kind.
+/// The one sentence of flags and swept settings alike.
+pub fn wrong_kind(flag: &str, value: &str, wanted: &str) -> String {
+    if !value.is_empty() && value.bytes().all(|b| b.is_ascii_digit()) {
+        format!("{flag} {value} is too large a number for it")
+    } else {
+        format!("{flag} takes {wanted}, not '{value}'")
+    }
+}
+
 /// A TOML reader's complaint as one line: the parser's message may run over several ("invalid
 /// array" and, beneath it, "expected `]`"), which would break the one sentence an error is. The
 /// names of Rust's number types that it expected are said in words.

@@ -435,10 +435,7 @@ fn not_a_number(setting: &str, value: &str) -> Option<String> {
     } else {
         return None;
     };
-    Some(match !value.is_empty() && value.bytes().all(|b| b.is_ascii_digit()) {
-        true => format!("{} {value} is too large a number for it", flag(setting)),
-        false => format!("{} takes {kind}, not '{value}'", flag(setting)),
-    })
+    Some(crate::error::wrong_kind(&flag(setting), value, kind))
 }
 
 /// Whether `value` reads as the type `setting` takes (for the error of a bad sweep).
