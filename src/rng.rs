@@ -184,17 +184,42 @@ const FEISTEL_ROUNDS: u32 = 8;
 /// A standard normal number: Box–Muller on the first two words of block `position / 2`, cosine
 /// branch for even positions and sine branch for odd ones.
 pub fn normal(key: RngKey, position: u64) -> f32 {
-    let w = block(key, position / 2);
+    let (even, odd) = box_muller(key, position / 2);
+    if position.is_multiple_of(2) {
+        even
+    } else {
+        odd
+    }
+}
+
+/// `normal(key, start + i)` into each `out[i]`, both numbers of a block from one draw of it (a
+/// block's even and odd positions share its words, its logarithm and its square root).
+pub fn normals_into(key: RngKey, start: u64, out: &mut [f32]) {
+    let (mut position, mut rest) = (start, out);
+    if !position.is_multiple_of(2) {
+        let Some((first, after)) = rest.split_first_mut() else { return };
+        *first = normal(key, position);
+        (position, rest) = (position + 1, after);
+    }
+    let mut pairs = rest.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        (pair[0], pair[1]) = box_muller(key, position / 2);
+        position += 2;
+    }
+    if let [last] = pairs.into_remainder() {
+        *last = normal(key, position);
+    }
+}
+
+/// Block `b`'s two normal numbers: the cosine branch (even position) and the sine branch (odd).
+fn box_muller(key: RngKey, b: u64) -> (f32, f32) {
+    let w = block(key, b);
     // u1 in (0, 1] so its logarithm is finite.
     let u1 = ((w[0] >> 8) as f32 + 1.0) * (1.0 / 16_777_216.0);
     let u2 = (w[1] >> 8) as f32 * (1.0 / 16_777_216.0);
     let r = (-2.0 * u1.ln()).sqrt();
     let theta = std::f32::consts::TAU * u2;
-    if position.is_multiple_of(2) {
-        r * theta.cos()
-    } else {
-        r * theta.sin()
-    }
+    (r * theta.cos(), r * theta.sin())
 }
 
 #[cfg(test)]
@@ -254,6 +279,24 @@ mod tests {
         let a: Vec<u32> = (0..8).map(|i| distinct_below(key, 0, i, 1000)).collect();
         let b: Vec<u32> = (0..8).map(|i| distinct_below(key, 8, i, 1000)).collect();
         assert_ne!(a, b);
+    }
+
+    /// Filling a run of positions draws each block once for its two numbers: each must be the
+    /// number `normal` gives at its position, to the bit, from an even or an odd start and for
+    /// runs that end on either.
+    #[test]
+    fn a_run_of_normals_is_the_normal_at_each_position() {
+        let key = RngKey::new(5, Stream::UpdateNoise);
+        for start in [0u64, 1, 2, 7, 1 << 40] {
+            for len in 0..6 {
+                let mut out = vec![f32::NAN; len];
+                normals_into(key, start, &mut out);
+                for (i, x) in out.iter().enumerate() {
+                    let want = normal(key, start + i as u64);
+                    assert_eq!(x.to_bits(), want.to_bits(), "start {start}, length {len}, at {i}: {x} against {want}");
+                }
+            }
+        }
     }
 
     #[test]

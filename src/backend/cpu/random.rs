@@ -6,13 +6,13 @@ use crate::rng::{self, AxisKey, RngKey, RowDraw};
 
 impl<F: Real> RandomOps for CpuBackend<F> {
     fn normal(&self, key: &AxisKey, offset: u64, shape: Shape) -> CpuTensor<F> {
-        let per_run = (shape[1] * shape[2]) as u64;
-        let data = (0..shape[0] as u64)
-            .flat_map(|p| {
-                let k = key.run(p as usize);
-                (0..per_run).map(move |i| F::of(rng::normal(k, offset + i) as f64))
-            })
-            .collect();
+        let per_run = shape[1] * shape[2];
+        let mut numbers = vec![0.0; per_run];
+        let mut data = Vec::with_capacity(shape[0] * per_run);
+        for p in 0..shape[0] {
+            rng::normals_into(key.run(p), offset, &mut numbers);
+            data.extend(numbers.iter().map(|&x| F::of(x as f64)));
+        }
         CpuTensor { data, shape }
     }
 
