@@ -228,17 +228,46 @@ pub fn saved_config(dir: &Path) -> Option<TrainConfig> {
 /// one that counts (a save stopped between its two renames leaves an older `checkpoint.json`
 /// beside it), else `checkpoint.json`'s.
 fn saved_state(dir: &Path) -> Option<serde_json::Value> {
-    let recorded = || -> Option<serde_json::Value> {
-        let (mut file, len) = files::open(&dir.join(names::CHECKPOINT_WEIGHTS)).ok()?;
-        let (header, _) = weights_header(&mut file, len).ok()?;
-        serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
-    };
-    if let Some(state) = recorded() {
-        return Some(state);
-    }
-    let text = files::read(dir.join(names::CHECKPOINT_STATE), STATE_LIMIT).ok()?;
-    serde_json::from_slice(&text).ok()
+    recorded_state(dir).or_else(|| read_json(&dir.join(names::CHECKPOINT_STATE)))
 }
+
+/// The state recorded in the header of the weights file in `dir`, where it reads.
+fn recorded_state(dir: &Path) -> Option<serde_json::Value> {
+    let (mut file, len) = files::open(&dir.join(names::CHECKPOINT_WEIGHTS)).ok()?;
+    let (header, _) = weights_header(&mut file, len).ok()?;
+    serde_json::from_str(header["__metadata__"]["state"].as_str()?).ok()
+}
+
+/// The JSON in the file at `path`, where it reads.
+fn read_json(path: &Path) -> Option<serde_json::Value> {
+    serde_json::from_slice(&files::read(path, STATE_LIMIT).ok()?).ok()
+}
+
+/// Refuses the checkpoint in `dir` where its `checkpoint.json` is not the state its weights
+/// record (nor the JSON a save stopped between its renames left waiting), as loading it would:
+/// said before its settings are compared with anything, since they are then another save's (a
+/// weights file copied in from another run would otherwise read as settings edited since).
+/// Anything that does not read is left to the loader.
+pub fn check_pair(dir: &Path) -> Result<()> {
+    let json_path = dir.join(names::CHECKPOINT_STATE);
+    match (recorded_state(dir), read_json(&json_path)) {
+        (Some(recorded), Some(json)) if !agrees(&recorded, &json, read_json(&dir.join(PENDING_JSON)).as_ref()) => {
+            Err(unusable(&json_path, MISMATCH))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Whether `checkpoint.json` (`json`), or the JSON waiting to be renamed into its place, is the
+/// state the weights file records: the one a save stopped between its two renames was about to
+/// put in place counts as well.
+fn agrees(recorded: &serde_json::Value, json: &serde_json::Value, pending: Option<&serde_json::Value>) -> bool {
+    recorded == json || pending == Some(recorded)
+}
+
+/// Why a checkpoint whose two files disagree is refused.
+const MISMATCH: &str =
+    "it does not match the state recorded in checkpoint.safetensors (edited by hand, or from another run)";
 
 /// The most a checkpoint's JSON (its state, and the safetensors header that repeats it) may hold.
 const STATE_LIMIT: u64 = 1 << 28;
@@ -394,11 +423,8 @@ pub fn load_from<B: Backend>(be: &B, files: &CheckpointBytes, dir: &Path, extra_
             // A JSON waiting to be renamed is the one a save stopped between its two renames
             // was about to put in place.
             let pending = files.pending.as_ref().and_then(|t| serde_json::from_slice::<serde_json::Value>(t).ok());
-            if v != json && pending.as_ref() != Some(&v) {
-                return Err(bad(
-                    &json_path,
-                    "it does not match the state recorded in checkpoint.safetensors (edited by hand, or from another run)".into(),
-                ));
+            if !agrees(&v, &json, pending.as_ref()) {
+                return Err(bad(&json_path, MISMATCH.into()));
             }
             v
         }

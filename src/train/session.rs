@@ -43,7 +43,9 @@ pub fn train_runs<B: Backend>(runs: Vec<TrainConfig>, be: B, dirs: &mut [RunDir]
 pub fn check_resumable(cfg: &TrainConfig, dir: &Path, from: &Path) -> Result<()> {
     // Settings edited since the checkpoint was written would train another run on from this
     // one's weights; said first, since every later refusal would read them as the run's (an
-    // edited --env as a build without the run's engine).
+    // edited --env as a build without the run's engine), after the checkpoint's own two files
+    // are found to be one save's.
+    checkpoint::check_pair(dir)?;
     if let Some(trained) = checkpoint::saved_config(dir) {
         let show = |was: &str, now: &str| format!("{was} in the checkpoint, {now} in the file");
         let changed = roles::fixed_changes(&trained.in_force(), &cfg.in_force(), show);

@@ -446,6 +446,29 @@ fn a_config_toml_edited_after_its_checkpoint_is_named_on_resume() {
     ok(&run(&["train", "--resume", r, "--episodes", "9"]));
 }
 
+/// A weights file copied in from another run (of another size) is refused on resume as a
+/// checkpoint whose two files are not one save's, not as a config.toml edited since: the
+/// settings the copied file records are another run's, and putting config.toml "back" to them
+/// would only meet the same refusal. The run's files are left as they were.
+#[test]
+fn a_weights_file_from_another_run_is_refused_as_such_on_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mine, other) = (dir.path().join("mine"), dir.path().join("other"));
+    ok(&tiny(&mine, &[]));
+    ok(&tiny(&other, &["--hidden", "24"]));
+    let weights = "checkpoint.safetensors";
+    std::fs::copy(other.join(weights), mine.join(weights)).unwrap();
+    let metrics = read(mine.join("metrics.csv"));
+    let o = run(&["train", "--resume", mine.to_str().unwrap(), "--episodes", "9"]);
+    refused(
+        &o,
+        "checkpoint.json is not a usable checkpoint: it does not match the state recorded in checkpoint.safetensors",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("no longer holds the settings"), "blamed on config.toml: {err}");
+    assert_eq!(read(mine.join("metrics.csv")), metrics);
+}
+
 #[test]
 fn bench_prints_one_json_object() {
     let o = run(&[
