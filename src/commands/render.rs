@@ -85,13 +85,10 @@ pub fn render_run(dir: &Path, skills: Skills, out: &Path, seed: u64, max_episode
     let (agent, state) = checkpoint::load(&be, dir)?;
     let n = state.n_skills;
     let played: Vec<usize> = match skills {
-        Skills::One(k) if k >= n => {
-            return Err(Error::Config(format!(
-                "--skill {k} is not a skill of this run, which ended with {n} (0 to {})",
-                n - 1
-            )))
+        Skills::One(k) => {
+            state.check_skill("--skill", k, dir)?;
+            vec![k]
         }
-        Skills::One(k) => vec![k],
         Skills::All => (0..n).collect(),
     };
     crate::files::create_folder(out).map_err(Error::io("create", out))?;

@@ -45,14 +45,7 @@ impl Trained {
     fn load(dir: &Path, skill: usize) -> Result<Self> {
         let be = CpuBackend::<f32>::new();
         let (agent, state) = checkpoint::load(&be, dir)?;
-        if skill >= state.n_skills {
-            return Err(Error::Config(format!(
-                "--skill {skill} is not a skill of the run in {}, which has {} (0 to {})",
-                dir.display(),
-                state.n_skills,
-                state.n_skills - 1
-            )));
-        }
+        state.check_skill("--skill", skill, dir)?;
         let skill = be.upload(&[skill as f32], [1, 1, 1]);
         Ok(Self { be, agent, skill, env: state.config.env.name().to_string(), options: state.config.env_options() })
     }

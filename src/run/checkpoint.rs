@@ -88,6 +88,23 @@ pub struct CheckpointState {
     pub checksums: BTreeMap<String, String>,
 }
 
+impl CheckpointState {
+    /// Refuses skill `skill` where the run whose checkpoint this is (in `dir`) did not have it
+    /// when the checkpoint was written; `what` names where the skill was given (`--skill`, or a
+    /// fine-tune's `[finetune] skill` setting).
+    pub fn check_skill(&self, what: &str, skill: usize, dir: &Path) -> Result<()> {
+        if skill < self.n_skills {
+            return Ok(());
+        }
+        Err(Error::Config(format!(
+            "{what} {skill} is not a skill of the run in {}, which ended with {} (0 to {})",
+            dir.display(),
+            self.n_skills,
+            self.n_skills.saturating_sub(1)
+        )))
+    }
+}
+
 /// FNV-1a (64 bits) of `bytes`, in hex: a tensor's checksum.
 fn checksum(bytes: &[u8]) -> String {
     let hash = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));

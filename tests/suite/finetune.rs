@@ -238,7 +238,7 @@ fn bad_sources_and_skills_get_one_sentence() {
         let err = String::from_utf8_lossy(&got.stderr);
         assert!(!got.status.success() && !err.contains("panicked") && err.contains(needle), "{args:?}: {err}");
     };
-    refused(&["--skill", "3", "--out", o], "skill 3 is not active");
+    refused(&["--skill", "3", "--out", o], "--skill 3 is not a skill of the run in");
     refused(&["--skill", "three", "--out", o], "neither a skill number nor 'best'");
     refused(
         &["--skill", "0", "--env", "bipedal-walker", "--out", o],
@@ -314,7 +314,7 @@ fn an_edited_finetune_config_is_refused_in_one_sentence() {
                 c.skills = 5;
                 c.finetune.as_mut().unwrap().skill = 4;
             },
-            "skill 4 is not active",
+            "[finetune] skill 4 is not a skill of the run in",
         ),
     ] {
         let mut cfg = finetune_config(0, Critics::Fresh, false, 1);

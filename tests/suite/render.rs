@@ -149,7 +149,8 @@ fn render_plays_every_skill_of_a_checkpoint_into_videos_and_a_contact_sheet() {
         assert!(text > 10, "row {row} column {column}: {text} text pixels");
     }
     let bad = run(&["render", run_dir.to_str().unwrap(), "--skill", "7", "--out", out.to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--skill 7 is not a skill of this run, which ended with 3"));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--skill 7 is not a skill of the run in"), "{bad:?}");
+    assert!(String::from_utf8_lossy(&bad.stderr).contains(", which ended with 3 (0 to 2)"));
     let neither = run(&["render", run_dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&neither.stderr).contains("give --skill K or --all-skills"));
 }
