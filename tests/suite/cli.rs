@@ -863,10 +863,13 @@ fn a_checkpoint_stopped_between_its_two_renames_loads_as_the_new_one() {
     let (_, got) = checkpoint::load(&be, &old).expect("the interrupted save loads");
     let (_, want) = checkpoint::load(&be, &new).unwrap();
     assert_eq!(serde_json::to_value(&got).unwrap(), serde_json::to_value(&want).unwrap());
-    // Without the waiting JSON the pair is refused, as an edited one is.
+    // Resume's check of the pair, made before the settings are compared, takes it too.
+    checkpoint::check_pair(&old).expect("the interrupted save is one save's pair");
+    // Without the waiting JSON the pair is refused, as an edited one is, by both.
     std::fs::remove_file(old.join("checkpoint.json.tmp")).unwrap();
     let err = checkpoint::load(&be, &old).err().expect("weights beside another run's JSON are refused").to_string();
     assert!(err.contains("does not match"), "{err}");
+    assert_eq!(checkpoint::check_pair(&old).err().map(|e| e.to_string()), Some(err));
 }
 
 #[test]
