@@ -43,7 +43,7 @@ pub fn plan<B: Backend>(be: &B, dir: &Path, cfg: &TrainConfig, choice: &Choice) 
     source.check_settings(cfg, dir)?;
     let (skill, selection) = match choice.skill {
         Some(k) => {
-            source.check_skill("--skill", k, dir)?;
+            source.state.check_skill("--skill", k, dir)?;
             (k, Vec::new())
         }
         None => {

@@ -184,11 +184,11 @@ const FEISTEL_ROUNDS: u32 = 8;
 /// A standard normal number: Box–Muller on the first two words of block `position / 2`, cosine
 /// branch for even positions and sine branch for odd ones.
 pub fn normal(key: RngKey, position: u64) -> f32 {
-    let (even, odd) = box_muller(key, position / 2);
+    let (r, theta) = box_muller(key, position / 2);
     if position.is_multiple_of(2) {
-        even
+        r * theta.cos()
     } else {
-        odd
+        r * theta.sin()
     }
 }
 
@@ -203,7 +203,8 @@ pub fn normals_into(key: RngKey, start: u64, out: &mut [f32]) {
     }
     let mut pairs = rest.chunks_exact_mut(2);
     for pair in &mut pairs {
-        (pair[0], pair[1]) = box_muller(key, position / 2);
+        let (r, theta) = box_muller(key, position / 2);
+        (pair[0], pair[1]) = (r * theta.cos(), r * theta.sin());
         position += 2;
     }
     if let [last] = pairs.into_remainder() {
@@ -211,7 +212,8 @@ pub fn normals_into(key: RngKey, start: u64, out: &mut [f32]) {
     }
 }
 
-/// Block `b`'s two normal numbers: the cosine branch (even position) and the sine branch (odd).
+/// Block `b`'s Box–Muller radius and angle, shared by its two normal numbers: r·cos θ at the even
+/// position, r·sin θ at the odd one (a single number computes only its own branch).
 fn box_muller(key: RngKey, b: u64) -> (f32, f32) {
     let w = block(key, b);
     // u1 in (0, 1] so its logarithm is finite.
@@ -219,7 +221,7 @@ fn box_muller(key: RngKey, b: u64) -> (f32, f32) {
     let u2 = (w[1] >> 8) as f32 * (1.0 / 16_777_216.0);
     let r = (-2.0 * u1.ln()).sqrt();
     let theta = std::f32::consts::TAU * u2;
-    (r * theta.cos(), r * theta.sin())
+    (r, theta)
 }
 
 #[cfg(test)]

@@ -36,12 +36,6 @@ impl Source {
         self.state.n_skills
     }
 
-    /// Refuse a skill that was not active at the end of the source run (`what`: as
-    /// [`CheckpointState::check_skill`]).
-    pub fn check_skill(&self, what: &str, skill: usize, dir: &Path) -> Result<()> {
-        self.state.check_skill(what, skill, dir)
-    }
-
     /// Refuse settings `cfg` cannot fine-tune the source with: another environment, or networks
     /// of other shapes.
     pub fn check_settings(&self, cfg: &TrainConfig, dir: &Path) -> Result<()> {
@@ -77,7 +71,7 @@ pub fn start_from<B: Backend>(be: &B, agent: &mut Agent<B>, p: usize, ft: &FineT
     }
     let (read, source) = Source::read(be, &ft.source)?;
     // The skill as the source has it now (a config.toml may name one it never trained).
-    read.check_skill("[finetune] skill", ft.skill, &ft.source)?;
+    read.state.check_skill("[finetune] skill", ft.skill, &ft.source)?;
     let runs = agent.cfg.runs;
     let mut pairs: Vec<(&B::Tensor, &mut B::Tensor)> = Vec::new();
     pairs.extend(source.actor.params.iter().zip(agent.actor.params.iter_mut()));
