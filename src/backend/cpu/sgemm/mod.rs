@@ -11,7 +11,9 @@
 //! Narrow products (C with one to sixteen columns: the heads) would fill a few lanes of each
 //! tile. One of a transposed A (a head's weight gradient) is computed as its transpose, so that
 //! C's many rows fill the lanes; one of a row-major A (a head's forward pass) as dot products of
-//! A's rows, read in place. A transposed B is packed in square blocks moved through registers.
+//! A's rows, read in place. A product of one step of k (a head's input gradient) is an outer
+//! product, one multiply-add a number, without the tile. A transposed B is packed in square
+//! blocks moved through registers.
 //!
 //! Each number of C is one chain of fused multiply-adds over k in order, from zero, whatever the
 //! shape, tile or thread; in a head's forward pass, LANES such chains over every LANES-th step of
@@ -41,7 +43,8 @@ const NARROW: usize = 16;
 thread_local! {
     /// Each thread's packed panels of B and of A, kept between products.
     static PACKED: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
-    /// Each thread's scratch for a narrow product: its transposed C, or B's columns together.
+    /// Each thread's scratch for a narrow product (its transposed C, or B's columns together) or
+    /// an outer product (B's row).
     static TRANSPOSED: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
@@ -178,6 +181,19 @@ unsafe fn checked<I: Isa>(operands: &Operands, c: *mut f32) {
         TRANSPOSED.set(t);
         return;
     }
+    if k == 1 {
+        // An outer product (a one-output layer's input gradient, dy·wᵀ): each number is its one
+        // multiply-add from zero, as in the tile, without the tile's packing and set-up, which
+        // for a single step took three times as long as C's stores.
+        let mut row = TRANSPOSED.take();
+        row.clear();
+        row.extend((0..n).map(|j| b[j * csb]));
+        // SAFETY: A's m numbers are `rsa` apart within `a` (checked), B's row is `row`, and C
+        // has m·n numbers at `c`.
+        unsafe { outer::<I>(m, n, a, rsa, &row, c) };
+        TRANSPOSED.set(row);
+        return;
+    }
     blocked::<I>(operands, c)
 }
 
@@ -217,6 +233,29 @@ unsafe fn dots<I: Isa>(m: usize, k: usize, n: usize, a: *const f32, rsa: usize, 
             for (r, sum) in acc.iter().enumerate().take(height) {
                 *c.add((i + r) * n + j) = I::sum(*sum);
             }
+        }
+    }
+}
+
+/// C (m×n, row-major at `c`) ← A·B for a k of one: row i is A's number i (`rsa` apart at `a`)
+/// times B's `row`, each number one fused multiply-add from zero, as the tile's chain of one
+/// step gives it. Whole vectors are stored plainly and the row's last numbers one at a time (a
+/// masked store is slow on AMD's processors).
+///
+/// SAFETY: the caller guarantees those reads and writes, and that the machine has `I`.
+#[inline(always)]
+unsafe fn outer<I: Isa>(m: usize, n: usize, a: &[f32], rsa: usize, row: &[f32], c: *mut f32) {
+    let whole = n / I::LANES;
+    let zero = I::zero();
+    for i in 0..m {
+        let x = a[i * rsa];
+        let (splat, out) = (I::splat(x), c.add(i * n));
+        for v in 0..whole {
+            let at = v * I::LANES;
+            I::store(out.add(at), I::fmadd(splat, I::load(row.as_ptr().add(at)), zero));
+        }
+        for (j, &y) in row.iter().enumerate().skip(whole * I::LANES) {
+            *out.add(j) = x.mul_add(y, 0.0);
         }
     }
 }

@@ -137,6 +137,29 @@ fn narrow_as_transpose<I: Isa>() {
 }
 
 #[test]
+fn outer_products_equal_the_tile_of_one_step_bit_for_bit() {
+    on_each_tile(outer_as_tile::<Avx512>, outer_as_tile::<Avx2>);
+}
+
+fn outer_as_tile<I: Isa>() {
+    // A head's input gradient dy·wᵀ (256×1×300), rows past the tile's edges, rows that end
+    // inside a vector, and a B read through a stride; zeros of both signs in A and B, whose
+    // products from zero must keep the tile's signs.
+    for &(m, n, csb) in &[(256, 300, 1), (13, 33, 1), (7, 17, 3), (2, 300, 2)] {
+        let mut a = numbers(m, 9 + n as u64);
+        let mut b = numbers(n * csb, 10);
+        (a[0], a[m - 1], b[0], b[csb]) = (-0.0, 0.0, 0.0, -0.0);
+        let got = ours::<I>(m, 1, n, &a, [1, 1, n * csb, csb], &b);
+        let mut tile = vec![f32::NAN; m * n];
+        let operands = Operands { m, k: 1, n, a: &a, rsa: 1, csa: 1, b: &b, rsb: n * csb, csb };
+        // SAFETY: the operands are A and B whole; C holds m·n numbers; the machine has `I`.
+        unsafe { blocked::<I>(&operands, tile.as_mut_ptr()) };
+        assert!(got.iter().zip(&tile).all(|(x, y)| x.to_bits() == y.to_bits()), "{}, {m}×1×{n}", I::NAME);
+        assert_eq!(got[0].to_bits(), (-0.0f32).mul_add(b[0], 0.0).to_bits(), "{}: a signed zero's product", I::NAME);
+    }
+}
+
+#[test]
 fn b_packs_as_read_one_number_at_a_time_into_panels_on_cache_lines() {
     on_each_tile(packing::<Avx512>, packing::<Avx2>);
 }
