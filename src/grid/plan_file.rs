@@ -28,7 +28,18 @@ impl Grid {
         };
         let entries = match plan.get("runs") {
             Some(toml::Value::Array(a)) if !a.is_empty() => a,
-            _ => return Err(bad("it lists no runs: give one [[runs]] table for each".into())),
+            None | Some(toml::Value::Array(_)) => {
+                return Err(bad("it lists no runs: give one [[runs]] table for each".into()))
+            }
+            Some(toml::Value::Table(_)) => {
+                return Err(bad("[runs] is a single table: write [[runs]], with two brackets, once for each kind of run".into()))
+            }
+            Some(other) => {
+                return Err(bad(format!(
+                    "runs holds a value of type {} where [[runs]] tables belong: give one [[runs]] table for each kind of run",
+                    other.type_str()
+                )))
+            }
         };
         crate::bounds::check("--runs-per-task", runs_per_task as u64)?;
         // Every setting, those a config may leave out included; a fine-tune's source is made by

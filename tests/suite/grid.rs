@@ -331,7 +331,13 @@ fn bad_plans_get_one_sentence_naming_what_is_wrong() {
     refused("[[runs]]\nmethod = \"naive\"\n", &[], "has no seeds");
     refused(&run_of("[[runs]]\nmethod = \"naive\"\nseeds = [0]"), &[], "share the folder naive__seed-0");
     refused(&run_of("name = \"../x\""), &[], "name must be text of letters");
-    refused("[runs]\n", &[], "lists no runs");
+    refused(
+        "[runs]\nmethod = \"naive\"\nseeds = [0]\n",
+        &[],
+        "[runs] is a single table: write [[runs]], with two brackets",
+    );
+    refused("runs = 3\n", &[], "runs holds a value of type integer where [[runs]] tables belong");
+    refused("runs = []\n", &[], "lists no runs");
     refused(&run_of(""), &["--methods", "naive"], "cannot be used with");
     assert!(!out.exists(), "a refused plan made its grid folder");
 }
