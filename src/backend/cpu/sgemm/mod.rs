@@ -356,6 +356,34 @@ unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize,
         start @ 0..=15 => start,
         _ => 0, // (allowed to be unknown: then the panels are merely slower to read)
     };
+    if csb == 1 && rsb != 1 {
+        // B's rows are contiguous: read them one after another, each row a panel's width at a
+        // time into every panel, two vector moves each, zeros past B's last column. (Panel after
+        // panel, each read a line or two of every row, a column of lines 1,200 bytes apart for
+        // a 300-wide B; a B written lately by the other core, or not at all lately, then paid a
+        // miss at each line, where one row after another is one stream.)
+        let panels = n.div_ceil(nr);
+        let to = packed[start..start + len].as_mut_ptr();
+        for kk in 0..kc {
+            let from = b[kk * rsb..][..n].as_ptr();
+            for p in 0..panels {
+                let j0 = p * nr;
+                let width = nr.min(n - j0);
+                for (half, count) in [width.min(lanes), width.saturating_sub(lanes)].into_iter().enumerate() {
+                    // SAFETY: B's row kk holds `width` numbers from j0, of which `count` from
+                    // j0 + LANES·half; row kk of panel p holds NR numbers, LANES from there.
+                    copy_padded::<I>(
+                        from.add(j0).wrapping_add(lanes * half),
+                        count,
+                        to.add(p * kc * nr + kk * nr + lanes * half),
+                        lanes,
+                        lanes,
+                    )
+                }
+            }
+        }
+        return start;
+    }
     for (p, panel) in packed[start..start + len].chunks_exact_mut(kc * nr).enumerate() {
         let j0 = p * nr;
         let width = nr.min(n - j0);
@@ -372,25 +400,6 @@ unsafe fn pack_b<I: Isa>(b: &[f32], kc: usize, n: usize, rsb: usize, csb: usize,
                     let from = b.as_ptr().add(first * csb + kk0);
                     let to = panel.as_mut_ptr().add(kk0 * nr + lanes * half);
                     I::transpose_block(from, csb, columns, lanes.min(kc - kk0), to, nr)
-                }
-            }
-            continue;
-        }
-        if csb == 1 {
-            // B's rows are contiguous: each row of the panel is two vector moves, zeros past B's
-            // last column.
-            let halves = [width.min(lanes), width.saturating_sub(lanes)];
-            for (kk, row) in panel.chunks_exact_mut(nr).enumerate() {
-                let from = &b[kk * rsb + j0..][..width];
-                for (half, &count) in halves.iter().enumerate() {
-                    // SAFETY: `from` holds `count` numbers from LANES·half, `row` LANES from there.
-                    copy_padded::<I>(
-                        from.as_ptr().wrapping_add(lanes * half),
-                        count,
-                        row.as_mut_ptr().add(lanes * half),
-                        lanes,
-                        lanes,
-                    )
                 }
             }
             continue;

@@ -169,7 +169,7 @@ fn packing<I: Isa>() {
     // Panels full and partial, depths off the 16-number blocks; B transposed (packed through
     // registers) and row-major (copied by rows), its rows or columns apart by more than kc
     // or n.
-    for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (5, 3)] {
+    for &(kc, n) in &[(256, 300), (37, 45), (16, 32), (7, 40), (5, 3)] {
         for transposed in [true, false] {
             let (rsb, csb) = if transposed { (1, kc + 3) } else { (n + 3, 1) };
             let b = numbers(kc * n * 2 + 3 * kc.max(n), 9);
