@@ -179,8 +179,11 @@ impl Isa for Avx512 {
     ) {
         let mask = lanes16(depth);
         let mut r = [_mm512_setzero_ps(); 16];
+        // Whole rows load plainly, as AVX2's do: the masked load of a whole row took a quarter
+        // more of the transposed packing's time inside the update.
         for (i, row) in r.iter_mut().enumerate().take(columns) {
-            *row = _mm512_maskz_loadu_ps(mask, from.add(i * from_row));
+            let at = from.add(i * from_row);
+            *row = if depth == 16 { _mm512_loadu_ps(at) } else { _mm512_maskz_loadu_ps(mask, at) };
         }
         // Pairs, then fours, then 128-bit lanes, then their halves: the usual 16×16 transpose.
         let mut t = [_mm512_setzero_ps(); 16];
