@@ -72,6 +72,13 @@ impl<'a> ReplayFile<'a> {
     /// The first row's index and the number of whole rows held, if the file exists.
     fn extent(&self, file: &mut File) -> Result<(u64, u64)> {
         let path = self.file_path();
+        let len = file.metadata().map_err(Error::io("read", &path))?.len();
+        if len < HEADER {
+            return Err(Error::Checkpoint(format!(
+                "{} is not a usable replay file: it holds {len} bytes, too few for its {HEADER}-byte header",
+                path.display()
+            )));
+        }
         let mut head = [0u8; HEADER as usize];
         file.read_exact(&mut head).map_err(Error::io("read", &path))?;
         let width = u64::from_le_bytes(head[8..16].try_into().expect("eight bytes"));
@@ -83,8 +90,7 @@ impl<'a> ReplayFile<'a> {
             )));
         }
         let first = u64::from_le_bytes(head[16..24].try_into().expect("eight bytes"));
-        let len = file.metadata().map_err(Error::io("read", &path))?.len();
-        Ok((first, len.saturating_sub(HEADER) / (4 * self.width as u64)))
+        Ok((first, (len - HEADER) / (4 * self.width as u64)))
     }
 
     fn row_bytes(rows: &[f32]) -> Vec<u8> {
@@ -141,7 +147,13 @@ impl<'a> ReplayFile<'a> {
         if from == to {
             return Ok(Vec::new());
         }
-        let (mut file, _) = crate::files::open(&path).map_err(Error::io("open the replay buffer's file", &path))?;
+        let (mut file, _) = crate::files::open(&path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => Error::Checkpoint(format!(
+                "{} is missing where its checkpoint needs transitions {from}..{to}; it was moved or removed since",
+                path.display()
+            )),
+            _ => Error::io("open the replay buffer's file", &path)(e),
+        })?;
         let (first, held) = self.extent(&mut file)?;
         if from < first || to > first + held {
             return Err(Error::Checkpoint(format!(

@@ -241,6 +241,35 @@ fn a_changed_transition_in_replay_bin_is_refused() {
     assert!(before == snapshot(copy.path()), "a refused resume changed the run");
 }
 
+/// `replay.bin` cut inside its header, or removed: refused in the run's own words (the reader's
+/// "failed to fill whole buffer", or the system's "os error 2", had been the whole sentence).
+#[test]
+fn a_replay_file_cut_inside_its_header_or_removed_is_refused_as_such() {
+    for (case, cut) in [("emptied", Some(0)), ("cut inside its header", Some(10)), ("removed", None)] {
+        let copy = tempfile::tempdir().unwrap();
+        for f in std::fs::read_dir(trained_run()).unwrap().flatten() {
+            std::fs::copy(f.path(), copy.path().join(f.file_name())).unwrap();
+        }
+        let path = copy.path().join("replay.bin");
+        match cut {
+            Some(len) => std::fs::write(&path, &std::fs::read(&path).unwrap()[..len]).unwrap(),
+            None => std::fs::remove_file(&path).unwrap(),
+        }
+        let before = snapshot(copy.path());
+        let o = run(&["train", "--resume", copy.path().to_str().unwrap(), "--episodes", "8"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{case}: {err}");
+        let said = match cut {
+            Some(len) => {
+                format!("replay.bin is not a usable replay file: it holds {len} bytes, too few for its 24-byte header")
+            }
+            None => "replay.bin is missing where its checkpoint needs transitions 0..".to_string(),
+        };
+        assert!(err.contains(&said) && !err.contains("os error") && !err.contains("fill whole"), "{case}: {err}");
+        assert!(before == snapshot(copy.path()), "{case}: a refused resume changed the run");
+    }
+}
+
 #[test]
 fn links_devices_and_pipes_are_refused_where_a_run_reads_and_writes() {
     let dir = tempfile::tempdir().unwrap();
