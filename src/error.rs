@@ -29,7 +29,7 @@ pub enum Error {
         message: String,
     },
     /// A file or folder could not be read or written.
-    #[error("cannot {action} {path}: {source}")]
+    #[error("cannot {action} {path}: {}", os_reason(source))]
     Io {
         /// What was being done, e.g. "write".
         action: &'static str,
@@ -45,6 +45,25 @@ impl Error {
     pub fn io(action: &'static str, path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
         let path = path.into();
         move |source| Error::Io { action, path, source }
+    }
+}
+
+/// The operating system's reason for `e` as the middle of a sentence: "no such file or
+/// directory", not the standard library's "No such file or directory (os error 2)", whose code
+/// tells a reader nothing the words do not.
+pub fn os_reason(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    let text = match e.raw_os_error() {
+        Some(code) => text.strip_suffix(&format!(" (os error {code})")).unwrap_or(&text).to_string(),
+        None => text,
+    };
+    // A capital that only starts the sentence (not an acronym's, as in "EOF") is lowered.
+    let mut chars = text.chars();
+    match (chars.next(), chars.next()) {
+        (Some(first), Some(second)) if first.is_uppercase() && second.is_lowercase() => {
+            first.to_lowercase().chain(text[first.len_utf8()..].chars()).collect()
+        }
+        _ => text,
     }
 }
 
@@ -86,3 +105,20 @@ pub fn toml_reason(e: &toml::de::Error) -> String {
 
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_os_reason_reads_as_the_middle_of_a_sentence() {
+        let gone = std::fs::read("/nonexistent/iterdiayn-gpu").unwrap_err();
+        let said = Error::io("read", "/nonexistent/iterdiayn-gpu")(gone).to_string();
+        assert_eq!(said, "cannot read /nonexistent/iterdiayn-gpu: no such file or directory");
+        // A reason without an OS code is kept as it is, an acronym's capitals too.
+        let eof = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "EOF in the header");
+        assert_eq!(os_reason(&eof), "EOF in the header");
+        let plain = std::io::Error::other("Short read");
+        assert_eq!(os_reason(&plain), "short read");
+    }
+}
