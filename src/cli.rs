@@ -545,16 +545,13 @@ impl From<clap::Error> for Refused {
 
 /// clap's refusal of a value that is not a number of the flag's kind says it as the standard
 /// library's parser does ("invalid digit found in string", "invalid float literal"); this says
-/// what the flag takes instead, in the words the config files' refusals use. Other refusals are
-/// clap's own.
+/// what the flag takes instead, in the words the config files' refusals use. A value that is not
+/// one of a flag's names (`--method smart`) is said in one sentence too, the names listed, where
+/// clap spread it over a block of lines, and so is a refusal by one of the project's own parsers
+/// (`--env`'s, `--skill`'s), in that parser's words. Other refusals are clap's own.
 fn in_words(e: clap::Error) -> clap::Error {
     use clap::error::{ContextKind, ContextValue, ErrorKind};
     use std::num::{ParseFloatError, ParseIntError};
-    let wanted = match std::error::Error::source(&e) {
-        Some(s) if s.is::<ParseIntError>() => crate::error::WHOLE_NUMBER,
-        Some(s) if s.is::<ParseFloatError>() => crate::error::NUMBER,
-        _ => return e,
-    };
     let context = |kind| match e.get(kind) {
         Some(ContextValue::String(s)) => Some(s.clone()),
         _ => None,
@@ -563,7 +560,18 @@ fn in_words(e: clap::Error) -> clap::Error {
         return e;
     };
     let flag = flag.split_whitespace().next().unwrap_or_default();
-    let sentence = crate::error::wrong_kind(flag, &value, wanted);
+    let sentence = match (std::error::Error::source(&e), e.get(ContextKind::ValidValue)) {
+        (Some(s), _) if s.is::<ParseIntError>() => crate::error::wrong_kind(flag, &value, crate::error::WHOLE_NUMBER),
+        (Some(s), _) if s.is::<ParseFloatError>() => crate::error::wrong_kind(flag, &value, crate::error::NUMBER),
+        (_, Some(ContextValue::Strings(names))) if e.kind() == ErrorKind::InvalidValue => {
+            let like =
+                context(ContextKind::SuggestedValue).map(|v| format!(" (did you mean '{v}'?)")).unwrap_or_default();
+            format!("{flag} takes one of {}, not '{value}'{like}", names.join(", "))
+        }
+        // A parser of the project's own (an environment's name, a skill) said what is wrong.
+        (Some(reason), _) if e.kind() == ErrorKind::ValueValidation => format!("{flag}: {reason}"),
+        _ => return e,
+    };
     clap::Error::raw(ErrorKind::ValueValidation, sentence + "\n").with_cmd(&command())
 }
 

@@ -218,13 +218,52 @@ fn refused(o: &Output, needle: &str) {
     assert!(err.contains(needle), "error does not mention {needle:?}: {err}");
 }
 
+/// A value outside a flag's names, or one that a parser of the project's own refuses, is one
+/// line naming the flag, where clap's own refusal was a block of five or six lines.
+#[test]
+fn a_value_a_flag_does_not_take_is_refused_in_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["train", "--method", "", "--out", o],
+            "--method takes one of baseline, naive, envinformed, diverse1, diverse2, not ''",
+        ),
+        (
+            &["bench", "--cpu-product", "avx", "--seconds", "0"],
+            "--cpu-product takes one of avx512, avx2, matrixmultiply, not 'avx'",
+        ),
+        (
+            &["table", o, "--eval-actions", "mea"],
+            "--eval-actions takes one of mean, sampled, not 'mea' (did you mean 'mean'?)",
+        ),
+        (&["train", "--device", "tpu", "--out", o], "--device takes one of auto, gpu, cpu, not 'tpu'"),
+        (
+            &["train", "--env", "moon-car", "--out", o],
+            "--env: unknown environment 'moon-car'; known environments: bipedal-walker,",
+        ),
+        (&["finetune", o, "--skill", "first", "--out", o], "--skill: 'first' is neither a skill number nor 'best'"),
+    ];
+    for (args, said) in cases {
+        let r = run(args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with(&format!("error: {said}")) && err.trim_end().lines().count() == 1, "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} made {}", out.display());
+    }
+}
+
 #[test]
 fn bad_input_is_one_clear_sentence_and_a_failure() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x");
     let o = out.to_str().unwrap();
     refused(&run(&["train", "--env", "moon-car", "--out", o]), "unknown environment 'moon-car'");
-    refused(&run(&["train", "--method", "smart", "--out", o]), "invalid value 'smart'");
+    refused(
+        &run(&["train", "--method", "smart", "--out", o]),
+        "--method takes one of baseline, naive, envinformed, diverse1, diverse2, not 'smart'",
+    );
     refused(&run(&["train", "--envs", "0", "--out", o]), "--envs must be at least 1");
     refused(&run(&["train", "--runs", "0", "--out", o]), "--runs must be at least 1");
     refused(&run(&["train", "--lr", "-0.001", "--out", o]), "--lr must be a positive number");

@@ -187,7 +187,10 @@ fn bad_grids_get_one_sentence_and_a_failing_exit() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     };
     let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    refused(grid_args(&folder, &["--methods", "naive,bogus"]), "invalid value 'bogus'");
+    refused(
+        grid_args(&folder, &["--methods", "naive,bogus"]),
+        "--methods takes one of baseline, naive, envinformed, diverse1, diverse2, not 'bogus'",
+    );
     refused(grid_args(&folder, &["--sweep", "threshold="]), "a value is empty");
     // A sweep only of what a method ignores trains it once, and says so.
     let once = tmp.path().join("once");
