@@ -41,6 +41,20 @@ fn regular(file: &File) -> io::Result<u64> {
     Ok(meta.len())
 }
 
+/// Whether a rename may put a new file where `path` is: nothing there, or a regular file. A
+/// rename does not follow a link, it replaces it, and it replaces a device or a pipe as readily.
+pub fn replaceable(path: &Path) -> io::Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(meta) if meta.file_type().is_symlink() => {
+            Err(refused("it is a symbolic link, which a write would replace rather than write through".into()))
+        }
+        Ok(meta) if !meta.is_file() => Err(refused("it is not a regular file (a device, a pipe or a folder)".into())),
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e),
+    }
+}
+
 /// The folder `path` lies in: `.` for a bare file name.
 pub fn folder_of(path: &Path) -> &Path {
     path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))

@@ -127,7 +127,10 @@ pub struct RunDir {
 }
 
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
+/// Only a regular file at `path` is replaced: the rename would replace whatever has the name, a
+/// symbolic link itself or a device (`table --csv /dev/null`, run as root, made /dev/null a file).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    crate::files::replaceable(path).map_err(Error::io("write", path))?;
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
     // Refused writes name the file asked for: the temporary one is this function's own.
     let written = crate::files::write(&tmp, contents)
@@ -433,5 +436,37 @@ mod tests {
         let names: Vec<String> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
         assert_eq!(names, vec![names::CHECKPOINT_STATE.to_string()], "{names:?}");
+    }
+
+    #[test]
+    fn a_write_into_place_replaces_a_file_but_not_a_link_a_pipe_or_a_folder() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("table.csv");
+        std::fs::write(&file, "old").unwrap();
+        write_atomic(&file, b"new").unwrap();
+        assert_eq!(std::fs::read(&file).unwrap(), b"new");
+        let link = dir.path().join("link.csv");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        let pipe = dir.path().join("pipe.csv");
+        assert_eq!(unsafe { libc::mkfifo(std::ffi::CString::new(pipe.to_str().unwrap()).unwrap().as_ptr(), 0o600) }, 0);
+        let folder = dir.path().join("folder.csv");
+        std::fs::create_dir(&folder).unwrap();
+        for (path, why) in [
+            (&link, "it is a symbolic link"),
+            (&pipe, "it is not a regular file"),
+            (&folder, "it is not a regular file"),
+        ] {
+            let said = write_atomic(path, b"x").unwrap_err().to_string();
+            assert!(said.starts_with(&format!("cannot write {}: {why}", path.display())), "{said}");
+        }
+        // Each left as it was, and the link's file too.
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(std::fs::symlink_metadata(&pipe).unwrap().file_type().is_fifo());
+        assert!(folder.is_dir() && std::fs::read_dir(&folder).unwrap().next().is_none());
+        assert_eq!(std::fs::read(&file).unwrap(), b"new");
+        let left: Vec<String> =
+            std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
+        assert_eq!(left.len(), 4, "no temporary file is left: {left:?}");
     }
 }

@@ -3,6 +3,7 @@
 //! against its checksum; links, devices and pipes where a run's files belong are refused.
 
 use std::collections::BTreeMap;
+use std::os::unix::fs::FileTypeExt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
@@ -325,6 +326,20 @@ fn links_devices_and_pipes_are_refused_where_a_run_reads_and_writes() {
         assert!(err.contains("not a regular file"), "{args:?}: {err}");
     }
     assert!(!out.exists());
+
+    // A table written into place over a pipe, or over a link (here to a device), is refused,
+    // each left as it was: the rename would have replaced it (run as root, a --csv of /dev/null
+    // had made /dev/null a file).
+    let device_link = dir.path().join("null.csv");
+    std::os::unix::fs::symlink("/dev/null", &device_link).unwrap();
+    for (csv, why) in [(&pipe, "it is not a regular file"), (&device_link, "it is a symbolic link")] {
+        let o = run(&["table", r, "--csv", csv.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(&format!("cannot write {}: {why}", csv.display())), "{err}");
+    }
+    assert!(std::fs::symlink_metadata(&pipe).unwrap().file_type().is_fifo());
+    assert!(std::fs::symlink_metadata(&device_link).unwrap().file_type().is_symlink());
 }
 
 /// `table --csv` aimed at a run's own file is refused before anything is read or written (it
