@@ -129,9 +129,13 @@ pub struct RunDir {
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
 /// Only a regular file at `path` is replaced: the rename would replace whatever has the name, a
 /// symbolic link itself or a device (`table --csv /dev/null`, run as root, made /dev/null a file).
+/// The temporary file has a hidden name of this program's own, so a user's `table.csv.tmp`
+/// beside `--csv table.csv` is not written over, and it is the same name at every write of a
+/// file, so one left by a killed write is taken up by the next.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     crate::files::replaceable(path).map_err(Error::io("write", path))?;
-    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = crate::files::folder_of(path).join(format!(".{name}.iterdiayn-gpu.tmp"));
     // Refused writes name the file asked for: the temporary one is this function's own.
     let written = crate::files::write(&tmp, contents)
         .map_err(Error::io("write", path))
@@ -468,5 +472,17 @@ mod tests {
         let left: Vec<String> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
         assert_eq!(left.len(), 4, "no temporary file is left: {left:?}");
+    }
+
+    #[test]
+    fn a_write_into_place_leaves_a_file_of_the_temporary_files_name_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let table = dir.path().join("table.csv");
+        let users = dir.path().join("table.csv.tmp");
+        std::fs::write(&users, "the user's own").unwrap();
+        write_atomic(&table, b"rows").unwrap();
+        assert_eq!(std::fs::read(&table).unwrap(), b"rows");
+        assert_eq!(std::fs::read(&users).unwrap(), b"the user's own");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary file is left");
     }
 }
