@@ -53,17 +53,13 @@ impl Error {
 /// tells a reader nothing the words do not.
 pub fn os_reason(e: &std::io::Error) -> String {
     let text = e.to_string();
-    let text = match e.raw_os_error() {
-        Some(code) => text.strip_suffix(&format!(" (os error {code})")).unwrap_or(&text).to_string(),
-        None => text,
-    };
-    // A capital that only starts the sentence (not an acronym's, as in "EOF") is lowered.
+    let Some(code) = e.raw_os_error() else { return text };
+    let text = text.strip_suffix(&format!(" (os error {code})")).unwrap_or(&text);
+    // The system's words start with a capital only because they start its sentence.
     let mut chars = text.chars();
-    match (chars.next(), chars.next()) {
-        (Some(first), Some(second)) if first.is_uppercase() && second.is_lowercase() => {
-            first.to_lowercase().chain(text[first.len_utf8()..].chars()).collect()
-        }
-        _ => text,
+    match chars.next() {
+        Some(first) => first.to_lowercase().chain(chars).collect(),
+        None => String::new(),
     }
 }
 
@@ -115,10 +111,10 @@ mod tests {
         let gone = std::fs::read("/nonexistent/iterdiayn-gpu").unwrap_err();
         let said = Error::io("read", "/nonexistent/iterdiayn-gpu")(gone).to_string();
         assert_eq!(said, "cannot read /nonexistent/iterdiayn-gpu: no such file or directory");
-        // A reason without an OS code is kept as it is, an acronym's capitals too.
-        let eof = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "EOF in the header");
-        assert_eq!(os_reason(&eof), "EOF in the header");
-        let plain = std::io::Error::other("Short read");
-        assert_eq!(os_reason(&plain), "short read");
+        // A reason that is not the system's is kept as it is, its capitals too.
+        let ours = std::io::Error::other("MuJoCo's file is a pipe");
+        assert_eq!(os_reason(&ours), "MuJoCo's file is a pipe");
+        let denied = std::io::Error::from_raw_os_error(libc::EACCES);
+        assert_eq!(os_reason(&denied), "permission denied");
     }
 }
