@@ -155,7 +155,12 @@ fn train_runs(folder: &Path, grid: &Grid, range: std::ops::Range<usize>, per_pas
 /// A run folder that holds rounds but no checkpoint (a run killed before its first) cannot be
 /// resumed: it is moved aside, kept, so the run can start afresh in its place.
 fn set_aside_unresumable(dir: &Path) -> Result<()> {
-    if !dir.exists() || run::discard_if_unstarted(dir) {
+    if !dir.exists() {
+        return Ok(());
+    }
+    // A run another process has begun there and not yet checkpointed is not moved from under it.
+    drop(run::RunLock::take(dir)?);
+    if run::discard_if_unstarted(dir) {
         return Ok(());
     }
     let aside = (1..)

@@ -131,6 +131,8 @@ fn resume(cfg: &TrainConfig, dir: &Path) -> Result<()> {
             if changed.len() == 1 { "differs" } else { "differ" }
         )));
     }
+    // Said before the checkpoint is looked at, which another process may be writing.
+    drop(crate::run::RunLock::take(dir)?);
     match Absent::in_folder(dir) {
         Some(Absent::Both) => {
             return Err(Error::Checkpoint(format!("{}; train it again from the start", Absent::Both.sentence(dir))))

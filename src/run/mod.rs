@@ -110,6 +110,36 @@ impl Events {
     }
 }
 
+/// A run folder held by the process that trains the run in it, for as long as it trains it: a
+/// second process that would train the same run (a second `train --resume`, two grids over one
+/// folder) is refused while the first holds it, where the two had written their rounds into one
+/// `metrics.csv` and their checkpoints over each other's. An advisory lock on the folder itself
+/// (no file is added to it), which ends with the process however it ends.
+pub struct RunLock(#[allow(dead_code)] Option<File>);
+
+impl RunLock {
+    /// Hold the existing folder `dir`, or say that another process holds it. Where the
+    /// filesystem keeps no such locks (some network ones), the run is trained unheld, as it was
+    /// before there were locks.
+    pub fn take(dir: &Path) -> Result<Self> {
+        use std::os::fd::AsRawFd;
+        let folder = File::open(dir).map_err(Error::io("open", dir))?;
+        // SAFETY: flock on a descriptor this function owns; nothing else is passed.
+        if unsafe { libc::flock(folder.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+            return Ok(Self(Some(folder)));
+        }
+        let e = std::io::Error::last_os_error();
+        match e.raw_os_error() {
+            Some(libc::EWOULDBLOCK) => Err(Error::Config(format!(
+                "{} is being trained by another process now; wait for it to end, or stop it, before training it here",
+                dir.display()
+            ))),
+            Some(libc::ENOLCK | libc::EOPNOTSUPP | libc::EINVAL) => Ok(Self(None)),
+            _ => Err(Error::io("hold", dir)(e)),
+        }
+    }
+}
+
 /// A run's folder and its open output files.
 pub struct RunDir {
     /// The folder.
@@ -124,6 +154,8 @@ pub struct RunDir {
     lengths: FileLengths,
     /// The TensorBoard event file, unless `--no-tensorboard`.
     events: Option<EventWriter>,
+    /// The folder held while the run trains.
+    _held: RunLock,
 }
 
 /// Write `contents` to `path` through a temporary file and a rename, so a reader never sees half.
@@ -184,8 +216,14 @@ pub fn is_run_file(name: &str) -> bool {
 
 /// Remove the run in `path` if it never got going: no checkpoint and no round in `metrics.csv`.
 /// Only the run's own files go, then the folder if that leaves it empty; a run with anything
-/// to keep is left as it is. Whether it was removed.
+/// to keep is left as it is, and so is a folder that another process holds (a run it has just
+/// begun). Whether it was removed.
 pub fn discard_if_unstarted(path: &Path) -> bool {
+    let _held = match RunLock::take(path) {
+        Ok(held) => held,
+        Err(Error::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => return true,
+        Err(_) => return false,
+    };
     let rounds = crate::files::read_text(path.join(names::METRICS)).map_or(0, |m| m.lines().count().saturating_sub(1));
     if rounds > 0 || path.join(names::CHECKPOINT_WEIGHTS).exists() {
         return false;
@@ -246,8 +284,11 @@ impl RunDir {
     pub fn create(path: &Path, cfg: &TrainConfig) -> Result<Self> {
         Self::check_free(path)?;
         std::fs::create_dir_all(path).map_err(Error::io("create the run directory", path))?;
+        let held = RunLock::take(path)?;
+        // Another process may have begun a run there since the first look, and ended it.
+        Self::check_free(path)?;
         write_atomic(&path.join(names::CONFIG), cfg.to_toml().as_bytes())?;
-        let mut run = Self::open(path, FileLengths::default(), Events::of(cfg, None))?;
+        let mut run = Self::open(path, FileLengths::default(), Events::of(cfg, None), held)?;
         run.write(Stream::Metrics, &tables::header(cfg.max_skills))?;
         run.write(Stream::Schedule, tables::SCHEDULE_HEADER)?;
         // The headers are on disk from the start.
@@ -258,7 +299,7 @@ impl RunDir {
     /// Open the files of a run folder for appending, `metrics.csv` and `schedule.csv` cut back
     /// to `lengths` (what a checkpoint recorded), and a new TensorBoard event file unless `events`
     /// is off.
-    fn open(path: &Path, lengths: FileLengths, events: Events) -> Result<Self> {
+    fn open(path: &Path, lengths: FileLengths, events: Events, held: RunLock) -> Result<Self> {
         let cut_since = |p: &Path, held: u64, len: u64| {
             let why = format!("holds {held} bytes where its checkpoint counted {len}; it was cut or replaced since");
             Error::Checkpoint(format!("{} {why}", p.display()))
@@ -310,14 +351,15 @@ impl RunDir {
             let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(file), &mut header);
         }
         let coverage_column = header.is_empty() || header.trim_end().split(',').any(|c| c == "coverage");
-        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, coverage_column, lengths, events })
+        Ok(Self { path: path.to_path_buf(), metrics, log, schedule, coverage_column, lengths, events, _held: held })
     }
 
     /// The folder of a run being resumed from a checkpoint that recorded its files at `lengths`
     /// and its environment steps at `env_steps`: what the run wrote after that checkpoint is
     /// cut away, to be written again (TensorBoard is told to drop it too).
-    pub fn reopen(path: &Path, lengths: FileLengths, env_steps: u64, cfg: &TrainConfig) -> Result<Self> {
-        Self::open(path, lengths, Events::of(cfg, Some(env_steps)))
+    /// `held` is the folder as [`RunLock::take`] held it before the checkpoint was read.
+    pub fn reopen(path: &Path, lengths: FileLengths, env_steps: u64, cfg: &TrainConfig, held: RunLock) -> Result<Self> {
+        Self::open(path, lengths, Events::of(cfg, Some(env_steps)), held)
     }
 
     /// The lengths of `metrics.csv` and `schedule.csv` as written so far.
@@ -472,6 +514,21 @@ mod tests {
         let left: Vec<String> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
         assert_eq!(left.len(), 4, "no temporary file is left: {left:?}");
+    }
+
+    #[test]
+    fn a_run_folder_is_held_by_one_holder_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = RunLock::take(dir.path()).unwrap();
+        let said = RunLock::take(dir.path()).err().expect("held already").to_string();
+        assert!(said.contains("is being trained by another process now"), "{said}");
+        // Nothing another holds is discarded, and the hold adds no file to the folder.
+        std::fs::write(dir.path().join(names::CONFIG), "").unwrap();
+        assert!(!discard_if_unstarted(dir.path()));
+        assert!(dir.path().join(names::CONFIG).exists());
+        drop(first);
+        assert!(RunLock::take(dir.path()).is_ok(), "free again once the holder lets go");
+        assert!(discard_if_unstarted(dir.path()) && !dir.path().exists());
     }
 
     #[test]

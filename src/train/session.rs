@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::run::progress::Progress;
 use crate::run::provenance::Provenance;
 use crate::run::{checkpoint, names};
-use crate::run::{signals, RunDir};
+use crate::run::{signals, RunDir, RunLock};
 
 /// Train until every run has finished `cfg.episodes` rounds, writing run p's outputs into
 /// `dirs[p]`. A run's checkpoint is saved when it finishes, as the run alone would save it; the
@@ -66,6 +66,8 @@ pub fn check_resumable(cfg: &TrainConfig, dir: &Path, from: &Path) -> Result<()>
 /// `--episodes` perhaps raised, read from the file `from`), until it has `cfg.episodes` rounds:
 /// what it writes is what the run would have written had it never stopped.
 pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &Path, from: &Path) -> Result<Trainer<B>> {
+    // Held before its checkpoint is read, so that no other process writes it meanwhile.
+    let held = RunLock::take(dir)?;
     check_resumable(cfg, dir, from)?;
     let made = Provenance::now(cfg.env, &be.name());
     let (mut t, state) = Trainer::resume(cfg, be, dir)?;
@@ -87,7 +89,7 @@ pub fn resume<B: Backend>(cfg: &TrainConfig, be: B, dir: &Path, from: &Path) -> 
             state.run.rounds
         )));
     }
-    let mut run_dir = RunDir::reopen(dir, state.files, t.env_steps, cfg)?;
+    let mut run_dir = RunDir::reopen(dir, state.files, t.env_steps, cfg, held)?;
     // The settings now in force (--episodes perhaps raised), so --config repeats this run.
     crate::run::write_atomic(&dir.join(names::CONFIG), cfg.to_toml().as_bytes())?;
     // Rounds that ended past the old --episodes, before it was raised.

@@ -189,6 +189,36 @@ fn stopped_as_asked(child: std::process::Child, out: &Path, code: i32, name: &st
     state.rounds
 }
 
+/// A run another process is training is refused to a second one, in one sentence: a second
+/// `train --resume` (the two had written their rounds into one metrics.csv, each round twice), a
+/// grid over its folder, a fresh run into it. The first trains on, and stops with its run whole.
+#[test]
+fn a_run_being_trained_is_refused_to_a_second_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&run(&args("mountain-car", &out, "4", &[])));
+    let o = out.to_str().unwrap().to_string();
+    let mut child = spawn(&["train", "--resume", &o, "--episodes", "1000000"].map(String::from));
+    wait_for(&mut child, &out, "resume", 1);
+    // Five rounds, one past the run's four: were it not refused, it would end soon, not hang.
+    let second = run(&["train", "--resume", &o, "--episodes", "5"]);
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{err}");
+    assert!(err.contains(&format!("{o} is being trained by another process now")), "{err}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("error:")).count(), 1, "{err}");
+    let fresh = run(&args("mountain-car", &out, "4", &[]));
+    assert!(!fresh.status.success() && String::from_utf8_lossy(&fresh.stderr).contains("already holds a run"));
+    assert!(child.try_wait().unwrap().is_none(), "the first process trains on");
+    signal(&child, libc::SIGINT);
+    stopped_as_asked(child, &out, 130, "SIGINT");
+    let metrics = read(out.join("metrics.csv"));
+    let rounds: Vec<&str> = metrics.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    let mut once = rounds.clone();
+    once.dedup();
+    assert_eq!(rounds, once, "each round once in metrics.csv");
+    assert_eq!(events(&out, "resume"), 1, "one process resumed the run");
+}
+
 #[test]
 fn sigint_checkpoints_and_exits_130() {
     stopped_by(libc::SIGINT, 130, "SIGINT");
