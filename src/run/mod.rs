@@ -119,9 +119,9 @@ pub struct RunLock(#[allow(dead_code)] Option<File>);
 
 impl RunLock {
     /// Hold the existing folder `dir`, or say that another process holds it. Where the
-    /// filesystem keeps no such locks (some network ones: none at all, or NFS's emulation, which
-    /// takes only a file open for writing), the run is trained unheld, as it was before there
-    /// were locks.
+    /// filesystem keeps no such locks (some network ones keep none, or emulate them with locks
+    /// that take only a file open for writing), the run is trained unheld, as it was before
+    /// there were locks.
     pub fn take(dir: &Path) -> Result<Self> {
         use std::os::fd::AsRawFd;
         let folder = File::open(dir).map_err(Error::io("open", dir))?;
