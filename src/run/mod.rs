@@ -115,7 +115,10 @@ impl Events {
 /// folder) is refused while the first holds it, where the two had written their rounds into one
 /// `metrics.csv` and their checkpoints over each other's. An advisory lock on the folder itself
 /// (no file is added to it), which ends with the process however it ends.
-pub struct RunLock(#[allow(dead_code)] Option<File>);
+pub struct RunLock {
+    /// The folder, open while it is held (none where the filesystem keeps no locks).
+    _folder: Option<File>,
+}
 
 impl RunLock {
     /// Hold the existing folder `dir`, or say that another process holds it. Where the
@@ -127,7 +130,7 @@ impl RunLock {
         let folder = File::open(dir).map_err(Error::io("open", dir))?;
         // SAFETY: flock on a descriptor this function owns; nothing else is passed.
         if unsafe { libc::flock(folder.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-            return Ok(Self(Some(folder)));
+            return Ok(Self { _folder: Some(folder) });
         }
         let e = std::io::Error::last_os_error();
         match e.raw_os_error() {
@@ -135,7 +138,7 @@ impl RunLock {
                 "{} is being trained by another process now; wait for it to end, or stop it, before training it here",
                 dir.display()
             ))),
-            Some(libc::ENOLCK | libc::EOPNOTSUPP | libc::EINVAL | libc::EBADF) => Ok(Self(None)),
+            Some(libc::ENOLCK | libc::EOPNOTSUPP | libc::EINVAL | libc::EBADF) => Ok(Self { _folder: None }),
             _ => Err(Error::io("hold", dir)(e)),
         }
     }
