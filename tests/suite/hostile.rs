@@ -102,15 +102,26 @@ fn trained_run() -> &'static Path {
     .leak()
 }
 
+/// The trained run's files copied into `to`.
+fn copy_trained_run_into(to: &Path) {
+    for f in std::fs::read_dir(trained_run()).unwrap().flatten() {
+        std::fs::copy(f.path(), to.join(f.file_name())).unwrap();
+    }
+}
+
+/// A copy of the trained run in a folder of its own, to damage.
+fn copy_of_trained_run() -> tempfile::TempDir {
+    let copy = tempfile::tempdir().unwrap();
+    copy_trained_run_into(copy.path());
+    copy
+}
+
 /// `cases` random damages of `file` in a copy of the run: `reader` on the damaged copy never
 /// panics, and leaves every file of the copy as it was.
 fn never_panics(file: &str, cases: u64, reader: impl Fn(&Path) -> bool) {
     let clean = trained_run();
     let original = std::fs::read(clean.join(file)).unwrap();
-    let copy = tempfile::tempdir().unwrap();
-    for f in std::fs::read_dir(clean).unwrap().flatten() {
-        std::fs::copy(f.path(), copy.path().join(f.file_name())).unwrap();
-    }
+    let copy = copy_of_trained_run();
     let mut refused = 0;
     for case in 0..cases {
         let damaged = Damage(case ^ 0x5eed).apply(&original);
@@ -195,14 +206,10 @@ fn damaged_plans_and_actions_never_panic() {
 /// sentence (exit 1 or 2), and a refusal leaves every file as it was.
 #[test]
 fn a_damaged_run_resumes_or_is_refused_leaving_it_as_it_was() {
-    let clean = trained_run();
     let names = ["checkpoint.json", "checkpoint.safetensors", "replay.bin", "metrics.csv", "schedule.csv"];
     let mut refused = 0;
     for case in 0..15u64 {
-        let copy = tempfile::tempdir().unwrap();
-        for f in std::fs::read_dir(clean).unwrap().flatten() {
-            std::fs::copy(f.path(), copy.path().join(f.file_name())).unwrap();
-        }
+        let copy = copy_of_trained_run();
         let name = names[case as usize % names.len()];
         let path = copy.path().join(name);
         std::fs::write(&path, Damage(case ^ 0x7e5).apply(&std::fs::read(&path).unwrap())).unwrap();
@@ -224,10 +231,7 @@ fn a_damaged_run_resumes_or_is_refused_leaving_it_as_it_was() {
 
 #[test]
 fn a_changed_transition_in_replay_bin_is_refused() {
-    let copy = tempfile::tempdir().unwrap();
-    for f in std::fs::read_dir(trained_run()).unwrap().flatten() {
-        std::fs::copy(f.path(), copy.path().join(f.file_name())).unwrap();
-    }
+    let copy = copy_of_trained_run();
     let path = copy.path().join("replay.bin");
     let mut bytes = std::fs::read(&path).unwrap();
     // The lowest bit of the last row's last value: the file still reads, the value is finite.
@@ -247,10 +251,7 @@ fn a_changed_transition_in_replay_bin_is_refused() {
 #[test]
 fn a_replay_file_cut_inside_its_header_or_removed_is_refused_as_such() {
     for (case, cut) in [("emptied", Some(0)), ("cut inside its header", Some(10)), ("removed", None)] {
-        let copy = tempfile::tempdir().unwrap();
-        for f in std::fs::read_dir(trained_run()).unwrap().flatten() {
-            std::fs::copy(f.path(), copy.path().join(f.file_name())).unwrap();
-        }
+        let copy = copy_of_trained_run();
         let path = copy.path().join("replay.bin");
         match cut {
             Some(len) => std::fs::write(&path, &std::fs::read(&path).unwrap()[..len]).unwrap(),
@@ -276,9 +277,7 @@ fn links_devices_and_pipes_are_refused_where_a_run_reads_and_writes() {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("run");
     std::fs::create_dir(&copy).unwrap();
-    for f in std::fs::read_dir(trained_run()).unwrap().flatten() {
-        std::fs::copy(f.path(), copy.join(f.file_name())).unwrap();
-    }
+    copy_trained_run_into(&copy);
     let r = copy.to_str().unwrap();
     // metrics.csv a link to a file elsewhere: the resume does not append to that file.
     let elsewhere = dir.path().join("elsewhere.csv");
